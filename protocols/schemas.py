@@ -1,0 +1,562 @@
+"""Pydantic v2 models of every JSON message the service puts on (or takes from) Zenoh.
+
+Key expressions (see ``protocols.zenoh_cfg.key_expr`` and docs/zenoh.md):
+
+=========================  ===================  =======================================
+key                        model                direction / rate
+=========================  ===================  =======================================
+``usv/<v>/colav/decision``  :class:`DecisionMsg`    out, every decision cycle
+``usv/<v>/colav/tracks``    :class:`TrackTableMsg`  out, 1 Hz
+``usv/<v>/colav/status``    :class:`StatusMsg`      out, on change and periodically
+``usv/<v>/colav/tracks_in`` :class:`ExternalTrackMsg` in (fused radar / camera tracks)
+=========================  ===================  =======================================
+
+Conventions (DEVELOPERS.md): units in every field name, SI except angles, which are
+**degrees on the wire** (``course_deg``, ``bearing_deg``), compass convention: clockwise from
+north, NED.  Positions are WGS-84 degrees (``lat_deg``/``lon_deg``) and/or metres in the
+service's local NED frame (``north_m``/``east_m`` about the origin published in
+:class:`TrackTableMsg`).  Every message carries ``schema_version``; a consumer must check it.
+Non-finite numbers (NaN, inf) are not valid JSON and are refused; "undefined" is ``null``.
+
+``protocols`` must not import ``service``: the enum value lists below mirror
+``service/decision/types.py`` (a test checks they stay equal).  The ``*_from_*`` helpers are
+duck-typed over the service's dataclasses for the same reason.
+
+Output models are frozen and forbid unknown fields (a typo in the publisher fails loudly in
+tests).  The input model :class:`ExternalTrackMsg` is strict: unknown fields, wrong types,
+out-of-range values, missing position/velocity or ambiguous position/velocity are rejected;
+use :func:`parse_external_tracks`, which never raises and returns a short reason code for the
+daemon's counters.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    RootModel,
+    StringConstraints,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
+
+SCHEMA_VERSION = 1
+"""Bumped on any incompatible change of any message below."""
+
+# --------------------------------------------------------------------------------------
+# Enums mirrored from service/decision/types.py (values only; protocols never imports service)
+# --------------------------------------------------------------------------------------
+
+
+class EncounterName(str, enum.Enum):
+    """Mirror of ``service.decision.types.Encounter`` (COLREGS Rules 13-15)."""
+
+    NO_RISK = "no_risk"
+    HEAD_ON = "head_on"
+    CROSSING_GIVE_WAY = "crossing_give_way"
+    CROSSING_STAND_ON = "crossing_stand_on"
+    OVERTAKING = "overtaking"
+    BEING_OVERTAKEN = "being_overtaken"
+
+
+class RoleName(str, enum.Enum):
+    """Mirror of ``service.decision.types.Role`` (COLREGS Rules 16-17)."""
+
+    NONE = "none"
+    GIVE_WAY = "give_way"
+    STAND_ON = "stand_on"
+    IN_EXTREMIS = "in_extremis"
+
+
+class SideName(str, enum.Enum):
+    """Mirror of ``service.decision.types.Side``."""
+
+    ANY = "any"
+    PORT = "port"
+    STARBOARD = "starboard"
+
+
+class ActionName(str, enum.Enum):
+    """Mirror of ``service.decision.types.Action``."""
+
+    KEEP = "keep"
+    STAND_ON = "stand_on"
+    AVOID = "avoid"
+    EMERGENCY = "emergency"
+
+
+class TrackSource(str, enum.Enum):
+    """Where a track's latest kinematics came from."""
+
+    AIS_VESSEL = "ais_vessel"  # MAVLink AIS_VESSEL (id 301) from the autopilot
+    NMEA = "nmea"              # NMEA 0183 !AIVDM over UDP
+    ZENOH = "zenoh"            # external fused track (ExternalTrackMsg)
+
+
+class TrackShape(str, enum.Enum):
+    CIRCLE = "circle"    # unknown or compact hull: circle of the safety radius
+    ELLIPSE = "ellipse"  # long, narrow hull: ellipse from length_m/beam_m
+
+
+KNOWN_SERVICE_STATES = ("STARTING", "STANDBY", "TRANSIT", "AVOID", "STAND_ON", "RESUME",
+                        "OVERRIDE", "FAULT", "STOPPING")
+"""Guidance states the daemon is expected to use (documentation only: ``state`` fields
+accept any upper-case identifier so a new state never breaks publishing)."""
+
+_STATE_PATTERN = r"^[A-Z][A-Z0-9_]{0,31}$"
+
+# --------------------------------------------------------------------------------------
+# Shared field types
+# --------------------------------------------------------------------------------------
+
+CourseDeg = Annotated[float, Field(ge=0.0, lt=360.0, description="compass degrees, clockwise from north, [0, 360)")]
+SignedDeg = Annotated[float, Field(ge=-180.0, le=180.0, description="signed degrees, + = clockwise (to starboard)")]
+LatDeg = Annotated[float, Field(ge=-90.0, le=90.0, description="WGS-84 latitude, degrees")]
+LonDeg = Annotated[float, Field(ge=-180.0, le=180.0, description="WGS-84 longitude, degrees")]
+NonNegFloat = Annotated[float, Field(ge=0.0)]
+TrackId = Annotated[str, StringConstraints(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:\-]+$")]
+VesselName = Annotated[str, StringConstraints(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")]
+Mmsi = Annotated[int, Field(ge=0, le=999_999_999, description="Maritime Mobile Service Identity")]
+
+
+class _Out(BaseModel):
+    """Base of the output messages: frozen, unknown fields forbidden, no NaN/inf."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False,
+                              use_enum_values=True)
+
+    def to_json_bytes(self) -> bytes:
+        """Compact UTF-8 JSON, ready for ``session.put``."""
+        return self.model_dump_json(exclude_none=False).encode("utf-8")
+
+
+class _In(BaseModel):
+    """Base of the input messages: strict (no type coercion), frozen, unknown fields forbidden."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
+
+
+# --------------------------------------------------------------------------------------
+# DecisionMsg
+# --------------------------------------------------------------------------------------
+
+
+class OwnShipMsg(_Out):
+    """Own-ship state used by the decision (dead-reckoned to decision time)."""
+
+    north_m: float = Field(description="local NED north of the frame origin, m")
+    east_m: float = Field(description="local NED east of the frame origin, m")
+    lat_deg: LatDeg | None = None
+    lon_deg: LonDeg | None = None
+    course_deg: CourseDeg = Field(description="course over ground, compass degrees")
+    speed_mps: NonNegFloat = Field(description="speed over ground, m/s")
+    heading_deg: CourseDeg | None = Field(default=None, description="hull heading, compass degrees (informational)")
+
+
+class TargetAssessmentMsg(_Out):
+    """Per-target assessment (COLREGS encounter, role, CPA) — mirrors ``TargetAssessment``."""
+
+    target_id: TrackId
+    encounter: EncounterName = Field(description="COLREGS encounter (Rules 13-15)")
+    role: RoleName = Field(description="what the rules ask of the own ship (Rules 16-17)")
+    required_side: SideName = Field(description="side on which the own ship must pass the target")
+    range_m: NonNegFloat
+    bearing_deg: CourseDeg = Field(description="compass bearing of the target from the own ship")
+    relative_bearing_deg: CourseDeg | None = Field(default=None, description="bearing relative to own course, [0, 360)")
+    dcpa_m: NonNegFloat | None = Field(default=None, description="distance at CPA at current velocities; null = undefined")
+    tcpa_s: float | None = Field(default=None, description="time to CPA, s (negative = CPA passed); null = undefined (no relative motion)")
+    risk: bool = Field(description="inside the DCPA/TCPA risk gate")
+    in_cone: bool = Field(description="current relative velocity inside the exact collision cone")
+    binding: bool = Field(default=False, description="this target's constraint is active at the chosen manoeuvre")
+    dcpa_after_m: NonNegFloat | None = Field(default=None, description="DCPA with the chosen manoeuvre")
+    tcpa_after_s: float | None = Field(default=None, description="TCPA with the chosen manoeuvre")
+
+
+class OptimizerMsg(_Out):
+    """Optimizer result summary (ICS or a reference method)."""
+
+    method: str = Field(max_length=32)
+    nit: int = Field(ge=0, description="iterations")
+    nfev: int = Field(ge=0, description="fitness evaluations")
+    fun: float = Field(description="best objective value (Eq 23 cost plus penalties)")
+    seeded: bool = True
+
+
+class DecisionMsg(_Out):
+    """One decision cycle (published every cycle on ``usv/<vessel>/colav/decision``)."""
+
+    schema_version: Literal[1] = SCHEMA_VERSION
+    vessel: VesselName
+    seq: int = Field(ge=0, description="decision cycle counter since start")
+    autopilot_time_s: float = Field(description="autopilot clock (time since boot) at decision time, s")
+    utc_iso: str | None = Field(default=None, max_length=40, description="UTC wall time, ISO 8601")
+    state: str = Field(pattern=_STATE_PATTERN,
+                       description="guidance state, e.g. " + "/".join(KNOWN_SERVICE_STATES))
+    action: ActionName
+    course_deg: CourseDeg = Field(description="commanded compass course")
+    speed_mps: NonNegFloat = Field(description="commanded speed")
+    delta_course_deg: SignedDeg = Field(description="commanded minus current course, + = to starboard")
+    delta_speed_mps: float
+    cost: float = Field(description="Eq 23 value of (delta speed, delta course)")
+    feasible: bool
+    own: OwnShipMsg
+    targets: list[TargetAssessmentMsg] = Field(default_factory=list, max_length=1024)
+    optimizer: OptimizerMsg | None = None
+    compute_time_ms: NonNegFloat
+    reason: str = Field(default="", max_length=512)
+
+
+# --------------------------------------------------------------------------------------
+# TrackTableMsg
+# --------------------------------------------------------------------------------------
+
+
+class TrackMsg(_Out):
+    """One entry of the track table, dead-reckoned to the message time."""
+
+    target_id: TrackId = Field(description="e.g. mmsi:244660000 or ext:<id>")
+    source: TrackSource = Field(description="source of the kinematics in use")
+    mmsi: Mmsi | None = None
+    name: str | None = Field(default=None, max_length=64)
+    lat_deg: LatDeg | None = None
+    lon_deg: LonDeg | None = None
+    north_m: float
+    east_m: float
+    course_deg: CourseDeg
+    speed_mps: NonNegFloat
+    length_m: NonNegFloat = Field(default=0.0, description="0 = unknown")
+    beam_m: NonNegFloat = Field(default=0.0, description="0 = unknown")
+    shape: TrackShape
+    age_s: NonNegFloat = Field(description="time since the kinematic report in use, s")
+
+
+class TrackTableMsg(_Out):
+    """The track table (1 Hz on ``usv/<vessel>/colav/tracks``)."""
+
+    schema_version: Literal[1] = SCHEMA_VERSION
+    vessel: VesselName
+    autopilot_time_s: float
+    utc_iso: str | None = Field(default=None, max_length=40)
+    origin_lat_deg: LatDeg | None = Field(default=None, description="local NED frame origin (north_m/east_m are about it)")
+    origin_lon_deg: LonDeg | None = None
+    tracks: list[TrackMsg] = Field(default_factory=list, max_length=4096)
+
+
+# --------------------------------------------------------------------------------------
+# StatusMsg
+# --------------------------------------------------------------------------------------
+
+
+class StatusMsg(_Out):
+    """Service status (``usv/<vessel>/colav/status``)."""
+
+    schema_version: Literal[1] = SCHEMA_VERSION
+    vessel: VesselName
+    autopilot_time_s: float | None = None
+    utc_iso: str | None = Field(default=None, max_length=40)
+    state: str = Field(pattern=_STATE_PATTERN, description="guidance / service state")
+    link_up: bool = Field(description="MAVLink heartbeat from the autopilot is current")
+    autopilot_mode: str | None = Field(default=None, max_length=32, description="e.g. AUTO, GUIDED, HOLD")
+    armed: bool | None = None
+    engaged: bool = Field(default=False, description="the service is commanding the autopilot")
+    zenoh_up: bool | None = None
+    n_tracks: int = Field(default=0, ge=0)
+    counters: dict[str, Annotated[int, Field(ge=0)]] = Field(default_factory=dict, description="monotonic counters (rejections, messages, ...)")
+    message: str = Field(default="", max_length=512)
+    version: str | None = Field(default=None, max_length=32)
+
+
+# --------------------------------------------------------------------------------------
+# ExternalTrackMsg (input)
+# --------------------------------------------------------------------------------------
+
+
+class ExternalTrack(_In):
+    """One external (fused radar / camera) track.
+
+    Position: exactly one of (``lat_deg``, ``lon_deg``) or (``north_m``, ``east_m``) — the
+    latter in the service's local NED frame (its origin is published in TrackTableMsg).
+    Velocity: exactly one of (``course_deg``, ``speed_mps``) or (``vn_mps``, ``ve_mps``).
+    ``stamp_unix_s``: UTC time of the measurement, seconds since 1970 (the service turns it
+    into an age and dead-reckons from it).
+    """
+
+    schema_version: Literal[1] = SCHEMA_VERSION
+    id: TrackId
+    stamp_unix_s: float = Field(gt=0.0, description="measurement time, UNIX seconds (UTC)")
+    lat_deg: LatDeg | None = None
+    lon_deg: LonDeg | None = None
+    north_m: Annotated[float, Field(ge=-1e6, le=1e6)] | None = None
+    east_m: Annotated[float, Field(ge=-1e6, le=1e6)] | None = None
+    course_deg: CourseDeg | None = None
+    speed_mps: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
+    vn_mps: Annotated[float, Field(ge=-100.0, le=100.0)] | None = None
+    ve_mps: Annotated[float, Field(ge=-100.0, le=100.0)] | None = None
+    length_m: Annotated[float, Field(ge=0.0, le=600.0)] | None = None
+    beam_m: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
+    mmsi: Mmsi | None = Field(default=None, description="if known: merged with the AIS track of that MMSI")
+    source: str | None = Field(default=None, max_length=32, description="free label, e.g. radar, camera")
+
+    model_config = ConfigDict(json_schema_extra={
+        "dependentRequired": {
+            "lat_deg": ["lon_deg"], "lon_deg": ["lat_deg"], "north_m": ["east_m"], "east_m": ["north_m"],
+            "course_deg": ["speed_mps"], "speed_mps": ["course_deg"], "vn_mps": ["ve_mps"], "ve_mps": ["vn_mps"],
+        },
+        "allOf": [
+            {"oneOf": [{"required": ["lat_deg"]}, {"required": ["north_m"]}]},
+            {"oneOf": [{"required": ["course_deg"]}, {"required": ["vn_mps"]}]},
+        ],
+    })
+
+    @model_validator(mode="after")
+    def _one_position_one_velocity(self) -> "ExternalTrack":
+        geo = (self.lat_deg is not None, self.lon_deg is not None)
+        ned = (self.north_m is not None, self.east_m is not None)
+        if geo[0] != geo[1]:
+            raise ValueError("lat_deg and lon_deg must be given together")
+        if ned[0] != ned[1]:
+            raise ValueError("north_m and east_m must be given together")
+        if all(geo) == all(ned):
+            raise ValueError("give exactly one position: (lat_deg, lon_deg) or (north_m, east_m)")
+        cs = (self.course_deg is not None, self.speed_mps is not None)
+        vv = (self.vn_mps is not None, self.ve_mps is not None)
+        if cs[0] != cs[1]:
+            raise ValueError("course_deg and speed_mps must be given together")
+        if vv[0] != vv[1]:
+            raise ValueError("vn_mps and ve_mps must be given together")
+        if all(cs) == all(vv):
+            raise ValueError("give exactly one velocity: (course_deg, speed_mps) or (vn_mps, ve_mps)")
+        return self
+
+    def velocity_ne_mps(self) -> tuple[float, float]:
+        """(v_north, v_east) in m/s, whichever form was sent."""
+        if self.vn_mps is not None and self.ve_mps is not None:
+            return float(self.vn_mps), float(self.ve_mps)
+        c = math.radians(float(self.course_deg))  # type: ignore[arg-type]
+        s = float(self.speed_mps)  # type: ignore[arg-type]
+        return s * math.cos(c), s * math.sin(c)
+
+    def course_speed(self) -> tuple[float, float]:
+        """(course_rad compass in [0, 2pi), speed_mps), whichever form was sent."""
+        if self.course_deg is not None and self.speed_mps is not None:
+            return math.radians(float(self.course_deg)) % (2 * math.pi), float(self.speed_mps)
+        vn, ve = self.velocity_ne_mps()
+        return math.atan2(ve, vn) % (2 * math.pi), math.hypot(vn, ve)
+
+
+class ExternalTrackBatch(_In):
+    """Several external tracks in one message."""
+
+    schema_version: Literal[1] = SCHEMA_VERSION
+    tracks: list[ExternalTrack] = Field(min_length=1, max_length=256)
+
+
+class ExternalTrackMsg(RootModel[Union[ExternalTrackBatch, ExternalTrack, list[ExternalTrack]]]):
+    """INPUT on ``usv/<vessel>/colav/tracks_in``: one track object, a JSON array of track
+    objects, or ``{"schema_version": 1, "tracks": [...]}``."""
+
+    model_config = ConfigDict(frozen=True)
+
+    def tracks(self) -> list[ExternalTrack]:
+        r = self.root
+        if isinstance(r, ExternalTrackBatch):
+            return list(r.tracks)
+        if isinstance(r, ExternalTrack):
+            return [r]
+        return list(r)
+
+
+MAX_EXTERNAL_PAYLOAD_BYTES = 256 * 1024
+
+
+@dataclass(frozen=True, slots=True)
+class ParseResult:
+    """Outcome of :func:`parse_external_tracks`: ``tracks`` or a rejection ``reason``."""
+
+    tracks: tuple[ExternalTrack, ...]
+    reason: str | None = None   # short code for counters: too_large|not_utf8|invalid_json|invalid_schema|empty
+    detail: str = ""            # human-readable (first validation error), for logs
+
+    @property
+    def ok(self) -> bool:
+        return self.reason is None
+
+
+def parse_external_tracks(payload: bytes | bytearray | memoryview | str) -> ParseResult:
+    """Validate an ExternalTrackMsg payload.  Never raises (bad input is the outside world)."""
+    try:
+        if isinstance(payload, str):
+            text = payload
+            if len(text) > MAX_EXTERNAL_PAYLOAD_BYTES:
+                return ParseResult((), "too_large", f"{len(text)} chars")
+        else:
+            raw = bytes(payload)
+            if len(raw) > MAX_EXTERNAL_PAYLOAD_BYTES:
+                return ParseResult((), "too_large", f"{len(raw)} bytes")
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                return ParseResult((), "not_utf8", str(exc))
+        try:
+            obj = json.loads(text)
+        except (ValueError, RecursionError) as exc:
+            return ParseResult((), "invalid_json", str(exc)[:200])
+        if isinstance(obj, list) and not obj:
+            return ParseResult((), "empty", "empty list")
+        if isinstance(obj, list) and len(obj) > 256:
+            return ParseResult((), "invalid_schema", "more than 256 tracks")
+        try:
+            if isinstance(obj, dict) and "tracks" in obj:
+                tracks = tuple(ExternalTrackBatch.model_validate(obj).tracks)
+            elif isinstance(obj, dict):
+                tracks = (ExternalTrack.model_validate(obj),)
+            elif isinstance(obj, list):
+                tracks = tuple(_validate_list(obj))
+            else:
+                return ParseResult((), "invalid_schema", f"expected an object or an array, got {type(obj).__name__}")
+        except ValidationError as exc:
+            return ParseResult((), "invalid_schema", _first_error(exc))
+        return ParseResult(tracks)
+    except Exception as exc:  # noqa: BLE001 - never crash on outside input
+        return ParseResult((), "internal_error", repr(exc)[:200])
+
+
+def _validate_list(obj: list[Any]) -> list[ExternalTrack]:
+    return list(_TRACK_LIST.validate_python(obj))
+
+
+_TRACK_LIST: TypeAdapter[list[ExternalTrack]] = TypeAdapter(list[ExternalTrack])
+
+
+def _first_error(exc: ValidationError) -> str:
+    e = exc.errors(include_url=False)[0]
+    loc = ".".join(str(p) for p in e["loc"]) or "<root>"
+    return f"{loc}: {e['msg']}"[:300]
+
+
+# --------------------------------------------------------------------------------------
+# Duck-typed builders from the service's dataclasses (no import of service)
+# --------------------------------------------------------------------------------------
+
+
+def _val(x: Any) -> Any:
+    return getattr(x, "value", x)
+
+
+def _deg360(rad: float) -> float:
+    d = math.degrees(rad) % 360.0
+    return 0.0 if d >= 360.0 else d  # float rounding of -tiny % 360
+
+
+def _deg180(rad: float) -> float:
+    return (math.degrees(rad) + 180.0) % 360.0 - 180.0
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def assessment_msg(a: Any) -> TargetAssessmentMsg:
+    """``service.decision.types.TargetAssessment`` -> :class:`TargetAssessmentMsg`."""
+    return TargetAssessmentMsg(
+        target_id=a.target_id,
+        encounter=_val(a.encounter),
+        role=_val(a.role),
+        required_side=_val(a.required_side),
+        range_m=float(a.range_m),
+        bearing_deg=_deg360(a.bearing_rad),
+        relative_bearing_deg=_deg360(a.relative_bearing_rad) if getattr(a, "relative_bearing_rad", None) is not None else None,
+        dcpa_m=_finite_or_none(a.dcpa_m),
+        tcpa_s=_finite_or_none(a.tcpa_s),
+        risk=bool(a.risk),
+        in_cone=bool(a.in_cone),
+        binding=bool(getattr(a, "binding", False)),
+        dcpa_after_m=_finite_or_none(getattr(a, "dcpa_after_m", None)),
+        tcpa_after_s=_finite_or_none(getattr(a, "tcpa_after_s", None)),
+    )
+
+
+def own_ship_msg(own: Any, lat_deg: float | None = None, lon_deg: float | None = None) -> OwnShipMsg:
+    """``service.decision.types.OwnShip`` -> :class:`OwnShipMsg`."""
+    hdg = getattr(own, "heading_rad", None)
+    return OwnShipMsg(
+        north_m=float(own.north_m), east_m=float(own.east_m), lat_deg=lat_deg, lon_deg=lon_deg,
+        course_deg=_deg360(own.course_rad), speed_mps=max(0.0, float(own.speed_mps)),
+        heading_deg=_deg360(hdg) if hdg is not None else None,
+    )
+
+
+def decision_msg_from(decision: Any, own: Any, *, vessel: str, seq: int, autopilot_time_s: float,
+                      state: str, utc_iso: str | None = None, own_lat_deg: float | None = None,
+                      own_lon_deg: float | None = None) -> DecisionMsg:
+    """Build a :class:`DecisionMsg` from ``service.decision.types.Decision`` and ``OwnShip``.
+
+    Raises ``pydantic.ValidationError`` if the decision holds values outside the schema
+    (e.g. NaN course) — the publisher should catch, count and skip.
+    """
+    opt = getattr(decision, "optimizer", None)
+    cost = float(decision.cost)
+    return DecisionMsg(
+        vessel=vessel, seq=seq, autopilot_time_s=float(autopilot_time_s), utc_iso=utc_iso,
+        state=state, action=_val(decision.action),
+        course_deg=_deg360(decision.course_rad), speed_mps=max(0.0, float(decision.speed_mps)),
+        delta_course_deg=_deg180(decision.delta_course_rad),
+        delta_speed_mps=float(decision.delta_speed_mps),
+        cost=cost if math.isfinite(cost) else 1e300,
+        feasible=bool(decision.feasible),
+        own=own_ship_msg(own, own_lat_deg, own_lon_deg),
+        targets=[assessment_msg(a) for a in decision.assessments],
+        optimizer=None if opt is None else OptimizerMsg(
+            method=str(opt.method), nit=int(opt.nit), nfev=int(opt.nfev),
+            fun=float(opt.fun) if math.isfinite(float(opt.fun)) else 1e300,
+            seeded=bool(getattr(opt, "seeded", True))),
+        compute_time_ms=max(0.0, float(decision.compute_time_s) * 1000.0),
+        reason=str(getattr(decision, "reason", ""))[:512],
+    )
+
+
+# --------------------------------------------------------------------------------------
+# JSON Schema
+# --------------------------------------------------------------------------------------
+
+SCHEMA_MODELS: Mapping[str, type[BaseModel]] = {
+    "decision": DecisionMsg,
+    "track_table": TrackTableMsg,
+    "status": StatusMsg,
+    "external_track": ExternalTrackMsg,
+}
+"""File stem -> model; ``python -m protocols.schema_gen`` writes ``docs/schemas/<stem>.schema.json``."""
+
+
+def json_schema(name: str) -> dict[str, Any]:
+    """JSON Schema (draft 2020-12) of one message, as committed under docs/schemas/."""
+    model = SCHEMA_MODELS[name]
+    mode = "validation" if name == "external_track" else "serialization"
+    schema = model.model_json_schema(mode=mode)
+    out: dict[str, Any] = {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": f"https://usv-colav.invalid/schemas/{name}.schema.json",
+        "x-schema-version": SCHEMA_VERSION,
+    }
+    out.update(schema)
+    return out
+
+
+def all_schemas() -> dict[str, dict[str, Any]]:
+    return {name: json_schema(name) for name in SCHEMA_MODELS}
+
+
+def _names(e: Iterable[enum.Enum]) -> list[str]:
+    return [m.value for m in e]
