@@ -1,0 +1,115 @@
+"""Zenoh configuration builder and key-expression helpers (eclipse-zenoh 1.10).
+
+House rule (DEVELOPERS.md): never a plain ``zenoh.Config()`` with its defaults.  Every config
+built here sets multicast scouting and gossip explicitly (off unless asked), and explicit
+endpoints (``tcp/127.0.0.1:PORT`` in tests).  Values go in with ``Config.insert_json5``.
+
+Key expressions: ``usv/<vessel>/colav/<leaf>`` (see :func:`key_expr`, docs/zenoh.md).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+from collections.abc import Sequence
+from typing import Any
+
+import zenoh
+
+MODES = ("peer", "client", "router")
+
+DEFAULT_PREFIX = "usv/{vessel}/colav"
+LEAVES = ("decision", "tracks", "status", "alive", "tracks_in")
+"""Standard leaves under the prefix: out: decision, tracks, status; liveliness: alive; in: tracks_in."""
+
+_VESSEL_RE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
+_CHUNK_RE = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
+_ENDPOINT_RE = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
+
+
+def validate_vessel(vessel: str) -> str:
+    """Return ``vessel`` if it is safe as one key-expression chunk, else raise ValueError.
+
+    Allowed: letters, digits, ``_`` and ``-`` (1-64 chars).  Key-expression syntax
+    characters (``/ * $ # ? @``), spaces and empty names are refused.
+    """
+    if not isinstance(vessel, str) or not _VESSEL_RE.match(vessel):
+        raise ValueError(
+            f"invalid vessel name {vessel!r}: use 1-64 of [A-Za-z0-9_-] (no '/', '*', '$', '#', '?', '@', spaces)")
+    return vessel
+
+
+def key_prefix(vessel: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """``usv/<vessel>/colav`` (the prefix template may be configured; ``{vessel}`` is substituted)."""
+    validate_vessel(vessel)
+    p = prefix.format(vessel=vessel).strip("/")
+    chunks = p.split("/")
+    if not p or any(not _CHUNK_RE.match(c) for c in chunks):
+        raise ValueError(f"invalid key prefix {p!r}: chunks must be [A-Za-z0-9_.-], no wildcards")
+    return p
+
+
+def key_expr(vessel: str, leaf: str, prefix: str = DEFAULT_PREFIX) -> str:
+    """``usv/<vessel>/colav/<leaf>``, e.g. ``key_expr("alpha", "decision")``.
+
+    ``leaf`` may hold several ``/``-separated chunks; wildcards are refused (these keys are
+    for put/declare_publisher; subscribe with wildcards by writing the expression yourself).
+    """
+    leaf = leaf.strip("/")
+    if not leaf or any(not _CHUNK_RE.match(c) for c in leaf.split("/")):
+        raise ValueError(f"invalid key leaf {leaf!r}")
+    return f"{key_prefix(vessel, prefix)}/{leaf}"
+
+
+def make_config(
+    mode: str = "peer",
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    multicast_scouting: bool = False,
+    gossip: bool = False,
+    extra: dict[str, Any] | None = None,
+) -> zenoh.Config:
+    """A ``zenoh.Config`` with explicit scouting and endpoints.
+
+    ``mode``: peer | client | router.  ``listen`` / ``connect``: endpoint strings such as
+    ``tcp/127.0.0.1:7447``.  ``multicast_scouting`` / ``gossip`` default to off.  ``extra``:
+    further ``{json5 key path: value}`` pairs passed to ``insert_json5`` (e.g.
+    ``{"timestamping/enabled": True}``).  Raises ValueError on a bad argument.
+    """
+    if mode not in MODES:
+        raise ValueError(f"zenoh mode must be one of {MODES}, got {mode!r}")
+    for ep in (*listen, *connect):
+        if not isinstance(ep, str) or not _ENDPOINT_RE.match(ep):
+            raise ValueError(f"invalid zenoh endpoint {ep!r} (expected e.g. tcp/127.0.0.1:7447)")
+    if mode == "client" and not connect:
+        raise ValueError("client mode needs at least one connect endpoint")
+    cfg = zenoh.Config()  # immediately overridden below: never used with its defaults
+    cfg.insert_json5("mode", json.dumps(mode))
+    cfg.insert_json5("scouting/multicast/enabled", json.dumps(bool(multicast_scouting)))
+    cfg.insert_json5("scouting/gossip/enabled", json.dumps(bool(gossip)))
+    cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    for key, value in (extra or {}).items():
+        cfg.insert_json5(key, json.dumps(value))
+    return cfg
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port free on ``host`` right now (bind to 0, read, close).  For tests."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def loopback_endpoint(port: int | None = None) -> str:
+    """``tcp/127.0.0.1:PORT`` (a free port when ``port`` is None)."""
+    return f"tcp/127.0.0.1:{free_tcp_port() if port is None else int(port)}"
+
+
+def loopback_pair(port: int | None = None) -> tuple[zenoh.Config, zenoh.Config, str]:
+    """Two peer configs on loopback: the first listens on ``tcp/127.0.0.1:PORT``, the second
+    connects to it; scouting and gossip off.  Returns ``(listener_cfg, connector_cfg, endpoint)``.
+    """
+    ep = loopback_endpoint(port)
+    return make_config(listen=[ep]), make_config(connect=[ep]), ep
