@@ -1,0 +1,476 @@
+"""Population optimizers with a scipy-like entry point: ICS, CS and PSO.
+
+``minimize(fun, bounds, method="ics" | "cs" | "pso", ...)`` minimises a vectorised objective
+``fun: (n, d) -> (n,)`` inside box ``bounds``.  Pure numpy, no I/O; every random number comes from
+one ``numpy.random.Generator`` so a seed gives a bit-identical result.
+
+Methods (Fan et al. 2021, Applied Sciences 11, 9741, sections 4.1-4.2):
+
+* ``"cs"`` standard cuckoo search (Yang & Deb 2009; paper Eqs 18-19), as in Yang's reference
+  code: Lévy step ``x + alpha * L * (x - x_best) * n`` with ``L`` drawn by Mantegna's algorithm and
+  ``n ~ N(0, 1)``, greedy replacement; then discovery: every component is discovered with
+  probability ``pa`` and moved by the biased random walk of Eq 19, greedy replacement.
+* ``"ics"`` improved cuckoo search (paper section 4.2.3, steps 1-5): the Lévy step of Eq 18 with
+  the adaptive step size ``alpha_c(t)`` of Eq 20, greedy selection; Pa discovery with Eq 19,
+  greedy selection; DE/rand/1 mutation (Eq 21, r1 != r2 != r3 != i) with binomial crossover
+  (Eq 22, j_rand), greedy selection.
+* ``"pso"`` global-best particle swarm (Kennedy & Eberhart; Shi & Eberhart inertia), c1 = c2 = 2,
+  inertia 0.9 -> 0.4 linearly, velocity clamped to ``vmax_frac * (high - low)``.
+
+Choices where the paper is ambiguous (also in ``docs/optimizers.md``):
+
+* Eq 18 is used literally for ICS, ``x + alpha_c * L (.) (x - x_best)`` (entrywise product, no
+  extra normal factor): a Lévy draw near -1 moves a nest onto the best one, so the step both
+  explores (heavy tail) and contracts.  CS keeps Yang's extra ``N(0, 1)`` factor
+  (``levy_normal=True``); either method accepts ``levy_normal`` to switch.
+* Eq 20: ``alpha_c = (alpha_max - alpha_min) / (1 + exp(3 gamma t/T - gamma)) + alpha_min`` with
+  ``t`` = 1..T the current iteration.  ``gamma > 0`` makes alpha_c decrease (from near alpha_max
+  to near alpha_min, half-way at t = T/3); larger gamma = sharper drop.  Negative gamma (an
+  increasing step) is rejected.
+* Eq 19 prints ``x_i + r (x_i - x_k)`` but names two random nests x_j, x_k; we use Yang's
+  ``x_i + r (x_j - x_k)`` with j, k two independent random permutations of the population and
+  ``r ~ U[0, 1)`` drawn per component; a component moves only when it is "discovered"
+  (probability ``pa`` per component; Yang's code moves with probability 1 - pa, we follow the
+  paper's wording).
+* Greedy selection after every step, so the best point is never lost and ``history`` is
+  non-increasing; a point seeded through ``x0`` survives unless something better is found.
+* Bounds: every trial position is clipped to the box (``numpy.clip``); PSO also clips positions
+  (velocities are clamped, not reflected).
+* Only points that differ from their parent are evaluated (the best nest's Lévy step is zero,
+  undiscovered nests do not move); ``nfev`` counts exactly the rows passed to ``fun``.
+* Non-finite objective values (NaN, inf) are treated as +inf (never selected).
+
+Improvements beyond the paper (opt-in, off by default, labelled ``ext_*``):
+
+* ``ext_best_step``: an extra Gaussian probe around the best nest each iteration with a
+  standard deviation equal to the population spread (``0`` = off, else the number of probes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+__all__ = ["minimize", "OptimizeResult", "METHODS", "DEFAULTS", "mutation_indices", "levy_mantegna",
+           "ics_step_size"]
+
+METHODS = ("ics", "cs", "pso")
+
+#: Default options of each method (see module docstring and docs/optimizers.md).
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "ics": {
+        "pa": 0.25,          # discovery probability (paper 4.4, [34])
+        "K": 0.55,           # DE scaling factor, Eq 21 (paper 6.1)
+        "pcr": 0.2,          # crossover probability, Eq 22 (paper 6.1)
+        "alpha_max": 1.0,    # Eq 20
+        "alpha_min": 1e-2,   # Eq 20
+        "gamma": 3.0,        # Eq 20 decreasing rate
+        "beta": 1.5,         # Lévy index (Mantegna)
+        "levy_normal": False,
+        "ext_best_step": 0,
+    },
+    "cs": {
+        "pa": 0.25,
+        "alpha": 0.01,       # fixed step-size factor, Eq 18 (Yang & Deb's code)
+        "beta": 1.5,
+        "levy_normal": True,
+    },
+    "pso": {
+        "c1": 2.0,
+        "c2": 2.0,
+        "w_start": 0.9,
+        "w_end": 0.4,
+        "vmax_frac": 0.2,    # |v_j| <= vmax_frac * (high_j - low_j)
+    },
+}
+
+
+@dataclass(frozen=True)
+class OptimizeResult:
+    """Result of :func:`minimize` (shape of ``scipy.optimize.OptimizeResult``, but frozen).
+
+    ``x`` best point (d,), ``fun`` its value, ``nfev`` points evaluated (rows passed to ``fun``),
+    ``nit`` iterations done, ``history`` best value after each iteration (nit,), ``method``,
+    ``success`` (a finite best value was found), ``message``.
+    """
+
+    x: np.ndarray
+    fun: float
+    nfev: int
+    nit: int
+    history: np.ndarray = field(repr=False)
+    method: str
+    success: bool
+    message: str
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def levy_mantegna(rng: np.random.Generator, beta: float, size: tuple[int, ...]) -> np.ndarray:
+    """Lévy-stable steps ``L ~ u / |v|^(1/beta)`` by Mantegna's algorithm (paper Eq 18, L(lambda)).
+
+    ``u ~ N(0, sigma_u^2)``, ``v ~ N(0, 1)`` with
+    ``sigma_u = [Gamma(1+beta) sin(pi beta/2) / (Gamma((1+beta)/2) beta 2^((beta-1)/2))]^(1/beta)``.
+    """
+    u = rng.standard_normal(size) * _mantegna_sigma(beta)
+    v = rng.standard_normal(size)
+    return u / np.abs(v) ** (1.0 / beta)
+
+
+def _mantegna_sigma(beta: float) -> float:
+    num = math.gamma(1.0 + beta) * math.sin(math.pi * beta / 2.0)
+    den = math.gamma((1.0 + beta) / 2.0) * beta * 2.0 ** ((beta - 1.0) / 2.0)
+    return (num / den) ** (1.0 / beta)
+
+
+def ics_step_size(t: np.ndarray | int, T: int, alpha_max: float, alpha_min: float,
+                  gamma: float) -> np.ndarray:
+    """Adaptive Lévy step-size factor, paper Eq 20:
+    ``alpha_c = (alpha_max - alpha_min) / (1 + exp(3 gamma t/T - gamma)) + alpha_min``."""
+    t = np.asarray(t, dtype=float)
+    return (alpha_max - alpha_min) / (1.0 + np.exp(3.0 * gamma * t / T - gamma)) + alpha_min
+
+
+def mutation_indices(rng: np.random.Generator, n: int, size: int | None = None) -> np.ndarray:
+    """Indices (r1, r2, r3) for the DE mutation of Eq 21: for each target i in 0..n-1, three
+    distinct indices, all different from i, uniformly over ordered triples.
+
+    Returns shape (n, 3), or (size, n, 3) when ``size`` is given (one set per iteration).
+    Needs n >= 4.
+    """
+    if n < 4:
+        raise ValueError(f"DE mutation needs a population of at least 4, got {n}")
+    m = 1 if size is None else int(size)
+    keys = rng.random((m, n, n))
+    diag = np.arange(n)
+    keys[:, diag, diag] = 2.0  # never pick i itself (keys are in [0, 1))
+    part = np.argpartition(keys, 3, axis=-1)[..., :3]
+    order = np.argsort(np.take_along_axis(keys, part, axis=-1), axis=-1)
+    out = np.take_along_axis(part, order, axis=-1)
+    return out[0] if size is None else out
+
+
+def _as_generator(rng: int | np.random.Generator | None) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or isinstance(rng, (int, np.integer)):
+        return np.random.default_rng(rng)
+    raise ValueError(f"rng must be None, an int seed or a numpy.random.Generator, got {type(rng).__name__}")
+
+
+def _check_bounds(bounds: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        b = np.asarray(bounds, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"bounds must be a sequence of (low, high) pairs: {exc}") from None
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+        raise ValueError(f"bounds must be a non-empty sequence of (low, high) pairs, got shape {b.shape}")
+    lo, hi = b[:, 0].copy(), b[:, 1].copy()
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError("bounds must be finite")
+    if np.any(hi <= lo):
+        bad = np.flatnonzero(hi <= lo).tolist()
+        raise ValueError(f"bounds need low < high in every dimension; violated in dimensions {bad}")
+    return lo, hi
+
+
+def _check_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
+    unknown = sorted(set(options) - set(DEFAULTS[method]))
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} for method {method!r}; "
+                         f"allowed: {sorted(DEFAULTS[method])}")
+    o = {**DEFAULTS[method], **options}
+
+    def num(name: str, lo: float, hi: float, lo_open: bool = False, hi_open: bool = False) -> None:
+        v = o[name]
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(float(v)):
+            raise ValueError(f"option {name!r} must be a finite number, got {v!r}")
+        v = float(v)
+        if (v < lo or (lo_open and v == lo)) or (v > hi or (hi_open and v == hi)):
+            lb = "(" if lo_open else "["
+            rb = ")" if hi_open else "]"
+            raise ValueError(f"option {name!r} must be in {lb}{lo}, {hi}{rb}, got {v!r}")
+        o[name] = v
+
+    if method in ("ics", "cs"):
+        num("pa", 0.0, 1.0)
+        num("beta", 0.0, 2.0, lo_open=True, hi_open=True)
+        o["levy_normal"] = bool(o["levy_normal"])
+    if method == "cs":
+        num("alpha", 0.0, math.inf, lo_open=True)
+    if method == "ics":
+        num("K", 0.0, 2.0, lo_open=True)
+        num("pcr", 0.0, 1.0)
+        num("alpha_max", 0.0, math.inf, lo_open=True)
+        num("alpha_min", 0.0, math.inf, lo_open=True)
+        num("gamma", 0.0, math.inf, lo_open=True)
+        if o["alpha_min"] > o["alpha_max"]:
+            raise ValueError(f"option 'alpha_min' ({o['alpha_min']}) must be <= 'alpha_max' ({o['alpha_max']})")
+        e = o["ext_best_step"]
+        if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 0:
+            raise ValueError(f"option 'ext_best_step' must be an int >= 0, got {e!r}")
+        o["ext_best_step"] = int(e)
+    if method == "pso":
+        num("c1", 0.0, math.inf)
+        num("c2", 0.0, math.inf)
+        num("w_start", 0.0, 2.0)
+        num("w_end", 0.0, 2.0)
+        num("vmax_frac", 0.0, math.inf, lo_open=True)
+    return o
+
+
+class _Evaluator:
+    """Calls the vectorised objective, checks the shape, maps NaN to +inf, counts nfev."""
+
+    __slots__ = ("fun", "nfev")
+
+    def __init__(self, fun: Callable[[np.ndarray], np.ndarray]):
+        self.fun = fun
+        self.nfev = 0
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        n = x.shape[0]
+        f = np.asarray(self.fun(x), dtype=float)
+        if f.shape != (n,):
+            f = f.reshape(-1) if f.size == n else f
+            if f.shape != (n,):
+                raise ValueError(f"fun must map an (n, d) array to shape (n,); got {f.shape} for n={n}")
+        self.nfev += n
+        # NaN -> +inf so that a NaN is never selected by greedy comparisons
+        return np.where(np.isnan(f), np.inf, f)
+
+
+def _greedy_changed(X: np.ndarray, f: np.ndarray, Xn: np.ndarray, ev: _Evaluator) -> None:
+    """Evaluate the rows of ``Xn`` that differ from ``X`` and keep the better ones in place
+    (greedy selection, paper 4.2.3 steps 2-4)."""
+    changed = np.flatnonzero((Xn != X).any(axis=1))
+    if changed.size == 0:
+        return
+    if changed.size == X.shape[0]:
+        fn = ev(Xn)
+        better = fn < f
+        X[better] = Xn[better]
+        f[better] = fn[better]
+        return
+    sub = Xn[changed]
+    fn = ev(sub)
+    better = fn < f[changed]
+    idx = changed[better]
+    X[idx] = sub[better]
+    f[idx] = fn[better]
+
+
+def _init_population(gen: np.random.Generator, lo: np.ndarray, hi: np.ndarray, n: int,
+                     x0: np.ndarray | None) -> np.ndarray:
+    d = lo.size
+    X = lo + (hi - lo) * gen.random((n, d))
+    if x0 is not None:
+        s = np.asarray(x0, dtype=float)
+        if s.ndim == 1:
+            s = s[None, :]
+        if s.ndim != 2 or s.shape[1] != d:
+            raise ValueError(f"x0 must have shape (m, {d}) (or ({d},)), got {np.shape(x0)}")
+        if s.shape[0] > n:
+            raise ValueError(f"x0 has {s.shape[0]} points, more than the population ({n})")
+        if not np.all(np.isfinite(s)):
+            raise ValueError("x0 must be finite")
+        X[: s.shape[0]] = np.clip(s, lo, hi)
+    return X
+
+
+# --------------------------------------------------------------------------- entry point
+
+
+def minimize(fun: Callable[[np.ndarray], np.ndarray], bounds: Sequence[Sequence[float]], *,
+             method: str = "ics", population: int = 30, iterations: int = 100,
+             rng: int | np.random.Generator | None = None,
+             callback: Callable[[np.ndarray, float, int], bool | None] | None = None,
+             x0: np.ndarray | None = None, **options: Any) -> OptimizeResult:
+    """Minimise ``fun`` over the box ``bounds`` with ICS (default), CS or PSO.
+
+    Parameters
+    ----------
+    fun : callable ``(n, d) float array -> (n,)``; called once per population evaluation.
+    bounds : sequence of ``(low, high)`` pairs, one per dimension, ``low < high``, finite.
+    method : ``"ics"`` (paper 4.2), ``"cs"`` (paper 4.1, Yang & Deb) or ``"pso"``.
+    population : number of nests / particles N (ICS needs >= 4, CS >= 2, PSO >= 1).
+    iterations : number of iterations T (also the horizon of Eq 20 and of PSO's inertia).
+    rng : int seed or ``numpy.random.Generator`` (None: fresh ``default_rng()``).
+    callback : ``callback(xk, fk, nit)`` after every iteration with the best point so far;
+        returning True stops early.
+    x0 : optional ``(m, d)`` points (m <= N) put into the initial population (clipped to bounds).
+    **options : per method, see ``DEFAULTS``:
+        ICS ``pa, K, pcr, alpha_max, alpha_min, gamma, beta, levy_normal, ext_best_step``;
+        CS ``pa, alpha, beta, levy_normal``; PSO ``c1, c2, w_start, w_end, vmax_frac``.
+
+    Returns
+    -------
+    OptimizeResult
+    """
+    if not isinstance(method, str) or method.lower() not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    method = method.lower()
+    if not callable(fun):
+        raise ValueError("fun must be callable")
+    lo, hi = _check_bounds(bounds)
+    min_pop = {"ics": 4, "cs": 2, "pso": 1}[method]
+    if isinstance(population, bool) or not isinstance(population, (int, np.integer)) or population < min_pop:
+        raise ValueError(f"population must be an int >= {min_pop} for method {method!r}, got {population!r}")
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
+        raise ValueError(f"iterations must be an int >= 0, got {iterations!r}")
+    if callback is not None and not callable(callback):
+        raise ValueError("callback must be callable or None")
+    opts = _check_options(method, options)
+    gen = _as_generator(rng)
+    n, T = int(population), int(iterations)
+
+    X = _init_population(gen, lo, hi, n, x0)
+    ev = _Evaluator(fun)
+    if method == "pso":
+        return _run_pso(ev, X, lo, hi, T, gen, callback, opts)
+    return _run_cuckoo(method, ev, X, lo, hi, T, gen, callback, opts)
+
+
+def _finish(method: str, ev: _Evaluator, x: np.ndarray, fx: float, hist: list[float],
+            stopped: bool) -> OptimizeResult:
+    success = bool(np.isfinite(fx))
+    if not success:
+        msg = "no finite objective value found"
+    elif stopped:
+        msg = "stopped by callback"
+    else:
+        msg = "maximum number of iterations reached"
+    return OptimizeResult(x=np.array(x, dtype=float), fun=float(fx), nfev=int(ev.nfev), nit=len(hist),
+                          history=np.asarray(hist, dtype=float), method=method, success=success,
+                          message=msg)
+
+
+_BLOCK_FLOATS = 1 << 17  # pre-draw random numbers in blocks of about this many floats
+
+
+def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: np.ndarray, T: int,
+                gen: np.random.Generator, callback, o: dict[str, Any]) -> OptimizeResult:
+    """CS (Eqs 18-19) and ICS (Eqs 18-22, section 4.2.3) main loop."""
+    n, d = X.shape
+    f = ev(X)
+    ics = method == "ics"
+    pa, beta, levy_normal = o["pa"], o["beta"], o["levy_normal"]
+    sigma_u = _mantegna_sigma(beta)
+    inv_beta = 1.0 / beta
+    if ics:
+        alphas = ics_step_size(np.arange(1, T + 1), T, o["alpha_max"], o["alpha_min"], o["gamma"])
+        K, pcr, n_best = o["K"], o["pcr"], o["ext_best_step"]
+    else:
+        alphas = np.full(T, o["alpha"])
+        n_best = 0
+    # floats drawn per iteration: levy u,v (+normal), discovery mask and r, perms, DE (keys n*n,
+    # crossover mask, j_rand)
+    per_it = n * d * (4 + levy_normal) + 2 * n + (n * n + n * d + n if ics else 0) + n_best * d
+    block = max(1, min(T, _BLOCK_FLOATS // max(per_it, 1)))
+    ar = np.arange(n)
+    hist: list[float] = []
+    stopped = False
+    ib = int(np.argmin(f))
+    t0 = 0
+    while t0 < T and not stopped:
+        B = min(block, T - t0)
+        # ---- pre-draw this block's random numbers (fixed order -> reproducible)
+        L = gen.standard_normal((B, n, d)) * sigma_u
+        L /= np.abs(gen.standard_normal((B, n, d))) ** inv_beta        # Mantegna, Eq 18
+        if levy_normal:
+            L *= gen.standard_normal((B, n, d))
+        L *= alphas[t0:t0 + B, None, None]
+        disc_u = gen.random((B, n, d))
+        walk_r = gen.random((B, n, d))
+        walk_r[disc_u >= pa] = 0.0                                    # undiscovered: no move
+        perm_j = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
+        perm_k = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
+        if ics:
+            R = mutation_indices(gen, n, size=B)                        # Eq 21 indices
+            cross = gen.random((B, n, d)) < pcr                         # Eq 22
+            jr = gen.integers(0, d, size=(B, n))
+            cross[np.arange(B)[:, None], ar[None, :], jr] = True        # j = j_rand
+            probe = gen.standard_normal((B, n_best, d)) if n_best else None
+        for b in range(B):
+            # Step 2: Lévy flight, Eq 18 (alpha_c from Eq 20 folded into L), greedy selection
+            Xn = X + L[b] * (X - X[ib])
+            np.clip(Xn, lo, hi, out=Xn)
+            _greedy_changed(X, f, Xn, ev)
+            # Step 3: discovery with probability pa, biased random walk Eq 19, greedy selection
+            Xn = X + walk_r[b] * (X[perm_j[b]] - X[perm_k[b]])
+            np.clip(Xn, lo, hi, out=Xn)
+            _greedy_changed(X, f, Xn, ev)
+            if ics:
+                # Step 4: DE/rand/1 mutation Eq 21 + binomial crossover Eq 22, greedy selection
+                r = R[b]
+                Y = X[r[:, 0]] + K * (X[r[:, 1]] - X[r[:, 2]])
+                Xn = np.where(cross[b], Y, X)
+                np.clip(Xn, lo, hi, out=Xn)
+                _greedy_changed(X, f, Xn, ev)
+                if n_best:
+                    # ext_best_step (NOT in the paper): Gaussian probes around the best nest
+                    ib = int(np.argmin(f))
+                    spread = X.std(axis=0)
+                    P = X[ib] + probe[b] * spread
+                    np.clip(P, lo, hi, out=P)
+                    fp = ev(P)
+                    k = int(np.argmin(fp))
+                    if fp[k] < f[ib]:
+                        X[ib] = P[k]
+                        f[ib] = fp[k]
+            # Step 5: best nest, termination check
+            ib = int(np.argmin(f))
+            fb = f[ib]
+            hist.append(float(fb))
+            if callback is not None and callback(X[ib].copy(), float(fb), len(hist)):
+                stopped = True
+                break
+        t0 += B
+    return _finish(method, ev, X[ib], f[ib], hist, stopped)
+
+
+def _run_pso(ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: np.ndarray, T: int,
+             gen: np.random.Generator, callback, o: dict[str, Any]) -> OptimizeResult:
+    """Global-best PSO: ``v = w v + c1 r1 (p - x) + c2 r2 (g - x)``, ``|v| <= vmax``,
+    ``x = clip(x + v)``; w falls linearly from w_start to w_end over T iterations (paper 6.1, [43])."""
+    n, d = X.shape
+    c1, c2 = o["c1"], o["c2"]
+    vmax = o["vmax_frac"] * (hi - lo)
+    V = gen.uniform(-1.0, 1.0, (n, d)) * vmax
+    f = ev(X)
+    P = X.copy()
+    fP = f.copy()
+    ig = int(np.argmin(fP))
+    ws = o["w_start"] - (o["w_start"] - o["w_end"]) * (np.arange(T) / max(T - 1, 1))
+    block = max(1, min(T, _BLOCK_FLOATS // max(2 * n * d, 1)))
+    hist: list[float] = []
+    stopped = False
+    t0 = 0
+    while t0 < T and not stopped:
+        B = min(block, T - t0)
+        R1 = gen.random((B, n, d)) * c1
+        R2 = gen.random((B, n, d)) * c2
+        for b in range(B):
+            V *= ws[t0 + b]
+            V += R1[b] * (P - X)
+            V += R2[b] * (P[ig] - X)
+            np.clip(V, -vmax, vmax, out=V)
+            X += V
+            np.clip(X, lo, hi, out=X)
+            f = ev(X)
+            better = f < fP
+            P[better] = X[better]
+            fP[better] = f[better]
+            ig = int(np.argmin(fP))
+            fb = fP[ig]
+            hist.append(float(fb))
+            if callback is not None and callback(P[ig].copy(), float(fb), len(hist)):
+                stopped = True
+                break
+        t0 += B
+    return _finish("pso", ev, P[ig], fP[ig], hist, stopped)
