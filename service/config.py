@@ -1,0 +1,392 @@
+"""Service configuration: one pydantic-settings root model, a TOML file and environment overrides.
+
+Sources, highest priority first:
+
+1. keyword arguments to :func:`load_config` / ``ColavConfig(...)`` (tests),
+2. environment variables ``USV_COLAV__SECTION__KEY`` (nested delimiter ``__``; values may be JSON,
+   e.g. ``USV_COLAV__GUIDANCE__ENGAGE_MODES='["AUTO","RTL"]'``),
+3. the TOML file (``config/usv-colav.toml`` is the shipped, commented example),
+4. the defaults embedded here, so the service runs with no file at all.
+
+Degrees appear only at this edge (``*_deg`` fields); :meth:`DecisionConfig.to_settings` converts
+them to the radians of :class:`service.decision.types.DecisionSettings`.
+
+An invalid configuration raises :class:`ConfigError` whose message names every bad field
+(``decision.safety_radius_m: Input should be greater than 0``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
+from pydantic_settings import TomlConfigSettingsSource
+
+from service.decision.types import DecisionSettings
+
+ENV_PREFIX = "USV_COLAV__"
+ENV_CONFIG_FILE = "USV_COLAV_CONFIG"   # path of the TOML file when --config is not given
+
+# ArduPilot Rover custom_mode numbers (ArduPilot Rover/mode.h, enum class Mode::Number).
+ROVER_MODES: dict[str, int] = {
+    "MANUAL": 0, "ACRO": 1, "STEERING": 3, "HOLD": 4, "LOITER": 5, "FOLLOW": 6, "SIMPLE": 7,
+    "DOCK": 8, "CIRCLE": 9, "AUTO": 10, "RTL": 11, "SMART_RTL": 12, "GUIDED": 15,
+    "INITIALISING": 16,
+}
+ROVER_MODE_NAMES: dict[int, str] = {v: k for k, v in ROVER_MODES.items()}
+
+
+DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
+    "GLOBAL_POSITION_INT": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0, "SYSTEM_TIME": 2.0,
+    "HEARTBEAT": 1.0, "AIS_VESSEL": 1.0, "HOME_POSITION": 0.2,
+}
+
+
+class ConfigError(ValueError):
+    """The configuration is invalid; the message names the field(s)."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+class VesselConfig(_Section):
+    name: str = Field("usv1", description="vessel name, used in Zenoh keys")
+    mmsi: int | None = Field(None, ge=0, le=999_999_999, description="own MMSI: AIS reports of it are ignored")
+    length_m: float = Field(8.0, gt=0)
+    beam_m: float = Field(3.0, gt=0)
+    origin_lat_deg: float | None = Field(None, gt=-90, lt=90, description="local NED origin; default: home / first fix")
+    origin_lon_deg: float | None = Field(None, ge=-180, le=180)
+
+    @field_validator("name")
+    @classmethod
+    def _name_is_key_safe(cls, v: str) -> str:
+        if not re.fullmatch(r"[A-Za-z0-9_\-]+", v):
+            raise ValueError("must be letters, digits, '_' or '-' (it is a Zenoh key segment)")
+        return v
+
+    @model_validator(mode="after")
+    def _origin_pair(self) -> "VesselConfig":
+        if (self.origin_lat_deg is None) != (self.origin_lon_deg is None):
+            raise ValueError("origin_lat_deg and origin_lon_deg must be given together")
+        return self
+
+
+class MavlinkConfig(_Section):
+    url: str = Field("tcp:127.0.0.1:5760", description="pymavlink-style connection string")
+    system_id: int = Field(1, ge=1, le=255, description="our sysid (same as the autopilot's on a companion)")
+    component_id: int = Field(191, ge=0, le=255, description="191 = MAV_COMP_ID_ONBOARD_COMPUTER")
+    target_system: int = Field(0, ge=0, le=255, description="0 = learn from the autopilot's heartbeat")
+    target_component: int = Field(0, ge=0, le=255, description="0 = learn from the autopilot's heartbeat")
+    heartbeat_period_s: float = Field(1.0, gt=0)
+    heartbeat_timeout_s: float = Field(3.0, gt=0, description="autopilot lost after this (wall time)")
+    reopen_after_s: float = Field(15.0, gt=0, description="reopen the link after this long without a heartbeat")
+    command_timeout_s: float = Field(1.0, gt=0, description="wait for COMMAND_ACK (wall time)")
+    command_retries: int = Field(3, ge=0)
+    setpoint_rate_hz: float = Field(4.0, ge=2.0, le=50.0, description="velocity setpoints while avoiding")
+    stream_rates_hz: dict[str, float] = Field(
+        default_factory=lambda: dict(DEFAULT_STREAM_RATES_HZ),
+        description="MAV_CMD_SET_MESSAGE_INTERVAL requests sent on every (re)connect; merged over "
+                    "the defaults; 0 = do not request")
+    request_wp_speed: bool = Field(True, description="read WP_SPEED (guided speed clamp)")
+
+    @field_validator("url")
+    @classmethod
+    def _url_parses(cls, v: str) -> str:
+        from protocols.mavlink.endpoints import parse_url
+
+        parse_url(v)  # ValueError names the problem
+        return v
+
+    @field_validator("stream_rates_hz", mode="before")
+    @classmethod
+    def _merge_defaults(cls, v: Any) -> Any:
+        if isinstance(v, dict):
+            merged = dict(DEFAULT_STREAM_RATES_HZ)
+            merged.update({str(k).upper(): r for k, r in v.items()})
+            return merged
+        return v
+
+    @field_validator("stream_rates_hz")
+    @classmethod
+    def _known_messages(cls, v: dict[str, float]) -> dict[str, float]:
+        from protocols.mavlink import mav
+
+        for name, rate in v.items():
+            if not hasattr(mav, f"MAVLINK_MSG_ID_{name.upper()}"):
+                raise ValueError(f"unknown MAVLink message {name!r}")
+            if not (rate >= 0 and math.isfinite(rate)):
+                raise ValueError(f"rate of {name} must be >= 0 Hz (0 = leave as is)")
+        return {k.upper(): float(r) for k, r in v.items()}
+
+
+class AisConfig(_Section):
+    nmea_udp: str | None = Field("127.0.0.1:10110", description="HOST:PORT to listen for !AIVDM; empty = off")
+    mavlink_ais: bool = Field(True, description="use the autopilot's AIS_VESSEL messages")
+
+    @field_validator("nmea_udp")
+    @classmethod
+    def _host_port(cls, v: str | None) -> str | None:
+        if v is None or v.strip() == "":
+            return None
+        host, sep, port = v.rpartition(":")
+        if not sep or not host or not port.isdigit() or not (0 <= int(port) <= 65535):
+            raise ValueError("must be HOST:PORT, e.g. 127.0.0.1:10110")
+        return v
+
+    @property
+    def nmea_host_port(self) -> tuple[str, int] | None:
+        if not self.nmea_udp:
+            return None
+        host, _, port = self.nmea_udp.rpartition(":")
+        return host.strip("[]"), int(port)
+
+
+class ZenohConfig(_Section):
+    enabled: bool = True
+    mode: Literal["peer", "client"] = "peer"
+    connect: list[str] = Field(default_factory=list, description="endpoints, e.g. tcp/127.0.0.1:7447")
+    listen: list[str] = Field(default_factory=list)
+    multicast_scouting: bool = Field(False, description="off by default: explicit endpoints only")
+    gossip_scouting: bool = False
+    prefix: str = Field("usv/{vessel}/colav", description="key prefix; {vessel} = vessel.name")
+    tracks_in: str = Field("{prefix}/tracks_in", description="external tracks subscription key")
+    tracks_rate_hz: float = Field(1.0, gt=0)
+    status_rate_hz: float = Field(1.0, gt=0)
+    queue_size: int = Field(256, ge=1, description="publisher queue; oldest dropped when full")
+
+    @field_validator("connect", "listen")
+    @classmethod
+    def _endpoints(cls, v: list[str]) -> list[str]:
+        for e in v:
+            if not re.fullmatch(r"(tcp|udp|tls|quic|unixsock-stream)/.+", e):
+                raise ValueError(f"bad Zenoh endpoint {e!r} (e.g. tcp/127.0.0.1:7447)")
+        return v
+
+    def key(self, vessel: str, leaf: str) -> str:
+        return f"{self.prefix.format(vessel=vessel)}/{leaf}"
+
+    def tracks_in_key(self, vessel: str) -> str:
+        return self.tracks_in.format(prefix=self.prefix.format(vessel=vessel), vessel=vessel)
+
+
+class DecisionConfig(_Section):
+    """Maps onto :class:`DecisionSettings` (paper §4.4, §6.1 defaults); degrees at this edge."""
+
+    rate_hz: float = Field(5.0, gt=0, le=50, description="decision cycle, in autopilot time")
+    profile: Literal["colregs", "paper"] = "colregs"
+    constraint_model: Literal["exact", "linearised"] = "exact"
+    safety_radius_m: float = Field(50.0, gt=0)
+    dcpa_threshold_m: float = Field(100.0, gt=0)
+    tcpa_threshold_s: float = Field(300.0, gt=0)
+    horizon_s: float = Field(300.0, gt=0)
+    in_extremis_dcpa_m: float = Field(60.0, ge=0)
+    in_extremis_tcpa_s: float = Field(60.0, ge=0)
+    k1: float = Field(1.0, ge=0, description="Eq 23 weight on |delta speed|")
+    k2: float = Field(2.0, ge=0, description="Eq 23 weight on |delta course|")
+    max_course_change_deg: float = Field(90.0, gt=0, le=180)
+    min_speed_mps: float = Field(0.0, ge=0)
+    max_speed_mps: float = Field(10.0, gt=0)
+    rule8_min_course_change_deg: float = Field(0.0, ge=0, le=90)
+    rule8_min_speed_change_frac: float = Field(0.0, ge=0, le=1)
+    method: str = "ics"
+    population: int = Field(30, ge=2)
+    iterations: int = Field(100, ge=1)
+    seed: int | None = 0
+
+    @model_validator(mode="after")
+    def _speeds(self) -> "DecisionConfig":
+        if self.min_speed_mps >= self.max_speed_mps:
+            raise ValueError("min_speed_mps must be below max_speed_mps")
+        return self
+
+    def to_settings(self) -> DecisionSettings:
+        return DecisionSettings(
+            profile=self.profile, constraint_model=self.constraint_model,
+            safety_radius_m=self.safety_radius_m, dcpa_threshold_m=self.dcpa_threshold_m,
+            tcpa_threshold_s=self.tcpa_threshold_s, horizon_s=self.horizon_s,
+            in_extremis_dcpa_m=self.in_extremis_dcpa_m, in_extremis_tcpa_s=self.in_extremis_tcpa_s,
+            k1=self.k1, k2=self.k2, max_course_change_rad=math.radians(self.max_course_change_deg),
+            min_speed_mps=self.min_speed_mps, max_speed_mps=self.max_speed_mps,
+            rule8_min_course_change_rad=math.radians(self.rule8_min_course_change_deg),
+            rule8_min_speed_change_frac=self.rule8_min_speed_change_frac,
+            method=self.method, population=self.population, iterations=self.iterations, seed=self.seed,
+        )
+
+
+class GuidanceConfig(_Section):
+    engage_modes: list[str] = Field(default_factory=lambda: ["AUTO"],
+                                    description="autopilot modes the service may take over from")
+    require_armed: bool = True
+    engage_cycles: int = Field(1, ge=1, description="consecutive threat cycles before the first takeover")
+    reengage_cycles: int = Field(2, ge=1, description="... and after a resume (re-engagement needs a real threat)")
+    clear_cycles: int = Field(10, ge=1, description="consecutive clear cycles before resuming")
+    clear_time_s: float = Field(5.0, ge=0, description="... and at least this long clear (autopilot time)")
+    mode_timeout_s: float = Field(1.5, gt=0, description="wait for ACK + heartbeat of a mode change (wall)")
+    mode_retries: int = Field(3, ge=0)
+    engage_backoff_s: float = Field(5.0, ge=0, description="after a refused takeover, wait this long")
+    shutdown_timeout_s: float = Field(5.0, gt=0, description="bounded hand-back on SIGINT/SIGTERM (wall)")
+
+    @field_validator("engage_modes")
+    @classmethod
+    def _modes(cls, v: list[str]) -> list[str]:
+        out = []
+        for name in v:
+            n = name.upper()
+            if n not in ROVER_MODES:
+                raise ValueError(f"unknown Rover mode {name!r} (one of {', '.join(ROVER_MODES)})")
+            if n == "GUIDED":
+                raise ValueError("GUIDED cannot be an engage mode (it is the mode the service flies in)")
+            out.append(n)
+        if not out:
+            raise ValueError("at least one engage mode is needed")
+        return out
+
+    @property
+    def engage_mode_numbers(self) -> frozenset[int]:
+        return frozenset(ROVER_MODES[m] for m in self.engage_modes)
+
+
+class TracksConfig(_Section):
+    max_age_s: float = Field(60.0, gt=0, description="drop a track not updated for this long")
+    max_range_m: float = Field(5000.0, gt=0, description="ignore targets further than this")
+    min_speed_mps: float = Field(0.0, ge=0)
+
+
+class RecordsConfig(_Section):
+    dir: str | None = Field("runs/latest", description="run directory for logs; empty = no records")
+    decisions_file: str = "decisions.jsonl"
+    log_format: Literal["kv", "json"] = "kv"
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+
+    @field_validator("dir")
+    @classmethod
+    def _empty_is_none(cls, v: str | None) -> str | None:
+        return None if v is None or v.strip() == "" else v
+
+
+class ColavConfig(BaseSettings):
+    """Root of the configuration (see ``config/usv-colav.toml``)."""
+
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX, env_nested_delimiter="__", extra="forbid", validate_default=True,
+        case_sensitive=False,
+    )
+
+    vessel: VesselConfig = Field(default_factory=VesselConfig)
+    mavlink: MavlinkConfig = Field(default_factory=MavlinkConfig)
+    ais: AisConfig = Field(default_factory=AisConfig)
+    zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
+    decision: DecisionConfig = Field(default_factory=DecisionConfig)
+    guidance: GuidanceConfig = Field(default_factory=GuidanceConfig)
+    tracks: TracksConfig = Field(default_factory=TracksConfig)
+    records: RecordsConfig = Field(default_factory=RecordsConfig)
+
+    @classmethod
+    def settings_customise_sources(cls, settings_cls, init_settings, env_settings, dotenv_settings,
+                                   file_secret_settings) -> tuple[PydanticBaseSettingsSource, ...]:
+        sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
+        path = _CURRENT_TOML.get("path")
+        if path is not None:
+            sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
+        return tuple(sources)
+
+    # -- views ----------------------------------------------------------------------------------
+    def key(self, leaf: str) -> str:
+        return self.zenoh.key(self.vessel.name, leaf)
+
+    def to_toml_dict(self) -> dict:
+        return self.model_dump(mode="json")
+
+
+_CURRENT_TOML: dict[str, Path | None] = {"path": None}
+
+
+def _format_error(exc: ValidationError, source: str) -> str:
+    lines = [f"invalid configuration ({source}):"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err.get("loc", ())) or "(root)"
+        msg = err.get("msg", "invalid")
+        if "input" in err and err.get("type") not in ("missing",):
+            inp = err["input"]
+            if not isinstance(inp, dict):
+                msg = f"{msg} (got {inp!r})"
+        lines.append(f"  {loc}: {msg}")
+    return "\n".join(lines)
+
+
+def load_config(path: str | os.PathLike | None = None, **overrides: Any) -> ColavConfig:
+    """Load the config from ``path`` (TOML; default ``$USV_COLAV_CONFIG``, else defaults only),
+    apply ``USV_COLAV__*`` environment overrides, validate.  Raises :class:`ConfigError`."""
+    if path is None:
+        env_path = os.environ.get(ENV_CONFIG_FILE)
+        path = env_path if env_path else None
+    p: Path | None = None
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"config file not found: {p}")
+        try:
+            import tomllib
+
+            with p.open("rb") as fh:
+                tomllib.load(fh)
+        except Exception as exc:  # syntax errors get a clear message with the position
+            raise ConfigError(f"config file {p} is not valid TOML: {exc}") from None
+    source = f"file {p}" if p else "defaults"
+    _CURRENT_TOML["path"] = p
+    try:
+        return ColavConfig(**overrides)
+    except ValidationError as exc:
+        raise ConfigError(_format_error(exc, source + " + environment")) from None
+    except ValueError as exc:  # e.g. an env value that is not valid JSON
+        raise ConfigError(f"invalid configuration ({source} + environment): {exc}") from None
+    finally:
+        _CURRENT_TOML["path"] = None
+
+
+def dump_toml(cfg: ColavConfig) -> str:
+    """The effective configuration as TOML text (for ``usv-colav check-config``)."""
+    data = cfg.model_dump(mode="json")
+    out: list[str] = []
+    for section, values in data.items():
+        scalars = {k: v for k, v in values.items() if not isinstance(v, dict)}
+        tables = {k: v for k, v in values.items() if isinstance(v, dict)}
+        out.append(f"[{section}]")
+        for k, v in scalars.items():
+            if v is None:
+                out.append(f"# {k} = (unset)")
+            else:
+                out.append(f"{k} = {_toml_value(v)}")
+        for k, v in tables.items():
+            out.append(f"\n[{section}.{k}]")
+            for kk, vv in v.items():
+                out.append(f"{kk} = {_toml_value(vv)}")
+        out.append("")
+    return "\n".join(out)
+
+
+def _toml_value(v: Any) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return json.dumps(v)
+
+
+__all__ = [
+    "ColavConfig", "ConfigError", "load_config", "dump_toml", "ROVER_MODES", "ROVER_MODE_NAMES",
+    "VesselConfig", "MavlinkConfig", "AisConfig", "ZenohConfig", "DecisionConfig", "GuidanceConfig",
+    "TracksConfig", "RecordsConfig",
+]

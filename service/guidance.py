@@ -1,0 +1,591 @@
+"""Guidance: a pure state machine (events in, commands out, injected time), in the style of h11.
+
+It decides *when* the service takes the helm and gives it back; *what* to steer comes from
+``decide()`` (the decision core).  States::
+
+    STANDBY --(armed, mode in engage modes)--> TRANSIT
+    TRANSIT --(threat: Action.AVOID/EMERGENCY for N cycles)--> ENGAGING   [SetMode GUIDED]
+    ENGAGING --(COMMAND_ACK accepted + heartbeat GUIDED)--> AVOID         [stream setpoints]
+    AVOID --(every threat past CPA and opening, clear N cycles and T s)--> RESUMING [SetMode prior]
+    RESUMING --(ACK + heartbeat in the prior mode)--> TRANSIT
+    any active state --(operator takes another mode / disarms)--> OVERRIDE (latched)
+    OVERRIDE / STANDBY --(armed, mode back in an engage mode)--> TRANSIT
+
+* TRANSIT: the autopilot flies its mission; the service watches (paper Fig 6: the avoidance layer
+  above the tracking controller).  Action.STAND_ON (COLREGS Rule 17(a)(i): keep course and speed)
+  never takes over; the status says so.
+* AVOID: GUIDED; velocity setpoints at ``setpoint_period_s`` (>= 2 Hz) from the latest decision, and
+  each new decision (re-planned every cycle from the actual state, paper §5.1 / Fig 7) is sent at once.
+  Action.EMERGENCY (no feasible manoeuvre) still commands the least-bad one.
+* Resume hysteresis: only when the decision is KEEP, no assessment is at risk, and every target that
+  was a threat during this avoidance is past its CPA and opening (TCPA < 0; COLREGS Rule 8(d): the
+  action is kept "until the other vessel is finally past and clear"), for ``clear_cycles`` consecutive
+  cycles *and* ``clear_time_s`` seconds.  After a resume, re-engagement needs ``reengage_cycles``
+  consecutive threat cycles (a real threat, not one noisy cycle).
+* Mode changes are confirmed by COMMAND_ACK (accepted) *and* the heartbeat's custom_mode; a denied
+  ACK or a timeout (wall time) retries, up to ``mode_retries``.  If the heartbeat shows the mode but
+  the ACK was lost, the timeout accepts the heartbeat.
+* The operator wins: any mode the service did not set (MANUAL, HOLD, ...) or a disarm while engaging,
+  avoiding or resuming stands the service down at once (no further commands) and latches OVERRIDE
+  until the mode returns to an engage mode.
+* Every state change emits a STATUSTEXT (e.g. ``COLAV: give-way head-on MMSI 123, alter to 035°``).
+
+Times: ``t_s`` is continuous autopilot time (service.clock) for cadence and hysteresis; ``wall_s``
+is wall time for command timeouts.  Nothing here reads a clock or does I/O.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Union
+
+from service.decision.types import Action, Decision, Encounter, Role, TargetAssessment
+
+# MAVLink constants (common.xml), repeated here so the state machine needs no pymavlink import.
+MAV_CMD_DO_SET_MODE = 176
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+MAV_RESULT_DENIED = 2
+MAV_RESULT_UNSUPPORTED = 3
+MAV_RESULT_FAILED = 4
+MAV_RESULT_IN_PROGRESS = 5
+SEVERITY_CRITICAL = 2
+SEVERITY_WARNING = 4
+SEVERITY_NOTICE = 5
+SEVERITY_INFO = 6
+
+ROVER_GUIDED = 15
+_DEFAULT_MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW",
+                       7: "SIMPLE", 8: "DOCK", 9: "CIRCLE", 10: "AUTO", 11: "RTL", 12: "SMART_RTL",
+                       15: "GUIDED", 16: "INITIALISING"}
+
+
+class State(str, enum.Enum):
+    STANDBY = "standby"      # not eligible: no heartbeat yet, disarmed, or not in an engage mode
+    TRANSIT = "transit"      # autopilot flies its mission; watching
+    ENGAGING = "engaging"    # GUIDED requested, awaiting confirmation
+    AVOID = "avoid"          # GUIDED confirmed; streaming velocity setpoints
+    RESUMING = "resuming"    # prior mode requested, awaiting confirmation
+    OVERRIDE = "override"    # operator took control; latched until an engage mode returns
+
+
+ACTIVE_STATES = frozenset({State.ENGAGING, State.AVOID, State.RESUMING})
+
+
+# -- events -------------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Heartbeat:
+    t_s: float
+    wall_s: float
+    custom_mode: int
+    armed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class DecisionMade:
+    t_s: float
+    wall_s: float
+    decision: Decision
+
+
+@dataclass(frozen=True, slots=True)
+class CommandAck:
+    t_s: float
+    wall_s: float
+    command: int
+    result: int
+
+
+@dataclass(frozen=True, slots=True)
+class Tick:
+    t_s: float
+    wall_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ShutdownRequested:
+    t_s: float
+    wall_s: float
+
+
+Event = Union[Heartbeat, DecisionMade, CommandAck, Tick, ShutdownRequested]
+
+
+# -- commands -----------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class SetMode:
+    custom_mode: int
+    name: str
+    attempt: int            # 1 = first try
+
+
+@dataclass(frozen=True, slots=True)
+class VelocitySetpoint:
+    course_rad: float       # compass
+    speed_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class StatusText:
+    text: str
+    severity: int = SEVERITY_INFO
+
+
+Command = Union[SetMode, VelocitySetpoint, StatusText]
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceSettings:
+    engage_modes: frozenset[int] = frozenset({10})   # AUTO
+    guided_mode: int = ROVER_GUIDED
+    require_armed: bool = True
+    engage_cycles: int = 1
+    reengage_cycles: int = 2
+    clear_cycles: int = 10
+    clear_time_s: float = 5.0
+    mode_timeout_s: float = 1.5
+    mode_retries: int = 3
+    engage_backoff_s: float = 5.0
+    setpoint_period_s: float = 0.25
+    mode_names: dict = field(default_factory=lambda: dict(_DEFAULT_MODE_NAMES))
+
+    def __post_init__(self) -> None:
+        if self.setpoint_period_s > 0.5:
+            raise ValueError("setpoint_period_s must be <= 0.5 (>= 2 Hz while avoiding)")
+        if self.guided_mode in self.engage_modes:
+            raise ValueError("the guided mode cannot be an engage mode")
+
+    def name(self, mode: int | None) -> str:
+        if mode is None:
+            return "?"
+        return self.mode_names.get(mode, f"MODE{mode}")
+
+
+@dataclass
+class GuidanceStats:
+    transitions: int = 0
+    engagements: int = 0
+    resumes: int = 0
+    overrides: int = 0
+    mode_requests: int = 0
+    mode_retries: int = 0
+    mode_failures: int = 0
+    acks_missing: int = 0       # confirmed by heartbeat after the ACK never came
+    setpoints: int = 0
+    decisions: int = 0
+    stand_on_cycles: int = 0
+    emergency_cycles: int = 0
+
+
+@dataclass
+class _Pending:
+    mode: int
+    attempt: int
+    sent_wall_s: float
+    acked: bool = False
+
+
+class Guidance:
+    """The guidance state machine.  Feed events with :meth:`handle`; it returns commands."""
+
+    def __init__(self, settings: GuidanceSettings | None = None) -> None:
+        self.s = settings or GuidanceSettings()
+        self.state = State.STANDBY
+        self.stats = GuidanceStats()
+        self.mode: int | None = None          # autopilot's custom_mode from the last heartbeat
+        self.armed = False
+        self.prior_mode: int | None = None    # the mode to hand back to
+        self.reason = "no heartbeat yet"
+        self.shutting_down = False
+        self.setpoint: VelocitySetpoint | None = None
+        self._pending: _Pending | None = None
+        self._threat_streak = 0
+        self._clear_streak = 0
+        self._clear_since_s: float | None = None
+        self._episode_threats: set[str] = set()
+        self._resumed_before = False
+        self._blocked_until_s = -math.inf
+        self._last_setpoint_s: float | None = None
+        self._stand_on_ids: frozenset[str] = frozenset()
+        self._primary: tuple | None = None
+        self.last_decision: Decision | None = None
+        self.last_change_s: float | None = None
+
+    # -- public views ---------------------------------------------------------------------------
+    @property
+    def commanding(self) -> bool:
+        """True while the service holds the helm (velocity setpoints are being streamed)."""
+        return self.state is State.AVOID
+
+    @property
+    def handback_done(self) -> bool:
+        """After a shutdown request: nothing of ours is left to undo."""
+        return self.shutting_down and self.state not in ACTIVE_STATES
+
+    def status(self) -> dict:
+        d = self.last_decision
+        return {
+            "state": self.state.value, "reason": self.reason, "mode": self.s.name(self.mode),
+            "armed": self.armed, "prior_mode": self.s.name(self.prior_mode) if self.prior_mode is not None else None,
+            "stand_on": sorted(self._stand_on_ids),
+            "setpoint_course_deg": None if self.setpoint is None else round(math.degrees(self.setpoint.course_rad), 2),
+            "setpoint_speed_mps": None if self.setpoint is None else round(self.setpoint.speed_mps, 3),
+            "last_action": None if d is None else d.action.value,
+            "pending_mode": None if self._pending is None else self.s.name(self._pending.mode),
+        }
+
+    # -- event dispatch -------------------------------------------------------------------------
+    def handle(self, event: Event) -> list[Command]:
+        out: list[Command] = []
+        if isinstance(event, Heartbeat):
+            self._on_heartbeat(event, out)
+        elif isinstance(event, DecisionMade):
+            self._on_decision(event, out)
+        elif isinstance(event, CommandAck):
+            self._on_ack(event, out)
+        elif isinstance(event, Tick):
+            self._on_tick(event, out)
+        elif isinstance(event, ShutdownRequested):
+            self._on_shutdown(event, out)
+        else:
+            raise TypeError(f"unknown event {event!r}")
+        return out
+
+    # -- helpers ----------------------------------------------------------------------------------
+    def _eligible(self) -> bool:
+        return (self.mode in self.s.engage_modes) and (self.armed or not self.s.require_armed)
+
+    def _goto(self, state: State, t_s: float, reason: str, out: list[Command], text: str | None,
+              severity: int = SEVERITY_INFO) -> None:
+        if state is not self.state:
+            self.stats.transitions += 1
+            self.last_change_s = t_s
+        self.state = state
+        self.reason = reason
+        if text:
+            out.append(StatusText(text, severity))
+
+    def _request_mode(self, mode: int, wall_s: float, out: list[Command], attempt: int = 1) -> None:
+        self._pending = _Pending(mode, attempt, wall_s)
+        self.stats.mode_requests += 1
+        if attempt > 1:
+            self.stats.mode_retries += 1
+        out.append(SetMode(mode, self.s.name(mode), attempt))
+
+    def _emit_setpoint(self, t_s: float, out: list[Command]) -> None:
+        if self.setpoint is None:
+            return
+        out.append(self.setpoint)
+        self._last_setpoint_s = t_s
+        self.stats.setpoints += 1
+
+    def _stand_down(self, t_s: float, why: str, out: list[Command]) -> None:
+        """The operator took control: stop everything at once, latch."""
+        self._pending = None
+        self.setpoint = None
+        self._last_setpoint_s = None
+        self._reset_counters()
+        self.stats.overrides += 1
+        self._goto(State.OVERRIDE, t_s, why, out, _clip(f"COLAV: {why}, standing down"), SEVERITY_WARNING)
+
+    def _reset_counters(self) -> None:
+        self._threat_streak = 0
+        self._clear_streak = 0
+        self._clear_since_s = None
+        self._episode_threats = set()
+
+    def _confirmed(self, t_s: float, out: list[Command]) -> None:
+        p = self._pending
+        assert p is not None
+        self._pending = None
+        if self.state is State.ENGAGING:
+            self.stats.engagements += 1
+            self._goto(State.AVOID, t_s, "avoiding", out, None)
+            self._emit_setpoint(t_s, out)
+        elif self.state is State.RESUMING:
+            self.stats.resumes += 1
+            self._resumed_before = True
+            self.setpoint = None
+            self._reset_counters()
+            name = self.s.name(p.mode)
+            self._goto(State.TRANSIT, t_s, f"resumed {name}", out, _clip(f"COLAV: resumed {name}"))
+
+    def _mode_failed(self, t_s: float, out: list[Command]) -> None:
+        p = self._pending
+        assert p is not None
+        self._pending = None
+        self.stats.mode_failures += 1
+        name = self.s.name(p.mode)
+        if self.state is State.ENGAGING:
+            self.setpoint = None
+            self._reset_counters()
+            self._blocked_until_s = t_s + self.s.engage_backoff_s
+            self._goto(State.TRANSIT, t_s, f"{name} refused", out,
+                       _clip(f"COLAV: {name} refused, avoid manually!"), SEVERITY_CRITICAL)
+        elif self.state is State.RESUMING:
+            self.setpoint = None
+            self._reset_counters()
+            self.stats.overrides += 1
+            self._goto(State.OVERRIDE, t_s, f"resume {name} failed", out,
+                       _clip(f"COLAV: resume {name} failed, take control"), SEVERITY_CRITICAL)
+
+    # -- handlers ---------------------------------------------------------------------------------
+    def _on_heartbeat(self, ev: Heartbeat, out: list[Command]) -> None:
+        prev_mode = self.mode
+        self.mode = int(ev.custom_mode)
+        self.armed = bool(ev.armed)
+        st = self.state
+        if st in (State.STANDBY, State.OVERRIDE):
+            if self._eligible() and not self.shutting_down:
+                self._reset_counters()
+                name = self.s.name(self.mode)
+                self._goto(State.TRANSIT, ev.t_s, f"watching in {name}", out,
+                           _clip(f"COLAV: active, watching in {name}"))
+            elif st is State.STANDBY:
+                self.reason = "disarmed" if not self.armed else f"mode {self.s.name(self.mode)} not an engage mode"
+            return
+        if st is State.TRANSIT:
+            if not self._eligible():
+                why = "disarmed" if not self.armed else f"mode {self.s.name(self.mode)}"
+                self._reset_counters()
+                self._goto(State.STANDBY, ev.t_s, why, out, _clip(f"COLAV: standby ({why})"))
+            return
+        # active states: the operator wins
+        if not self.armed and self.s.require_armed:
+            self._stand_down(ev.t_s, "disarmed", out)
+            return
+        p = self._pending
+        if st is State.ENGAGING:
+            if self.mode == self.s.guided_mode:
+                if p is not None and p.acked:
+                    self._confirmed(ev.t_s, out)
+            elif self.mode != self.prior_mode or (prev_mode == self.s.guided_mode):
+                self._stand_down(ev.t_s, f"operator took {self.s.name(self.mode)}", out)
+        elif st is State.AVOID:
+            if self.mode != self.s.guided_mode:
+                self._stand_down(ev.t_s, f"operator took {self.s.name(self.mode)}", out)
+        elif st is State.RESUMING:
+            target = p.mode if p is not None else self.prior_mode
+            if self.mode == target:
+                if p is not None and p.acked:
+                    self._confirmed(ev.t_s, out)
+            elif self.mode != self.s.guided_mode:
+                self._stand_down(ev.t_s, f"operator took {self.s.name(self.mode)}", out)
+
+    def _on_ack(self, ev: CommandAck, out: list[Command]) -> None:
+        p = self._pending
+        if ev.command != MAV_CMD_DO_SET_MODE or p is None:
+            return
+        if ev.result == MAV_RESULT_ACCEPTED:
+            p.acked = True
+            if self.mode == p.mode:
+                self._confirmed(ev.t_s, out)
+        elif ev.result == MAV_RESULT_IN_PROGRESS:
+            return
+        else:  # denied / failed / unsupported / temporarily rejected: retry now
+            self._retry_or_fail(ev.t_s, ev.wall_s, out)
+
+    def _retry_or_fail(self, t_s: float, wall_s: float, out: list[Command]) -> None:
+        p = self._pending
+        assert p is not None
+        if p.attempt <= self.s.mode_retries:
+            self._request_mode(p.mode, wall_s, out, attempt=p.attempt + 1)
+        else:
+            self._mode_failed(t_s, out)
+
+    def _on_tick(self, ev: Tick, out: list[Command]) -> None:
+        p = self._pending
+        if p is not None and ev.wall_s - p.sent_wall_s >= self.s.mode_timeout_s:
+            if self.mode == p.mode:          # the heartbeat shows it; the ACK was lost
+                self.stats.acks_missing += 1
+                self._confirmed(ev.t_s, out)
+            else:
+                self._retry_or_fail(ev.t_s, ev.wall_s, out)
+        if self.state is State.AVOID and self.setpoint is not None:
+            if self._last_setpoint_s is None or ev.t_s - self._last_setpoint_s >= self.s.setpoint_period_s - 1e-9 \
+                    or ev.t_s < self._last_setpoint_s:
+                self._emit_setpoint(ev.t_s, out)
+
+    def _on_shutdown(self, ev: ShutdownRequested, out: list[Command]) -> None:
+        if self.shutting_down:
+            return
+        self.shutting_down = True
+        if self.state in (State.ENGAGING, State.AVOID) and self.prior_mode is not None:
+            self.setpoint = None
+            name = self.s.name(self.prior_mode)
+            self._goto(State.RESUMING, ev.t_s, f"shutdown, back to {name}", out,
+                       _clip(f"COLAV: shutting down, back to {name}"), SEVERITY_NOTICE)
+            self._request_mode(self.prior_mode, ev.wall_s, out)
+        elif self.state is State.RESUMING:
+            return
+        else:
+            self._goto(self.state, ev.t_s, "shut down", out, "COLAV: shutting down", SEVERITY_NOTICE)
+
+    def _on_decision(self, ev: DecisionMade, out: list[Command]) -> None:
+        d = ev.decision
+        self.last_decision = d
+        self.stats.decisions += 1
+        threat = d.action in (Action.AVOID, Action.EMERGENCY)
+        if d.action is Action.EMERGENCY:
+            self.stats.emergency_cycles += 1
+        if self.shutting_down:
+            return
+        st = self.state
+        # stand-on bookkeeping (any state): COLREGS Rule 17(a)(i), keep course and speed
+        if d.action is Action.STAND_ON:
+            self.stats.stand_on_cycles += 1
+            ids = frozenset(a.target_id for a in d.assessments if a.risk and a.role is Role.STAND_ON)
+            if ids != self._stand_on_ids and st is State.TRANSIT:
+                a = _primary(d)
+                who = _target_label(a.target_id) if a is not None else "target"
+                out.append(StatusText(_clip(f"COLAV: stand-on {who}, keep course"), SEVERITY_NOTICE))
+            self._stand_on_ids = ids
+        elif st is not State.AVOID:
+            self._stand_on_ids = frozenset()
+
+        if st is State.TRANSIT:
+            if threat:
+                self._threat_streak += 1
+                need = self.s.reengage_cycles if self._resumed_before else self.s.engage_cycles
+                if self._threat_streak >= need and ev.t_s >= self._blocked_until_s:
+                    self.prior_mode = self.mode
+                    self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
+                    self._episode_threats = {a.target_id for a in d.assessments if a.risk}
+                    self._clear_streak, self._clear_since_s = 0, None
+                    self._primary = _primary_key(d)
+                    sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
+                    self._goto(State.ENGAGING, ev.t_s, "engaging", out, describe(d), sev)
+                    self._request_mode(self.s.guided_mode, ev.wall_s, out)
+            else:
+                self._threat_streak = 0
+            return
+        if st is State.ENGAGING:
+            self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
+            self._episode_threats |= {a.target_id for a in d.assessments if a.risk}
+            return
+        if st is State.AVOID:
+            self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
+            self._episode_threats |= {a.target_id for a in d.assessments if a.risk}
+            key = _primary_key(d)
+            if threat and key != self._primary:
+                sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
+                out.append(StatusText(describe(d), sev))
+            if threat:
+                self._primary = key
+            self._emit_setpoint(ev.t_s, out)     # re-planned every cycle (paper Fig 7)
+            if self._is_clear(d):
+                self._clear_streak += 1
+                if self._clear_since_s is None:
+                    self._clear_since_s = ev.t_s
+                if (self._clear_streak >= self.s.clear_cycles
+                        and ev.t_s - self._clear_since_s >= self.s.clear_time_s
+                        and self.prior_mode is not None):
+                    name = self.s.name(self.prior_mode)
+                    self.setpoint = None
+                    self._goto(State.RESUMING, ev.t_s, f"clear, resuming {name}", out,
+                               _clip(f"COLAV: clear, resuming {name}"))
+                    self._request_mode(self.prior_mode, ev.wall_s, out)
+            else:
+                self._clear_streak = 0
+                self._clear_since_s = None
+            return
+        # RESUMING / STANDBY / OVERRIDE: decisions are recorded, nothing is commanded
+
+    def _is_clear(self, d: Decision) -> bool:
+        """Every threat of this episode past CPA and opening; nothing at risk now (Rule 8(d))."""
+        if d.action is not Action.KEEP:
+            return False
+        by_id = {a.target_id: a for a in d.assessments}
+        if any(a.risk or a.in_cone and a.tcpa_s > 0 for a in d.assessments):
+            return False
+        for tid in self._episode_threats:
+            a = by_id.get(tid)
+            if a is not None and not (a.tcpa_s < 0.0):
+                return False
+        return True
+
+
+# -- status text ------------------------------------------------------------------------------------
+_ENC_TEXT = {
+    Encounter.HEAD_ON: "head-on", Encounter.CROSSING_GIVE_WAY: "crossing",
+    Encounter.CROSSING_STAND_ON: "crossing", Encounter.OVERTAKING: "overtaking",
+    Encounter.BEING_OVERTAKEN: "overtaken", Encounter.NO_RISK: "",
+}
+_ROLE_TEXT = {Role.GIVE_WAY: "give-way", Role.STAND_ON: "stand-on", Role.IN_EXTREMIS: "in-extremis",
+              Role.NONE: ""}
+STATUSTEXT_MAX = 50
+
+
+def _clip(text: str, n: int = STATUSTEXT_MAX) -> str:
+    return text if len(text) <= n else text[: n - 1] + "~"
+
+
+def _target_label(target_id: str) -> str:
+    kind, sep, rest = target_id.partition(":")
+    if sep and kind.lower() == "mmsi":
+        return f"MMSI {rest}"
+    return target_id[:14]
+
+
+def _primary(d: Decision) -> TargetAssessment | None:
+    """The target that drives the manoeuvre: binding, else the most urgent at risk, else nearest."""
+    if not d.assessments:
+        return None
+    binding = [a for a in d.assessments if a.binding]
+    risky = [a for a in d.assessments if a.risk]
+    pool = binding or risky
+    if pool:
+        return min(pool, key=lambda a: (a.tcpa_s if a.tcpa_s >= 0 else math.inf, a.range_m))
+    return min(d.assessments, key=lambda a: a.range_m)
+
+
+def _primary_key(d: Decision) -> tuple:
+    a = _primary(d)
+    return (d.action, a.target_id if a is not None else None)
+
+
+def describe(d: Decision) -> str:
+    """One STATUSTEXT (<= 50 chars): ``COLAV: give-way head-on MMSI 123, alter to 035°``."""
+    a = _primary(d)
+    parts = ["COLAV:"]
+    if d.action is Action.EMERGENCY:
+        parts.append("EMERGENCY")
+    if a is not None:
+        role = _ROLE_TEXT.get(a.role, "")
+        enc = _ENC_TEXT.get(a.encounter, "")
+        if role and d.action is not Action.EMERGENCY:
+            parts.append(role)
+        if enc:
+            parts.append(enc)
+        parts.append(_target_label(a.target_id) + ",")
+    course_deg = int(round(math.degrees(d.course_rad))) % 360
+    if abs(d.delta_course_rad) >= math.radians(0.5) or abs(d.delta_speed_mps) < 0.05:
+        action = f"alter to {course_deg:03d}°"
+    else:
+        action = f"speed {d.speed_mps:.1f} m/s"
+    text = " ".join(parts) + " " + action
+    if len(text) > STATUSTEXT_MAX:   # drop the encounter word first
+        text = " ".join(p for p in parts if p not in _ENC_TEXT.values()) + " " + action
+    return _clip(text.replace(" ,", ","))
+
+
+def settings_from_config(g, mavlink=None, mode_names: dict | None = None) -> GuidanceSettings:
+    """Build :class:`GuidanceSettings` from ``service.config.GuidanceConfig`` (+ MavlinkConfig)."""
+    rate = getattr(mavlink, "setpoint_rate_hz", 4.0) if mavlink is not None else 4.0
+    return GuidanceSettings(
+        engage_modes=g.engage_mode_numbers, require_armed=g.require_armed,
+        engage_cycles=g.engage_cycles, reengage_cycles=g.reengage_cycles,
+        clear_cycles=g.clear_cycles, clear_time_s=g.clear_time_s, mode_timeout_s=g.mode_timeout_s,
+        mode_retries=g.mode_retries, engage_backoff_s=g.engage_backoff_s,
+        setpoint_period_s=1.0 / rate,
+        mode_names=dict(mode_names) if mode_names else dict(_DEFAULT_MODE_NAMES),
+    )
+
+
+__all__ = [
+    "Guidance", "GuidanceSettings", "State", "Heartbeat", "DecisionMade", "CommandAck", "Tick",
+    "ShutdownRequested", "SetMode", "VelocitySetpoint", "StatusText", "describe", "settings_from_config",
+    "MAV_CMD_DO_SET_MODE", "MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED",
+]
