@@ -107,12 +107,11 @@ class TrackShape(str, enum.Enum):
     ELLIPSE = "ellipse"  # long, narrow hull: ellipse from length_m/beam_m
 
 
-KNOWN_SERVICE_STATES = ("STARTING", "STANDBY", "TRANSIT", "AVOID", "STAND_ON", "RESUME",
-                        "OVERRIDE", "FAULT", "STOPPING")
-"""Guidance states the daemon is expected to use (documentation only: ``state`` fields
-accept any upper-case identifier so a new state never breaks publishing)."""
+KNOWN_SERVICE_STATES = ("standby", "transit", "engaging", "avoid", "resuming", "override")
+"""States of ``service.guidance.State`` at the time of writing (documentation only: ``state``
+fields accept any identifier so a new state never breaks publishing)."""
 
-_STATE_PATTERN = r"^[A-Z][A-Z0-9_]{0,31}$"
+_STATE_PATTERN = r"^[A-Za-z][A-Za-z0-9_]{0,31}$"
 
 # --------------------------------------------------------------------------------------
 # Shared field types
