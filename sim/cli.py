@@ -1,0 +1,109 @@
+"""``usv-colav-sim``: run a scenario on the SITL plant, speaking MAVLink like an ArduPilot Rover boat.
+
+::
+
+    usv-colav-sim --scenario config/scenarios/head_on.toml --speedup 20 \\
+        --mavlink tcpin:127.0.0.1:5760 --mavlink udpout:127.0.0.1:14550 \\
+        --ais-udp 127.0.0.1:10110 --log runs/head_on.jsonl --summary runs/head_on.json
+
+Exits at the end of the scenario (``[scenario] duration_s`` or ``--duration``) after writing the
+summary; SIGINT / SIGTERM stop it early (the summary is still written).  Exit status 0 on a completed
+run, 2 on bad arguments or a bad scenario file, 1 on a runtime error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import signal
+import sys
+from typing import Sequence
+
+from sim.runner import DEFAULT_MAVLINK, PlantRunner, parse_hostport, parse_speedup
+
+log = logging.getLogger("usv-colav-sim")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="usv-colav-sim",
+        description="SITL boat plant: runs a scenario and speaks MAVLink 2 like an ArduPilot Rover boat; "
+                    "announces traffic as AIS_VESSEL and NMEA !AIVDM over UDP.")
+    p.add_argument("--scenario", required=True, help="scenario TOML file (see config/scenarios/)")
+    p.add_argument("--speedup", default="1",
+                   help="simulated seconds per wall second (e.g. 1, 20, 100) or 'max' (default 1)")
+    p.add_argument("--mavlink", action="append", metavar="URL",
+                   help="MAVLink endpoint, repeatable: tcpin:HOST:PORT, tcp:HOST:PORT, udpin:HOST:PORT, "
+                        "udpout:HOST:PORT, /dev/ttyX,BAUD (default tcpin:127.0.0.1:5760)")
+    p.add_argument("--ais-udp", metavar="HOST:PORT", help="send NMEA 0183 !AIVDM datagrams here")
+    p.add_argument("--ais-vessel-always", action="store_true",
+                   help="send AIS_VESSEL on MAVLink for every AIS report without waiting for a "
+                        "SET_MESSAGE_INTERVAL request (ArduPilot sends it only when asked)")
+    p.add_argument("--log", metavar="FILE", help="ground-truth JSON-lines log")
+    p.add_argument("--summary", metavar="FILE", help="end-of-run JSON summary")
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--compid", type=int, default=1, help="MAVLink component id (default 1)")
+    p.add_argument("--step", type=float, default=None, help="integration step, s (default: scenario's)")
+    p.add_argument("--duration", type=float, default=None, help="override the scenario duration, s")
+    p.add_argument("--seed", type=int, default=0, help="seed for AIS noise / drops (default 0)")
+    p.add_argument("-v", "--verbose", action="count", default=0)
+    return p
+
+
+async def _amain(args: argparse.Namespace) -> int:
+    runner = PlantRunner(
+        args.scenario, speedup=args.speedup_value, mavlink=args.mavlink or list(DEFAULT_MAVLINK),
+        ais_udp=args.ais_udp_value, log_path=args.log, summary_path=args.summary, system_id=args.sysid,
+        component_id=args.compid, ais_vessel_always=args.ais_vessel_always, step_s=args.step,
+        duration_s=args.duration, seed=args.seed)
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            loop.add_signal_handler(sig, runner.request_stop)
+        except (NotImplementedError, RuntimeError):   # pragma: no cover - non-POSIX
+            pass
+    await runner.start()
+    log.info("plant up: %s (speed-up %s), MAVLink on %s", runner.scenario.scenario.name,
+             args.speedup, ", ".join(ep.spec.url + f" (port {ep.local_port})" for ep in runner.endpoints))
+    try:
+        summary = await runner.run()
+    finally:
+        await runner.stop()
+    if summary is not None and args.summary is None:
+        print(json.dumps(summary, indent=2, default=str))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        args.speedup_value = parse_speedup(args.speedup)
+        args.ais_udp_value = parse_hostport(args.ais_udp) if args.ais_udp else None
+        if not 1 <= args.sysid <= 255 or not 0 <= args.compid <= 255:
+            raise ValueError("--sysid must be 1..255 and --compid 0..255")
+        from protocols.mavlink.endpoints import parse_url
+
+        for url in args.mavlink or []:
+            parse_url(url)
+        from sim.scenario import load_scenario
+
+        args.scenario = load_scenario(args.scenario)
+    except (ValueError, OSError) as exc:
+        print(f"usv-colav-sim: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return asyncio.run(_amain(args))
+    except KeyboardInterrupt:   # pragma: no cover
+        return 130
+    except OSError as exc:
+        print(f"usv-colav-sim: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":   # pragma: no cover
+    sys.exit(main())
