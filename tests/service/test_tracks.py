@@ -1,0 +1,300 @@
+"""Tests of service.tracks.TrackTable (pure, injected clock)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import pyais
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from protocols.geo import LocalFrame  # noqa: E402
+from protocols.nmea import KNOT_MPS, AisIngest, AisPosition, AisStatic  # noqa: E402
+from protocols.schemas import ExternalTrack, TrackTableMsg  # noqa: E402
+from service.decision.types import Target  # noqa: E402
+from service.tracks import TrackTable  # noqa: E402
+
+ORIGIN = LocalFrame(54.0, 10.0)
+M_PER_DEG_LAT = ORIGIN._radii_m[0] * math.pi / 180.0
+
+
+def pos(mmsi=244660000, north_m=0.0, east_m=0.0, sog_mps=5.0, cog_deg=90.0, hdg_deg=None, t=0.0,
+        own=False, **kw):
+    lat, lon = ORIGIN.to_geodetic(north_m, east_m)
+    return AisPosition(mmsi=mmsi, lat_deg=lat, lon_deg=lon, sog_mps=sog_mps,
+                       cog_rad=None if cog_deg is None else math.radians(cog_deg),
+                       heading_rad=None if hdg_deg is None else math.radians(hdg_deg),
+                       ais_class="A", msg_type=1, received_s=t, own_ship=own, **kw)
+
+
+def static(mmsi=244660000, bow=None, stern=None, port=None, stbd=None, name=None, t=0.0, own=False):
+    return AisStatic(mmsi=mmsi, name=name, callsign=None, ship_type=None, to_bow_m=bow, to_stern_m=stern,
+                     to_port_m=port, to_starboard_m=stbd, ais_class="A", msg_type=5, received_s=t,
+                     own_ship=own)
+
+
+def only(table, now_s):
+    (t,) = table.targets(now_s)
+    return t
+
+
+def test_dead_reckoning_constant_velocity():
+    tt = TrackTable(ORIGIN)
+    assert tt.update_position(pos(north_m=100.0, east_m=-50.0, sog_mps=4.0, cog_deg=45.0, t=10.0))
+    t = only(tt, 20.0)
+    assert isinstance(t, Target) and t.target_id == "mmsi:244660000"
+    d = 4.0 * 10.0 / math.sqrt(2)
+    assert t.north_m == pytest.approx(100.0 + d, abs=0.01) and t.east_m == pytest.approx(-50.0 + d, abs=0.01)
+    assert t.course_rad == pytest.approx(math.pi / 4) and t.speed_mps == 4.0
+    assert (t.length_m, t.beam_m) == (0.0, 0.0)
+    # a decision time before the report does not extrapolate backwards
+    assert only(tt, 5.0).north_m == pytest.approx(100.0, abs=0.01)
+
+
+def test_expiry_per_source_and_prune():
+    tt = TrackTable(ORIGIN, stale_after_s={"nmea": 30.0, "zenoh": 5.0})
+    tt.update_position(pos(mmsi=1, t=0.0))
+    ext = ExternalTrack(id="radar-1", stamp_unix_s=1.0, north_m=500.0, east_m=0.0, vn_mps=0.0, ve_mps=1.0)
+    assert tt.update_external(ext, report_s=0.0)
+    assert [t.target_id for t in tt.targets(5.0)] == ["ext:radar-1", "mmsi:1"]
+    assert [t.target_id for t in tt.targets(5.1)] == ["mmsi:1"]
+    assert tt.targets(30.1) == []
+    assert len(tt) == 2
+    assert tt.prune(10.0) == 1 and len(tt) == 1  # the external track is stale after 5 s
+    assert tt.prune(30.1) == 1 and len(tt) == 0  # the AIS one after 30 s (no static data to keep)
+    assert tt.stats["pruned"] == 2
+
+
+def test_prune_keeps_static_for_a_while():
+    tt = TrackTable(ORIGIN, stale_after_s=10.0, static_keep_s=100.0)
+    tt.update_position(pos(mmsi=5, t=0.0))
+    tt.update_static(static(mmsi=5, name="KEEP", t=0.0))
+    tt.prune(50.0)
+    assert len(tt) == 1 and tt.targets(50.0) == []
+    tt.update_position(pos(mmsi=5, t=60.0))
+    (v,) = tt.tracks(60.0)
+    assert v.name == "KEEP"
+    tt.prune(200.0)
+    assert len(tt) == 0
+
+
+def test_static_merge_by_mmsi_and_ellipse_selection():
+    tt = TrackTable(ORIGIN, ellipse_min_ratio=3.0, antenna_offset=False)
+    tt.update_position(pos(mmsi=7, t=0.0))
+    assert only(tt, 0.0).length_m == 0.0
+    tt.update_static(static(mmsi=7, bow=80.0, stern=20.0, port=10.0, stbd=10.0, name="LONG"))
+    t = only(tt, 0.0)
+    assert (t.length_m, t.beam_m) == (100.0, 20.0)  # 100/20 = 5 >= 3: ellipse
+    (v,) = tt.tracks(0.0)
+    assert v.shape == "ellipse" and v.name == "LONG"
+    # a later class B part A (name only) must not wipe the dimensions
+    tt.update_static(static(mmsi=7, name="RENAMED", t=1.0))
+    (v,) = tt.tracks(1.0)
+    assert v.name == "RENAMED" and v.length_m == 100.0
+    # compact hull: circle, length/beam 0 for the decision core, known values kept in the view
+    tt.update_static(static(mmsi=8, bow=5.0, stern=3.0, port=2.0, stbd=2.0))
+    tt.update_position(pos(mmsi=8, north_m=10.0, t=0.0))
+    t8 = next(t for t in tt.targets(0.0) if t.target_id == "mmsi:8")
+    assert (t8.length_m, t8.beam_m) == (0.0, 0.0)
+    v8 = next(v for v in tt.tracks(0.0) if v.mmsi == 8)
+    assert (v8.shape, v8.length_m, v8.beam_m) == ("circle", 8.0, 4.0)
+    # unknown beam (dimension 0 = n/a -> None): circle
+    tt.update_static(static(mmsi=9, bow=50.0, stern=50.0))
+    tt.update_position(pos(mmsi=9, north_m=20.0, t=0.0))
+    v9 = next(v for v in tt.tracks(0.0) if v.mmsi == 9)
+    assert v9.shape == "circle" and v9.length_m == 100.0 and v9.beam_m == 0.0
+
+
+def test_antenna_offset_to_hull_centre():
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=3, bow=90.0, stern=10.0, port=4.0, stbd=16.0))
+    tt.update_position(pos(mmsi=3, sog_mps=0.0, cog_deg=10.0, hdg_deg=90.0, t=0.0))
+    t = only(tt, 0.0)
+    # heading east: centre is 40 m ahead (east) and 6 m to starboard (south) of the antenna
+    assert t.east_m == pytest.approx(40.0, abs=0.01) and t.north_m == pytest.approx(-6.0, abs=0.01)
+
+
+def test_own_ship_excluded_by_config_and_by_vdo():
+    tt = TrackTable(ORIGIN, own_mmsi=[111111111])
+    assert not tt.update_position(pos(mmsi=111111111))
+    assert not tt.update_static(static(mmsi=111111111, name="ME"))
+    tt.update_position(pos(mmsi=222222222, t=0.0))
+    assert [t.target_id for t in tt.targets(0.0)] == ["mmsi:222222222"]
+    # a !AIVDO report teaches the table the own MMSI; later VDM echoes of it are ignored too
+    assert not tt.update_position(pos(mmsi=222222222, own=True, t=1.0))
+    assert 222222222 in tt.own_mmsi and tt.targets(1.0) == []
+    assert not tt.update_position(pos(mmsi=222222222, t=2.0))
+    assert tt.stats["own_ship_ignored"] == 4
+    no_learn = TrackTable(ORIGIN, learn_own_mmsi=False)
+    no_learn.update_position(pos(mmsi=5, own=True))
+    assert no_learn.update_position(pos(mmsi=5))
+
+
+def test_not_available_values():
+    tt = TrackTable(ORIGIN)
+    # no position: dropped
+    na = AisPosition(mmsi=4, lat_deg=None, lon_deg=None, sog_mps=None, cog_rad=None, heading_rad=None,
+                     ais_class="A", msg_type=1, received_s=0.0)
+    assert not tt.update_position(na) and len(tt) == 0 and tt.stats["position_not_available"] == 1
+    # no SOG and no COG, no history: stationary
+    tt.update_position(pos(mmsi=4, sog_mps=None, cog_deg=None, t=0.0))
+    t = only(tt, 10.0)
+    assert t.speed_mps == 0.0 and t.north_m == pytest.approx(0.0, abs=1e-6)
+    # a full report, then one without SOG/COG: previous speed and course are kept
+    tt.update_position(pos(mmsi=4, sog_mps=3.0, cog_deg=180.0, t=10.0))
+    tt.update_position(pos(mmsi=4, north_m=-30.0, sog_mps=None, cog_deg=None, t=20.0))
+    t = only(tt, 30.0)
+    assert t.speed_mps == 3.0 and t.course_rad == pytest.approx(math.pi)
+    assert t.north_m == pytest.approx(-60.0, abs=0.01)
+    # COG n/a but heading known: heading used as the course
+    tt.update_position(pos(mmsi=6, sog_mps=2.0, cog_deg=None, hdg_deg=270.0, t=0.0))
+    t6 = next(t for t in tt.targets(10.0) if t.target_id == "mmsi:6")
+    assert t6.course_rad == pytest.approx(3 * math.pi / 2) and t6.east_m == pytest.approx(-20.0, abs=0.01)
+
+
+def test_out_of_order_report_from_same_source_ignored():
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, north_m=100.0, sog_mps=0.0, t=10.0))
+    assert not tt.update_position(pos(mmsi=1, north_m=0.0, sog_mps=0.0, t=5.0))
+    assert only(tt, 10.0).north_m == pytest.approx(100.0, abs=0.01)
+
+
+def _ais_vessel(mmsi, lat, lon, cog_cdeg=9000, hdg_cdeg=9000, vel_cms=500, tslc=0, flags=2 | 4 | 64 | 2048 | 4096,
+                dims=(50, 10, 5, 5)):
+    return mav.MAVLink_ais_vessel_message(mmsi, int(round(lat * 1e7)), int(round(lon * 1e7)), cog_cdeg, hdg_cdeg,
+                                          vel_cms, 0, 0, 70, *dims, b"CALL1", b"SHIP ONE", tslc, flags)
+
+
+def test_ais_vessel_message_and_merge_with_nmea_prefers_freshest():
+    tt = TrackTable(ORIGIN, antenna_offset=False)
+    lat, lon = ORIGIN.to_geodetic(0.0, 0.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(244660000, lat, lon, tslc=2), now_s=10.0)
+    (v,) = tt.tracks(10.0)
+    assert v.source == "ais_vessel" and v.age_s == pytest.approx(2.0)  # report_s = now - tslc
+    assert (v.name, v.callsign, v.ship_type, v.length_m, v.beam_m) == ("SHIP ONE", "CALL1", 70, 60.0, 10.0)
+    assert v.speed_mps == 5.0 and v.course_rad == pytest.approx(math.pi / 2)
+    assert v.east_m == pytest.approx(10.0, abs=0.01)
+    # NMEA report of the same vessel, fresher: one entry, NMEA kinematics used
+    tt.update_position(pos(mmsi=244660000, north_m=50.0, sog_mps=1.0, cog_deg=0.0, t=11.0))
+    (v,) = tt.tracks(12.0)
+    assert len(tt) == 1 and v.source == "nmea" and v.north_m == pytest.approx(51.0, abs=0.01)
+    assert v.name == "SHIP ONE"
+    # AIS_VESSEL fresher again
+    tt.update_ais_vessel_msg(_ais_vessel(244660000, lat, lon, tslc=0), now_s=13.0)
+    (v,) = tt.tracks(13.0)
+    assert v.source == "ais_vessel"
+
+
+def test_ais_vessel_flags_and_unknown_values():
+    tt = TrackTable(ORIGIN)
+    lat, lon = ORIGIN.to_geodetic(100.0, 0.0)
+    # no VALID_COG / VALID_VELOCITY / VALID_DIMENSIONS / names: heading used, speed unknown -> 0
+    tt.update_ais_vessel_msg(_ais_vessel(5, lat, lon, cog_cdeg=36000, hdg_cdeg=18000, vel_cms=65535, flags=0),
+                             now_s=0.0)
+    (v,) = tt.tracks(10.0)
+    assert v.speed_mps == 0.0 and v.course_rad == pytest.approx(math.pi)
+    assert (v.name, v.callsign, v.length_m) == (None, None, 0.0)
+    # lat/lon 0/0 is the MAVLink "no position"
+    assert not tt.update_ais_vessel_msg(_ais_vessel(6, 0.0, 0.0), now_s=0.0)
+    assert not tt.update_ais_vessel_msg(object(), now_s=0.0) and tt.stats["invalid"] == 1
+
+
+def test_external_tracks_ned_geodetic_and_mmsi_merge():
+    tt = TrackTable(ORIGIN)
+    a = ExternalTrack(id="radar-1", stamp_unix_s=1.0, north_m=200.0, east_m=100.0, vn_mps=-1.0, ve_mps=0.0,
+                      length_m=30.0, beam_m=6.0)
+    lat, lon = ORIGIN.to_geodetic(-300.0, 0.0)
+    b = ExternalTrack(id="cam-2", stamp_unix_s=1.0, lat_deg=lat, lon_deg=lon, course_deg=90.0, speed_mps=2.0)
+    assert tt.update_external(a, report_s=0.0) and tt.update_external(b, report_s=0.0)
+    ta, tb = tt.targets(5.0)
+    assert ta.target_id == "ext:cam-2" and ta.north_m == pytest.approx(-300.0, abs=0.01)
+    assert ta.east_m == pytest.approx(10.0, abs=0.01)
+    assert tb.target_id == "ext:radar-1" and tb.north_m == pytest.approx(195.0) and tb.course_rad == pytest.approx(math.pi)
+    assert (tb.length_m, tb.beam_m) == (30.0, 6.0)
+    # an external track carrying an MMSI joins the AIS entry of that vessel
+    tt.update_position(pos(mmsi=244660000, north_m=1000.0, t=0.0))
+    c = ExternalTrack(id="radar-9", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=0.0, ve_mps=5.0,
+                      mmsi=244660000)
+    tt.update_external(c, report_s=1.0)
+    ids = [t.target_id for t in tt.targets(1.0)]
+    assert ids.count("mmsi:244660000") == 1 and len(ids) == 3
+    v = next(v for v in tt.tracks(1.0) if v.mmsi == 244660000)
+    assert v.source == "zenoh" and v.north_m == pytest.approx(1010.0, abs=0.01)
+
+
+def test_frame_set_later_and_changed():
+    tt = TrackTable()
+    tt.update_position(pos(mmsi=1, north_m=100.0, sog_mps=0.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r", stamp_unix_s=1.0, north_m=10.0, east_m=0.0, vn_mps=0.0,
+                                     ve_mps=0.0), report_s=0.0)
+    assert tt.targets(0.0) == [] and tt.stats["no_frame"] == 1
+    tt.set_frame(ORIGIN)
+    assert only_id(tt, "mmsi:1").north_m == pytest.approx(100.0, abs=0.01)
+    moved = LocalFrame(*ORIGIN.to_geodetic(100.0, 0.0))
+    tt.set_frame(moved)
+    assert only_id(tt, "mmsi:1").north_m == pytest.approx(0.0, abs=0.01)
+    assert only_id(tt, "ext:r").north_m == pytest.approx(-90.0, abs=0.01)  # same place on earth
+
+
+def only_id(tt, target_id):
+    return next(t for t in tt.targets(0.0) if t.target_id == target_id)
+
+
+def test_max_tracks_evicts_least_recent():
+    tt = TrackTable(ORIGIN, max_tracks=3)
+    for i in range(5):
+        tt.update_position(pos(mmsi=100 + i, north_m=i * 10.0, t=float(i)))
+    assert len(tt) == 3 and tt.stats["evicted"] == 2
+    assert [t.target_id for t in tt.targets(5.0)] == ["mmsi:102", "mmsi:103", "mmsi:104"]
+
+
+def test_max_range():
+    tt = TrackTable(ORIGIN, max_range_m=1000.0)
+    tt.update_position(pos(mmsi=1, north_m=999.0, sog_mps=0.0))
+    tt.update_position(pos(mmsi=2, north_m=1001.0, sog_mps=0.0))
+    assert [t.target_id for t in tt.targets(0.0)] == ["mmsi:1"]
+    assert len(tt.tracks(0.0)) == 2
+
+
+def test_bad_settings_rejected():
+    for kw in ({"stale_after_s": 0.0}, {"stale_after_s": {"radar": 1.0}}, {"ellipse_min_ratio": 1.0},
+               {"max_tracks": 0}):
+        with pytest.raises(ValueError):
+            TrackTable(ORIGIN, **kw)
+
+
+def test_to_msg_schema():
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=7, bow=80.0, stern=20.0, port=10.0, stbd=10.0, name="LONG"))
+    tt.update_position(pos(mmsi=7, cog_deg=359.99999, t=0.0))
+    msg = tt.to_msg(2.0, vessel="alpha", utc_iso="2026-12-14T18:00:00Z")
+    data = json.loads(msg.to_json_bytes())
+    assert TrackTableMsg.model_validate(data) == msg
+    (tr,) = data["tracks"]
+    assert (tr["target_id"], tr["source"], tr["shape"], tr["name"], tr["age_s"]) == ("mmsi:7", "nmea", "ellipse", "LONG", 2.0)
+    assert 0.0 <= tr["course_deg"] < 360.0 and data["origin_lat_deg"] == 54.0
+
+
+def test_end_to_end_from_nmea_sentences():
+    """pyais-encoded sentences -> AisIngest -> TrackTable -> Target."""
+    lat, lon = ORIGIN.to_geodetic(1000.0, 500.0)
+    lines = pyais.encode_dict({"type": 1, "mmsi": 244123456, "lat": lat, "lon": lon, "speed": 10.0,
+                               "course": 180.0, "heading": 180}, talker_id="AI", sentence_type="VDM")
+    lines += pyais.encode_dict({"type": 5, "mmsi": 244123456, "shipname": "TANKER", "to_bow": 150,
+                                "to_stern": 50, "to_port": 15, "to_starboard": 15},
+                               talker_id="AI", sentence_type="VDM")
+    lines += pyais.encode_dict({"type": 1, "mmsi": 999000111, "lat": lat, "lon": lon}, talker_id="AI",
+                               sentence_type="VDO")
+    ing = AisIngest()
+    tt = TrackTable(ORIGIN)
+    tt.feed(ing.feed_datagram("\r\n".join(lines) + "\r\n", 100.0))
+    (t,) = tt.targets(110.0)
+    assert t.target_id == "mmsi:244123456" and (t.length_m, t.beam_m) == (200.0, 30.0)
+    # antenna 50 m forward of the centre... centre = antenna + (150-50)/2 ahead (south); 10 kn south for 10 s
+    assert t.north_m == pytest.approx(1000.0 - 50.0 - 10 * KNOT_MPS * 10.0, abs=0.5)
+    assert t.east_m == pytest.approx(500.0, abs=0.5)
+    assert 999000111 in tt.own_mmsi
