@@ -253,6 +253,8 @@ class MavlinkVehicle:
         self._default_intervals_s[ID_HEARTBEAT] = HEARTBEAT_INTERVAL_S
         self._default_intervals_s.setdefault(ID_HOME_POSITION, 0.0)
         self._next_due: dict[int, float] = {}
+        self._earliest_due = -math.inf
+        self._fields_cache: dict[str, float] | None = None
         # mission transfers
         self._upload: _Upload | None = None
         # AIS_VESSEL table (AP_AIS-like): mmsi -> entry, plus a round-robin cursor
@@ -369,12 +371,18 @@ class MavlinkVehicle:
     def update(self) -> None:
         """Call after every plant step: autopilot events, mission timeouts, streamed telemetry."""
         now = self.now_s
+        self._fields_cache = None
         self._forward_autopilot_events()
-        self._mission_timeouts(now)
+        if self._upload is not None:
+            self._mission_timeouts(now)
+        if now + 1e-9 < self._earliest_due:
+            return
+        earliest = math.inf
+        next_due = self._next_due
         for mid, interval in self.intervals_s.items():
             if interval <= 0.0:
                 continue
-            due = self._next_due.get(mid)
+            due = next_due.get(mid)
             if due is None:
                 due = now   # first emission now
             if now + 1e-9 >= due:
@@ -382,7 +390,13 @@ class MavlinkVehicle:
                 due += interval
                 if due <= now:           # fell behind (e.g. big step): re-anchor
                     due = now + interval
-            self._next_due[mid] = due
+                next_due[mid] = due
+            elif mid not in next_due:
+                next_due[mid] = due
+            if due < earliest:
+                earliest = due
+        self._earliest_due = earliest
+        self._fields_cache = None
 
     def _emit(self, mid: int) -> None:
         if mid == ID_AIS_VESSEL:
@@ -419,14 +433,23 @@ class MavlinkVehicle:
 
     # --------------------------------------------------------------------------------- telemetry
     def _own_fields(self) -> dict[str, float]:
+        """Own-ship values for telemetry (cached for the duration of one update)."""
+        if self._fields_cache is not None:
+            return self._fields_cache
         o = self._own()
         north, east = float(o.north_m), float(o.east_m)
         heading = float(o.heading_rad)
         sog = float(getattr(o, "sog_mps", math.hypot(getattr(o, "u", 0.0), getattr(o, "v", 0.0))))
         cog = float(getattr(o, "cog_rad", heading))
         r = float(getattr(o, "r", 0.0))
-        return {"north": north, "east": east, "heading": heading, "sog": sog, "cog": cog, "r": r,
-                "vn": sog * math.cos(cog), "ve": sog * math.sin(cog)}
+        lat = getattr(o, "lat_deg", None)
+        lon = getattr(o, "lon_deg", None)
+        if lat is None or lon is None:
+            lat, lon = self._latlon(north, east)
+        f = {"north": north, "east": east, "heading": heading, "sog": sog, "cog": cog, "r": r,
+             "vn": sog * math.cos(cog), "ve": sog * math.sin(cog), "lat": float(lat), "lon": float(lon)}
+        self._fields_cache = f
+        return f
 
     def _heartbeat(self) -> Any:
         mode = str(self.ap.mode)
@@ -583,7 +606,7 @@ class MavlinkVehicle:
         if mid == ID_SYSTEM_TIME:
             return tx.system_time_encode(int((self.unix_epoch_s + self.now_s) * 1e6), self.time_boot_ms)
         f = self._own_fields()
-        lat, lon = self._latlon(f["north"], f["east"])
+        lat, lon = f["lat"], f["lon"]
         if mid == ID_GLOBAL_POSITION_INT:
             return tx.global_position_int_encode(
                 self.time_boot_ms, deg_to_e7(lat), deg_to_e7(lon), 0, 0,
@@ -865,6 +888,7 @@ class MavlinkVehicle:
             interval_s = min(interval_us, 60_000_000) * 1e-6
         self.intervals_s[mid] = interval_s
         self._next_due.pop(mid, None)
+        self._earliest_due = -math.inf
         return mav.MAV_RESULT_ACCEPTED, []
 
     def _cmd_get_message_interval(self, msg, p, *_):
@@ -1073,6 +1097,7 @@ class MavlinkVehicle:
             for mid in STREAM_GROUPS[g]:
                 self.intervals_s[mid] = 1.0 / rate if rate > 0 else 0.0
                 self._next_due.pop(mid, None)
+        self._earliest_due = -math.inf
 
     def _on_timesync(self, msg: Any) -> None:
         if msg.tc1 == 0:

@@ -51,6 +51,7 @@ log = logging.getLogger(__name__)
 
 DEFAULT_MAVLINK = ("tcpin:127.0.0.1:5760",)
 MAX_BATCH_WALL_S = 0.02        # at most this much stepping before yielding to the loop
+MAX_MODE_SLICE_S = 0.001       # "max" speed: yield to the loop at least this often (wall time)
 UDP_MAX_DATAGRAM = 1024        # AIS datagrams and MAVLink-over-UDP chunks stay below this
 
 
@@ -249,9 +250,14 @@ class PlantRunner:
         return self.t_s + 1e-9 >= self.duration_s or self._stop.is_set()
 
     async def _run_max(self) -> None:
+        loop = asyncio.get_running_loop()
         while not self._at_end():
-            self._step()
-            await asyncio.sleep(0)
+            t0 = loop.time()
+            while not self._at_end():
+                self._step()
+                if loop.time() - t0 >= MAX_MODE_SLICE_S:
+                    break
+            await asyncio.sleep(0)   # let the peers' bytes in (replies go out at once)
 
     async def _run_paced(self, speedup: float) -> None:
         loop = asyncio.get_running_loop()
