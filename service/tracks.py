@@ -84,6 +84,7 @@ class _Kin:
     speed_mps: float
     heading_rad: float | None
     antenna_ref: bool               # position is the AIS antenna (offset to centre applies)
+    course_known: bool = True       # False: course filled in (see _fill_velocity)
 
 
 @dataclass(slots=True)
@@ -158,14 +159,20 @@ class TrackTable:
         ``None`` = no limit.
     antenna_offset:
         Shift AIS positions from the antenna to the hull centre when dimensions are known.
+    future_tolerance_s:
+        A report dated more than this after ``now_s`` is ignored (the clock went backwards,
+        e.g. an autopilot reboot: call :meth:`reset`); it is pruned like a stale one.
     """
+
+    MIN_SPEED_FOR_COG_MPS = 0.5
+    """Below this the course over ground says nothing about the hull's orientation."""
 
     def __init__(self, frame: LocalFrame | None = None, *,
                  stale_after_s: float | Mapping[str, float] | None = None,
                  own_mmsi: Iterable[int] = (), learn_own_mmsi: bool = True,
                  ellipse_min_ratio: float = 3.0, max_tracks: int = 512,
                  static_keep_s: float = 3600.0, max_range_m: float | None = 50_000.0,
-                 antenna_offset: bool = True) -> None:
+                 antenna_offset: bool = True, future_tolerance_s: float = 2.0) -> None:
         self._frame = frame
         stale = dict(DEFAULT_STALE_AFTER_S)
         if isinstance(stale_after_s, Mapping):
@@ -189,6 +196,7 @@ class TrackTable:
         self.static_keep_s = float(static_keep_s)
         self.max_range_m = max_range_m
         self.antenna_offset = antenna_offset
+        self.future_tolerance_s = float(future_tolerance_s)
         self.stats: dict[str, int] = dict.fromkeys(STAT_KEYS, 0)
         self._entries: dict[str, _Entry] = {}
 
@@ -353,7 +361,7 @@ class TrackTable:
         key = f"mmsi:{mmsi}"
         prev = self._entries.get(key)
         prev_kin = _freshest(prev.kin.values()) if prev is not None else None
-        speed, course = _fill_velocity(sog, cog, hdg, prev_kin)
+        speed, course, course_known = _fill_velocity(sog, cog, hdg, prev_kin)
         cur = prev.kin.get(source) if prev is not None else None
         if cur is not None and report_s < cur.report_s:
             self._count("stale_report")  # older than what we hold from this source
@@ -362,11 +370,21 @@ class TrackTable:
         if ais_class is not None:
             e.ais_class = ais_class
         e.kin[source] = _Kin(source, float(report_s), float(lat), float(lon), None, None,
-                             course, speed, hdg, True)
+                             course, speed, hdg, True, course_known)
         self._count("positions")
         return True
 
     # -- external tracks ----------------------------------------------------------------
+
+    def update_external_stamped(self, track: Any, now_s: float, wall_now_unix_s: float) -> bool:
+        """:meth:`update_external` with the track's UNIX ``stamp_unix_s`` mapped onto the
+        autopilot clock: ``report_s = now_s - max(0, wall_now_unix_s - stamp_unix_s)``."""
+        try:
+            age_s = max(0.0, float(wall_now_unix_s) - float(track.stamp_unix_s))
+        except (AttributeError, TypeError, ValueError):
+            self._count("invalid")
+            return False
+        return self.update_external(track, float(now_s) - age_s)
 
     def update_external(self, track: Any, report_s: float) -> bool:
         """An external (Zenoh) track (:class:`protocols.schemas.ExternalTrack`), measured at
@@ -404,12 +422,16 @@ class TrackTable:
 
     # -- output -------------------------------------------------------------------------
 
+    def _live(self, k: _Kin, now_s: float) -> bool:
+        age = now_s - k.report_s
+        return -self.future_tolerance_s <= age <= self.stale_after_s[k.source]
+
     def prune(self, now_s: float) -> int:
         """Drop stale kinematic reports, and entries with neither current kinematics nor
         recent static data.  Returns the number of entries removed."""
         dead = []
         for key, e in self._entries.items():
-            for src in [s for s, k in e.kin.items() if now_s - k.report_s > self.stale_after_s[s]]:
+            for src in [s for s, k in e.kin.items() if not self._live(k, now_s)]:
                 del e.kin[src]
             if not e.kin and now_s - e.static_s > self.static_keep_s:
                 dead.append(key)
@@ -427,7 +449,7 @@ class TrackTable:
             return []
         out = []
         for e in self._entries.values():
-            live = [k for k in e.kin.values() if now_s - k.report_s <= self.stale_after_s[k.source]]
+            live = [k for k in e.kin.values() if self._live(k, now_s)]
             k = _freshest(live)
             if k is None:
                 continue
@@ -466,12 +488,14 @@ class TrackTable:
             n0, e0 = frame.to_ned(k.lat_deg, k.lon_deg)
         else:
             n0, e0 = float(k.north_m), float(k.east_m)  # type: ignore[arg-type]
-        if k.antenna_ref and self.antenna_offset and None not in (
+        h = k.heading_rad if k.heading_rad is not None else (
+            k.course_rad if (k.course_known and k.speed_mps >= self.MIN_SPEED_FOR_COG_MPS) else None)
+        if k.antenna_ref and self.antenna_offset and h is not None and None not in (
                 e.to_bow_m, e.to_stern_m, e.to_port_m, e.to_starboard_m):
-            # antenna -> hull centre: forward (bow - stern)/2, to starboard (stbd - port)/2
+            # antenna -> hull centre: forward (bow - stern)/2, to starboard (stbd - port)/2,
+            # along the heading (or the course over ground when moving and no heading is known)
             fwd = (e.to_bow_m - e.to_stern_m) / 2.0  # type: ignore[operator]
             stb = (e.to_starboard_m - e.to_port_m) / 2.0  # type: ignore[operator]
-            h = k.heading_rad if k.heading_rad is not None else k.course_rad
             n0 += fwd * math.cos(h) - stb * math.sin(h)
             e0 += fwd * math.sin(h) + stb * math.cos(h)
         dt = max(0.0, now_s - k.report_s)
@@ -497,18 +521,19 @@ def _freshest(kins: Iterable[_Kin]) -> _Kin | None:
 
 
 def _fill_velocity(sog: float | None, cog: float | None, hdg: float | None,
-                   prev: _Kin | None) -> tuple[float, float]:
-    """Speed and course with not-available values filled (see the module doc)."""
+                   prev: _Kin | None) -> tuple[float, float, bool]:
+    """(speed, course, course_known) with not-available values filled (see the module doc)."""
     speed = sog if sog is not None else (prev.speed_mps if prev is not None else 0.0)
+    known = True
     if cog is not None:
         course = cog
     elif hdg is not None:
         course = hdg
     elif prev is not None:
-        course = prev.course_rad
+        course, known = prev.course_rad, prev.course_known
     else:
-        course, speed = 0.0, 0.0
-    return max(0.0, float(speed)), float(course) % TWO_PI
+        course, speed, known = 0.0, 0.0, False
+    return max(0.0, float(speed)), float(course) % TWO_PI, known
 
 
 def _deg360(rad: float) -> float:

@@ -52,7 +52,7 @@ def test_dead_reckoning_constant_velocity():
     assert t.course_rad == pytest.approx(math.pi / 4) and t.speed_mps == 4.0
     assert (t.length_m, t.beam_m) == (0.0, 0.0)
     # a decision time before the report does not extrapolate backwards
-    assert only(tt, 5.0).north_m == pytest.approx(100.0, abs=0.01)
+    assert only(tt, 9.0).north_m == pytest.approx(100.0, abs=0.01)
 
 
 def test_expiry_per_source_and_prune():
@@ -298,3 +298,34 @@ def test_end_to_end_from_nmea_sentences():
     assert t.north_m == pytest.approx(1000.0 - 50.0 - 10 * KNOT_MPS * 10.0, abs=0.5)
     assert t.east_m == pytest.approx(500.0, abs=0.5)
     assert 999000111 in tt.own_mmsi
+
+
+def test_no_antenna_offset_without_orientation():
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=3, bow=90.0, stern=10.0, port=10.0, stbd=10.0))
+    tt.update_position(pos(mmsi=3, sog_mps=0.0, cog_deg=None, hdg_deg=None, t=0.0))
+    t = only(tt, 0.0)
+    assert t.north_m == pytest.approx(0.0, abs=0.01) and t.east_m == pytest.approx(0.0, abs=0.01)
+    # moving with a course but no heading: offset along the course
+    tt.update_position(pos(mmsi=3, sog_mps=2.0, cog_deg=180.0, hdg_deg=None, t=1.0))
+    assert only(tt, 1.0).north_m == pytest.approx(-40.0, abs=0.01)
+
+
+def test_clock_going_backwards_ignores_future_reports():
+    tt = TrackTable(ORIGIN, future_tolerance_s=2.0)
+    tt.update_position(pos(mmsi=1, t=1000.0))
+    assert len(tt.targets(999.0)) == 1
+    assert tt.targets(10.0) == []  # autopilot rebooted: time_boot restarted
+    tt.prune(10.0)
+    assert len(tt) == 0
+    tt.update_position(pos(mmsi=2, t=5.0))
+    tt.reset()
+    assert len(tt) == 0
+
+
+def test_external_stamped_age():
+    tt = TrackTable(ORIGIN)
+    ext = ExternalTrack(id="r", stamp_unix_s=1_700_000_000.0, north_m=0.0, east_m=0.0, vn_mps=1.0, ve_mps=0.0)
+    assert tt.update_external_stamped(ext, now_s=50.0, wall_now_unix_s=1_700_000_003.0)
+    (v,) = tt.tracks(50.0)
+    assert v.age_s == pytest.approx(3.0) and v.north_m == pytest.approx(3.0)
