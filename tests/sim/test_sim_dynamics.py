@@ -1,0 +1,81 @@
+"""Eq 25 dynamics, RK4 integrator, actuator envelope of the Telemetron proxy."""
+
+import math
+
+import pytest
+
+from sim.dynamics import VesselState, apply_actuator_limits, derivatives, rk4_step, wrap_pi
+from sim.vessel_telemetron import TELEMETRON as P
+
+
+def run(s, tau_u, tau_r, t_s, h=0.05):
+    for _ in range(int(round(t_s / h))):
+        rk4_step(P, s, tau_u, tau_r, h)
+    return s
+
+
+def test_derivatives_match_eq25_by_hand():
+    psi, u, v, r = 0.3, 4.0, -0.5, 0.1
+    xd, yd, psid, ud, vd, rd = derivatives(P, psi, u, v, r, 2000.0, 0.0, 500.0)
+    assert xd == pytest.approx(u * math.cos(psi) - v * math.sin(psi))
+    assert yd == pytest.approx(u * math.sin(psi) + v * math.cos(psi))
+    assert psid == r
+    assert ud == pytest.approx((3980 * v * r - (50 + 135 * 4.0) * u + 2000.0) / 3980)
+    assert vd == pytest.approx((-3980 * u * r - (200 + 2000 * 0.5) * v) / 3980)
+    assert rd == pytest.approx((0.0 - 1281 * r + 500.0) / 19703)
+
+
+def test_straight_line_north_and_east():
+    s = VesselState(u_mps=5.0)
+    run(s, (50 + 135 * 5) * 5, 0.0, 10.0)  # the force that holds 5 m/s
+    assert s.north_m == pytest.approx(50.0, abs=1e-6)
+    assert s.east_m == pytest.approx(0.0, abs=1e-9)
+    s = VesselState(heading_rad=math.pi / 2, u_mps=5.0)
+    run(s, (50 + 135 * 5) * 5, 0.0, 10.0)
+    assert s.east_m == pytest.approx(50.0, abs=1e-6) and abs(s.north_m) < 1e-6
+    assert s.cog_rad == pytest.approx(math.pi / 2)
+
+
+def test_speed_bounded_at_full_thrust():
+    s = run(VesselState(), P.tau_u_max_n, 0.0, 120.0)
+    u_terminal = (-50 + math.sqrt(50**2 + 4 * 135 * 13100)) / (2 * 135)
+    assert s.u_mps == pytest.approx(u_terminal, abs=0.01)
+    assert s.u_mps <= P.speed_max_mps
+
+
+def test_yaw_rate_envelope_under_max_moment():
+    s = VesselState(u_mps=5.0)
+    peak = 0.0
+    for _ in range(int(60 / 0.05)):
+        rk4_step(P, s, 3000.0, P.tau_r_max_nm, 0.05)
+        peak = max(peak, abs(s.r_rps))
+    assert peak <= math.radians(15.0) + 1e-12
+    assert s.sog_mps < 10.0
+
+
+def test_rk4_converges_with_step():
+    coarse = run(VesselState(u_mps=3.0), 8000.0, 250.0, 20.0, h=0.05)
+    fine = run(VesselState(u_mps=3.0), 8000.0, 250.0, 20.0, h=0.005)
+    assert math.hypot(coarse.north_m - fine.north_m, coarse.east_m - fine.east_m) < 0.02
+    assert abs(wrap_pi(coarse.heading_rad - fine.heading_rad)) < 1e-3
+
+
+def test_turning_hull_skids_outward():
+    s = VesselState(u_mps=5.0, r_rps=0.2)
+    rk4_step(P, s, 3000.0, 1000.0, 0.05)
+    assert s.v_mps < 0.0  # starboard turn -> sway to port (Eq 25 row 5: -m11 u r)
+
+
+def test_actuator_saturation_and_slew():
+    tu, tr = apply_actuator_limits(P, 1e6, -1e6, 13100.0, -8000.0, 0.05)
+    assert (tu, tr) == (13100.0, -8000.0)
+    tu, tr = apply_actuator_limits(P, -1e6, 1e6, 13100.0, -8000.0, 0.05)
+    assert tu == pytest.approx(13100.0 - 13100.0 * 0.05)
+    assert tr == pytest.approx(-8000.0 + 16000.0 * 0.05)
+    tu, _ = apply_actuator_limits(P, -1e6, 0.0, -6500.0, 0.0, 1.0)
+    assert tu == -6550.0
+
+
+def test_wrap_pi():
+    assert wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_pi(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
