@@ -440,8 +440,9 @@ class TrackTable:
             self._count("pruned")
         return len(dead)
 
-    def tracks(self, now_s: float) -> list[TrackView]:
-        """Current tracks, dead-reckoned to ``now_s``, sorted by id.  Needs a frame."""
+    def tracks(self, now_s: float, *, geodetic: bool = True) -> list[TrackView]:
+        """Current tracks, dead-reckoned to ``now_s``, sorted by id.  Needs a frame.
+        ``geodetic=False`` skips lat/lon (``None``) for speed."""
         frame = self._frame
         if frame is None:
             if self._entries:
@@ -453,13 +454,13 @@ class TrackTable:
             k = _freshest(live)
             if k is None:
                 continue
-            out.append(self._view(e, k, now_s, frame))
+            out.append(self._view(e, k, now_s, frame, geodetic))
         out.sort(key=lambda v: v.target_id)
         return out
 
     def targets(self, now_s: float) -> list[Target]:
         """``service.decision.types.Target`` list for ``decide()`` at ``now_s``."""
-        views = self.tracks(now_s)
+        views = self.tracks(now_s, geodetic=False)
         if self.max_range_m is not None:
             views = [v for v in views if math.hypot(v.north_m, v.east_m) <= self.max_range_m]
         return [v.to_target() for v in views]
@@ -483,7 +484,7 @@ class TrackTable:
         beam = (e.to_port_m + e.to_starboard_m) if (e.to_port_m and e.to_starboard_m) else (e.ext_beam_m or 0.0)
         return float(length), float(beam)
 
-    def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame) -> TrackView:
+    def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool) -> TrackView:
         if k.lat_deg is not None and k.lon_deg is not None:
             n0, e0 = frame.to_ned(k.lat_deg, k.lon_deg)
         else:
@@ -504,7 +505,7 @@ class TrackTable:
         ea = e0 + k.speed_mps * math.sin(k.course_rad) * dt
         length, beam = self._dims(e)
         ellipse = length > 0.0 and beam > 0.0 and length / beam >= self.ellipse_min_ratio
-        lat, lon = frame.to_geodetic(n, ea)
+        lat, lon = frame.to_geodetic(n, ea) if geodetic else (None, None)
         return TrackView(
             target_id=e.target_id, source=k.source, mmsi=e.mmsi, name=e.name,
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
