@@ -82,6 +82,12 @@ def _rot_deg_per_min(turn_rate_rps: float | None) -> float:
     return max(-708.0, min(708.0, v))
 
 
+def _tenths(x: float) -> float:
+    """Round to the 0.1 resolution of the SOG/COG fields (pyais truncates ``int(x * 10)``: pass a value
+    just above the rounded tenth so truncation yields the rounded integer)."""
+    return (round(x * 10.0) + 1e-6) / 10.0
+
+
 def _clean_text(s: str, n: int) -> str:
     allowed = set(" !\"#$%&'()*+,-./0123456789:;<=>?@ABCDEFGHIJKLMNOPQRSTUVWXYZ[\\]^_")
     return "".join(ch for ch in s.upper() if ch in allowed)[:n]
@@ -124,8 +130,9 @@ def position_sentences(state: Any, frame: LocalFrame, t_s: float = 0.0, *, msg_t
     """Position report of ``state`` (a :class:`sim.traffic.TargetState`-like object): type 1/3 for
     class A (default 1), type 18 for class B."""
     lat, lon = _latlon(state, frame, noise_ne_m)
-    sog_kn = min(state.speed_mps * MPS_TO_KN, 102.2)
+    sog_kn = _tenths(min(state.speed_mps * MPS_TO_KN, 102.2))
     cog = round(math.degrees(state.course_rad) % 360.0, 1) % 360.0
+    cog = _tenths(cog) if cog < 359.95 else 0.0
     hdg = int(round(math.degrees(state.heading_rad))) % 360 if heading_available else HEADING_NA
     second = int(t_s) % 60 if t_s >= 0 else SECOND_NA
     if state.ais_class == "B":

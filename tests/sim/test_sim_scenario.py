@@ -1,0 +1,141 @@
+"""Scenario files: shipped ones load and are real collision risks; bad ones fail clearly."""
+
+import math
+import textwrap
+
+import pytest
+
+from sim.plant import Plant
+from sim.records import GroundTruthRecorder
+from sim.scenario import ScenarioError, list_scenarios, load_scenario, parse_scenario
+
+CANONICAL = ["head_on", "crossing_starboard", "crossing_port", "overtaking", "being_overtaken", "table3"]
+
+GOOD = """
+[scenario]
+name = "x"
+duration_s = 100
+safety_radius_m = 40
+origin_lat_deg = 59.9
+origin_lon_deg = 10.7
+
+[own_ship]
+north_m = 0
+east_m = 0
+course_deg = 0
+speed_mps = 3
+cruise_speed_mps = 4
+length_m = 8
+beam_m = 3
+armed = true
+mode = "AUTO"
+waypoints = [{north_m = 100, east_m = 0}]
+
+[[targets]]
+name = "T"
+mmsi = 123456789
+north_m = 100
+east_m = 100
+course_deg = 270
+speed_mps = 2
+length_m = 20
+beam_m = 5
+ais_class = "B"
+"""
+
+
+def test_shipped_scenarios_present_and_load():
+    names = {p.stem for p in list_scenarios()}
+    assert set(CANONICAL) <= names
+    for p in list_scenarios():
+        sc = load_scenario(p)
+        assert sc.scenario.duration_s <= 300.0
+        assert sc.targets
+
+
+@pytest.mark.parametrize("name", CANONICAL)
+def test_doing_nothing_is_a_collision(name):
+    """Own ship flies its mission and ignores the traffic: CPA below the safety radius."""
+    sc = load_scenario(name)
+    plant = Plant(sc)
+    rec = GroundTruthRecorder(plant, None)
+    for _ in range(int(sc.scenario.duration_s / 0.5)):
+        plant.step(0.5)
+        rec.update()
+    summary = rec.summary()
+    assert summary["collisions"] >= 1
+    assert min(t["min_separation_m"] for t in summary["targets"]) < sc.scenario.safety_radius_m
+    assert summary["path_length_m"] > 300.0
+
+
+def test_table3_reading():
+    sc = load_scenario("table3")
+    assert (sc.own_ship.north_m, sc.own_ship.east_m) == (280.0, 0.0)
+    assert (sc.own_ship.waypoints[0].north_m, sc.own_ship.waypoints[0].east_m) == (800.0, 900.0)
+    kn = 1852 / 3600
+    speeds = {t.name: (t.course_deg, t.speed_mps / kn) for t in sc.targets}
+    assert speeds["OBSTACLE 1"] == pytest.approx((270.0, 17.0), abs=1e-3)
+    assert speeds["OBSTACLE 2"] == pytest.approx((0.0, 10.0), abs=1e-3)
+    assert speeds["OBSTACLE 3"] == pytest.approx((270.0, 12.0), abs=1e-3)
+    assert speeds["OBSTACLE 4"] == pytest.approx((180.0, 10.0), abs=1e-3)
+
+
+def test_good_file_and_defaults(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(GOOD)
+    sc = load_scenario(f)
+    t = sc.targets[0]
+    assert t.behaviour == "constant" and t.ais_class == "B"
+    assert sc.frame.origin_lat_deg == 59.9
+
+
+def bad(tmp_path, text):
+    f = tmp_path / "bad.toml"
+    f.write_text(textwrap.dedent(text))
+    with pytest.raises(ScenarioError) as ei:
+        load_scenario(f)
+    return str(ei.value)
+
+
+def test_missing_key_is_named(tmp_path):
+    msg = bad(tmp_path, GOOD.replace("duration_s = 100\n", ""))
+    assert "bad.toml" in msg and "scenario.duration_s" in msg and "Field required" in msg
+
+
+def test_wrong_type_and_range(tmp_path):
+    msg = bad(tmp_path, GOOD.replace("speed_mps = 2", 'speed_mps = "fast"'))
+    assert "targets.0.speed_mps" in msg
+    msg = bad(tmp_path, GOOD.replace("safety_radius_m = 40", "safety_radius_m = -1"))
+    assert "scenario.safety_radius_m" in msg and "greater than 0" in msg
+    msg = bad(tmp_path, GOOD.replace("mmsi = 123456789", "mmsi = 42"))
+    assert "targets.0.mmsi" in msg
+
+
+def test_bad_enum_and_unknown_key(tmp_path):
+    msg = bad(tmp_path, GOOD.replace('mode = "AUTO"', 'mode = "ACRO"'))
+    assert "own_ship.mode" in msg
+    msg = bad(tmp_path, GOOD.replace('ais_class = "B"', 'ais_class = "C"'))
+    assert "targets.0.ais_class" in msg
+    msg = bad(tmp_path, GOOD.replace("beam_m = 5", "beam_m = 5\ncolour = 'red'"))
+    assert "targets.0.colour" in msg and "Extra inputs" in msg
+
+
+def test_semantic_errors(tmp_path):
+    msg = bad(tmp_path, GOOD.replace("waypoints = [{north_m = 100, east_m = 0}]", ""))
+    assert "needs at least one waypoint" in msg
+    dup = GOOD + GOOD[GOOD.index("[[targets]]"):].replace('name = "T"', 'name = "U"')
+    msg = bad(tmp_path, dup)
+    assert "MMSIs must be unique" in msg
+
+
+def test_not_toml_and_missing_file(tmp_path):
+    msg = bad(tmp_path, "[scenario\nname=")
+    assert "not valid TOML" in msg
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_parse_scenario_dict():
+    with pytest.raises(ScenarioError, match="own_ship"):
+        parse_scenario({"scenario": {"name": "a", "duration_s": 1, "safety_radius_m": 1,
+                                     "origin_lat_deg": 0, "origin_lon_deg": 0}})
