@@ -483,36 +483,29 @@ def _json_default(o: Any) -> Any:
 
 # --------------------------------------------------------------------------- records adapter
 class _Recorder:
-    """Thin adapter over :mod:`sim.records` (ground-truth JSON lines + end-of-run summary)."""
+    """Owns the log file and a :class:`sim.records.GroundTruthRecorder` (updated every step, so the
+    minimum separations are exact at the step resolution; lines at the scenario's record rate)."""
 
     def __init__(self, scenario: Any, plant: Any, log_path: Path | None) -> None:
-        from sim import records
+        from sim.records import GroundTruthRecorder
 
-        self._records = records
-        self._writer = None
-        self._tracker = None
-        if hasattr(records, "RunRecorder"):
-            self._tracker = records.RunRecorder(scenario, log_path=log_path)
-        else:
-            if log_path is not None and hasattr(records, "GroundTruthLog"):
-                self._writer = records.GroundTruthLog(log_path, scenario)
-            if hasattr(records, "SummaryTracker"):
-                self._tracker = records.SummaryTracker(scenario)
+        self._file = None
+        if log_path is not None:
+            log_path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(log_path, "w", encoding="utf-8")
+        self._rec = GroundTruthRecorder(plant, self._file)
+        self._rec.update()            # the initial state (t = 0)
 
     def step(self, plant: Any) -> None:
-        if self._tracker is not None:
-            self._tracker.update(plant)
-        if self._writer is not None:
-            self._writer.write(plant)
+        self._rec.update()
 
     def close(self, plant: Any) -> dict | None:
-        summary = None
-        if self._writer is not None:
-            self._writer.close()
-        if self._tracker is not None:
-            res = self._tracker.close(plant) if hasattr(self._tracker, "close") else self._tracker.summary()
-            summary = res.to_dict() if hasattr(res, "to_dict") else res
-        return summary
+        try:
+            return self._rec.summary()
+        finally:
+            if self._file is not None:
+                self._file.close()
+                self._file = None
 
 
 def _open_recorder(scenario: Any, plant: Any, log_path: Path | None) -> Any:

@@ -192,6 +192,13 @@ def test_cli_runs_a_scenario_to_the_end_and_writes_the_summary(tmp_path):
     data = json.loads(summary.read_text())
     assert data["runner"]["sim_s"] == pytest.approx(20.0, abs=0.06)
     assert data["runner"]["mavlink_out"] > 100
+    assert data["scenario"] == "cli-test" and data["duration_s"] == pytest.approx(20.0, abs=0.06)
+    (tgt,) = data["targets"]
+    assert tgt["mmsi"] == 412000077 and tgt["min_separation_m"] < 400.0
+    lines = [json.loads(ln) for ln in log.read_text().splitlines()]
+    assert len(lines) >= 20                                   # 2 Hz default record rate, 20 s
+    assert lines[0]["t_s"] == 0.0 and lines[-1]["t_s"] >= 19.0
+    assert lines[-1]["own"]["north_m"] > 30.0                 # AUTO towards the waypoint
 
 
 def test_cli_rejects_bad_arguments(tmp_path, capsys):
