@@ -186,7 +186,7 @@ class OptimizerMsg(_Out):
     method: str = Field(max_length=32)
     nit: int = Field(ge=0, description="iterations")
     nfev: int = Field(ge=0, description="fitness evaluations")
-    fun: float = Field(description="best objective value (Eq 23 cost plus penalties)")
+    fun: float | None = Field(description="best objective value (Eq 23 cost plus penalties); null = not finite")
     seeded: bool = True
 
 
@@ -205,7 +205,7 @@ class DecisionMsg(_Out):
     speed_mps: NonNegFloat = Field(description="commanded speed")
     delta_course_deg: SignedDeg = Field(description="commanded minus current course, + = to starboard")
     delta_speed_mps: float
-    cost: float = Field(description="Eq 23 value of (delta speed, delta course)")
+    cost: float | None = Field(description="Eq 23 value of (delta speed, delta course); null = not finite")
     feasible: bool
     own: OwnShipMsg
     targets: list[TargetAssessmentMsg] = Field(default_factory=list, max_length=1024)
@@ -506,20 +506,19 @@ def decision_msg_from(decision: Any, own: Any, *, vessel: str, seq: int, autopil
     (e.g. NaN course) — the publisher should catch, count and skip.
     """
     opt = getattr(decision, "optimizer", None)
-    cost = float(decision.cost)
     return DecisionMsg(
         vessel=vessel, seq=seq, autopilot_time_s=float(autopilot_time_s), utc_iso=utc_iso,
         state=state, action=_val(decision.action),
         course_deg=_deg360(decision.course_rad), speed_mps=max(0.0, float(decision.speed_mps)),
         delta_course_deg=_deg180(decision.delta_course_rad),
         delta_speed_mps=float(decision.delta_speed_mps),
-        cost=cost if math.isfinite(cost) else 1e300,
+        cost=_finite_or_none(decision.cost),
         feasible=bool(decision.feasible),
         own=own_ship_msg(own, own_lat_deg, own_lon_deg),
         targets=[assessment_msg(a) for a in decision.assessments],
         optimizer=None if opt is None else OptimizerMsg(
             method=str(opt.method), nit=int(opt.nit), nfev=int(opt.nfev),
-            fun=float(opt.fun) if math.isfinite(float(opt.fun)) else 1e300,
+            fun=_finite_or_none(opt.fun),
             seeded=bool(getattr(opt, "seeded", True))),
         compute_time_ms=max(0.0, float(decision.compute_time_s) * 1000.0),
         reason=str(getattr(decision, "reason", ""))[:512],

@@ -85,6 +85,7 @@ class _Kin:
     heading_rad: float | None
     antenna_ref: bool               # position is the AIS antenna (offset to centre applies)
     course_known: bool = True       # False: course filled in (see _fill_velocity)
+    cache: tuple | None = None      # (frame, dims, north0_m, east0_m): hull centre in NED
 
 
 @dataclass(slots=True)
@@ -484,7 +485,8 @@ class TrackTable:
         beam = (e.to_port_m + e.to_starboard_m) if (e.to_port_m and e.to_starboard_m) else (e.ext_beam_m or 0.0)
         return float(length), float(beam)
 
-    def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool) -> TrackView:
+    def _centre_ned(self, e: _Entry, k: _Kin, frame: LocalFrame) -> tuple[float, float]:
+        """Report position in NED, moved from the AIS antenna to the hull centre when possible."""
         if k.lat_deg is not None and k.lon_deg is not None:
             n0, e0 = frame.to_ned(k.lat_deg, k.lon_deg)
         else:
@@ -499,6 +501,16 @@ class TrackTable:
             stb = (e.to_starboard_m - e.to_port_m) / 2.0  # type: ignore[operator]
             n0 += fwd * math.cos(h) - stb * math.sin(h)
             e0 += fwd * math.sin(h) + stb * math.cos(h)
+        return n0, e0
+
+    def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool) -> TrackView:
+        dims = (e.to_bow_m, e.to_stern_m, e.to_port_m, e.to_starboard_m)
+        c = k.cache
+        if c is not None and c[0] is frame and c[1] == dims:
+            n0, e0 = c[2], c[3]
+        else:
+            n0, e0 = self._centre_ned(e, k, frame)
+            k.cache = (frame, dims, n0, e0)
         dt = max(0.0, now_s - k.report_s)
         # constant-velocity dead reckoning from the report time (NED, compass course)
         n = n0 + k.speed_mps * math.cos(k.course_rad) * dt
