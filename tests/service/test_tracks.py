@@ -8,6 +8,8 @@ import os
 
 import pyais
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
@@ -329,3 +331,36 @@ def test_external_stamped_age():
     assert tt.update_external_stamped(ext, now_s=50.0, wall_now_unix_s=1_700_000_003.0)
     (v,) = tt.tracks(50.0)
     assert v.age_s == pytest.approx(3.0) and v.north_m == pytest.approx(3.0)
+
+
+_maybe = lambda s: st.none() | s  # noqa: E731
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(
+    st.integers(1, 6),                                   # mmsi
+    _maybe(st.floats(-0.05, 0.05)), _maybe(st.floats(-0.05, 0.05)),   # lat/lon offsets
+    _maybe(st.floats(0, 50)), _maybe(st.floats(0, 2 * math.pi - 1e-9)), _maybe(st.floats(0, 2 * math.pi - 1e-9)),
+    st.floats(0, 500), st.booleans(),                     # time, own ship
+    _maybe(st.floats(1, 300)), _maybe(st.floats(1, 60)),  # bow / port dims
+), max_size=40), st.floats(0, 600))
+def test_random_reports_keep_invariants(reports, now_s):
+    tt = TrackTable(ORIGIN, max_tracks=4)
+    for mmsi, dlat, dlon, sog, cog, hdg, t, own, bow, port in reports:
+        lat = None if dlat is None else 54.0 + dlat
+        lon = None if dlon is None else 10.0 + dlon
+        tt.update_position(AisPosition(mmsi=mmsi, lat_deg=lat, lon_deg=lon, sog_mps=sog, cog_rad=cog,
+                                       heading_rad=hdg, ais_class="A", msg_type=1, received_s=t, own_ship=own))
+        tt.update_static(AisStatic(mmsi=mmsi, name=None, callsign=None, ship_type=None, to_bow_m=bow,
+                                   to_stern_m=bow, to_port_m=port, to_starboard_m=port, ais_class="A",
+                                   msg_type=5, received_s=t))
+    tt.prune(now_s)
+    targets = tt.targets(now_s)
+    assert len(tt) <= 4 and len({t.target_id for t in targets}) == len(targets)
+    for t in targets:
+        assert int(t.target_id.split(":")[1]) not in tt.own_mmsi
+        assert all(math.isfinite(x) for x in (t.north_m, t.east_m, t.course_rad, t.speed_mps))
+        assert 0.0 <= t.course_rad < 2 * math.pi and t.speed_mps >= 0.0
+        assert (t.length_m == 0.0) == (t.beam_m == 0.0)
+        assert t.length_m == 0.0 or t.length_m / t.beam_m >= tt.ellipse_min_ratio
+    TrackTableMsg.model_validate_json(tt.to_msg(now_s, "alpha").to_json_bytes())
