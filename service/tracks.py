@@ -31,9 +31,11 @@ Policy (see docs/tracks.md):
 * not-available AIS values: no position -> the report is dropped (counted); no SOG -> the
   previous speed of that vessel, else 0; no COG -> heading, else the previous course, else
   speed is taken as 0 (direction unknown); see docs/tracks.md;
-* shape: ellipse (``length_m``/``beam_m`` passed to the decision core) when both are known and
-  ``length / beam >= ellipse_min_ratio``; otherwise a circle (``length_m = beam_m = 0``, the
-  decision core then uses its safety radius).
+* shape (paper §3.1-3.2: circles, or ellipses for obstacles "with a large aspect ratio"; the
+  paper gives no threshold, ours is ``ellipse_min_ratio``, default 3): ellipse (``length_m`` /
+  ``beam_m`` passed to the decision core, which orients it along the target's course as the
+  paper's elliptic frame does) when both are known and ``length / beam >= ellipse_min_ratio``;
+  otherwise a circle (``length_m = beam_m = 0``, the decision core then uses its safety radius).
 """
 
 from __future__ import annotations
