@@ -269,6 +269,12 @@ class AisSchedule:
         self._seq = _SeqIds()
         self.sent = 0
         self.dropped = 0
+        self.next_due_s = -math.inf  # earliest time anything can be due (for cheap polling)
+
+    @property
+    def station_count(self) -> int:
+        """Number of stations (MMSIs) the schedule has seen."""
+        return len(self._stations)
 
     def _noise(self) -> tuple[float, float]:
         if self.noise_m <= 0.0:
@@ -308,4 +314,6 @@ class AisSchedule:
                     sent = static_sentences(s, seq=self._seq)
                     out.append(AisReport(t_s, s.mmsi, "static", 24 if s.ais_class == "B" else 5, tuple(sent)))
                     self.sent += 1
+        self.next_due_s = min((min(st.next_pos_s, st.next_static_s) for st in self._stations.values()),
+                              default=math.inf)
         return out

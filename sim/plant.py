@@ -176,4 +176,7 @@ class Plant:
 
     def ais_due(self, now_s: float | None = None) -> list[AisReport]:
         """AIS reports due at ``now_s`` (default: the plant's time) for the current target states."""
-        return self.ais.due(self.t_s if now_s is None else now_s, self.targets)
+        t = self.t_s if now_s is None else now_s
+        if t + 1e-9 < self.ais.next_due_s and self.ais.station_count == len(self.traffic.vessels):
+            return []  # nothing due: skip building the target snapshots
+        return self.ais.due(t, self.targets)

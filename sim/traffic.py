@@ -71,6 +71,7 @@ class TrafficVessel:
     give_way_dcpa_m = 150.0
     give_way_tcpa_s = 240.0
     give_way_turn_deg = 35.0
+    colregs_period_s = 1.0
 
     def __init__(self, cfg: TargetConfig) -> None:
         self.cfg = cfg
@@ -88,6 +89,11 @@ class TrafficVessel:
         self._rmax = math.radians(cfg.turn_rate_max_dps)
         self._acc = cfg.accel_mps2
         self._accept_m = max(2.0 * cfg.length_m, 10.0)
+        self._has_route = bool(cfg.waypoints)
+        self._is_colregs = cfg.behaviour == "colregs"
+        self._colregs_clock_s = 0.0
+        self._vn: float | None = None
+        self._ve = 0.0
 
     # -- guidance
     def _route_course(self) -> float | None:
@@ -134,24 +140,37 @@ class TrafficVessel:
             self.giving_way = True
 
     def step(self, dt_s: float, own: tuple[float, float, float, float] | None = None) -> None:
-        """Advance by ``dt_s``; ``own`` = (north_m, east_m, course_rad, speed_mps) of the own ship."""
-        rc = self._route_course()
-        if rc is not None:
-            self.base_course_rad = rc
-        if self.cfg.behaviour == "colregs":
-            self._colregs(own)
+        """Advance by ``dt_s``; ``own`` = (north_m, east_m, course_rad, speed_mps) of the own ship.
+
+        The give-way logic is evaluated once per ``colregs_period_s`` (1 s) of sim time."""
+        if self._has_route and not self.route_done:
+            rc = self._route_course()
+            if rc is not None:
+                self.base_course_rad = rc
+        if self._is_colregs:
+            self._colregs_clock_s -= dt_s
+            if self._colregs_clock_s <= 0.0:
+                self._colregs_clock_s += self.colregs_period_s
+                self._colregs(own)
         cmd = self.base_course_rad
         if self.giving_way:
             cmd = (cmd + math.radians(self.give_way_turn_deg)) % TWO_PI
         self.cmd_course_rad = cmd
-        err = wrap_pi(cmd - self.course_rad)
-        dpsi = max(-self._rmax * dt_s, min(self._rmax * dt_s, err))
-        self.turn_rate_rps = dpsi / dt_s if dt_s > 0 else 0.0
-        self.course_rad = (self.course_rad + dpsi) % TWO_PI
-        dv = self.cmd_speed_mps - self.speed_mps
-        self.speed_mps += max(-self._acc * dt_s, min(self._acc * dt_s, dv))
-        self.north_m += self.speed_mps * math.cos(self.course_rad) * dt_s
-        self.east_m += self.speed_mps * math.sin(self.course_rad) * dt_s
+        if cmd != self.course_rad or self.cmd_speed_mps != self.speed_mps or self._vn is None:
+            err = wrap_pi(cmd - self.course_rad)
+            lim = self._rmax * dt_s
+            dpsi = -lim if err < -lim else (lim if err > lim else err)
+            self.turn_rate_rps = dpsi / dt_s if dt_s > 0 else 0.0
+            self.course_rad = cmd if dpsi == err else (self.course_rad + dpsi) % TWO_PI
+            dv = self.cmd_speed_mps - self.speed_mps
+            alim = self._acc * dt_s
+            self.speed_mps = self.cmd_speed_mps if abs(dv) <= alim else self.speed_mps + math.copysign(alim, dv)
+            self._vn = self.speed_mps * math.cos(self.course_rad)
+            self._ve = self.speed_mps * math.sin(self.course_rad)
+        else:
+            self.turn_rate_rps = 0.0
+        self.north_m += self._vn * dt_s
+        self.east_m += self._ve * dt_s
 
     def state(self) -> TargetState:
         c = self.cfg
