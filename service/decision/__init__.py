@@ -1,0 +1,17 @@
+"""Decision core of usv-colav (pure, no I/O): collision models, COLREGS, fitness, decide().
+
+Public API::
+
+    from service.decision import decide, minimize, OwnShip, Target, DecisionSettings, Decision
+"""
+
+from .decide import build_problem, decide, validate_settings
+from .optimize import minimize
+from .types import (Action, Decision, DecisionSettings, Encounter, OptimizerReport, OwnShip, Role,
+                    Side, Target, TargetAssessment)
+
+__all__ = [
+    "decide", "build_problem", "validate_settings", "minimize",
+    "Action", "Decision", "DecisionSettings", "Encounter", "OptimizerReport", "OwnShip", "Role", "Side",
+    "Target", "TargetAssessment",
+]

@@ -1,0 +1,146 @@
+"""COLREGS encounter classification per target (pure, vectorised over targets).
+
+Two profiles (``DecisionSettings.profile``):
+
+``"colregs"`` (default) -- Rules 13-17, using the relative bearing of the target from the own ship
+AND the relative bearing of the own ship from the target (aspect) AND the course difference.
+Checked in this order:
+
+1. **Overtaking** (Rule 13(b)): the own ship comes up with the target from more than 22.5 deg
+   abaft the target's beam, i.e. the own ship's bearing relative to the target's course is in
+   ``(112.5 deg, 247.5 deg)`` (``settings.abaft_beam_rad``).  Own ship = give-way (Rule 13(a):
+   keep out of the way), either side (``Side.ANY``; the least-cost side wins, which in practice
+   keeps the course difference small), no turn restriction.
+2. **Being overtaken** (Rule 13 from the other side): the target bears more than 22.5 deg abaft the
+   own ship's beam.  Own ship = stand-on (Rule 17(a)(i)).
+3. **Head-on** (Rule 14): the target is within ``head_on_bearing_tol_rad`` (10 deg) of dead ahead
+   and its course is within ``head_on_course_tol_rad`` (15 deg) of the reciprocal.  Rule 14's
+   "masthead lights in a line or nearly in a line" is conventionally about +-6 deg; it is widened to
+   cover AIS COG noise of several degrees, as Rule 14(c) asks ("in any doubt ... assume that it
+   does exist").  Own ship = give-way, alters to starboard (``turn = +1``, no port alteration) and
+   passes port to port (``Side.PORT``: the target stays on the own ship's port side).
+4. **Crossing** (Rule 15): target on the starboard side (relative bearing in ``[0, 112.5 deg]``)
+   -> give-way, must not cross ahead: ``Side.PORT`` (the own ship passes astern of the target, the
+   target passes on the own ship's port side) and no alteration to port (``turn = +1``; slowing down
+   is allowed).  Target on the port side -> stand-on (Rule 17(a)(i)): keep course and speed.
+
+A stand-on vessel (crossing or being overtaken) becomes ``Role.IN_EXTREMIS`` (Rule 17(a)(ii),
+17(b)) when its current DCPA < ``in_extremis_dcpa_m`` and ``0 <= TCPA <= in_extremis_tcpa_s``:
+the give-way vessel is then evidently not taking appropriate action (a pure function has no track
+history, so "evidently not acting" is judged by the geometry having closed to the in-extremis gate).
+It then acts; in a crossing it does not alter course to port for a vessel on its own port side
+(Rule 17(c): ``turn = +1``).
+
+``"paper"`` -- Fan et al. 2021 Fig 5 exactly, on the course difference alone.  The paper measures
+angles anticlockwise, so its course difference "starting from the USV course" is
+``beta - alpha = (own compass course - target compass course)``; e.g. own north, target heading
+west (crossing from starboard): difference 90 deg, in the paper's starboard-crossing sector.
+
+* ``[0, 45] U [315, 360)``: overtaking if the own ship is faster -> "turns left" (``turn = -1``,
+  target kept on the own ship's starboard side); otherwise being overtaken (the paper does not
+  treat it; it avoids every risk target, so: give-way, any side).
+* ``[165, 195]``: head-on -> turn right (``turn = +1``, ``Side.PORT``).
+* ``(45, 165)``: crossing on the starboard side -> turn right (``turn = +1``, ``Side.PORT``).
+* ``(195, 315)``: crossing on the port side -> **turn left** (``turn = -1``, ``Side.STARBOARD``).
+  This contradicts COLREGS Rule 17 (the own ship is the stand-on vessel) and is kept only as the
+  paper's profile.  The paper has no stand-on role: every risk target is given way to.
+
+Targets outside the risk gate are ``Encounter.NO_RISK`` / ``Role.NONE`` in both profiles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frames import wrap_2pi, wrap_pi
+from .types import DecisionSettings, Encounter, Role, Side
+
+__all__ = ["ENCOUNTERS", "ROLES", "SIDES", "classify", "side_sign_to_side"]
+
+#: integer codes used in the vectorised arrays -> enums
+ENCOUNTERS = (Encounter.NO_RISK, Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY,
+              Encounter.CROSSING_STAND_ON, Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN)
+ROLES = (Role.NONE, Role.GIVE_WAY, Role.STAND_ON, Role.IN_EXTREMIS)
+# side sign: -1 = Side.PORT (target kept on own port side), +1 = Side.STARBOARD, 0 = Side.ANY
+SIDES = {0: Side.ANY, -1: Side.PORT, 1: Side.STARBOARD}
+
+E_NO, E_HEAD, E_GIVE, E_STAND, E_OVT, E_OVTN = range(6)
+R_NONE, R_GIVE, R_STAND, R_EXT = range(4)
+
+_DEG = math.pi / 180.0
+
+
+def side_sign_to_side(sign: int) -> Side:
+    return SIDES[int(sign)]
+
+
+def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
+             target_course_rad, target_speed_mps, relative_bearing_rad, aspect_rad,
+             risk, dcpa_m, tcpa_s):
+    """Classify every target (arrays of shape (T,)).
+
+    ``relative_bearing_rad``: compass bearing of the target from the own ship minus the own
+    course, in ``[0, 2 pi)``; ``aspect_rad``: bearing of the own ship from the target minus the
+    target's course, in ``[0, 2 pi)``; ``risk``: the DCPA/TCPA risk gate (bool); ``dcpa_m``/``tcpa_s``
+    at the current velocities (for the Rule 17 in-extremis gate).
+
+    Returns int arrays ``(encounter, role, side_sign, turn_sign)``: codes index ``ENCOUNTERS`` and
+    ``ROLES``; ``side_sign`` -1 port / +1 starboard / 0 any (see ``SIDES``); ``turn_sign`` +1 = no
+    alteration to port allowed, -1 = no alteration to starboard allowed, 0 = free.
+    """
+    rb = np.asarray(relative_bearing_rad, dtype=float)
+    asp = np.asarray(aspect_rad, dtype=float)
+    risk = np.asarray(risk, dtype=bool)
+    tc = np.asarray(target_course_rad, dtype=float)
+    n = rb.shape[0]
+    enc = np.full(n, E_NO, dtype=np.int8)
+    role = np.full(n, R_NONE, dtype=np.int8)
+    side = np.zeros(n, dtype=np.int8)
+    turn = np.zeros(n, dtype=np.int8)
+    if n == 0:
+        return enc, role, side, turn
+
+    if settings.profile == "paper":
+        diff = wrap_2pi(own_course_rad - tc) / _DEG          # paper's anticlockwise difference
+        same = (diff <= 45.0) | (diff >= 315.0)
+        faster = own_speed_mps > np.asarray(target_speed_mps, dtype=float)
+        head = (diff >= 165.0) & (diff <= 195.0)
+        stbd = (diff > 45.0) & (diff < 165.0)
+        port = (diff > 195.0) & (diff < 315.0)
+        conds = [same & faster, same & ~faster, head, stbd, port]
+        enc_c = [E_OVT, E_OVTN, E_HEAD, E_GIVE, E_STAND]
+        side_c = [1, 0, -1, -1, 1]
+        turn_c = [-1, 0, 1, 1, -1]
+        enc[:] = np.select(conds, enc_c, E_NO)
+        side[:] = np.select(conds, side_c, 0)
+        turn[:] = np.select(conds, turn_c, 0)
+        role[:] = R_GIVE
+    elif settings.profile == "colregs":
+        beam = settings.abaft_beam_rad
+        overtaking = (asp > beam) & (asp < 2.0 * math.pi - beam)
+        overtaken = (rb > beam) & (rb < 2.0 * math.pi - beam)
+        head = (np.abs(wrap_pi(rb)) <= settings.head_on_bearing_tol_rad) & \
+               (np.abs(wrap_pi(tc - own_course_rad - math.pi)) <= settings.head_on_course_tol_rad)
+        stbd = rb <= beam
+        conds = [overtaking, overtaken, head, stbd]
+        enc[:] = np.select(conds, [E_OVT, E_OVTN, E_HEAD, E_GIVE], E_STAND)
+        role[:] = np.select(conds, [R_GIVE, R_STAND, R_GIVE, R_GIVE], R_STAND)
+        side[:] = np.select(conds, [0, 0, -1, -1], 0)
+        turn[:] = np.select(conds, [0, 0, 1, 1], 0)
+        # Rule 17(a)(ii)/(b): the stand-on vessel acts in extremis
+        tcpa = np.asarray(tcpa_s, dtype=float)
+        extremis = (role == R_STAND) & (np.asarray(dcpa_m, dtype=float) < settings.in_extremis_dcpa_m) & \
+                   (tcpa >= 0.0) & (tcpa <= settings.in_extremis_tcpa_s)
+        role[extremis] = R_EXT
+        # Rule 17(c): in a crossing, do not alter to port for a vessel on the own port side
+        turn[extremis & (enc == E_STAND)] = 1
+    else:  # validated earlier; defensive
+        raise ValueError(f"settings.profile must be 'colregs' or 'paper', got {settings.profile!r}")
+
+    enc[~risk] = E_NO
+    role[~risk] = R_NONE
+    side[~risk] = 0
+    turn[~risk] = 0
+    return enc, role, side, turn

@@ -1,0 +1,474 @@
+"""``decide(own_ship, targets, settings) -> Decision``: the decision core's entry point (pure).
+
+Pipeline (docs/decision.md has the full story):
+
+1. **Validate** inputs; a NaN, a negative size or speed, or a bad setting raises ``ValueError``
+   naming the field (e.g. ``targets[3].speed_mps``).
+2. **Assess** every target (vectorised): range, bearing, DCPA/TCPA (geometry.relative_cpa), exact
+   cone membership over the horizon, the risk gate (``dcpa < dcpa_threshold_m`` and
+   ``0 <= tcpa <= tcpa_threshold_s``, or inside the exact cone), COLREGS encounter/role/side
+   (``colregs.classify``).
+3. **No action** needed: no risk target -> ``Action.KEEP``; only stand-on targets (Rule 17(a)(i))
+   -> ``Action.STAND_ON``; both keep course and speed.
+4. **Solve** ``min k1|dv| + k2|dc|`` under the constraints of every target at once
+   (``fitness.Fitness``), over ``dv in [min_speed - v, max_speed - v]``,
+   ``dc in [-max_course_change, +max_course_change]``:
+
+   a. a coarse sweep of the decision space (``sweep_course_step_rad`` x ``sweep_speed_step_mps``,
+      default 5 deg x 0.25 m/s, one vectorised evaluation);
+   b. the optimizer (``settings.method``, ICS by default) seeded through ``x0`` with the sweep's
+      best points; with ``adaptive_budget`` its population/iterations shrink as the number of
+      constrained targets grows (the sweep and the refinement carry the accuracy);
+   c. a local refinement: nested fine grids (0.5 deg x 0.05 m/s, then 0.05 deg x 0.005 m/s, then
+      0.005 deg x 0.0005 m/s) around the best points.
+   The result is the best of (a)-(c), so it is never worse than the coarse sweep.
+5. **Emergency**: if no feasible manoeuvre is found, the least-bad one is returned with
+   ``Action.EMERGENCY``: it maximises the minimum over all targets of the exact horizon clearance
+   in safety-ellipse units (``dmin``: exact DCPA / safety radius for a circle), plus
+   ``1e-3 x`` the mean of ``min(dmin, 1)`` (so a hopeless target does not hide the others), then the
+   lowest cost.  COLREGS side/turn restrictions are dropped in an emergency (safety first).
+
+Degenerate inputs: zero own speed (course alterations do nothing until speed is added: defined
+by the same maths); a co-located target (range < 1 mm) is placed 1 mm dead ahead, so it is inside
+its ellipse and only an opening velocity is feasible; no targets -> ``KEEP``; many targets are one
+vectorised evaluation (targets that cannot reach the own ship's safety ellipse within the horizon
+at any admissible speed are pruned from the constraint set).
+
+Default weights (``DecisionSettings``): ``k1 = 1`` per m/s, ``k2 = 2`` per rad.  A course alteration
+``dc`` changes the own velocity by ``v dc`` m/s, a speed alteration by ``dv``; per m/s of velocity
+change a course alteration costs ``k2 / v`` (0.4 at 5 m/s) against ``k1 = 1`` for speed, so course
+is preferred at ordinary speeds, as the paper asks (§4.3) and Rule 8(b) suggests; only below
+2 m/s do speed changes become the cheaper lever.
+
+Compute time is measured with ``time.perf_counter`` (measurement only, never logic).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from typing import Sequence
+
+import numpy as np
+
+from . import colregs as _col
+from .fitness import Fitness, TargetArrays
+from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi
+from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_axes,
+                       exact_min_clearance, gamma_angle, in_cone, phi_angle, relative_cpa)
+from .optimize import METHODS, minimize
+from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Role, Target,
+                    TargetAssessment)
+
+__all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid"]
+
+COLOCATED_M = 1e-3
+_DEG = math.pi / 180.0
+# nested refinement stages: (half-width course, half-width speed, step course, step speed)
+_REFINE = ((5.0 * _DEG, 0.25, 0.5 * _DEG, 0.05),
+           (0.5 * _DEG, 0.05, 0.05 * _DEG, 0.005),
+           (0.05 * _DEG, 0.005, 0.005 * _DEG, 0.0005))
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _finite(name: str, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+def validate_settings(s: DecisionSettings) -> None:
+    """Raise ``ValueError`` naming the first bad field of ``s``."""
+    if not isinstance(s, DecisionSettings):
+        raise ValueError(f"settings must be a DecisionSettings, got {type(s).__name__}")
+    if s.profile not in ("colregs", "paper"):
+        raise ValueError(f"settings.profile must be 'colregs' or 'paper', got {s.profile!r}")
+    if s.constraint_model not in ("exact", "linearised"):
+        raise ValueError(f"settings.constraint_model must be 'exact' or 'linearised', got {s.constraint_model!r}")
+    pos = ("safety_radius_m", "tcpa_threshold_s", "horizon_s", "sweep_course_step_rad", "sweep_speed_step_mps")
+    nonneg = ("dcpa_threshold_m", "in_extremis_dcpa_m", "in_extremis_tcpa_s", "k1", "k2", "min_speed_mps",
+              "rule8_min_course_change_rad", "rule8_min_speed_change_frac", "head_on_bearing_tol_rad",
+              "head_on_course_tol_rad")
+    for f in pos:
+        if _finite(f"settings.{f}", getattr(s, f)) <= 0.0:
+            raise ValueError(f"settings.{f} must be > 0, got {getattr(s, f)!r}")
+    for f in nonneg:
+        if _finite(f"settings.{f}", getattr(s, f)) < 0.0:
+            raise ValueError(f"settings.{f} must be >= 0, got {getattr(s, f)!r}")
+    mc = _finite("settings.max_course_change_rad", s.max_course_change_rad)
+    if not 0.0 < mc <= math.pi:
+        raise ValueError(f"settings.max_course_change_rad must be in (0, pi], got {mc!r}")
+    if _finite("settings.max_speed_mps", s.max_speed_mps) <= s.min_speed_mps:
+        raise ValueError(f"settings.max_speed_mps must be > settings.min_speed_mps, got {s.max_speed_mps!r}")
+    ab = _finite("settings.abaft_beam_rad", s.abaft_beam_rad)
+    if not math.pi / 2.0 <= ab < math.pi:
+        raise ValueError(f"settings.abaft_beam_rad must be in [pi/2, pi), got {ab!r}")
+    if s.method not in METHODS:
+        raise ValueError(f"settings.method must be one of {METHODS}, got {s.method!r}")
+    for f, lo in (("population", 4), ("iterations", 0)):
+        v = getattr(s, f)
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"settings.{f} must be an int >= {lo}, got {v!r}")
+    if s.seed is not None and (isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or s.seed < 0):
+        raise ValueError(f"settings.seed must be None or an int >= 0, got {s.seed!r}")
+    if not isinstance(s.adaptive_budget, bool):
+        raise ValueError(f"settings.adaptive_budget must be a bool, got {s.adaptive_budget!r}")
+
+
+def _validate_own(o: OwnShip) -> None:
+    if not isinstance(o, OwnShip):
+        raise ValueError(f"own_ship must be an OwnShip, got {type(o).__name__}")
+    for f in ("north_m", "east_m", "course_rad", "speed_mps", "length_m", "beam_m"):
+        v = _finite(f"own_ship.{f}", getattr(o, f))
+        if f in ("speed_mps", "length_m", "beam_m") and v < 0.0:
+            raise ValueError(f"own_ship.{f} must be >= 0, got {v!r}")
+    if o.heading_rad is not None:
+        _finite("own_ship.heading_rad", o.heading_rad)
+
+
+_TFIELDS = ("north_m", "east_m", "course_rad", "speed_mps", "length_m", "beam_m")
+
+
+def _target_matrix(targets: Sequence[Target]) -> np.ndarray:
+    rows = []
+    for i, t in enumerate(targets):
+        if not isinstance(t, Target):
+            raise ValueError(f"targets[{i}] must be a Target, got {type(t).__name__}")
+        rows.append(tuple(getattr(t, f) for f in _TFIELDS))
+    if not rows:
+        return np.zeros((0, len(_TFIELDS)))
+    try:
+        A = np.array(rows, dtype=float)
+    except (TypeError, ValueError):
+        for i, r in enumerate(rows):
+            for f, v in zip(_TFIELDS, r):
+                _finite(f"targets[{i}].{f}", v)
+        raise
+    bad = ~np.isfinite(A)
+    bad[:, 3:] |= A[:, 3:] < 0.0
+    if bad.any():
+        i, j = map(int, np.argwhere(bad)[0])
+        v = A[i, j]
+        what = "finite" if not math.isfinite(v) else ">= 0"
+        raise ValueError(f"targets[{i}].{_TFIELDS[j]} must be {what}, got {v!r}")
+    return A
+
+
+# --------------------------------------------------------------------------- grids
+
+
+def _axis(lo: float, hi: float, step: float) -> np.ndarray:
+    """Points ``0 + k step`` inside ``[lo, hi]`` plus both ends (0 included when inside)."""
+    k0, k1 = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+    pts = np.arange(k0, k1 + 1, dtype=float) * step
+    return np.unique(np.concatenate([[lo, hi], np.clip(pts, lo, hi)]))
+
+
+def _mesh(dv: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    V, C = np.meshgrid(dv, dc, indexing="ij")
+    return np.column_stack([V.ravel(), C.ravel()])
+
+
+def coarse_grid(bounds: np.ndarray, course_step_rad: float, speed_step_mps: float) -> np.ndarray:
+    """The coarse sweep over the box ``bounds`` ((2, 2): speed row, course row) as (N, 2)."""
+    return _mesh(_axis(bounds[0, 0], bounds[0, 1], speed_step_mps),
+                 _axis(bounds[1, 0], bounds[1, 1], course_step_rad))
+
+
+def fine_grid(bounds: np.ndarray, course_step_rad: float = 0.5 * _DEG, speed_step_mps: float = 0.05) -> np.ndarray:
+    """Brute-force grid (default 0.5 deg x 0.05 m/s) over the same box (bench reference)."""
+    return coarse_grid(bounds, course_step_rad, speed_step_mps)
+
+
+def _local(center: np.ndarray, bounds: np.ndarray, hc: float, hv: float, sc: float, sv: float) -> np.ndarray:
+    dv = np.clip(center[0] + np.arange(-round(hv / sv), round(hv / sv) + 1) * sv, bounds[0, 0], bounds[0, 1])
+    dc = np.clip(center[1] + np.arange(-round(hc / sc), round(hc / sc) + 1) * sc, bounds[1, 0], bounds[1, 1])
+    return _mesh(np.unique(dv), np.unique(dc))
+
+
+# --------------------------------------------------------------------------- problem
+
+
+class Problem:
+    """Everything ``decide`` derives from the inputs before solving (also used by bench/)."""
+
+    def __init__(self, own: OwnShip, targets: Sequence[Target], settings: DecisionSettings):
+        s = settings
+        self.settings = s
+        self.own = own
+        self.targets = tuple(targets)
+        A = _target_matrix(self.targets)
+        n = A.shape[0]
+        self.n = n
+        tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
+        c0, v0 = float(own.course_rad), float(own.speed_mps)
+        self.c0, self.v0 = c0, v0
+        Lx, Ly = te - own.east_m, tn - own.north_m
+        rng = np.hypot(Lx, Ly)
+        co = rng < COLOCATED_M
+        if co.any():   # co-located: put the target 1 mm dead ahead (documented)
+            Lx = np.where(co, COLOCATED_M * math.sin(c0), Lx)
+            Ly = np.where(co, COLOCATED_M * math.cos(c0), Ly)
+        self.colocated = co
+        vtx, vty = velocity_xy(tc, ts)
+        ux, uy = velocity_xy(c0, v0)
+        wx, wy = ux - vtx, uy - vty
+        self.dcpa, self.tcpa = relative_cpa(Lx, Ly, wx, wy)
+        self.range = rng
+        self.bearing = compass_of_xy(Lx, Ly) if n else np.zeros(0)
+        self.rel_bearing = wrap_2pi(self.bearing - c0) if n else np.zeros(0)
+        aspect = wrap_2pi(self.bearing + math.pi - tc) if n else np.zeros(0)
+        a, b = ellipse_semi_axes(tl, tb, s.safety_radius_m)
+        alpha_t = compass_to_paper(tc) if n else np.zeros(0)
+        m00, m01, m10, m11 = ellipse_scale_matrix(alpha_t, a, b)
+        q0x, q0y = -(m00 * Lx + m01 * Ly), -(m10 * Lx + m11 * Ly)
+        q0n = np.hypot(q0x, q0y)
+        inside = q0n <= 1.0
+        qwx, qwy = m00 * wx + m01 * wy, m10 * wx + m11 * wy
+        dmin0, _ = exact_min_clearance(q0x, q0y, qwx, qwy, s.horizon_s)
+        self.in_cone = np.where(inside, q0x * qwx + q0y * qwy <= 0.0, dmin0 < 1.0)
+        self.risk = self.in_cone | ((self.dcpa < s.dcpa_threshold_m) & (self.tcpa >= 0.0)
+                                    & (self.tcpa <= s.tcpa_threshold_s))
+        self.enc, self.role, self.side, self.turn = _col.classify(
+            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa)
+        self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
+        self.standon = self.risk & (self.role == _col.R_STAND)
+        # paper-model angles (Eqs 2, 10, 13-17) at the current velocities
+        _, mu1, mu2, _ = cone_angles_ellipse(Lx, Ly, alpha_t, a, b)
+        gamma = gamma_angle(Lx, Ly, wx, wy)
+        phi = phi_angle(ux, uy, wx, wy)
+        lin_cone = in_cone(gamma, mu1, mu2) | inside
+        # bounds of the decision space: speed row, course row
+        self.bounds = np.array([[s.min_speed_mps - v0, s.max_speed_mps - v0],
+                                [-s.max_course_change_rad, s.max_course_change_rad]])
+        # prune targets that cannot reach the safety ellipse within the horizon at any speed
+        reach = (s.max_speed_mps + ts) * s.horizon_s / np.minimum(a, b)
+        clear = (q0n - reach <= 1.0) if n else np.zeros(0, dtype=bool)
+        side_used = np.where(self.actor, self.side, 0).astype(np.int8)
+        self.arrays = TargetArrays(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=m00, m01=m01, m10=m10, m11=m11,
+                                   q0x=q0x, q0y=q0y, inside=inside, side=side_used, clear=clear,
+                                   lin=self.actor & lin_cone, gamma=gamma, mu1=mu1, mu2=mu2, phi=phi,
+                                   rel_speed=np.hypot(wx, wy))
+        self.turn_min = bool(np.any(self.actor & (self.turn > 0)))
+        self.turn_max = bool(np.any(self.actor & (self.turn < 0)))
+        self.fitness = Fitness(s, c0, v0, self.arrays, self.bounds, self.turn_min, self.turn_max)
+
+    @property
+    def needs_action(self) -> bool:
+        return bool(np.any(self.actor))
+
+
+def build_problem(own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> Problem:
+    """Validate and prepare (assessment + fitness) without solving."""
+    validate_settings(settings)
+    _validate_own(own_ship)
+    return Problem(own_ship, targets, settings)
+
+
+@functools.lru_cache(maxsize=8)
+def _lattice(course_step_rad: float, speed_step_mps: float, max_course_rad: float, max_dv_mps: float):
+    """Points ``(k1 * speed_step, k2 * course_step)`` covering ``|dv| <= max_dv``, ``|dc| <= max_course``
+    sorted by the L1 cost (cached; the cost order depends on k1, k2 so they are applied later)."""
+    kv = int(math.floor(max_dv_mps / speed_step_mps + 1e-9))
+    kc = int(math.floor(max_course_rad / course_step_rad + 1e-9))
+    return (np.arange(-kv, kv + 1) * speed_step_mps, np.arange(-kc, kc + 1) * course_step_rad)
+
+
+@functools.lru_cache(maxsize=8)
+def _sorted_lattice(course_step_rad: float, speed_step_mps: float, max_course_rad: float, max_dv_mps: float,
+                    k1: float, k2: float):
+    dv, dc = _lattice(course_step_rad, speed_step_mps, max_course_rad, max_dv_mps)
+    P = _mesh(dv, dc)
+    c = k1 * np.abs(P[:, 0]) + k2 * np.abs(P[:, 1])
+    o = np.argsort(c, kind="stable")
+    P, c = np.ascontiguousarray(P[o]), np.ascontiguousarray(c[o])
+    P.flags.writeable = False
+    c.flags.writeable = False
+    return P, c
+
+
+def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
+    """Optimizer population/iterations; with ``adaptive_budget`` they shrink with the number of
+    constrained targets (the sweep + refinement carry the accuracy, ICS adds exploration)."""
+    if not s.adaptive_budget:
+        return s.population, s.iterations
+    if n_constrained <= 10:
+        pop, it = 12, 8
+    elif n_constrained <= 50:
+        pop, it = 10, 5
+    else:
+        pop, it = 8, 3
+    return min(s.population, pop), min(s.iterations, it)
+
+
+def _solve(p: Problem):
+    s, fit, B = p.settings, p.fitness, p.bounds
+    G = coarse_grid(B, s.sweep_course_step_rad, s.sweep_speed_step_mps)
+    fG = fit(G)
+    order = np.argsort(fG, kind="stable")
+    i_best = int(order[0])
+    sweep_x, sweep_f = G[i_best].copy(), float(fG[i_best])
+    feasG = fG < fit.P0
+    # seeds: the overall best and the best on each side (port turn, no turn, starboard turn)
+    seeds = [i_best]
+    for m in (G[:, 1] < -1e-12, np.abs(G[:, 1]) <= 1e-12, G[:, 1] > 1e-12):
+        mm = m & feasG
+        if mm.any():
+            j = int(np.flatnonzero(mm)[np.argmin(fG[mm])])
+            if j != i_best:
+                seeds.append(j)
+    n_con = int(fit.tc.Lx.size) if fit.exact else int(fit.tl.Lx.size)
+    pop, iters = _budget(s, n_con)
+    res = minimize(fit, B, method=s.method, population=pop, iterations=iters, rng=s.seed, x0=G[seeds[:pop]])
+    cands = [(float(fG[j]), G[j].copy()) for j in seeds]
+    cands.append((float(res.fun), np.asarray(res.x, dtype=float)))
+    best_f, best_x = min(cands, key=lambda c: c[0])
+    # global refinement: the first feasible point, in cost order, of the 0.5 deg x 0.05 m/s lattice
+    # among the points cheaper than the incumbent (exact: nothing cheaper on that lattice is feasible)
+    hc, hv, sc, sv = _REFINE[0]
+    P, pc = _sorted_lattice(sc, sv, float(s.max_course_change_rad),
+                            float(max(abs(B[0, 0]), abs(B[0, 1]))), float(s.k1), float(s.k2))
+    cmax = best_f if best_f < fit.P0 else math.inf
+    i_scan, n_scan = fit.scan(P, pc, cmax)
+    if i_scan >= 0:
+        f_scan = float(fit(P[i_scan:i_scan + 1])[0])
+        if f_scan < best_f:
+            best_f, best_x = f_scan, P[i_scan].copy()
+    nref = n_scan
+    # local refinement around the best
+    Z = _local(best_x, B, hc, hv, sc, sv)
+    fz = fit(Z)
+    nref += Z.shape[0]
+    k = int(np.argmin(fz))
+    if fz[k] < best_f:
+        best_f, best_x = float(fz[k]), Z[k].copy()
+    for hc, hv, sc, sv in _REFINE[1:]:
+        Z = _local(best_x, B, hc, hv, sc, sv)
+        fz = fit(Z)
+        nref += Z.shape[0]
+        k = int(np.argmin(fz))
+        if fz[k] < best_f:
+            best_f, best_x = float(fz[k]), Z[k].copy()
+    info = dict(sweep_x=sweep_x, sweep_cost=sweep_f, sweep_feasible=bool(sweep_f < fit.P0),
+                sweep_points=int(G.shape[0]), refine_points=nref, population=pop, iterations=iters,
+                n_constrained=n_con)
+    return best_x, best_f, res, G, info
+
+
+def _emergency(p: Problem, G: np.ndarray, extra_pts: list[np.ndarray]) -> np.ndarray:
+    fit, B = p.fitness, p.bounds
+    X = np.concatenate([G] + [np.atleast_2d(x) for x in extra_pts])
+
+    def pick(X):
+        sc = np.round(fit.safety_score(X), 9)
+        c = fit.cost(X)
+        k = np.lexsort((c, -sc))[0]
+        return X[k], sc[k]
+
+    x, _ = pick(X)
+    for hc, hv, sc, sv in _REFINE:
+        x, _ = pick(np.vstack([_local(x, B, hc, hv, sc, sv), x[None, :]]))
+    return x
+
+
+def _assessments(p: Problem, x: np.ndarray | None, binding: np.ndarray) -> tuple[TargetAssessment, ...]:
+    if p.n == 0:
+        return ()
+    t = p.arrays
+    if x is None:
+        da, ta = p.dcpa, p.tcpa
+    else:
+        ux, uy = p.fitness.own_velocity(np.atleast_2d(x))
+        da, ta = relative_cpa(t.Lx, t.Ly, ux[0] - t.vx, uy[0] - t.vy)
+    out = []
+    E, R, S = _col.ENCOUNTERS, _col.ROLES, _col.SIDES
+    for i, tg in enumerate(p.targets):
+        out.append(TargetAssessment(
+            target_id=tg.target_id, encounter=E[p.enc[i]], role=R[p.role[i]],
+            required_side=S[int(p.side[i])], range_m=float(p.range[i]), bearing_rad=float(p.bearing[i]),
+            relative_bearing_rad=float(p.rel_bearing[i]), dcpa_m=float(p.dcpa[i]), tcpa_s=float(p.tcpa[i]),
+            risk=bool(p.risk[i]), in_cone=bool(p.in_cone[i]), binding=bool(binding[i]),
+            dcpa_after_m=float(da[i]), tcpa_after_s=float(ta[i])))
+    return tuple(out)
+
+
+def _binding(p: Problem, x: np.ndarray, feasible: bool) -> np.ndarray:
+    """Targets whose constraint stops a 5 % smaller manoeuvre (feasible) / still violated (emergency)."""
+    fit = p.fitness
+    b = np.zeros(p.n, dtype=bool)
+    if p.n == 0:
+        return b
+    probe = np.atleast_2d(x * (0.95 if feasible else 1.0))
+    if feasible and not np.any(x):
+        return b
+    if fit.exact:
+        idx = np.flatnonzero(p.arrays.clear)
+        if idx.size:
+            b[idx] = fit.target_violations(probe, fit.tc)[0] > 0.0
+    else:
+        idx = np.flatnonzero(p.arrays.lin)
+        if idx.size:
+            b[idx] = fit.linear_violations(probe, fit.tl)[0] > 0.0
+    return b
+
+
+def _describe(action: Action, dc: float, dv: float, p: Problem) -> str:
+    n_act = int(np.sum(p.actor))
+    if action is Action.KEEP:
+        return "keep: no risk of collision"
+    if action is Action.STAND_ON:
+        return f"stand on (Rule 17(a)(i)): {int(np.sum(p.standon))} give-way target(s)"
+    side = "starboard" if dc > 0 else "port"
+    turn = f"alter {abs(math.degrees(dc)):.1f} deg to {side}" if abs(dc) > 1e-4 else "hold course"
+    spd = f"speed {dv:+.2f} m/s" if abs(dv) > 1e-4 else "hold speed"
+    head = "avoid" if action is Action.AVOID else "EMERGENCY (no feasible manoeuvre, least-bad)"
+    return f"{head}: {turn}, {spd} for {n_act} threat(s)"
+
+
+def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: DecisionSettings | None = None) -> Decision:
+    """Decide the new course and speed of the own ship (see module docstring).
+
+    Returns a ``Decision`` with the absolute compass course and speed to command, the signed
+    alteration (``+`` = starboard), the Eq 23 cost, feasibility, one ``TargetAssessment`` per
+    target (in input order), the optimizer figures and the compute time.  Never raises for a
+    valid but hopeless situation (``Action.EMERGENCY``); raises ``ValueError`` for invalid input.
+    """
+    t_start = time.perf_counter()
+    settings = DecisionSettings() if settings is None else settings
+    p = build_problem(own_ship, targets, settings)
+    v0, c0 = p.v0, p.c0
+    if not p.needs_action:
+        action = Action.STAND_ON if np.any(p.standon) else Action.KEEP
+        return Decision(action=action, course_rad=wrap_2pi(c0), speed_mps=v0, delta_course_rad=0.0,
+                        delta_speed_mps=0.0, cost=0.0, feasible=True,
+                        assessments=_assessments(p, None, np.zeros(p.n, dtype=bool)), optimizer=None,
+                        compute_time_s=time.perf_counter() - t_start, reason=_describe(action, 0.0, 0.0, p),
+                        extra={"n_threats": 0, "n_stand_on": int(np.sum(p.standon))})
+    x, fx, res, G, info = _solve(p)
+    fit = p.fitness
+    feasible = bool(fit.violation(x[None, :])[0] <= 0.0)
+    if feasible:
+        action = Action.AVOID
+    else:
+        x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
+        action = Action.EMERGENCY
+    dv, dc = float(x[0]), float(x[1])
+    cost = float(fit.cost(x[None, :])[0])
+    binding = _binding(p, x, feasible)
+    info["safety_score"] = float(fit.safety_score(x[None, :])[0]) if p.n else math.inf
+    info["violation"] = float(fit.violation(x[None, :])[0])
+    info["n_threats"] = int(np.sum(p.actor))
+    info["n_stand_on"] = int(np.sum(p.standon))
+    info["sweep_x"] = tuple(float(v) for v in info["sweep_x"])
+    return Decision(
+        action=action, course_rad=wrap_2pi(c0 + dc), speed_mps=max(0.0, v0 + dv), delta_course_rad=dc,
+        delta_speed_mps=dv, cost=cost, feasible=feasible, assessments=_assessments(p, x, binding),
+        optimizer=OptimizerReport(method=res.method, nit=int(res.nit), nfev=int(res.nfev), fun=float(res.fun),
+                                  seeded=True),
+        compute_time_s=time.perf_counter() - t_start, reason=_describe(action, dc, dv, p), extra=info)
