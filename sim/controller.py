@@ -27,7 +27,11 @@ Eq 33 yields a surge force and a sway "force", but the hull of Eq 25 has no sway
 
 * ``tau_u`` is the surge channel of Eq 33, on ``alpha_u`` floored at 0 (the boat never tracks astern;
   with a large heading error it slows, turns, then speeds up again, as ArduPilot boats do).
-  Integrator anti-windup: the integral is frozen while the output is saturated against it.
+  Integrator anti-windup: the integral is frozen while the output is saturated against it or while
+  the surge error exceeds ``integral_band_mps`` (integral separation), and bounded to
+  ``integral_limit_frac`` of the thrust limit; the model damping feed-forward
+  ``(d11 + d11q |alpha_u|) alpha_u`` (an addition to Eq 33, ``damping_feedforward``) carries the
+  steady-state force, so the integral only trims model error.
 * The sway channel is *realised through heading*: the virtual velocity vector
   ``w = x_d_dot - kappa e / Lambda`` (the argument of Eq 28) defines the desired heading
   ``psi_d = atan2(w_E, w_N)``; steering it to ``psi_d`` rotates the sway error into surge.  The Eq 33
@@ -78,6 +82,8 @@ class ControllerGains:
     k_r_per_s: float = 1.5            # yaw-rate loop bandwidth
     max_track_error_m: float = 25.0   # cap on |x - x_d| in tracking mode
     damping_feedforward: bool = True  # add (d11 + d11q|alpha_u|) alpha_u to tau_u (model feedforward)
+    integral_band_mps: float = 0.5    # integrate the surge error only within this band (anti-windup)
+    integral_limit_frac: float = 0.25 # |Ki int Gamma_u| <= this fraction of tau_u_max
     turn_speed_bias: float = 0.5      # surge ref = |w| sat(cos(psi_e) + bias, floor, 1)
     turn_speed_floor: float = 0.2
     sideslip_compensation: bool = False  # steer heading to atan2(w) - beta (off: feeds back on r)
@@ -197,8 +203,9 @@ class TrackingController:
         # conditional integration (anti-windup): integrate unless saturated in the same direction
         sat_hi = tau_u_cmd >= p.tau_u_max_n and gu < 0.0
         sat_lo = tau_u_cmd <= p.tau_u_min_n and gu > 0.0
-        if not (sat_hi or sat_lo):
-            self._int_u += gu * dt_s
+        if not (sat_hi or sat_lo) and abs(gu) < g.integral_band_mps:
+            lim = g.integral_limit_frac * p.tau_u_max_n / g.ki_u if g.ki_u > 0.0 else 0.0
+            self._int_u = min(max(self._int_u + gu * dt_s, -lim), lim)
         tau_v_virtual = -(g.kp_v * gv + g.ki_v * self._int_v + g.kd_v * dgv)
         self._int_v = min(max(self._int_v + gv * dt_s, -10.0), 10.0)
 

@@ -139,3 +139,71 @@ def test_parse_scenario_dict():
     with pytest.raises(ScenarioError, match="own_ship"):
         parse_scenario({"scenario": {"name": "a", "duration_s": 1, "safety_radius_m": 1,
                                      "origin_lat_deg": 0, "origin_lon_deg": 0}})
+
+
+# ---------------------------------------------------------------- plant + records on scenarios
+def test_plant_time_carry_and_determinism():
+    import numpy as np
+
+    sc = load_scenario("table3")
+    a = Plant(sc, rng=np.random.default_rng(3), ais_noise_m=5.0, ais_drop_prob=0.2)
+    b = Plant(sc, rng=np.random.default_rng(3), ais_noise_m=5.0, ais_drop_prob=0.2)
+    ra, rb = [], []
+    for _ in range(300):
+        a.step(0.13)  # not a multiple of step_s: the remainder is carried
+        ra += a.ais_due()
+    for _ in range(39):
+        b.step(1.0)
+        rb += b.ais_due()
+    b.run_until(a.t_s)
+    assert a.steps == b.steps == int(round(39.0 / 0.05))
+    assert a.own == b.own
+    assert a.targets == b.targets
+    assert len(ra) > 10
+    with pytest.raises(ValueError):
+        a.step(-1.0)
+
+
+def test_plant_views():
+    sc = load_scenario("head_on")
+    p = Plant(sc)
+    p.step(10.0)
+    o = p.own
+    assert o.t_s == pytest.approx(10.0)
+    lat, lon = p.frame.to_geodetic(o.north_m, o.east_m)
+    assert (o.lat_deg, o.lon_deg) == (pytest.approx(lat), pytest.approx(lon))
+    assert (o.u, o.v, o.r) == (o.u_mps, o.v_mps, o.r_rps)
+    assert 0.0 < p.throttle_pct <= 100.0
+    items = p.mission_items()
+    assert items[0].seq == 0 and items[1].north_m == 1100.0
+    assert list(p.autopilot.mission) == items
+    t = p.targets[0]
+    assert t.north_m == pytest.approx(1200.0 - 50.0) and t.mmsi == 257100001
+
+
+def test_records_jsonl_and_summary():
+    import io
+    import json
+
+    sc = load_scenario("overtaking")
+    p = Plant(sc)
+    buf = io.StringIO()
+    rec = GroundTruthRecorder(p, buf, rate_hz=1.0)
+    for _ in range(int(200 / 0.05)):
+        p.step(0.05)
+        rec.update()
+    lines = [json.loads(x) for x in buf.getvalue().splitlines()]
+    assert 195 <= len(lines) <= 201
+    first = lines[0]
+    assert set(first) >= {"t_s", "mode", "armed", "own", "setpoint", "targets", "current_seq"}
+    assert first["targets"][0]["name"] == "SLOW AHEAD"
+    s = rec.summary()
+    tgt = s["targets"][0]
+    assert tgt["collision"] and tgt["min_separation_m"] < 1.0
+    assert tgt["t_min_separation_s"] == pytest.approx(100.0, abs=1.0)
+    assert tgt["intrusions"] == 1 and tgt["time_inside_safety_radius_s"] > 20.0
+    assert s["mission_complete"] and s["time_to_final_waypoint_s"] == pytest.approx(200.0, abs=15.0)
+    assert s["path_length_m"] == pytest.approx(1000.0, abs=10.0)
+    out = io.StringIO()
+    rec.write_summary(out)
+    assert json.loads(out.getvalue())["collisions"] == 1
