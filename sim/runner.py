@@ -20,8 +20,9 @@ This module is the only place with sockets and clocks:
   lines go out as UDP datagrams (``ais_udp=(host, port)``, one or more ``\\r\\n``-terminated lines per
   datagram, at most ~1 kB each) and their AIS_VESSEL fields go to the vehicle (sent on MAVLink only
   at the requested interval, or always with ``ais_vessel_always``).
-* **Records.**  Ground-truth JSON lines (``log_path``) and the end-of-run JSON summary
-  (``summary_path``) through :mod:`sim.records`.
+* **Records.**  Ground-truth JSON lines (``log_path``, at the scenario's ``record_rate_hz``) and the
+  end-of-run JSON summary (``summary_path``) through :mod:`sim.records`; the run statistics (minimum
+  separation per target, ...) are sampled every ``RECORD_SAMPLE_S`` = 0.1 s of simulated time.
 
 In-process use (tests, end-to-end runs of the service)::
 
@@ -52,6 +53,7 @@ log = logging.getLogger(__name__)
 DEFAULT_MAVLINK = ("tcpin:127.0.0.1:5760",)
 MAX_BATCH_WALL_S = 0.02        # at most this much stepping before yielding to the loop
 MAX_MODE_SLICE_S = 0.001       # "max" speed: yield to the loop at least this often (wall time)
+RECORD_SAMPLE_S = 0.1         # records: min-separation sampling (error <= closing speed x 0.05 s)
 UDP_MAX_DATAGRAM = 1024        # AIS datagrams and MAVLink-over-UDP chunks stay below this
 
 
@@ -178,6 +180,8 @@ class PlantRunner:
         self._task: asyncio.Task | None = None
         self._waiters: list[tuple[float, asyncio.Future]] = []
         self._step_hooks: list[Callable[[Any], None]] = []
+        # ground-truth statistics (min separations) are sampled every RECORD_SAMPLE_S of sim time
+        self._record_every = max(1, int(round(RECORD_SAMPLE_S / self.step_s)))
         self._closed = False
 
     # ----------------------------------------------------------------------------- properties
@@ -294,7 +298,7 @@ class PlantRunner:
             self.vehicle.push_ais(reports)
         self.vehicle.update()
         self._flush()
-        if self._recorder is not None:
+        if self._recorder is not None and self.stats.steps % self._record_every == 0:
             try:
                 self._recorder.step(self.plant)
             except Exception:
@@ -501,6 +505,7 @@ class _Recorder:
 
     def close(self, plant: Any) -> dict | None:
         try:
+            self._rec.update()        # the final state, whatever the sampling phase
             return self._rec.summary()
         finally:
             if self._file is not None:

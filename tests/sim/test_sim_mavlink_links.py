@@ -211,3 +211,24 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert cli_main(["--scenario", str(good), "--speedup", "fast-ish"]) == 2
     assert cli_main(["--scenario", str(good), "--mavlink", "carrier-pigeon:1"]) == 2
     assert cli_main(["--scenario", str(good), "--sysid", "0"]) == 2
+
+
+async def test_paced_speedup_never_runs_ahead_of_the_requested_factor(mk_scenario):
+    loop = asyncio.get_running_loop()
+    async with start_plant(mk_scenario(), speedup=10) as h:
+        t0_wall, t0_sim = loop.time(), h.t_s
+        await asyncio.sleep(0.3)
+        ran = h.t_s - t0_sim
+        wall = loop.time() - t0_wall
+        assert ran <= 10.0 * wall + 0.2          # pacing: never ahead of 10x wall time (+ one batch)
+        assert h.stats.steps > 0
+
+
+async def test_scenario_end_stops_the_run_and_reports(mk_scenario, mk_target):
+    async with start_plant(mk_scenario(duration_s=5.0, targets=[mk_target()]), speedup=None) as h:
+        assert await asyncio.wait_for(h.done.wait(), 10.0)
+        assert h.t_s == pytest.approx(5.0, abs=0.051)
+        s = h.summary
+        assert s["duration_s"] == pytest.approx(5.0, abs=0.051)
+        assert s["targets"][0]["mmsi"] == 412000001 and s["collisions"] == 0
+        assert s["runner"]["speedup"] == "max"
