@@ -1,0 +1,582 @@
+"""The avoidance daemon: asyncio wiring of link, tracks, decision core, guidance and Zenoh.
+
+Shaped like uvicorn's server: **startup** (records, Zenoh, MAVLink link, NMEA UDP listener, a
+warm-up of ``decide()``), **main loop** (the decision cycle on autopilot time), **bounded shutdown**
+(SIGINT/SIGTERM or :meth:`ColavService.request_stop`: stop commanding, hand control back to the mode
+the service took it from, close Zenoh - all within ``guidance.shutdown_timeout_s`` wall seconds).
+
+Data flow per cycle (paper Fig 6: sensors -> collision avoidance -> tracking controller, re-planned
+every cycle as in Fig 7)::
+
+    MAVLink telemetry --> AutopilotClock, OwnShipEstimator --+
+    AIS_VESSEL / NMEA / Zenoh tracks_in --> TrackTable ------+--> decide() --> Guidance --> commands
+                                                                               |           (MAVLink)
+                                                      decisions.jsonl, Zenoh <-+
+
+* The cycle is scheduled in autopilot time (``decision.rate_hz``): each incoming stamped message
+  (GLOBAL_POSITION_INT, ATTITUDE, SYSTEM_TIME) advances the clock; when a period has passed, the
+  decision task wakes.  ``decide()`` runs on one worker thread so the link keeps reading.
+* Every stamped message also ticks the guidance (setpoint streaming in autopilot time); a wall-time
+  ticker drives command timeouts and the link watchdog's view when telemetry stops.
+* Every decision is appended to ``<records.dir>/decisions.jsonl`` (one JSON object per line: own
+  ship, targets, the decision, the guidance state and the commanded setpoint) - the input of
+  ``usv-colav report``.
+
+For tests and the lead's end-to-end runs the service is constructible with injected parts::
+
+    svc = ColavService(cfg, decide_fn=fake_decide)      # or link=/publisher= fakes
+    task = asyncio.create_task(svc.run())
+    ...; svc.request_stop(); await task
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import dataclasses
+import datetime as _dt
+import json
+import logging
+import math
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from protocols.nmea import AisIngest
+from service.clock import AutopilotClock, CycleScheduler
+from service.config import ROVER_MODE_NAMES, ColavConfig
+from service.decision.types import Decision, DecisionSettings, OwnShip, Target
+from service.guidance import (
+    CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State, StatusText, Tick,
+    VelocitySetpoint, settings_from_config,
+)
+from service.link import AutopilotLink
+from service.ownship import OwnShipEstimator
+from service.publish import NullPublisher, ZenohPublisher
+from service.tracks import TrackTable
+
+log = logging.getLogger("usv_colav.app")
+
+STAMPED = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME"})
+DecideFn = Callable[[OwnShip, list, DecisionSettings], Decision]
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("usv-colav")
+    except Exception:
+        return "0+unknown"
+
+
+def _utc_iso(t: float) -> str:
+    return _dt.datetime.fromtimestamp(t, _dt.timezone.utc).isoformat(timespec="milliseconds")
+
+
+@dataclass
+class ServiceStats:
+    cycles: int = 0
+    decisions: int = 0
+    decide_errors: int = 0
+    no_own_ship: int = 0
+    busy_skips: int = 0              # a cycle came due while the previous decide() still ran
+    records_written: int = 0
+    record_errors: int = 0
+    publish_errors: int = 0
+    nmea_datagrams: int = 0
+    nmea_events: int = 0
+    external_tracks: int = 0
+    ais_vessel: int = 0
+    reboots: int = 0
+    setpoints: int = 0
+    mode_commands: int = 0
+    statustexts: int = 0
+    speed_clamped: int = 0           # decisions above WP_SPEED (the autopilot would clamp)
+    decide_time_ms_max: float = 0.0
+    decide_time_ms_sum: float = 0.0
+
+
+class _NmeaProtocol(asyncio.DatagramProtocol):
+    def __init__(self, svc: "ColavService") -> None:
+        self.svc = svc
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        self.svc._on_nmea(data, addr)
+
+    def error_received(self, exc) -> None:  # pragma: no cover - ICMP noise
+        log.debug("event=nmea_socket_error error=%r", exc)
+
+
+class ColavService:
+    """The daemon.  ``await run()`` until :meth:`request_stop` (or a signal, if installed)."""
+
+    def __init__(self, config: ColavConfig, *, decide_fn: DecideFn | None = None,
+                 link: AutopilotLink | None = None, publisher=None,
+                 wall: Callable[[], float] = time.monotonic, utc: Callable[[], float] = time.time,
+                 install_signals: bool = False, warm_up: bool = True) -> None:
+        self.cfg = config
+        if decide_fn is None:
+            from service.decision import decide as decide_fn  # noqa: N813
+        self.decide_fn: DecideFn = decide_fn
+        self.wall = wall
+        self.utc = utc
+        self.install_signals = install_signals
+        self.warm_up = warm_up
+        self.stats = ServiceStats()
+        self.settings = config.decision.to_settings()
+        self.clock = AutopilotClock()
+        self.scheduler = CycleScheduler(1.0 / config.decision.rate_hz)
+        v = config.vessel
+        origin = (v.origin_lat_deg, v.origin_lon_deg) if v.origin_lat_deg is not None else None
+        self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin)
+        self.tracks = TrackTable(self.ownship.frame, stale_after_s=config.tracks.max_age_s,
+                                 own_mmsi=[v.mmsi] if v.mmsi else (), max_range_m=None)
+        self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
+        self.link = link if link is not None else AutopilotLink(
+            config.mavlink, on_message=self._on_mavlink, on_event=self._on_link_event, wall=wall)
+        if link is not None and getattr(link, "_on_message", None) is None:
+            link._on_message = self._on_mavlink
+            link._on_event = self._on_link_event
+        if publisher is not None:
+            self.publisher = publisher
+        elif config.zenoh.enabled:
+            self.publisher = ZenohPublisher(config.zenoh, v.name, on_external=self._on_external)
+        else:
+            self.publisher = NullPublisher()
+        self._ais: dict[Any, AisIngest] = {}
+        self._nmea_transport: asyncio.DatagramTransport | None = None
+        self.nmea_port: int | None = None
+        self._stop = asyncio.Event()
+        self._cycle_due = asyncio.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._executor: concurrent.futures.ThreadPoolExecutor | None = None
+        self._records = None
+        self.records_dir: Path | None = Path(config.records.dir) if config.records.dir else None
+        self.decisions_path: Path | None = (self.records_dir / config.records.decisions_file
+                                            if self.records_dir else None)
+        self.seq = 0
+        self.started = asyncio.Event()
+        self.stopped = asyncio.Event()
+        self.last_decision: Decision | None = None
+        self.last_own: OwnShip | None = None
+        self.last_setpoint: VelocitySetpoint | None = None
+        self._status_dirty = True
+        self._last_state = self.guidance.state
+        self._tasks: list[asyncio.Task] = []
+        self._deciding = False
+        self.exit_code = 0
+
+    # -- public control ---------------------------------------------------------------------------
+    def request_stop(self) -> None:
+        """Ask the service to stop (safe from any thread and from signal handlers)."""
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            try:
+                loop.call_soon_threadsafe(self._stop.set)
+                return
+            except RuntimeError:
+                pass
+        self._stop.set()
+
+    def now_s(self) -> float:
+        t = self.clock.now_s
+        return 0.0 if t is None else t
+
+    def status_dict(self) -> dict:
+        g = self.guidance.status()
+        return {"vessel": self.cfg.vessel.name, "autopilot_time_s": self.clock.now_s,
+                "link_up": bool(self.link.alive), "guidance": g, "tracks": len(self.tracks),
+                "stats": dataclasses.asdict(self.stats), "link": self.link.stats.as_dict(),
+                "publish": self.publisher.stats.as_dict(), "tracks_stats": dict(self.tracks.stats),
+                "clock_rate": self.clock.rate, "wp_speed_mps": self.link.wp_speed_mps}
+
+    # -- lifecycle --------------------------------------------------------------------------------
+    async def run(self) -> int:
+        self._loop = asyncio.get_running_loop()
+        try:
+            await self._startup()
+        except Exception as exc:
+            log.error("event=startup_failed error=%r", exc)
+            self.exit_code = 1
+            await self._shutdown(handback=False)
+            return self.exit_code
+        self.started.set()
+        log.info("event=started vessel=%s mavlink=%s nmea_port=%s zenoh=%s records=%s version=%s",
+                 self.cfg.vessel.name, self.cfg.mavlink.url, self.nmea_port,
+                 self.cfg.zenoh.enabled, self.decisions_path, _version())
+        try:
+            await self._main_loop()
+        finally:
+            await self._shutdown(handback=True)
+        return self.exit_code
+
+    async def _startup(self) -> None:
+        if self.install_signals:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    self._loop.add_signal_handler(sig, self.request_stop)
+                except (NotImplementedError, RuntimeError):  # pragma: no cover - non-POSIX
+                    signal.signal(sig, lambda *_: self.request_stop())
+        if self.decisions_path is not None:
+            self.records_dir.mkdir(parents=True, exist_ok=True)
+            self._records = self.decisions_path.open("a", encoding="utf-8", buffering=1)
+        self._executor = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="decide")
+        if self.warm_up:
+            await self._loop.run_in_executor(self._executor, self._warm_up)
+        try:
+            await self.publisher.start()
+        except Exception as exc:  # Zenoh is best-effort
+            log.warning("event=zenoh_start_failed error=%r", exc)
+        await self.link.start()
+        hp = self.cfg.ais.nmea_host_port
+        if hp is not None:
+            tr, _ = await self._loop.create_datagram_endpoint(lambda: _NmeaProtocol(self), local_addr=hp)
+            self._nmea_transport = tr
+            self.nmea_port = tr.get_extra_info("sockname")[1]
+
+    def _warm_up(self) -> None:
+        """First call of decide() compiles/caches its kernels (~1 s); do it before the boat needs it."""
+        try:
+            own = OwnShip(0.0, 0.0, 0.0, 3.0)
+            self.decide_fn(own, [Target("warmup", 500.0, 5.0, math.pi, 3.0)], self.settings)
+        except Exception:
+            log.exception("event=warm_up_failed")
+
+    async def _main_loop(self) -> None:
+        loop = self._loop
+        self._tasks = [loop.create_task(self._decision_task(), name="decision"),
+                       loop.create_task(self._ticker_task(), name="ticker"),
+                       loop.create_task(self._publish_task(), name="publish")]
+        stop = loop.create_task(self._stop.wait())
+        try:
+            done, _ = await asyncio.wait([stop, *self._tasks], return_when=asyncio.FIRST_COMPLETED)
+            for t in done:
+                if t is not stop and t.exception() is not None:
+                    log.error("event=task_failed task=%s error=%r", t.get_name(), t.exception())
+                    self.exit_code = 1
+        finally:
+            stop.cancel()
+
+    async def _shutdown(self, handback: bool) -> None:
+        t0 = self.wall()
+        timeout = self.cfg.guidance.shutdown_timeout_s
+        log.info("event=stopping state=%s", self.guidance.state.value)
+        if handback and self.link is not None:
+            self._execute(self.guidance.handle(ShutdownRequested(self.now_s(), self.wall())))
+            while not self.guidance.handback_done and self.wall() - t0 < timeout:
+                await asyncio.sleep(0.02)
+                self._execute(self.guidance.handle(Tick(self.now_s(), self.wall())))
+            if not self.guidance.handback_done:
+                log.warning("event=handback_timeout state=%s", self.guidance.state.value)
+                self.link.send_statustext("COLAV: stopped, hand-back unconfirmed", 2)
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            try:
+                await t
+            except (asyncio.CancelledError, Exception):
+                pass
+        self._tasks = []
+        if self._nmea_transport is not None:
+            self._nmea_transport.close()
+        try:
+            self._publish_status(force=True)
+            remaining = max(0.5, timeout - (self.wall() - t0))
+            await asyncio.wait_for(self.publisher.close(min(remaining, 3.0)), remaining + 0.5)
+        except Exception as exc:
+            log.warning("event=zenoh_close_failed error=%r", exc)
+        try:
+            await self.link.close()
+        except Exception as exc:
+            log.warning("event=link_close_failed error=%r", exc)
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+        if self._records is not None:
+            self._records.close()
+            self._records = None
+        self.stopped.set()
+        log.info("event=stopped wall_s=%.2f state=%s cycles=%d", self.wall() - t0,
+                 self.guidance.state.value, self.stats.cycles)
+
+    # -- tasks ----------------------------------------------------------------------------------------
+    async def _decision_task(self) -> None:
+        while True:
+            await self._cycle_due.wait()
+            self._cycle_due.clear()
+            await self._cycle()
+
+    async def _ticker_task(self) -> None:
+        """Wall-time tick: command timeouts and retries when telemetry is quiet."""
+        while True:
+            await asyncio.sleep(0.05)
+            self._execute(self.guidance.handle(Tick(self.now_s(), self.wall())))
+            self._track_state()
+
+    async def _publish_task(self) -> None:
+        """Track table at tracks_rate_hz, status at status_rate_hz (wall time: for consumers)."""
+        zc = self.cfg.zenoh
+        next_tracks = next_status = self.wall()
+        while True:
+            await asyncio.sleep(0.05)
+            now = self.wall()
+            try:
+                if now >= next_tracks:
+                    next_tracks = now + 1.0 / zc.tracks_rate_hz
+                    if self.tracks.frame is not None:
+                        self.publisher.put_tracks(self.tracks.to_msg(self.now_s(), self.cfg.vessel.name,
+                                                                     _utc_iso(self.utc())))
+                if now >= next_status or self._status_dirty:
+                    next_status = now + 1.0 / zc.status_rate_hz
+                    self._publish_status()
+            except Exception:
+                self.stats.publish_errors += 1
+                log.exception("event=publish_failed")
+
+    def _publish_status(self, force: bool = False) -> None:
+        from protocols.schemas import StatusMsg
+
+        self._status_dirty = False
+        g = self.guidance
+        counters = {
+            "cycles": self.stats.cycles, "decide_errors": self.stats.decide_errors,
+            "link_bad_bytes": self.link.stats.bad_bytes, "link_lost": self.link.stats.link_lost,
+            "setpoints": self.stats.setpoints, "mode_commands": self.stats.mode_commands,
+            "nmea_datagrams": self.stats.nmea_datagrams, "tracks_in_rejected": self.publisher.stats.rejected_in,
+            "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
+        }
+        try:
+            msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
+                            utc_iso=_utc_iso(self.utc()), state=g.state.value, link_up=bool(self.link.alive),
+                            autopilot_mode=None if g.mode is None else g.s.name(g.mode),
+                            armed=g.armed if g.mode is not None else None, engaged=g.commanding,
+                            zenoh_up=self.publisher.session_up, n_tracks=len(self.tracks),
+                            counters={k: int(v) for k, v in counters.items()}, message=g.reason[:512],
+                            version=_version()[:32])
+            self.publisher.put_status(msg)
+        except Exception:
+            self.stats.publish_errors += 1
+            log.exception("event=status_build_failed")
+
+    # -- the decision cycle ----------------------------------------------------------------------------
+    def _effective_settings(self) -> DecisionSettings:
+        wp = self.link.wp_speed_mps
+        s = self.settings
+        if wp is not None and wp > s.min_speed_mps and wp < s.max_speed_mps:
+            return dataclasses.replace(s, max_speed_mps=float(wp))   # Rover clamps guided speed to WP_SPEED
+        return s
+
+    async def _cycle(self) -> None:
+        t_s = self.now_s()
+        self.stats.cycles += 1
+        own = self.ownship.state_at(t_s)
+        if own is None:
+            self.stats.no_own_ship += 1
+            return
+        self.tracks.prune(t_s)
+        views = [v for v in self.tracks.tracks(t_s)
+                 if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
+                 and v.speed_mps >= self.cfg.tracks.min_speed_mps]
+        targets = [v.to_target() for v in views]
+        settings = self._effective_settings()
+        self._deciding = True
+        try:
+            decision = await self._loop.run_in_executor(self._executor, self.decide_fn, own, targets, settings)
+        except Exception as exc:
+            self.stats.decide_errors += 1
+            log.error("event=decide_failed error=%r n_targets=%d", exc, len(targets))
+            return
+        finally:
+            self._deciding = False
+        self.stats.decisions += 1
+        ms = decision.compute_time_s * 1000.0
+        self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
+        self.stats.decide_time_ms_sum += ms
+        if self.link.wp_speed_mps is not None and decision.speed_mps > self.link.wp_speed_mps + 1e-6:
+            self.stats.speed_clamped += 1
+        self.last_decision, self.last_own = decision, own
+        t_now = self.now_s()
+        self._execute(self.guidance.handle(DecisionMade(t_now, self.wall(), decision)))
+        self._track_state()
+        seq = self.seq
+        self.seq += 1
+        latlon = self.ownship.frame.to_geodetic(own.north_m, own.east_m) if self.ownship.frame else (None, None)
+        utc_iso = _utc_iso(self.utc())
+        self._record(seq, t_s, own, latlon, views, decision, utc_iso)
+        try:
+            from protocols.schemas import decision_msg_from
+
+            self.publisher.put_decision(decision_msg_from(
+                decision, own, vessel=self.cfg.vessel.name, seq=seq, autopilot_time_s=t_s,
+                state=self.guidance.state.value, utc_iso=utc_iso, own_lat_deg=latlon[0], own_lon_deg=latlon[1]))
+        except Exception as exc:
+            self.stats.publish_errors += 1
+            log.warning("event=decision_msg_failed error=%r", exc)
+        log.debug("event=decision seq=%d t_s=%.2f action=%s course_deg=%.1f speed_mps=%.2f state=%s targets=%d ms=%.1f",
+                  seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
+                  self.guidance.state.value, len(targets), ms)
+
+    def _record(self, seq, t_s, own, latlon, views, decision: Decision, utc_iso: str) -> None:
+        if self._records is None:
+            return
+        sp = self.guidance.setpoint if self.guidance.commanding else None
+        rec = {
+            "seq": seq, "t_s": round(t_s, 3), "boot_ms": self.clock.boot_ms_at(t_s), "utc": utc_iso,
+            "state": self.guidance.state.value, "mode": self.guidance.s.name(self.guidance.mode),
+            "own": {"north_m": own.north_m, "east_m": own.east_m, "lat_deg": latlon[0], "lon_deg": latlon[1],
+                    "course_deg": math.degrees(own.course_rad) % 360.0, "speed_mps": own.speed_mps,
+                    "heading_deg": None if own.heading_rad is None else math.degrees(own.heading_rad) % 360.0,
+                    "length_m": own.length_m, "beam_m": own.beam_m},
+            "targets": [{"id": v.target_id, "source": v.source, "north_m": v.north_m, "east_m": v.east_m,
+                         "course_deg": math.degrees(v.course_rad) % 360.0, "speed_mps": v.speed_mps,
+                         "length_m": v.length_m, "beam_m": v.beam_m, "shape": v.shape, "age_s": v.age_s}
+                        for v in views],
+            "decision": {
+                "action": decision.action.value, "course_deg": math.degrees(decision.course_rad) % 360.0,
+                "speed_mps": decision.speed_mps, "delta_course_deg": math.degrees(decision.delta_course_rad),
+                "delta_speed_mps": decision.delta_speed_mps, "cost": _finite(decision.cost),
+                "feasible": decision.feasible, "reason": decision.reason,
+                "compute_ms": decision.compute_time_s * 1000.0,
+                "assessments": [{"id": a.target_id, "encounter": a.encounter.value, "role": a.role.value,
+                                 "side": a.required_side.value, "range_m": a.range_m,
+                                 "dcpa_m": _finite(a.dcpa_m), "tcpa_s": _finite(a.tcpa_s), "risk": a.risk,
+                                 "in_cone": a.in_cone, "binding": a.binding,
+                                 "dcpa_after_m": _finite(a.dcpa_after_m)} for a in decision.assessments],
+            },
+            "commanded": None if sp is None else {"course_deg": math.degrees(sp.course_rad) % 360.0,
+                                                  "speed_mps": sp.speed_mps},
+            "safety_radius_m": self.settings.safety_radius_m,
+        }
+        try:
+            self._records.write(json.dumps(rec, separators=(",", ":")) + "\n")
+            self.stats.records_written += 1
+        except Exception as exc:
+            self.stats.record_errors += 1
+            log.warning("event=record_failed error=%r", exc)
+
+    # -- commands ---------------------------------------------------------------------------------------
+    def _execute(self, cmds) -> None:
+        for c in cmds:
+            try:
+                if isinstance(c, VelocitySetpoint):
+                    self.link.send_velocity_setpoint(c.course_rad, c.speed_mps, self.clock.boot_ms_at(self.now_s()))
+                    self.last_setpoint = c
+                    self.stats.setpoints += 1
+                elif isinstance(c, SetMode):
+                    self.link.send_set_mode(c.custom_mode, confirmation=min(c.attempt - 1, 255))
+                    self.stats.mode_commands += 1
+                    log.info("event=set_mode mode=%s attempt=%d", c.name, c.attempt)
+                elif isinstance(c, StatusText):
+                    self.link.send_statustext(c.text, c.severity)
+                    self.stats.statustexts += 1
+                    log.info("event=statustext severity=%d text=%r", c.severity, c.text)
+            except Exception:
+                log.exception("event=command_failed command=%r", c)
+
+    def _track_state(self) -> None:
+        st = self.guidance.state
+        if st is not self._last_state:
+            log.info("event=state_change from=%s to=%s reason=%r", self._last_state.value, st.value,
+                     self.guidance.reason)
+            self._last_state = st
+            self._status_dirty = True
+
+    # -- inputs -----------------------------------------------------------------------------------------
+    def _on_link_event(self, event: str) -> None:
+        self._status_dirty = True
+        if event == "lost":
+            log.warning("event=autopilot_lost state=%s", self.guidance.state.value)
+
+    def _on_mavlink(self, msg, wall_s: float) -> None:
+        mtype = msg.get_type()
+        if mtype in STAMPED:
+            if self.clock.observe_boot_ms(msg.time_boot_ms, wall_s):
+                self.stats.reboots += 1
+                self.ownship.reset()
+                self.scheduler.reset()
+                log.warning("event=autopilot_reboot epoch=%d", self.clock.epoch)
+            t_s = self.now_s()
+            if mtype == "GLOBAL_POSITION_INT":
+                had_frame = self.ownship.frame is not None
+                self.ownship.handle(msg, t_s)
+                if not had_frame and self.ownship.frame is not None:
+                    self.tracks.set_frame(self.ownship.frame)
+                    log.info("event=frame_origin source=%s lat=%.7f lon=%.7f", self.ownship.origin_source,
+                             self.ownship.frame.origin_lat_deg, self.ownship.frame.origin_lon_deg)
+            else:
+                self.ownship.handle(msg, t_s)
+            if self.scheduler.due(t_s):
+                if self._deciding:
+                    self.stats.busy_skips += 1
+                self._cycle_due.set()
+            self._execute(self.guidance.handle(Tick(t_s, wall_s)))
+            return
+        if mtype == "HEARTBEAT":
+            if msg.get_srcComponent() == self.link.target_component:
+                from protocols.mavlink import mav
+
+                armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+                self._execute(self.guidance.handle(Heartbeat(self.now_s(), wall_s, int(msg.custom_mode), armed)))
+                self._track_state()
+        elif mtype == "COMMAND_ACK":
+            self._execute(self.guidance.handle(CommandAck(self.now_s(), wall_s, int(msg.command), int(msg.result))))
+            self._track_state()
+        elif mtype == "AIS_VESSEL":
+            if self.cfg.ais.mavlink_ais:
+                self.stats.ais_vessel += 1
+                self.tracks.update_ais_vessel_msg(msg, self.now_s())
+        elif mtype in ("VFR_HUD", "HOME_POSITION"):
+            had_frame = self.ownship.frame is not None
+            self.ownship.handle(msg, self.now_s())
+            if not had_frame and self.ownship.frame is not None:
+                self.tracks.set_frame(self.ownship.frame)
+        elif mtype == "STATUSTEXT":
+            log.info("event=autopilot_statustext severity=%d text=%r", msg.severity, msg.text)
+
+    def _on_nmea(self, data: bytes, addr) -> None:
+        self.stats.nmea_datagrams += 1
+        key = (addr[0], addr[1]) if isinstance(addr, tuple) else addr
+        ingest = self._ais.get(key)
+        if ingest is None:
+            if len(self._ais) >= 32:
+                self._ais.pop(next(iter(self._ais)))
+            ingest = self._ais[key] = AisIngest()
+        try:
+            events = ingest.feed(data, self.now_s())
+            self.stats.nmea_events += len(events)
+            self.tracks.feed(events, "nmea")
+        except Exception:
+            log.exception("event=nmea_failed")
+
+    def _on_external(self, tracks, wall_s: float) -> None:
+        now_s = self.now_s()
+        utc = self.utc()
+        for tr in tracks:
+            age = max(0.0, utc - float(tr.stamp_unix_s))
+            if self.tracks.update_external(tr, now_s - age):
+                self.stats.external_tracks += 1
+
+    def nmea_stats(self) -> dict:
+        out: dict[str, int] = {}
+        for ing in self._ais.values():
+            for k, v in ing.stats.items():
+                out[k] = out.get(k, 0) + v
+        return out
+
+
+def _finite(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+async def run_service(cfg: ColavConfig) -> int:
+    """Run the daemon with signal handlers until SIGINT/SIGTERM (the CLI's ``run``)."""
+    svc = ColavService(cfg, install_signals=True)
+    return await svc.run()
+
+
+__all__ = ["ColavService", "ServiceStats", "run_service"]

@@ -1,0 +1,241 @@
+"""Zenoh publishing, best-effort and off the critical path.
+
+Keys (``zenoh.prefix`` default ``usv/{vessel}/colav``):
+
+* ``<prefix>/decision`` — :class:`protocols.schemas.DecisionMsg`, every decision cycle;
+* ``<prefix>/tracks`` — :class:`protocols.schemas.TrackTableMsg`, ``tracks_rate_hz`` (1 Hz);
+* ``<prefix>/status`` — :class:`protocols.schemas.StatusMsg`, on change and ``status_rate_hz``;
+* ``<prefix>/alive`` — a liveliness token while the service runs;
+* subscription ``zenoh.tracks_in`` (default ``<prefix>/tracks_in``) — external tracks
+  (:class:`protocols.schemas.ExternalTrackMsg`); bad payloads are rejected and counted by reason.
+
+Design: the event loop only serialises a message and appends it to a bounded queue (``put_*`` never
+blocks, never raises; when full the oldest message is dropped and counted).  One worker thread owns
+the Zenoh session: it opens it (retrying with backoff if the peer is not there or the session
+fails), declares publishers, the token and the subscriber, and drains the queue.  Subscriber
+callbacks run on Zenoh's threads: they parse there and hand the result to the loop with
+``loop.call_soon_threadsafe``.  Losing Zenoh therefore never stops avoidance.  The session is
+closed in ``finally`` (house rule); the config always has scouting explicit and endpoints explicit
+(:func:`protocols.zenoh_cfg.make_config`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from protocols.schemas import ParseResult, parse_external_tracks
+
+log = logging.getLogger("usv_colav.publish")
+
+OnExternal = Callable[[tuple, float], None]   # (tracks, wall time received)
+
+
+@dataclass
+class PublishStats:
+    queued: int = 0
+    published: int = 0
+    dropped: int = 0              # queue overflow (oldest dropped)
+    put_errors: int = 0
+    serialise_errors: int = 0
+    session_opens: int = 0
+    session_failures: int = 0
+    received_in: int = 0
+    accepted_tracks_in: int = 0
+    rejected_in: int = 0
+    rejected_by_reason: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["rejected_by_reason"] = dict(self.rejected_by_reason)
+        return d
+
+
+class ZenohPublisher:
+    """Owns the Zenoh session on a worker thread; the asyncio side only enqueues."""
+
+    def __init__(self, zcfg, vessel: str, *, on_external: OnExternal | None = None,
+                 session_factory: Callable | None = None, retry_s: tuple[float, float] = (0.5, 10.0)) -> None:
+        from protocols.zenoh_cfg import key_expr, key_prefix
+
+        self.zcfg = zcfg
+        self.vessel = vessel
+        prefix_tmpl = zcfg.prefix
+        self.prefix = key_prefix(vessel, prefix_tmpl)
+        self.keys = {leaf: key_expr(vessel, leaf, prefix_tmpl) for leaf in ("decision", "tracks", "status", "alive")}
+        self.tracks_in_key = zcfg.tracks_in_key(vessel)
+        self._on_external = on_external
+        self._session_factory = session_factory or self._open_session
+        self._retry_s = retry_s
+        self.stats = PublishStats()
+        self._q: collections.deque = collections.deque(maxlen=int(zcfg.queue_size))
+        self._cv = threading.Condition()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.session_up = False
+
+    # -- asyncio side -------------------------------------------------------------------------------
+    async def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        self._thread = threading.Thread(target=self._worker, name="zenoh-publisher", daemon=True)
+        self._thread.start()
+
+    async def close(self, timeout_s: float = 3.0) -> None:
+        self._stop.set()
+        with self._cv:
+            self._cv.notify_all()
+        t = self._thread
+        if t is not None:
+            await asyncio.get_running_loop().run_in_executor(None, t.join, timeout_s)
+            if t.is_alive():
+                log.warning("event=zenoh_close_timeout timeout_s=%.1f", timeout_s)
+
+    def put(self, leaf: str, msg) -> None:
+        """Queue a pydantic message (``to_json_bytes``) or raw bytes for ``<prefix>/<leaf>``."""
+        try:
+            payload = msg if isinstance(msg, (bytes, bytearray)) else msg.to_json_bytes()
+        except Exception:
+            self.stats.serialise_errors += 1
+            log.exception("event=zenoh_serialise_failed leaf=%s", leaf)
+            return
+        with self._cv:
+            if len(self._q) == self._q.maxlen:
+                self.stats.dropped += 1
+            self._q.append((self.keys.get(leaf) or f"{self.prefix}/{leaf}", bytes(payload)))
+            self.stats.queued += 1
+            self._cv.notify()
+
+    def put_decision(self, msg) -> None:
+        self.put("decision", msg)
+
+    def put_tracks(self, msg) -> None:
+        self.put("tracks", msg)
+
+    def put_status(self, msg) -> None:
+        self.put("status", msg)
+
+    def _deliver_in(self, result: ParseResult, wall_s: float) -> None:   # on the loop
+        self.stats.received_in += 1
+        if not result.ok:
+            self.stats.rejected_in += 1
+            r = result.reason or "invalid"
+            self.stats.rejected_by_reason[r] = self.stats.rejected_by_reason.get(r, 0) + 1
+            log.info("event=tracks_in_rejected reason=%s detail=%r", r, result.detail[:120])
+            return
+        self.stats.accepted_tracks_in += len(result.tracks)
+        if self._on_external is not None:
+            try:
+                self._on_external(result.tracks, wall_s)
+            except Exception:
+                log.exception("event=tracks_in_handler_failed")
+
+    # -- zenoh side (worker thread / zenoh threads) -----------------------------------------------------
+    def _open_session(self):
+        import zenoh
+
+        from protocols.zenoh_cfg import make_config
+
+        z = self.zcfg
+        conf = make_config(mode=z.mode, listen=z.listen, connect=z.connect,
+                           multicast_scouting=z.multicast_scouting, gossip=z.gossip_scouting)
+        return zenoh.open(conf)
+
+    def _on_sample(self, sample) -> None:   # zenoh thread
+        try:
+            payload = sample.payload.to_bytes()
+        except Exception:
+            payload = b""
+        result = parse_external_tracks(payload)
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            try:
+                loop.call_soon_threadsafe(self._deliver_in, result, time.monotonic())
+            except RuntimeError:   # loop closing
+                pass
+
+    def _worker(self) -> None:
+        delay = self._retry_s[0]
+        while not self._stop.is_set():
+            session = None
+            decl = []
+            try:
+                session = self._session_factory()
+                self.stats.session_opens += 1
+                pubs = {key: session.declare_publisher(key) for key in
+                        (self.keys["decision"], self.keys["tracks"], self.keys["status"])}
+                decl.extend(pubs.values())
+                decl.append(session.liveliness().declare_token(self.keys["alive"]))
+                decl.append(session.declare_subscriber(self.tracks_in_key, self._on_sample))
+                self.session_up = True
+                delay = self._retry_s[0]
+                log.info("event=zenoh_up prefix=%s connect=%s listen=%s", self.prefix,
+                         ",".join(self.zcfg.connect), ",".join(self.zcfg.listen))
+                self._drain(session, pubs)
+            except Exception as exc:
+                self.stats.session_failures += 1
+                log.warning("event=zenoh_failure error=%r retry_s=%.1f", exc, delay)
+            finally:
+                self.session_up = False
+                for d in reversed(decl):
+                    try:
+                        d.undeclare()
+                    except Exception:
+                        pass
+                if session is not None:
+                    try:
+                        session.close()
+                    except Exception:
+                        pass
+            if self._stop.wait(delay):
+                break
+            delay = min(delay * 2.0, self._retry_s[1])
+
+    def _drain(self, session, pubs: dict) -> None:
+        while True:
+            with self._cv:
+                while not self._q and not self._stop.is_set():
+                    self._cv.wait(0.5)
+                if self._stop.is_set() and not self._q:
+                    return          # stopping: what was queued has been flushed
+                batch = list(self._q)
+                self._q.clear()
+            for key, payload in batch:
+                pub = pubs.get(key)
+                try:
+                    if pub is not None:
+                        pub.put(payload)
+                    else:
+                        session.put(key, payload)
+                    self.stats.published += 1
+                except Exception:
+                    self.stats.put_errors += 1
+                    raise   # the session is broken: reopen it
+
+
+class NullPublisher:
+    """Zenoh disabled: same interface, counts what would have been published."""
+
+    def __init__(self) -> None:
+        self.stats = PublishStats()
+        self.session_up = False
+        self.keys: dict[str, str] = {}
+
+    async def start(self) -> None:
+        return None
+
+    async def close(self, timeout_s: float = 0.0) -> None:
+        return None
+
+    def put(self, leaf: str, msg) -> None:
+        self.stats.dropped += 1
+
+    put_decision = put_tracks = put_status = lambda self, msg: None  # noqa: E731
+
+
+__all__ = ["ZenohPublisher", "NullPublisher", "PublishStats"]
