@@ -199,3 +199,17 @@ async def test_reposition_command_int(plant, gcs):
     assert (await gcs.ack(mav.MAV_CMD_DO_REPOSITION)).result == mav.MAV_RESULT_ACCEPTED
     pt = await _target_kind(plant, "position")
     assert pt.north_m == pytest.approx(-60.0, abs=0.05) and pt.east_m == pytest.approx(20.0, abs=0.05)
+
+
+async def test_position_target_and_nav_output_report_the_guided_velocity(plant, gcs):
+    await _guided(plant, gcs, wp_speed=4.0)
+    _global_target(gcs, 3527, vx=0.0, vy=3.0)
+    assert await _target_kind(plant, "velocity") is not None
+    n = len(gcs.received)
+    ptg = await gcs.wait_msg("POSITION_TARGET_GLOBAL_INT", since=n)
+    assert ptg is not None
+    assert ptg.type_mask & 0b11 == 0b11                     # position ignored: a velocity target
+    assert ptg.vx == pytest.approx(0.0, abs=1e-3) and ptg.vy == pytest.approx(3.0, abs=1e-3)
+    assert math.degrees(ptg.yaw) == pytest.approx(90.0, abs=0.1)
+    nco = await gcs.wait_msg("NAV_CONTROLLER_OUTPUT", since=n)
+    assert nco is not None and nco.nav_bearing == 90
