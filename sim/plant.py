@@ -13,7 +13,7 @@ ais_noise_m=0.0, ais_drop_prob=0.0)``
 * ``t_s`` sim time (s, from 0);  ``frame`` the scenario's :class:`protocols.geo.LocalFrame`.
 * ``own`` -> :class:`OwnState` (north_m, east_m, heading_rad, cog_rad, sog_mps, u, v, r, lat_deg,
   lon_deg, tau_u_n, tau_r_nm, ...).  ``targets`` -> list of :class:`sim.traffic.TargetState`.
-* ``throttle_pct`` applied surge force in percent of the limit (+ ahead, - astern; for VFR_HUD).
+* ``throttle_pct`` throttle magnitude 0..100 % (for VFR_HUD); ``throttle_signed_pct`` -100..100.
 * ``ais_due(now_s=None)`` -> :class:`sim.ais_encode.AisReport` list due now (ITU-R intervals).
 * ``mission_items()`` builds the scenario's mission (seq 0 = HOME at the start position).
 
@@ -173,12 +173,17 @@ class Plant:
         return self.traffic.states()
 
     @property
-    def throttle_pct(self) -> float:
-        """Applied surge force as a throttle percentage (+100 = full ahead, -100 = full astern)."""
+    def throttle_signed_pct(self) -> float:
+        """Applied surge force in percent of its limit: +100 = full ahead, -100 = full astern."""
         tu = self.controller.tau_u_n
         if tu >= 0.0:
             return 100.0 * tu / self.vessel.tau_u_max_n
         return -100.0 * tu / self.vessel.tau_u_min_n
+
+    @property
+    def throttle_pct(self) -> float:
+        """Throttle magnitude 0..100 % (as Rover reports it in VFR_HUD: ahead or astern)."""
+        return abs(self.throttle_signed_pct)
 
     def geodetic(self, north_m: float, east_m: float) -> tuple[float, float]:
         return self.frame.to_geodetic(north_m, east_m)
