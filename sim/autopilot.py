@@ -12,7 +12,8 @@ Public API
     0 = WP_SPEED), ``MIS_RESTART`` (0 = AUTO resumes at the current item, 1 = restarts at item 1),
     plus plant-only ``GUID_TIMEOUT`` (s, 3.0), ``WP_DECEL`` (m/s^2, 0.5: slow-down before the final
     waypoint / a position target), ``LOS_LOOKAHEAD`` (m, 20: line-of-sight guidance), ``SPEED_MAX``
-    (m/s, 10: the hull's limit; caps every speed).
+    (m/s, 10: the hull's limit; caps every speed), ``STOP_RUNOUT`` (s, 2.9: the hold point of a stop is
+    SOG x STOP_RUNOUT ahead along the COG, where the Telemetron comes to rest when braking).
 ``mode`` -> "MANUAL" | "HOLD" | "LOITER" | "AUTO" | "RTL" | "GUIDED";  ``custom_mode`` -> Rover number
     (``MODE_NUMBERS``: MANUAL 0, HOLD 4, LOITER 5, AUTO 10, RTL 11, GUIDED 15; ``MODE_NAMES`` inverse).
 ``armed``; ``arm(armed) -> (ok, reason)``;  ``set_mode(name_or_number) -> (ok, reason)``.
@@ -87,7 +88,7 @@ DEFAULT_PARAMS: dict[str, float] = {
     "WP_DECEL": 0.5,
     "LOS_LOOKAHEAD": 20.0,
     "SPEED_MAX": 10.0,
-    "STOP_DECEL": 1.5,
+    "STOP_RUNOUT": 2.9,
 }
 
 
@@ -335,8 +336,7 @@ class Autopilot:
             self._resolve_hold(self._state)
 
     def _resolve_hold(self, s: _StateLike) -> None:
-        sog = max(0.0, s.sog_mps)
-        d = sog * sog / (2.0 * self._p("STOP_DECEL"))
+        d = max(0.0, s.sog_mps) * self._p("STOP_RUNOUT")
         self._hold_point = (s.north_m + d * math.cos(s.cog_rad), s.east_m + d * math.sin(s.cog_rad))
         self._hold_pending = False
 

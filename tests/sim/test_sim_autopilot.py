@@ -122,8 +122,11 @@ def test_guided_timeout_on_sim_time():
     assert StatusText(4, "target not received last 3secs, stopping") in ev
     assert ap.mode == "GUIDED"
     assert ap.position_target.kind == "stop"
+    hold = ap.position_target
     p.step(40.0)
     assert p.own.sog_mps < 0.2
+    assert math.hypot(p.own.north_m - hold.north_m, p.own.east_m - hold.east_m) < ap.params["LOIT_RADIUS"]
+    assert abs(math.degrees(math.remainder(p.own.heading_rad, 2 * math.pi))) < 10.0  # no U-turn
     pos = (p.own.north_m, p.own.east_m)
     p.step(60.0)
     assert math.hypot(p.own.north_m - pos[0], p.own.east_m - pos[1]) < 2 * ap.params["LOIT_RADIUS"]
@@ -259,3 +262,15 @@ def test_hold_stops_and_manual_has_no_thrust():
     assert p.own.tau_u_n < 3000.0  # slewing to zero
     p.step(5.0)
     assert p.own.tau_u_n == 0.0 and p.autopilot.setpoint.thrust_enabled is False
+
+
+def test_mis_restart_1_restarts_at_item_1():
+    p = make_plant(mode="AUTO", waypoints=SQUARE, speed=5.0, MIS_RESTART=1)
+    ap = p.autopilot
+    for _ in range(100):
+        p.step(1.0)
+        if ap.current_seq == 2:
+            break
+    ap.set_mode("HOLD")
+    ap.set_mode("AUTO")
+    assert ap.current_seq == 1
