@@ -98,6 +98,7 @@ ID_POSITION_TARGET_GLOBAL_INT = M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT
 ID_AUTOPILOT_VERSION = M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 ID_HOME_POSITION = M.MAVLINK_MSG_ID_HOME_POSITION
 ID_AIS_VESSEL = M.MAVLINK_MSG_ID_AIS_VESSEL
+ID_EXTENDED_SYS_STATE = M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 
 # SRx_ stream groups (Rover/GCS_Mavlink.cpp), restricted to what this plant produces.
 STREAM_GROUPS: dict[str, tuple[int, ...]] = {
@@ -126,7 +127,7 @@ HEARTBEAT_INTERVAL_S = 1.0
 PRODUCIBLE = {ID_HEARTBEAT, ID_SYS_STATUS, ID_SYSTEM_TIME, ID_GPS_RAW_INT, ID_ATTITUDE,
               ID_LOCAL_POSITION_NED, ID_GLOBAL_POSITION_INT, ID_MISSION_CURRENT,
               ID_NAV_CONTROLLER_OUTPUT, ID_VFR_HUD, ID_POSITION_TARGET_GLOBAL_INT,
-              ID_AUTOPILOT_VERSION, ID_HOME_POSITION, ID_AIS_VESSEL}
+              ID_AUTOPILOT_VERSION, ID_HOME_POSITION, ID_AIS_VESSEL, ID_EXTENDED_SYS_STATE}
 
 # mission protocol timing (ArduPilot MissionItemProtocol), on simulated time
 MISSION_REQUEST_RETRY_S = 1.0
@@ -252,6 +253,7 @@ class MavlinkVehicle:
         self.intervals_s[ID_HEARTBEAT] = HEARTBEAT_INTERVAL_S
         self._default_intervals_s[ID_HEARTBEAT] = HEARTBEAT_INTERVAL_S
         self._default_intervals_s.setdefault(ID_HOME_POSITION, 0.0)
+        self._default_intervals_s.setdefault(ID_EXTENDED_SYS_STATE, 0.0)
         self._next_due: dict[int, float] = {}
         self._earliest_due = -math.inf
         self._fields_cache: dict[str, float] | None = None
@@ -601,6 +603,8 @@ class MavlinkVehicle:
             return self._home_position()
         if mid == ID_AUTOPILOT_VERSION:
             return self._autopilot_version()
+        if mid == ID_EXTENDED_SYS_STATE:   # ArduPilot's generic one: Rover has no VTOL / landed state
+            return tx.extended_sys_state_encode(mav.MAV_VTOL_STATE_UNDEFINED, mav.MAV_LANDED_STATE_UNDEFINED)
         if mid == ID_SYS_STATUS:
             return tx.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
         if mid == ID_SYSTEM_TIME:
@@ -1140,8 +1144,11 @@ class MavlinkVehicle:
         if msg.count > 5000:
             self._mission_ack(msg, mav.MAV_MISSION_NO_SPACE)
             return
-        self._upload = _Upload(count=int(msg.count), src=(msg.get_srcSystem(), msg.get_srcComponent()),
-                               last_rx_s=now)
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._upload is not None and self._upload.src != src:
+            self._mission_ack(msg, mav.MAV_MISSION_DENIED)   # one upload at a time (MissionItemProtocol)
+            return
+        self._upload = _Upload(count=int(msg.count), src=src, last_rx_s=now)
         self._request_item(self._upload, now)
 
     def _on_mission_item(self, msg: Any) -> None:
@@ -1154,6 +1161,9 @@ class MavlinkVehicle:
             self._mission_ack(msg, mav.MAV_MISSION_UNSUPPORTED, mt)
             return
         legacy = msg.get_type() == "MISSION_ITEM"
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != up.src:
+            self.stats.reject("mission_item_other_source")
+            return
         if msg.seq != up.next_seq:
             if msg.seq < up.next_seq:
                 return   # a duplicate of an item we already have (our request crossed it)

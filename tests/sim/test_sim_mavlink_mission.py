@@ -202,3 +202,22 @@ async def test_auto_follows_uploaded_mission_and_resumes_after_guided(mk_scenari
         done = await c.wait_msg("MISSION_CURRENT", lambda m: m.mission_state == mav.MISSION_STATE_COMPLETE,
                                 since=n, timeout_s=5.0)
         assert done is not None
+
+
+async def test_second_uploader_is_denied_while_an_upload_runs(plant, connect):
+    a = await connect(plant.client_urls[0], system_id=250, component_id=190)
+    b = await connect(plant.client_urls[0], system_id=251, component_id=190)
+    a.send(a.mav.mission_count_encode(1, 1, 2))
+    assert (await a.wait_msg("MISSION_REQUEST_INT", lambda m: m.target_system == 250)) is not None
+    n = len(b.received)
+    b.send(b.mav.mission_count_encode(1, 1, 3))
+    ack = await b.wait_msg("MISSION_ACK", lambda m: m.target_system == 251, since=n)
+    assert ack is not None and ack.type == mav.MAV_MISSION_DENIED
+    lat, lon = plant.plant.frame.to_geodetic(0.0, 0.0)
+    for seq in range(2):
+        a.send(a.mav.mission_item_int_encode(1, 1, seq, FRAME, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+                                             deg_to_e7(lat), deg_to_e7(lon), 0.0))
+        await a.wait_msg("HEARTBEAT", since=len(a.received), timeout_s=1.0)
+    ack = await a.wait_msg("MISSION_ACK", lambda m: m.target_system == 250)
+    assert ack is not None and ack.type == mav.MAV_MISSION_ACCEPTED
+    assert len(plant.plant.autopilot.mission) == 2
