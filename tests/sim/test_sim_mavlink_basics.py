@@ -115,6 +115,10 @@ async def test_do_set_mode_and_heartbeat_flags(plant, gcs, mode, number, flags):
     hb = await gcs.wait_msg("HEARTBEAT", lambda m: m.custom_mode == number)
     assert hb.base_mode == flags
     assert hb.system_status == mav.MAV_STATE_ACTIVE
+    # pymavlink's own Rover mode table (what MAVProxy shows) names it the same way
+    from pymavlink.mavutil import mode_string_v10
+
+    assert mode_string_v10(hb) == mode
 
 
 async def test_mode_errors_and_set_mode_message(plant, gcs):
