@@ -72,6 +72,12 @@ R_NONE, R_GIVE, R_STAND, R_EXT = range(4)
 _DEG = math.pi / 180.0
 
 
+def _assign(out: np.ndarray, conds, values) -> None:
+    """``np.select`` semantics (first true condition wins) without its overhead: assign in reverse."""
+    for c, v in zip(reversed(conds), reversed(values)):
+        out[c] = v
+
+
 def side_sign_to_side(sign: int) -> Side:
     return SIDES[int(sign)]
 
@@ -110,12 +116,9 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
         stbd = (diff > 45.0) & (diff < 165.0)
         port = (diff > 195.0) & (diff < 315.0)
         conds = [same & faster, same & ~faster, head, stbd, port]
-        enc_c = [E_OVT, E_OVTN, E_HEAD, E_GIVE, E_STAND]
-        side_c = [1, 0, -1, -1, 1]
-        turn_c = [-1, 0, 1, 1, -1]
-        enc[:] = np.select(conds, enc_c, E_NO)
-        side[:] = np.select(conds, side_c, 0)
-        turn[:] = np.select(conds, turn_c, 0)
+        _assign(enc, conds, [E_OVT, E_OVTN, E_HEAD, E_GIVE, E_STAND])
+        _assign(side, conds, [1, 0, -1, -1, 1])
+        _assign(turn, conds, [-1, 0, 1, 1, -1])
         role[:] = R_GIVE
     elif settings.profile == "colregs":
         beam = settings.abaft_beam_rad
@@ -125,10 +128,12 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
                (np.abs(wrap_pi(tc - own_course_rad - math.pi)) <= settings.head_on_course_tol_rad)
         stbd = rb <= beam
         conds = [overtaking, overtaken, head, stbd]
-        enc[:] = np.select(conds, [E_OVT, E_OVTN, E_HEAD, E_GIVE], E_STAND)
-        role[:] = np.select(conds, [R_GIVE, R_STAND, R_GIVE, R_GIVE], R_STAND)
-        side[:] = np.select(conds, [0, 0, -1, -1], 0)
-        turn[:] = np.select(conds, [0, 0, 1, 1], 0)
+        enc[:] = E_STAND
+        role[:] = R_STAND
+        _assign(enc, conds, [E_OVT, E_OVTN, E_HEAD, E_GIVE])
+        _assign(role, conds, [R_GIVE, R_STAND, R_GIVE, R_GIVE])
+        _assign(side, conds, [0, 0, -1, -1])
+        _assign(turn, conds, [0, 0, 1, 1])
         # Rule 17(a)(ii)/(b): the stand-on vessel acts in extremis
         tcpa = np.asarray(tcpa_s, dtype=float)
         extremis = (role == R_STAND) & (np.asarray(dcpa_m, dtype=float) < settings.in_extremis_dcpa_m) & \

@@ -239,11 +239,15 @@ class Problem:
             s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa)
         self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
         self.standon = self.risk & (self.role == _col.R_STAND)
-        # paper-model angles (Eqs 2, 10, 13-17) at the current velocities
-        _, mu1, mu2, _ = cone_angles_ellipse(Lx, Ly, alpha_t, a, b)
-        gamma = gamma_angle(Lx, Ly, wx, wy)
-        phi = phi_angle(ux, uy, wx, wy)
-        lin_cone = in_cone(gamma, mu1, mu2) | inside
+        # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
+        if s.constraint_model == "linearised" and n:
+            _, mu1, mu2, _ = cone_angles_ellipse(Lx, Ly, alpha_t, a, b)
+            gamma = gamma_angle(Lx, Ly, wx, wy)
+            phi = phi_angle(ux, uy, wx, wy)
+            lin_cone = in_cone(gamma, mu1, mu2) | inside
+        else:
+            mu1 = mu2 = gamma = phi = np.zeros(n)
+            lin_cone = np.zeros(n, dtype=bool)
         # bounds of the decision space: speed row, course row
         self.bounds = np.array([[s.min_speed_mps - v0, s.max_speed_mps - v0],
                                 [-s.max_course_change_rad, s.max_course_change_rad]])
@@ -298,12 +302,7 @@ def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
     constrained targets (the sweep + refinement carry the accuracy, ICS adds exploration)."""
     if not s.adaptive_budget:
         return s.population, s.iterations
-    if n_constrained <= 10:
-        pop, it = 12, 8
-    elif n_constrained <= 50:
-        pop, it = 10, 5
-    else:
-        pop, it = 8, 3
+    pop, it = 8, 3
     return min(s.population, pop), min(s.iterations, it)
 
 
@@ -386,16 +385,12 @@ def _assessments(p: Problem, x: np.ndarray | None, binding: np.ndarray) -> tuple
     else:
         ux, uy = p.fitness.own_velocity(np.atleast_2d(x))
         da, ta = relative_cpa(t.Lx, t.Ly, ux[0] - t.vx, uy[0] - t.vy)
-    out = []
     E, R, S = _col.ENCOUNTERS, _col.ROLES, _col.SIDES
-    for i, tg in enumerate(p.targets):
-        out.append(TargetAssessment(
-            target_id=tg.target_id, encounter=E[p.enc[i]], role=R[p.role[i]],
-            required_side=S[int(p.side[i])], range_m=float(p.range[i]), bearing_rad=float(p.bearing[i]),
-            relative_bearing_rad=float(p.rel_bearing[i]), dcpa_m=float(p.dcpa[i]), tcpa_s=float(p.tcpa[i]),
-            risk=bool(p.risk[i]), in_cone=bool(p.in_cone[i]), binding=bool(binding[i]),
-            dcpa_after_m=float(da[i]), tcpa_after_s=float(ta[i])))
-    return tuple(out)
+    cols = zip(p.targets, p.enc.tolist(), p.role.tolist(), p.side.tolist(), p.range.tolist(), p.bearing.tolist(),
+               p.rel_bearing.tolist(), p.dcpa.tolist(), p.tcpa.tolist(), p.risk.tolist(), p.in_cone.tolist(),
+               binding.tolist(), np.asarray(da).tolist(), np.asarray(ta).tolist())
+    return tuple(TargetAssessment(tg.target_id, E[e], R[r], S[sd], rg, br, rb, dc, tc, rk, ic, bd, dca, tca)
+                 for tg, e, r, sd, rg, br, rb, dc, tc, rk, ic, bd, dca, tca in cols)
 
 
 def _binding(p: Problem, x: np.ndarray, feasible: bool) -> np.ndarray:
@@ -461,7 +456,8 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     dv, dc = float(x[0]), float(x[1])
     cost = float(fit.cost(x[None, :])[0])
     binding = _binding(p, x, feasible)
-    info["safety_score"] = float(fit.safety_score(x[None, :])[0]) if p.n else math.inf
+    if not feasible:
+        info["safety_score"] = float(fit.safety_score(x[None, :])[0])
     info["violation"] = float(fit.violation(x[None, :])[0])
     info["n_threats"] = int(np.sum(p.actor))
     info["n_stand_on"] = int(np.sum(p.standon))

@@ -33,14 +33,22 @@ __all__ = [
 
 def wrap_2pi(angle_rad):
     """Wrap an angle (scalar or array) into ``[0, 2*pi)``."""
+    if isinstance(angle_rad, (float, int)):
+        a = math.fmod(angle_rad, TWO_PI)
+        a = a + TWO_PI if a < 0.0 else a
+        # rounding can give exactly 2*pi for tiny negative inputs; fold it to 0
+        return 0.0 if a >= TWO_PI else a
     a = np.mod(angle_rad, TWO_PI)
-    # np.mod can return exactly 2*pi for tiny negative inputs (rounding); fold it to 0
-    a = np.where(a >= TWO_PI, 0.0, a)
-    return float(a) if np.ndim(a) == 0 else a
+    if np.ndim(a) == 0:
+        return 0.0 if a >= TWO_PI else float(a)
+    a[a >= TWO_PI] = 0.0
+    return a
 
 
 def wrap_pi(angle_rad):
     """Wrap an angle (scalar or array) into ``[-pi, pi)``."""
+    if isinstance(angle_rad, (float, int)):
+        return wrap_2pi(angle_rad + math.pi) - math.pi
     a = wrap_2pi(np.asarray(angle_rad, dtype=float) + math.pi) - math.pi
     return float(a) if np.ndim(a) == 0 else a
 

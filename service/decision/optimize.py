@@ -70,13 +70,17 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "gamma": 3.0,        # Eq 20 decreasing rate
         "beta": 1.5,         # Lévy index (Mantegna)
         "levy_normal": False,
-        "ext_best_step": 0,
+        "discovery": "component",
+        "ext_local": 0,
+        "ext_restart": 0,
+        "ext_restart_rtol": 1e-10,
     },
     "cs": {
         "pa": 0.25,
         "alpha": 0.01,       # fixed step-size factor, Eq 18 (Yang & Deb's code)
         "beta": 1.5,
         "levy_normal": True,
+        "discovery": "component",
     },
     "pso": {
         "c1": 2.0,
@@ -201,6 +205,8 @@ def _check_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
         num("pa", 0.0, 1.0)
         num("beta", 0.0, 2.0, lo_open=True, hi_open=True)
         o["levy_normal"] = bool(o["levy_normal"])
+        if o["discovery"] not in ("component", "nest"):
+            raise ValueError(f"option 'discovery' must be 'component' or 'nest', got {o['discovery']!r}")
     if method == "cs":
         num("alpha", 0.0, math.inf, lo_open=True)
     if method == "ics":
@@ -211,10 +217,15 @@ def _check_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
         num("gamma", 0.0, math.inf, lo_open=True)
         if o["alpha_min"] > o["alpha_max"]:
             raise ValueError(f"option 'alpha_min' ({o['alpha_min']}) must be <= 'alpha_max' ({o['alpha_max']})")
-        e = o["ext_best_step"]
+        e = o["ext_restart"]
         if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 0:
-            raise ValueError(f"option 'ext_best_step' must be an int >= 0, got {e!r}")
-        o["ext_best_step"] = int(e)
+            raise ValueError(f"option 'ext_restart' must be an int >= 0 (0 = off), got {e!r}")
+        o["ext_restart"] = int(e)
+        num("ext_restart_rtol", 0.0, 1.0)
+        e = o["ext_local"]
+        if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 0:
+            raise ValueError(f"option 'ext_local' must be an int >= 0 (0 = off), got {e!r}")
+        o["ext_local"] = int(e)
     if method == "pso":
         num("c1", 0.0, math.inf)
         num("c2", 0.0, math.inf)
@@ -235,27 +246,45 @@ class _Evaluator:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         n = x.shape[0]
-        f = np.asarray(self.fun(x), dtype=float)
+        f = self.fun(x)
+        if type(f) is not np.ndarray or f.dtype != np.float64:
+            f = np.asarray(f, dtype=np.float64)
         if f.shape != (n,):
-            f = f.reshape(-1) if f.size == n else f
-            if f.shape != (n,):
+            if f.size != n:
                 raise ValueError(f"fun must map an (n, d) array to shape (n,); got {f.shape} for n={n}")
+            f = f.reshape(n)
+        if f.base is not None:  # a view (maybe of x, which we update in place): own the values
+            f = f.copy()
         self.nfev += n
-        # NaN -> +inf so that a NaN is never selected by greedy comparisons
-        return np.where(np.isnan(f), np.inf, f)
+        nan = np.isnan(f)
+        if nan.any():  # NaN -> +inf so that a NaN is never selected by greedy comparisons
+            f = np.where(nan, np.inf, f)
+        return f
+
+
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Keep positions inside the box by clipping (in place; cheaper than ``np.clip``)."""
+    np.maximum(x, lo, out=x)
+    return np.minimum(x, hi, out=x)
+
+
+def _greedy_all(X: np.ndarray, f: np.ndarray, Xn: np.ndarray, ev: _Evaluator) -> None:
+    """Evaluate every row of ``Xn`` and keep the better ones in place (greedy selection,
+    paper 4.2.3 steps 2 and 4)."""
+    fn = ev(Xn)
+    better = fn < f
+    np.copyto(X, Xn, where=better[:, None])
+    np.copyto(f, fn, where=better)
 
 
 def _greedy_changed(X: np.ndarray, f: np.ndarray, Xn: np.ndarray, ev: _Evaluator) -> None:
-    """Evaluate the rows of ``Xn`` that differ from ``X`` and keep the better ones in place
-    (greedy selection, paper 4.2.3 steps 2-4)."""
+    """Evaluate only the rows of ``Xn`` that differ from ``X`` and keep the better ones in place
+    (greedy selection, paper 4.2.3 steps 2-3)."""
     changed = np.flatnonzero((Xn != X).any(axis=1))
     if changed.size == 0:
         return
     if changed.size == X.shape[0]:
-        fn = ev(Xn)
-        better = fn < f
-        X[better] = Xn[better]
-        f[better] = fn[better]
+        _greedy_all(X, f, Xn, ev)
         return
     sub = Xn[changed]
     fn = ev(sub)
@@ -364,13 +393,19 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
     inv_beta = 1.0 / beta
     if ics:
         alphas = ics_step_size(np.arange(1, T + 1), T, o["alpha_max"], o["alpha_min"], o["gamma"])
-        K, pcr, n_best = o["K"], o["pcr"], o["ext_best_step"]
+        K, pcr, stall_max, rtol = o["K"], o["pcr"], o["ext_restart"], o["ext_restart_rtol"]
+        n_loc = o["ext_local"]
     else:
         alphas = np.full(T, o["alpha"])
-        n_best = 0
+        stall_max, rtol, n_loc = 0, 0.0, 0
+    width = hi - lo
+    loc_scale = 0.1
+    loc_dec = 10.0 ** -np.arange(n_loc)
+    loc_fail = 10.0 ** -n_loc
+    stall, f_ref = 0, float(np.min(f))
     # floats drawn per iteration: levy u,v (+normal), discovery mask and r, perms, DE (keys n*n,
     # crossover mask, j_rand)
-    per_it = n * d * (4 + levy_normal) + 2 * n + (n * n + n * d + n if ics else 0) + n_best * d
+    per_it = n * d * (4 + levy_normal) + 2 * n + (n * n + n * d + n if ics else 0) + n_loc * d
     block = max(1, min(T, _BLOCK_FLOATS // max(per_it, 1)))
     ar = np.arange(n)
     hist: list[float] = []
@@ -385,9 +420,9 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
         if levy_normal:
             L *= gen.standard_normal((B, n, d))
         L *= alphas[t0:t0 + B, None, None]
-        disc_u = gen.random((B, n, d))
+        disc_u = gen.random((B, n, d) if o["discovery"] == "component" else (B, n, 1))
         walk_r = gen.random((B, n, d))
-        walk_r[disc_u >= pa] = 0.0                                    # undiscovered: no move
+        walk_r[np.broadcast_to(disc_u >= pa, walk_r.shape)] = 0.0     # undiscovered: no move
         perm_j = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
         perm_k = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
         if ics:
@@ -395,34 +430,39 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
             cross = gen.random((B, n, d)) < pcr                         # Eq 22
             jr = gen.integers(0, d, size=(B, n))
             cross[np.arange(B)[:, None], ar[None, :], jr] = True        # j = j_rand
-            probe = gen.standard_normal((B, n_best, d)) if n_best else None
+            probes = gen.standard_normal((B, n_loc, d)) if n_loc else None
         for b in range(B):
             # Step 2: Lévy flight, Eq 18 (alpha_c from Eq 20 folded into L), greedy selection
-            Xn = X + L[b] * (X - X[ib])
-            np.clip(Xn, lo, hi, out=Xn)
-            _greedy_changed(X, f, Xn, ev)
+            Xn = X - X[ib]
+            Xn *= L[b]
+            Xn += X
+            _greedy_changed(X, f, _clip(Xn, lo, hi), ev)
             # Step 3: discovery with probability pa, biased random walk Eq 19, greedy selection
-            Xn = X + walk_r[b] * (X[perm_j[b]] - X[perm_k[b]])
-            np.clip(Xn, lo, hi, out=Xn)
-            _greedy_changed(X, f, Xn, ev)
+            Xn = X[perm_j[b]] - X[perm_k[b]]
+            Xn *= walk_r[b]
+            Xn += X
+            _greedy_changed(X, f, _clip(Xn, lo, hi), ev)
             if ics:
                 # Step 4: DE/rand/1 mutation Eq 21 + binomial crossover Eq 22, greedy selection
                 r = R[b]
                 Y = X[r[:, 0]] + K * (X[r[:, 1]] - X[r[:, 2]])
                 Xn = np.where(cross[b], Y, X)
-                np.clip(Xn, lo, hi, out=Xn)
-                _greedy_changed(X, f, Xn, ev)
-                if n_best:
-                    # ext_best_step (NOT in the paper): Gaussian probes around the best nest
+                _greedy_all(X, f, _clip(Xn, lo, hi), ev)
+                if n_loc:
+                    # ext_local (NOT in the paper): n_loc Gaussian probes around the best nest at
+                    # scales loc_scale * 10^-k, k = 0..n_loc-1 (times the box width); on success
+                    # the scale moves to twice the successful one, else it drops by 10^-n_loc.
                     ib = int(np.argmin(f))
-                    spread = X.std(axis=0)
-                    P = X[ib] + probe[b] * spread
-                    np.clip(P, lo, hi, out=P)
+                    P = X[ib] + probes[b] * (loc_scale * loc_dec)[:, None] * width
+                    _clip(P, lo, hi)
                     fp = ev(P)
                     k = int(np.argmin(fp))
                     if fp[k] < f[ib]:
                         X[ib] = P[k]
                         f[ib] = fp[k]
+                        loc_scale = min(2.0 * loc_scale * loc_dec[k], 0.5)
+                    else:
+                        loc_scale = max(loc_scale * loc_fail, 1e-300)
             # Step 5: best nest, termination check
             ib = int(np.argmin(f))
             fb = f[ib]
@@ -430,6 +470,20 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
             if callback is not None and callback(X[ib].copy(), float(fb), len(hist)):
                 stopped = True
                 break
+            if stall_max:
+                # ext_restart (NOT in the paper): after `stall_max` iterations without a relative
+                # improvement > rtol, re-draw every nest but the best uniformly in the bounds.
+                if fb < f_ref - rtol * abs(f_ref):
+                    f_ref, stall = fb, 0
+                else:
+                    stall += 1
+                    if stall >= stall_max:
+                        others = np.flatnonzero(ar != ib)
+                        Xr = lo + (hi - lo) * gen.random((n - 1, d))
+                        X[others] = Xr
+                        f[others] = ev(Xr)
+                        ib = int(np.argmin(f))
+                        f_ref, stall, loc_scale = f[ib], 0, 0.1
         t0 += B
     return _finish(method, ev, X[ib], f[ib], hist, stopped)
 
@@ -459,13 +513,13 @@ def _run_pso(ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: np.ndarray, T: i
             V *= ws[t0 + b]
             V += R1[b] * (P - X)
             V += R2[b] * (P[ig] - X)
-            np.clip(V, -vmax, vmax, out=V)
+            _clip(V, -vmax, vmax)
             X += V
-            np.clip(X, lo, hi, out=X)
+            _clip(X, lo, hi)
             f = ev(X)
             better = f < fP
-            P[better] = X[better]
-            fP[better] = f[better]
+            np.copyto(P, X, where=better[:, None])
+            np.copyto(fP, f, where=better)
             ig = int(np.argmin(fP))
             fb = fP[ig]
             hist.append(float(fb))
