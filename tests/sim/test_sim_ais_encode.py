@@ -177,3 +177,21 @@ def test_plant_ais_decodes_to_scenario_values():
     assert n == pytest.approx(t.north_m, abs=0.5) and e == pytest.approx(expected_e, abs=0.5)
     s5 = decode(*st[0].sentences).asdict()
     assert s5["shipname"] == t.name and s5["to_bow"] + s5["to_stern"] == round(t.length_m)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(north=st.floats(-20000, 20000), east=st.floats(-20000, 20000), course=st.floats(0, 359.9),
+       speed=st.floats(0, 25), cls=st.sampled_from(["A", "B"]), mmsi=st.integers(200000000, 799999999))
+def test_position_roundtrip_property(north, east, course, speed, cls, mmsi):
+    s = state(north_m=north, east_m=east, course_rad=math.radians(course), heading_rad=math.radians(course),
+              speed_mps=speed, ais_class=cls, mmsi=mmsi)
+    m = decode(*ae.position_sentences(s, FRAME, t_s=1.0)).asdict()
+    n, e = FRAME.to_ned(m["lat"], m["lon"])
+    assert m["mmsi"] == mmsi
+    assert math.hypot(n - north, e - east) < 2.0   # 1/10000 arc-minute resolution (+ decode rounding)
+    assert m["speed"] == pytest.approx(round(speed * 3600 / 1852, 1), abs=0.051)
+    assert abs((m["course"] - course + 180.0) % 360.0 - 180.0) <= 0.051

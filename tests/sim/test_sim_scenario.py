@@ -9,7 +9,8 @@ from sim.plant import Plant
 from sim.records import GroundTruthRecorder
 from sim.scenario import ScenarioError, list_scenarios, load_scenario, parse_scenario
 
-CANONICAL = ["head_on", "crossing_starboard", "crossing_port", "overtaking", "being_overtaken", "table3"]
+CANONICAL = ["head_on", "crossing_starboard", "crossing_port", "overtaking", "being_overtaken", "table3",
+             "mixed_traffic"]
 
 GOOD = """
 [scenario]
@@ -64,6 +65,9 @@ def test_doing_nothing_is_a_collision(name):
         rec.update()
     summary = rec.summary()
     assert summary["collisions"] >= 1
+    if name == "mixed_traffic":
+        coaster = next(t for t in summary["targets"] if t["name"] == "COASTER")
+        assert coaster["min_separation_m"] > 100.0  # it gave way by itself
     assert min(t["min_separation_m"] for t in summary["targets"]) < sc.scenario.safety_radius_m
     assert summary["path_length_m"] > 300.0
 
