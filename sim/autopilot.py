@@ -46,7 +46,8 @@ Behaviour (Rover semantics, simplified)
   an item is reached within WP_RADIUS or when the boat passes the line through the waypoint
   perpendicular to the leg; ItemReached(seq) for every reached item, MissionCurrent(seq) on every
   change.  After the last item: StatusText "Mission Complete", the mode stays AUTO, the boat stops
-  and holds there (Rover's behaviour for boats).  AUTO needs at least one item after HOME.
+  and holds there (Rover's behaviour for boats); entering AUTO again restarts at item 1.  AUTO needs
+  at least one item after HOME.
   AUTO -> GUIDED -> AUTO resumes at the current item (MIS_RESTART = 0), as Rover does.
 * RTL: go to HOME at RTL_SPEED, StatusText "Reached destination", then hold position there.
 * GUIDED: on entry the boat stops and holds (like Rover's stopping point).  Velocity, heading and
@@ -286,8 +287,8 @@ class Autopilot:
             if self._state is not None:
                 self._home = (self._state.north_m, self._state.east_m)
             self._emit(StatusText(MAV_SEVERITY_INFO, "Arming motors"))
-            if self._mode == "AUTO":
-                self._start_auto()
+            if self._mode == "AUTO" and not self._mission_complete:
+                self._leg_origin = None  # the leg starts where the boat is when armed
         else:
             self._emit(StatusText(MAV_SEVERITY_INFO, "Disarming motors"))
         return True, "armed" if armed else "disarmed"
@@ -309,8 +310,8 @@ class Autopilot:
         if name == self._mode:
             return True, "already in mode"
         self._mode = name
-        self._enter_mode(name)
         self._emit(ModeChanged(name, MODE_NUMBERS[name]))
+        self._enter_mode(name)  # may chain to another mode (a mission starting with RTL)
         return True, "ok"
 
     def _enter_mode(self, name: str) -> None:
@@ -383,7 +384,9 @@ class Autopilot:
         return None
 
     def _start_auto(self, restart: bool = False) -> None:
-        if restart or self._p("MIS_RESTART") >= 1.0 or self._current_seq < 1:
+        """Enter AUTO: resume at the current item (MIS_RESTART = 0) or restart at item 1; a completed
+        mission restarts from item 1 (as ArduPilot's AP_Mission::resume does)."""
+        if restart or self._mission_complete or self._p("MIS_RESTART") >= 1.0 or self._current_seq < 1:
             self._mission_complete = False
             self._set_seq(1 if len(self._mission) > 1 else 0)
         self._leg_origin = None  # the leg starts from where the boat is (as Rover)

@@ -274,3 +274,24 @@ def test_mis_restart_1_restarts_at_item_1():
     ap.set_mode("HOLD")
     ap.set_mode("AUTO")
     assert ap.current_seq == 1
+
+
+def test_completed_mission_restarts_on_reentering_auto():
+    p = make_plant(mode="AUTO", waypoints=[{"north_m": 60.0, "east_m": 0.0}], speed=3.0)
+    ap = p.autopilot
+    p.step(60.0)
+    assert ap.mission_complete
+    ap.set_mode("HOLD")
+    ap.drain_events()
+    ap.set_mode("AUTO")
+    assert not ap.mission_complete and ap.current_seq == 1
+    assert ModeChanged("AUTO", 10) in ap.drain_events()
+
+
+def test_mission_starting_with_rtl_chains_modes_in_order():
+    ap = Autopilot()
+    ap.set_mission([MissionItem(0), MissionItem(1, 20)])
+    ap.drain_events()
+    assert ap.set_mode("AUTO")[0]
+    modes = [e.mode for e in ap.drain_events() if isinstance(e, ModeChanged)]
+    assert modes == ["AUTO", "RTL"] and ap.mode == "RTL"
