@@ -17,7 +17,7 @@ Public API
 ``mode`` -> "MANUAL" | "HOLD" | "LOITER" | "AUTO" | "RTL" | "GUIDED";  ``custom_mode`` -> Rover number
     (``MODE_NUMBERS``: MANUAL 0, HOLD 4, LOITER 5, AUTO 10, RTL 11, GUIDED 15; ``MODE_NAMES`` inverse).
 ``armed``; ``arm(armed) -> (ok, reason)``;  ``set_mode(name_or_number) -> (ok, reason)``.
-``set_mission(items)``, ``mission`` (tuple, exactly what was uploaded), ``clear_mission()``,
+``set_mission(items)``, ``mission`` (list copy, exactly what was uploaded), ``clear_mission()``,
 ``set_current(seq) -> bool``, ``current_seq``, ``mission_complete``.
     Seq 0 is HOME (as ArduPilot); AUTO starts at 1.  Commands: 16 NAV_WAYPOINT and 82
     NAV_SPLINE_WAYPOINT are flown as waypoints; 20 NAV_RETURN_TO_LAUNCH switches to RTL;
@@ -252,8 +252,9 @@ class Autopilot:
         return self._armed
 
     @property
-    def mission(self) -> tuple[MissionItem, ...]:
-        return self._mission
+    def mission(self) -> list[MissionItem]:
+        """The mission exactly as uploaded (a copy; seq 0 = HOME)."""
+        return list(self._mission)
 
     @property
     def current_seq(self) -> int:

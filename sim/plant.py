@@ -7,6 +7,7 @@ sped up, and the MAVLink vehicle reads :attr:`Plant.own`, :attr:`Plant.targets`,
 ``Plant(scenario, *, step_s=0.05, rng=None, vessel=None, gains=None, autopilot_params=None,
 ais_noise_m=0.0, ais_drop_prob=0.0)``
 
+* ``scenario`` is a :class:`sim.scenario.Scenario` or a path / bare name for ``load_scenario``.
 * ``step(dt_s)`` advances by ``dt_s`` in fixed RK4 steps of ``step_s`` (a remainder smaller than a
   step is carried to the next call, so time never drifts).  Per step: ``Autopilot.update`` ->
   ``TrackingController.update`` -> actuator limits -> ``rk4_step`` (Eq 25) -> traffic.
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -34,7 +36,7 @@ from sim.ais_encode import AisReport, AisSchedule
 from sim.autopilot import MAV_CMD_NAV_WAYPOINT, Autopilot, MissionItem
 from sim.controller import ControllerGains, TrackingController
 from sim.dynamics import DEFAULT_STEP_S, VesselParams, VesselState, rk4_step
-from sim.scenario import Scenario
+from sim.scenario import Scenario, load_scenario
 from sim.traffic import TargetState, Traffic
 from sim.vessel_telemetron import TELEMETRON
 
@@ -80,10 +82,12 @@ class OwnState:
 class Plant:
     """Deterministic in-process plant.  See the module docstring."""
 
-    def __init__(self, scenario: Scenario, *, step_s: float = DEFAULT_STEP_S,
+    def __init__(self, scenario: Scenario | str | Path, *, step_s: float = DEFAULT_STEP_S,
                  rng: np.random.Generator | None = None, vessel: VesselParams | None = None,
                  gains: ControllerGains | None = None, autopilot_params: dict[str, float] | None = None,
                  ais_noise_m: float = 0.0, ais_drop_prob: float = 0.0) -> None:
+        if isinstance(scenario, (str, Path)):
+            scenario = load_scenario(scenario)
         if not (0.0 < step_s <= 0.5):
             raise ValueError("step_s must be in (0, 0.5] s")
         self.scenario = scenario

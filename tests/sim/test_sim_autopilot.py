@@ -209,7 +209,7 @@ def test_set_current_and_mission_roundtrip():
     assert not ap.set_current(4)
     assert ap.set_current(0) and ap.current_seq == 1
     ap.clear_mission()
-    assert ap.mission == () and ap.current_seq == 0
+    assert ap.mission == [] and ap.current_seq == 0
 
 
 def test_do_change_speed_item_and_command():
