@@ -9,10 +9,11 @@ Laws implemented
 * Desired trajectory ``x_d(t)``: a point that advances at the commanded velocity
   ``x_d_dot = U_d (cos chi_d, sin chi_d)`` (NED).  In *tracking* mode (GUIDED velocity targets) it
   starts at the vessel's position when the command changes (``Setpoint.ref_id``) and is integrated
-  thereafter, so cross-track and along-track errors are removed; in *velocity* mode (AUTO/RTL line
-  of sight guidance, which already closes the cross-track loop) ``x_d`` is reset to the vessel's
-  position every step, so ``x_e = 0``.  The error is capped at ``max_track_error_m`` by dragging
-  ``x_d`` (no unbounded lead after long manoeuvres).
+  thereafter, so the along-track lag is removed (and the cross-track offset too, in proportion to
+  ``cross_track_weight``, see below); in *velocity* mode (AUTO/RTL line-of-sight guidance, which
+  already closes the cross-track loop) ``x_d`` is reset to the vessel's position every step, so
+  ``x_e = 0``.  The error is capped at ``max_track_error_m`` by dragging ``x_d`` (no unbounded lead
+  after long manoeuvres).
 * Position error ``x_e = x - x_d``, ``y_e = y - y_d`` (Eq 26, 27).
 * Virtual control laws (Eq 28): ``[alpha_u, alpha_v] = R(psi)^-1 (x_d_dot - kappa e / Lambda)`` with
   ``Lambda = sqrt(x_e^2 + y_e^2 + nabla)``; the Lyapunov argument of Eqs 29-32 gives ``e -> 0``
@@ -38,12 +39,21 @@ Eq 33 yields a surge force and a sway "force", but the hull of Eq 25 has no sway
   sway output is still computed and reported (``ControlOutput.tau_v_virtual_n``) for logging.
 * Heading loop: ``r_d = sat(k_psi * wrap(psi_d - psi), r_max)``, then a feedback-linearising yaw
   law on Eq 25 row 6: ``tau_r = m33 k_r (r_d - r) + (d33 + d33q|r|) r - (m11 - m22) u v``.
+* ``cross_track_weight`` (default 0) scales the cross-track component of ``e`` inside Eq 28 (1 =
+  the paper's law as printed).  With weight 1 and nabla = 1 the cross-track loop is as stiff as a
+  5 m line-of-sight lookahead at 5 m/s; realised through the heading loop of this hull it limit-
+  cycles at about +-8 deg of course around the line (measured), so by default GUIDED tracks the
+  along-track position only and the commanded course is held (the service re-plans from where the
+  boat is - the paper's own Fig 7 argument).
+* During large heading errors the surge reference is ``|w| sat(cos(psi_e) + 0.5, 0.2, 1)`` instead
+  of the projection ``alpha_u`` (the boat keeps way on through a turn instead of braking).
 * Stop: ``U_d = 0`` with no course -> ``alpha = 0``, heading held (``r_d = 0``).
 * Thrust disabled (disarmed / MANUAL): ``tau = 0`` (still slew limited), integrators reset.
 
 Stated step-response performance (Telemetron proxy, h = 0.05 s; tested in
 ``tests/sim/test_sim_controller.py``): speed 0 -> 5 m/s within 0.25 m/s in 30 s; course change of
-90 deg at 5 m/s within 3 deg of the new course in 30 s.
+90 deg at 5 m/s within 3 deg of the new course in 30 s; reversal within 3 deg in 45 s.  Measured:
+14 s / 11 s / 17 s respectively (see docs/plant.md).
 """
 
 from __future__ import annotations
