@@ -394,7 +394,8 @@ class ColavService:
         ms = decision.compute_time_s * 1000.0
         self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
         self.stats.decide_time_ms_sum += ms
-        if self.link.wp_speed_mps is not None and decision.speed_mps > self.link.wp_speed_mps + 1e-6:
+        wp = self.link.wp_speed_mps
+        if wp is not None and wp > 0 and decision.speed_mps > wp + 1e-6:   # WP_SPEED 0 = CRUISE_SPEED
             self.stats.speed_clamped += 1
         self.last_decision, self.last_own = decision, own
         t_now = self.now_s()
@@ -448,6 +449,8 @@ class ColavService:
             "commanded": None if sp is None else {"course_deg": math.degrees(sp.course_rad) % 360.0,
                                                   "speed_mps": sp.speed_mps},
             "safety_radius_m": self.settings.safety_radius_m,
+            "origin": None if self.ownship.frame is None else [self.ownship.frame.origin_lat_deg,
+                                                               self.ownship.frame.origin_lon_deg],
         }
         try:
             self._records.write(json.dumps(rec, separators=(",", ":")) + "\n")

@@ -240,6 +240,7 @@ class AutopilotLink:
             self.alive = True
             self.stats.link_up += 1
             self.connected_event.set()
+            self.send_heartbeat()   # announce ourselves at once (the 1 Hz loop may have sent into nothing)
             log.info("event=autopilot_up sysid=%d compid=%d type=%d mode=%d", self.target_system,
                      self.target_component, msg.type, msg.custom_mode)
             self._emit("up")

@@ -222,7 +222,7 @@ async def test_real_decide_head_on_over_ais(tmp_path):
         # own ship sails north at 3 m/s (the fake's mission); the target comes south down our track
         ap.targets.append({"mmsi": 244000001, "north_m": ap.north_m + 900.0, "east_m": ap.east_m + 5.0,
                            "course_deg": 180.0, "speed_mps": 3.0})
-        assert await until(lambda: ap.mode == GUIDED, 10.0)
+        assert await until(lambda: ap.mode == GUIDED and ap.setpoints, 10.0)
         d = svc.last_decision
         assert d.action in (Action.AVOID, Action.EMERGENCY)
         assert d.delta_course_rad > 0           # Rule 14: alter to starboard

@@ -1,0 +1,152 @@
+"""``usv-colav``: the operator's command line.
+
+::
+
+    usv-colav run [--config FILE] [--records DIR] [--log-level LEVEL] [--log-format kv|json]
+    usv-colav check-config [FILE]       # prints the effective config (TOML), or the error; exit 2
+    usv-colav report RUN_DIR [--out DIR]
+
+``--config`` defaults to ``$USV_COLAV_CONFIG``, else the embedded defaults; ``USV_COLAV__SECTION__KEY``
+environment variables override any key.  ``run`` stops on SIGINT/SIGTERM, handing control back to
+the autopilot mode it took it from, within ``guidance.shutdown_timeout_s``.
+
+Exit status: 0 ok, 1 runtime error, 2 bad configuration or arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import datetime as _dt
+import json
+import logging
+import sys
+from typing import Sequence
+
+from service.config import ConfigError, dump_toml, load_config
+
+_RESERVED = set(logging.LogRecord("", 0, "", 0, "", (), None).__dict__) | {"message", "asctime"}
+
+
+class KeyValueFormatter(logging.Formatter):
+    """``ts=... level=INFO logger=usv_colav.app event=started vessel=usv1 ...`` (messages are key=value)."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        ts = _dt.datetime.fromtimestamp(record.created, _dt.timezone.utc).isoformat(timespec="milliseconds")
+        msg = record.getMessage()
+        if "=" not in msg.split(" ", 1)[0]:
+            msg = f"msg={json.dumps(msg)}"
+        out = f"ts={ts} level={record.levelname} logger={record.name} {msg}"
+        if record.exc_info:
+            out += " exc=" + json.dumps(self.formatException(record.exc_info))
+        return out
+
+
+class JsonFormatter(logging.Formatter):
+    """One JSON object per line: ts, level, logger, msg (+ the key=value pairs of msg as fields)."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        ts = _dt.datetime.fromtimestamp(record.created, _dt.timezone.utc).isoformat(timespec="milliseconds")
+        msg = record.getMessage()
+        obj = {"ts": ts, "level": record.levelname, "logger": record.name, "msg": msg}
+        for tok in msg.split(" "):
+            k, sep, v = tok.partition("=")
+            if sep and k.isidentifier() and k not in obj:
+                obj[k] = v
+        if record.exc_info:
+            obj["exc"] = self.formatException(record.exc_info)
+        return json.dumps(obj, separators=(",", ":"))
+
+
+def setup_logging(level: str = "INFO", fmt: str = "kv", stream=None) -> None:
+    handler = logging.StreamHandler(stream or sys.stderr)
+    handler.setFormatter(JsonFormatter() if fmt == "json" else KeyValueFormatter())
+    root = logging.getLogger()
+    for h in list(root.handlers):
+        root.removeHandler(h)
+    root.addHandler(handler)
+    root.setLevel(level)
+    logging.getLogger("zenoh").setLevel(logging.WARNING)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="usv-colav", description="Collision-avoidance service for unmanned "
+                                "surface vessels, beside an ArduPilot Rover autopilot.")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run the avoidance daemon")
+    r.add_argument("--config", "-c", help="TOML config file (default $USV_COLAV_CONFIG, else built-in defaults)")
+    r.add_argument("--records", help="run directory for the decision log (overrides records.dir)")
+    r.add_argument("--log-level", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    r.add_argument("--log-format", choices=["kv", "json"])
+    c = sub.add_parser("check-config", help="print the effective configuration, or the error (exit 2)")
+    c.add_argument("config", nargs="?", help="TOML config file")
+    rep = sub.add_parser("report", help="summary table and plots of a run directory")
+    rep.add_argument("run_dir")
+    rep.add_argument("--out", help="where to write report.md and the plots (default RUN_DIR)")
+    return p
+
+
+def _cmd_run(args) -> int:
+    overrides = {}
+    try:
+        cfg = load_config(args.config)
+        if args.records or args.log_level or args.log_format:
+            rec = cfg.records.model_dump()
+            if args.records:
+                rec["dir"] = args.records
+            if args.log_level:
+                rec["log_level"] = args.log_level
+            if args.log_format:
+                rec["log_format"] = args.log_format
+            overrides["records"] = rec
+            cfg = load_config(args.config, **overrides)
+    except ConfigError as exc:
+        print(f"usv-colav: {exc}", file=sys.stderr)
+        return 2
+    setup_logging(cfg.records.log_level, cfg.records.log_format)
+    from service.app import run_service
+
+    try:
+        return asyncio.run(run_service(cfg))
+    except KeyboardInterrupt:  # a second Ctrl-C during shutdown
+        return 1
+
+
+def _cmd_check(args) -> int:
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"usv-colav: {exc}", file=sys.stderr)
+        return 2
+    src = args.config or "built-in defaults"
+    sys.stdout.write(f"# effective configuration ({src} + USV_COLAV__* environment)\n")
+    sys.stdout.write(dump_toml(cfg))
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from service.report import ReportError, make_report
+
+    try:
+        _, table, files = make_report(args.run_dir, args.out)
+    except ReportError as exc:
+        print(f"usv-colav report: {exc}", file=sys.stderr)
+        return 2
+    sys.stdout.write(table)
+    sys.stdout.write("\nwritten:\n" + "".join(f"  {f}\n" for f in files))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "run":
+        return _cmd_run(args)
+    if args.command == "check-config":
+        return _cmd_check(args)
+    if args.command == "report":
+        return _cmd_report(args)
+    return 2  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,296 @@
+"""``usv-colav report RUN_DIR``: summary table and plots of a run.
+
+Inputs found in RUN_DIR:
+
+* ``decisions.jsonl`` (required) - the service's decision log (one line per cycle, see service.app);
+* the plant's ground truth, if present (``sim.records`` format): a JSON-lines log whose lines carry
+  ``own.cog_deg`` and ``setpoint`` (any ``*.jsonl`` other than the decision log), and a summary JSON
+  with ``collisions`` (any ``*.json``).
+
+Outputs (written to RUN_DIR or ``--out``):
+
+* ``report.md`` - the summary table (also printed);
+* ``trajectories.png`` - own track (coloured by guidance state) with the targets' tracks and safety
+  circles at the closest approach, as in the paper's Fig 10;
+* ``course_speed.png`` - commanded vs actual course and speed over time, as in the paper's Fig 11.
+
+Plots use matplotlib's Agg backend (no display).  The plant's frame is translated onto the
+service's frame through the own ship's lat/lon (a translation is exact enough over a few km).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+DECISIONS = "decisions.jsonl"
+
+
+class ReportError(Exception):
+    pass
+
+
+@dataclass
+class RunData:
+    run_dir: Path
+    decisions: list[dict]
+    truth: list[dict] = field(default_factory=list)
+    truth_path: Path | None = None
+    summary: dict | None = None
+    summary_path: Path | None = None
+    bad_lines: int = 0
+
+
+def _read_jsonl(path: Path) -> tuple[list[dict], int]:
+    out, bad = [], 0
+    with path.open(encoding="utf-8") as fh:
+        for line in fh:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                obj = json.loads(line)
+            except ValueError:
+                bad += 1
+                continue
+            if isinstance(obj, dict):
+                out.append(obj)
+            else:
+                bad += 1
+    return out, bad
+
+
+def load_run(run_dir: str | Path, decisions_file: str = DECISIONS) -> RunData:
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise ReportError(f"run directory not found: {d}")
+    dp = d / decisions_file
+    if not dp.is_file():
+        cands = sorted(d.glob("*decisions*.jsonl"))
+        if not cands:
+            raise ReportError(f"no {decisions_file} in {d}")
+        dp = cands[0]
+    decisions, bad = _read_jsonl(dp)
+    run = RunData(d, decisions, bad_lines=bad)
+    for p in sorted(d.glob("*.jsonl")):
+        if p == dp:
+            continue
+        try:
+            with p.open(encoding="utf-8") as fh:
+                first = json.loads(fh.readline() or "{}")
+        except (ValueError, OSError):
+            continue
+        if isinstance(first, dict) and "setpoint" in first and "cog_deg" in first.get("own", {}):
+            run.truth, _ = _read_jsonl(p)
+            run.truth_path = p
+            break
+    for p in sorted(d.glob("*.json")):
+        try:
+            obj = json.loads(p.read_text(encoding="utf-8"))
+        except (ValueError, OSError):
+            continue
+        if isinstance(obj, dict) and "collisions" in obj and "targets" in obj:
+            run.summary, run.summary_path = obj, p
+            break
+    return run
+
+
+def _truth_shift(run: RunData) -> tuple[float, float]:
+    """(dn, de) to add to plant NED positions to land in the service's frame."""
+    if not run.truth or not run.decisions:
+        return 0.0, 0.0
+    origin = next((r.get("origin") for r in run.decisions if r.get("origin")), None)
+    first = next((t for t in run.truth if t.get("own", {}).get("lat_deg") is not None), None)
+    if origin is None or first is None:
+        return 0.0, 0.0
+    from protocols.geo import LocalFrame
+
+    fr = LocalFrame(origin[0], origin[1])
+    n, e = fr.to_ned(first["own"]["lat_deg"], first["own"]["lon_deg"])
+    return n - first["own"]["north_m"], e - first["own"]["east_m"]
+
+
+def summarise(run: RunData) -> dict[str, Any]:
+    recs = run.decisions
+    if not recs:
+        raise ReportError("the decision log is empty")
+    t0, t1 = recs[0]["t_s"], recs[-1]["t_s"]
+    actions = Counter(r["decision"]["action"] for r in recs)
+    state_time: Counter = Counter()
+    for a, b in zip(recs, recs[1:]):
+        state_time[a["state"]] += max(0.0, b["t_s"] - a["t_s"])
+    engagements = sum(1 for a, b in zip(recs, recs[1:]) if a["state"] != "engaging" and b["state"] == "engaging")
+    engagements += 1 if recs[0]["state"] == "engaging" else 0
+    comp = [r["decision"].get("compute_ms", 0.0) for r in recs]
+    min_range: dict[str, tuple[float, float]] = {}
+    for r in recs:
+        for a in r["decision"].get("assessments", []):
+            rng = a.get("range_m")
+            if rng is not None and (a["id"] not in min_range or rng < min_range[a["id"]][0]):
+                min_range[a["id"]] = (rng, r["t_s"])
+    out = {
+        "decision_log": str(run.run_dir / DECISIONS), "cycles": len(recs), "bad_lines": run.bad_lines,
+        "autopilot_time_s": [t0, t1], "duration_s": t1 - t0,
+        "actions": dict(actions), "time_in_state_s": {k: round(v, 2) for k, v in state_time.items()},
+        "engagements": engagements,
+        "compute_ms_mean": sum(comp) / len(comp), "compute_ms_max": max(comp),
+        "min_range_by_target_m": {k: {"range_m": round(v[0], 1), "t_s": round(v[1], 2)} for k, v in sorted(min_range.items())},
+        "safety_radius_m": recs[-1].get("safety_radius_m"),
+    }
+    if run.summary is not None:
+        out["ground_truth_summary"] = {k: run.summary.get(k) for k in
+                                       ("scenario", "collisions", "mission_complete", "time_to_final_waypoint_s",
+                                        "path_length_m", "final_mode", "duration_s")}
+        out["ground_truth_targets"] = run.summary.get("targets", [])
+    return out
+
+
+def format_table(s: dict[str, Any]) -> str:
+    rows = [("cycles", s["cycles"]), ("autopilot time [s]", f"{s['autopilot_time_s'][0]:.1f} .. {s['autopilot_time_s'][1]:.1f}"),
+            ("engagements", s["engagements"]),
+            ("actions", ", ".join(f"{k}={v}" for k, v in sorted(s["actions"].items()))),
+            ("time in state [s]", ", ".join(f"{k}={v:.1f}" for k, v in sorted(s["time_in_state_s"].items()))),
+            ("decide() ms mean / max", f"{s['compute_ms_mean']:.1f} / {s['compute_ms_max']:.1f}"),
+            ("safety radius [m]", s.get("safety_radius_m"))]
+    lines = ["# usv-colav run report", "", "| item | value |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in rows]
+    if s["min_range_by_target_m"]:
+        lines += ["", "| target | min range seen by the service [m] | at t [s] |", "|---|---|---|"]
+        lines += [f"| {k} | {v['range_m']} | {v['t_s']} |" for k, v in s["min_range_by_target_m"].items()]
+    g = s.get("ground_truth_summary")
+    if g:
+        lines += ["", "Ground truth (plant):", "", "| item | value |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in g.items()]
+        tg = s.get("ground_truth_targets") or []
+        if tg:
+            lines += ["", "| target | mmsi | min separation [m] | at t [s] | collision | time inside [s] |",
+                      "|---|---|---|---|---|---|"]
+            lines += [f"| {t.get('name')} | {t.get('mmsi')} | {t.get('min_separation_m')} | {t.get('t_min_separation_s')} "
+                      f"| {t.get('collision')} | {t.get('time_inside_safety_radius_s')} |" for t in tg]
+    return "\n".join(lines) + "\n"
+
+
+_STATE_COLOURS = {"transit": "tab:blue", "engaging": "tab:orange", "avoid": "tab:red", "resuming": "tab:purple",
+                  "standby": "tab:gray", "override": "black"}
+
+
+def plot_trajectories(run: RunData, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    recs = run.decisions
+    fig, ax = plt.subplots(figsize=(8, 8))
+    # own ship, east on x, north on y (chart view), coloured by state
+    for state, colour in _STATE_COLOURS.items():
+        pts = [(r["own"]["east_m"], r["own"]["north_m"]) for r in recs if r["state"] == state]
+        if pts:
+            ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=4, color=colour, label=f"own ({state})")
+    tracks: dict[str, list] = {}
+    for r in recs:
+        for t in r.get("targets", []):
+            tracks.setdefault(t["id"], []).append((r["t_s"], t["east_m"], t["north_m"]))
+    radius = recs[-1].get("safety_radius_m") or 50.0
+    own_at = {r["t_s"]: (r["own"]["east_m"], r["own"]["north_m"]) for r in recs}
+    for tid, pts in sorted(tracks.items()):
+        ax.plot([p[1] for p in pts], [p[2] for p in pts], "--", lw=1, label=f"{tid} (service view)")
+        # safety circle at the closest approach
+        best = min(pts, key=lambda p: math.hypot(p[1] - own_at[p[0]][0], p[2] - own_at[p[0]][1]))
+        ax.add_patch(Circle((best[1], best[2]), radius, fill=False, ls=":", color="gray"))
+        ax.plot([best[1], own_at[best[0]][0]], [best[2], own_at[best[0]][1]], ":", color="gray", lw=0.8)
+    if run.truth:
+        dn, de = _truth_shift(run)
+        ax.plot([t["own"]["east_m"] + de for t in run.truth], [t["own"]["north_m"] + dn for t in run.truth],
+                "-", color="tab:green", lw=1, alpha=0.7, label="own (ground truth)")
+        gt: dict[Any, list] = {}
+        for t in run.truth:
+            for tg in t.get("targets", []):
+                gt.setdefault(tg.get("name") or tg.get("mmsi"), []).append((tg["east_m"] + de, tg["north_m"] + dn))
+        for name, pts in gt.items():
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "-", lw=0.8, alpha=0.6, label=f"{name} (ground truth)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_title(f"Trajectories (safety circles r = {radius:g} m at closest approach)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_course_speed(run: RunData, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    recs = run.decisions
+    t = [r["t_s"] for r in recs]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    cmd = [(r["t_s"], r["commanded"]) for r in recs if r.get("commanded")]
+    a1.plot(t, [_signed(r["own"]["course_deg"]) for r in recs], ".", ms=2, label="actual COG (service)")
+    a1.plot(t, [_signed(r["decision"]["course_deg"]) for r in recs], "-", lw=0.8, alpha=0.6, label="decided course")
+    if cmd:
+        a1.plot([c[0] for c in cmd], [_signed(c[1]["course_deg"]) for c in cmd], "o", ms=2, label="commanded course")
+    a2.plot(t, [r["own"]["speed_mps"] for r in recs], ".", ms=2, label="actual SOG (service)")
+    a2.plot(t, [r["decision"]["speed_mps"] for r in recs], "-", lw=0.8, alpha=0.6, label="decided speed")
+    if cmd:
+        a2.plot([c[0] for c in cmd], [c[1]["speed_mps"] for c in cmd], "o", ms=2, label="commanded speed")
+    if run.truth:
+        # plant time and autopilot time share the origin only if the plant started with the service;
+        # align by the first common sample of the boot clock when the records carry it
+        off = _truth_time_offset(run)
+        tt = [x["t_s"] + off for x in run.truth]
+        a1.plot(tt, [_signed(x["own"]["cog_deg"]) for x in run.truth], "-", lw=0.8, color="tab:green", label="COG (ground truth)")
+        a2.plot(tt, [x["own"]["sog_mps"] for x in run.truth], "-", lw=0.8, color="tab:green", label="SOG (ground truth)")
+    a1.set_ylabel("course [deg, -180..180]")
+    a2.set_ylabel("speed [m/s]")
+    a2.set_xlabel("autopilot time [s]")
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    a1.set_title("Commanded vs actual course and speed")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _signed(course_deg):
+    """Compass degrees -> (-180, 180] so a course around north does not jump 0/360 (as the paper's -39 deg)."""
+    if course_deg is None:
+        return float("nan")
+    d = course_deg % 360.0
+    return d - 360.0 if d > 180.0 else d
+
+
+def _truth_time_offset(run: RunData) -> float:
+    """Service time = plant time + offset.  The service's t_s starts at 0 at the first stamp it saw;
+    its ``boot_ms`` is the autopilot's time since boot, which the plant logs as ``t_s``."""
+    r0 = next((r for r in run.decisions if r.get("boot_ms") is not None), None)
+    if r0 is None:
+        return 0.0
+    return r0["t_s"] - r0["boot_ms"] / 1000.0
+
+
+def make_report(run_dir: str | Path, out_dir: str | Path | None = None) -> tuple[dict, str, list[Path]]:
+    run = load_run(run_dir)
+    out = Path(out_dir) if out_dir else run.run_dir
+    out.mkdir(parents=True, exist_ok=True)
+    s = summarise(run)
+    table = format_table(s)
+    (out / "report.md").write_text(table, encoding="utf-8")
+    (out / "report.json").write_text(json.dumps(s, indent=2), encoding="utf-8")
+    plots = [plot_trajectories(run, out / "trajectories.png"), plot_course_speed(run, out / "course_speed.png")]
+    return s, table, [out / "report.md", out / "report.json", *plots]
+
+
+__all__ = ["make_report", "load_run", "summarise", "format_table", "ReportError"]
