@@ -285,7 +285,7 @@ class MavlinkVehicle:
 
     @property
     def time_boot_ms(self) -> int:
-        return int(self.now_s * 1000.0) & 0xFFFFFFFF
+        return int(round(self.now_s * 1000.0)) & 0xFFFFFFFF
 
     def _own(self) -> Any:
         return self.plant.own
@@ -581,7 +581,7 @@ class MavlinkVehicle:
         lat, lon = self._latlon(*self.home_ned)
         return self._tx.mav.home_position_encode(
             deg_to_e7(lat), deg_to_e7(lon), 0, self.home_ned[0], self.home_ned[1], 0.0,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.now_s * 1e6))
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round(self.now_s * 1e6)))
 
     def _autopilot_version(self) -> Any:
         return self._tx.mav.autopilot_version_encode(
@@ -608,7 +608,7 @@ class MavlinkVehicle:
         if mid == ID_SYS_STATUS:
             return tx.sys_status_encode(_SENSORS, _SENSORS, _SENSORS, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
         if mid == ID_SYSTEM_TIME:
-            return tx.system_time_encode(int((self.unix_epoch_s + self.now_s) * 1e6), self.time_boot_ms)
+            return tx.system_time_encode(int(round((self.unix_epoch_s + self.now_s) * 1e6)), self.time_boot_ms)
         f = self._own_fields()
         lat, lon = f["lat"], f["lon"]
         if mid == ID_GLOBAL_POSITION_INT:
@@ -627,7 +627,7 @@ class MavlinkVehicle:
             return tx.vfr_hud_encode(f["sog"], f["sog"], hdg, max(-100, min(100, thr)), 0.0, 0.0)
         if mid == ID_GPS_RAW_INT:
             cog = _cdeg_0_36000(f["cog"]) if f["sog"] > 0.05 else 0
-            return tx.gps_raw_int_encode(int(self.now_s * 1e6), mav.GPS_FIX_TYPE_RTK_FIXED, deg_to_e7(lat),
+            return tx.gps_raw_int_encode(int(round(self.now_s * 1e6)), mav.GPS_FIX_TYPE_RTK_FIXED, deg_to_e7(lat),
                                          deg_to_e7(lon), 0, 70, 120, int(round(f["sog"] * 100.0)), cog, 16)
         return None
 
@@ -1105,7 +1105,7 @@ class MavlinkVehicle:
 
     def _on_timesync(self, msg: Any) -> None:
         if msg.tc1 == 0:
-            self.send(self._tx.mav.timesync_encode(int(self.now_s * 1e9), msg.ts1))
+            self.send(self._tx.mav.timesync_encode(int(round(self.now_s * 1e9)), msg.ts1))
 
     def _on_autopilot_version_request(self, msg: Any) -> None:
         self.send(self._autopilot_version())
