@@ -183,6 +183,7 @@ class PlantRunner:
         # ground-truth statistics (min separations) are sampled every RECORD_SAMPLE_S of sim time
         self._record_every = max(1, int(round(RECORD_SAMPLE_S / self.step_s)))
         self._closed = False
+        self.error: BaseException | None = None     # set if the run task died (see start_plant)
 
     # ----------------------------------------------------------------------------- properties
     @property
@@ -393,6 +394,11 @@ class PlantRunner:
         if not self._closed:
             self._closed = True
             await self._close_io()
+        if self._task is not None and self._task.done() and not self._task.cancelled():
+            exc = self._task.exception()
+            if exc is not None and self.error is None:
+                log.error("the plant run failed: %r", exc)
+                self.error = exc
         return self.summary
 
     def start_background(self) -> asyncio.Task:
@@ -538,14 +544,19 @@ async def start_plant(scenario: Any, *, speedup: float | str | None = 20.0,
     """Start a plant in this process (free ports with ``:0``) and yield its runner as the handle:
     ``.ports``, ``.client_urls``, ``.plant``, ``.vehicle``, ``.stats``, ``.done``, ``.summary``,
     ``await .wait_sim_time(t)``, ``await .wait_for(pred)``, ``await .stop()``.  Leaving the block
-    stops the plant and closes every socket (bounded)."""
+    stops the plant and closes every socket (bounded); if the plant's run task died meanwhile, that
+    error is raised (as a RuntimeError from it) when the block is left normally."""
     runner = PlantRunner(scenario, speedup=speedup, mavlink=mavlink, ais_udp=ais_udp, **kwargs)
     await runner.start()
     runner.start_background()
     try:
         yield runner
-    finally:
+    except BaseException:
         await runner.stop()
+        raise
+    await runner.stop()
+    if runner.error is not None:      # the plant died under the test: do not pass silently
+        raise RuntimeError("the plant run task failed") from runner.error
 
 
 __all__ = ["PlantRunner", "RunnerStats", "start_plant", "parse_speedup", "parse_hostport"]

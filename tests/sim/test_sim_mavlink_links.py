@@ -232,3 +232,16 @@ async def test_scenario_end_stops_the_run_and_reports(mk_scenario, mk_target):
         assert s["duration_s"] == pytest.approx(5.0, abs=0.051)
         assert s["targets"][0]["mmsi"] == 412000001 and s["collisions"] == 0
         assert s["runner"]["speedup"] == "max"
+
+
+async def test_a_plant_crash_is_not_swallowed(mk_scenario):
+    class Boom(Exception):
+        pass
+
+    with pytest.raises(RuntimeError) as ei:
+        async with start_plant(mk_scenario(), speedup=50) as h:
+            def explode(_r):
+                raise Boom("step hook failed")
+            h.add_step_hook(explode)
+            await asyncio.wait_for(h.done.wait(), 5.0)
+    assert isinstance(ei.value.__cause__, Boom)
