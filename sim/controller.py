@@ -49,6 +49,10 @@ Eq 33 yields a surge force and a sway "force", but the hull of Eq 25 has no sway
   of the projection ``alpha_u`` (the boat keeps way on through a turn instead of braking).
 * Stop: ``U_d = 0`` with no course -> ``alpha = 0``, heading held (``r_d = 0``).
 * Thrust disabled (disarmed / MANUAL): ``tau = 0`` (still slew limited), integrators reset.
+* With an ocean current (``VesselState.current_*``) the velocities in ``Gamma`` are over ground
+  (GNSS), and the heading loop still steers the hull to ``psi_d`` without crab compensation: in
+  GUIDED a cross current then offsets the course over ground (as Rover's GUIDED heading steering
+  does); AUTO's line-of-sight guidance removes it through the cross-track error.
 
 Stated step-response performance (Telemetron proxy, h = 0.05 s; tested in
 ``tests/sim/test_sim_controller.py``): speed 0 -> 5 m/s within 0.25 m/s in 30 s; course change of
@@ -201,14 +205,19 @@ class TrackingController:
             alpha_u_t = 0.0
 
         # --- PID of Eq 33 on Gamma = [u - alpha_u, v - alpha_v] ---
-        gu = s.u_mps - alpha_u_t
-        gv = s.v_mps - alpha_v
+        # (u, v) over ground in the body frame, as a GNSS-aided autopilot measures them: with a
+        # current, the water-relative (u, v) of Eq 25 plus R(psi)^T V_c
+        vcu = c * s.current_n_mps + sn * s.current_e_mps
+        vcv = -sn * s.current_n_mps + c * s.current_e_mps
+        gu = s.u_mps + vcu - alpha_u_t
+        gv = s.v_mps + vcv - alpha_v
         dgu = 0.0 if self._prev_gu is None else (gu - self._prev_gu) / dt_s
         dgv = 0.0 if self._prev_gv is None else (gv - self._prev_gv) / dt_s
         self._prev_gu, self._prev_gv = gu, gv
         ff_u = 0.0
         if g.damping_feedforward:
-            ff_u = (p.d11_ns_per_m + p.d11q_ns2_per_m2 * alpha_u_t) * alpha_u_t
+            ur = alpha_u_t - vcu  # the water speed that gives alpha_u over ground
+            ff_u = (p.d11_ns_per_m + p.d11q_ns2_per_m2 * abs(ur)) * ur
         tau_u_cmd = ff_u - (g.kp_u * gu + g.ki_u * self._int_u + g.kd_u * dgu)
         # conditional integration (anti-windup): integrate unless saturated in the same direction
         sat_hi = tau_u_cmd >= p.tau_u_max_n and gu < 0.0
@@ -229,7 +238,7 @@ class TrackingController:
             if wmag > 0.05:
                 psi_d = math.atan2(w_e, w_n)
                 if g.sideslip_compensation and s.u_mps > 0.5:
-                    psi_d -= math.atan2(s.v_mps, s.u_mps)
+                    psi_d -= math.atan2(s.v_mps + vcv, s.u_mps + vcu)
                 self._hold_heading = None
             elif sp.course_rad is not None and speed > 0.0:
                 psi_d = sp.course_rad

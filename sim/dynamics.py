@@ -22,7 +22,11 @@ Extensions to Eq 25 (documented, all optional through the parameters):
 - a sway input ``tau_v`` (zero for the underactuated hull of Eq 25; kept for other vessels);
 - actuator envelope: force/moment saturation and slew-rate limits (:func:`apply_actuator_limits`);
 - a hard yaw-rate envelope ``|r| <= r_max`` applied after each RK4 step (the vessel's documented
-  maximum turn rate; the controller already commands within it, the clamp only catches overshoot).
+  maximum turn rate; the controller already commands within it, the clamp only catches overshoot);
+- an optional constant, irrotational ocean current ``V_c = (current_n_mps, current_e_mps)`` (NED).
+  Then ``(u, v)`` are velocities *relative to the water* and the kinematics become
+  ``[x_dot, y_dot] = R(psi) [u, v] + V_c`` (Fossen 2021, Sec 10.3: for a constant irrotational
+  current the kinetic rows keep their form in the relative velocities).  Default: no current.
 
 The integrator is a classic fixed-step 4th-order Runge-Kutta with the input held constant over the
 step (zero-order hold).  Default step ``h = 0.05 s`` (20 Hz), well below the fastest time constant
@@ -81,24 +85,44 @@ class VesselState:
     north_m: float = 0.0
     east_m: float = 0.0
     heading_rad: float = 0.0
-    u_mps: float = 0.0
-    v_mps: float = 0.0
+    u_mps: float = 0.0          # surge, relative to the water
+    v_mps: float = 0.0          # sway, relative to the water
     r_rps: float = 0.0
+    current_n_mps: float = 0.0  # constant ocean current (NED, the direction it sets towards)
+    current_e_mps: float = 0.0
 
     def copy(self) -> "VesselState":
-        return VesselState(self.north_m, self.east_m, self.heading_rad, self.u_mps, self.v_mps, self.r_rps)
+        return VesselState(self.north_m, self.east_m, self.heading_rad, self.u_mps, self.v_mps, self.r_rps,
+                           self.current_n_mps, self.current_e_mps)
+
+    @property
+    def velocity_ned_mps(self) -> tuple[float, float]:
+        """Velocity over ground (NED): R(psi) (u, v) + V_c."""
+        c = math.cos(self.heading_rad)
+        s = math.sin(self.heading_rad)
+        return (self.u_mps * c - self.v_mps * s + self.current_n_mps,
+                self.u_mps * s + self.v_mps * c + self.current_e_mps)
 
     @property
     def sog_mps(self) -> float:
-        """Speed over ground (no current in the plant): |(u, v)|."""
-        return math.hypot(self.u_mps, self.v_mps)
+        """Speed over ground: |(u, v)| without current, |R(psi)(u, v) + V_c| with it."""
+        if self.current_n_mps == 0.0 and self.current_e_mps == 0.0:
+            return math.hypot(self.u_mps, self.v_mps)
+        vn, ve = self.velocity_ned_mps
+        return math.hypot(vn, ve)
 
     @property
     def cog_rad(self) -> float:
-        """Course over ground, compass radians in [0, 2 pi): heading + sideslip atan2(v, u)."""
-        if self.u_mps == 0.0 and self.v_mps == 0.0:
+        """Course over ground, compass radians in [0, 2 pi): heading + sideslip atan2(v, u) without
+        current; the direction of the ground velocity with it; the heading when at rest."""
+        if self.current_n_mps == 0.0 and self.current_e_mps == 0.0:
+            if self.u_mps == 0.0 and self.v_mps == 0.0:
+                return self.heading_rad % (2.0 * math.pi)
+            return (self.heading_rad + math.atan2(self.v_mps, self.u_mps)) % (2.0 * math.pi)
+        vn, ve = self.velocity_ned_mps
+        if vn == 0.0 and ve == 0.0:
             return self.heading_rad % (2.0 * math.pi)
-        return (self.heading_rad + math.atan2(self.v_mps, self.u_mps)) % (2.0 * math.pi)
+        return math.atan2(ve, vn) % (2.0 * math.pi)
 
 
 def wrap_pi(angle_rad: float) -> float:
@@ -121,7 +145,8 @@ def derivatives(
 
 
 def rk4_step(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: float, tau_v: float = 0.0) -> None:
-    """Advance ``s`` in place by one RK4 step of ``h`` seconds with the input held (Eq 25)."""
+    """Advance ``s`` in place by one RK4 step of ``h`` seconds with the input held (Eq 25); a constant
+    current in ``s`` adds ``h V_c`` to the position (exact for a constant current)."""
     x0, y0, p0, u0, v0, r0 = s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps
     k1 = derivatives(p, p0, u0, v0, r0, tau_u, tau_v, tau_r)
     h2 = 0.5 * h
@@ -129,8 +154,8 @@ def rk4_step(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: flo
     k3 = derivatives(p, p0 + h2 * k2[2], u0 + h2 * k2[3], v0 + h2 * k2[4], r0 + h2 * k2[5], tau_u, tau_v, tau_r)
     k4 = derivatives(p, p0 + h * k3[2], u0 + h * k3[3], v0 + h * k3[4], r0 + h * k3[5], tau_u, tau_v, tau_r)
     h6 = h / 6.0
-    s.north_m = x0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-    s.east_m = y0 + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    s.north_m = x0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]) + h * s.current_n_mps
+    s.east_m = y0 + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]) + h * s.current_e_mps
     s.heading_rad = (p0 + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])) % (2.0 * math.pi)
     s.u_mps = u0 + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
     s.v_mps = v0 + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])

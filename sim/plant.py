@@ -20,7 +20,8 @@ ais_noise_m=0.0, ais_drop_prob=0.0)``
 
 The scenario's own-ship block sets the start pose and speed (surge ``u = speed_mps``), the autopilot's
 ``CRUISE_SPEED`` (= ``cruise_speed_mps``) and ``WP_RADIUS``, the mission, the arming state and the
-mode.  The hull is the Telemetron proxy (:mod:`sim.vessel_telemetron`) unless ``vessel`` is given.
+mode; ``[environment]`` an optional constant current (``speed_mps`` is then through the water).
+The hull is the Telemetron proxy (:mod:`sim.vessel_telemetron`) unless ``vessel`` is given.
 """
 
 from __future__ import annotations
@@ -98,8 +99,9 @@ class Plant:
         own = scenario.own_ship
         self.length_m = own.length_m
         self.beam_m = own.beam_m
+        cn, ce = scenario.environment.current_ned_mps
         self.state = VesselState(own.north_m, own.east_m, math.radians(own.course_deg) % (2 * math.pi),
-                                 min(own.speed_mps, self.vessel.speed_max_mps), 0.0, 0.0)
+                                 min(own.speed_mps, self.vessel.speed_max_mps), 0.0, 0.0, cn, ce)
         self.controller = TrackingController(self.vessel, gains)
         # keep the initial speed: start the surge force at the level that holds it
         u0 = self.state.u_mps

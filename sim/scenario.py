@@ -11,6 +11,7 @@ Contract keys (more are accepted where listed below; unknown keys are rejected s
                 ais_class ("A" | "B"), optional waypoints
                 (+ behaviour ("constant" | "route" | "colregs"), loop, callsign, ship_type,
                  nav_status, turn_rate_max_dps, accel_mps2)
+    [environment] optional: current_mps, current_to_deg (constant current on the own ship)
 
 Courses are compass degrees (clockwise from north); positions are metres north/east of the origin.
 ``load_scenario(path) -> Scenario``; a bad file raises :class:`ScenarioError` whose message names the
@@ -115,10 +116,26 @@ class TargetConfig(_Strict):
         return self
 
 
+class EnvironmentConfig(_Strict):
+    """Optional ``[environment]``: a constant ocean current acting on the own ship (targets are
+    kinematic and give their course/speed over ground)."""
+
+    current_mps: float = Field(default=0.0, ge=0.0, le=5.0)
+    current_to_deg: float = 0.0  # compass direction the current sets TOWARDS
+
+    _c = field_validator("current_to_deg")(_course)
+
+    @property
+    def current_ned_mps(self) -> tuple[float, float]:
+        a = math.radians(self.current_to_deg)
+        return (self.current_mps * math.cos(a), self.current_mps * math.sin(a))
+
+
 class Scenario(_Strict):
     scenario: ScenarioInfo
     own_ship: OwnShipConfig
     targets: list[TargetConfig] = Field(default_factory=list)
+    environment: EnvironmentConfig = Field(default_factory=EnvironmentConfig)
 
     @model_validator(mode="after")
     def _unique(self) -> "Scenario":

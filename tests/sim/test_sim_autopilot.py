@@ -295,3 +295,24 @@ def test_mission_starting_with_rtl_chains_modes_in_order():
     assert ap.set_mode("AUTO")[0]
     modes = [e.mode for e in ap.drain_events() if isinstance(e, ModeChanged)]
     assert modes == ["AUTO", "RTL"] and ap.mode == "RTL"
+
+
+def test_auto_holds_the_track_in_a_cross_current():
+    data = {
+        "scenario": {"name": "c", "duration_s": 300, "safety_radius_m": 30, "origin_lat_deg": 59.9,
+                     "origin_lon_deg": 10.7},
+        "own_ship": {"north_m": 0.0, "east_m": 0.0, "speed_mps": 4.0, "cruise_speed_mps": 4.0,
+                     "mode": "AUTO", "waypoints": [{"north_m": 800.0, "east_m": 0.0}]},
+        "environment": {"current_mps": 1.0, "current_to_deg": 90.0},
+    }
+    p = Plant(parse_scenario(data))
+    worst = 0.0
+    for _ in range(150):
+        p.step(1.0)
+        if p.t_s > 60.0:
+            worst = max(worst, abs(p.own.east_m))
+    # plain LOS crabs against the set with a steady offset of lookahead * tan(asin(Vc / U)) = 5.2 m
+    assert worst < 20.0 * math.tan(math.asin(1.0 / 4.0)) + 0.5
+    assert p.own.sog_mps == pytest.approx(4.0, abs=0.3)
+    assert abs(math.degrees(math.remainder(p.own.cog_rad, 2 * math.pi))) < 3.0
+    assert math.degrees(math.remainder(p.own.heading_rad, 2 * math.pi)) < -8.0  # heading into the set

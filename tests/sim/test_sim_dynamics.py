@@ -79,3 +79,16 @@ def test_actuator_saturation_and_slew():
 def test_wrap_pi():
     assert wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
     assert wrap_pi(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
+
+
+def test_constant_current_drifts_the_hull():
+    s = VesselState(current_n_mps=0.0, current_e_mps=1.0)
+    run(s, 0.0, 0.0, 20.0)
+    assert s.east_m == pytest.approx(20.0, abs=1e-9) and s.north_m == pytest.approx(0.0, abs=1e-12)
+    assert s.sog_mps == pytest.approx(1.0) and s.cog_rad == pytest.approx(math.pi / 2)
+    assert s.u_mps == 0.0  # no motion through the water
+    s = VesselState(u_mps=5.0, current_n_mps=-1.0)
+    run(s, (50 + 135 * 5) * 5, 0.0, 10.0)
+    assert s.north_m == pytest.approx(40.0, abs=1e-6) and s.sog_mps == pytest.approx(4.0)
+    c = s.copy()
+    assert (c.current_n_mps, c.current_e_mps) == (-1.0, 0.0)

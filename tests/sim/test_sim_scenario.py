@@ -211,3 +211,14 @@ def test_records_jsonl_and_summary():
     out = io.StringIO()
     rec.write_summary(out)
     assert json.loads(out.getvalue())["collisions"] == 1
+
+
+def test_environment_section(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text(GOOD + "\n[environment]\ncurrent_mps = 0.5\ncurrent_to_deg = 180\n")
+    sc = load_scenario(f)
+    n, e = sc.environment.current_ned_mps
+    assert n == pytest.approx(-0.5) and abs(e) < 1e-12
+    assert load_scenario("head_on").environment.current_mps == 0.0
+    msg = bad(tmp_path, GOOD + "\n[environment]\ncurrent_mps = 9\n")
+    assert "environment.current_mps" in msg
