@@ -47,7 +47,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from protocols.geo import deg_to_e7
 from protocols.mavlink import mav
@@ -267,12 +267,35 @@ class MavlinkVehicle:
             "SYSID_THISMAV": float(self.system_id),
             "SYSID_MYGCS": 255.0,
         }
+        self._sim_params: dict[str, tuple[Callable[[], float], Callable[[float], Any] | None]] = {}
+        self._register_plant_params()
         # home = own ship's start position until the autopilot has one (it sets it at arming)
         own = self._own()
         self._home_ned = (float(own.north_m), float(own.east_m))
         if banner:
             self.send_statustext(mav.MAV_SEVERITY_INFO, "ArduRover V4.5.7 (usv-colav SITL plant)")
             self.send_statustext(mav.MAV_SEVERITY_INFO, "Frame: BOAT")
+
+    def _register_plant_params(self) -> None:
+        """SIM_* parameters of the plant: AIS noise / drop probability (writable), step (read-only)."""
+        ais = getattr(self.plant, "ais", None)
+        if ais is not None and hasattr(ais, "noise_m"):
+            def set_noise(v: float) -> bool:
+                if not v >= 0.0:
+                    return False
+                ais.noise_m = float(v)
+                return True
+
+            def set_drop(v: float) -> bool:
+                if not 0.0 <= v <= 1.0:
+                    return False
+                ais.drop_prob = float(v)
+                return True
+
+            self.register_param("SIM_AIS_NOISE", lambda: ais.noise_m, set_noise)
+            self.register_param("SIM_AIS_DROP", lambda: ais.drop_prob, set_drop)
+        if hasattr(self.plant, "step_s"):
+            self.register_param("SIM_STEP_S", lambda: self.plant.step_s)
 
     # ------------------------------------------------------------------------------------- plumbing
     @property
@@ -693,7 +716,21 @@ class MavlinkVehicle:
                     table.setdefault(str(k), float(v))
         for k, v in self._extra_params.items():
             table.setdefault(k, v)
+        for k, (getter, _setter) in self._sim_params.items():
+            try:
+                v = float(getter())
+            except Exception:
+                continue
+            table.setdefault(k, v)
         return table
+
+    def register_param(self, name: str, getter: Callable[[], float],
+                       setter: Callable[[float], Any] | None = None) -> None:
+        """Expose a plant-side parameter (like ArduPilot SITL's ``SIM_*``) over the PARAM protocol;
+        without a setter it is read-only (PARAM_SET is answered with the unchanged value)."""
+        if len(name) > 16:
+            raise ValueError("MAVLink parameter names are at most 16 characters")
+        self._sim_params[name] = (getter, setter)
 
     def _set_param(self, name: str, value: float) -> bool:
         setter = getattr(self.ap, "set_param", None)
@@ -711,6 +748,14 @@ class MavlinkVehicle:
                 return plant_setter(name, value) is not False
             plant_params[name] = value
             return True
+        if name in self._sim_params:
+            _getter, setter_fn = self._sim_params[name]
+            if setter_fn is None:
+                return False
+            try:
+                return setter_fn(value) is not False
+            except (ValueError, TypeError):
+                return False
         if name in self._extra_params:
             if name == "SYSID_THISMAV":
                 return False   # needs a reboot in ArduPilot; read-only here

@@ -170,6 +170,8 @@ class PlantRunner:
         self.plant = plant
         self.vehicle = MavlinkVehicle(plant, system_id=system_id, component_id=component_id,
                                       ais_vessel_always=ais_vessel_always)
+        self.vehicle.register_param("SIM_SPEEDUP", lambda: -1.0 if self.speedup is None else self.speedup,
+                                    self._set_speedup)
         self.endpoints: list[Endpoint] = []
         self.stats = RunnerStats()
         self.summary: dict | None = None
@@ -183,6 +185,7 @@ class PlantRunner:
         # ground-truth statistics (min separations) are sampled every RECORD_SAMPLE_S of sim time
         self._record_every = max(1, int(round(RECORD_SAMPLE_S / self.step_s)))
         self._closed = False
+        self._repace = False
         self.error: BaseException | None = None     # set if the run task died (see start_plant)
 
     # ----------------------------------------------------------------------------- properties
@@ -228,6 +231,17 @@ class PlantRunner:
             self._flush()
         return on_data
 
+    def _set_speedup(self, value: float) -> bool:
+        """SIM_SPEEDUP (as ArduPilot SITL): > 0 sets the factor, -1 = as fast as possible."""
+        if value == -1.0:
+            self.speedup = None
+        elif value > 0 and math.isfinite(value):
+            self.speedup = float(value)
+        else:
+            return False
+        self._repace = True
+        return True
+
     def request_stop(self) -> None:
         self._stop.set()
 
@@ -237,10 +251,7 @@ class PlantRunner:
         wall_start = loop.time()
         sim_start = self.t_s
         try:
-            if self.speedup is None:
-                await self._run_max()
-            else:
-                await self._run_paced(self.speedup)
+            await self._run_loop()
         finally:
             self.stats.wall_s += loop.time() - wall_start
             self.stats.sim_s += self.t_s - sim_start
@@ -254,9 +265,18 @@ class PlantRunner:
     def _at_end(self) -> bool:
         return self.t_s + 1e-9 >= self.duration_s or self._stop.is_set()
 
+    async def _run_loop(self) -> None:
+        """Alternate between paced and max stepping when SIM_SPEEDUP changes mid-run."""
+        while not self._at_end():
+            self._repace = False
+            if self.speedup is None:
+                await self._run_max()
+            else:
+                await self._run_paced(self.speedup)
+
     async def _run_max(self) -> None:
         loop = asyncio.get_running_loop()
-        while not self._at_end():
+        while not self._at_end() and not self._repace:
             t0 = loop.time()
             while not self._at_end():
                 self._step()
@@ -268,7 +288,7 @@ class PlantRunner:
         loop = asyncio.get_running_loop()
         wall0, sim0 = loop.time(), self.t_s
         step = self.step_s
-        while not self._at_end():
+        while not self._at_end() and not self._repace:
             now = loop.time()
             target = sim0 + (now - wall0) * speedup
             batch_start = now

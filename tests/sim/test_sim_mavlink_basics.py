@@ -284,3 +284,25 @@ async def test_do_change_speed(mk_scenario, connect):
         n = len(c.received)
         c.command_long(mav.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0, -1)          # HOLD has no speed
         assert (await c.ack(mav.MAV_CMD_DO_CHANGE_SPEED, since=n)).result == mav.MAV_RESULT_FAILED
+
+
+async def test_sim_parameters_speedup_and_ais_noise(plant, gcs):
+    gcs.send(gcs.mav.param_request_read_encode(1, 1, b"SIM_SPEEDUP", -1))
+    pv = await gcs.wait_msg("PARAM_VALUE", lambda m: m.param_id == "SIM_SPEEDUP")
+    assert pv.param_value == pytest.approx(20.0)
+    n = len(gcs.received)
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"SIM_SPEEDUP", 40.0, mav.MAV_PARAM_TYPE_REAL32))
+    pv = await gcs.wait_msg("PARAM_VALUE", lambda m: m.param_id == "SIM_SPEEDUP", since=n)
+    assert pv.param_value == pytest.approx(40.0) and plant.speedup == 40.0
+    assert await plant.wait_sim_time(plant.t_s + 4.0, timeout_s=3.0)      # still running after re-pacing
+    n = len(gcs.received)
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"SIM_AIS_NOISE", 12.5, mav.MAV_PARAM_TYPE_REAL32))
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"SIM_AIS_DROP", 7.0, mav.MAV_PARAM_TYPE_REAL32))   # out of [0, 1]
+    pv = await gcs.wait_msg("PARAM_VALUE", lambda m: m.param_id == "SIM_AIS_NOISE", since=n)
+    assert pv.param_value == pytest.approx(12.5) and plant.plant.ais.noise_m == 12.5
+    pv = await gcs.wait_msg("PARAM_VALUE", lambda m: m.param_id == "SIM_AIS_DROP", since=n)
+    assert pv.param_value == pytest.approx(0.0)          # refused: the echo carries the unchanged value
+    n = len(gcs.received)
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"SIM_STEP_S", 0.01, mav.MAV_PARAM_TYPE_REAL32))  # read-only
+    pv = await gcs.wait_msg("PARAM_VALUE", lambda m: m.param_id == "SIM_STEP_S", since=n)
+    assert pv.param_value == pytest.approx(0.05)
