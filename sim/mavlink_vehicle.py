@@ -476,6 +476,15 @@ class MavlinkVehicle:
         self._fields_cache = f
         return f
 
+    def _throttle_pct(self) -> int:
+        """VFR_HUD throttle: surge force as a percentage of the hull's maximum (negative astern)."""
+        tau = getattr(self._own(), "tau_u_n", None)
+        vessel = getattr(self.plant, "vessel", None)
+        tmax = getattr(vessel, "tau_u_max_n", None)
+        if tau is None or not tmax or not _finite(tau, tmax):
+            return 0
+        return int(round(100.0 * float(tau) / float(tmax)))
+
     def _heartbeat(self) -> Any:
         mode = str(self.ap.mode)
         base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -644,8 +653,7 @@ class MavlinkVehicle:
         if mid == ID_ATTITUDE:
             return tx.attitude_encode(self.time_boot_ms, 0.0, 0.0, _wrap_pi(f["heading"]), 0.0, 0.0, f["r"])
         if mid == ID_VFR_HUD:
-            thr = getattr(self.plant, "throttle_pct", None)
-            thr = int(thr) if thr is not None and _finite(thr) else 0
+            thr = self._throttle_pct()
             hdg = int(round(math.degrees(_wrap_2pi(f["heading"])))) % 360
             return tx.vfr_hud_encode(f["sog"], f["sog"], hdg, max(-100, min(100, thr)), 0.0, 0.0)
         if mid == ID_GPS_RAW_INT:

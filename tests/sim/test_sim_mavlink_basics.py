@@ -66,6 +66,9 @@ async def test_position_heading_and_velocity_fields_match_ground_truth(mk_scenar
         assert abs(hud.groundspeed - speed_cms / 100.0) < 0.5
         att = await c.wait_msg("ATTITUDE")
         assert abs(math.degrees(att.yaw) - 60.0) < 3.0      # ATTITUDE.yaw in -pi..pi, NED
+        # disarmed: no thrust -> throttle 0 %
+        hud2 = await c.wait_msg("VFR_HUD", since=len(c.received))
+        assert hud2.throttle == 0
 
 
 async def test_arm_disarm_force_and_bad_param(plant, gcs):
