@@ -11,8 +11,10 @@ cost of ``decide()`` is compared with the best point of a brute-force grid of 0.
 the same bounds and the same constraints (``Problem.fitness``), and with the coarse sweep alone
 (5 deg x 0.25 m/s).  Feasibility agreement: decide() finds a feasible manoeuvre iff the grid has one.
 
-Latency: ``time.perf_counter`` around ``decide()`` for 1, 10, 50 and 200 targets (encounters from
-the same generator, each with at least one give-way threat), after a warm-up call.
+Latency: ``time.perf_counter`` (wall) around ``decide()`` for 1, 10, 50, 100 and 200 targets
+(encounters from the same generator, each with at least one give-way threat), after a warm-up call;
+also the thread's CPU time (``time.thread_time``), which is what the decision costs when the machine
+is shared (other processes inflate wall time, not CPU time).
 
 Goals (task brief): cost within 0.01 of the grid optimum in >= 99 % of encounters, never worse than
 the coarse sweep; p99 <= 2 ms with 10 targets and <= 20 ms with 100 targets on a 2-core machine.
@@ -101,16 +103,20 @@ def latency(n_targets: int, count: int, seed: int, settings: DecisionSettings):
         if build_problem(own, ts, settings).needs_action:
             cases.append((own, ts))
     decide(*cases[0], settings)  # warm-up (numba cache load, lattice cache)
-    times, nfev, acts = [], [], {}
+    times, cpu, nfev, acts = [], [], [], {}
     for own, ts in cases:
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         d = decide(own, ts, settings)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
         nfev.append(d.optimizer.nfev if d.optimizer else 0)
         acts[d.action.value] = acts.get(d.action.value, 0) + 1
     t = np.array(times) * 1e3
+    c = np.array(cpu) * 1e3
     return dict(n=n_targets, count=count, med_ms=float(np.median(t)), p99_ms=float(np.percentile(t, 99)),
-                max_ms=float(t.max()), nfev=float(np.mean(nfev)), actions=acts)
+                max_ms=float(t.max()), cpu_med_ms=float(np.median(c)), cpu_p99_ms=float(np.percentile(c, 99)),
+                nfev=float(np.mean(nfev)), actions=acts)
 
 
 def fmt_quality(rows) -> str:
@@ -125,9 +131,11 @@ def fmt_quality(rows) -> str:
 
 
 def fmt_latency(rows) -> str:
-    h = "| targets | decisions | median ms | p99 ms | max ms | mean nfev (optimizer) | actions |\n|---:|---:|---:|---:|---:|---:|---|\n"
+    h = ("| targets | decisions | wall median ms | wall p99 ms | wall max ms | CPU median ms | CPU p99 ms "
+         "| mean nfev (optimizer) | actions |\n|---:|---:|---:|---:|---:|---:|---:|---:|---|\n")
     return h + "".join(
-        f"| {r['n']} | {r['count']} | {r['med_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} | {r['nfev']:.0f} "
+        f"| {r['n']} | {r['count']} | {r['med_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} "
+        f"| {r['cpu_med_ms']:.2f} | {r['cpu_p99_ms']:.2f} | {r['nfev']:.0f} "
         f"| {', '.join(f'{k} {v}' for k, v in sorted(r['actions'].items()))} |\n" for r in rows)
 
 

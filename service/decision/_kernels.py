@@ -26,6 +26,9 @@ __all__ = ["HAVE_NUMBA", "exact_penalised", "scan_first_feasible"]
 HAVE_NUMBA = False
 exact_penalised = None
 scan_first_feasible = None
+per_target = None
+assess = None
+penalised_early = None
 
 if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
     try:
@@ -57,42 +60,57 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             ux = sp * math.sin(c)
             uy = sp * math.cos(c)
             for j in range(tm.shape[1]):
-                wx = ux - tm[2, j]
-                wy = uy - tm[3, j]
-                qwx = tm[4, j] * wx + tm[5, j] * wy
-                qwy = tm[6, j] * wx + tm[7, j] * wy
-                dot = tm[8, j] * qwx + tm[9, j] * qwy
-                ww = qwx * qwx + qwy * qwy + 1e-300
-                if tm[11, j] > 0.0:
-                    if not dot > 0.0:
-                        q0n = math.sqrt(tm[10, j])
-                        cl = -dot / (q0n * math.sqrt(ww) + 1e-12)
-                        viol += 1e-3 + (1.0 - q0n) + max(cl, 0.0)
-                        if early:
-                            return viol
-                    continue
-                tt = -dot / ww
-                if tt < 0.0:
-                    tt = 0.0
-                elif tt > H:
-                    tt = H
-                d = ww * tt
-                d += 2.0 * dot
-                d *= tt
-                d += tm[10, j]
-                if d < 1.0:
-                    viol += 1.0 - d
-                sg = tm[12, j]
-                if sg != 0.0:
-                    w2 = wx * wx + wy * wy + 1e-300
-                    dotL = wx * tm[0, j] + wy * tm[1, j]
-                    cross = wx * tm[1, j] - wy * tm[0, j]
-                    perp = abs(cross) / math.sqrt(w2)
-                    if sg * cross > 0.0 and dotL > 0.0 and dotL <= H * w2 and perp < dthr:
-                        viol += 1e-3 + (dthr - perp) / dthr
+                viol += _viol_target(ux, uy, H, dthr, tm, j)
                 if early and viol > 0.0:
                     return viol
             return viol
+
+        @njit(cache=True, nogil=True)
+        def _viol_target(ux, uy, H, dthr, tm, j):  # pragma: no cover - compiled
+            """Violation of target j (column of ``tm``) for own velocity (ux, uy)."""
+            viol = 0.0
+            wx = ux - tm[2, j]
+            wy = uy - tm[3, j]
+            qwx = tm[4, j] * wx + tm[5, j] * wy
+            qwy = tm[6, j] * wx + tm[7, j] * wy
+            dot = tm[8, j] * qwx + tm[9, j] * qwy
+            ww = qwx * qwx + qwy * qwy + 1e-300
+            if tm[11, j] > 0.0:
+                if not dot > 0.0:
+                    q0n = math.sqrt(tm[10, j])
+                    cl = -dot / (q0n * math.sqrt(ww) + 1e-12)
+                    viol += 1e-3 + (1.0 - q0n) + max(cl, 0.0)
+                return viol
+            tt = -dot / ww
+            if tt < 0.0:
+                tt = 0.0
+            elif tt > H:
+                tt = H
+            d = ww * tt
+            d += 2.0 * dot
+            d *= tt
+            d += tm[10, j]
+            if d < 1.0:
+                viol += 1.0 - d
+            sg = tm[12, j]
+            if sg != 0.0:
+                w2 = wx * wx + wy * wy + 1e-300
+                dotL = wx * tm[0, j] + wy * tm[1, j]
+                cross = wx * tm[1, j] - wy * tm[0, j]
+                perp = abs(cross) / math.sqrt(w2)
+                if sg * cross > 0.0 and dotL > 0.0 and dotL <= H * w2 and perp < dthr:
+                    viol += 1e-3 + (dthr - perp) / dthr
+            return viol
+
+        @njit(cache=True, nogil=True)
+        def _per_target(dv, dc, prm, tm, out):  # pragma: no cover - compiled
+            """Per-target violations (T,) of one manoeuvre (no global terms)."""
+            sp = prm[0] + dv
+            c = prm[1] + dc
+            ux = sp * math.sin(c)
+            uy = sp * math.cos(c)
+            for j in range(tm.shape[1]):
+                out[j] = _viol_target(ux, uy, prm[2], prm[3], tm, j)
 
         @njit(cache=True, nogil=True)
         def _exact_penalised(X, prm, tm, out_f, out_v):  # pragma: no cover - compiled
@@ -102,6 +120,18 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 dc = X[i, 1]
                 viol = _viol_point(dv, dc, False, prm, tm)
                 out_v[i] = viol
+                cost = k1 * abs(dv) + k2 * abs(dc)
+                out_f[i] = cost + (P0 + viol if viol > 0.0 else 0.0)
+
+        @njit(cache=True, nogil=True)
+        def _penalised_early(X, prm, tm, out_f):  # pragma: no cover - compiled
+            """Like ``_exact_penalised`` but stops summing at the first violated target: exact for
+            feasible points, a lower bound of the violation for infeasible ones (ranking only)."""
+            k1, k2, P0 = prm[4], prm[5], prm[12]
+            for i in range(X.shape[0]):
+                dv = X[i, 0]
+                dc = X[i, 1]
+                viol = _viol_point(dv, dc, True, prm, tm)
                 cost = k1 * abs(dv) + k2 * abs(dc)
                 out_f[i] = cost + (P0 + viol if viol > 0.0 else 0.0)
 
@@ -125,5 +155,101 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             return -1, checked
 
         scan_first_feasible = _scan_first_feasible
+        per_target = _per_target
+        penalised_early = _penalised_early
+        @njit(cache=True, nogil=True)
+        def _assess(A, own, prm, out):  # pragma: no cover - compiled
+            """Per-target geometry at the current velocities (same formulas as ``decide._assess_numpy``).
+
+            ``A`` (T, 6): north, east, course, speed, length, beam; ``own``: north, east, course, speed;
+            ``prm``: safety radius, DCPA gate, TCPA gate, horizon, max speed, co-located distance.
+            ``out`` rows: see ``decide.ROWS``."""
+            two_pi = 2.0 * math.pi
+            on, oe, c0, v0 = own[0], own[1], own[2], own[3]
+            R, dthr, tthr, H, vmax, colo = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
+            ux = v0 * math.sin(c0)
+            uy = v0 * math.cos(c0)
+            for j in range(A.shape[0]):
+                tn, te, tc, ts, tl, tb = A[j, 0], A[j, 1], A[j, 2], A[j, 3], A[j, 4], A[j, 5]
+                Lx = te - oe
+                Ly = tn - on
+                rng = math.hypot(Lx, Ly)
+                if rng < colo:
+                    Lx = colo * math.sin(c0)
+                    Ly = colo * math.cos(c0)
+                vx = ts * math.sin(tc)
+                vy = ts * math.cos(tc)
+                wx = ux - vx
+                wy = uy - vy
+                ww = wx * wx + wy * wy
+                tcpa = (Lx * wx + Ly * wy) / ww if ww > 0.0 else 0.0
+                dcpa = math.hypot(Lx - wx * tcpa, Ly - wy * tcpa)
+                brg = math.atan2(Lx, Ly) % two_pi
+                if brg >= two_pi:
+                    brg = 0.0
+                rb = (brg - c0) % two_pi
+                if rb >= two_pi:
+                    rb = 0.0
+                asp = (brg + math.pi - tc) % two_pi
+                if asp >= two_pi:
+                    asp = 0.0
+                beam = 0.16 * tl if (tb <= 0.0 and tl > 0.0) else tb
+                a = beam / 2.0 + R
+                b = tl / 2.0 + R
+                al = (math.pi / 2.0 - tc) % two_pi
+                if al >= two_pi:
+                    al = 0.0
+                t = al - math.pi / 2.0
+                ct = math.cos(t)
+                st = math.sin(t)
+                m00 = ct / a
+                m01 = st / a
+                m10 = -st / b
+                m11 = ct / b
+                q0x = -(m00 * Lx + m01 * Ly)
+                q0y = -(m10 * Lx + m11 * Ly)
+                q0n = math.hypot(q0x, q0y)
+                inside = q0n <= 1.0
+                qwx = m00 * wx + m01 * wy
+                qwy = m10 * wx + m11 * wy
+                qww = qwx * qwx + qwy * qwy
+                qdot = q0x * qwx + q0y * qwy
+                tt = -qdot / qww if qww > 0.0 else 0.0
+                if tt < 0.0:
+                    tt = 0.0
+                elif tt > H:
+                    tt = H
+                dmin = math.hypot(q0x + qwx * tt, q0y + qwy * tt)
+                cone = (qdot <= 0.0) if inside else (dmin < 1.0)
+                risk = cone or (dcpa < dthr and tcpa >= 0.0 and tcpa <= tthr)
+                reach = (vmax + ts) * H / min(a, b)
+                out[0, j] = Lx
+                out[1, j] = Ly
+                out[2, j] = vx
+                out[3, j] = vy
+                out[4, j] = m00
+                out[5, j] = m01
+                out[6, j] = m10
+                out[7, j] = m11
+                out[8, j] = q0x
+                out[9, j] = q0y
+                out[10, j] = q0x * q0x + q0y * q0y
+                out[11, j] = 1.0 if inside else 0.0
+                out[12, j] = 0.0
+                out[13, j] = rng
+                out[14, j] = brg
+                out[15, j] = rb
+                out[16, j] = asp
+                out[17, j] = dcpa
+                out[18, j] = tcpa
+                out[19, j] = 1.0 if cone else 0.0
+                out[20, j] = 1.0 if risk else 0.0
+                out[21, j] = 1.0 if q0n - reach <= 1.0 else 0.0
+                out[22, j] = wx
+                out[23, j] = wy
+                out[24, j] = a
+                out[25, j] = b
+
+        assess = _assess
         exact_penalised = _exact_penalised
         HAVE_NUMBA = True

@@ -52,6 +52,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import _kernels
 from . import colregs as _col
 from .fitness import Fitness, TargetArrays
 from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi
@@ -66,9 +67,10 @@ __all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_gr
 COLOCATED_M = 1e-3
 _DEG = math.pi / 180.0
 # nested refinement stages: (half-width course, half-width speed, step course, step speed)
-_REFINE = ((5.0 * _DEG, 0.25, 0.5 * _DEG, 0.05),
-           (0.5 * _DEG, 0.05, 0.05 * _DEG, 0.005),
-           (0.05 * _DEG, 0.005, 0.005 * _DEG, 0.0005))
+_LATTICE = (0.5 * _DEG, 0.05)   # the cost-ordered scan's lattice (course step, speed step)
+_REFINE = ((0.5 * _DEG, 0.05, 0.1 * _DEG, 0.01),
+           (0.1 * _DEG, 0.01, 0.02 * _DEG, 0.002),
+           (0.02 * _DEG, 0.002, 0.004 * _DEG, 0.0004))
 
 
 # --------------------------------------------------------------------------- validation
@@ -186,13 +188,68 @@ def fine_grid(bounds: np.ndarray, course_step_rad: float = 0.5 * _DEG, speed_ste
     return coarse_grid(bounds, course_step_rad, speed_step_mps)
 
 
+@functools.lru_cache(maxsize=16)
+def _offsets(hc: float, hv: float, sc: float, sv: float) -> np.ndarray:
+    kv, kc = round(hv / sv), round(hc / sc)
+    off = _mesh(np.arange(-kv, kv + 1) * sv, np.arange(-kc, kc + 1) * sc)
+    off.flags.writeable = False
+    return off
+
+
 def _local(center: np.ndarray, bounds: np.ndarray, hc: float, hv: float, sc: float, sv: float) -> np.ndarray:
-    dv = np.clip(center[0] + np.arange(-round(hv / sv), round(hv / sv) + 1) * sv, bounds[0, 0], bounds[0, 1])
-    dc = np.clip(center[1] + np.arange(-round(hc / sc), round(hc / sc) + 1) * sc, bounds[1, 0], bounds[1, 1])
-    return _mesh(np.unique(dv), np.unique(dc))
+    """Local grid around ``center`` (clipped to the box; clipped duplicates are harmless)."""
+    Z = center + _offsets(hc, hv, sc, sv)
+    return np.clip(Z, bounds[:, 0], bounds[:, 1], out=Z)
 
 
 # --------------------------------------------------------------------------- problem
+
+
+#: rows of the per-target matrix (rows 0-12 are the fitness kernel's layout, see ``_kernels``)
+ROWS = {k: i for i, k in enumerate(
+    ("Lx", "Ly", "vx", "vy", "m00", "m01", "m10", "m11", "q0x", "q0y", "q0n2", "inside", "side", "range",
+     "bearing", "rel_bearing", "aspect", "dcpa", "tcpa", "in_cone", "risk", "clear", "wx", "wy", "a", "b"))}
+
+
+def _assess_numpy(A: np.ndarray, own: OwnShip, s: DecisionSettings) -> np.ndarray:
+    """Per-target geometry at the current velocities (numpy reference of ``_kernels.assess``):
+    relative position/velocity, DCPA/TCPA (``relative_cpa``), bearings, ellipse map (Eqs 13-14),
+    exact cone over the horizon, risk gate, reachability prune."""
+    n = A.shape[0]
+    M = np.zeros((len(ROWS), n))
+    if n == 0:
+        return M
+    r = ROWS
+    tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
+    c0, v0 = float(own.course_rad), float(own.speed_mps)
+    Lx, Ly = te - own.east_m, tn - own.north_m
+    rng = np.hypot(Lx, Ly)
+    co = rng < COLOCATED_M
+    if co.any():   # co-located: put the target 1 mm dead ahead (documented)
+        Lx = np.where(co, COLOCATED_M * math.sin(c0), Lx)
+        Ly = np.where(co, COLOCATED_M * math.cos(c0), Ly)
+    vtx, vty = velocity_xy(tc, ts)
+    ux, uy = velocity_xy(c0, v0)
+    wx, wy = ux - vtx, uy - vty
+    dcpa, tcpa = relative_cpa(Lx, Ly, wx, wy)
+    bearing = compass_of_xy(Lx, Ly)
+    a, b = ellipse_semi_axes(tl, tb, s.safety_radius_m)
+    m00, m01, m10, m11 = ellipse_scale_matrix(compass_to_paper(tc), a, b)
+    q0x, q0y = -(m00 * Lx + m01 * Ly), -(m10 * Lx + m11 * Ly)
+    q0n = np.hypot(q0x, q0y)
+    inside = q0n <= 1.0
+    qwx, qwy = m00 * wx + m01 * wy, m10 * wx + m11 * wy
+    dmin0, _ = exact_min_clearance(q0x, q0y, qwx, qwy, s.horizon_s)
+    in_cone = np.where(inside, q0x * qwx + q0y * qwy <= 0.0, dmin0 < 1.0)
+    risk = in_cone | ((dcpa < s.dcpa_threshold_m) & (tcpa >= 0.0) & (tcpa <= s.tcpa_threshold_s))
+    reach = (s.max_speed_mps + ts) * s.horizon_s / np.minimum(a, b)
+    vals = dict(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=m00, m01=m01, m10=m10, m11=m11, q0x=q0x, q0y=q0y,
+                q0n2=q0x * q0x + q0y * q0y, inside=inside, side=0.0, range=rng, bearing=bearing,
+                rel_bearing=wrap_2pi(bearing - c0), aspect=wrap_2pi(bearing + math.pi - tc), dcpa=dcpa, tcpa=tcpa,
+                in_cone=in_cone, risk=risk, clear=q0n - reach <= 1.0, wx=wx, wy=wy, a=a, b=b)
+    for k, v in vals.items():
+        M[r[k]] = v
+    return M
 
 
 class Problem:
@@ -209,32 +266,26 @@ class Problem:
         tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
         c0, v0 = float(own.course_rad), float(own.speed_mps)
         self.c0, self.v0 = c0, v0
-        Lx, Ly = te - own.east_m, tn - own.north_m
-        rng = np.hypot(Lx, Ly)
-        co = rng < COLOCATED_M
-        if co.any():   # co-located: put the target 1 mm dead ahead (documented)
-            Lx = np.where(co, COLOCATED_M * math.sin(c0), Lx)
-            Ly = np.where(co, COLOCATED_M * math.cos(c0), Ly)
-        self.colocated = co
-        vtx, vty = velocity_xy(tc, ts)
-        ux, uy = velocity_xy(c0, v0)
-        wx, wy = ux - vtx, uy - vty
-        self.dcpa, self.tcpa = relative_cpa(Lx, Ly, wx, wy)
-        self.range = rng
-        self.bearing = compass_of_xy(Lx, Ly) if n else np.zeros(0)
-        self.rel_bearing = wrap_2pi(self.bearing - c0) if n else np.zeros(0)
-        aspect = wrap_2pi(self.bearing + math.pi - tc) if n else np.zeros(0)
-        a, b = ellipse_semi_axes(tl, tb, s.safety_radius_m)
+        if _kernels.HAVE_NUMBA and n:
+            M = np.empty((len(ROWS), n))
+            _kernels.assess(A, np.array([own.north_m, own.east_m, c0, v0], dtype=float),
+                            np.array([s.safety_radius_m, s.dcpa_threshold_m, s.tcpa_threshold_s, s.horizon_s,
+                                      s.max_speed_mps, COLOCATED_M]), M)
+        else:
+            M = _assess_numpy(A, own, s)
+        self.matrix = M
+        r = ROWS
+        Lx, Ly, vtx, vty = M[r["Lx"]], M[r["Ly"]], M[r["vx"]], M[r["vy"]]
+        wx, wy = M[r["wx"]], M[r["wy"]]
+        a, b = M[r["a"]], M[r["b"]]
+        inside = M[r["inside"]] > 0.0
+        self.range, self.bearing, self.rel_bearing = M[r["range"]], M[r["bearing"]], M[r["rel_bearing"]]
+        aspect = M[r["aspect"]]
+        self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
+        self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
+        self.colocated = self.range < COLOCATED_M
         alpha_t = compass_to_paper(tc) if n else np.zeros(0)
-        m00, m01, m10, m11 = ellipse_scale_matrix(alpha_t, a, b)
-        q0x, q0y = -(m00 * Lx + m01 * Ly), -(m10 * Lx + m11 * Ly)
-        q0n = np.hypot(q0x, q0y)
-        inside = q0n <= 1.0
-        qwx, qwy = m00 * wx + m01 * wy, m10 * wx + m11 * wy
-        dmin0, _ = exact_min_clearance(q0x, q0y, qwx, qwy, s.horizon_s)
-        self.in_cone = np.where(inside, q0x * qwx + q0y * qwy <= 0.0, dmin0 < 1.0)
-        self.risk = self.in_cone | ((self.dcpa < s.dcpa_threshold_m) & (self.tcpa >= 0.0)
-                                    & (self.tcpa <= s.tcpa_threshold_s))
+        ux, uy = velocity_xy(c0, v0)
         self.enc, self.role, self.side, self.turn = _col.classify(
             s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa)
         self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
@@ -251,17 +302,18 @@ class Problem:
         # bounds of the decision space: speed row, course row
         self.bounds = np.array([[s.min_speed_mps - v0, s.max_speed_mps - v0],
                                 [-s.max_course_change_rad, s.max_course_change_rad]])
-        # prune targets that cannot reach the safety ellipse within the horizon at any speed
-        reach = (s.max_speed_mps + ts) * s.horizon_s / np.minimum(a, b)
-        clear = (q0n - reach <= 1.0) if n else np.zeros(0, dtype=bool)
+        # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
+        clear = M[r["clear"]] > 0.0
         side_used = np.where(self.actor, self.side, 0).astype(np.int8)
-        self.arrays = TargetArrays(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=m00, m01=m01, m10=m10, m11=m11,
-                                   q0x=q0x, q0y=q0y, inside=inside, side=side_used, clear=clear,
+        M[r["side"]] = side_used
+        self.arrays = TargetArrays(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=M[r["m00"]], m01=M[r["m01"]], m10=M[r["m10"]],
+                                   m11=M[r["m11"]], q0x=M[r["q0x"]], q0y=M[r["q0y"]], inside=inside, side=side_used,
+                                   clear=clear,
                                    lin=self.actor & lin_cone, gamma=gamma, mu1=mu1, mu2=mu2, phi=phi,
                                    rel_speed=np.hypot(wx, wy))
         self.turn_min = bool(np.any(self.actor & (self.turn > 0)))
         self.turn_max = bool(np.any(self.actor & (self.turn < 0)))
-        self.fitness = Fitness(s, c0, v0, self.arrays, self.bounds, self.turn_min, self.turn_max)
+        self.fitness = Fitness(s, c0, v0, self.arrays, self.bounds, self.turn_min, self.turn_max, matrix=M)
 
     @property
     def needs_action(self) -> bool:
@@ -302,14 +354,16 @@ def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
     constrained targets (the sweep + refinement carry the accuracy, ICS adds exploration)."""
     if not s.adaptive_budget:
         return s.population, s.iterations
-    pop, it = 8, 3
+    pop, it = 8, 2
     return min(s.population, pop), min(s.iterations, it)
 
 
 def _solve(p: Problem):
     s, fit, B = p.settings, p.fitness, p.bounds
     G = coarse_grid(B, s.sweep_course_step_rad, s.sweep_speed_step_mps)
-    fG = fit(G)
+    fG = fit.screen(G)
+    if not np.any(fG < fit.P0):
+        fG = fit(G)          # nothing feasible: rank the sweep by the full violation instead
     order = np.argsort(fG, kind="stable")
     i_best = int(order[0])
     sweep_x, sweep_f = G[i_best].copy(), float(fG[i_best])
@@ -322,7 +376,7 @@ def _solve(p: Problem):
             j = int(np.flatnonzero(mm)[np.argmin(fG[mm])])
             if j != i_best:
                 seeds.append(j)
-    n_con = int(fit.tc.Lx.size) if fit.exact else int(fit.tl.Lx.size)
+    n_con = int(fit.tc_index.size) if fit.exact else int(fit.tl.Lx.size)
     pop, iters = _budget(s, n_con)
     res = minimize(fit, B, method=s.method, population=pop, iterations=iters, rng=s.seed, x0=G[seeds[:pop]])
     cands = [(float(fG[j]), G[j].copy()) for j in seeds]
@@ -330,7 +384,7 @@ def _solve(p: Problem):
     best_f, best_x = min(cands, key=lambda c: c[0])
     # global refinement: the first feasible point, in cost order, of the 0.5 deg x 0.05 m/s lattice
     # among the points cheaper than the incumbent (exact: nothing cheaper on that lattice is feasible)
-    hc, hv, sc, sv = _REFINE[0]
+    sc, sv = _LATTICE
     P, pc = _sorted_lattice(sc, sv, float(s.max_course_change_rad),
                             float(max(abs(B[0, 0]), abs(B[0, 1]))), float(s.k1), float(s.k2))
     cmax = best_f if best_f < fit.P0 else math.inf
@@ -340,16 +394,10 @@ def _solve(p: Problem):
         if f_scan < best_f:
             best_f, best_x = f_scan, P[i_scan].copy()
     nref = n_scan
-    # local refinement around the best
-    Z = _local(best_x, B, hc, hv, sc, sv)
-    fz = fit(Z)
-    nref += Z.shape[0]
-    k = int(np.argmin(fz))
-    if fz[k] < best_f:
-        best_f, best_x = float(fz[k]), Z[k].copy()
-    for hc, hv, sc, sv in _REFINE[1:]:
+    # local refinement around the best (nested grids)
+    for hc, hv, sc, sv in _REFINE:
         Z = _local(best_x, B, hc, hv, sc, sv)
-        fz = fit(Z)
+        fz = fit.screen(Z) if best_f < fit.P0 else fit(Z)
         nref += Z.shape[0]
         k = int(np.argmin(fz))
         if fz[k] < best_f:
@@ -371,7 +419,7 @@ def _emergency(p: Problem, G: np.ndarray, extra_pts: list[np.ndarray]) -> np.nda
         return X[k], sc[k]
 
     x, _ = pick(X)
-    for hc, hv, sc, sv in _REFINE:
+    for hc, hv, sc, sv in ((5.0 * _DEG, 0.25, 0.5 * _DEG, 0.05),) + _REFINE:
         x, _ = pick(np.vstack([_local(x, B, hc, hv, sc, sv), x[None, :]]))
     return x
 
@@ -403,9 +451,9 @@ def _binding(p: Problem, x: np.ndarray, feasible: bool) -> np.ndarray:
     if feasible and not np.any(x):
         return b
     if fit.exact:
-        idx = np.flatnonzero(p.arrays.clear)
+        idx = fit.tc_index
         if idx.size:
-            b[idx] = fit.target_violations(probe, fit.tc)[0] > 0.0
+            b[idx] = fit.per_target(probe[0]) > 0.0
     else:
         idx = np.flatnonzero(p.arrays.lin)
         if idx.size:

@@ -85,8 +85,16 @@ class TargetArrays:
 class Fitness:
     """Vectorised fitness ``(n, 2) -> (n,)`` (paper Eq 23 with the constraints above)."""
 
+    @property
+    def tc(self) -> TargetArrays | None:
+        """The exact model's constrained targets (nearest/side-constrained first), or None."""
+        if self._tc is None and self.exact:
+            self._tc = self.all.subset(self.tc_index)
+        return self._tc
+
     def __init__(self, settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
-                 targets: TargetArrays, bounds: np.ndarray, turn_min: bool, turn_max: bool):
+                 targets: TargetArrays, bounds: np.ndarray, turn_min: bool, turn_max: bool,
+                 matrix: np.ndarray | None = None):
         self.s = settings
         self.c0 = float(own_course_rad)
         self.v0 = float(own_speed_mps)
@@ -105,15 +113,14 @@ class Fitness:
             # constrained targets, side-constrained and nearest first (early exit in ``scan``)
             idx = np.flatnonzero(targets.clear)
             q = np.hypot(targets.q0x[idx], targets.q0y[idx]) - 1e6 * (targets.side[idx] != 0)
-            self.tc = targets.subset(idx[np.argsort(q, kind="stable")])
-        else:
-            self.tc = None
+            self.tc_index = idx[np.argsort(q, kind="stable")]   # tc row k is target tc_index[k]
+        self._tc = None
         self.tl = targets.subset(np.flatnonzero(targets.lin)) if not self.exact else None
         self.r8c = float(settings.rule8_min_course_change_rad)
         self.r8v = float(settings.rule8_min_speed_change_frac) * self.v0
         self.use_kernel = bool(self.exact and _kernels.HAVE_NUMBA)
         if self.use_kernel:
-            self._pack()
+            self._pack(matrix)
 
     # ---------------------------------------------------------------- pieces
     def cost(self, X: np.ndarray) -> np.ndarray:
@@ -187,6 +194,24 @@ class Fitness:
             viol[:, k] += np.where(wrong, 1e-3 + (self.dthr - perp) / self.dthr, 0.0)
         return viol
 
+    def screen(self, X: np.ndarray) -> np.ndarray:
+        """Penalised values with early exit: exact for feasible points, infeasible points only
+        guaranteed ``>= P0`` (used to locate the cheapest feasible points of large grids)."""
+        if self.use_kernel:
+            X = np.ascontiguousarray(X, dtype=float)
+            f = np.empty(X.shape[0])
+            _kernels.penalised_early(X, self._prm, self._tm, f)
+            return f
+        return self(X)
+
+    def per_target(self, x: np.ndarray) -> np.ndarray:
+        """Per-target violation (T_constrained,) of one manoeuvre, targets in ``self.tc`` order."""
+        if self.use_kernel:
+            out = np.empty(self.tc_index.size)
+            _kernels.per_target(float(x[0]), float(x[1]), self._prm, self._tm, out)
+            return out
+        return self.target_violations(np.atleast_2d(np.asarray(x, dtype=float)), self.tc)[0]
+
     def linear_violations(self, X: np.ndarray, t: TargetArrays) -> np.ndarray:
         """Per-target violation (n, T) of the linearised model, paper Eqs 11-12/24."""
         dg = linearised_delta_gamma(self.v0, t.phi[None, :], t.rel_speed[None, :],
@@ -222,14 +247,17 @@ class Fitness:
         _kernels.exact_penalised(X, self._prm, self._tm, f, v)
         return f, v
 
-    def _pack(self) -> None:
-        t = self.tc
+    def _pack(self, matrix: np.ndarray | None = None) -> None:
+        """Pack scalars and the (13, T) target matrix for the kernels (``matrix``: the caller's
+        per-target matrix whose rows 0-12 already have this layout)."""
         self._prm = np.array([self.v0, self.c0, self.H, self.dthr, self.k1, self.k2, float(self.turn_min),
                               float(self.turn_max), self.r8c, self.r8v, RULE8_EPS_COURSE_RAD,
                               RULE8_EPS_SPEED_MPS, self.P0])
-        self._tm = np.ascontiguousarray(np.vstack([t.Lx, t.Ly, t.vx, t.vy, t.m00, t.m01, t.m10, t.m11, t.q0x, t.q0y,
-                                                   t.q0n2, t.inside.astype(float), t.side.astype(float)]),
-                                        dtype=float).reshape(13, -1)
+        if matrix is None:
+            t = self.all
+            matrix = np.vstack([t.Lx, t.Ly, t.vx, t.vy, t.m00, t.m01, t.m10, t.m11, t.q0x, t.q0y,
+                                t.q0n2, t.inside.astype(float), t.side.astype(float)])
+        self._tm = np.ascontiguousarray(matrix[:13, self.tc_index], dtype=float)
         B = self.bounds
         self._box = np.array([B[0, 0], B[0, 1], B[1, 0], B[1, 1]])
 

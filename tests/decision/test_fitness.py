@@ -146,3 +146,14 @@ def test_inside_ellipse_requires_opening():
     assert f.violation(np.array([[0.0, D(90)]]))[0] > 0.0          # tangential: not opening
     p2 = build_problem(OwnShip(0.0, 0.0, math.pi, 5.0), [Target("t", 20.0, 0.0, 0.0, 0.0)], DecisionSettings())
     assert p2.fitness.violation(np.array([[0.0, 0.0]]))[0] == 0.0  # heading away: opening
+
+
+@pytest.mark.skipif(not _kernels.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_assessment_matches_numpy_reference(seed):
+    from service.decision.decide import _assess_numpy, _target_matrix
+    p = random_problem(seed, 30)
+    ref = _assess_numpy(_target_matrix(p.targets), p.own, p.settings)
+    got = p.matrix.copy()
+    got[12] = 0.0       # the side row is filled in after classification
+    assert np.allclose(got, ref, rtol=1e-9, atol=1e-9)
