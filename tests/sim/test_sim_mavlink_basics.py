@@ -309,3 +309,17 @@ async def test_sim_parameters_speedup_and_ais_noise(plant, gcs):
     gcs.send(gcs.mav.param_set_encode(1, 1, b"SIM_STEP_S", 0.01, mav.MAV_PARAM_TYPE_REAL32))  # read-only
     pv = await gcs.wait_msg("PARAM_VALUE", lambda m: m.param_id == "SIM_STEP_S", since=n)
     assert pv.param_value == pytest.approx(0.05)
+
+
+async def test_configurable_system_and_component_ids(mk_scenario, connect):
+    async with start_plant(mk_scenario(), speedup=20, system_id=7, component_id=3) as h:
+        c = await connect(h.client_urls[0])
+        hb = await c.wait_msg("HEARTBEAT")
+        assert (hb.get_srcSystem(), hb.get_srcComponent()) == (7, 3)
+        c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=1, target_component=1)
+        assert await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, timeout_s=0.5) is None
+        c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=7, target_component=9)
+        assert await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, timeout_s=0.5) is None   # other component
+        c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=7, target_component=3)
+        ack = await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM)
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED and h.plant.autopilot.armed
