@@ -316,3 +316,58 @@ def test_auto_holds_the_track_in_a_cross_current():
     assert p.own.sog_mps == pytest.approx(4.0, abs=0.3)
     assert abs(math.degrees(math.remainder(p.own.cog_rad, 2 * math.pi))) < 3.0
     assert math.degrees(math.remainder(p.own.heading_rad, 2 * math.pi)) < -8.0  # heading into the set
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_OPS = st.one_of(
+    st.tuples(st.just("mode"), st.sampled_from(["MANUAL", "HOLD", "LOITER", "AUTO", "RTL", "GUIDED", "ACRO", 0, 4, 15, 99])),
+    st.tuples(st.just("arm"), st.booleans()),
+    st.tuples(st.just("vel"), st.floats(-10, 10), st.floats(-5, 30)),
+    st.tuples(st.just("yaw"), st.floats(-1, 1), st.floats(0, 10)),
+    st.tuples(st.just("pos"), st.floats(-500, 500), st.floats(-500, 500)),
+    st.tuples(st.just("cur"), st.integers(-1, 5)),
+    st.tuples(st.just("speed"), st.floats(-2, 20)),
+    st.tuples(st.just("clear"),),
+    st.tuples(st.just("step"), st.floats(0, 5)),
+)
+
+
+@settings(max_examples=30, deadline=None)
+@given(ops=st.lists(_OPS, max_size=25))
+def test_random_command_sequences_never_break_the_rules(ops):
+    from sim.vessel_telemetron import TELEMETRON as P
+
+    p = make_plant(mode="AUTO", waypoints=SQUARE, speed=3.0)
+    ap = p.autopilot
+    for op in ops:
+        kind = op[0]
+        if kind == "mode":
+            ap.set_mode(op[1])
+        elif kind == "arm":
+            ap.arm(op[1])
+        elif kind == "vel":
+            ap.guided_velocity(op[1], op[2], p.t_s)
+        elif kind == "yaw":
+            ap.guided_yaw_rate(op[1], op[2], p.t_s)
+        elif kind == "pos":
+            ap.guided_position(op[1], op[2], p.t_s)
+        elif kind == "cur":
+            ap.set_current(op[1])
+        elif kind == "speed":
+            ap.change_speed(op[1])
+        elif kind == "clear":
+            ap.clear_mission()
+        else:
+            p.step(op[1])
+        assert ap.custom_mode == MODE_NUMBERS[ap.mode]
+        assert ap.setpoint.speed_mps <= ap.params["SPEED_MAX"]
+        o = p.own
+        assert P.tau_u_min_n <= o.tau_u_n <= P.tau_u_max_n and abs(o.tau_r_nm) <= P.tau_r_max_nm
+        assert o.sog_mps < P.speed_max_mps and abs(o.r_rps) <= P.yaw_rate_max_rps + 1e-12
+        if not ap.armed:
+            assert ap.setpoint.thrust_enabled is False
+        if ap.mode == "AUTO":
+            assert ap.mission  # AUTO is never entered or kept without a mission
+        ap.drain_events()
