@@ -22,7 +22,8 @@ This module is the only place with sockets and clocks:
   at the requested interval, or always with ``ais_vessel_always``).
 * **Records.**  Ground-truth JSON lines (``log_path``, at the scenario's ``record_rate_hz``) and the
   end-of-run JSON summary (``summary_path``) through :mod:`sim.records`; the run statistics (minimum
-  separation per target, ...) are sampled every ``RECORD_SAMPLE_S`` = 0.1 s of simulated time.
+  separation per target, ...) are sampled every ``record_sample_s`` (default 0.1 s) of simulated
+  time: the minimum separation is then exact to within (closing speed x 0.05 s).
 
 In-process use (tests, end-to-end runs of the service)::
 
@@ -53,7 +54,6 @@ log = logging.getLogger(__name__)
 DEFAULT_MAVLINK = ("tcpin:127.0.0.1:5760",)
 MAX_BATCH_WALL_S = 0.02        # at most this much stepping before yielding to the loop
 MAX_MODE_SLICE_S = 0.001       # "max" speed: yield to the loop at least this often (wall time)
-RECORD_SAMPLE_S = 0.1         # records: min-separation sampling (error <= closing speed x 0.05 s)
 UDP_MAX_DATAGRAM = 1024        # AIS datagrams and MAVLink-over-UDP chunks stay below this
 
 
@@ -146,7 +146,8 @@ class PlantRunner:
                  log_path: str | Path | None = None, summary_path: str | Path | None = None,
                  system_id: int = 1, component_id: int = 1, ais_vessel_always: bool = False,
                  step_s: float | None = None, duration_s: float | None = None,
-                 seed: int | None = 0, plant: Any = None) -> None:
+                 seed: int | None = 0, plant: Any = None,
+                 record_sample_s: float = 0.1) -> None:
         from sim.plant import Plant
         from sim.scenario import load_scenario
 
@@ -183,7 +184,7 @@ class PlantRunner:
         self._waiters: list[tuple[float, asyncio.Future]] = []
         self._step_hooks: list[Callable[[Any], None]] = []
         # ground-truth statistics (min separations) are sampled every RECORD_SAMPLE_S of sim time
-        self._record_every = max(1, int(round(RECORD_SAMPLE_S / self.step_s)))
+        self._record_every = max(1, int(round(float(record_sample_s) / self.step_s)))
         self._closed = False
         self._repace = False
         self.error: BaseException | None = None     # set if the run task died (see start_plant)
