@@ -183,7 +183,7 @@ class PlantRunner:
         self._task: asyncio.Task | None = None
         self._waiters: list[tuple[float, asyncio.Future]] = []
         self._step_hooks: list[Callable[[Any], None]] = []
-        # ground-truth statistics (min separations) are sampled every RECORD_SAMPLE_S of sim time
+        # ground-truth statistics (min separations) are sampled every record_sample_s of sim time
         self._record_every = max(1, int(round(float(record_sample_s) / self.step_s)))
         self._closed = False
         self._repace = False
