@@ -897,7 +897,9 @@ class MavlinkVehicle:
         if res == mav.MAV_RESULT_ACCEPTED:
             self.send(self._heartbeat())
 
-    def _mode_command(self, mode: str):
+    @staticmethod
+    def _mode_command(mode: str):
+        """Handler of a command that just switches mode (NAV_RETURN_TO_LAUNCH, MISSION_START)."""
         def handler(self, msg, p, *_):
             ok, _r = _ok_reason(self.ap.set_mode(mode))
             return (mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_FAILED), []
@@ -1388,8 +1390,8 @@ def _cmd_table() -> dict[int, Any]:
         mav.MAV_CMD_DO_SET_MISSION_CURRENT: V._cmd_set_mission_current,
         mav.MAV_CMD_DO_SET_HOME: V._cmd_do_set_home,
         mav.MAV_CMD_DO_REPOSITION: V._cmd_do_reposition,
-        mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: V._mode_command(None, "RTL"),
-        mav.MAV_CMD_MISSION_START: V._mode_command(None, "AUTO"),
+        mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: V._mode_command("RTL"),
+        mav.MAV_CMD_MISSION_START: V._mode_command("AUTO"),
     }
 
 

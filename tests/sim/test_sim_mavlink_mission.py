@@ -221,3 +221,23 @@ async def test_second_uploader_is_denied_while_an_upload_runs(plant, connect):
     ack = await a.wait_msg("MISSION_ACK", lambda m: m.target_system == 250)
     assert ack is not None and ack.type == mav.MAV_MISSION_ACCEPTED
     assert len(plant.plant.autopilot.mission) == 2
+
+
+async def test_mission_start_and_return_to_launch_commands(mk_scenario, connect):
+    async with start_plant(mk_scenario(armed=True), speedup=50) as h:
+        c = await connect(h.client_urls[0])
+        c.command_long(mav.MAV_CMD_MISSION_START)
+        assert (await c.ack(mav.MAV_CMD_MISSION_START)).result == mav.MAV_RESULT_ACCEPTED
+        assert h.plant.autopilot.mode == "AUTO"
+        assert await h.wait_for(lambda: h.plant.own.north_m > 60.0, sim_timeout_s=60, wall_timeout_s=8)
+        n = len(c.received)
+        c.command_long(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        assert (await c.ack(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, since=n)).result == mav.MAV_RESULT_ACCEPTED
+        assert h.plant.autopilot.mode == "RTL"
+        hb = await c.wait_msg("HEARTBEAT", lambda m: m.custom_mode == 11, since=n)
+        assert hb is not None
+        assert await h.wait_for(lambda: math.hypot(h.plant.own.north_m, h.plant.own.east_m) < 10.0,
+                                sim_timeout_s=120, wall_timeout_s=10)
+        ptg = await c.wait_msg("POSITION_TARGET_GLOBAL_INT", since=len(c.received))
+        lat0, lon0 = h.plant.frame.to_geodetic(0.0, 0.0)
+        assert abs(ptg.lat_int - deg_to_e7(lat0)) < 50 and abs(ptg.lon_int - deg_to_e7(lon0)) < 50
