@@ -245,3 +245,31 @@ async def test_a_plant_crash_is_not_swallowed(mk_scenario):
             h.add_step_hook(explode)
             await asyncio.wait_for(h.done.wait(), 5.0)
     assert isinstance(ei.value.__cause__, Boom)
+
+
+async def test_udpout_and_tcp_client_endpoints(mk_scenario):
+    from protocols.mavlink.endpoints import open_endpoint
+
+    got: dict[str, list] = {"udp": [], "tcp": []}
+    rx = {"udp": MavCodec(255, 1), "tcp": MavCodec(255, 2)}
+    udp_srv = await open_endpoint("udpin:127.0.0.1:0", lambda d, p: got["udp"].extend(rx["udp"].feed(d)))
+    tcp_srv = await open_endpoint("tcpin:127.0.0.1:0", lambda d, p: got["tcp"].extend(rx["tcp"].feed(d)))
+    try:
+        urls = [f"udpout:127.0.0.1:{udp_srv.local_port}", f"tcp:127.0.0.1:{tcp_srv.local_port}"]
+        async with start_plant(mk_scenario(), speedup=20, mavlink=urls) as h:
+            assert h.client_urls == [f"udpin:127.0.0.1:{udp_srv.local_port}",
+                                     f"tcpin:127.0.0.1:{tcp_srv.local_port}"]
+            ok = await h.wait_for(lambda: any(m.get_type() == "HEARTBEAT" for m in got["udp"])
+                                  and any(m.get_type() == "HEARTBEAT" for m in got["tcp"]),
+                                  sim_timeout_s=30, wall_timeout_s=5)
+            assert ok
+            # a command over the (plant-initiated) TCP link is acked on both links
+            tx = MavCodec(255, 2)
+            tcp_srv.send(tx.encode(tx.mav.command_long_encode(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                                              1, 0, 0, 0, 0, 0, 0)))
+            ok = await h.wait_for(lambda: all(any(m.get_type() == "COMMAND_ACK" for m in got[k]) for k in got),
+                                  sim_timeout_s=30, wall_timeout_s=5)
+            assert ok and h.plant.autopilot.armed
+    finally:
+        await udp_srv.close()
+        await tcp_srv.close()
