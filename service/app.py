@@ -163,6 +163,7 @@ class ColavService:
         self.last_decision: Decision | None = None
         self.last_own: OwnShip | None = None
         self.last_setpoint: VelocitySetpoint | None = None
+        self.reference: tuple[float, float] | None = None   # (course_rad, speed_mps) of the mission
         self._status_dirty = True
         self._last_state = self.guidance.state
         self._tasks: list[asyncio.Task] = []
@@ -298,8 +299,15 @@ class ColavService:
             self._records.close()
             self._records = None
         self.stopped.set()
-        log.info("event=stopped wall_s=%.2f state=%s cycles=%d", self.wall() - t0,
-                 self.guidance.state.value, self.stats.cycles)
+        n = max(1, self.stats.decisions)
+        log.info("event=stopped wall_s=%.2f state=%s cycles=%d decisions=%d skipped_periods=%d busy=%d "
+                 "decide_ms_mean=%.1f decide_ms_max=%.1f autopilot_s=%.1f rate=%.1f setpoints=%d "
+                 "engagements=%d resumes=%d overrides=%d link_bad_bytes=%d", self.wall() - t0,
+                 self.guidance.state.value, self.stats.cycles, self.stats.decisions,
+                 self.scheduler.stats.skipped, self.stats.busy_skips, self.stats.decide_time_ms_sum / n,
+                 self.stats.decide_time_ms_max, self.now_s(), self.clock.rate, self.stats.setpoints,
+                 self.guidance.stats.engagements, self.guidance.stats.resumes, self.guidance.stats.overrides,
+                 self.link.stats.bad_bytes)
 
     # -- tasks ----------------------------------------------------------------------------------------
     async def _decision_task(self) -> None:
@@ -375,12 +383,14 @@ class ColavService:
         if own is None:
             self.stats.no_own_ship += 1
             return
+        actual_own = own
         self.tracks.prune(t_s)
         views = [v for v in self.tracks.tracks(t_s)
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
         targets = [v.to_target() for v in views]
         settings = self._effective_settings()
+        own = self._reference_own(own)
         self._deciding = True
         try:
             decision = await self._loop.run_in_executor(self._executor, self.decide_fn, own, targets, settings)
@@ -397,20 +407,26 @@ class ColavService:
         wp = self.link.wp_speed_mps
         if wp is not None and wp > 0 and decision.speed_mps > wp + 1e-6:   # WP_SPEED 0 = CRUISE_SPEED
             self.stats.speed_clamped += 1
-        self.last_decision, self.last_own = decision, own
+        self.last_decision, self.last_own = decision, actual_own
         t_now = self.now_s()
+        before = self.guidance.state
         self._execute(self.guidance.handle(DecisionMade(t_now, self.wall(), decision)))
+        after = self.guidance.state
+        if before is State.TRANSIT and after is State.ENGAGING:
+            self.reference = (actual_own.course_rad, actual_own.speed_mps)
+            log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(actual_own.course_rad),
+                     actual_own.speed_mps)
         self._track_state()
         seq = self.seq
         self.seq += 1
         latlon = self.ownship.frame.to_geodetic(own.north_m, own.east_m) if self.ownship.frame else (None, None)
         utc_iso = _utc_iso(self.utc())
-        self._record(seq, t_s, own, latlon, views, decision, utc_iso)
+        self._record(seq, t_s, actual_own, latlon, views, decision, utc_iso)
         try:
             from protocols.schemas import decision_msg_from
 
             self.publisher.put_decision(decision_msg_from(
-                decision, own, vessel=self.cfg.vessel.name, seq=seq, autopilot_time_s=t_s,
+                decision, actual_own, vessel=self.cfg.vessel.name, seq=seq, autopilot_time_s=t_s,
                 state=self.guidance.state.value, utc_iso=utc_iso, own_lat_deg=latlon[0], own_lon_deg=latlon[1]))
         except Exception as exc:
             self.stats.publish_errors += 1
@@ -418,6 +434,26 @@ class ColavService:
         log.debug("event=decision seq=%d t_s=%.2f action=%s course_deg=%.1f speed_mps=%.2f state=%s targets=%d ms=%.1f",
                   seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
                   self.guidance.state.value, len(targets), ms)
+
+    def _reference_own(self, own: OwnShip) -> OwnShip:
+        """While engaged, decide() alters the mission velocity, not the already altered one.
+
+        The paper re-plans every cycle from the actual state (Fig 7); its Eq 23 cost counts the change
+        of course and speed.  Counting it from the *present* velocity lets the manoeuvre drift (each
+        cycle's small change becomes the next cycle's reference) and makes "clear" mean "clear at the
+        altered velocity" - resuming then brings the threat back (chatter).  With
+        ``guidance.replan_reference = "mission"`` the position is the actual one and the velocity is
+        the one the autopilot was flying when the service took over, so the decision is the smallest
+        departure from the mission that clears every threat, and KEEP means the mission is clear.
+        """
+        if self.cfg.guidance.replan_reference != "mission":
+            return own
+        if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
+            if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
+                self.reference = None
+            return own
+        course, speed = self.reference
+        return dataclasses.replace(own, course_rad=course, speed_mps=speed)
 
     def _record(self, seq, t_s, own, latlon, views, decision: Decision, utc_iso: str) -> None:
         if self._records is None:
@@ -449,6 +485,8 @@ class ColavService:
             "commanded": None if sp is None else {"course_deg": math.degrees(sp.course_rad) % 360.0,
                                                   "speed_mps": sp.speed_mps},
             "safety_radius_m": self.settings.safety_radius_m,
+            "reference": None if self.reference is None else {
+                "course_deg": math.degrees(self.reference[0]) % 360.0, "speed_mps": self.reference[1]},
             "origin": None if self.ownship.frame is None else [self.ownship.frame.origin_lat_deg,
                                                                self.ownship.frame.origin_lon_deg],
         }

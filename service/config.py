@@ -231,6 +231,9 @@ class GuidanceConfig(_Section):
     mode_retries: int = Field(3, ge=0)
     engage_backoff_s: float = Field(5.0, ge=0, description="after a refused takeover, wait this long")
     shutdown_timeout_s: float = Field(5.0, gt=0, description="bounded hand-back on SIGINT/SIGTERM (wall)")
+    replan_reference: Literal["mission", "current"] = Field(
+        "mission", description="while avoiding, decide() alters the mission velocity (course/speed when "
+                               "the service took over) - 'current' alters the present velocity instead")
 
     @field_validator("engage_modes")
     @classmethod

@@ -138,8 +138,13 @@ async def test_avoid_and_resume_cycle(rig, tmp_path):
     assert len(recs) == svc.stats.decisions >= 20
     states = {r["state"] for r in recs}
     assert {"transit", "avoid"} <= states
-    avoid = [r for r in recs if r["state"] == "avoid" and r["commanded"]]
+    avoid = [r for r in recs if r["state"] == "avoid" and r["decision"]["action"] == "avoid"]
     assert avoid and avoid[-1]["commanded"]["course_deg"] == pytest.approx(45.0)
+    # while engaged, decide() alters the mission velocity (000 at 3 m/s), not the altered one
+    assert avoid[-1]["reference"]["course_deg"] == pytest.approx(0.0, abs=1.0)
+    assert avoid[-1]["reference"]["speed_mps"] == pytest.approx(3.0, abs=0.05)
+    kept = [r for r in recs if r["state"] == "avoid" and r["decision"]["action"] == "keep"]
+    assert kept and kept[-1]["commanded"]["course_deg"] == pytest.approx(0.0, abs=1.0)   # back to the mission
     assert all(b["t_s"] >= a["t_s"] for a, b in zip(recs, recs[1:]))
     assert recs[0]["own"]["lat_deg"] == pytest.approx(59.9, abs=0.01)
 
