@@ -477,7 +477,7 @@ class MavlinkVehicle:
         return f
 
     def _throttle_pct(self) -> int:
-        """VFR_HUD throttle: surge force as a percentage of the hull's maximum (negative astern)."""
+        """Surge force as a percentage of the hull's maximum (negative astern)."""
         tau = getattr(self._own(), "tau_u_n", None)
         vessel = getattr(self.plant, "vessel", None)
         tmax = getattr(vessel, "tau_u_max_n", None)
@@ -655,7 +655,8 @@ class MavlinkVehicle:
         if mid == ID_VFR_HUD:
             thr = self._throttle_pct()
             hdg = int(round(math.degrees(_wrap_2pi(f["heading"])))) % 360
-            return tx.vfr_hud_encode(f["sog"], f["sog"], hdg, max(-100, min(100, thr)), 0.0, 0.0)
+            # VFR_HUD.throttle is uint16 (0..100): astern thrust is reported by its magnitude
+            return tx.vfr_hud_encode(f["sog"], f["sog"], hdg, min(abs(thr), 100), 0.0, 0.0)
         if mid == ID_GPS_RAW_INT:
             cog = _cdeg_0_36000(f["cog"]) if f["sog"] > 0.05 else 0
             return tx.gps_raw_int_encode(int(round(self.now_s * 1e6)), mav.GPS_FIX_TYPE_RTK_FIXED, deg_to_e7(lat),
