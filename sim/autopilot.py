@@ -24,7 +24,8 @@ Public API
     178 DO_CHANGE_SPEED (param2 m/s) changes the AUTO speed; any other command is skipped (no-op).
 ``guided_velocity(course_rad, speed_mps, now_s)``, ``guided_heading(course_rad, speed_mps, now_s)``,
 ``guided_yaw_rate(yaw_rate_rps, speed_mps, now_s)``, ``guided_position(north_m, east_m, now_s)`` -> bool
-    (False, ignored, unless the mode is GUIDED).  Speeds are clamped to WP_SPEED.
+    (False, ignored, unless the mode is GUIDED and every number is finite).  Speeds are clamped to
+    WP_SPEED.
 ``change_speed(speed_mps)`` (MAV_CMD_DO_CHANGE_SPEED): the AUTO/RTL speed (clamped to SPEED_MAX).
 ``set_home(north_m, east_m)``, ``home`` -> (north_m, east_m) | None (set at the first update and on arming).
 ``update(now_s, own_state) -> Setpoint`` (a NamedTuple: ``course_rad | None, speed_mps, yaw_rate_rps,
@@ -236,8 +237,13 @@ class Autopilot:
         v = self._auto_speed_mps if self._auto_speed_mps is not None else self.wp_speed_mps
         return max(0.0, min(v, self._p("SPEED_MAX")))
 
-    def set_param(self, name: str, value: float) -> None:
-        self.params[name.upper()] = float(value)
+    def set_param(self, name: str, value: float) -> bool:
+        """Set a parameter; non-finite values are rejected (returns False)."""
+        v = float(value)
+        if not math.isfinite(v):
+            return False
+        self.params[name.upper()] = v
+        return True
 
     @property
     def mode(self) -> str:
@@ -419,8 +425,14 @@ class Autopilot:
         self._request_hold()
 
     # ------------------------------------------------------------------ guided targets
-    def _guided_ok(self) -> bool:
-        return self._mode == "GUIDED"
+    def _guided_ok(self, *values: float) -> bool:
+        """Targets are accepted only in GUIDED and only with finite numbers (NaN/inf rejected)."""
+        if self._mode != "GUIDED":
+            return False
+        try:
+            return all(math.isfinite(float(v)) for v in values)
+        except (TypeError, ValueError):
+            return False
 
     def _clamp_speed(self, speed_mps: float) -> float:
         return max(0.0, min(float(speed_mps), self.wp_speed_mps))
@@ -439,21 +451,21 @@ class Autopilot:
 
     def guided_velocity(self, course_rad: float, speed_mps: float, now_s: float) -> bool:
         """GUIDED velocity target (SET_POSITION_TARGET_* with velocity): course over ground + speed."""
-        if not self._guided_ok():
+        if not self._guided_ok(course_rad, speed_mps, now_s):
             return False
         self._set_velocity_target("velocity", course_rad, speed_mps, now_s)
         return True
 
     def guided_heading(self, course_rad: float, speed_mps: float, now_s: float) -> bool:
         """GUIDED heading + speed target (velocity + yaw case): for the boat, heading = course."""
-        if not self._guided_ok():
+        if not self._guided_ok(course_rad, speed_mps, now_s):
             return False
         self._set_velocity_target("heading", course_rad, speed_mps, now_s)
         return True
 
     def guided_yaw_rate(self, yaw_rate_rps: float, speed_mps: float, now_s: float) -> bool:
         """GUIDED turn-rate + speed target."""
-        if not self._guided_ok():
+        if not self._guided_ok(yaw_rate_rps, speed_mps, now_s):
             return False
         self._ref_id += 1
         self._guided = _Guided(kind="yaw_rate", yaw_rate_rps=float(yaw_rate_rps),
@@ -462,7 +474,7 @@ class Autopilot:
 
     def guided_position(self, north_m: float, east_m: float, now_s: float) -> bool:
         """GUIDED position target: fly there at WP_SPEED and hold (no timeout)."""
-        if not self._guided_ok():
+        if not self._guided_ok(north_m, east_m, now_s):
             return False
         self._holding_inside = False
         self._guided = _Guided(kind="position", north_m=float(north_m), east_m=float(east_m),
@@ -471,7 +483,7 @@ class Autopilot:
 
     def change_speed(self, speed_mps: float) -> bool:
         """MAV_CMD_DO_CHANGE_SPEED: the AUTO/RTL speed (<= SPEED_MAX); negative/zero is ignored."""
-        if not speed_mps > 0.0:
+        if not (speed_mps > 0.0 and math.isfinite(speed_mps)):
             return False
         self._auto_speed_mps = min(float(speed_mps), self._p("SPEED_MAX"))
         return True

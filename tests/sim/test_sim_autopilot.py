@@ -360,14 +360,29 @@ def test_random_command_sequences_never_break_the_rules(ops):
         elif kind == "clear":
             ap.clear_mission()
         else:
+            before = p.steps
             p.step(op[1])
+            if p.steps > before and not ap.armed:
+                assert ap.setpoint.thrust_enabled is False  # disarmed: no thrust commanded
         assert ap.custom_mode == MODE_NUMBERS[ap.mode]
         assert ap.setpoint.speed_mps <= ap.params["SPEED_MAX"]
         o = p.own
         assert P.tau_u_min_n <= o.tau_u_n <= P.tau_u_max_n and abs(o.tau_r_nm) <= P.tau_r_max_nm
         assert o.sog_mps < P.speed_max_mps and abs(o.r_rps) <= P.yaw_rate_max_rps + 1e-12
-        if not ap.armed:
-            assert ap.setpoint.thrust_enabled is False
         if ap.mode == "AUTO":
             assert ap.mission  # AUTO is never entered or kept without a mission
         ap.drain_events()
+
+
+def test_non_finite_targets_are_rejected():
+    p = make_plant()
+    ap = p.autopilot
+    nan, inf = float("nan"), float("inf")
+    assert not ap.guided_velocity(nan, 3.0, p.t_s)
+    assert not ap.guided_heading(0.0, inf, p.t_s)
+    assert not ap.guided_yaw_rate(nan, 1.0, p.t_s)
+    assert not ap.guided_position(nan, 0.0, p.t_s)
+    assert not ap.change_speed(nan) and not ap.change_speed(inf)
+    assert ap.set_param("WP_RADIUS", nan) is False and ap.params["WP_RADIUS"] == 5.0
+    p.step(5.0)
+    assert all(math.isfinite(x) for x in (p.own.north_m, p.own.east_m, p.own.sog_mps))
