@@ -422,18 +422,22 @@ class ColavService:
         latlon = self.ownship.frame.to_geodetic(own.north_m, own.east_m) if self.ownship.frame else (None, None)
         utc_iso = _utc_iso(self.utc())
         self._record(seq, t_s, actual_own, latlon, views, decision, utc_iso)
+        if not isinstance(self.publisher, NullPublisher):
+            self._publish_decision(decision, actual_own, seq, t_s, utc_iso, latlon)
+        log.debug("event=decision seq=%d t_s=%.2f action=%s course_deg=%.1f speed_mps=%.2f state=%s targets=%d ms=%.1f",
+                  seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
+                  self.guidance.state.value, len(targets), ms)
+
+    def _publish_decision(self, decision, own, seq, t_s, utc_iso, latlon) -> None:
         try:
             from protocols.schemas import decision_msg_from
 
             self.publisher.put_decision(decision_msg_from(
-                decision, actual_own, vessel=self.cfg.vessel.name, seq=seq, autopilot_time_s=t_s,
+                decision, own, vessel=self.cfg.vessel.name, seq=seq, autopilot_time_s=t_s,
                 state=self.guidance.state.value, utc_iso=utc_iso, own_lat_deg=latlon[0], own_lon_deg=latlon[1]))
         except Exception as exc:
             self.stats.publish_errors += 1
             log.warning("event=decision_msg_failed error=%r", exc)
-        log.debug("event=decision seq=%d t_s=%.2f action=%s course_deg=%.1f speed_mps=%.2f state=%s targets=%d ms=%.1f",
-                  seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
-                  self.guidance.state.value, len(targets), ms)
 
     def _reference_own(self, own: OwnShip) -> OwnShip:
         """While engaged, decide() alters the mission velocity, not the already altered one.
