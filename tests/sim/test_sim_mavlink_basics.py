@@ -323,3 +323,36 @@ async def test_configurable_system_and_component_ids(mk_scenario, connect):
         c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=7, target_component=3)
         ack = await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM)
         assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED and h.plant.autopilot.armed
+
+
+async def test_do_set_home_moves_home_position_and_rtl_target(plant, gcs):
+    lat, lon = plant.plant.frame.to_geodetic(30.0, -40.0)
+    gcs.command_long(mav.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 0)
+    assert (await gcs.ack(mav.MAV_CMD_DO_SET_HOME)).result == mav.MAV_RESULT_ACCEPTED
+    home = await gcs.wait_msg("HOME_POSITION")
+    # COMMAND_LONG carries lat/lon as float32 degrees (~0.4 m here): the reason COMMAND_INT exists
+    assert abs(home.latitude - round(lat * 1e7)) < 60 and abs(home.longitude - round(lon * 1e7)) < 60
+    assert plant.plant.autopilot.home == (pytest.approx(30.0, abs=1.0), pytest.approx(-40.0, abs=1.0))
+    n = len(gcs.received)
+    gcs.command_int(mav.MAV_CMD_DO_SET_HOME, frame=mav.MAV_FRAME_GLOBAL_INT, x=round(lat * 1e7),
+                    y=round(lon * 1e7))
+    assert (await gcs.ack(mav.MAV_CMD_DO_SET_HOME, since=n)).result == mav.MAV_RESULT_ACCEPTED
+    assert plant.plant.autopilot.home == (pytest.approx(30.0, abs=0.05), pytest.approx(-40.0, abs=0.05))
+    n = len(gcs.received)
+    gcs.command_long(mav.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 95.0, 0.0, 0)          # bad latitude
+    assert (await gcs.ack(mav.MAV_CMD_DO_SET_HOME, since=n)).result == mav.MAV_RESULT_FAILED
+    assert plant.plant.autopilot.home[0] == pytest.approx(30.0, abs=0.05)
+
+
+def test_long_statustext_is_chunked(mk_scenario):
+    from protocols.mavlink.codec import MavCodec
+    from sim.mavlink_vehicle import MavlinkVehicle
+    from sim.plant import Plant
+
+    v = MavlinkVehicle(Plant(mk_scenario()), banner=False)
+    text = "x" * 50 + "y" * 30
+    v.send_statustext(mav.MAV_SEVERITY_WARNING, text)
+    msgs = MavCodec(9, 9).feed(v.drain())
+    assert [m.chunk_seq for m in msgs] == [0, 1]
+    assert len({m.id for m in msgs}) == 1 and msgs[0].id != 0
+    assert "".join(m.text for m in msgs) == text
