@@ -183,6 +183,7 @@ class PlantRunner:
         self._task: asyncio.Task | None = None
         self._waiters: list[tuple[float, asyncio.Future]] = []
         self._step_hooks: list[Callable[[Any], None]] = []
+        self._pred_futures: set[asyncio.Future] = set()
         # ground-truth statistics (min separations) are sampled every record_sample_s of sim time
         self._record_every = max(1, int(round(float(record_sample_s) / self.step_s)))
         self._closed = False
@@ -259,6 +260,9 @@ class PlantRunner:
             self.summary = self._finish()
             self.done.set()
             for _, fut in self._waiters:
+                if not fut.done():
+                    fut.set_result(False)
+            for fut in list(self._pred_futures):
                 if not fut.done():
                     fut.set_result(False)
         return self.summary
@@ -433,6 +437,8 @@ class PlantRunner:
         or if the run ended first."""
         if self.t_s + 1e-9 >= t_s:
             return True
+        if self.done.is_set():
+            return False
         fut = asyncio.get_running_loop().create_future()
         self._waiters.append((float(t_s), fut))
         try:
@@ -446,6 +452,8 @@ class PlantRunner:
         simulated and wall time."""
         if predicate():
             return True
+        if self.done.is_set():
+            return False
         loop = asyncio.get_running_loop()
         deadline_sim = self.t_s + sim_timeout_s
         deadline_wall = loop.time() + wall_timeout_s
@@ -465,12 +473,14 @@ class PlantRunner:
                 fut.set_result(False)
 
         self._step_hooks.append(hook)
+        self._pred_futures.add(fut)
         try:
             return await asyncio.wait_for(fut, max(deadline_wall - loop.time(), 0.0))
         except asyncio.TimeoutError:
             return False
         finally:
             self._step_hooks.remove(hook)
+            self._pred_futures.discard(fut)
 
 
 def _chunks(parts: Sequence[bytes], limit: int) -> Iterable[bytes]:

@@ -273,3 +273,13 @@ async def test_udpout_and_tcp_client_endpoints(mk_scenario):
     finally:
         await udp_srv.close()
         await tcp_srv.close()
+
+
+async def test_waits_return_promptly_once_the_run_is_over(mk_scenario):
+    loop = asyncio.get_running_loop()
+    async with start_plant(mk_scenario(duration_s=2.0), speedup=None) as h:
+        assert await asyncio.wait_for(h.done.wait(), 5.0)
+        t0 = loop.time()
+        assert await h.wait_sim_time(100.0, timeout_s=5.0) is False
+        assert await h.wait_for(lambda: False, sim_timeout_s=100, wall_timeout_s=5.0) is False
+        assert loop.time() - t0 < 1.0
