@@ -28,6 +28,8 @@ exact_penalised = None
 scan_first_feasible = None
 per_target = None
 assess = None
+safety = None
+violation_counts = None
 penalised_early = None
 
 if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
@@ -38,6 +40,12 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
     if njit is not None:
         @njit(cache=True, nogil=True)
         def _viol_point(dv, dc, early, prm, tm):  # pragma: no cover - compiled
+            c = prm[1] + dc
+            return _viol_uv(dv, dc, math.sin(c), math.cos(c), early, prm, tm)
+
+        @njit(cache=True, nogil=True)
+        def _viol_uv(dv, dc, sin_c, cos_c, early, prm, tm):  # pragma: no cover - compiled
+            """Total violation of manoeuvre (dv, dc); ``sin_c``/``cos_c`` of the new course."""
             v0, c0, H, dthr = prm[0], prm[1], prm[2], prm[3]
             turn_min, turn_max, r8c, r8v, eps_c, eps_v = prm[6] > 0.0, prm[7] > 0.0, prm[8], prm[9], prm[10], prm[11]
             viol = 0.0
@@ -56,9 +64,8 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             if early and viol > 0.0:
                 return viol
             sp = v0 + dv
-            c = c0 + dc
-            ux = sp * math.sin(c)
-            uy = sp * math.cos(c)
+            ux = sp * sin_c
+            uy = sp * cos_c
             for j in range(tm.shape[1]):
                 viol += _viol_target(ux, uy, H, dthr, tm, j)
                 if early and viol > 0.0:
@@ -136,7 +143,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 out_f[i] = cost + (P0 + viol if viol > 0.0 else 0.0)
 
         @njit(cache=True, nogil=True)
-        def _scan_first_feasible(P, costs, cmax, box, prm, tm):  # pragma: no cover - compiled
+        def _scan_first_feasible(P, K, sin_tab, cos_tab, costs, cmax, box, prm, tm):  # pragma: no cover - compiled
             """Index of the first feasible point of ``P`` (sorted by cost) inside the box with
             cost < cmax, or -1; and the number of points checked."""
             lo_v, hi_v, lo_c, hi_c = box[0], box[1], box[2], box[3]
@@ -149,7 +156,8 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 if dv < lo_v or dv > hi_v or dc < lo_c or dc > hi_c:
                     continue
                 checked += 1
-                viol = _viol_point(dv, dc, True, prm, tm)
+                k = K[i]
+                viol = _viol_uv(dv, dc, sin_tab[k], cos_tab[k], True, prm, tm)
                 if viol <= 0.0:
                     return i, checked
             return -1, checked
@@ -250,6 +258,53 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 out[24, j] = a
                 out[25, j] = b
 
+        @njit(cache=True, nogil=True)
+        def _safety(X, prm, tm, n_all, out):  # pragma: no cover - compiled
+            """Emergency score: min over targets of the horizon clearance ``dmin`` plus 1e-3 x the
+            mean of ``min(dmin, 1)`` over ``n_all`` targets (the ``n_all - T`` pruned ones count 1)."""
+            v0, c0, H = prm[0], prm[1], prm[2]
+            for i in range(X.shape[0]):
+                sp = v0 + X[i, 0]
+                c = c0 + X[i, 1]
+                ux = sp * math.sin(c)
+                uy = sp * math.cos(c)
+                dmin_all = math.inf
+                acc = float(n_all - tm.shape[1])
+                for j in range(tm.shape[1]):
+                    wx = ux - tm[2, j]
+                    wy = uy - tm[3, j]
+                    qwx = tm[4, j] * wx + tm[5, j] * wy
+                    qwy = tm[6, j] * wx + tm[7, j] * wy
+                    dot = tm[8, j] * qwx + tm[9, j] * qwy
+                    ww = qwx * qwx + qwy * qwy
+                    tt = -dot / ww if ww > 0.0 else 0.0
+                    if tt < 0.0:
+                        tt = 0.0
+                    elif tt > H:
+                        tt = H
+                    d = math.hypot(tm[8, j] + qwx * tt, tm[9, j] + qwy * tt)
+                    if d < dmin_all:
+                        dmin_all = d
+                    acc += min(d, 1.0)
+                if tm.shape[1] == 0:
+                    dmin_all = 1.0
+                out[i] = min(dmin_all, 1.0e300) + 1e-3 * acc / max(n_all, 1)
+
+        @njit(cache=True, nogil=True)
+        def _violation_counts(X, prm, tm, counts):  # pragma: no cover - compiled
+            """How many rows of X violate each target (to order targets for early exit)."""
+            v0, c0, H, dthr = prm[0], prm[1], prm[2], prm[3]
+            for i in range(X.shape[0]):
+                sp = v0 + X[i, 0]
+                c = c0 + X[i, 1]
+                ux = sp * math.sin(c)
+                uy = sp * math.cos(c)
+                for j in range(tm.shape[1]):
+                    if _viol_target(ux, uy, H, dthr, tm, j) > 0.0:
+                        counts[j] += 1
+
+        violation_counts = _violation_counts
+        safety = _safety
         assess = _assess
         exact_penalised = _exact_penalised
         HAVE_NUMBA = True

@@ -68,6 +68,7 @@ COLOCATED_M = 1e-3
 _DEG = math.pi / 180.0
 # nested refinement stages: (half-width course, half-width speed, step course, step speed)
 _LATTICE = (0.5 * _DEG, 0.05)   # the cost-ordered scan's lattice (course step, speed step)
+_LATTICE_INFEASIBLE = (1.0 * _DEG, 0.1)   # ... when neither the sweep nor the optimizer found a feasible point
 _REFINE = ((0.5 * _DEG, 0.05, 0.1 * _DEG, 0.01),
            (0.1 * _DEG, 0.01, 0.02 * _DEG, 0.002),
            (0.02 * _DEG, 0.002, 0.004 * _DEG, 0.0004))
@@ -341,12 +342,13 @@ def _sorted_lattice(course_step_rad: float, speed_step_mps: float, max_course_ra
                     k1: float, k2: float):
     dv, dc = _lattice(course_step_rad, speed_step_mps, max_course_rad, max_dv_mps)
     P = _mesh(dv, dc)
+    K = np.tile(np.arange(dc.size), dv.size)          # course column of every point
     c = k1 * np.abs(P[:, 0]) + k2 * np.abs(P[:, 1])
     o = np.argsort(c, kind="stable")
-    P, c = np.ascontiguousarray(P[o]), np.ascontiguousarray(c[o])
-    P.flags.writeable = False
-    c.flags.writeable = False
-    return P, c
+    P, c, K = np.ascontiguousarray(P[o]), np.ascontiguousarray(c[o]), np.ascontiguousarray(K[o])
+    for a in (P, c, K, dc):
+        a.flags.writeable = False
+    return P, c, K, dc
 
 
 def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
@@ -384,11 +386,17 @@ def _solve(p: Problem):
     best_f, best_x = min(cands, key=lambda c: c[0])
     # global refinement: the first feasible point, in cost order, of the 0.5 deg x 0.05 m/s lattice
     # among the points cheaper than the incumbent (exact: nothing cheaper on that lattice is feasible)
-    sc, sv = _LATTICE
-    P, pc = _sorted_lattice(sc, sv, float(s.max_course_change_rad),
-                            float(max(abs(B[0, 0]), abs(B[0, 1]))), float(s.k1), float(s.k2))
+    # the lattice covers |dv| <= max_speed - min_speed (any own speed inside the speed range; else
+    # rounded up to whole m/s) so it is built once per settings, not per call
+    span = max(float(s.max_speed_mps - s.min_speed_mps), float(math.ceil(max(abs(B[0, 0]), abs(B[0, 1])))))
     cmax = best_f if best_f < fit.P0 else math.inf
-    i_scan, n_scan = fit.scan(P, pc, cmax)
+    # nothing feasible yet: the scan must visit the whole lattice; use the 1 deg x 0.1 m/s one (4x
+    # fewer points; a feasible region thinner than that is not a manoeuvre to rely on), and check
+    # first the targets the sweep found most often violated (speeds up the early exit, same result)
+    sc, sv = _LATTICE if cmax < math.inf else _LATTICE_INFEASIBLE
+    P, pc, K, dc_axis = _sorted_lattice(sc, sv, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))
+    order = fit.early_exit_order(G) if cmax == math.inf else None
+    i_scan, n_scan = fit.scan(P, pc, cmax, K, dc_axis, order)
     if i_scan >= 0:
         f_scan = float(fit(P[i_scan:i_scan + 1])[0])
         if f_scan < best_f:

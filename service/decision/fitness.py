@@ -261,13 +261,29 @@ class Fitness:
         B = self.bounds
         self._box = np.array([B[0, 0], B[0, 1], B[1, 0], B[1, 1]])
 
-    def scan(self, P: np.ndarray, costs: np.ndarray, cmax: float) -> tuple[int, int]:
+    def early_exit_order(self, X: np.ndarray) -> np.ndarray | None:
+        """Constrained targets ordered by how many rows of ``X`` violate them (most first), for
+        the early exit of ``scan`` (kernel path only; the order does not change any result)."""
+        if not self.use_kernel or self._tm.shape[1] < 2:
+            return None
+        counts = np.zeros(self._tm.shape[1], dtype=np.int64)
+        _kernels.violation_counts(np.ascontiguousarray(X, dtype=float), self._prm, self._tm, counts)
+        return np.argsort(-counts, kind="stable")
+
+    def scan(self, P: np.ndarray, costs: np.ndarray, cmax: float, K: np.ndarray | None = None,
+             dc_axis: np.ndarray | None = None, order: np.ndarray | None = None) -> tuple[int, int]:
         """First feasible point of ``P`` (rows sorted by ascending ``costs``) inside the bounds with
         cost < ``cmax``: ``(index or -1, points checked)``.  Compiled with early exit per point
         (exact model); otherwise numpy batches in cost order."""
         B = self.bounds
         if self.use_kernel:
-            i, k = _kernels.scan_first_feasible(P, costs, float(cmax), self._box, self._prm, self._tm)
+            if K is None:   # no course table given: one column per point
+                K = np.arange(P.shape[0])
+                dc_axis = P[:, 1]
+            c = self.c0 + dc_axis
+            tm = self._tm if order is None else np.ascontiguousarray(self._tm[:, order])
+            i, k = _kernels.scan_first_feasible(P, K, np.sin(c), np.cos(c), costs, float(cmax), self._box,
+                                                self._prm, tm)
             return int(i), int(k)
         stop = int(np.searchsorted(costs, cmax, side="left"))
         idx = np.arange(stop)
@@ -308,7 +324,17 @@ class Fitness:
 
     def safety_score(self, X: np.ndarray) -> np.ndarray:
         """Emergency score (n,): ``min_T dmin + 1e-3 * mean_T min(dmin, 1)`` over all targets,
-        exact model (``dmin`` = horizon clearance / safety radius for circles).  Larger is safer."""
+        exact model (``dmin`` = horizon clearance / safety radius for circles).  Larger is safer.
+        (Pruned targets cannot come within the ellipse, ``dmin > 1``: the kernel counts them as 1.)"""
+        if self.use_kernel and self.tc_index.size:
+            X = np.ascontiguousarray(X, dtype=float)
+            out = np.empty(X.shape[0])
+            _kernels.safety(X, self._prm, self._tm, int(self.all.Lx.size), out)
+            return out
+        return self.safety_score_numpy(X)
+
+    def safety_score_numpy(self, X: np.ndarray) -> np.ndarray:
+        """numpy reference of ``safety_score`` (all targets)."""
         t = self.all
         if t.Lx.size == 0:
             return np.full(X.shape[0], np.inf)

@@ -157,3 +157,11 @@ def test_compiled_assessment_matches_numpy_reference(seed):
     got = p.matrix.copy()
     got[12] = 0.0       # the side row is filled in after classification
     assert np.allclose(got, ref, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.skipif(not _kernels.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_safety_score_matches_numpy_reference(seed):
+    p = random_problem(seed, 12)
+    X = random_x(p, 500, seed)
+    assert np.allclose(p.fitness.safety_score(X), p.fitness.safety_score_numpy(X), rtol=1e-9, atol=1e-12)
