@@ -238,3 +238,26 @@ async def test_real_decide_head_on_over_ais(tmp_path):
         r.svc.request_stop()
         await asyncio.wait_for(r.task, 10)
         await r.ap.close()
+
+
+async def test_cycle_follows_autopilot_time(rig):
+    svc = rig.svc
+    assert await until(lambda: svc.now_s() > 20.0, 5.0)     # 10x SITL: 20 s of autopilot time in ~2 s
+    rate = svc.stats.cycles / svc.now_s()
+    assert 4.0 <= rate <= 5.3, rate                         # 5 Hz of autopilot time, not of wall time
+    assert svc.clock.rate == pytest.approx(10.0, rel=0.15)
+
+
+async def test_shutdown_is_bounded_when_the_autopilot_is_gone(tmp_path):
+    r = await start_rig(tmp_path, shutdown_timeout_s=1.0)
+    try:
+        r.fake.threat = True
+        assert await until(lambda: r.svc.guidance.state is State.AVOID)
+        r.ap.silent = True            # the autopilot vanishes (no heartbeat, no ACK reaches us)
+        r.ap.ignore_modes = {AUTO}
+        r.ap.drop_acks[176] = 100
+        rc, dt = await r.stop()
+        assert rc == 0 and 0.9 <= dt < 2.5
+        assert r.svc.guidance.state is not State.AVOID
+    finally:
+        await r.ap.close()
