@@ -72,7 +72,7 @@ def quality(n_targets: int, count: int, seed: int, settings: DecisionSettings):
         p = build_problem(own, ts, settings)
         t0 = time.perf_counter()
         G = fine_grid(p.bounds)
-        f = p.fitness(G)
+        f = p.fitness.screen(G)     # exact for feasible points; infeasible ones only need >= P0
         t_grid += time.perf_counter() - t0
         g_feas = bool(f.min() < p.fitness.P0)
         agree += int(g_feas == d.feasible)

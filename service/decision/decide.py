@@ -62,7 +62,7 @@ from .optimize import METHODS, minimize
 from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Role, Target,
                     TargetAssessment)
 
-__all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid"]
+__all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup"]
 
 COLOCATED_M = 1e-3
 _DEG = math.pi / 180.0
@@ -524,3 +524,14 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         optimizer=OptimizerReport(method=res.method, nit=int(res.nit), nfev=int(res.nfev), fun=float(res.fun),
                                   seeded=True),
         compute_time_s=time.perf_counter() - t_start, reason=_describe(action, dc, dv, p), extra=info)
+
+
+def warmup() -> float:
+    """Compile/load the numba kernels (a few seconds cold, ~1 s from the on-disk cache) by running
+    a normal and an emergency decision; call once at service start-up.  Returns the seconds taken."""
+    t0 = time.perf_counter()
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    decide(own, [Target("warmup", 1000.0, 0.0, math.pi, 5.0)])
+    decide(own, [Target(f"w{k}", 120.0 * math.cos(k * math.pi / 6), 120.0 * math.sin(k * math.pi / 6),
+                        k * math.pi / 6 + math.pi, 6.0) for k in range(12)])
+    return time.perf_counter() - t0

@@ -204,3 +204,8 @@ def test_value_error_names_the_field(make, field):
 def test_other_optimizers(method):
     d = decide(OWN, [Target("h", 1000.0, 0.0, math.pi, 5.0)], DecisionSettings(method=method))
     assert d.action is Action.AVOID and d.optimizer.method == method and d.delta_course_rad > 0.0
+
+
+def test_warmup_runs():
+    from service.decision import warmup
+    assert warmup() >= 0.0
