@@ -478,6 +478,9 @@ class MavlinkVehicle:
 
     def _throttle_pct(self) -> int:
         """Surge force as a percentage of the hull's maximum (negative astern)."""
+        signed = getattr(self.plant, "throttle_signed_pct", None)
+        if signed is not None and _finite(signed):
+            return int(round(float(signed)))
         tau = getattr(self._own(), "tau_u_n", None)
         vessel = getattr(self.plant, "vessel", None)
         tmax = getattr(vessel, "tau_u_max_n", None)
