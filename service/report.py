@@ -131,7 +131,8 @@ def summarise(run: RunData) -> dict[str, Any]:
         for a in r["decision"].get("assessments", []):
             rng = a.get("range_m")
             if rng is not None and (a["id"] not in min_range or rng < min_range[a["id"]][0]):
-                min_range[a["id"]] = (rng, r["t_s"])
+                # autopilot time since boot: the same clock as the plant's ground truth t_s
+                min_range[a["id"]] = (rng, r["boot_ms"] / 1000.0 if r.get("boot_ms") is not None else r["t_s"])
     out = {
         "decision_log": str(run.run_dir / DECISIONS), "cycles": len(recs), "bad_lines": run.bad_lines,
         "autopilot_time_s": [t0, t1], "duration_s": t1 - t0,
@@ -159,7 +160,8 @@ def format_table(s: dict[str, Any]) -> str:
     lines = ["# usv-colav run report", "", "| item | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in rows]
     if s["min_range_by_target_m"]:
-        lines += ["", "| target | min range seen by the service [m] | at t [s] |", "|---|---|---|"]
+        lines += ["", "| target | min range seen by the service [m] | at autopilot time since boot [s] |",
+                  "|---|---|---|"]
         lines += [f"| {k} | {v['range_m']} | {v['t_s']} |" for k, v in s["min_range_by_target_m"].items()]
     g = s.get("ground_truth_summary")
     if g:

@@ -106,6 +106,7 @@ def test_report(tmp_path, capsys):
     assert s["actions"] == {"keep": 35, "avoid": 25} and s["bad_lines"] == 1
     assert s["time_in_state_s"]["avoid"] == pytest.approx(5.0)
     assert s["min_range_by_target_m"]["mmsi:1"]["range_m"] == pytest.approx(182.0, abs=0.1)
+    assert s["min_range_by_target_m"]["mmsi:1"]["t_s"] == pytest.approx(111.8)   # boot time, as the plant
 
 
 def test_report_missing_dir_exit_2(tmp_path, capsys):
