@@ -82,7 +82,7 @@ class ServiceStats:
     decisions: int = 0
     decide_errors: int = 0
     no_own_ship: int = 0
-    busy_skips: int = 0              # a cycle came due while the previous decide() still ran
+    busy_skips: int = 0              # a cycle came due while the previous one was pending or running
     records_written: int = 0
     record_errors: int = 0
     publish_errors: int = 0
@@ -393,7 +393,10 @@ class ColavService:
         own = self._reference_own(own)
         self._deciding = True
         try:
-            decision = await self._loop.run_in_executor(self._executor, self.decide_fn, own, targets, settings)
+            if self.cfg.decision.run_in_thread:
+                decision = await self._loop.run_in_executor(self._executor, self.decide_fn, own, targets, settings)
+            else:   # ~1-5 ms: inline is cheaper than a GIL hand-off to a thread (switch interval 5 ms)
+                decision = self.decide_fn(own, targets, settings)
         except Exception as exc:
             self.stats.decide_errors += 1
             log.error("event=decide_failed error=%r n_targets=%d", exc, len(targets))
@@ -553,7 +556,7 @@ class ColavService:
             else:
                 self.ownship.handle(msg, t_s)
             if self.scheduler.due(t_s):
-                if self._deciding:
+                if self._deciding or self._cycle_due.is_set():   # previous cycle still running / pending
                     self.stats.busy_skips += 1
                 self._cycle_due.set()
             self._execute(self.guidance.handle(Tick(t_s, wall_s)))

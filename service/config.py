@@ -179,6 +179,8 @@ class DecisionConfig(_Section):
     """Maps onto :class:`DecisionSettings` (paper §4.4, §6.1 defaults); degrees at this edge."""
 
     rate_hz: float = Field(5.0, gt=0, le=50, description="decision cycle, in autopilot time")
+    run_in_thread: bool = Field(False, description="run decide() on a worker thread instead of inline in "
+                                                   "the event loop (GIL hand-offs cost ~5 ms per cycle)")
     profile: Literal["colregs", "paper"] = "colregs"
     constraint_model: Literal["exact", "linearised"] = "exact"
     safety_radius_m: float = Field(50.0, gt=0)
@@ -206,6 +208,7 @@ class DecisionConfig(_Section):
         return self
 
     def to_settings(self) -> DecisionSettings:
+        """The pure :class:`DecisionSettings` (degrees -> radians); ``rate_hz``/``run_in_thread`` stay here."""
         return DecisionSettings(
             profile=self.profile, constraint_model=self.constraint_model,
             safety_radius_m=self.safety_radius_m, dcpa_threshold_m=self.dcpa_threshold_m,
