@@ -132,7 +132,8 @@ class ColavService:
         v = config.vessel
         origin = (v.origin_lat_deg, v.origin_lon_deg) if v.origin_lat_deg is not None else None
         self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin)
-        self.tracks = TrackTable(self.ownship.frame, stale_after_s=config.tracks.max_age_s,
+        age = config.tracks.max_age_s   # AIS sources; fused Zenoh tracks keep the table's own default
+        self.tracks = TrackTable(self.ownship.frame, stale_after_s={"ais_vessel": age, "nmea": age},
                                  own_mmsi=[v.mmsi] if v.mmsi else (), max_range_m=None)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
         self.link = link if link is not None else AutopilotLink(

@@ -259,7 +259,8 @@ class GuidanceConfig(_Section):
 
 
 class TracksConfig(_Section):
-    max_age_s: float = Field(60.0, gt=0, description="drop a track not updated for this long")
+    max_age_s: float = Field(60.0, gt=0, description="drop an AIS track not updated for this long "
+                                                     "(external Zenoh tracks: 10 s, service.tracks)")
     max_range_m: float = Field(5000.0, gt=0, description="ignore targets further than this")
     min_speed_mps: float = Field(0.0, ge=0)
 

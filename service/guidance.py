@@ -302,7 +302,10 @@ class Guidance:
         self._pending = None
         if self.state is State.ENGAGING:
             self.stats.engagements += 1
-            self._goto(State.AVOID, t_s, "avoiding", out, None)
+            sp = self.setpoint
+            text = (f"COLAV: GUIDED, steering {int(round(math.degrees(sp.course_rad))) % 360:03d}°"
+                    f" {sp.speed_mps:.1f} m/s" if sp is not None else "COLAV: GUIDED")
+            self._goto(State.AVOID, t_s, "avoiding", out, _clip(text))
             self._emit_setpoint(t_s, out)
         elif self.state is State.RESUMING:
             self.stats.resumes += 1

@@ -146,6 +146,7 @@ def test_engage_confirmed_by_ack_then_heartbeat():
     assert h.g.state is State.ENGAGING
     out = h.hb(GUIDED)
     assert h.g.state is State.AVOID
+    assert of(out, StatusText)[0].text == "COLAV: GUIDED, steering 035° 5.0 m/s"
     sp = of(out, VelocitySetpoint)
     assert sp == [VelocitySetpoint(math.radians(35.0), 5.0)]
 
