@@ -91,6 +91,10 @@ DEFAULT_PARAMS: dict[str, float] = {
     "LOS_LOOKAHEAD": 20.0,
     "SPEED_MAX": 10.0,
     "STOP_RUNOUT": 2.9,
+    # GUIDED course/speed targets: 0 = direct heading and speed control, as ArduPilot Rover's
+    # ModeGuided (HeadingAndSpeed) does; 1 = the paper's trajectory tracking (Eqs 26-28 on a reference
+    # point advancing at the commanded velocity), which overshoots the speed while it catches up.
+    "SIM_GUID_TRACK": 0.0,
 }
 
 
@@ -618,7 +622,8 @@ class Autopilot:
             return Setpoint(s.heading_rad % (2 * math.pi), g.speed_mps, g.yaw_rate_rps, True, False, self._ref_id)
         assert g.course_rad is not None
         self.nav_output = NavOutput(g.course_rad, g.course_rad, 0.0, 0.0)
-        return Setpoint(g.course_rad, g.speed_mps, None, True, True, self._ref_id)
+        track = self._p("SIM_GUID_TRACK") >= 0.5
+        return Setpoint(g.course_rad, g.speed_mps, None, True, track, self._ref_id)
 
     # ------------------------------------------------------------------ main entry
     def update(self, now_s: float, own_state: _StateLike) -> Setpoint:

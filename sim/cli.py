@@ -48,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, default=None, help="integration step, s (default: scenario's)")
     p.add_argument("--duration", type=float, default=None, help="override the scenario duration, s")
     p.add_argument("--seed", type=int, default=0, help="seed for AIS noise / drops (default 0)")
+    p.add_argument("--wait-for-client", type=float, default=0.0, metavar="SECONDS",
+                   help="like ArduPilot SITL, hold the clock until a MAVLink peer connects (at most "
+                        "SECONDS of wall time; default 0 = start at once)")
     p.add_argument("-v", "--verbose", action="count", default=0)
     return p
 
@@ -57,7 +60,7 @@ async def _amain(args: argparse.Namespace) -> int:
         args.scenario, speedup=args.speedup_value, mavlink=args.mavlink or list(DEFAULT_MAVLINK),
         ais_udp=args.ais_udp_value, log_path=args.log, summary_path=args.summary, system_id=args.sysid,
         component_id=args.compid, ais_vessel_always=args.ais_vessel_always, step_s=args.step,
-        duration_s=args.duration, seed=args.seed)
+        duration_s=args.duration, seed=args.seed, wait_for_client_s=args.wait_for_client or None)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         try:

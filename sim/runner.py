@@ -147,7 +147,7 @@ class PlantRunner:
                  system_id: int = 1, component_id: int = 1, ais_vessel_always: bool = False,
                  step_s: float | None = None, duration_s: float | None = None,
                  seed: int | None = 0, plant: Any = None,
-                 record_sample_s: float = 0.1) -> None:
+                 record_sample_s: float = 0.1, wait_for_client_s: float | None = None) -> None:
         from sim.plant import Plant
         from sim.scenario import load_scenario
 
@@ -187,6 +187,9 @@ class PlantRunner:
         # ground-truth statistics (min separations) are sampled every record_sample_s of sim time
         self._record_every = max(1, int(round(float(record_sample_s) / self.step_s)))
         self._closed = False
+        # like ArduPilot SITL ("Waiting for connection"): do not start the clock until a MAVLink peer
+        # is connected (bounded: after this many wall seconds the run starts anyway)
+        self.wait_for_client_s = wait_for_client_s
         self._repace = False
         self.error: BaseException | None = None     # set if the run task died (see start_plant)
 
@@ -250,6 +253,8 @@ class PlantRunner:
     async def run(self) -> dict | None:
         """Step until the end of the scenario (or :meth:`request_stop`); returns the summary."""
         loop = asyncio.get_running_loop()
+        if self.wait_for_client_s:
+            await self._wait_for_client(self.wait_for_client_s)
         wall_start = loop.time()
         sim_start = self.t_s
         try:
@@ -266,6 +271,17 @@ class PlantRunner:
                 if not fut.done():
                     fut.set_result(False)
         return self.summary
+
+    async def _wait_for_client(self, timeout_s: float) -> bool:
+        """Hold the clock until some endpoint has a peer, a stop is requested, or ``timeout_s``."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while loop.time() < deadline and not self._stop.is_set():
+            if any(ep.peer_count > 0 for ep in self.endpoints):
+                return True
+            await asyncio.sleep(0.01)
+        log.warning("no MAVLink peer after %.1f s: starting anyway", timeout_s)
+        return False
 
     def _at_end(self) -> bool:
         return self.t_s + 1e-9 >= self.duration_s or self._stop.is_set()

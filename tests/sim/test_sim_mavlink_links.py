@@ -283,3 +283,19 @@ async def test_waits_return_promptly_once_the_run_is_over(mk_scenario):
         assert await h.wait_sim_time(100.0, timeout_s=5.0) is False
         assert await h.wait_for(lambda: False, sim_timeout_s=100, wall_timeout_s=5.0) is False
         assert loop.time() - t0 < 1.0
+
+
+async def test_wait_for_client_holds_the_clock_until_a_peer_connects(mk_scenario):
+    """--wait-for-client: like ArduPilot SITL's "Waiting for connection", sim time does not advance
+    until a MAVLink peer is connected."""
+    from protocols.mavlink.endpoints import open_endpoint
+
+    sc = mk_scenario(mode="HOLD")
+    async with start_plant(sc, speedup=50.0, wait_for_client_s=10.0) as h:
+        await asyncio.sleep(0.3)
+        assert h.t_s == 0.0
+        ep = await open_endpoint(h.client_urls[0], lambda d, p: None)
+        try:
+            assert await h.wait_sim_time(2.0, timeout_s=5.0)
+        finally:
+            await ep.close()
