@@ -18,7 +18,7 @@ venv: $(STAMP)
 
 ## the main job: plant + service + Zenoh subscriber on loopback, Table 3 scenario, sped up
 demo: $(STAMP)
-	$(BIN)/python -m service.demo $(DEMO_ARGS)
+	$(BIN)/python tools/demo.py $(DEMO_ARGS)
 
 ## the test suite (what .ci/run runs)
 test: $(STAMP)

@@ -1,0 +1,213 @@
+"""The main job: the whole loop on loopback, sped up, with the paper's Table 3 scenario.
+
+    make demo                      # or: .venv/bin/python tools/demo.py [--scenario FILE] [--speedup X]
+
+What it does (nothing here imports ``service`` or ``sim``: they run as two processes that meet only over
+MAVLink, NMEA and Zenoh, exactly as on a boat):
+
+1. picks free loopback ports for MAVLink (TCP), AIS NMEA (UDP) and Zenoh (TCP);
+2. starts the SITL plant ``usv-colav-sim`` with the scenario, sped up, announcing AIS traffic; like
+   ArduPilot SITL it holds its clock until the service connects;
+3. starts the avoidance service ``usv-colav run`` with the shipped config and those endpoints
+   (environment overrides ``USV_COLAV__SECTION__KEY``), Zenoh listening on 127.0.0.1 only, scouting off,
+   and a safety radius 20 % above the scenario's collision radius;
+4. subscribes to ``usv/<vessel>/colav/**`` over Zenoh from this process and validates every decision
+   against the published JSON Schema;
+5. when the scenario ends, stops the service (SIGINT: bounded hand-back) and runs
+   ``usv-colav report RUN_DIR``, which prints the summary table and writes the plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import datetime as _dt
+import json
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class ZenohWatcher:
+    """Counts and validates what the service publishes (a subscriber in 'any language' would do this)."""
+
+    def __init__(self, endpoint: str, key: str, schema_dir: Path) -> None:
+        import zenoh
+
+        from protocols.zenoh_cfg import make_config
+
+        self._zenoh = zenoh
+        self.counts: Counter[str] = Counter()
+        self.invalid: Counter[str] = Counter()
+        self.first_error: str | None = None
+        self._lock = threading.Lock()
+        self._validators = {}
+        try:
+            import jsonschema
+
+            for leaf, name in (("decision", "decision"), ("status", "status"), ("tracks", "track_table")):
+                p = schema_dir / f"{name}.schema.json"
+                if p.is_file():
+                    self._validators[leaf] = jsonschema.Draft202012Validator(json.loads(p.read_text()))
+        except ImportError:
+            pass
+        self.session = zenoh.open(make_config(mode="peer", connect=[endpoint], listen=[]))
+        self.sub = self.session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample) -> None:
+        leaf = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._lock:
+            self.counts[leaf] += 1
+            v = self._validators.get(leaf)
+            if v is None:
+                return
+            try:
+                v.validate(json.loads(sample.payload.to_bytes()))
+            except Exception as exc:  # schema violation or bad JSON
+                self.invalid[leaf] += 1
+                self.first_error = self.first_error or f"{leaf}: {exc}"[:300]
+
+    def close(self) -> None:
+        try:
+            self.sub.undeclare()
+        finally:
+            self.session.close()
+
+
+async def _pump(stream, prefix: str, sink) -> None:
+    while True:
+        line = await stream.readline()
+        if not line:
+            return
+        sink.write(line.decode(errors="replace"))
+
+
+async def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", default=str(ROOT / "config/scenarios/table3.toml"))
+    ap.add_argument("--config", default=str(ROOT / "config/usv-colav.toml"))
+    ap.add_argument("--speedup", type=float, default=20.0)
+    ap.add_argument("--run-dir", default=None, help="default runs/demo-<UTC time>")
+    ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time bound on the whole demo")
+    args = ap.parse_args(argv)
+
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    run_dir = Path(args.run_dir or ROOT / "runs" / f"demo-{stamp}").resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    mav_port, ais_port, zenoh_port = (_free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM),
+                                      _free_port(socket.SOCK_STREAM))
+    zenoh_ep = f"tcp/127.0.0.1:{zenoh_port}"
+    print(f"demo: run dir {run_dir}")
+    print(f"demo: MAVLink tcp 127.0.0.1:{mav_port}, AIS NMEA udp 127.0.0.1:{ais_port}, Zenoh {zenoh_ep}")
+
+    import tomllib
+
+    with open(args.scenario, "rb") as fh:
+        sc = tomllib.load(fh)
+    # the service plans with a 20 % margin over the plant's collision radius (the scenario's)
+    radius_m = float(sc.get("scenario", {}).get("safety_radius_m", 50.0)) * 1.2
+    env = dict(os.environ)
+    env.update({
+        "USV_COLAV__DECISION__SAFETY_RADIUS_M": f"{radius_m:g}",
+        "USV_COLAV__MAVLINK__URL": f"tcp:127.0.0.1:{mav_port}",
+        "USV_COLAV__AIS__NMEA_UDP": f"127.0.0.1:{ais_port}",
+        "USV_COLAV__ZENOH__ENABLED": "true",
+        "USV_COLAV__ZENOH__LISTEN": json.dumps([zenoh_ep]),
+        "USV_COLAV__ZENOH__CONNECT": "[]",
+        "USV_COLAV__ZENOH__MULTICAST_SCOUTING": "false",
+        "USV_COLAV__ZENOH__GOSSIP_SCOUTING": "false",
+        "USV_COLAV__RECORDS__DIR": str(run_dir),
+    })
+    plant_log = open(run_dir / "plant.log", "w")
+    service_log = open(run_dir / "service.log", "w")
+    service = await asyncio.create_subprocess_exec(
+        str(BIN / "usv-colav"), "run", "--config", args.config,
+        stdout=service_log, stderr=asyncio.subprocess.STDOUT, cwd=ROOT, env=env)
+
+    watcher = None
+    plant = None
+    rc = 0
+    t0 = time.monotonic()
+    try:
+        # the service's Zenoh listener comes up a moment after start: connect with retries
+        for _ in range(50):
+            if service.returncode is not None:
+                break
+            try:
+                watcher = ZenohWatcher(zenoh_ep, "usv/**", ROOT / "docs/schemas")
+                break
+            except Exception:
+                await asyncio.sleep(0.2)
+        # the plant holds its clock until the service's MAVLink link is up (like ArduPilot SITL)
+        plant = await asyncio.create_subprocess_exec(
+            str(BIN / "usv-colav-sim"), "--scenario", args.scenario, "--speedup", str(args.speedup),
+            "--mavlink", f"tcpin:127.0.0.1:{mav_port}", "--ais-udp", f"127.0.0.1:{ais_port}",
+            "--log", str(run_dir / "truth.jsonl"), "--summary", str(run_dir / "plant_summary.json"),
+            "--wait-for-client", "60",
+            stdout=plant_log, stderr=asyncio.subprocess.STDOUT, cwd=ROOT)
+        try:
+            await asyncio.wait_for(plant.wait(), timeout=args.timeout_s)
+        except asyncio.TimeoutError:
+            print("demo: the plant did not finish in time; stopping", file=sys.stderr)
+            plant.terminate()
+            rc = 1
+        if plant.returncode not in (0, None) and rc == 0:
+            print(f"demo: the plant exited with {plant.returncode} (see {run_dir/'plant.log'})", file=sys.stderr)
+            rc = 1
+    finally:
+        if service.returncode is None:
+            service.send_signal(signal.SIGINT)
+            try:
+                await asyncio.wait_for(service.wait(), timeout=15.0)
+            except asyncio.TimeoutError:
+                service.kill()
+                await service.wait()
+        if plant is not None and plant.returncode is None:
+            plant.kill()
+            await plant.wait()
+        if watcher is not None:
+            watcher.close()
+        plant_log.close()
+        service_log.close()
+    wall_s = time.monotonic() - t0
+    if service.returncode not in (0, None):
+        print(f"demo: the service exited with {service.returncode} (see {run_dir/'service.log'})",
+              file=sys.stderr)
+        rc = 1
+
+    print(f"demo: finished in {wall_s:.1f} s wall at {args.speedup:g}x")
+    if watcher is not None:
+        total = sum(watcher.counts.values())
+        bad = sum(watcher.invalid.values())
+        print(f"demo: Zenoh subscriber received {total} messages "
+              f"({', '.join(f'{k} {v}' for k, v in sorted(watcher.counts.items()))}); "
+              f"{bad} failed schema validation")
+        if watcher.first_error:
+            print(f"demo: first schema error: {watcher.first_error}")
+        if watcher.counts.get("decision", 0) == 0 or bad:
+            rc = 1
+    else:
+        print("demo: could not subscribe over Zenoh", file=sys.stderr)
+        rc = 1
+    report = await asyncio.create_subprocess_exec(str(BIN / "usv-colav"), "report", str(run_dir), cwd=ROOT)
+    if await report.wait() != 0:
+        rc = 1
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(asyncio.run(main()))
