@@ -240,10 +240,15 @@ class ColavService:
             self.nmea_port = tr.get_extra_info("sockname")[1]
 
     def _warm_up(self) -> None:
-        """First call of decide() compiles/caches its kernels (~1 s); do it before the boat needs it."""
+        """The first decide() compiles/loads its kernels (~1 s); do it before the boat needs it."""
         try:
-            own = OwnShip(0.0, 0.0, 0.0, 3.0)
-            self.decide_fn(own, [Target("warmup", 500.0, 5.0, math.pi, 3.0)], self.settings)
+            from service.decision import decide, warmup
+
+            if self.decide_fn is decide:
+                log.info("event=warm_up seconds=%.2f", warmup())
+            else:
+                own = OwnShip(0.0, 0.0, 0.0, 3.0)
+                self.decide_fn(own, [Target("warmup", 500.0, 5.0, math.pi, 3.0)], self.settings)
         except Exception:
             log.exception("event=warm_up_failed")
 
