@@ -103,7 +103,7 @@ def latency(n_targets: int, count: int, seed: int, settings: DecisionSettings):
         if build_problem(own, ts, settings).needs_action:
             cases.append((own, ts))
     decide(*cases[0], settings)  # warm-up (numba cache load, lattice cache)
-    times, cpu, nfev, acts = [], [], [], {}
+    times, cpu, nfev, acts, emerg = [], [], [], {}, []
     for own, ts in cases:
         c0 = time.thread_time()
         t0 = time.perf_counter()
@@ -112,9 +112,13 @@ def latency(n_targets: int, count: int, seed: int, settings: DecisionSettings):
         cpu.append(time.thread_time() - c0)
         nfev.append(d.optimizer.nfev if d.optimizer else 0)
         acts[d.action.value] = acts.get(d.action.value, 0) + 1
+        emerg.append(d.action is Action.EMERGENCY)
     t = np.array(times) * 1e3
     c = np.array(cpu) * 1e3
+    ne = ~np.array(emerg)
     return dict(n=n_targets, count=count, med_ms=float(np.median(t)), p99_ms=float(np.percentile(t, 99)),
+                p99_ne_ms=float(np.percentile(t[ne], 99)), cpu_p99_ne_ms=float(np.percentile(c[ne], 99)),
+                emerg_cpu_med_ms=float(np.median(c[~ne])) if (~ne).any() else math.nan,
                 max_ms=float(t.max()), cpu_med_ms=float(np.median(c)), cpu_p99_ms=float(np.percentile(c, 99)),
                 nfev=float(np.mean(nfev)), actions=acts)
 
@@ -132,10 +136,12 @@ def fmt_quality(rows) -> str:
 
 def fmt_latency(rows) -> str:
     h = ("| targets | decisions | wall median ms | wall p99 ms | wall max ms | CPU median ms | CPU p99 ms "
-         "| mean nfev (optimizer) | actions |\n|---:|---:|---:|---:|---:|---:|---:|---:|---|\n")
+         "| wall p99 w/o emergencies | CPU p99 w/o emergencies | CPU median of emergencies "
+         "| mean nfev (optimizer) | actions |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n")
     return h + "".join(
         f"| {r['n']} | {r['count']} | {r['med_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} "
-        f"| {r['cpu_med_ms']:.2f} | {r['cpu_p99_ms']:.2f} | {r['nfev']:.0f} "
+        f"| {r['cpu_med_ms']:.2f} | {r['cpu_p99_ms']:.2f} | {r['p99_ne_ms']:.2f} | {r['cpu_p99_ne_ms']:.2f} "
+        f"| {r['emerg_cpu_med_ms']:.2f} | {r['nfev']:.0f} "
         f"| {', '.join(f'{k} {v}' for k, v in sorted(r['actions'].items()))} |\n" for r in rows)
 
 

@@ -401,7 +401,26 @@ def _solve(p: Problem):
         f_scan = float(fit(P[i_scan:i_scan + 1])[0])
         if f_scan < best_f:
             best_f, best_x = f_scan, P[i_scan].copy()
-    nref = n_scan
+        if cmax == math.inf:   # found on the coarse lattice: now the fine one, below that cost
+            P, pc, K, dc_axis = _sorted_lattice(*_LATTICE, float(s.max_course_change_rad), span,
+                                                float(s.k1), float(s.k2))
+            i_scan, n2 = fit.scan(P, pc, best_f, K, dc_axis, order)
+            n_scan += n2
+            if i_scan >= 0:
+                f_scan = float(fit(P[i_scan:i_scan + 1])[0])
+                if f_scan < best_f:
+                    best_f, best_x = f_scan, P[i_scan].copy()
+    # the box edges (e.g. stop: dv = -v) are generally off the lattice: try them on the lattice's courses
+    dcl = _sorted_lattice(*_LATTICE, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))[3]
+    E = np.concatenate([np.column_stack([np.full(dcl.size, B[0, 0]), dcl]),
+                        np.column_stack([np.full(dcl.size, B[0, 1]), dcl])])
+    E = E[fit.cost(E) < best_f]
+    if E.shape[0]:
+        fE = fit.screen(E)
+        k = int(np.argmin(fE))
+        if fE[k] < best_f:
+            best_f, best_x = float(fE[k]), E[k].copy()
+    nref = n_scan + E.shape[0]
     # local refinement around the best (nested grids)
     for hc, hv, sc, sv in _REFINE:
         Z = _local(best_x, B, hc, hv, sc, sv)
