@@ -17,11 +17,14 @@ Pipeline (docs/decision.md has the full story):
    a. a coarse sweep of the decision space (``sweep_course_step_rad`` x ``sweep_speed_step_mps``,
       default 5 deg x 0.25 m/s, one vectorised evaluation);
    b. the optimizer (``settings.method``, ICS by default) seeded through ``x0`` with the sweep's
-      best points; with ``adaptive_budget`` its population/iterations shrink as the number of
-      constrained targets grows (the sweep and the refinement carry the accuracy);
-   c. a local refinement: nested fine grids (0.5 deg x 0.05 m/s, then 0.05 deg x 0.005 m/s, then
-      0.005 deg x 0.0005 m/s) around the best points.
-   The result is the best of (a)-(c), so it is never worse than the coarse sweep.
+      best points; with ``adaptive_budget`` (default) population 8 x 2 iterations, the paper's
+      ``population`` x ``iterations`` otherwise (the sweep and the scan carry the accuracy, the
+      optimizer adds exploration; its per-iteration overhead is what the latency budget allows);
+   c. a cost-ordered scan of the 0.5 deg x 0.05 m/s lattice for the first feasible point cheaper
+      than the incumbent (compiled, early exit), plus the box edges (stop / full speed);
+   d. a local refinement: nested grids (0.1 deg x 0.01 m/s, 0.02 deg x 0.002 m/s,
+      0.004 deg x 0.0004 m/s) around the best point.
+   The result is the best of (a)-(d), so it is never worse than the coarse sweep.
 5. **Emergency**: if no feasible manoeuvre is found, the least-bad one is returned with
    ``Action.EMERGENCY``: it maximises the minimum over all targets of the exact horizon clearance
    in safety-ellipse units (``dmin``: exact DCPA / safety radius for a circle), plus
