@@ -13,7 +13,7 @@ Layout (three processes, loopback only, as on a boat where ArduPilot and the com
 
 * The **plant** runs a seeded clutter scenario (``clutter_scenario``): the own ship on an AUTO leg due
   north at 5 m/s, ``n_threats`` vessels on collision courses (head-on, crossing from starboard / port,
-  overtaken) whose CPAs fall in the first half of the run, and background traffic around the own
+  overtaken) whose CPAs fall at 25-36 s of a 60 s run, and background traffic around the own
   ship (600-4000 m) on courses that pass clear of the mission track (DCPA > 400 m).  All targets report
   AIS (class A 10 s, class B 30 s, phases staggered within the first 10 s) by NMEA over UDP and by
   AIS_VESSEL on MAVLink.  ``--speedup 1`` is real time; 10 is a sped-up autopilot clock.
@@ -93,7 +93,8 @@ def clutter_scenario(n_targets: int, seed: int, measure_s: float, n_threats: int
     """A seeded scenario mapping (``sim.scenario.parse_scenario`` input) with ``n_targets`` vessels.
 
     Threats: ``n_threats`` (default 4 for <= 20 targets, 6 above) cross the own ship's straight track
-    at CPA times spread over 15-50 % of ``measure_s`` (+2 s lead) with 0-20 m miss distance: head-on
+    at plant times spread over 25 s .. max(25 s, 0.6 x ``measure_s``) (every target has reported AIS by
+    10 s, so the service has >= 15 s to act) with 0-20 m miss distance: head-on
     (COLREGS Rule 14), crossing from starboard (Rule 15, own ship gives way), crossing from port (Rule
     15/17, own ship stands on), a slower vessel ahead (Rule 13, overtaking).  Background: random
     bearing/range 600-4000 m, course, speed 1-8 m/s, kept only if its DCPA to the undisturbed own track
@@ -108,7 +109,7 @@ def clutter_scenario(n_targets: int, seed: int, measure_s: float, n_threats: int
     own_v = np.array([OWN_SPEED_MPS, 0.0])
     for i in range(n_threats):
         kind, course, speed = kinds[i % len(kinds)]
-        t_cpa = 2.0 + measure_s * (0.15 + 0.35 * i / max(1, n_threats - 1))
+        t_cpa = 25.0 + max(0.0, 0.6 * measure_s - 25.0) * i / max(1, n_threats - 1)
         meet = np.array([OWN_SPEED_MPS * t_cpa, 0.0]) + rng.uniform(-20.0, 20.0, 2)
         c = math.radians(course)
         v = speed * np.array([math.cos(c), math.sin(c)])
@@ -279,6 +280,7 @@ class Case:
     measure_s: float
     seed: int
     zenoh: bool
+    inproc: bool = False
     result: dict = field(default_factory=dict)
 
 
@@ -351,7 +353,9 @@ async def run_case(case: Case, workdir: Path) -> dict:
         PY, "-m", "bench.bench_service_loop", "--relay", f"{relay_port}:{plant_port}", "--relay-log",
         str(relay_log), "--relay-max-s", str(wall_budget_s + 30), cwd=ROOT, env=env,
         stdout=asyncio.subprocess.PIPE)
-    plant = None
+    plant = inproc = None
+    stack = contextlib.AsyncExitStack()
+    plant_err = open(workdir / "plant.stderr", "wb")
     svc = ColavService(cfg, decide_fn=timed_decide)
     task = asyncio.create_task(svc.run())
     try:
@@ -359,16 +363,24 @@ async def run_case(case: Case, workdir: Path) -> dict:
             raise RuntimeError("relay did not start")
         await asyncio.wait_for(svc.started.wait(), 60)
         n_warm = len(calls)
-        plant = await asyncio.create_subprocess_exec(
-            PY, "-m", "sim", "--scenario", str(scen_path), "--speedup", str(case.speedup),
-            "--mavlink", f"tcpin:127.0.0.1:{plant_port}", "--ais-udp", f"127.0.0.1:{nmea_port}",
-            "--summary", str(summary_path), "--duration", str(case.measure_s * 3 + 60), "--seed", str(case.seed),
-            cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+        if case.inproc:       # the lead's e2e layout: plant and service share this event loop
+            from sim.runner import start_plant
+
+            inproc = await stack.enter_async_context(start_plant(
+                scen, speedup=case.speedup, mavlink=(f"tcpin:127.0.0.1:{plant_port}",),
+                ais_udp=f"127.0.0.1:{nmea_port}", duration_s=case.measure_s * 3 + 60, seed=case.seed))
+        else:
+            plant = await asyncio.create_subprocess_exec(
+                PY, "-m", "sim", "--scenario", str(scen_path), "--speedup", str(case.speedup),
+                "--mavlink", f"tcpin:127.0.0.1:{plant_port}", "--ais-udp", f"127.0.0.1:{nmea_port}",
+                "--summary", str(summary_path), "--duration", str(case.measure_s * 3 + 60),
+                "--seed", str(case.seed), cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=plant_err)
         w0 = time.monotonic()
         for _ in range(int(wall_budget_s / 0.02)):
             if svc.clock.now_s is not None and svc.clock.now_s >= case.measure_s:
                 break
-            if plant.returncode is not None or task.done():
+            if (plant is not None and plant.returncode is not None) or task.done() \
+                    or (inproc is not None and inproc.done.is_set()):
                 break
             await asyncio.sleep(0.02)
         wall_run_s = time.monotonic() - w0
@@ -381,11 +393,18 @@ async def run_case(case: Case, workdir: Path) -> dict:
             task.cancel()
         if plant is not None:
             await _end_process(plant, 15)
+        await stack.aclose()
         await _end_process(relay, 30)
+        plant_err.close()
+    if plant is not None and plant.returncode not in (0, -signal.SIGTERM):
+        err = (workdir / "plant.stderr").read_text(errors="replace")[-2000:]
+        raise RuntimeError(f"the plant exited with {plant.returncode}:\n{err}")
     load_after = os.getloadavg()
     records = [json.loads(x) for x in (workdir / "decisions.jsonl").read_text().splitlines() if x.strip()]
     wire = [json.loads(x) for x in relay_log.read_text().splitlines() if x.strip()]
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    if inproc is not None:
+        summary = inproc.summary or {}
     return {"records": records, "calls": calls[n_warm:], "wire": wire, "summary": summary,
             "stats": dict(vars(svc.stats)), "sched": dict(vars(svc.scheduler.stats)),
             "clock_rate": svc.clock.rate, "wall_run_s": wall_run_s, "ap_s": ap_s,
@@ -422,6 +441,8 @@ def analyse(case: Case, raw: dict) -> dict:
     wrap_ms = [(c[1] - c[0]) * 1000.0 for c in calls[:n]]
     ntg = [len(r["targets"]) for r in recs]
     full = [r["decision"]["compute_ms"] for r in recs if len(r["targets"]) >= 0.9 * case.n_targets]
+    cmp_avoid = [r["decision"]["compute_ms"] for r in recs if r["decision"]["action"] in ("avoid", "emergency")]
+    cmp_quiet = [r["decision"]["compute_ms"] for r in recs if r["decision"]["action"] not in ("avoid", "emergency")]
     states: dict[str, int] = {}
     for r in recs:
         states[r["state"]] = states.get(r["state"], 0) + 1
@@ -445,6 +466,7 @@ def analyse(case: Case, raw: dict) -> dict:
             sps.append(w)
     sp_t = [s["t"] for s in sps]
     used: set[int] = set()
+    newer = 0            # paired setpoints stamped later than their cycle's trigger (input read during decide)
     lat_gpi, lat_trig, lat_in, lat_out, lat_dec, lat_fresh = [], [], [], [], [], []
     for r, c in zip(recs[:n], calls[:n]):
         i = bisect.bisect_left(sp_t, c[1])
@@ -460,6 +482,7 @@ def analyse(case: Case, raw: dict) -> dict:
         if j < 0:
             continue
         used.add(i)
+        newer += s["b"] > r["boot_ms"]
         tg = gpi_t[j]
         lat_gpi.append((s["t"] - tg) * 1000.0)
         if r["boot_ms"] in first_stamp:
@@ -478,7 +501,7 @@ def analyse(case: Case, raw: dict) -> dict:
     min_sep = min((t["min_separation_m"] for t in in_window), default=math.nan)
     st = raw["stats"]
     return {
-        "n": case.n_targets, "x": case.speedup, "zenoh": case.zenoh, "cycles": len(recs), "aligned": aligned,
+        "n": case.n_targets, "x": case.speedup, "zenoh": case.zenoh, "inproc": case.inproc, "cycles": len(recs), "aligned": aligned,
         "ap_s": raw["ap_s"], "wall_s": raw["wall_run_s"], "clock_rate": raw["clock_rate"],
         "ntg_min": min(ntg, default=0), "ntg_med": med(ntg), "ntg_max": max(ntg, default=0),
         "states": states,
@@ -490,12 +513,14 @@ def analyse(case: Case, raw: dict) -> dict:
         "late_ap": sum(1 for d in d_ap_ms if d > 1.5 * PERIOD_S * 1000.0),
         "cmp_med": med(compute_ms), "cmp_p99": pct(compute_ms, 99), "cmp_max": max(compute_ms, default=math.nan),
         "cmp_full_med": med(full), "cmp_full_p99": pct(full, 99),
+        "cmp_avoid_med": med(cmp_avoid), "n_avoid": len(cmp_avoid), "cmp_quiet_med": med(cmp_quiet),
+        "n_quiet": len(cmp_quiet),
         "wrap_med": med(wrap_ms), "wrap_p99": pct(wrap_ms, 99),
         "over_period": sum(1 for x in compute_ms if x > PERIOD_S * 1000.0),
         "over_wall": sum(1 for x in wrap_ms if x > nominal_wall_ms),
         "busy_skips": st.get("busy_skips", 0), "sched_skipped": raw["sched"].get("skipped", 0),
         "decide_errors": st.get("decide_errors", 0), "setpoints_sent": st.get("setpoints", 0),
-        "sp_wire": len(sps), "sp_paired": len(lat_gpi), "sp_streamed": len(sps) - len(lat_gpi),
+        "sp_wire": len(sps), "sp_paired": len(lat_gpi), "sp_streamed": len(sps) - len(lat_gpi), "sp_newer": newer,
         "lat_gpi_med": med(lat_gpi), "lat_gpi_p99": pct(lat_gpi, 99), "lat_gpi_max": max(lat_gpi, default=math.nan),
         "lat_trig_med": med(lat_trig), "lat_trig_p99": pct(lat_trig, 99),
         "lat_fresh_med": med(lat_fresh), "lat_fresh_p99": pct(lat_fresh, 99),
@@ -541,7 +566,7 @@ def machine() -> dict:
 
 def render(results: list[dict], mach: dict, args: argparse.Namespace) -> str:
     def case(r: dict) -> str:
-        return f"{r['n']} @ {r['x']:g}x" + (" +zenoh" if r["zenoh"] else "")
+        return f"{r['n']} @ {r['x']:g}x" + (" +zenoh" if r["zenoh"] else "") + (" inproc" if r["inproc"] else "")
 
     t1 = table(["case", "cycles", "ap s", "wall s", "targets min/med/max", "transit/avoid/other %",
                 "engage/resume", "min sep m", "plant RTF", "load 1m before/after"],
@@ -557,9 +582,11 @@ def render(results: list[dict], mach: dict, args: argparse.Namespace) -> str:
                 "wall nominal ms", "wall jitter med", "wall |jit| p99", "wall |jit| max"],
                [[case(r), r["jit_ap_med"], r["jit_ap_p99"], r["jit_ap_max"], r["late_ap"], r["nominal_wall_ms"],
                  r["jit_wall_med"], r["jit_wall_p99"], r["jit_wall_max"]] for r in results])
-    t3 = table(["case", "compute med ms", "p99", "max", "full-picture med/p99", "wrapper wall med/p99",
+    t3 = table(["case", "compute med ms", "p99", "max", "full-picture med/p99",
+                "med action avoid (n) / other (n)", "wrapper wall med/p99",
                 "> 200 ms", "> wall period", "busy_skips", "sched skipped", "decide errors"],
                [[case(r), r["cmp_med"], r["cmp_p99"], r["cmp_max"], f"{_f(r['cmp_full_med'])}/{_f(r['cmp_full_p99'])}",
+                 f"{_f(r['cmp_avoid_med'])} ({r['n_avoid']}) / {_f(r['cmp_quiet_med'])} ({r['n_quiet']})",
                  f"{_f(r['wrap_med'])}/{_f(r['wrap_p99'])}", r["over_period"], r["over_wall"], r["busy_skips"],
                  r["sched_skipped"], r["decide_errors"]] for r in results])
     t4 = table(["case", "setpoints wire (paired/streamed)", "GPI->SP med ms", "p99", "max",
@@ -573,7 +600,8 @@ def render(results: list[dict], mach: dict, args: argparse.Namespace) -> str:
     head = (f"Machine: {mach['nproc']} CPUs ({mach['cpu']}), Python {mach['python']}, Linux {mach['kernel']}, "
             f"load average at start {mach['load'][0]:.2f} / {mach['load'][1]:.2f} / {mach['load'][2]:.2f}.\n"
             f"Run: seed {args.seed}, {args.measure_s:g} s of autopilot time per case, decision.rate_hz = 5 "
-            f"(period 200 ms), setpoint_rate_hz = 4, Zenoh {'on' if args.zenoh else 'off'}.")
+            f"(period 200 ms), setpoint_rate_hz = 4, Zenoh {'on' if args.zenoh else 'off'}, plant "
+            f"{'in the service process (--inproc)' if args.inproc else 'in its own process'}.")
     return "\n\n".join([head, "Table 1 - runs", t1, "Table 2 - decision-cycle interval jitter (interval - nominal)", t2,
                         "Table 3 - decide() time and overruns", t3,
                         "Table 4 - wire latency GLOBAL_POSITION_INT (plant) -> SET_POSITION_TARGET_GLOBAL_INT "
@@ -587,8 +615,8 @@ DOC_HEAD = """# Service loop benchmark: cycle jitter, overruns, decide() time, w
 The plant (`python -m sim`, its own process), a timestamping TCP relay (its own process) and the real
 `ColavService` (default config, 5 Hz decision cycle; `decide_fn` is the real `decide()` wrapped with
 `perf_counter()` stamps) run over loopback with a seeded clutter scenario: the own ship on an AUTO leg
-at 5 m/s, 4 (20 targets) or 6 (50 targets) vessels on collision courses with CPAs in the first half of
-the run, the rest background traffic 600-4000 m away passing clear.  AIS by NMEA/UDP and AIS_VESSEL.
+at 5 m/s, 4 (20 targets) or 6 (50 targets) vessels on collision courses (0-20 m miss) with CPAs at
+25-36 s of the 60 s run, the rest background traffic 600-4000 m away passing clear.  AIS by NMEA/UDP and AIS_VESSEL.
 See the module docstring of `bench/bench_service_loop.py` for the full method; in short:
 
 * jitter = interval between consecutive decision cycles - nominal (200 ms of autopilot time;
@@ -614,9 +642,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--speedups", default="1,10")
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--zenoh", action="store_true", help="Zenoh publishing on (tcp/127.0.0.1 listen, no peers)")
+    p.add_argument("--inproc", action="store_true",
+                   help="run the plant in this process and event loop (as tests/e2e does) instead of a subprocess")
+    p.add_argument("--extra", action="store_true",
+                   help="also run the largest target count in-process at 10x/25x, split at 25x, and with Zenoh on")
     p.add_argument("--measure-s", type=float, default=None)
     p.add_argument("--write-scenarios", action="store_true",
-                   help="also write config/scenarios/clutter_<N>.toml (the generated scenarios)")
+                   help="only write config/scenarios/clutter_<N>.toml (the generated scenarios) and exit")
     p.add_argument("--json", metavar="FILE", help="dump the per-case figures as JSON")
     p.add_argument("--relay", help=argparse.SUPPRESS)
     p.add_argument("--relay-log", help=argparse.SUPPRESS)
@@ -641,20 +673,28 @@ def main(argv: list[str] | None = None) -> int:
             path.write_text(f"# Generated by `python -m bench.bench_service_loop --write-scenarios` (seed {args.seed},"
                             f" threats' CPAs for a 60 s run).\n" + to_toml(d))
             print(f"wrote {path}")
+        return 0
     mach = machine()
     print(f"machine: nproc={mach['nproc']} cpu={mach['cpu']} load={mach['load']}", flush=True)
+    cases = [Case(n, x, args.measure_s, args.seed, args.zenoh, args.inproc) for n in targets for x in speedups]
+    if args.extra:          # supplementary rows: the e2e layout, the e2e speed-up, Zenoh publishing on
+        n = max(targets)
+        cases += [Case(n, 10.0, args.measure_s, args.seed, False, True),
+                  Case(n, 25.0, args.measure_s, args.seed, False, False),
+                  Case(n, 25.0, args.measure_s, args.seed, False, True),
+                  Case(n, 1.0, args.measure_s, args.seed, True, False),
+                  Case(n, 10.0, args.measure_s, args.seed, True, False)]
     results = []
-    for n in targets:
-        for x in speedups:
-            case = Case(n, x, args.measure_s, args.seed, args.zenoh)
-            with tempfile.TemporaryDirectory(prefix=f"bench_loop_{n}_{x:g}_") as td:
-                t0 = time.monotonic()
-                raw = asyncio.run(run_case(case, Path(td)))
-                r = analyse(case, raw)
-            results.append(r)
-            print(f"  {n} targets @ {x:g}x: {r['cycles']} cycles, {r['sp_paired']} paired setpoints, "
-                  f"compute med {r['cmp_med']:.1f} ms, busy_skips {r['busy_skips']} "
-                  f"({time.monotonic() - t0:.0f} s wall)", flush=True)
+    for case in cases:
+        n, x = case.n_targets, case.speedup
+        with tempfile.TemporaryDirectory(prefix=f"bench_loop_{n}_{x:g}_") as td:
+            t0 = time.monotonic()
+            raw = asyncio.run(run_case(case, Path(td)))
+            r = analyse(case, raw)
+        results.append(r)
+        print(f"  {n} targets @ {x:g}x{' zenoh' if case.zenoh else ''}{' inproc' if case.inproc else ''}: "
+              f"{r['cycles']} cycles, {r['sp_paired']} paired setpoints, compute med {r['cmp_med']:.1f} ms, "
+              f"busy_skips {r['busy_skips']} ({time.monotonic() - t0:.0f} s wall)", flush=True)
     text = render(results, mach, args)
     print()
     print(text)
