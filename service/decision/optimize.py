@@ -20,30 +20,41 @@ Methods (Fan et al. 2021, Applied Sciences 11, 9741, sections 4.1-4.2):
 Choices where the paper is ambiguous (also in ``docs/optimizers.md``):
 
 * Eq 18 is used literally for ICS, ``x + alpha_c * L (.) (x - x_best)`` (entrywise product, no
-  extra normal factor): a Lévy draw near -1 moves a nest onto the best one, so the step both
-  explores (heavy tail) and contracts.  CS keeps Yang's extra ``N(0, 1)`` factor
-  (``levy_normal=True``); either method accepts ``levy_normal`` to switch.
+  extra normal factor): a Lévy draw near -1 moves a nest onto the best one, draws in (-1, 0)
+  sample the box between the nest and the best, the heavy tail explores.  The step is relative
+  to the distance to the best, so it keeps contracting down to machine precision.  CS keeps
+  Yang's extra ``N(0, 1)`` factor (``levy_normal=True``); both methods accept ``levy_normal``.
 * Eq 20: ``alpha_c = (alpha_max - alpha_min) / (1 + exp(3 gamma t/T - gamma)) + alpha_min`` with
   ``t`` = 1..T the current iteration.  ``gamma > 0`` makes alpha_c decrease (from near alpha_max
-  to near alpha_min, half-way at t = T/3); larger gamma = sharper drop.  Negative gamma (an
-  increasing step) is rejected.
+  to near alpha_min, half-way at t = T/3); larger gamma = sharper drop.  Non-positive gamma is
+  rejected.  Defaults ``alpha_max=2, alpha_min=0.3, gamma=3`` (tuned on the Table 2 protocol).
 * Eq 19 prints ``x_i + r (x_i - x_k)`` but names two random nests x_j, x_k; we use Yang's
   ``x_i + r (x_j - x_k)`` with j, k two independent random permutations of the population and
-  ``r ~ U[0, 1)`` drawn per component; a component moves only when it is "discovered"
-  (probability ``pa`` per component; Yang's code moves with probability 1 - pa, we follow the
-  paper's wording).
-* Greedy selection after every step, so the best point is never lost and ``history`` is
+  ``r ~ U[0, 1)`` per component.  Which nests are discovered (option ``discovery``):
+  ``"component"`` (default) each component with probability ``pa`` (Yang's code moves a
+  component with probability 1 - pa; we follow the paper's wording), ``"nest"`` whole nests
+  with probability ``pa``, ``"worst"`` the ceil(pa N) worst nests are abandoned and rebuilt by
+  Eq 19 without comparison (Yang & Deb 2009's text).  Otherwise step 3 is greedy, as in Yang's
+  code (the paper is silent; unconditional replacement of random nests destroys convergence).
+* Greedy selection after every other step, so the best point is never lost and ``history`` is
   non-increasing; a point seeded through ``x0`` survives unless something better is found.
-* Bounds: every trial position is clipped to the box (``numpy.clip``); PSO also clips positions
-  (velocities are clamped, not reflected).
-* Only points that differ from their parent are evaluated (the best nest's Lévy step is zero,
-  undiscovered nests do not move); ``nfev`` counts exactly the rows passed to ``fun``.
-* Non-finite objective values (NaN, inf) are treated as +inf (never selected).
+* Bounds: every trial position is clipped to the box; PSO clips positions and clamps
+  velocities (no reflection).
+* In steps 2-3 only points that differ from their parent are evaluated (the best nest's Lévy
+  step is zero, undiscovered nests do not move); ``nfev`` counts exactly the rows passed to
+  ``fun``.
+* NaN objective values are treated as +inf (never selected).
 
-Improvements beyond the paper (opt-in, off by default, labelled ``ext_*``):
+Improvements beyond the paper (ICS only, labelled ``ext_*``; ``ext_local=0, ext_restart=0`` gives
+the paper-only algorithm):
 
-* ``ext_best_step``: an extra Gaussian probe around the best nest each iteration with a
-  standard deviation equal to the population spread (``0`` = off, else the number of probes).
+* ``ext_local`` (default 1): that many Gaussian probes per iteration around the best nest, with a
+  scale (fraction of the box width) adapted by the 1/5th success rule (x2 when a probe beats the
+  best, x2^-1/4 otherwise); each probe replaces one of the worst nests if it is better than it.
+  It lets the population follow a best nest that found a narrow basin alone.
+* ``ext_restart`` (default 30): after that many iterations without a relative improvement of
+  the best by more than ``ext_restart_rtol``, every nest but the best is redrawn uniformly in
+  the bounds.  This gets a population that collapsed into a local basin out of it.
 """
 
 from __future__ import annotations
@@ -65,14 +76,14 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "pa": 0.25,          # discovery probability (paper 4.4, [34])
         "K": 0.55,           # DE scaling factor, Eq 21 (paper 6.1)
         "pcr": 0.2,          # crossover probability, Eq 22 (paper 6.1)
-        "alpha_max": 1.0,    # Eq 20
-        "alpha_min": 1e-2,   # Eq 20
-        "gamma": 3.0,        # Eq 20 decreasing rate
+        "alpha_max": 2.0,    # Eq 20 (ours)
+        "alpha_min": 0.3,    # Eq 20 (ours)
+        "gamma": 3.0,        # Eq 20 decreasing rate (ours)
         "beta": 1.5,         # Lévy index (Mantegna)
         "levy_normal": False,
         "discovery": "component",
-        "ext_local": 0,
-        "ext_restart": 0,
+        "ext_local": 1,      # NOT in the paper, see module docstring
+        "ext_restart": 30,   # NOT in the paper, see module docstring
         "ext_restart_rtol": 1e-10,
     },
     "cs": {
@@ -205,8 +216,8 @@ def _check_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
         num("pa", 0.0, 1.0)
         num("beta", 0.0, 2.0, lo_open=True, hi_open=True)
         o["levy_normal"] = bool(o["levy_normal"])
-        if o["discovery"] not in ("component", "nest"):
-            raise ValueError(f"option 'discovery' must be 'component' or 'nest', got {o['discovery']!r}")
+        if o["discovery"] not in ("component", "nest", "worst"):
+            raise ValueError(f"option 'discovery' must be 'component', 'nest' or 'worst', got {o['discovery']!r}")
     if method == "cs":
         num("alpha", 0.0, math.inf, lo_open=True)
     if method == "ics":
@@ -334,8 +345,9 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], bounds: Sequence[Sequence[
         returning True stops early.
     x0 : optional ``(m, d)`` points (m <= N) put into the initial population (clipped to bounds).
     **options : per method, see ``DEFAULTS``:
-        ICS ``pa, K, pcr, alpha_max, alpha_min, gamma, beta, levy_normal, ext_best_step``;
-        CS ``pa, alpha, beta, levy_normal``; PSO ``c1, c2, w_start, w_end, vmax_frac``.
+        ICS ``pa, K, pcr, alpha_max, alpha_min, gamma, beta, levy_normal, discovery, ext_local,
+        ext_restart, ext_restart_rtol``;
+        CS ``pa, alpha, beta, levy_normal, discovery``; PSO ``c1, c2, w_start, w_end, vmax_frac``.
 
     Returns
     -------
@@ -355,6 +367,8 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], bounds: Sequence[Sequence[
     if callback is not None and not callable(callback):
         raise ValueError("callback must be callable or None")
     opts = _check_options(method, options)
+    if method == "ics" and opts["ext_local"] >= population:
+        raise ValueError(f"option 'ext_local' ({opts['ext_local']}) must be < population ({population})")
     gen = _as_generator(rng)
     n, T = int(population), int(iterations)
 
@@ -389,6 +403,8 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
     f = ev(X)
     ics = method == "ics"
     pa, beta, levy_normal = o["pa"], o["beta"], o["levy_normal"]
+    worst_mode = o["discovery"] == "worst"
+    n_aband = min(n - 1, int(math.ceil(pa * n))) if worst_mode else 0
     sigma_u = _mantegna_sigma(beta)
     inv_beta = 1.0 / beta
     if ics:
@@ -400,8 +416,7 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
         stall_max, rtol, n_loc = 0, 0.0, 0
     width = hi - lo
     loc_scale = 0.1
-    loc_dec = 10.0 ** -np.arange(n_loc)
-    loc_fail = 10.0 ** -n_loc
+    loc_up, loc_down = 2.0, 2.0 ** -0.25   # 1/5th success rule
     stall, f_ref = 0, float(np.min(f))
     # floats drawn per iteration: levy u,v (+normal), discovery mask and r, perms, DE (keys n*n,
     # crossover mask, j_rand)
@@ -420,9 +435,10 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
         if levy_normal:
             L *= gen.standard_normal((B, n, d))
         L *= alphas[t0:t0 + B, None, None]
-        disc_u = gen.random((B, n, d) if o["discovery"] == "component" else (B, n, 1))
         walk_r = gen.random((B, n, d))
-        walk_r[np.broadcast_to(disc_u >= pa, walk_r.shape)] = 0.0     # undiscovered: no move
+        if not worst_mode:
+            disc_u = gen.random((B, n, d) if o["discovery"] == "component" else (B, n, 1))
+            walk_r[np.broadcast_to(disc_u >= pa, walk_r.shape)] = 0.0     # undiscovered: no move
         perm_j = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
         perm_k = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
         if ics:
@@ -438,10 +454,20 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
             Xn += X
             _greedy_changed(X, f, _clip(Xn, lo, hi), ev)
             # Step 3: discovery with probability pa, biased random walk Eq 19, greedy selection
-            Xn = X[perm_j[b]] - X[perm_k[b]]
-            Xn *= walk_r[b]
-            Xn += X
-            _greedy_changed(X, f, _clip(Xn, lo, hi), ev)
+            if worst_mode:
+                # the n_aband worst nests are abandoned and rebuilt by Eq 19, without comparison
+                w = np.argpartition(f, n - n_aband)[n - n_aband:]
+                Xw = X[perm_j[b, :n_aband]] - X[perm_k[b, :n_aband]]
+                Xw *= walk_r[b, :n_aband]
+                Xw += X[w]
+                _clip(Xw, lo, hi)
+                X[w] = Xw
+                f[w] = ev(Xw)
+            else:
+                Xn = X[perm_j[b]] - X[perm_k[b]]
+                Xn *= walk_r[b]
+                Xn += X
+                _greedy_changed(X, f, _clip(Xn, lo, hi), ev)
             if ics:
                 # Step 4: DE/rand/1 mutation Eq 21 + binomial crossover Eq 22, greedy selection
                 r = R[b]
@@ -449,20 +475,24 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
                 Xn = np.where(cross[b], Y, X)
                 _greedy_all(X, f, _clip(Xn, lo, hi), ev)
                 if n_loc:
-                    # ext_local (NOT in the paper): n_loc Gaussian probes around the best nest at
-                    # scales loc_scale * 10^-k, k = 0..n_loc-1 (times the box width); on success
-                    # the scale moves to twice the successful one, else it drops by 10^-n_loc.
+                    # ext_local (NOT in the paper): n_loc Gaussian probes around the best nest with
+                    # a self-adapted scale (x UP when a probe beats the best, x DN otherwise); each
+                    # probe replaces one of the n_loc worst nests if it is better (greedy).
                     ib = int(np.argmin(f))
-                    P = X[ib] + probes[b] * (loc_scale * loc_dec)[:, None] * width
+                    P = X[ib] + probes[b] * (loc_scale * width)
                     _clip(P, lo, hi)
                     fp = ev(P)
-                    k = int(np.argmin(fp))
-                    if fp[k] < f[ib]:
-                        X[ib] = P[k]
-                        f[ib] = fp[k]
-                        loc_scale = min(2.0 * loc_scale * loc_dec[k], 0.5)
+                    fbest = f[ib]
+                    worst = np.argpartition(f, n - n_loc)[n - n_loc:] if n_loc < n else ar.copy()
+                    worst = worst[np.argsort(-f[worst], kind="stable")]
+                    order = np.argsort(fp, kind="stable")
+                    take = fp[order] < f[worst]
+                    X[worst[take]] = P[order[take]]
+                    f[worst[take]] = fp[order[take]]
+                    if fp[order[0]] < fbest:
+                        loc_scale = min(loc_scale * loc_up, 0.5)
                     else:
-                        loc_scale = max(loc_scale * loc_fail, 1e-300)
+                        loc_scale = max(loc_scale * loc_down, 1e-300)
             # Step 5: best nest, termination check
             ib = int(np.argmin(f))
             fb = f[ib]

@@ -165,7 +165,11 @@ def test_fun_called_vectorised_once_per_step():
     f = CountingFun(tf.sphere)
     minimize(f, SPHERE_BOUNDS, method="ics", population=30, iterations=10, rng=0)
     # initial population + at most 3 population evaluations per iteration (steps 2, 3, 4)
-    assert f.calls <= 1 + 3 * 10
+    # + one call for the ext_local probes (+ a restart now and then)
+    assert f.calls <= 1 + 4 * 10 + 1
+    g = CountingFun(tf.sphere)
+    minimize(g, SPHERE_BOUNDS, method="ics", population=30, iterations=10, rng=0, ext_local=0, ext_restart=0)
+    assert g.calls <= 1 + 3 * 10
     assert max(p.shape[0] for p in f.points) == 30
 
 
@@ -260,7 +264,12 @@ def test_bad_bounds(bounds, match):
     ("ics", {"beta": 2.0}, "beta"),
     ("ics", {"beta": "x"}, "beta"),
     ("ics", {"alpha": 0.01}, "unknown option"),
-    ("ics", {"ext_best_step": -1}, "ext_best_step"),
+    ("ics", {"ext_restart": -1}, "ext_restart"),
+    ("ics", {"ext_local": 1.5}, "ext_local"),
+    ("ics", {"ext_local": 30}, "ext_local"),
+    ("ics", {"ext_restart_rtol": 2.0}, "ext_restart_rtol"),
+    ("ics", {"discovery": "all"}, "discovery"),
+    ("cs", {"discovery": "some"}, "discovery"),
     ("cs", {"alpha": 0.0}, "alpha"),
     ("cs", {"pcr": 0.2}, "unknown option"),
     ("cs", {"pa": float("nan")}, "pa"),
@@ -343,3 +352,42 @@ def test_ics_step_size_eq20_decreases():
     # half-way between min and max at t = T/3
     mid = ics_step_size(T / 3, T, 1.0, 0.01, 3.0)
     assert mid == pytest.approx(0.01 + 0.99 / 2)
+
+
+@pytest.mark.parametrize("opts", [
+    {"ext_local": 0, "ext_restart": 0},          # the paper-only ICS
+    {"discovery": "nest"},
+    {"discovery": "worst"},
+    {"levy_normal": True},
+    {"ext_local": 3, "ext_restart": 5},
+])
+def test_ics_variants_converge_count_and_stay_monotone(opts):
+    f = CountingFun(tf.sphere)
+    r = minimize(f, SPHERE_BOUNDS, iterations=120, rng=2, **opts)
+    assert r.fun < 1e-10
+    assert r.nfev == f.rows
+    assert np.all(np.diff(r.history) <= 0.0)
+    pts = np.concatenate(f.points)
+    assert np.all(np.abs(pts) <= 5.12)
+
+
+def test_ext_restart_redraws_population_but_keeps_best():
+    # a flat function stalls at once: every ext_restart iterations the N-1 other nests are redrawn
+    calls = []
+
+    def flat(x):
+        calls.append(x.shape[0])
+        return np.ones(x.shape[0])
+
+    r = minimize(flat, SPHERE_BOUNDS, population=10, iterations=25, rng=0, ext_local=0, ext_restart=5)
+    assert calls.count(9) >= 4          # restarts evaluate the 9 redrawn nests
+    assert r.fun == 1.0 and np.all(r.history == 1.0)
+    r0 = minimize(flat, SPHERE_BOUNDS, population=10, iterations=25, rng=0, ext_local=0, ext_restart=0)
+    assert r.nfev > r0.nfev
+
+
+def test_ics_paper_only_differs_from_default():
+    F = tf.get("schaffer")
+    a = minimize(F.fun, F.bounds(), iterations=60, rng=4)
+    b = minimize(F.fun, F.bounds(), iterations=60, rng=4, ext_local=0, ext_restart=0)
+    assert a.nfev != b.nfev
