@@ -99,7 +99,7 @@ async def run_closed_loop(scenario_path: str | Path, tmp_path: Path, *, speedup:
     nmea_port = free_udp_port() if nmea else None
     wall_timeout_s = wall_timeout_s or (scenario.scenario.duration_s / speedup) * 3 + 20
     modes: list[tuple[float, int]] = []
-    async with start_plant(scenario, speedup=speedup, mavlink=("tcpin:127.0.0.1:0",),
+    async with start_plant(scenario, speedup=speedup, mavlink=("tcpin:127.0.0.1:0",), wait_for_client_s=30.0,
                            ais_udp=(f"127.0.0.1:{nmea_port}" if nmea_port else None),
                            log_path=tmp_path / "truth.jsonl") as plant:
         relay = await TcpTap(plant.ports[0]).start() if tap else None

@@ -109,7 +109,9 @@ async def test_operator_override_is_respected(tmp_path):
 
     run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, during=during)
     # every mode change after the service took GUIDED: the operator's HOLD, and nothing else
-    after = [m for t, m in run.modes if t > seen["guided_at"]]
+    modes = [m for _, m in run.modes]
+    assert ROVER_GUIDED in modes, run.modes
+    after = modes[modes.index(ROVER_GUIDED) + 1:]
     assert after == [ROVER_HOLD], run.modes
     assert seen["state"] not in ("avoid", "engaging", "transit")
     assert run.summary["final_mode"] == "HOLD"
@@ -133,13 +135,13 @@ async def test_plant_restarted_mid_run_service_recovers(tmp_path):
     svc = ColavService(cfg)
     task = None
     try:
-        async with start_plant(sc, speedup=25.0, mavlink=(url,)) as plant1:
+        async with start_plant(sc, speedup=25.0, mavlink=(url,), wait_for_client_s=30.0) as plant1:
             task = asyncio.create_task(svc.run())
-            assert await wait_until(lambda: svc.link.alive and svc.stats.decisions > 20, 40), \
-                f"first plant: link {svc.link.alive}, {svc.stats.decisions} decisions"
+            assert await wait_until(lambda: svc.link.alive and svc.stats.decisions > 20 and plant1.t_s > 20.0,
+                                    40), f"first plant: link {svc.link.alive}, {svc.stats.decisions} decisions"
         assert await wait_until(lambda: not svc.link.alive, 20), "the service did not notice the plant went"
         decisions_before = svc.stats.decisions
-        async with start_plant(sc, speedup=25.0, mavlink=(url,)) as plant2:
+        async with start_plant(sc, speedup=25.0, mavlink=(url,), wait_for_client_s=30.0) as plant2:
             assert await wait_until(lambda: svc.link.alive and svc.stats.decisions > decisions_before + 20, 60), \
                 f"second plant: link {svc.link.alive}, {svc.stats.decisions - decisions_before} new decisions"
             assert svc.stats.reboots >= 1, "time_boot_ms restarted but no reboot was noticed"
