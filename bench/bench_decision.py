@@ -150,6 +150,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="100 encounters per size, 100 timed decisions")
     ap.add_argument("--write-docs", action="store_true", help="write docs/bench_decision.md")
     ap.add_argument("--seed", type=int, default=2021)
+    ap.add_argument("--latency-only", action="store_true", help="skip the quality tables")
     args = ap.parse_args(argv)
     s = DecisionSettings()
     nq, nl = (100, 100) if args.quick else (1000, 500)
@@ -158,7 +159,7 @@ def main(argv=None) -> int:
     print(f"# decision benchmarks ({'quick' if args.quick else 'full'}); {env}")
     t0 = time.perf_counter()
     qrows = []
-    for n in (1, 5, 20, 100):
+    for n in (() if args.latency_only else (1, 5, 20, 100)):
         qrows.append(quality(n, nq, args.seed + n, s))
         print(f"  quality n={n}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     qt = fmt_quality(qrows)
@@ -172,7 +173,7 @@ def main(argv=None) -> int:
     print("## decide() latency (perf_counter, after warm-up)\n")
     print(lt)
     print(f"load average at end {load_end:.2f}; total {time.perf_counter() - t0:.0f} s")
-    if args.write_docs:
+    if args.write_docs and not args.latency_only:
         out = Path(__file__).resolve().parent.parent / "docs" / "bench_decision.md"
         out.write_text(
             "# Decision-core benchmark results\n\n"

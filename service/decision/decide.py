@@ -367,8 +367,6 @@ def _solve(p: Problem):
     s, fit, B = p.settings, p.fitness, p.bounds
     G = coarse_grid(B, s.sweep_course_step_rad, s.sweep_speed_step_mps)
     fG = fit.screen(G)
-    if not np.any(fG < fit.P0):
-        fG = fit(G)          # nothing feasible: rank the sweep by the full violation instead
     order = np.argsort(fG, kind="stable")
     i_best = int(order[0])
     sweep_x, sweep_f = G[i_best].copy(), float(fG[i_best])
@@ -394,11 +392,10 @@ def _solve(p: Problem):
     span = max(float(s.max_speed_mps - s.min_speed_mps), float(math.ceil(max(abs(B[0, 0]), abs(B[0, 1])))))
     cmax = best_f if best_f < fit.P0 else math.inf
     # nothing feasible yet: the scan must visit the whole lattice; use the 1 deg x 0.1 m/s one (4x
-    # fewer points; a feasible region thinner than that is not a manoeuvre to rely on), and check
-    # first the targets the sweep found most often violated (speeds up the early exit, same result)
+    # fewer points; a feasible region thinner than that is not a manoeuvre to rely on)
     sc, sv = _LATTICE if cmax < math.inf else _LATTICE_INFEASIBLE
     P, pc, K, dc_axis = _sorted_lattice(sc, sv, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))
-    order = fit.early_exit_order(G) if cmax == math.inf else None
+    order = None
     i_scan, n_scan = fit.scan(P, pc, cmax, K, dc_axis, order)
     if i_scan >= 0:
         f_scan = float(fit(P[i_scan:i_scan + 1])[0])
@@ -424,10 +421,10 @@ def _solve(p: Problem):
         if fE[k] < best_f:
             best_f, best_x = float(fE[k]), E[k].copy()
     nref = n_scan + E.shape[0]
-    # local refinement around the best (nested grids)
-    for hc, hv, sc, sv in _REFINE:
+    # local refinement around the best (nested grids); none if infeasible (see _emergency)
+    for hc, hv, sc, sv in (_REFINE if best_f < fit.P0 else ()):
         Z = _local(best_x, B, hc, hv, sc, sv)
-        fz = fit.screen(Z) if best_f < fit.P0 else fit(Z)
+        fz = fit.screen(Z)
         nref += Z.shape[0]
         k = int(np.argmin(fz))
         if fz[k] < best_f:
