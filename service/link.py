@@ -283,7 +283,11 @@ class AutopilotLink:
     # -- periodic tasks -------------------------------------------------------------------------------
     async def _heartbeat_loop(self) -> None:
         while not self._closed:
-            self.send_heartbeat()
+            try:
+                self.send_heartbeat()
+            except Exception:   # never let the 1 Hz heartbeat die
+                self.stats.handler_errors += 1
+                log.exception("event=heartbeat_failed")
             await asyncio.sleep(self.cfg.heartbeat_period_s)
 
     async def _watchdog_loop(self) -> None:
@@ -301,7 +305,11 @@ class AutopilotLink:
                 self._emit("lost")
             silent = now - (last if last is not None else since_reopen)
             if not self.alive and silent > self.cfg.reopen_after_s and now - since_reopen > self.cfg.reopen_after_s:
-                await self._reopen()
+                try:
+                    await self._reopen()
+                except Exception:
+                    self.stats.handler_errors += 1
+                    log.exception("event=link_reopen_error")
                 since_reopen = self.wall()
 
     async def _reopen(self) -> None:

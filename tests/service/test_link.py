@@ -232,3 +232,26 @@ async def test_pinned_target_system():
     finally:
         await link.close()
         await ap.close()
+
+
+async def test_reopens_port_when_nobody_answers():
+    from protocols.zenoh_cfg import free_tcp_port
+
+    port = free_tcp_port()
+    link = AutopilotLink(cfg(f"udpout:127.0.0.1:{port}", reopen_after_s=0.3, heartbeat_timeout_s=0.2))
+    await link.start()
+    try:
+        assert await until(lambda: link.stats.reopens >= 2, 3.0)
+        assert link.endpoint is not None and not link.alive
+        # and it still works after the reopens: an autopilot appearing on that port is found
+        ap = FakeAutopilot(sysid=4)
+        from protocols.mavlink.endpoints import open_endpoint
+        ap._ep = await open_endpoint(f"udpin:127.0.0.1:{port}", ap._on_data)
+        loop = asyncio.get_running_loop()
+        ap._tasks = [loop.create_task(ap._hb_loop()), loop.create_task(ap._sim_loop())]
+        try:
+            assert await until(lambda: link.alive and link.target_system == 4, 3.0)
+        finally:
+            await ap.close()
+    finally:
+        await link.close()
