@@ -23,7 +23,8 @@ Layout (three processes, loopback only, as on a boat where ArduPilot and the com
   ``protocols.mavlink.codec.MavCodec`` and writes one JSON line per stamped message (plant->service:
   GLOBAL_POSITION_INT, ATTITUDE, SYSTEM_TIME with ``time_boot_ms``) and per setpoint
   (service->plant: SET_POSITION_TARGET_GLOBAL_INT with its ``time_boot_ms``, vx, vy).
-* The **service** is the real ``service.app.ColavService`` (default config, 5 Hz cycle) with
+* The **service** is the real ``service.app.ColavService`` (default config, 5 Hz cycle; decide() inline in
+  the event loop, or on its worker thread with ``decision.run_in_thread``: ``--decide both`` runs each) with
   ``decide_fn`` = the real ``service.decision.decide`` wrapped to stamp ``perf_counter()`` on entry
   and exit (the only hook used; nothing in ``service/`` is changed).  Records go to a temp dir.
 
@@ -281,6 +282,7 @@ class Case:
     seed: int
     zenoh: bool
     inproc: bool = False
+    thread: bool = False             # decision.run_in_thread (the service's default is inline: False)
     result: dict = field(default_factory=dict)
 
 
@@ -343,7 +345,8 @@ async def run_case(case: Case, workdir: Path) -> dict:
         "zenoh": {"enabled": case.zenoh, "listen": [f"tcp/127.0.0.1:{free_port()}"] if case.zenoh else [],
                   "connect": [], "multicast_scouting": False, "gossip_scouting": False},
         "decision": {"safety_radius_m": scen.scenario.safety_radius_m * 1.2,
-                     "max_speed_mps": max(scen.own_ship.cruise_speed_mps, 1.0)},
+                     "max_speed_mps": max(scen.own_ship.cruise_speed_mps, 1.0),
+                     **({"run_in_thread": True} if case.thread else {})},
         "records": {"dir": str(workdir), "log_level": "WARNING"},
     }
     cfg = load_config(None, **ov)
@@ -357,6 +360,24 @@ async def run_case(case: Case, workdir: Path) -> dict:
     stack = contextlib.AsyncExitStack()
     plant_err = open(workdir / "plant.stderr", "wb")
     svc = ColavService(cfg, decide_fn=timed_decide)
+    handled: list[tuple[float, int]] = []      # (perf_counter, time_boot_ms) of each GPI the service handles
+    on_message = svc.link._on_message           # instance-level hook, nothing in service/ changed
+
+    def stamped_on_message(msg, now):
+        if msg.get_type() == "GLOBAL_POSITION_INT":
+            handled.append((time.perf_counter(), int(msg.time_boot_ms)))
+        return on_message(msg, now)
+
+    svc.link._on_message = stamped_on_message
+    probe: list[tuple[float, float]] = []       # event-loop responsiveness: asyncio.sleep(2 ms) spans
+
+    async def loop_probe() -> None:
+        for _ in range(int(wall_budget_s / 0.002) + 1000):
+            t0 = time.perf_counter()
+            await asyncio.sleep(0.002)
+            probe.append((t0, time.perf_counter()))
+
+    probe_task = asyncio.create_task(loop_probe())
     task = asyncio.create_task(svc.run())
     try:
         if not await _wait_line(relay.stdout, b"READY", 20):
@@ -386,6 +407,7 @@ async def run_case(case: Case, workdir: Path) -> dict:
         wall_run_s = time.monotonic() - w0
         ap_s = svc.clock.now_s or 0.0
     finally:
+        probe_task.cancel()
         svc.request_stop()
         with contextlib.suppress(asyncio.TimeoutError, Exception):
             await asyncio.wait_for(asyncio.shield(task), 20)
@@ -405,7 +427,7 @@ async def run_case(case: Case, workdir: Path) -> dict:
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     if inproc is not None:
         summary = inproc.summary or {}
-    return {"records": records, "calls": calls[n_warm:], "wire": wire, "summary": summary,
+    return {"records": records, "calls": calls[n_warm:], "wire": wire, "handled": handled, "probe": probe, "summary": summary,
             "stats": dict(vars(svc.stats)), "sched": dict(vars(svc.scheduler.stats)),
             "clock_rate": svc.clock.rate, "wall_run_s": wall_run_s, "ap_s": ap_s,
             "load_before": load_before, "load_after": load_after,
@@ -492,6 +514,27 @@ def analyse(case: Case, raw: dict) -> dict:
         lat_in.append((c[0] - tg) * 1000.0)
         lat_dec.append((c[1] - c[0]) * 1000.0)
         lat_out.append((s["t"] - c[1]) * 1000.0)
+    # input lag: GPI read by the relay -> GPI handled by the service (split: decide() running or not)
+    gpi_wire = dict(zip(gpi_b, gpi_t))
+    busy = sorted((c[0], c[1]) for c in calls)
+    starts = [b[0] for b in busy]
+    lag_idle, lag_busy = [], []
+    for th, b in raw.get("handled", []):
+        tw = gpi_wire.get(b)
+        if tw is None:
+            continue
+        k = bisect.bisect_right(starts, tw) - 1
+        during = k >= 0 and busy[k][0] <= tw < busy[k][1]
+        (lag_busy if during else lag_idle).append((th - tw) * 1000.0)
+    # event-loop responsiveness: overshoot of asyncio.sleep(2 ms), by whether decide() was running at its end
+    ov_idle, ov_busy = [], []
+    t_first, t_last = (calls[0][0], calls[-1][1]) if calls else (0.0, 0.0)
+    for a, b in raw.get("probe", []):
+        if not (t_first <= a <= t_last):
+            continue
+        k = bisect.bisect_right(starts, b) - 1
+        during = k >= 0 and busy[k][0] <= b < busy[k][1] + 1e-4
+        (ov_busy if during else ov_idle).append((b - a - 0.002) * 1000.0)
     summ = raw["summary"]
     runner = summ.get("runner", {}) if isinstance(summ, dict) else {}
     # ground truth, restricted to the measured window (the plant runs on briefly after the service stops)
@@ -501,7 +544,7 @@ def analyse(case: Case, raw: dict) -> dict:
     min_sep = min((t["min_separation_m"] for t in in_window), default=math.nan)
     st = raw["stats"]
     return {
-        "n": case.n_targets, "x": case.speedup, "zenoh": case.zenoh, "inproc": case.inproc, "cycles": len(recs), "aligned": aligned,
+        "n": case.n_targets, "x": case.speedup, "zenoh": case.zenoh, "inproc": case.inproc, "thread": case.thread, "cycles": len(recs), "aligned": aligned,
         "ap_s": raw["ap_s"], "wall_s": raw["wall_run_s"], "clock_rate": raw["clock_rate"],
         "ntg_min": min(ntg, default=0), "ntg_med": med(ntg), "ntg_max": max(ntg, default=0),
         "states": states,
@@ -527,6 +570,11 @@ def analyse(case: Case, raw: dict) -> dict:
         "lat_in_med": med(lat_in), "lat_in_p99": pct(lat_in, 99),
         "lat_dec_med": med(lat_dec), "lat_dec_p99": pct(lat_dec, 99),
         "lat_out_med": med(lat_out), "lat_out_p99": pct(lat_out, 99),
+        "lag_idle_med": med(lag_idle), "lag_idle_p99": pct(lag_idle, 99), "n_lag_idle": len(lag_idle),
+        "lag_busy_med": med(lag_busy), "lag_busy_p99": pct(lag_busy, 99), "lag_busy_max": max(lag_busy, default=math.nan),
+        "n_lag_busy": len(lag_busy),
+        "ov_idle_med": med(ov_idle), "ov_idle_p99": pct(ov_idle, 99), "ov_idle_max": max(ov_idle, default=math.nan),
+        "ov_busy_n": len(ov_busy), "ov_idle_n": len(ov_idle),
         "plant_rtf": (runner.get("sim_s", 0) / runner["wall_s"]) if runner.get("wall_s") else math.nan,
         "plant_overruns": runner.get("overruns"), "min_sep_m": min_sep,
         "engagements": raw["guidance"]["engagements"], "resumes": raw["guidance"]["resumes"],
@@ -560,13 +608,22 @@ def machine() -> dict:
             if line.startswith("model name"):
                 cpu = line.split(":", 1)[1].strip()
                 break
+    git = "?"
+    with contextlib.suppress(Exception):
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "service", "sim", "protocols"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.split("\n")
+        dirty = [ln[3:] for ln in dirty if ln.strip()]
+        git = head + (f" + uncommitted changes in {', '.join(dirty)}" if dirty else " (service/sim/protocols clean)")
     return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
-            "kernel": platform.release(), "load": os.getloadavg()}
+            "kernel": platform.release(), "load": os.getloadavg(), "git": git}
 
 
 def render(results: list[dict], mach: dict, args: argparse.Namespace) -> str:
     def case(r: dict) -> str:
-        return f"{r['n']} @ {r['x']:g}x" + (" +zenoh" if r["zenoh"] else "") + (" inproc" if r["inproc"] else "")
+        return (f"{r['n']} @ {r['x']:g}x " + ("thread" if r["thread"] else "inline") + (" +zenoh" if r["zenoh"] else "")
+                + (" inproc" if r["inproc"] else ""))
 
     t1 = table(["case", "cycles", "ap s", "wall s", "targets min/med/max", "transit/avoid/other %",
                 "engage/resume", "min sep m", "plant RTF", "load 1m before/after"],
@@ -597,15 +654,25 @@ def render(results: list[dict], mach: dict, args: argparse.Namespace) -> str:
                  f"{_f(r['lat_in_med'])}/{_f(r['lat_in_p99'])}", f"{_f(r['lat_dec_med'])}/{_f(r['lat_dec_p99'])}",
                  f"{_f(r['lat_out_med'], 2)}/{_f(r['lat_out_p99'], 2)}",
                  f"{_f(r['lat_fresh_med'])}/{_f(r['lat_fresh_p99'])}"] for r in results])
+    t5 = table(["case", "GPI relay->handled, decide idle: med ms", "p99", "n", "during decide(): med ms", "p99",
+                "max", "n", "sleep(2ms) overshoot med/p99/max ms", "probe wake-ups during decide / outside"],
+               [[case(r), r["lag_idle_med"], r["lag_idle_p99"], r["n_lag_idle"], r["lag_busy_med"], r["lag_busy_p99"],
+                 r["lag_busy_max"], r["n_lag_busy"],
+                 f"{_f(r['ov_idle_med'], 2)}/{_f(r['ov_idle_p99'])}/{_f(r['ov_idle_max'])}",
+                 f"{r['ov_busy_n']} / {r['ov_idle_n']}"] for r in results])
     head = (f"Machine: {mach['nproc']} CPUs ({mach['cpu']}), Python {mach['python']}, Linux {mach['kernel']}, "
-            f"load average at start {mach['load'][0]:.2f} / {mach['load'][1]:.2f} / {mach['load'][2]:.2f}.\n"
+            f"load average at start {mach['load'][0]:.2f} / {mach['load'][1]:.2f} / {mach['load'][2]:.2f} "
+            f"(other jobs share the machine).\nCode: git {mach['git']}.\n"
             f"Run: seed {args.seed}, {args.measure_s:g} s of autopilot time per case, decision.rate_hz = 5 "
             f"(period 200 ms), setpoint_rate_hz = 4, Zenoh {'on' if args.zenoh else 'off'}, plant "
             f"{'in the service process (--inproc)' if args.inproc else 'in its own process'}.")
     return "\n\n".join([head, "Table 1 - runs", t1, "Table 2 - decision-cycle interval jitter (interval - nominal)", t2,
                         "Table 3 - decide() time and overruns", t3,
                         "Table 4 - wire latency GLOBAL_POSITION_INT (plant) -> SET_POSITION_TARGET_GLOBAL_INT "
-                        "(at the plant), decision-caused setpoints in AVOID", t4])
+                        "(at the plant), decision-caused setpoints in AVOID", t4,
+                        "Table 5 - input lag: GLOBAL_POSITION_INT read by the relay -> handled by the service "
+                        "(AutopilotLink's on_message) while decide() runs (inline: on the event loop; thread: on its worker) "
+                        "or not; event-loop probe = a task doing asyncio.sleep(2 ms) in the service's loop", t5])
 
 
 DOC_HEAD = """# Service loop benchmark: cycle jitter, overruns, decide() time, wire latency
@@ -624,14 +691,24 @@ See the module docstring of `bench/bench_service_loop.py` for the full method; i
   entry stamps.  Medians are signed, p99/max are of |jitter|.
 * overruns: `compute_ms` > 200 ms, wrapper wall time > the wall period, `stats.busy_skips`,
   `scheduler.stats.skipped` (whole periods without a cycle).
+* `inline` = `decision.run_in_thread = false` (the service's default since 786ab9d: decide() runs in the
+  event loop), `thread` = `true` (decide() on a worker thread); `inproc` = the plant in the service's
+  process and event loop (the tests/e2e layout) instead of its own process; `+zenoh` = publishing on.
 * latency (AVOID only): a wire setpoint is decision-caused if it is the first the relay sees after a
   decide() returned, carries that decision's vx/vy (2 mm/s) and arrives within 0.5 s; its cause is the
   latest GLOBAL_POSITION_INT with `time_boot_ms` <= the cycle's trigger stamp (the record's `boot_ms`).
   All other setpoints are the guidance's 4 Hz re-sends on ticks ("streamed"): counted, not timed.
   "freshest stamp" = from the stamped message whose `time_boot_ms` the setpoint itself carries (the
   last one the service had read when it sent).
+* input lag (Table 5): each GLOBAL_POSITION_INT from the relay's stamp to the service's link handler
+  (an instance-level hook on `AutopilotLink._on_message`), split by whether a decide() was running
+  when it reached the relay; plus a probe task in the service's loop (asyncio.sleep(2 ms) overshoot,
+  and how often it woke up while a decide() was running: 0 = the loop was blocked).
 
 """
+
+
+NOTES_MARK = "## Notes"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -646,6 +723,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="run the plant in this process and event loop (as tests/e2e does) instead of a subprocess")
     p.add_argument("--extra", action="store_true",
                    help="also run the largest target count in-process at 10x/25x, split at 25x, and with Zenoh on")
+    p.add_argument("--decide", choices=("inline", "thread", "both"), default="both",
+                   help="decision.run_in_thread false (the service default: decide() inline in the event loop), "
+                        "true (worker thread), or both (default)")
     p.add_argument("--measure-s", type=float, default=None)
     p.add_argument("--write-scenarios", action="store_true",
                    help="only write config/scenarios/clutter_<N>.toml (the generated scenarios) and exit")
@@ -676,14 +756,16 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     mach = machine()
     print(f"machine: nproc={mach['nproc']} cpu={mach['cpu']} load={mach['load']}", flush=True)
-    cases = [Case(n, x, args.measure_s, args.seed, args.zenoh, args.inproc) for n in targets for x in speedups]
+    modes = {"inline": [False], "thread": [True], "both": [False, True]}[args.decide]
+    cases = [Case(n, x, args.measure_s, args.seed, args.zenoh, args.inproc, th)
+             for n in targets for x in speedups for th in modes]
     if args.extra:          # supplementary rows: the e2e layout, the e2e speed-up, Zenoh publishing on
         n = max(targets)
-        cases += [Case(n, 10.0, args.measure_s, args.seed, False, True),
-                  Case(n, 25.0, args.measure_s, args.seed, False, False),
-                  Case(n, 25.0, args.measure_s, args.seed, False, True),
-                  Case(n, 1.0, args.measure_s, args.seed, True, False),
-                  Case(n, 10.0, args.measure_s, args.seed, True, False)]
+        cases += [Case(n, 10.0, args.measure_s, args.seed, False, True, False),
+                  Case(n, 25.0, args.measure_s, args.seed, False, False, False),
+                  Case(n, 25.0, args.measure_s, args.seed, False, False, True),
+                  Case(n, 25.0, args.measure_s, args.seed, False, True, False),
+                  Case(n, 10.0, args.measure_s, args.seed, True, False, False)]
     results = []
     for case in cases:
         n, x = case.n_targets, case.speedup
@@ -692,7 +774,8 @@ def main(argv: list[str] | None = None) -> int:
             raw = asyncio.run(run_case(case, Path(td)))
             r = analyse(case, raw)
         results.append(r)
-        print(f"  {n} targets @ {x:g}x{' zenoh' if case.zenoh else ''}{' inproc' if case.inproc else ''}: "
+        print(f"  {n} targets @ {x:g}x {'thread' if case.thread else 'inline'}{' zenoh' if case.zenoh else ''}"
+              f"{' inproc' if case.inproc else ''}: "
               f"{r['cycles']} cycles, {r['sp_paired']} paired setpoints, compute med {r['cmp_med']:.1f} ms, "
               f"busy_skips {r['busy_skips']} ({time.monotonic() - t0:.0f} s wall)", flush=True)
     text = render(results, mach, args)
@@ -701,7 +784,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=str))
     if args.write_docs:
-        DOCS.write_text(DOC_HEAD + text + "\n")
+        notes = ""
+        if DOCS.exists():          # hand-written notes after NOTES_MARK survive a re-run
+            old = DOCS.read_text()
+            if NOTES_MARK in old:
+                notes = old[old.index(NOTES_MARK):]
+        DOCS.write_text(DOC_HEAD + text + "\n\n" + (notes or NOTES_MARK + "\n"))
         print(f"\nwrote {DOCS}")
     return 0
 
