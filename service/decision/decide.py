@@ -71,7 +71,8 @@ COLOCATED_M = 1e-3
 _DEG = math.pi / 180.0
 # nested refinement stages: (half-width course, half-width speed, step course, step speed)
 _LATTICE = (0.5 * _DEG, 0.05)   # the cost-ordered scan's lattice (course step, speed step)
-_LATTICE_INFEASIBLE = (1.0 * _DEG, 0.1)   # ... when neither the sweep nor the optimizer found a feasible point
+_LATTICE_COARSE = (1.0 * _DEG, 0.1)   # ... first pass when the incumbent is expensive or infeasible
+_HIER_COST = 1.0                      # incumbent cost above which the scan is two-level
 _REFINE = ((0.5 * _DEG, 0.05, 0.1 * _DEG, 0.01),
            (0.1 * _DEG, 0.01, 0.02 * _DEG, 0.002),
            (0.02 * _DEG, 0.002, 0.004 * _DEG, 0.0004))
@@ -391,25 +392,31 @@ def _solve(p: Problem):
     # rounded up to whole m/s) so it is built once per settings, not per call
     span = max(float(s.max_speed_mps - s.min_speed_mps), float(math.ceil(max(abs(B[0, 0]), abs(B[0, 1])))))
     cmax = best_f if best_f < fit.P0 else math.inf
-    # nothing feasible yet: the scan must visit the whole lattice; use the 1 deg x 0.1 m/s one (4x
-    # fewer points; a feasible region thinner than that is not a manoeuvre to rely on)
-    sc, sv = _LATTICE if cmax < math.inf else _LATTICE_INFEASIBLE
-    P, pc, K, dc_axis = _sorted_lattice(sc, sv, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))
-    order = None
-    i_scan, n_scan = fit.scan(P, pc, cmax, K, dc_axis, order)
-    if i_scan >= 0:
-        f_scan = float(fit(P[i_scan:i_scan + 1])[0])
-        if f_scan < best_f:
-            best_f, best_x = f_scan, P[i_scan].copy()
-        if cmax == math.inf:   # found on the coarse lattice: now the fine one, below that cost
-            P, pc, K, dc_axis = _sorted_lattice(*_LATTICE, float(s.max_course_change_rad), span,
-                                                float(s.k1), float(s.k2))
-            i_scan, n2 = fit.scan(P, pc, best_f, K, dc_axis, order)
+    lat = float(s.max_course_change_rad), span, float(s.k1), float(s.k2)
+
+    def scan(lattice, c_lo, c_hi):
+        """First feasible lattice point with c_lo <= cost < c_hi; updates the incumbent."""
+        nonlocal best_f, best_x
+        P, pc, K, dc_axis = _sorted_lattice(*lattice, *lat)
+        i0 = int(np.searchsorted(pc, c_lo, side="left")) if c_lo > 0.0 else 0
+        i, n = fit.scan(P[i0:], pc[i0:], c_hi, K[i0:], dc_axis)
+        if i >= 0:
+            f = float(fit(P[i0 + i:i0 + i + 1])[0])
+            if f < best_f:
+                best_f, best_x = f, P[i0 + i].copy()
+        return i >= 0, n
+
+    if cmax <= _HIER_COST:
+        # exact on the 0.5 deg x 0.05 m/s lattice: nothing cheaper than the result is feasible on it
+        _, n_scan = scan(_LATTICE, 0.0, cmax)
+    else:
+        # expensive incumbent or none: the fine scan would visit ~cost^2 points; scan the 1 deg x 0.1 m/s
+        # lattice first (4x fewer), then the fine lattice in a window of 2 coarse cells below the best
+        found, n_scan = scan(_LATTICE_COARSE, 0.0, cmax)
+        if found or cmax < math.inf:
+            w = 2.0 * (s.k1 * _LATTICE_COARSE[1] + s.k2 * _LATTICE_COARSE[0])
+            _, n2 = scan(_LATTICE, best_f - w, best_f)
             n_scan += n2
-            if i_scan >= 0:
-                f_scan = float(fit(P[i_scan:i_scan + 1])[0])
-                if f_scan < best_f:
-                    best_f, best_x = f_scan, P[i_scan].copy()
     # the box edges (e.g. stop: dv = -v) are generally off the lattice: try them on the lattice's courses
     dcl = _sorted_lattice(*_LATTICE, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))[3]
     E = np.concatenate([np.column_stack([np.full(dcl.size, B[0, 0]), dcl]),
