@@ -193,7 +193,8 @@ class ColavService:
                 "link_up": bool(self.link.alive), "guidance": g, "tracks": len(self.tracks),
                 "stats": dataclasses.asdict(self.stats), "link": self.link.stats.as_dict(),
                 "publish": self.publisher.stats.as_dict(), "tracks_stats": dict(self.tracks.stats),
-                "clock_rate": self.clock.rate, "wp_speed_mps": self.link.wp_speed_mps}
+                "clock_rate": self.clock.rate, "wp_speed_mps": self.link.wp_speed_mps,
+                "guided_speed_limit_mps": getattr(self.link, "guided_speed_limit_mps", None)}
 
     # -- lifecycle --------------------------------------------------------------------------------
     async def run(self) -> int:
@@ -376,7 +377,7 @@ class ColavService:
 
     # -- the decision cycle ----------------------------------------------------------------------------
     def _effective_settings(self) -> DecisionSettings:
-        wp = self.link.wp_speed_mps
+        wp = getattr(self.link, "guided_speed_limit_mps", None)
         s = self.settings
         if wp is not None and wp > s.min_speed_mps and wp < s.max_speed_mps:
             return dataclasses.replace(s, max_speed_mps=float(wp))   # Rover clamps guided speed to WP_SPEED
@@ -413,8 +414,8 @@ class ColavService:
         ms = decision.compute_time_s * 1000.0
         self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
         self.stats.decide_time_ms_sum += ms
-        wp = self.link.wp_speed_mps
-        if wp is not None and wp > 0 and decision.speed_mps > wp + 1e-6:   # WP_SPEED 0 = CRUISE_SPEED
+        wp = getattr(self.link, "guided_speed_limit_mps", None)
+        if wp is not None and decision.speed_mps > wp + 1e-6:
             self.stats.speed_clamped += 1
         self.last_decision, self.last_own = decision, actual_own
         t_now = self.now_s()

@@ -169,6 +169,17 @@ class AutopilotLink:
         log.info("event=link_closed url=%s", self.url)
 
     @property
+    def guided_speed_limit_mps(self) -> float | None:
+        """Rover's clamp on guided speed (``Mode::get_speed_default``): WP_SPEED, or CRUISE_SPEED if 0."""
+        wp = self.wp_speed_mps
+        if wp is None:
+            return None
+        if wp > 0:
+            return wp
+        cruise = self.params.get("CRUISE_SPEED")
+        return cruise if cruise is not None and cruise > 0 else None
+
+    @property
     def armed(self) -> bool:
         return bool(self.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
@@ -335,7 +346,9 @@ class AutopilotLink:
         try:
             await self.request_streams()
             if self.cfg.request_wp_speed:
-                await self.read_param("WP_SPEED")
+                wp = await self.read_param("WP_SPEED")
+                if wp is not None and wp <= 0:   # Rover: WP_SPEED 0 = use CRUISE_SPEED
+                    await self.read_param("CRUISE_SPEED")
         except asyncio.CancelledError:
             raise
         except Exception:

@@ -44,6 +44,7 @@ class FakeAutopilot:
         self.boot_s = boot_ms / 1000.0
         self.vehicle_type = mav.MAV_TYPE_SURFACE_BOAT if vehicle_type is None else vehicle_type
         self.wp_speed = 2.5
+        self.cruise_speed = 4.0
         # behaviour switches
         self.silent = False            # no heartbeats, no telemetry
         self.drop_acks: dict[int, int] = {}   # command id -> how many ACKs to swallow
@@ -117,9 +118,10 @@ class FakeAutopilot:
             elif t == "STATUSTEXT":
                 self.statustexts.append(msg.text)
             elif t == "PARAM_REQUEST_READ" and self.answer_params:
-                if msg.param_id == "WP_SPEED":
-                    self.send(self.codec.mav.param_value_encode(b"WP_SPEED", self.wp_speed,
-                                                                mav.MAV_PARAM_TYPE_REAL32, 1, 0))
+                params = {"WP_SPEED": self.wp_speed, "CRUISE_SPEED": self.cruise_speed}
+                if msg.param_id in params:
+                    self.send(self.codec.mav.param_value_encode(msg.param_id.encode(), params[msg.param_id],
+                                                                mav.MAV_PARAM_TYPE_REAL32, 2, 0))
 
     def _on_command(self, msg):
         self.commands.append(msg)

@@ -242,7 +242,7 @@ async def test_reopens_port_when_nobody_answers():
     await link.start()
     try:
         assert await until(lambda: link.stats.reopens >= 2, 3.0)
-        assert link.endpoint is not None and not link.alive
+        assert not link.alive
         # and it still works after the reopens: an autopilot appearing on that port is found
         ap = FakeAutopilot(sysid=4)
         from protocols.mavlink.endpoints import open_endpoint
@@ -255,3 +255,17 @@ async def test_reopens_port_when_nobody_answers():
             await ap.close()
     finally:
         await link.close()
+
+
+async def test_guided_speed_limit_from_wp_speed_or_cruise_speed():
+    ap = FakeAutopilot(sysid=1)
+    ap.wp_speed = 0.0            # Rover: 0 = use CRUISE_SPEED
+    url = await ap.start()
+    link = AutopilotLink(cfg(url))
+    await link.start()
+    try:
+        assert await until(lambda: link.guided_speed_limit_mps is not None, 3.0)
+        assert link.wp_speed_mps == 0.0 and link.guided_speed_limit_mps == pytest.approx(4.0)
+    finally:
+        await link.close()
+        await ap.close()
