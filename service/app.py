@@ -165,6 +165,7 @@ class ColavService:
         self.last_own: OwnShip | None = None
         self.last_setpoint: VelocitySetpoint | None = None
         self.reference: tuple[float, float] | None = None   # (course_rad, speed_mps) of the mission
+        self._sticky_encounters: dict = {}                   # target_id -> Encounter (Rule 13(d))
         self._status_dirty = True
         self._last_state = self.guidance.state
         self._tasks: list[asyncio.Task] = []
@@ -395,7 +396,7 @@ class ColavService:
         views = [v for v in self.tracks.tracks(t_s)
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
-        targets = [v.to_target() for v in views]
+        targets = self._with_encounter_hints([v.to_target() for v in views])
         settings = self._effective_settings()
         own = self._reference_own(own)
         self._deciding = True
@@ -411,6 +412,7 @@ class ColavService:
         finally:
             self._deciding = False
         self.stats.decisions += 1
+        self._remember_encounters(decision, targets)
         ms = decision.compute_time_s * 1000.0
         self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
         self.stats.decide_time_ms_sum += ms
@@ -437,6 +439,30 @@ class ColavService:
         log.debug("event=decision seq=%d t_s=%.2f action=%s course_deg=%.1f speed_mps=%.2f state=%s targets=%d ms=%.1f",
                   seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
                   self.guidance.state.value, len(targets), ms)
+
+    # COLREGS Rule 13(d): "Any subsequent alteration of the bearing between the two vessels shall not
+    # make the overtaking vessel a crossing vessel ... until she is finally past and clear."  The
+    # decision core is stateless, so the memory lives here; it reaches decide() only if
+    # service.decision.types.Target has an ``encounter_hint`` field (a proposed, optional extension).
+    _TARGET_HAS_HINT = "encounter_hint" in getattr(Target, "__dataclass_fields__", {})
+
+    def _with_encounter_hints(self, targets: list) -> list:
+        if not self._TARGET_HAS_HINT or not self._sticky_encounters:
+            return targets
+        return [dataclasses.replace(t, encounter_hint=self._sticky_encounters[t.target_id])
+                if t.target_id in self._sticky_encounters else t for t in targets]
+
+    def _remember_encounters(self, decision: Decision, targets: list) -> None:
+        from service.decision.types import Encounter
+
+        present = {t.target_id for t in targets}
+        for tid in [k for k in self._sticky_encounters if k not in present]:
+            del self._sticky_encounters[tid]
+        for a in decision.assessments:
+            if a.encounter is Encounter.OVERTAKING and a.risk:
+                self._sticky_encounters[a.target_id] = Encounter.OVERTAKING
+            elif a.target_id in self._sticky_encounters and not a.risk and a.tcpa_s < 0:
+                del self._sticky_encounters[a.target_id]      # finally past and clear
 
     def _publish_decision(self, decision, own, seq, t_s, utc_iso, latlon) -> None:
         try:
