@@ -350,6 +350,12 @@ async def run_case(case: Case, workdir: Path) -> dict:
         "records": {"dir": str(workdir), "log_level": "WARNING"},
     }
     cfg = load_config(None, **ov)
+    # The service warms the kernels up with decision.warmup() only when decide_fn IS decide; our wrapper is
+    # not, so do the same warm-up here (else the first threat cycle compiles kernels inline: ~100 ms).
+    with contextlib.suppress(ImportError):
+        from service.decision import warmup
+
+        warmup()
     env = dict(os.environ, MAVLINK20="1", PYTHONPATH=str(ROOT))
     load_before = os.getloadavg()
     relay = await asyncio.create_subprocess_exec(
