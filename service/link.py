@@ -79,7 +79,8 @@ class LinkStats:
 
 
 def velocity_ned(course_rad: float, speed_mps: float) -> tuple[float, float]:
-    """Compass course (clockwise from north) and speed -> NED (vx north, vy east) in m/s."""
+    """Compass course χ (clockwise from north) and speed v -> NED ``(vx, vy) = (v cos χ, v sin χ)`` in m/s
+    (the frame of SET_POSITION_TARGET_GLOBAL_INT vx/vy; Rover steers to ``atan2(vy, vx)``)."""
     return speed_mps * math.cos(course_rad), speed_mps * math.sin(course_rad)
 
 

@@ -18,8 +18,9 @@ Frame origin: configured (``vessel.origin_*``) > HOME_POSITION (if it arrives be
 
 Dead reckoning to decision time ``t_s`` (continuous autopilot time, :mod:`service.clock`):
 ``north(t) = north_fix + v_n * (t - t_fix)``, ``east(t) = east_fix + v_e * (t - t_fix)`` (constant
-velocity over ground; the same kinematics the paper's velocity-obstacle model assumes, Eq 1-3),
-bounded by ``max_dr_s`` after which the fix is stale and no own ship is produced.
+velocity over ground over the short interval since the fix - the same steady-motion assumption the
+paper's velocity-obstacle model makes in §3.1 (Eq 1-2 relate constant velocities; ``dv_O = dβ = 0``
+before Eq 6)), bounded by ``max_dr_s`` after which the fix is stale and no own ship is produced.
 
 Pure: messages (or their fields) in, values out.
 """
