@@ -168,6 +168,7 @@ class ColavService:
         self._sticky_encounters: dict = {}                   # target_id -> Encounter (Rule 13(d))
         self._status_dirty = True
         self._last_state = self.guidance.state
+        self._last_reason = self.guidance.reason
         self._tasks: list[asyncio.Task] = []
         self._deciding = False
         self.exit_code = 0
@@ -558,6 +559,9 @@ class ColavService:
 
     def _track_state(self) -> None:
         st = self.guidance.state
+        if self.guidance.reason != self._last_reason:
+            self._last_reason = self.guidance.reason
+            self._status_dirty = True
         if st is not self._last_state:
             log.info("event=state_change from=%s to=%s reason=%r", self._last_state.value, st.value,
                      self.guidance.reason)

@@ -444,9 +444,12 @@ class Guidance:
                 a = _primary(d)
                 who = _target_label(a.target_id) if a is not None else "target"
                 out.append(StatusText(_clip(f"COLAV: stand-on {who}, keep course"), SEVERITY_NOTICE))
+                self.reason = f"stand-on {who}, keep course and speed (Rule 17)"
             self._stand_on_ids = ids
         elif st is not State.AVOID:
             self._stand_on_ids = frozenset()
+            if st is State.TRANSIT and self.reason.startswith("stand-on"):
+                self.reason = f"watching in {self.s.name(self.mode)}"
 
         if st is State.TRANSIT:
             if threat:

@@ -131,8 +131,11 @@ def test_keep_and_stand_on_never_take_over():
     assert of(out, StatusText)[0].text == "COLAV: stand-on MMSI 123, keep course"
     assert h.g.state is State.TRANSIT
     assert h.g.status()["stand_on"] == ["mmsi:123"]
+    assert h.g.status()["reason"].startswith("stand-on MMSI 123")
     assert h.decide(so) == []  # said once, not every cycle
     assert h.g.stats.stand_on_cycles == 2
+    h.decide(dec(Action.KEEP))
+    assert h.g.status()["stand_on"] == [] and h.g.reason == "watching in AUTO"
 
 
 def test_engage_confirmed_by_ack_then_heartbeat():
