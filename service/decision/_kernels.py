@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import os
 
-import numpy as np
+import numpy as np  # noqa: F401  (the compiled kernels take numpy arrays)
 
 __all__ = ["HAVE_NUMBA", "exact_penalised", "scan_first_feasible"]
 

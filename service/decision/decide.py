@@ -62,7 +62,7 @@ from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi
 from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_axes,
                        exact_min_clearance, gamma_angle, in_cone, phi_angle, relative_cpa)
 from .optimize import METHODS, minimize
-from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Role, Target,
+from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Target,
                     TargetAssessment)
 
 __all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup"]
@@ -71,8 +71,7 @@ COLOCATED_M = 1e-3
 _DEG = math.pi / 180.0
 # nested refinement stages: (half-width course, half-width speed, step course, step speed)
 _LATTICE = (0.5 * _DEG, 0.05)   # the cost-ordered scan's lattice (course step, speed step)
-_LATTICE_COARSE = (1.0 * _DEG, 0.1)   # ... first pass when the incumbent is expensive or infeasible
-_HIER_COST = 1.0                      # incumbent cost above which the scan is two-level
+_LATTICE_COARSE = (1.0 * _DEG, 0.1)   # ... first pass when nothing feasible was found yet
 _REFINE = ((0.5 * _DEG, 0.05, 0.1 * _DEG, 0.01),
            (0.1 * _DEG, 0.01, 0.02 * _DEG, 0.002),
            (0.02 * _DEG, 0.002, 0.004 * _DEG, 0.0004))
@@ -406,16 +405,16 @@ def _solve(p: Problem):
                 best_f, best_x = f, P[i0 + i].copy()
         return i >= 0, n
 
-    if cmax <= _HIER_COST:
+    if cmax < math.inf:
         # exact on the 0.5 deg x 0.05 m/s lattice: nothing cheaper than the result is feasible on it
         _, n_scan = scan(_LATTICE, 0.0, cmax)
     else:
-        # expensive incumbent or none: the fine scan would visit ~cost^2 points; scan the 1 deg x 0.1 m/s
-        # lattice first (4x fewer), then the fine lattice in a window of 2 coarse cells below the best
+        # nothing feasible yet: the scan must visit the whole lattice to prove infeasibility; use the
+        # 1 deg x 0.1 m/s lattice (4x fewer points; a feasible region thinner than that is no manoeuvre
+        # to rely on), and if it finds a feasible point, the fine lattice below its cost (exact again)
         found, n_scan = scan(_LATTICE_COARSE, 0.0, cmax)
-        if found or cmax < math.inf:
-            w = 2.0 * (s.k1 * _LATTICE_COARSE[1] + s.k2 * _LATTICE_COARSE[0])
-            _, n2 = scan(_LATTICE, best_f - w, best_f)
+        if found:
+            _, n2 = scan(_LATTICE, 0.0, best_f)
             n_scan += n2
     # the box edges (e.g. stop: dv = -v) are generally off the lattice: try them on the lattice's courses
     dcl = _sorted_lattice(*_LATTICE, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))[3]
