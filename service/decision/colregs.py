@@ -84,13 +84,18 @@ def side_sign_to_side(sign: int) -> Side:
 
 def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
              target_course_rad, target_speed_mps, relative_bearing_rad, aspect_rad,
-             risk, dcpa_m, tcpa_s):
+             risk, dcpa_m, tcpa_s, hint=None):
     """Classify every target (arrays of shape (T,)).
 
     ``relative_bearing_rad``: compass bearing of the target from the own ship minus the own
     course, in ``[0, 2 pi)``; ``aspect_rad``: bearing of the own ship from the target minus the
     target's course, in ``[0, 2 pi)``; ``risk``: the DCPA/TCPA risk gate (bool); ``dcpa_m``/``tcpa_s``
     at the current velocities (for the Rule 17 in-extremis gate).
+
+    ``hint`` (optional int array of ``ENCOUNTERS`` codes, -1 = none): the caller's memory of an
+    overtaking situation, COLREGS Rule 13(d) -- a target remembered as ``E_OVT`` (own ship
+    overtaking) or ``E_OVTN`` (own ship being overtaken) keeps that classification, whatever the
+    bearing has become, while it is a risk ("until finally past and clear").  ``colregs`` profile only.
 
     Returns int arrays ``(encounter, role, side_sign, turn_sign)``: codes index ``ENCOUNTERS`` and
     ``ROLES``; ``side_sign`` -1 port / +1 starboard / 0 any (see ``SIDES``); ``turn_sign`` +1 = no
@@ -127,6 +132,10 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
         head = (np.abs(wrap_pi(rb)) <= settings.head_on_bearing_tol_rad) & \
                (np.abs(wrap_pi(tc - own_course_rad - math.pi)) <= settings.head_on_course_tol_rad)
         stbd = rb <= beam
+        if hint is not None:   # Rule 13(d): once overtaking, overtaking until finally past and clear
+            h = np.asarray(hint)
+            overtaking = np.where(h == E_OVT, True, np.where(h == E_OVTN, False, overtaking))
+            overtaken = np.where(h == E_OVTN, True, np.where(h == E_OVT, False, overtaken))
         conds = [overtaking, overtaken, head, stbd]
         enc[:] = E_STAND
         role[:] = R_STAND

@@ -290,8 +290,13 @@ class Problem:
         self.colocated = self.range < COLOCATED_M
         alpha_t = compass_to_paper(tc) if n else np.zeros(0)
         ux, uy = velocity_xy(c0, v0)
+        hint = None
+        if any(t.encounter_hint is not None for t in self.targets):
+            codes = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
+            hint = np.array([codes.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
+                             for t in self.targets], dtype=np.int8)
         self.enc, self.role, self.side, self.turn = _col.classify(
-            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa)
+            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
         self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
         self.standon = self.risk & (self.role == _col.R_STAND)
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)

@@ -71,6 +71,12 @@ class Target:
     speed_mps: float
     length_m: float = 0.0      # 0 = unknown -> circle of the safety radius
     beam_m: float = 0.0
+    # COLREGS Rule 13(d): "any subsequent alteration of the bearing between the two vessels shall not
+    # make the overtaking vessel a crossing vessel ... until she is finally past and clear".  decide()
+    # is stateless; the caller (the service) remembers an overtaking situation and passes it here.
+    # Honoured in the "colregs" profile: OVERTAKING or BEING_OVERTAKEN keep that classification while
+    # the target is a risk; None (or any other value) = classify from the geometry alone.
+    encounter_hint: "Encounter | None" = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -123,3 +123,31 @@ def test_several_targets_classified_independently():
     got = [ENCOUNTERS[i] for i in p.enc]
     assert got == [COLREGS[k][0] for k in SCENES]
     assert np.sum(p.actor) == 4   # head-on x2, starboard crossing, overtaking
+
+
+def test_rule_13d_overtaking_hint_keeps_the_overtaking_classification():
+    """Rule 13(d): a vessel drawn up abeam of the one she overtakes is still overtaking (not a give-way
+    crossing vessel) until finally past and clear; decide() honours the caller's memory of it."""
+    import math
+
+    from service.decision import Action, DecisionSettings, Encounter, OwnShip, Target, decide
+
+    s = DecisionSettings(safety_radius_m=60.0)
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    # slow target 20 m ahead and 60 m to starboard, same course: the own ship now bears 251 deg from
+    # the target's bow, just forward of the overtaking sector, so the geometry alone says "crossing"
+    tgt = Target("mmsi:1", 20.0, 60.0, 0.0, 2.0, 25.0, 7.0)
+    plain = decide(own, [tgt], s)
+    hinted = decide(own, [Target("mmsi:1", 20.0, 60.0, 0.0, 2.0, 25.0, 7.0,
+                                 encounter_hint=Encounter.OVERTAKING)], s)
+    assert plain.assessments[0].encounter is Encounter.CROSSING_GIVE_WAY
+    assert hinted.assessments[0].encounter is Encounter.OVERTAKING
+    # overtaking: keep clear on either side; the cheap answer is a small alteration away, not to drop
+    # back to the target's speed as a give-way crossing vessel passing astern would
+    assert hinted.action in (Action.AVOID, Action.KEEP)
+    assert hinted.speed_mps > 4.0
+    assert plain.speed_mps < hinted.speed_mps or plain.delta_course_rad > 0
+    # the hint is only memory: a target that is no risk stays no risk
+    far = decide(own, [Target("mmsi:2", -2000.0, 0.0, 0.0, 2.0, encounter_hint=Encounter.OVERTAKING)], s)
+    assert far.assessments[0].encounter is Encounter.NO_RISK
+    assert math.isfinite(hinted.cost)
