@@ -114,6 +114,66 @@ def _truth_shift(run: RunData) -> tuple[float, float]:
     return n - first["own"]["north_m"], e - first["own"]["east_m"]
 
 
+def _percentile(values: list[float], q: float) -> float:
+    if not values:
+        return float("nan")
+    v = sorted(values)
+    k = (len(v) - 1) * q / 100.0
+    lo, hi = int(k), min(int(k) + 1, len(v) - 1)
+    return v[lo] + (v[hi] - v[lo]) * (k - lo)
+
+
+def _target_rows(recs: list[dict]) -> dict[str, dict[str, Any]]:
+    """Per target: the encounters and roles it was assessed in while a risk, what the service did about
+    it (the commanded alteration while it was a risk), and the closest range the service saw."""
+    rows: dict[str, dict[str, Any]] = {}
+    for r in recs:
+        d = r["decision"]
+        commanded = r.get("commanded") is not None
+        for a in d.get("assessments", []):
+            row = rows.setdefault(a["id"], {"encounters": Counter(), "roles": Counter(), "risk_cycles": 0,
+                                            "max_alter_deg": 0.0, "min_dspeed_mps": 0.0, "commanded_cycles": 0,
+                                            "min_range_m": None, "t_min_range_s": None})
+            rng = a.get("range_m")
+            if rng is not None and (row["min_range_m"] is None or rng < row["min_range_m"]):
+                row["min_range_m"] = rng
+                # autopilot time since boot: the same clock as the plant's ground truth t_s
+                row["t_min_range_s"] = r["boot_ms"] / 1000.0 if r.get("boot_ms") is not None else r["t_s"]
+            if not a.get("risk"):
+                continue
+            row["risk_cycles"] += 1
+            row["encounters"][a["encounter"]] += 1
+            row["roles"][a["role"]] += 1
+            if commanded and d["action"] in ("avoid", "emergency"):
+                row["commanded_cycles"] += 1
+                dc, dv = d.get("delta_course_deg") or 0.0, d.get("delta_speed_mps") or 0.0
+                if abs(dc) > abs(row["max_alter_deg"]):
+                    row["max_alter_deg"] = dc
+                row["min_dspeed_mps"] = min(row["min_dspeed_mps"], dv)
+    out = {}
+    for tid, row in rows.items():
+        enc = ", ".join(k for k, _ in row["encounters"].most_common()) or "no_risk"
+        role = ", ".join(k for k, _ in row["roles"].most_common()) or "-"
+        if row["risk_cycles"] == 0:
+            action = "none needed"
+        elif row["commanded_cycles"] == 0:
+            action = "stood on (Rule 17)" if "stand_on" in row["roles"] else "kept course"
+        else:
+            parts = []
+            dc = row["max_alter_deg"]
+            if abs(dc) >= 0.5:
+                parts.append(f"altered up to {abs(dc):.0f} deg to {'starboard' if dc > 0 else 'port'}")
+            if row["min_dspeed_mps"] <= -0.05:
+                parts.append(f"slowed by up to {-row['min_dspeed_mps']:.1f} m/s")
+            action = ", ".join(parts) or "held course and speed in GUIDED"
+            if "in_extremis" in row["roles"]:
+                action += " (in extremis)"
+        out[tid] = {"encounter": enc, "role": role, "action": action, "risk_cycles": row["risk_cycles"],
+                    "min_range_m": None if row["min_range_m"] is None else round(row["min_range_m"], 1),
+                    "t_min_range_s": None if row["t_min_range_s"] is None else round(row["t_min_range_s"], 2)}
+    return out
+
+
 def summarise(run: RunData) -> dict[str, Any]:
     recs = run.decisions
     if not recs:
@@ -126,53 +186,56 @@ def summarise(run: RunData) -> dict[str, Any]:
     engagements = sum(1 for a, b in zip(recs, recs[1:]) if a["state"] != "engaging" and b["state"] == "engaging")
     engagements += 1 if recs[0]["state"] == "engaging" else 0
     comp = [r["decision"].get("compute_ms", 0.0) for r in recs]
-    min_range: dict[str, tuple[float, float]] = {}
-    for r in recs:
-        for a in r["decision"].get("assessments", []):
-            rng = a.get("range_m")
-            if rng is not None and (a["id"] not in min_range or rng < min_range[a["id"]][0]):
-                # autopilot time since boot: the same clock as the plant's ground truth t_s
-                min_range[a["id"]] = (rng, r["boot_ms"] / 1000.0 if r.get("boot_ms") is not None else r["t_s"])
+    targets = _target_rows(recs)
     out = {
         "decision_log": str(run.run_dir / DECISIONS), "cycles": len(recs), "bad_lines": run.bad_lines,
         "autopilot_time_s": [t0, t1], "duration_s": t1 - t0,
         "actions": dict(actions), "time_in_state_s": {k: round(v, 2) for k, v in state_time.items()},
         "engagements": engagements,
         "compute_ms_mean": sum(comp) / len(comp), "compute_ms_max": max(comp),
-        "min_range_by_target_m": {k: {"range_m": round(v[0], 1), "t_s": round(v[1], 2)} for k, v in sorted(min_range.items())},
+        "compute_ms_median": _percentile(comp, 50), "compute_ms_p99": _percentile(comp, 99),
+        "targets": targets,
+        "min_range_by_target_m": {k: {"range_m": v["min_range_m"], "t_s": v["t_min_range_s"]}
+                                  for k, v in sorted(targets.items())},
         "safety_radius_m": recs[-1].get("safety_radius_m"),
     }
     if run.summary is not None:
         out["ground_truth_summary"] = {k: run.summary.get(k) for k in
                                        ("scenario", "collisions", "mission_complete", "time_to_final_waypoint_s",
-                                        "path_length_m", "final_mode", "duration_s")}
+                                        "path_length_m", "final_mode", "duration_s", "safety_radius_m")}
         out["ground_truth_targets"] = run.summary.get("targets", [])
     return out
 
 
 def format_table(s: dict[str, Any]) -> str:
-    rows = [("cycles", s["cycles"]), ("autopilot time [s]", f"{s['autopilot_time_s'][0]:.1f} .. {s['autopilot_time_s'][1]:.1f}"),
-            ("engagements", s["engagements"]),
-            ("actions", ", ".join(f"{k}={v}" for k, v in sorted(s["actions"].items()))),
-            ("time in state [s]", ", ".join(f"{k}={v:.1f}" for k, v in sorted(s["time_in_state_s"].items()))),
-            ("decide() ms mean / max", f"{s['compute_ms_mean']:.1f} / {s['compute_ms_max']:.1f}"),
-            ("safety radius [m]", s.get("safety_radius_m"))]
-    lines = ["# usv-colav run report", "", "| item | value |", "|---|---|"]
-    lines += [f"| {k} | {v} |" for k, v in rows]
-    if s["min_range_by_target_m"]:
-        lines += ["", "| target | min range seen by the service [m] | at autopilot time since boot [s] |",
-                  "|---|---|---|"]
-        lines += [f"| {k} | {v['range_m']} | {v['t_s']} |" for k, v in s["min_range_by_target_m"].items()]
-    g = s.get("ground_truth_summary")
+    g = s.get("ground_truth_summary") or {}
+    truth = {f"mmsi:{t.get('mmsi')}": t for t in (s.get("ground_truth_targets") or [])}
+    lines = ["# usv-colav run report", ""]
     if g:
-        lines += ["", "Ground truth (plant):", "", "| item | value |", "|---|---|"]
-        lines += [f"| {k} | {v} |" for k, v in g.items()]
-        tg = s.get("ground_truth_targets") or []
-        if tg:
-            lines += ["", "| target | mmsi | min separation [m] | at t [s] | collision | time inside [s] |",
-                      "|---|---|---|---|---|---|"]
-            lines += [f"| {t.get('name')} | {t.get('mmsi')} | {t.get('min_separation_m')} | {t.get('t_min_separation_s')} "
-                      f"| {t.get('collision')} | {t.get('time_inside_safety_radius_s')} |" for t in tg]
+        lines += [f"Scenario `{g.get('scenario')}`: {g.get('collisions')} collision(s) (plant ground truth, "
+                  f"separation < {g.get('safety_radius_m')} m); mission complete: {g.get('mission_complete')}; "
+                  f"final mode {g.get('final_mode')}.", ""]
+    lines += ["| target | encounter | role | action | min separation [m] | at t [s] | collision |",
+              "|---|---|---|---|---:|---:|---|"]
+    for tid, t in sorted(s["targets"].items()):
+        gt = truth.get(tid)
+        if gt is not None:
+            name = f"{gt.get('name')} ({tid})"
+            sep, at, col = gt.get("min_separation_m"), gt.get("t_min_separation_s"), gt.get("collision")
+        else:   # no ground truth: the closest range the service saw
+            name, sep, at, col = tid, t["min_range_m"], t["t_min_range_s"], "-"
+        lines.append(f"| {name} | {t['encounter']} | {t['role']} | {t['action']} | {sep} | {at} | {col} |")
+    rows = [("decisions", f"{s['cycles']} over {s['duration_s']:.1f} s of autopilot time "
+                          f"({', '.join(f'{k} {v}' for k, v in sorted(s['actions'].items()))})"),
+            ("engagements", s["engagements"]),
+            ("time in state [s]", ", ".join(f"{k} {v:.1f}" for k, v in sorted(s["time_in_state_s"].items()))),
+            ("decision latency (decide()) median / p99 / max [ms]",
+             f"{s['compute_ms_median']:.2f} / {s['compute_ms_p99']:.2f} / {s['compute_ms_max']:.2f}"),
+            ("service safety radius [m]", s.get("safety_radius_m"))]
+    if g:
+        rows += [("time to goal [s]", g.get("time_to_final_waypoint_s")), ("path length [m]", g.get("path_length_m"))]
+    lines += ["", "| item | value |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in rows]
     return "\n".join(lines) + "\n"
 
 

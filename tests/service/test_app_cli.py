@@ -96,8 +96,10 @@ def test_report(tmp_path, capsys):
     out = tmp_path / "rep"
     assert main(["report", str(tmp_path), "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "| cycles | 60 |" in text and "| engagements |" in text
-    assert "T1" in text and "61.0" in text                  # ground-truth summary table
+    assert "| decisions | 60 over" in text and "| engagements |" in text
+    assert "median / p99" in text                           # decision latency
+    row = next(ln for ln in text.splitlines() if ln.startswith("| T1 (mmsi:1)"))
+    assert "61.0" in row and "False" in row                 # per target: ground-truth min separation
     for f in ("report.md", "report.json", "trajectories.png", "course_speed.png"):
         p = out / f
         assert p.is_file() and p.stat().st_size > 1000 or f.endswith((".md", ".json"))
