@@ -15,11 +15,15 @@ COPY sim ./sim
 RUN python -m pip install --no-cache-dir --prefix=/install '.[report]'
 
 FROM python:3.11-slim
-ENV MAVLINK20=1 MAVLINK_DIALECT=ardupilotmega PYTHONUNBUFFERED=1
+ENV MAVLINK20=1 MAVLINK_DIALECT=ardupilotmega PYTHONUNBUFFERED=1 \
+    NUMBA_CACHE_DIR=/var/cache/usv-colav/numba
 COPY --from=build /install /usr/local
 COPY config /config
+# compile the decision core's numba kernels at build time, so the first decision on the boat is fast
 RUN useradd --system --uid 10001 --home-dir /var/lib/usv-colav --create-home colav \
- && mkdir -p /var/lib/usv-colav/runs && chown -R colav /var/lib/usv-colav
+ && mkdir -p /var/lib/usv-colav/runs "$NUMBA_CACHE_DIR" \
+ && python -c "from service.decision import warmup; warmup()" \
+ && chown -R colav /var/lib/usv-colav /var/cache/usv-colav
 USER colav
 WORKDIR /var/lib/usv-colav
 EXPOSE 14550/udp 10110/udp 7447/tcp
