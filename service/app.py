@@ -15,7 +15,10 @@ every cycle as in Fig 7)::
 
 * The cycle is scheduled in autopilot time (``decision.rate_hz``): each incoming stamped message
   (GLOBAL_POSITION_INT, ATTITUDE, SYSTEM_TIME) advances the clock; when a period has passed, the
-  decision task wakes.  ``decide()`` runs on one worker thread so the link keeps reading.
+  decision task wakes.  By default ``decide()`` runs inline on the event loop (a few ms; the GIL
+  hand-over to a worker thread cost more than it saved, see docs/bench_service_loop.md): reads wait
+  for the call to return, which delays a message arriving mid-decision by the decide() time.
+  ``decision.run_in_thread = true`` puts it on one worker thread so the link keeps reading.
 * Every stamped message also ticks the guidance (setpoint streaming in autopilot time); a wall-time
   ticker drives command timeouts and the link watchdog's view when telemetry stops.
 * Every decision is appended to ``<records.dir>/decisions.jsonl`` (one JSON object per line: own
@@ -83,6 +86,8 @@ class ServiceStats:
     decide_errors: int = 0
     no_own_ship: int = 0
     busy_skips: int = 0              # a cycle came due while the previous one was pending or running
+    late_cycles: int = 0             # ... while the previous one was still running (it runs late)
+    lost_cycles: int = 0             # ... while one was already pending (coalesced: one cycle lost)
     records_written: int = 0
     record_errors: int = 0
     publish_errors: int = 0
@@ -247,9 +252,9 @@ class ColavService:
         try:
             from service.decision import decide, warmup
 
-            if self.decide_fn is decide:
-                log.info("event=warm_up seconds=%.2f", warmup())
-            else:
+            # the kernels are shared: warm them even when decide() is wrapped (benchmarks, tests)
+            log.info("event=warm_up seconds=%.2f", warmup())
+            if self.decide_fn is not decide:
                 own = OwnShip(0.0, 0.0, 0.0, 3.0)
                 self.decide_fn(own, [Target("warmup", 500.0, 5.0, math.pi, 3.0)], self.settings)
         except Exception:
@@ -595,6 +600,10 @@ class ColavService:
             if self.scheduler.due(t_s):
                 if self._deciding or self._cycle_due.is_set():   # previous cycle still running / pending
                     self.stats.busy_skips += 1
+                    if self._cycle_due.is_set():
+                        self.stats.lost_cycles += 1
+                    else:
+                        self.stats.late_cycles += 1
                 self._cycle_due.set()
             self._execute(self.guidance.handle(Tick(t_s, wall_s)))
             return
