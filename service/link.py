@@ -139,7 +139,16 @@ class AutopilotLink:
 
     # -- lifecycle ----------------------------------------------------------------------------------
     async def start(self) -> None:
-        self.endpoint = await open_endpoint(self.url, self._on_data)
+        try:
+            self.endpoint = await open_endpoint(self.url, self._on_data)
+        except OSError as exc:
+            if parse_url(self.url).kind != "serial":
+                raise
+            # a USB serial adapter may enumerate after the companion computer boots: keep running
+            # (no link) and let the watchdog reopen it every reopen_after_s
+            self.endpoint = None
+            log.warning("event=link_open_failed url=%s error=%s retry_every_s=%.0f", self.url, exc,
+                        self.cfg.reopen_after_s)
         loop = asyncio.get_running_loop()
         self._tasks = [loop.create_task(self._heartbeat_loop(), name="link heartbeat"),
                        loop.create_task(self._watchdog_loop(), name="link watchdog")]

@@ -269,3 +269,26 @@ async def test_guided_speed_limit_from_wp_speed_or_cruise_speed():
     finally:
         await link.close()
         await ap.close()
+
+
+async def test_missing_serial_device_at_start_is_retried_not_fatal(tmp_path):
+    """A serial autopilot link whose device is not there yet (USB not enumerated) does not stop the
+    service: the link starts without an endpoint and the watchdog reopens it."""
+    import asyncio as _asyncio
+
+    from service.config import MavlinkConfig
+    from service.link import AutopilotLink
+
+    cfg = MavlinkConfig(url="/dev/ttyUSB-usv-colav-test-absent,57600", reopen_after_s=0.2,
+                        heartbeat_timeout_s=0.2)
+    link = AutopilotLink(cfg, on_message=lambda m, w: None, on_event=lambda e: None)
+    await link.start()
+    try:
+        assert link.endpoint is None
+        for _ in range(100):
+            if link.stats.reopens >= 1:
+                break
+            await _asyncio.sleep(0.02)
+        assert link.stats.reopens >= 1 and link.endpoint is None   # tried again, still absent
+    finally:
+        await link.close()
