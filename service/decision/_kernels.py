@@ -31,6 +31,9 @@ assess = None
 safety = None
 violation_counts = None
 penalised_early = None
+mesh_screen = None
+scan_bands = None
+refine = None
 
 if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
     try:
@@ -143,11 +146,58 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 out_f[i] = cost + (P0 + viol if viol > 0.0 else 0.0)
 
         @njit(cache=True, nogil=True)
+        def _global_viol(dv, dc, prm):  # pragma: no cover - compiled
+            """Turn restrictions (Rules 14, 15, 17(c)) and Rule 8 terms of ``_viol_uv``."""
+            v0 = prm[0]
+            turn_min, turn_max, r8c, r8v, eps_c, eps_v = prm[6] > 0.0, prm[7] > 0.0, prm[8], prm[9], prm[10], prm[11]
+            viol = 0.0
+            if turn_min and dc < 0.0:
+                viol += -dc
+            if turn_max and dc > 0.0:
+                viol += dc
+            if r8c > 0.0:
+                a = abs(dc)
+                if a > eps_c and a < r8c:
+                    viol += 1e-3 + r8c - a
+            if r8v > 0.0:
+                a = abs(dv)
+                if a > eps_v and a < r8v:
+                    viol += 1e-3 + (r8v - a) / max(v0, 1e-9)
+            return viol
+
+        @njit(cache=True, nogil=True)
+        def _viol_first(dv, dc, sin_c, cos_c, prm, tm, first):  # pragma: no cover - compiled
+            """Early-exit violation of (dv, dc) that tries target ``first`` (the last violator of a
+            neighbouring point) before the others: ``(viol, violating target or -1)``.  Exact (the
+            full sum, 0) for a feasible point; for an infeasible one a positive lower bound."""
+            viol = _global_viol(dv, dc, prm)
+            if viol > 0.0:
+                return viol, first
+            sp = prm[0] + dv
+            ux = sp * sin_c
+            uy = sp * cos_c
+            H, dthr = prm[2], prm[3]
+            T = tm.shape[1]
+            if first >= 0 and first < T:
+                viol = _viol_target(ux, uy, H, dthr, tm, first)
+                if viol > 0.0:
+                    return viol, first
+            for j in range(T):
+                if j == first:
+                    continue
+                viol = _viol_target(ux, uy, H, dthr, tm, j)
+                if viol > 0.0:
+                    return viol, j
+            return 0.0, first
+
+        @njit(cache=True, nogil=True)
         def _scan_first_feasible(P, K, sin_tab, cos_tab, costs, cmax, box, prm, tm):  # pragma: no cover - compiled
             """Index of the first feasible point of ``P`` (sorted by cost) inside the box with
-            cost < cmax, or -1; and the number of points checked."""
+            cost < cmax, or -1; and the number of points checked.  Each point tries the previous
+            point's violator first (neighbours in cost order are mostly stopped by the same target)."""
             lo_v, hi_v, lo_c, hi_c = box[0], box[1], box[2], box[3]
             checked = 0
+            first = 0
             for i in range(P.shape[0]):
                 if costs[i] >= cmax:
                     break
@@ -157,12 +207,174 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                     continue
                 checked += 1
                 k = K[i]
-                viol = _viol_uv(dv, dc, sin_tab[k], cos_tab[k], True, prm, tm)
+                viol, first = _viol_first(dv, dc, sin_tab[k], cos_tab[k], prm, tm, first)
                 if viol <= 0.0:
                     return i, checked
             return -1, checked
 
+        @njit(cache=True, nogil=True)
+        def _scan_bands(sv, sc, kv, kc, sin_tab, cos_tab, cmax, box, prm, tm, out):  # pragma: no cover - compiled
+            """Cheapest feasible point of the lattice ``(iv sv, ic sc)``, ``|iv| <= kv``, ``|ic| <= kc``,
+            inside the box, with cost (Eq 23) ``< cmax``; ties go to the lowest mesh index
+            ``(iv + kv) (2 kc + 1) + ic + kc`` -- i.e. the first feasible point of the stable cost-sorted
+            lattice (``_scan_first_feasible`` over ``decide._sorted_lattice``), without the table.
+
+            The lattice is visited in increasing-cost bands of width ``2 max(k1 sv, k2 sc)``; inside a
+            band column by column (each point tries the previous violator first: along a column the
+            same target usually stops consecutive points).  The first band with a feasible point ends
+            the scan.  ``sin_tab``/``cos_tab``: sin/cos of the new course per column ``ic + kc``.
+            ``out`` = (dv, dc, cost).  Returns (found, points checked).  Needs ``k1, k2 > 0``."""
+            k1, k2 = prm[4], prm[5]
+            lo_v, hi_v, lo_c, hi_c = box[0], box[1], box[2], box[3]
+            nc = 2 * kc + 1
+            width = 2.0 * max(k1 * sv, k2 * sc)
+            checked = 0
+            first = 0
+            found = False
+            best_cost = math.inf
+            best_rank = 0
+            top = k1 * float(kv) * sv + k2 * float(kc) * sc   # the dearest lattice point
+            if cmax > top + width:
+                cmax = top + width
+            blo = 0.0
+            while blo < cmax:
+                bhi = min(blo + width, cmax)
+                for ic in range(-kc, kc + 1):
+                    dc = float(ic) * sc
+                    if dc < lo_c or dc > hi_c:
+                        continue
+                    cc = k2 * abs(dc)
+                    if cc >= bhi:
+                        continue
+                    m_lo = int(math.floor((blo - cc) / k1 / sv)) - 1
+                    m_hi = int(math.ceil((bhi - cc) / k1 / sv)) + 1
+                    if m_lo < 0:
+                        m_lo = 0
+                    if m_hi > kv:
+                        m_hi = kv
+                    sn = sin_tab[ic + kc]
+                    cs = cos_tab[ic + kc]
+                    for m in range(m_lo, m_hi + 1):
+                        for sgn in range(2):
+                            if sgn == 1 and m == 0:
+                                continue
+                            iv = m if sgn == 0 else -m
+                            dv = float(iv) * sv
+                            if dv < lo_v or dv > hi_v:
+                                continue
+                            cost = k1 * abs(dv) + k2 * abs(dc)
+                            if cost < blo or cost >= bhi:
+                                continue
+                            rank = (iv + kv) * nc + ic + kc
+                            if found and (cost > best_cost or (cost == best_cost and rank > best_rank)):
+                                continue
+                            checked += 1
+                            viol, first = _viol_first(dv, dc, sn, cs, prm, tm, first)
+                            if viol <= 0.0:
+                                found = True
+                                best_cost = cost
+                                best_rank = rank
+                                out[0] = dv
+                                out[1] = dc
+                                out[2] = cost
+                if found:
+                    break
+                blo = bhi
+            return found, checked
+
+        @njit(cache=True, nogil=True)
+        def _refine(x, fx, box, stages, prm, tm, out):  # pragma: no cover - compiled
+            """Nested local grids around ``x`` (``stages`` rows: half-width course, half-width speed,
+            step course, step speed), each as ``decide._local_axes`` + ``_mesh_screen``: the grid's
+            first minimum replaces the incumbent when it is cheaper.  ``out`` = (dv, dc, f); returns
+            the number of points evaluated."""
+            k1, k2, P0 = prm[4], prm[5], prm[12]
+            bdv = x[0]
+            bdc = x[1]
+            bf = fx
+            n = 0
+            first = 0
+            for st in range(stages.shape[0]):
+                hc, hv, sc, sv = stages[st, 0], stages[st, 1], stages[st, 2], stages[st, 3]
+                kv = int(round(hv / sv))
+                kc = int(round(hc / sc))
+                cv = bdv
+                ccn = bdc
+                kf = math.inf
+                kdv = 0.0
+                kdc = 0.0
+                for a in range(-kv, kv + 1):
+                    dv = min(max(cv + float(a) * sv, box[0]), box[1])
+                    for b in range(-kc, kc + 1):
+                        dc = min(max(ccn + float(b) * sc, box[2]), box[3])
+                        c = prm[1] + dc
+                        viol, first = _viol_first(dv, dc, math.sin(c), math.cos(c), prm, tm, first)
+                        f = k1 * abs(dv) + k2 * abs(dc) + (P0 + viol if viol > 0.0 else 0.0)
+                        n += 1
+                        if f < kf:
+                            kf = f
+                            kdv = dv
+                            kdc = dc
+                if kf < bf:
+                    bf = kf
+                    bdv = kdv
+                    bdc = kdc
+            out[0] = bdv
+            out[1] = bdc
+            out[2] = bf
+            return n
+
+        @njit(cache=True, nogil=True)
+        def _mesh_screen(dv_axis, dc_axis, prm, tm, out_f, seeds):  # pragma: no cover - compiled
+            """Penalised values (Eq 23 + penalty, early exit as ``_penalised_early``) of the mesh
+            ``dv_axis x dc_axis`` in ``decide._mesh`` order (row ``iv * n_dc + ic``), without building
+            it.  ``seeds`` (4,) gets the first minimum overall and the first minimum among the feasible
+            points with a port turn (``dc < -1e-12``), no turn, a starboard turn (-1: none)."""
+            k1, k2, P0 = prm[4], prm[5], prm[12]
+            nv = dv_axis.size
+            nc = dc_axis.size
+            sin_tab = np.empty(nc)
+            cos_tab = np.empty(nc)
+            for ic in range(nc):
+                c = prm[1] + dc_axis[ic]
+                sin_tab[ic] = math.sin(c)
+                cos_tab[ic] = math.cos(c)
+            for q in range(4):
+                seeds[q] = -1
+            best = math.inf
+            bs0 = math.inf
+            bs1 = math.inf
+            bs2 = math.inf
+            first = 0
+            for iv in range(nv):
+                dv = dv_axis[iv]
+                for ic in range(nc):
+                    dc = dc_axis[ic]
+                    viol, first = _viol_first(dv, dc, sin_tab[ic], cos_tab[ic], prm, tm, first)
+                    cost = k1 * abs(dv) + k2 * abs(dc)
+                    f = cost + (P0 + viol if viol > 0.0 else 0.0)
+                    i = iv * nc + ic
+                    out_f[i] = f
+                    if f < best:
+                        best = f
+                        seeds[0] = i
+                    if f < P0:
+                        if dc < -1e-12:
+                            if f < bs0:
+                                bs0 = f
+                                seeds[1] = i
+                        elif dc <= 1e-12:
+                            if f < bs1:
+                                bs1 = f
+                                seeds[2] = i
+                        elif f < bs2:
+                            bs2 = f
+                            seeds[3] = i
+
         scan_first_feasible = _scan_first_feasible
+        mesh_screen = _mesh_screen
+        scan_bands = _scan_bands
+        refine = _refine
         per_target = _per_target
         penalised_early = _penalised_early
         @njit(cache=True, nogil=True)

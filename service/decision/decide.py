@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 import time
 from typing import Sequence
 
@@ -75,6 +76,8 @@ _LATTICE_COARSE = (1.0 * _DEG, 0.1)   # ... first pass when nothing feasible was
 _REFINE = ((0.5 * _DEG, 0.05, 0.1 * _DEG, 0.01),
            (0.1 * _DEG, 0.01, 0.02 * _DEG, 0.002),
            (0.02 * _DEG, 0.002, 0.004 * _DEG, 0.0004))
+_REFINE_ARR = np.array(_REFINE)
+_REFINE_ARR.flags.writeable = False
 
 
 # --------------------------------------------------------------------------- validation
@@ -89,8 +92,24 @@ def _finite(name: str, v) -> float:
     return v
 
 
+#: settings objects already validated, by identity (frozen dataclasses: their values cannot change);
+#: the object is kept as the value so that its id cannot be reused while it is in the table
+_VALIDATED: dict[int, DecisionSettings] = {}
+_DEFAULT_SETTINGS = DecisionSettings()
+
+
 def validate_settings(s: DecisionSettings) -> None:
-    """Raise ``ValueError`` naming the first bad field of ``s``."""
+    """Raise ``ValueError`` naming the first bad field of ``s`` (a settings object that passed
+    once is remembered by identity: ``DecisionSettings`` is frozen)."""
+    if _VALIDATED.get(id(s)) is s:
+        return
+    _validate_settings(s)
+    if len(_VALIDATED) >= 64:
+        _VALIDATED.clear()
+    _VALIDATED[id(s)] = s
+
+
+def _validate_settings(s: DecisionSettings) -> None:
     if not isinstance(s, DecisionSettings):
         raise ValueError(f"settings must be a DecisionSettings, got {type(s).__name__}")
     if s.profile not in ("colregs", "paper"):
@@ -139,14 +158,14 @@ def _validate_own(o: OwnShip) -> None:
 
 
 _TFIELDS = ("north_m", "east_m", "course_rad", "speed_mps", "length_m", "beam_m")
+_TGET = operator.attrgetter(*_TFIELDS)
 
 
 def _target_matrix(targets: Sequence[Target]) -> np.ndarray:
-    rows = []
     for i, t in enumerate(targets):
-        if not isinstance(t, Target):
+        if type(t) is not Target and not isinstance(t, Target):
             raise ValueError(f"targets[{i}] must be a Target, got {type(t).__name__}")
-        rows.append(tuple(getattr(t, f) for f in _TFIELDS))
+    rows = list(map(_TGET, targets))
     if not rows:
         return np.zeros((0, len(_TFIELDS)))
     try:
@@ -169,11 +188,18 @@ def _target_matrix(targets: Sequence[Target]) -> np.ndarray:
 # --------------------------------------------------------------------------- grids
 
 
+@functools.lru_cache(maxsize=256)
 def _axis(lo: float, hi: float, step: float) -> np.ndarray:
-    """Points ``0 + k step`` inside ``[lo, hi]`` plus both ends (0 included when inside)."""
+    """Points ``0 + k step`` inside ``[lo, hi]`` plus both ends (0 included when inside), sorted and
+    unique (cached, read-only)."""
     k0, k1 = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
     pts = np.arange(k0, k1 + 1, dtype=float) * step
-    return np.unique(np.concatenate([[lo, hi], np.clip(pts, lo, hi)]))
+    # == np.unique(np.concatenate([[lo, hi], np.clip(pts, lo, hi)])): pts is increasing, so after
+    # clipping only the values equal to an end can repeat
+    inner = pts[(pts > lo) & (pts < hi)]
+    out = np.concatenate(([lo], inner, [hi])) if hi > lo else np.array([lo])
+    out.flags.writeable = False
+    return out
 
 
 def _mesh(dv: np.ndarray, dc: np.ndarray) -> np.ndarray:
@@ -288,8 +314,6 @@ class Problem:
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
         self.colocated = self.range < COLOCATED_M
-        alpha_t = compass_to_paper(tc) if n else np.zeros(0)
-        ux, uy = velocity_xy(c0, v0)
         hint = None
         if any(t.encounter_hint is not None for t in self.targets):
             codes = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
@@ -301,6 +325,8 @@ class Problem:
         self.standon = self.risk & (self.role == _col.R_STAND)
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
         if s.constraint_model == "linearised" and n:
+            alpha_t = compass_to_paper(tc)
+            ux, uy = velocity_xy(c0, v0)
             _, mu1, mu2, _ = cone_angles_ellipse(Lx, Ly, alpha_t, a, b)
             gamma = gamma_angle(Lx, Ly, wx, wy)
             phi = phi_angle(ux, uy, wx, wy)
@@ -360,34 +386,71 @@ def _sorted_lattice(course_step_rad: float, speed_step_mps: float, max_course_ra
 
 
 def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
-    """Optimizer population/iterations; with ``adaptive_budget`` they shrink with the number of
-    constrained targets (the sweep + refinement carry the accuracy, ICS adds exploration)."""
+    """Optimizer population/iterations; with ``adaptive_budget`` ICS runs with its smallest
+    population (4 nests, seeded with the sweep's best points) for one iteration: the sweep, the
+    exact cost-ordered scan and the refinement carry the accuracy, ICS adds exploration, and its
+    fixed per-call cost (~0.2 ms) plus ~0.3 ms per iteration is what the 2 ms budget allows."""
     if not s.adaptive_budget:
         return s.population, s.iterations
-    pop, it = 8, 2
+    pop, it = 4, 1
     return min(s.population, pop), min(s.iterations, it)
+
+
+@functools.lru_cache(maxsize=64)
+def _local_offsets(hc: float, hv: float, sc: float, sv: float) -> tuple[np.ndarray, np.ndarray]:
+    kv, kc = round(hv / sv), round(hc / sc)
+    ov, oc = np.arange(-kv, kv + 1) * sv, np.arange(-kc, kc + 1) * sc
+    ov.flags.writeable = False
+    oc.flags.writeable = False
+    return ov, oc
+
+
+def _local_axes(center: np.ndarray, bounds: np.ndarray, hc: float, hv: float, sc: float, sv: float):
+    """The axes of ``_local``'s grid (``_local`` is their ``_mesh``: clipping acts per coordinate)."""
+    ov, oc = _local_offsets(hc, hv, sc, sv)
+    dv = np.clip(center[0] + ov, bounds[0, 0], bounds[0, 1])
+    dc = np.clip(center[1] + oc, bounds[1, 0], bounds[1, 1])
+    return dv, dc
+
+
+def _mesh_screen(fit: Fitness, dv: np.ndarray, dc: np.ndarray):
+    """``fit.screen(_mesh(dv, dc))`` and the sweep seeds (first minimum; first feasible minimum with
+    a port turn / no turn / a starboard turn, -1 if none) -- compiled without building the mesh when
+    the kernel is available, else the numpy reference (same values, same indices)."""
+    if fit.use_kernel:
+        f = np.empty(dv.size * dc.size)
+        seeds = np.empty(4, dtype=np.int64)
+        _kernels.mesh_screen(dv, dc, fit._prm, fit._tm, f, seeds)
+        return f, seeds.tolist()
+    G = _mesh(dv, dc)
+    f = fit.screen(G)
+    seeds = [int(np.argmin(f))]
+    feas = f < fit.P0
+    for m in (G[:, 1] < -1e-12, np.abs(G[:, 1]) <= 1e-12, G[:, 1] > 1e-12):
+        mm = m & feas
+        seeds.append(int(np.flatnonzero(mm)[np.argmin(f[mm])]) if mm.any() else -1)
+    return f, seeds
+
+
+def _mesh_point(dv: np.ndarray, dc: np.ndarray, i: int) -> np.ndarray:
+    """Row ``i`` of ``_mesh(dv, dc)``."""
+    return np.array([dv[i // dc.size], dc[i % dc.size]])
 
 
 def _solve(p: Problem):
     s, fit, B = p.settings, p.fitness, p.bounds
-    G = coarse_grid(B, s.sweep_course_step_rad, s.sweep_speed_step_mps)
-    fG = fit.screen(G)
-    order = np.argsort(fG, kind="stable")
-    i_best = int(order[0])
-    sweep_x, sweep_f = G[i_best].copy(), float(fG[i_best])
-    feasG = fG < fit.P0
+    gv = _axis(float(B[0, 0]), float(B[0, 1]), float(s.sweep_speed_step_mps))
+    gc = _axis(float(B[1, 0]), float(B[1, 1]), float(s.sweep_course_step_rad))
+    fG, sd = _mesh_screen(fit, gv, gc)
+    i_best = sd[0]
+    sweep_x, sweep_f = _mesh_point(gv, gc, i_best), float(fG[i_best])
     # seeds: the overall best and the best on each side (port turn, no turn, starboard turn)
-    seeds = [i_best]
-    for m in (G[:, 1] < -1e-12, np.abs(G[:, 1]) <= 1e-12, G[:, 1] > 1e-12):
-        mm = m & feasG
-        if mm.any():
-            j = int(np.flatnonzero(mm)[np.argmin(fG[mm])])
-            if j != i_best:
-                seeds.append(j)
+    seeds = [i_best] + [j for j in sd[1:] if j >= 0 and j != i_best]
     n_con = int(fit.tc_index.size) if fit.exact else int(fit.tl.Lx.size)
     pop, iters = _budget(s, n_con)
-    res = minimize(fit, B, method=s.method, population=pop, iterations=iters, rng=s.seed, x0=G[seeds[:pop]])
-    cands = [(float(fG[j]), G[j].copy()) for j in seeds]
+    X0 = np.array([_mesh_point(gv, gc, j) for j in seeds])
+    res = minimize(fit, B, method=s.method, population=pop, iterations=iters, rng=s.seed, x0=X0[:pop])
+    cands = [(float(fG[j]), X0[k].copy()) for k, j in enumerate(seeds)]
     cands.append((float(res.fun), np.asarray(res.x, dtype=float)))
     best_f, best_x = min(cands, key=lambda c: c[0])
     # global refinement: the first feasible point, in cost order, of the 0.5 deg x 0.05 m/s lattice
@@ -398,9 +461,25 @@ def _solve(p: Problem):
     cmax = best_f if best_f < fit.P0 else math.inf
     lat = float(s.max_course_change_rad), span, float(s.k1), float(s.k2)
 
+    bands = fit.use_kernel and s.k1 > 0.0 and s.k2 > 0.0
+
     def scan(lattice, c_lo, c_hi):
         """First feasible lattice point with c_lo <= cost < c_hi; updates the incumbent."""
         nonlocal best_f, best_x
+        if bands and c_lo == 0.0:
+            # compiled cost-band scan: the same point as the sorted-table scan below, no table
+            sc, sv = lattice
+            dv_axis, dc_axis = _lattice(sc, sv, lat[0], lat[1])
+            c = fit.c0 + dc_axis
+            out = np.empty(3)
+            found, n = _kernels.scan_bands(float(sv), float(sc), (dv_axis.size - 1) // 2, (dc_axis.size - 1) // 2,
+                                           np.sin(c), np.cos(c), float(c_hi), fit._box, fit._prm, fit._tm, out)
+            if found:
+                x = out[:2].copy()
+                f = float(fit(x[None, :])[0])
+                if f < best_f:
+                    best_f, best_x = f, x
+            return bool(found), int(n)
         P, pc, K, dc_axis = _sorted_lattice(*lattice, *lat)
         i0 = int(np.searchsorted(pc, c_lo, side="left")) if c_lo > 0.0 else 0
         i, n = fit.scan(P[i0:], pc[i0:], c_hi, K[i0:], dc_axis)
@@ -421,34 +500,43 @@ def _solve(p: Problem):
         if found:
             _, n2 = scan(_LATTICE, 0.0, best_f)
             n_scan += n2
-    # the box edges (e.g. stop: dv = -v) are generally off the lattice: try them on the lattice's courses
-    dcl = _sorted_lattice(*_LATTICE, float(s.max_course_change_rad), span, float(s.k1), float(s.k2))[3]
-    E = np.concatenate([np.column_stack([np.full(dcl.size, B[0, 0]), dcl]),
-                        np.column_stack([np.full(dcl.size, B[0, 1]), dcl])])
-    E = E[fit.cost(E) < best_f]
-    if E.shape[0]:
-        fE = fit.screen(E)
-        k = int(np.argmin(fE))
-        if fE[k] < best_f:
-            best_f, best_x = float(fE[k]), E[k].copy()
-    nref = n_scan + E.shape[0]
+    # the box edges (e.g. stop: dv = -v) are generally off the lattice: try them on the lattice's
+    # courses (as a 2-row mesh: first minimum, the same point as argmin over the stacked rows)
+    dcl = _lattice(*_LATTICE, lat[0], lat[1])[1]
+    dcl = dcl[s.k2 * np.abs(dcl) < best_f - s.k1 * min(abs(B[0, 0]), abs(B[0, 1]))]
+    n_edges = 0
+    if dcl.size:
+        ev = np.array([B[0, 0], B[0, 1]])
+        ev = ev[s.k1 * np.abs(ev) + s.k2 * np.abs(dcl).min() < best_f]
+        if ev.size:
+            fE, sdE = _mesh_screen(fit, ev, dcl)
+            n_edges = int(fE.size)
+            k = sdE[0]
+            if fE[k] < best_f:
+                best_f, best_x = float(fE[k]), _mesh_point(ev, dcl, k)
+    nref = n_scan + n_edges
     # local refinement around the best (nested grids); none if infeasible (see _emergency)
-    for hc, hv, sc, sv in (_REFINE if best_f < fit.P0 else ()):
-        Z = _local(best_x, B, hc, hv, sc, sv)
-        fz = fit.screen(Z)
-        nref += Z.shape[0]
-        k = int(np.argmin(fz))
+    if fit.use_kernel and best_f < fit.P0:
+        out = np.empty(3)
+        nref += int(_kernels.refine(np.asarray(best_x, dtype=float), float(best_f), fit._box, _REFINE_ARR,
+                                    fit._prm, fit._tm, out))
+        best_x, best_f = out[:2].copy(), float(out[2])
+    for hc, hv, sc, sv in (_REFINE if best_f < fit.P0 and not fit.use_kernel else ()):
+        zv, zc = _local_axes(best_x, B, hc, hv, sc, sv)
+        fz, sz = _mesh_screen(fit, zv, zc)
+        nref += int(fz.size)
+        k = sz[0]
         if fz[k] < best_f:
-            best_f, best_x = float(fz[k]), Z[k].copy()
+            best_f, best_x = float(fz[k]), _mesh_point(zv, zc, k)
     info = dict(sweep_x=sweep_x, sweep_cost=sweep_f, sweep_feasible=bool(sweep_f < fit.P0),
-                sweep_points=int(G.shape[0]), refine_points=nref, population=pop, iterations=iters,
+                sweep_points=int(fG.size), refine_points=nref, population=pop, iterations=iters,
                 n_constrained=n_con)
-    return best_x, best_f, res, G, info
+    return best_x, best_f, res, (gv, gc), info
 
 
-def _emergency(p: Problem, G: np.ndarray, extra_pts: list[np.ndarray]) -> np.ndarray:
+def _emergency(p: Problem, G, extra_pts: list[np.ndarray]) -> np.ndarray:
     fit, B = p.fitness, p.bounds
-    X = np.concatenate([G] + [np.atleast_2d(x) for x in extra_pts])
+    X = np.concatenate([_mesh(*G)] + [np.atleast_2d(x) for x in extra_pts])
 
     def pick(X):
         sc = np.round(fit.safety_score(X), 9)
@@ -521,7 +609,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     valid but hopeless situation (``Action.EMERGENCY``); raises ``ValueError`` for invalid input.
     """
     t_start = time.perf_counter()
-    settings = DecisionSettings() if settings is None else settings
+    settings = _DEFAULT_SETTINGS if settings is None else settings
     p = build_problem(own_ship, targets, settings)
     v0, c0 = p.v0, p.c0
     if not p.needs_action:

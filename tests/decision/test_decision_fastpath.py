@@ -1,0 +1,154 @@
+"""The compiled fast path of decide() (cost-band scan, mesh screen, nested refinement, cached axes)
+gives the same points as the numpy / sorted-table reference."""
+
+import math
+
+import numpy as np
+import pytest
+
+from service.decision import Action, DecisionSettings, OwnShip, Target, _kernels, build_problem, decide
+from service.decision.frames import velocity_xy
+
+import importlib
+
+D = importlib.import_module("service.decision.decide")
+
+needs_numba = pytest.mark.skipif(not _kernels.HAVE_NUMBA, reason="numba kernel not available")
+
+
+def _encounter(rng, n):
+    own = OwnShip(0.0, 0.0, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(1.0, 8.0)))
+    ux, uy = velocity_xy(own.course_rad, own.speed_mps)
+    ts = []
+    for i in range(n):
+        vt, ct = float(rng.uniform(0.0, 8.0)), float(rng.uniform(0, 2 * math.pi))
+        size = float(rng.uniform(10.0, 250.0)) if rng.random() < 0.5 else 0.0
+        if i < min(n, 3):
+            tc = rng.uniform(30.0, 250.0)
+            vx, vy = velocity_xy(ct, vt)
+            off = rng.normal(0.0, 60.0, 2)
+            e, nn = (ux - vx) * tc + off[0], (uy - vy) * tc + off[1]
+        else:
+            e, nn = rng.uniform(-3000, 3000), rng.uniform(-3000, 3000)
+        ts.append(Target(f"t{i}", float(nn), float(e), ct, vt, size, size / 6.0))
+    return own, ts
+
+
+def _problems(count, seed, n=6):
+    rng = np.random.default_rng(seed)
+    s = DecisionSettings()
+    out = []
+    for _ in range(20 * count):
+        if len(out) >= count:
+            break
+        own, ts = _encounter(rng, int(rng.integers(1, n + 1)))
+        p = build_problem(own, ts, s)
+        if p.needs_action:
+            out.append(p)
+    return out
+
+
+def test_axis_matches_unique_reference():
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        lo = float(rng.uniform(-10, 0)) if rng.random() < 0.8 else -float(rng.integers(0, 10)) * 0.25
+        hi = float(rng.uniform(0.01, 10)) if rng.random() < 0.8 else float(rng.integers(1, 10)) * 0.25
+        step = float(rng.choice([0.25, 0.05, 0.1, 5 * math.pi / 180]))
+        k0, k1 = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+        pts = np.arange(k0, k1 + 1, dtype=float) * step
+        ref = np.unique(np.concatenate([[lo, hi], np.clip(pts, lo, hi)]))
+        got = D._axis(lo, hi, step)
+        assert got.shape == ref.shape and np.array_equal(got, ref)
+
+
+@needs_numba
+@pytest.mark.parametrize("lattice", [D._LATTICE, D._LATTICE_COARSE])
+def test_band_scan_finds_the_first_feasible_point_of_the_sorted_lattice(lattice):
+    checked_any = 0
+    for p in _problems(25, 7):
+        s, fit, B = p.settings, p.fitness, p.bounds
+        span = max(float(s.max_speed_mps - s.min_speed_mps), float(math.ceil(max(abs(B[0, 0]), abs(B[0, 1])))))
+        lat = float(s.max_course_change_rad), span, float(s.k1), float(s.k2)
+        P, pc, K, dc_axis = D._sorted_lattice(*lattice, *lat)
+        dv_axis, dc_ax2 = D._lattice(*lattice, lat[0], lat[1])
+        assert np.array_equal(dc_axis, dc_ax2)
+        c = fit.c0 + dc_axis
+        for cmax in (0.3, 1.5, 4.0, math.inf):
+            i, _ = fit.scan(P, pc, cmax, K, dc_axis)
+            out = np.empty(3)
+            found, n = _kernels.scan_bands(float(lattice[1]), float(lattice[0]), (dv_axis.size - 1) // 2,
+                                           (dc_axis.size - 1) // 2, np.sin(c), np.cos(c), float(cmax),
+                                           fit._box, fit._prm, fit._tm, out)
+            assert bool(found) == (i >= 0)
+            if found:
+                checked_any += 1
+                assert out[0] == P[i, 0] and out[1] == P[i, 1]
+                assert out[2] == pc[i]
+    assert checked_any > 10
+
+
+@needs_numba
+def test_mesh_screen_and_refine_match_the_numpy_reference():
+    for p in _problems(25, 11):
+        fit, B, s = p.fitness, p.bounds, p.settings
+        gv = D._axis(float(B[0, 0]), float(B[0, 1]), s.sweep_speed_step_mps)
+        gc = D._axis(float(B[1, 0]), float(B[1, 1]), s.sweep_course_step_rad)
+        G = D._mesh(gv, gc)
+        f_k, seeds_k = D._mesh_screen(fit, gv, gc)
+        f_ref = fit(G)                                   # full penalised values
+        feas = f_ref < fit.P0
+        assert np.array_equal(f_k < fit.P0, feas)
+        assert np.array_equal(f_k[feas], f_ref[feas])    # exact for feasible points
+        assert np.all(f_k[~feas] >= fit.P0)
+        for j, m in zip(seeds_k[1:], (G[:, 1] < -1e-12, np.abs(G[:, 1]) <= 1e-12, G[:, 1] > 1e-12)):
+            mm = m & feas
+            assert j == (int(np.flatnonzero(mm)[np.argmin(f_ref[mm])]) if mm.any() else -1)
+        if feas.any():
+            assert f_k[seeds_k[0]] == f_ref.min()
+            # refinement: compiled == nested numpy grids
+            x = G[int(np.argmin(f_ref))].copy()
+            bf, bx = float(f_ref.min()), x.copy()
+            for hc, hv, sc, sv in D._REFINE:
+                Z = D._local(bx, B, hc, hv, sc, sv)
+                zv, zc = D._local_axes(bx, B, hc, hv, sc, sv)
+                assert np.array_equal(Z, D._mesh(zv, zc))
+                fz = fit(Z)
+                k = int(np.argmin(fz))
+                if fz[k] < bf:
+                    bf, bx = float(fz[k]), Z[k].copy()
+            out = np.empty(3)
+            n = _kernels.refine(x, float(f_ref.min()), fit._box, D._REFINE_ARR, fit._prm, fit._tm, out)
+            assert n == sum(D._offsets(*r).shape[0] for r in D._REFINE)
+            assert out[2] == bf and out[0] == bx[0] and out[1] == bx[1]
+
+
+def test_numpy_fallback_same_decisions_on_random_encounters(monkeypatch):
+    rng = np.random.default_rng(5)
+    cases = []
+    while len(cases) < 12:
+        own, ts = _encounter(rng, int(rng.integers(1, 6)))
+        if build_problem(own, ts, DecisionSettings()).needs_action:
+            cases.append((own, ts))
+    fast = [decide(o, t) for o, t in cases]
+    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    slow = [decide(o, t) for o, t in cases]
+    for a, b in zip(fast, slow):
+        assert a.action is b.action
+        if a.action is Action.AVOID:
+            assert a.cost == pytest.approx(b.cost, abs=1e-6)
+            assert a.delta_course_rad == pytest.approx(b.delta_course_rad, abs=1e-6)
+            assert a.delta_speed_mps == pytest.approx(b.delta_speed_mps, abs=1e-6)
+
+
+def test_validation_cache_still_rejects_bad_settings_and_keeps_ics_running():
+    good = DecisionSettings()
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    d = decide(own, [Target("h", 1000.0, 0.0, math.pi, 5.0)], good)
+    d2 = decide(own, [Target("h", 1000.0, 0.0, math.pi, 5.0)], good)
+    assert d.optimizer.method == "ics" and d.optimizer.nfev > 0 and d.optimizer.nit >= 1
+    assert (d.course_rad, d.speed_mps, d.optimizer.nfev) == (d2.course_rad, d2.speed_mps, d2.optimizer.nfev)
+    for _ in range(2):   # a bad object is never remembered as valid
+        with pytest.raises(ValueError, match="settings.k1"):
+            decide(own, [], DecisionSettings(k1=-1.0))
+    with pytest.raises(ValueError, match="settings.population"):
+        decide(own, [], DecisionSettings(population=4.0))
