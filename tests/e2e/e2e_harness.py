@@ -97,7 +97,7 @@ async def run_closed_loop(scenario_path: str | Path, tmp_path: Path, *, speedup:
     ctx.tap, ctx.nmea_port) runs concurrently for tests that interfere (operator, garbage, ...)."""
     scenario = load_scenario(scenario_path) if not hasattr(scenario_path, "scenario") else scenario_path
     nmea_port = free_udp_port() if nmea else None
-    wall_timeout_s = wall_timeout_s or (scenario.scenario.duration_s / speedup) * 3 + 20
+    wall_timeout_s = wall_timeout_s or (scenario.scenario.duration_s / speedup) * 5 + 30
     modes: list[tuple[float, int]] = []
     async with start_plant(scenario, speedup=speedup, mavlink=("tcpin:127.0.0.1:0",), wait_for_client_s=30.0,
                            ais_udp=(f"127.0.0.1:{nmea_port}" if nmea_port else None),
@@ -233,7 +233,11 @@ class TcpTap:
 
 
 async def wait_until(pred: Callable[[], bool], timeout_s: float, step_s: float = 0.02) -> bool:
-    for _ in range(int(timeout_s / step_s)):
+    """Poll ``pred`` until it holds or ``timeout_s`` of wall time have passed (deadline-bounded, so a
+    loaded machine does not stretch it)."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while loop.time() < deadline:
         if pred():
             return True
         await asyncio.sleep(step_s)

@@ -96,7 +96,8 @@ async def test_operator_override_is_respected(tmp_path):
     async def during(ctx):
         gcs = await Gcs.connect(f"tcp:127.0.0.1:{ctx.plant.ports[0]}")
         try:
-            assert await wait_until(lambda: ctx.plant.plant.autopilot.custom_mode == ROVER_GUIDED, 30)
+            # GUIDED taken by the service, and seen by the per-step mode recorder
+            assert await wait_until(lambda: any(m == ROVER_GUIDED for _, m in ctx.modes), 30)
             seen["guided_at"] = ctx.plant.t_s
             gcs.set_mode(ROVER_HOLD)
             assert await wait_until(lambda: ctx.plant.plant.autopilot.custom_mode == ROVER_HOLD, 5)

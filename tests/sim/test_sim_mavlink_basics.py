@@ -268,10 +268,13 @@ async def test_request_data_stream_sets_group_rates(plant, gcs):
     await gcs.wait_msg("HEARTBEAT", since=len(gcs.received))
     t0 = plant.t_s
     n = len(gcs.received)
-    assert await plant.wait_sim_time(t0 + 10.0, timeout_s=5.0)
-    att = [m for m in gcs.received[n:] if m.get_type() == "ATTITUDE"]
-    pos = [m for m in gcs.received[n:] if m.get_type() == "GLOBAL_POSITION_INT"]
-    assert 18 <= len(att) <= 22
+    assert await plant.wait_sim_time(t0 + 11.0, timeout_s=5.0)
+    # count by the messages' own sim-time stamps (wall-time arrival jitters on a loaded machine)
+    lo_ms, hi_ms = (t0 + 0.5) * 1000.0, (t0 + 10.5) * 1000.0
+    att = [m for m in gcs.received[n:] if m.get_type() == "ATTITUDE" and lo_ms <= m.time_boot_ms < hi_ms]
+    pos = [m for m in gcs.received[n:] if m.get_type() == "GLOBAL_POSITION_INT"
+           and m.time_boot_ms >= lo_ms]
+    assert 19 <= len(att) <= 21                                                 # 2 Hz over 10 s
     assert pos == []
 
 
