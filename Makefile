@@ -27,7 +27,7 @@ test: $(STAMP)
 ## benchmarks (installs the reference optimizers too); each prints a table
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,bench]'
-	$(BIN)/python -m bench.run_all
+	$(BIN)/python -m bench.run_all $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs
