@@ -31,6 +31,17 @@ def _first_alteration_deg(run) -> float:
     return cmds[0]["decision"]["delta_course_deg"]
 
 
+def _stood_on_until_in_extremis(run):
+    """Rule 17(a)(i): stand-on reported, and no command before the in-extremis gate (17(a)(ii)/(b)).
+    Returns the first commanded decision (None if the service never had to act)."""
+    assert any(d["decision"]["action"] == "stand_on" for d in run.decisions), "never reported stand-on"
+    first_cmd = next((d for d in run.decisions if d["commanded"] is not None), None)
+    if first_cmd is not None:
+        tcpa = min(a["tcpa_s"] for a in first_cmd["decision"]["assessments"] if a["tcpa_s"] is not None)
+        assert tcpa <= run.service.settings.in_extremis_tcpa_s + 5.0, "acted before in extremis"
+    return first_cmd
+
+
 def _took_over(run) -> bool:
     return any(m == ROVER_GUIDED for _, m in run.modes)
 
@@ -67,12 +78,8 @@ async def test_crossing_from_port_stands_on(tmp_path):
     run = await run_closed_loop(SCENARIOS / "crossing_port.toml", tmp_path)
     # Rule 17(a)(i): keep course and speed while the give-way vessel may still act; the service only
     # acts in extremis (17(a)(ii)/(b)) and then not to port for a vessel on its port side (17(c)).
-    stand_on = [d for d in run.decisions if d["decision"]["action"] == "stand_on"]
-    assert stand_on, "the service never reported stand-on"
-    first_cmd = next((d for d in run.decisions if d["commanded"] is not None), None)
+    first_cmd = _stood_on_until_in_extremis(run)
     if first_cmd is not None:
-        tcpa = min(a["tcpa_s"] for a in first_cmd["decision"]["assessments"] if a["tcpa_s"] is not None)
-        assert tcpa <= run.service.settings.in_extremis_tcpa_s + 5.0, "acted before in extremis"
         assert all(d["decision"]["delta_course_deg"] >= -1.0 for d in run.avoid_decisions()), "turned to port"
     _assert_safe_and_resumed(run)
 
@@ -89,12 +96,7 @@ async def test_being_overtaken_stands_on(tmp_path):
     run = await run_closed_loop(SCENARIOS / "being_overtaken.toml", tmp_path)
     enc = {a["encounter"] for d in run.decisions for a in d["decision"]["assessments"] if a["risk"]}
     assert "being_overtaken" in enc
-    stand_on = [d for d in run.decisions if d["decision"]["action"] == "stand_on"]
-    assert stand_on, "the service never reported stand-on"
-    first_cmd = next((d for d in run.decisions if d["commanded"] is not None), None)
-    if first_cmd is not None:
-        tcpa = min(a["tcpa_s"] for a in first_cmd["decision"]["assessments"] if a["tcpa_s"] is not None)
-        assert tcpa <= run.service.settings.in_extremis_tcpa_s + 5.0, "acted before in extremis"
+    _stood_on_until_in_extremis(run)
     _assert_safe_and_resumed(run)
 
 
