@@ -213,32 +213,66 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             return -1, checked
 
         @njit(cache=True, nogil=True)
+        def _mark_clearance(j, dvs, sns, css, n, prm, tm, mark):  # pragma: no cover - compiled
+            """``mark[i]`` = target j's clearance term of ``_viol_target`` (exact cone over the
+            horizon, or "opening range" when inside) is violated at point i -- branch-free over a
+            batch so the compiler can vectorise it.  A marked point is infeasible."""
+            v0, H = prm[0], prm[2]
+            vx, vy = tm[2, j], tm[3, j]
+            m00, m01, m10, m11 = tm[4, j], tm[5, j], tm[6, j], tm[7, j]
+            q0x, q0y, q0n2 = tm[8, j], tm[9, j], tm[10, j]
+            inside = tm[11, j] > 0.0
+            for i in range(n):
+                sp = v0 + dvs[i]
+                wx = sp * sns[i] - vx
+                wy = sp * css[i] - vy
+                qwx = m00 * wx + m01 * wy
+                qwy = m10 * wx + m11 * wy
+                dot = q0x * qwx + q0y * qwy
+                ww = qwx * qwx + qwy * qwy + 1e-300
+                tt = min(max(-dot / ww, 0.0), H)
+                d = (ww * tt + 2.0 * dot) * tt + q0n2
+                mark[i] = (not dot > 0.0) if inside else (d < 1.0)
+
+        @njit(cache=True, nogil=True)
         def _scan_bands(sv, sc, kv, kc, sin_tab, cos_tab, cmax, box, prm, tm, out):  # pragma: no cover - compiled
             """Cheapest feasible point of the lattice ``(iv sv, ic sc)``, ``|iv| <= kv``, ``|ic| <= kc``,
             inside the box, with cost (Eq 23) ``< cmax``; ties go to the lowest mesh index
             ``(iv + kv) (2 kc + 1) + ic + kc`` -- i.e. the first feasible point of the stable cost-sorted
             lattice (``_scan_first_feasible`` over ``decide._sorted_lattice``), without the table.
 
-            The lattice is visited in increasing-cost bands of width ``2 max(k1 sv, k2 sc)``; inside a
-            band column by column (each point tries the previous violator first: along a column the
-            same target usually stops consecutive points).  The first band with a feasible point ends
-            the scan.  ``sin_tab``/``cos_tab``: sin/cos of the new course per column ``ic + kc``.
-            ``out`` = (dv, dc, cost).  Returns (found, points checked).  Needs ``k1, k2 > 0``."""
+            The lattice is visited in increasing-cost bands of width ``4 max(k1 sv, k2 sc)``.  A band's
+            points that pass the turn restrictions and Rule 8 are gathered, tested in one branch-free
+            (vectorisable) pass against the target that stopped most points of the previous band, and
+            only the survivors get the full early-exit test.  The first band with a feasible point
+            ends the scan.  ``sin_tab``/``cos_tab``: sin/cos of the new course per column ``ic + kc``.
+            ``out`` = (dv, dc, cost).  Returns (found, points tested).  Needs ``k1, k2 > 0``."""
             k1, k2 = prm[4], prm[5]
             lo_v, hi_v, lo_c, hi_c = box[0], box[1], box[2], box[3]
             nc = 2 * kc + 1
-            width = 2.0 * max(k1 * sv, k2 * sc)
-            checked = 0
-            first = 0
-            found = False
-            best_cost = math.inf
-            best_rank = 0
+            width = 4.0 * max(k1 * sv, k2 * sc)
             top = k1 * float(kv) * sv + k2 * float(kc) * sc   # the dearest lattice point
             if cmax > top + width:
                 cmax = top + width
+            cap = min(nc * 2 * (int(width / (k1 * sv)) + 4), (2 * kv + 1) * nc)
+            bdv = np.empty(cap)
+            bdc = np.empty(cap)
+            bsn = np.empty(cap)
+            bcs = np.empty(cap)
+            bco = np.empty(cap)
+            brk = np.empty(cap, dtype=np.int64)
+            mark = np.empty(cap, dtype=np.bool_)
+            T = tm.shape[1]
+            r8v = prm[9]
+            checked = 0
+            j0 = 0
+            found = False
+            best_cost = math.inf
+            best_rank = 0
             blo = 0.0
             while blo < cmax:
                 bhi = min(blo + width, cmax)
+                nb = 0
                 for ic in range(-kc, kc + 1):
                     dc = float(ic) * sc
                     if dc < lo_c or dc > hi_c:
@@ -246,14 +280,14 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                     cc = k2 * abs(dc)
                     if cc >= bhi:
                         continue
+                    if _global_viol(0.0, dc, prm) > 0.0:   # the column's turn/Rule 8 course terms
+                        continue
                     m_lo = int(math.floor((blo - cc) / k1 / sv)) - 1
                     m_hi = int(math.ceil((bhi - cc) / k1 / sv)) + 1
                     if m_lo < 0:
                         m_lo = 0
                     if m_hi > kv:
                         m_hi = kv
-                    sn = sin_tab[ic + kc]
-                    cs = cos_tab[ic + kc]
                     for m in range(m_lo, m_hi + 1):
                         for sgn in range(2):
                             if sgn == 1 and m == 0:
@@ -265,95 +299,136 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                             cost = k1 * abs(dv) + k2 * abs(dc)
                             if cost < blo or cost >= bhi:
                                 continue
-                            rank = (iv + kv) * nc + ic + kc
-                            if found and (cost > best_cost or (cost == best_cost and rank > best_rank)):
+                            if r8v > 0.0 and _global_viol(dv, dc, prm) > 0.0:
                                 continue
-                            checked += 1
-                            viol, first = _viol_first(dv, dc, sn, cs, prm, tm, first)
-                            if viol <= 0.0:
-                                found = True
-                                best_cost = cost
-                                best_rank = rank
-                                out[0] = dv
-                                out[1] = dc
-                                out[2] = cost
+                            bdv[nb] = dv
+                            bdc[nb] = dc
+                            bsn[nb] = sin_tab[ic + kc]
+                            bcs[nb] = cos_tab[ic + kc]
+                            bco[nb] = cost
+                            brk[nb] = (iv + kv) * nc + ic + kc
+                            nb += 1
+                checked += nb
+                if nb > 0 and T > 0:
+                    _mark_clearance(j0, bdv, bsn, bcs, nb, prm, tm, mark)
+                else:
+                    for i in range(nb):
+                        mark[i] = False
+                first = j0
+                n_left = 0
+                for i in range(nb):
+                    if mark[i]:
+                        continue
+                    n_left += 1
+                    cost = bco[i]
+                    rank = brk[i]
+                    if found and (cost > best_cost or (cost == best_cost and rank > best_rank)):
+                        continue
+                    viol, first = _viol_first(bdv[i], bdc[i], bsn[i], bcs[i], prm, tm, first)
+                    if viol <= 0.0:
+                        found = True
+                        best_cost = cost
+                        best_rank = rank
+                        out[0] = bdv[i]
+                        out[1] = bdc[i]
+                        out[2] = cost
                 if found:
                     break
+                if 2 * n_left > nb:   # most points got past j0: lead with the last violator
+                    j0 = first
                 blo = bhi
             return found, checked
 
         @njit(cache=True, nogil=True)
-        def _refine(x, fx, box, stages, prm, tm, out):  # pragma: no cover - compiled
-            """Nested local grids around ``x`` (``stages`` rows: half-width course, half-width speed,
-            step course, step speed), each as ``decide._local_axes`` + ``_mesh_screen``: the grid's
-            first minimum replaces the incumbent when it is cheaper.  ``out`` = (dv, dc, f); returns
-            the number of points evaluated."""
-            k1, k2, P0 = prm[4], prm[5], prm[12]
-            bdv = x[0]
-            bdc = x[1]
-            bf = fx
-            n = 0
-            first = 0
-            for st in range(stages.shape[0]):
-                hc, hv, sc, sv = stages[st, 0], stages[st, 1], stages[st, 2], stages[st, 3]
-                kv = int(round(hv / sv))
-                kc = int(round(hc / sc))
-                cv = bdv
-                ccn = bdc
-                kf = math.inf
-                kdv = 0.0
-                kdc = 0.0
-                for a in range(-kv, kv + 1):
-                    dv = min(max(cv + float(a) * sv, box[0]), box[1])
-                    for b in range(-kc, kc + 1):
-                        dc = min(max(ccn + float(b) * sc, box[2]), box[3])
-                        c = prm[1] + dc
-                        viol, first = _viol_first(dv, dc, math.sin(c), math.cos(c), prm, tm, first)
-                        f = k1 * abs(dv) + k2 * abs(dc) + (P0 + viol if viol > 0.0 else 0.0)
-                        n += 1
-                        if f < kf:
-                            kf = f
-                            kdv = dv
-                            kdc = dc
-                if kf < bf:
-                    bf = kf
-                    bdv = kdv
-                    bdc = kdc
-            out[0] = bdv
-            out[1] = bdc
-            out[2] = bf
-            return n
+        def _add_target_batch(j, sp, sn, cs, n, prm, tm, acc):  # pragma: no cover - compiled
+            """``acc[i] += _viol_target(sp[i] sn[i], sp[i] cs[i], ...)`` for target j over a batch of
+            points, the same formulas and operation order, written without data-dependent branches
+            (loop-invariant cases hoisted) so the compiler can vectorise the loop."""
+            H, dthr = prm[2], prm[3]
+            vx, vy = tm[2, j], tm[3, j]
+            m00, m01, m10, m11 = tm[4, j], tm[5, j], tm[6, j], tm[7, j]
+            q0x, q0y, q0n2 = tm[8, j], tm[9, j], tm[10, j]
+            Lx, Ly, sg = tm[0, j], tm[1, j], tm[12, j]
+            if tm[11, j] > 0.0:       # inside: opening range (no side)
+                q0n = math.sqrt(q0n2)
+                for i in range(n):
+                    wx = sp[i] * sn[i] - vx
+                    wy = sp[i] * cs[i] - vy
+                    qwx = m00 * wx + m01 * wy
+                    qwy = m10 * wx + m11 * wy
+                    dot = q0x * qwx + q0y * qwy
+                    ww = qwx * qwx + qwy * qwy + 1e-300
+                    cl = -dot / (q0n * math.sqrt(ww) + 1e-12)
+                    v = 1e-3 + (1.0 - q0n) + max(cl, 0.0)
+                    acc[i] += 0.0 if dot > 0.0 else v
+                return
+            for i in range(n):
+                wx = sp[i] * sn[i] - vx
+                wy = sp[i] * cs[i] - vy
+                qwx = m00 * wx + m01 * wy
+                qwy = m10 * wx + m11 * wy
+                dot = q0x * qwx + q0y * qwy
+                ww = qwx * qwx + qwy * qwy + 1e-300
+                tt = min(max(-dot / ww, 0.0), H)
+                d = ww * tt
+                d += 2.0 * dot
+                d *= tt
+                d += q0n2
+                v = 1.0 - d if d < 1.0 else 0.0
+                if sg != 0.0:
+                    w2 = wx * wx + wy * wy + 1e-300
+                    dotL = wx * Lx + wy * Ly
+                    cross = wx * Ly - wy * Lx
+                    perp = abs(cross) / math.sqrt(w2)
+                    wrong = sg * cross > 0.0 and dotL > 0.0 and dotL <= H * w2 and perp < dthr
+                    v += (1e-3 + (dthr - perp) / dthr) if wrong else 0.0
+                acc[i] += v
 
         @njit(cache=True, nogil=True)
         def _mesh_screen(dv_axis, dc_axis, prm, tm, out_f, seeds):  # pragma: no cover - compiled
-            """Penalised values (Eq 23 + penalty, early exit as ``_penalised_early``) of the mesh
-            ``dv_axis x dc_axis`` in ``decide._mesh`` order (row ``iv * n_dc + ic``), without building
-            it.  ``seeds`` (4,) gets the first minimum overall and the first minimum among the feasible
-            points with a port turn (``dc < -1e-12``), no turn, a starboard turn (-1: none)."""
-            k1, k2, P0 = prm[4], prm[5], prm[12]
+            """Penalised values (Eq 23 + penalty, the full violation sum as ``_exact_penalised``) of
+            the mesh ``dv_axis x dc_axis`` in ``decide._mesh`` order (row ``iv * n_dc + ic``), without
+            building it; one vectorisable pass per target.  ``seeds`` (4,) gets the first minimum
+            overall and the first minimum among the feasible points with a port turn
+            (``dc < -1e-12``), no turn, a starboard turn (-1: none)."""
+            k1, k2, P0, v0 = prm[4], prm[5], prm[12], prm[0]
             nv = dv_axis.size
             nc = dc_axis.size
+            n = nv * nc
+            sp = np.empty(n)
+            sn = np.empty(n)
+            cs = np.empty(n)
+            acc = np.empty(n)
             sin_tab = np.empty(nc)
             cos_tab = np.empty(nc)
             for ic in range(nc):
                 c = prm[1] + dc_axis[ic]
                 sin_tab[ic] = math.sin(c)
                 cos_tab[ic] = math.cos(c)
+            for iv in range(nv):
+                dv = dv_axis[iv]
+                for ic in range(nc):
+                    i = iv * nc + ic
+                    sp[i] = v0 + dv
+                    sn[i] = sin_tab[ic]
+                    cs[i] = cos_tab[ic]
+                    acc[i] = _global_viol(dv, dc_axis[ic], prm)
+            for j in range(tm.shape[1]):
+                _add_target_batch(j, sp, sn, cs, n, prm, tm, acc)
             for q in range(4):
                 seeds[q] = -1
             best = math.inf
             bs0 = math.inf
             bs1 = math.inf
             bs2 = math.inf
-            first = 0
             for iv in range(nv):
                 dv = dv_axis[iv]
                 for ic in range(nc):
                     dc = dc_axis[ic]
-                    viol, first = _viol_first(dv, dc, sin_tab[ic], cos_tab[ic], prm, tm, first)
+                    i = iv * nc + ic
+                    viol = acc[i]
                     cost = k1 * abs(dv) + k2 * abs(dc)
                     f = cost + (P0 + viol if viol > 0.0 else 0.0)
-                    i = iv * nc + ic
                     out_f[i] = f
                     if f < best:
                         best = f
@@ -371,9 +446,44 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                             bs2 = f
                             seeds[3] = i
 
+        @njit(cache=True, nogil=True)
+        def _refine(x, fx, box, stages, prm, tm, out):  # pragma: no cover - compiled
+            """Nested local grids around ``x`` (``stages`` rows: half-width course, half-width speed,
+            step course, step speed), each as ``decide._local_axes`` + ``_mesh_screen``: the grid's
+            first minimum replaces the incumbent when it is cheaper.  ``out`` = (dv, dc, f); returns
+            the number of points evaluated."""
+            bdv = x[0]
+            bdc = x[1]
+            bf = fx
+            n = 0
+            seeds = np.empty(4, dtype=np.int64)
+            for st in range(stages.shape[0]):
+                hc, hv, sc, sv = stages[st, 0], stages[st, 1], stages[st, 2], stages[st, 3]
+                kv = int(round(hv / sv))
+                kc = int(round(hc / sc))
+                zv = np.empty(2 * kv + 1)
+                zc = np.empty(2 * kc + 1)
+                for a in range(-kv, kv + 1):
+                    zv[a + kv] = min(max(bdv + float(a) * sv, box[0]), box[1])
+                for b in range(-kc, kc + 1):
+                    zc[b + kc] = min(max(bdc + float(b) * sc, box[2]), box[3])
+                f = np.empty(zv.size * zc.size)
+                _mesh_screen(zv, zc, prm, tm, f, seeds)
+                n += f.size
+                k = seeds[0]
+                if f[k] < bf:
+                    bf = f[k]
+                    bdv = zv[k // zc.size]
+                    bdc = zc[k % zc.size]
+            out[0] = bdv
+            out[1] = bdc
+            out[2] = bf
+            return n
+
         scan_first_feasible = _scan_first_feasible
         mesh_screen = _mesh_screen
         scan_bands = _scan_bands
+        mark_clearance = _mark_clearance
         refine = _refine
         per_target = _per_target
         penalised_early = _penalised_early

@@ -100,6 +100,7 @@ def test_mesh_screen_and_refine_match_the_numpy_reference():
         assert np.array_equal(f_k < fit.P0, feas)
         assert np.array_equal(f_k[feas], f_ref[feas])    # exact for feasible points
         assert np.all(f_k[~feas] >= fit.P0)
+        assert np.array_equal(f_k, f_ref)                # the full sum: the same values everywhere
         for j, m in zip(seeds_k[1:], (G[:, 1] < -1e-12, np.abs(G[:, 1]) <= 1e-12, G[:, 1] > 1e-12)):
             mm = m & feas
             assert j == (int(np.flatnonzero(mm)[np.argmin(f_ref[mm])]) if mm.any() else -1)
