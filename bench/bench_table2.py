@@ -63,7 +63,8 @@ PAPER: dict[tuple[str, str], tuple[float, float, float]] = {
 # method label -> (kind, method, options); "ICS (paper only)" switches our extensions off
 OURS: dict[str, tuple[str, dict[str, Any]]] = {
     "ICS": ("ics", {"pa": 0.25, "K": 0.55, "pcr": 0.2}),
-    "ICS (paper only)": ("ics", {"pa": 0.25, "K": 0.55, "pcr": 0.2, "ext_local": 0, "ext_restart": 0}),
+    "ICS (paper only)": ("ics", {"pa": 0.25, "K": 0.55, "pcr": 0.2, "ext_local": 0, "ext_restart": 0,
+                                "ext_mid": 0.0}),
     "CS": ("cs", {"pa": 0.25}),
     "PSO": ("pso", {"c1": 2.0, "c2": 2.0, "w_start": 0.9, "w_end": 0.4}),
 }

@@ -45,8 +45,8 @@ Choices where the paper is ambiguous (also in ``docs/optimizers.md``):
   ``fun``.
 * NaN objective values are treated as +inf (never selected).
 
-Improvements beyond the paper (ICS only, labelled ``ext_*``; ``ext_local=0, ext_restart=0`` gives
-the paper-only algorithm):
+Improvements beyond the paper (ICS only, labelled ``ext_*``; ``ext_local=0, ext_restart=0,
+ext_mid=0`` gives the paper-only algorithm):
 
 * ``ext_local`` (default 1): that many Gaussian probes per iteration around the best nest, with a
   scale (fraction of the box width) adapted by the 1/5th success rule (x2 when a probe beats the
@@ -55,6 +55,12 @@ the paper-only algorithm):
 * ``ext_restart`` (default 30): after that many iterations without a relative improvement of
   the best by more than ``ext_restart_rtol``, every nest but the best is redrawn uniformly in
   the bounds.  This gets a population that collapsed into a local basin out of it.
+* ``ext_mid`` (default 0.5): ``round(ext_mid * N)`` (at most N - 1) midpoints ``(x_a + x_b) / 2``
+  of random pairs of distinct nests per iteration (arithmetic crossover, as in real-coded GAs),
+  evaluated in the same call as the ``ext_local`` probes; the best candidates replace the worst
+  nests, each only if better.  The midpoint of two nests on opposite sides of a ring of local
+  minima lies inside the ring (Schaffer F6), and of two nests on either side of a valley lies
+  near its floor, which no relative Lévy or DE step produces often.
 """
 
 from __future__ import annotations
@@ -85,6 +91,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "ext_local": 1,      # NOT in the paper, see module docstring
         "ext_restart": 30,   # NOT in the paper, see module docstring
         "ext_restart_rtol": 1e-10,
+        "ext_mid": 0.5,      # NOT in the paper (fraction of N), see module docstring
     },
     "cs": {
         "pa": 0.25,
@@ -237,6 +244,7 @@ def _check_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
         if isinstance(e, bool) or not isinstance(e, (int, np.integer)) or e < 0:
             raise ValueError(f"option 'ext_local' must be an int >= 0 (0 = off), got {e!r}")
         o["ext_local"] = int(e)
+        num("ext_mid", 0.0, 1.0)
     if method == "pso":
         num("c1", 0.0, math.inf)
         num("c2", 0.0, math.inf)
@@ -305,6 +313,18 @@ def _greedy_changed(X: np.ndarray, f: np.ndarray, Xn: np.ndarray, ev: _Evaluator
     f[idx] = fn[better]
 
 
+def _replace_worst(X: np.ndarray, f: np.ndarray, P: np.ndarray, fp: np.ndarray) -> None:
+    """The best of the candidates ``P`` (values ``fp``) replace the worst nests, best candidate
+    into worst nest, each only if it is better than that nest (greedy; ext_* steps)."""
+    n, m = f.size, fp.size
+    worst = np.argpartition(f, n - m)[n - m:] if m < n else np.arange(n)
+    worst = worst[np.argsort(-f[worst], kind="stable")]
+    order = np.argsort(fp, kind="stable")[:worst.size]
+    take = fp[order] < f[worst]
+    X[worst[take]] = P[order[take]]
+    f[worst[take]] = fp[order[take]]
+
+
 def _init_population(gen: np.random.Generator, lo: np.ndarray, hi: np.ndarray, n: int,
                      x0: np.ndarray | None) -> np.ndarray:
     d = lo.size
@@ -346,7 +366,7 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], bounds: Sequence[Sequence[
     x0 : optional ``(m, d)`` points (m <= N) put into the initial population (clipped to bounds).
     **options : per method, see ``DEFAULTS``:
         ICS ``pa, K, pcr, alpha_max, alpha_min, gamma, beta, levy_normal, discovery, ext_local,
-        ext_restart, ext_restart_rtol``;
+        ext_restart, ext_restart_rtol, ext_mid``;
         CS ``pa, alpha, beta, levy_normal, discovery``; PSO ``c1, c2, w_start, w_end, vmax_frac``.
 
     Returns
@@ -411,16 +431,17 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
         alphas = ics_step_size(np.arange(1, T + 1), T, o["alpha_max"], o["alpha_min"], o["gamma"])
         K, pcr, stall_max, rtol = o["K"], o["pcr"], o["ext_restart"], o["ext_restart_rtol"]
         n_loc = o["ext_local"]
+        n_mid = min(n - 1, int(round(o["ext_mid"] * n)))  # ext_mid is a fraction of the population
     else:
         alphas = np.full(T, o["alpha"])
-        stall_max, rtol, n_loc = 0, 0.0, 0
+        stall_max, rtol, n_loc, n_mid = 0, 0.0, 0, 0
     width = hi - lo
     loc_scale = 0.1
     loc_up, loc_down = 2.0, 2.0 ** -0.25   # 1/5th success rule
     stall, f_ref = 0, float(np.min(f))
     # floats drawn per iteration: levy u,v (+normal), discovery mask and r, perms, DE (keys n*n,
     # crossover mask, j_rand)
-    per_it = n * d * (4 + levy_normal) + 2 * n + (n * n + n * d + n if ics else 0) + n_loc * d
+    per_it = n * d * (4 + levy_normal) + 2 * n + (n * n + n * d + n if ics else 0) + n_loc * d + 2 * n_mid
     block = max(1, min(T, _BLOCK_FLOATS // max(per_it, 1)))
     ar = np.arange(n)
     hist: list[float] = []
@@ -447,6 +468,9 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
             jr = gen.integers(0, d, size=(B, n))
             cross[np.arange(B)[:, None], ar[None, :], jr] = True        # j = j_rand
             probes = gen.standard_normal((B, n_loc, d)) if n_loc else None
+            if n_mid:
+                mid_a = gen.integers(0, n, size=(B, n_mid))
+                mid_b = (mid_a + gen.integers(1, n, size=(B, n_mid))) % n   # b != a
         for b in range(B):
             # Step 2: Lévy flight, Eq 18 (alpha_c from Eq 20 folded into L), greedy selection
             Xn = X - X[ib]
@@ -474,25 +498,30 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
                 Y = X[r[:, 0]] + K * (X[r[:, 1]] - X[r[:, 2]])
                 Xn = np.where(cross[b], Y, X)
                 _greedy_all(X, f, _clip(Xn, lo, hi), ev)
-                if n_loc:
+                if n_loc or n_mid:
                     # ext_local (NOT in the paper): n_loc Gaussian probes around the best nest with
-                    # a self-adapted scale (x UP when a probe beats the best, x DN otherwise); each
-                    # probe replaces one of the n_loc worst nests if it is better (greedy).
+                    # a self-adapted scale (x UP when a probe beats the best, x DN otherwise).
+                    # ext_mid (NOT in the paper): n_mid midpoints (x_a + x_b) / 2 of random pairs
+                    # of distinct nests (arithmetic crossover).  Both kinds are evaluated in one
+                    # call; the best candidates replace the n_loc + n_mid worst nests, each only
+                    # if it is better than that nest (greedy).
                     ib = int(np.argmin(f))
-                    P = X[ib] + probes[b] * (loc_scale * width)
-                    _clip(P, lo, hi)
-                    fp = ev(P)
                     fbest = f[ib]
-                    worst = np.argpartition(f, n - n_loc)[n - n_loc:] if n_loc < n else ar.copy()
-                    worst = worst[np.argsort(-f[worst], kind="stable")]
-                    order = np.argsort(fp, kind="stable")
-                    take = fp[order] < f[worst]
-                    X[worst[take]] = P[order[take]]
-                    f[worst[take]] = fp[order[take]]
-                    if fp[order[0]] < fbest:
-                        loc_scale = min(loc_scale * loc_up, 0.5)
-                    else:
-                        loc_scale = max(loc_scale * loc_down, 1e-300)
+                    parts = []
+                    if n_loc:
+                        parts.append(X[ib] + probes[b] * (loc_scale * width))
+                    if n_mid:
+                        M = X[mid_a[b]] + X[mid_b[b]]
+                        M *= 0.5
+                        parts.append(M)
+                    P = _clip(parts[0] if len(parts) == 1 else np.concatenate(parts), lo, hi)
+                    fp = ev(P)
+                    _replace_worst(X, f, P, fp)
+                    if n_loc:
+                        if fp[:n_loc].min() < fbest:
+                            loc_scale = min(loc_scale * loc_up, 0.5)
+                        else:
+                            loc_scale = max(loc_scale * loc_down, 1e-300)
             # Step 5: best nest, termination check
             ib = int(np.argmin(f))
             fb = f[ib]

@@ -168,7 +168,8 @@ def test_fun_called_vectorised_once_per_step():
     # + one call for the ext_local probes (+ a restart now and then)
     assert f.calls <= 1 + 4 * 10 + 1
     g = CountingFun(tf.sphere)
-    minimize(g, SPHERE_BOUNDS, method="ics", population=30, iterations=10, rng=0, ext_local=0, ext_restart=0)
+    minimize(g, SPHERE_BOUNDS, method="ics", population=30, iterations=10, rng=0, ext_local=0, ext_restart=0,
+             ext_mid=0.0)
     assert g.calls <= 1 + 3 * 10
     assert max(p.shape[0] for p in f.points) == 30
 
@@ -267,6 +268,10 @@ def test_bad_bounds(bounds, match):
     ("ics", {"ext_restart": -1}, "ext_restart"),
     ("ics", {"ext_local": 1.5}, "ext_local"),
     ("ics", {"ext_local": 30}, "ext_local"),
+    ("ics", {"ext_mid": -0.1}, "ext_mid"),
+    ("ics", {"ext_mid": 1.5}, "ext_mid"),
+    ("ics", {"ext_mid": "half"}, "ext_mid"),
+    ("ics", {"ext_mid": float("nan")}, "ext_mid"),
     ("ics", {"ext_restart_rtol": 2.0}, "ext_restart_rtol"),
     ("ics", {"discovery": "all"}, "discovery"),
     ("cs", {"discovery": "some"}, "discovery"),
@@ -355,7 +360,10 @@ def test_ics_step_size_eq20_decreases():
 
 
 @pytest.mark.parametrize("opts", [
-    {"ext_local": 0, "ext_restart": 0},          # the paper-only ICS
+    {"ext_local": 0, "ext_restart": 0, "ext_mid": 0.0},   # the paper-only ICS
+    {"ext_local": 0, "ext_restart": 0},          # ext_mid only
+    {"ext_mid": 0.0},                            # ext_local + ext_restart (the previous default)
+    {"ext_mid": 1.0, "ext_local": 0},            # N - 1 midpoints per iteration
     {"discovery": "nest"},
     {"discovery": "worst"},
     {"levy_normal": True},
@@ -389,5 +397,75 @@ def test_ext_restart_redraws_population_but_keeps_best():
 def test_ics_paper_only_differs_from_default():
     F = tf.get("schaffer")
     a = minimize(F.fun, F.bounds(), iterations=60, rng=4)
-    b = minimize(F.fun, F.bounds(), iterations=60, rng=4, ext_local=0, ext_restart=0)
+    b = minimize(F.fun, F.bounds(), iterations=60, rng=4, ext_local=0, ext_restart=0, ext_mid=0.0)
     assert a.nfev != b.nfev
+
+
+# ----------------------------------------------------------------------------- ext_mid
+
+
+def test_ext_mid_default_on_and_counts_round_fraction_of_population():
+    assert DEFAULTS["ics"]["ext_mid"] == 0.5
+    calls = []
+
+    def flat(x):
+        calls.append(x.shape[0])
+        return np.ones(x.shape[0])
+
+    # population 30, ext_local 1, ext_mid 0.5: one extra call per iteration (the last one) with
+    # 1 + 15 rows
+    for seed in range(3):
+        calls.clear()
+        minimize(flat, SPHERE_BOUNDS, population=30, iterations=1, rng=seed, ext_restart=0)
+        assert calls[-1] == 16
+        calls.clear()
+        minimize(flat, SPHERE_BOUNDS, population=30, iterations=1, rng=seed, ext_restart=0, ext_local=0,
+                 ext_mid=0.2)
+        assert calls[-1] == 6
+        # capped at N - 1 midpoints
+        calls.clear()
+        minimize(flat, SPHERE_BOUNDS, population=4, iterations=1, rng=seed, ext_restart=0, ext_local=0,
+                 ext_mid=1.0)
+        assert calls[-1] == 3
+    # a small population (decide(): 4 nests x 1 iteration) works with the defaults
+    r = minimize(tf.sphere, SPHERE_BOUNDS, population=4, iterations=1, rng=0)
+    assert r.nit == 1 and np.isfinite(r.fun)
+
+
+def test_ext_mid_candidates_are_midpoints_of_distinct_nests():
+    seen = []
+
+    def rec(x):
+        seen.append(x.copy())
+        return tf.sphere(x)
+
+    # ext_local off, ext_mid = 1.0 -> the 4th call (after init, Lévy, discovery, DE) holds N - 1
+    # midpoints of the population as it was after the DE step
+    minimize(rec, SPHERE_BOUNDS, population=6, iterations=1, rng=3, ext_local=0, ext_restart=0, ext_mid=1.0)
+    mids = seen[-1]
+    assert mids.shape == (5, 2)
+    pts = np.concatenate(seen[:-1])
+    # every midpoint is the mean of two different points evaluated earlier
+    for m in mids:
+        dist = np.abs((pts[:, None, :] + pts[None, :, :]) / 2.0 - m).max(axis=-1)
+        i, j = np.nonzero(dist < 1e-12)
+        assert np.any(np.abs(pts[i] - pts[j]).max(axis=-1) > 0.0)
+
+
+def test_ext_mid_crosses_schaffer_rings_more_often():
+    # Schaffer F6's local minima are concentric rings around the optimum; the midpoint of two
+    # nests on opposite sides of a ring lands in the middle.  20 seeds, T = 100.
+    F = tf.get("schaffer")
+    seeds = range(100, 120)
+    on = sum(minimize(F.fun, F.bounds(), iterations=100, rng=s).fun < 1e-8 for s in seeds)
+    off = sum(minimize(F.fun, F.bounds(), iterations=100, rng=s, ext_mid=0.0).fun < 1e-8 for s in seeds)
+    assert on > off
+    assert on >= 14
+
+
+def test_ext_mid_keeps_x0_and_monotone_history():
+    F = tf.get("griewank")
+    r = minimize(F.fun, F.bounds(), iterations=40, rng=9, x0=np.zeros(2))
+    assert r.fun == 0.0
+    r = minimize(F.fun, F.bounds(), iterations=80, rng=9)
+    assert np.all(np.diff(r.history) <= 0.0)
