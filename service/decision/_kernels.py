@@ -212,7 +212,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                     return i, checked
             return -1, checked
 
-        @njit(cache=True, nogil=True)
+        @njit(cache=True, nogil=True, error_model="numpy")
         def _mark_clearance(j, dvs, sns, css, n, prm, tm, mark):  # pragma: no cover - compiled
             """``mark[i]`` = target j's clearance term of ``_viol_target`` (exact cone over the
             horizon, or "opening range" when inside) is violated at point i -- branch-free over a
@@ -339,7 +339,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 blo = bhi
             return found, checked
 
-        @njit(cache=True, nogil=True)
+        @njit(cache=True, nogil=True, error_model="numpy")
         def _add_target_batch(j, sp, sn, cs, n, prm, tm, acc):  # pragma: no cover - compiled
             """``acc[i] += _viol_target(sp[i] sn[i], sp[i] cs[i], ...)`` for target j over a batch of
             points, the same formulas and operation order, written without data-dependent branches
@@ -580,37 +580,46 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 out[24, j] = a
                 out[25, j] = b
 
-        @njit(cache=True, nogil=True)
+        @njit(cache=True, nogil=True, error_model="numpy")
         def _safety(X, prm, tm, n_all, out):  # pragma: no cover - compiled
             """Emergency score: min over targets of the horizon clearance ``dmin`` plus 1e-3 x the
-            mean of ``min(dmin, 1)`` over ``n_all`` targets (the ``n_all - T`` pruned ones count 1)."""
+            mean of ``min(dmin, 1)`` over ``n_all`` targets (the ``n_all - T`` pruned ones count 1).
+            One branch-free pass per target over all points (vectorisable); ``dmin`` as
+            ``geometry.exact_min_clearance`` (``sqrt(dx^2 + dy^2)`` at the clamped CPA time)."""
             v0, c0, H = prm[0], prm[1], prm[2]
-            for i in range(X.shape[0]):
+            n = X.shape[0]
+            T = tm.shape[1]
+            ux = np.empty(n)
+            uy = np.empty(n)
+            dmin = np.empty(n)
+            acc = np.empty(n)
+            for i in range(n):
                 sp = v0 + X[i, 0]
                 c = c0 + X[i, 1]
-                ux = sp * math.sin(c)
-                uy = sp * math.cos(c)
-                dmin_all = math.inf
-                acc = float(n_all - tm.shape[1])
-                for j in range(tm.shape[1]):
-                    wx = ux - tm[2, j]
-                    wy = uy - tm[3, j]
-                    qwx = tm[4, j] * wx + tm[5, j] * wy
-                    qwy = tm[6, j] * wx + tm[7, j] * wy
-                    dot = tm[8, j] * qwx + tm[9, j] * qwy
+                ux[i] = sp * math.sin(c)
+                uy[i] = sp * math.cos(c)
+                dmin[i] = math.inf
+                acc[i] = float(n_all - T)
+            for j in range(T):
+                vx, vy = tm[2, j], tm[3, j]
+                m00, m01, m10, m11 = tm[4, j], tm[5, j], tm[6, j], tm[7, j]
+                q0x, q0y = tm[8, j], tm[9, j]
+                for i in range(n):
+                    wx = ux[i] - vx
+                    wy = uy[i] - vy
+                    qwx = m00 * wx + m01 * wy
+                    qwy = m10 * wx + m11 * wy
+                    dot = q0x * qwx + q0y * qwy
                     ww = qwx * qwx + qwy * qwy
-                    tt = -dot / ww if ww > 0.0 else 0.0
-                    if tt < 0.0:
-                        tt = 0.0
-                    elif tt > H:
-                        tt = H
-                    d = math.hypot(tm[8, j] + qwx * tt, tm[9, j] + qwy * tt)
-                    if d < dmin_all:
-                        dmin_all = d
-                    acc += min(d, 1.0)
-                if tm.shape[1] == 0:
-                    dmin_all = 1.0
-                out[i] = min(dmin_all, 1.0e300) + 1e-3 * acc / max(n_all, 1)
+                    tt = min(max(-dot / ww, 0.0), H) if ww > 0.0 else 0.0
+                    dx = q0x + qwx * tt
+                    dy = q0y + qwy * tt
+                    d = math.sqrt(dx * dx + dy * dy)
+                    dmin[i] = min(dmin[i], d)
+                    acc[i] += min(d, 1.0)
+            for i in range(n):
+                dm = dmin[i] if T > 0 else 1.0
+                out[i] = min(dm, 1.0e300) + 1e-3 * acc[i] / max(n_all, 1)
 
         @njit(cache=True, nogil=True)
         def _violation_counts(X, prm, tm, counts):  # pragma: no cover - compiled
