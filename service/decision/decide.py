@@ -539,9 +539,14 @@ def _emergency(p: Problem, G, extra_pts: list[np.ndarray]) -> np.ndarray:
     X = np.concatenate([_mesh(*G)] + [np.atleast_2d(x) for x in extra_pts])
 
     def pick(X):
+        """The first row of ``np.lexsort((cost, -round(score, 9)))``: the safest (to 1e-9), then the
+        cheapest, then the first (without sorting)."""
         sc = np.round(fit.safety_score(X), 9)
-        c = fit.cost(X)
-        k = np.lexsort((c, -sc))[0]
+        idx = np.flatnonzero(sc == sc.max())
+        if idx.size == 0:   # NaN scores (not expected): the sort's answer
+            k = int(np.lexsort((fit.cost(X), -sc))[0])
+        else:
+            k = int(idx[np.argmin(fit.cost(X[idx]))]) if idx.size > 1 else int(idx[0])
         return X[k], sc[k]
 
     x, _ = pick(X)

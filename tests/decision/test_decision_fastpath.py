@@ -153,3 +153,26 @@ def test_validation_cache_still_rejects_bad_settings_and_keeps_ics_running():
             decide(own, [], DecisionSettings(k1=-1.0))
     with pytest.raises(ValueError, match="settings.population"):
         decide(own, [], DecisionSettings(population=4.0))
+
+
+def test_emergency_pick_equals_lexsort_reference():
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    ts = [Target(f"w{k}", 120.0 * math.cos(k * math.pi / 6), 120.0 * math.sin(k * math.pi / 6),
+                 k * math.pi / 6 + math.pi, 6.0) for k in range(12)]
+    d = decide(own, ts)
+    assert d.action is Action.EMERGENCY
+    p = build_problem(own, ts, DecisionSettings())
+    fit, B = p.fitness, p.bounds
+    G = D.coarse_grid(B, p.settings.sweep_course_step_rad, p.settings.sweep_speed_step_mps)
+
+    def pick_ref(X):
+        sc = np.round(fit.safety_score(X), 9)
+        k = np.lexsort((fit.cost(X), -sc))[0]
+        return X[k]
+
+    x = pick_ref(G)
+    for hc, hv, sc, sv in ((5.0 * D._DEG, 0.25, 0.5 * D._DEG, 0.05),) + D._REFINE:
+        x = pick_ref(np.vstack([D._local(x, B, hc, hv, sc, sv), x[None, :]]))
+    got = D._emergency(p, (D._axis(float(B[0, 0]), float(B[0, 1]), p.settings.sweep_speed_step_mps),
+                           D._axis(float(B[1, 0]), float(B[1, 1]), p.settings.sweep_course_step_rad)), [])
+    assert np.array_equal(got, x)
