@@ -170,9 +170,12 @@ def mutation_indices(rng: np.random.Generator, n: int, size: int | None = None) 
     keys = rng.random((m, n, n))
     diag = np.arange(n)
     keys[:, diag, diag] = 2.0  # never pick i itself (keys are in [0, 1))
-    part = np.argpartition(keys, 3, axis=-1)[..., :3]
-    order = np.argsort(np.take_along_axis(keys, part, axis=-1), axis=-1)
-    out = np.take_along_axis(part, order, axis=-1)
+    if n <= 32:   # small populations: one sort is cheaper than partition + sort of the three
+        out = np.argsort(keys, axis=-1)[..., :3]
+    else:
+        part = np.argpartition(keys, 3, axis=-1)[..., :3]
+        order = np.argsort(np.take_along_axis(keys, part, axis=-1), axis=-1)
+        out = np.take_along_axis(part, order, axis=-1)
     return out[0] if size is None else out
 
 
@@ -185,6 +188,12 @@ def _as_generator(rng: int | np.random.Generator | None) -> np.random.Generator:
 
 
 def _check_bounds(bounds: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+    if type(bounds) is np.ndarray and bounds.dtype == np.float64 and bounds.ndim == 2 \
+            and bounds.shape[1] == 2 and bounds.shape[0] >= 1:
+        # fast path (decide() passes a float array every cycle): the same checks, fewer conversions
+        lo, hi = bounds[:, 0].copy(), bounds[:, 1].copy()
+        if math.isfinite(float(lo.sum() + hi.sum())) and bool((hi > lo).all()):
+            return lo, hi
     try:
         b = np.asarray(bounds, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -200,7 +209,27 @@ def _check_bounds(bounds: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.nda
     return lo, hi
 
 
+_OPTIONS_CACHE: dict[tuple, dict[str, Any]] = {}
+
+
 def _check_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
+    """Validated options (a fresh dict).  Validation is a pure function of ``(method, options)``, so
+    results are memoised for hashable options: decide() calls minimize() every cycle with the same
+    ones, and re-validating ~20 numbers was a measurable share of its small-budget call."""
+    try:
+        key = (method, tuple(sorted(options.items())))
+        hit = _OPTIONS_CACHE.get(key)
+    except TypeError:   # unhashable option values: validate every time
+        key, hit = None, None
+    if hit is not None:
+        return dict(hit)
+    o = _validate_options(method, options)
+    if key is not None and len(_OPTIONS_CACHE) < 256:
+        _OPTIONS_CACHE[key] = dict(o)
+    return o
+
+
+def _validate_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
     unknown = sorted(set(options) - set(DEFAULTS[method]))
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for method {method!r}; "

@@ -469,3 +469,28 @@ def test_ext_mid_keeps_x0_and_monotone_history():
     assert r.fun == 0.0
     r = minimize(F.fun, F.bounds(), iterations=80, rng=9)
     assert np.all(np.diff(r.history) <= 0.0)
+
+
+def test_validated_options_are_memoised_but_never_shared():
+    """minimize() memoises option validation (decide() calls it every cycle with the same options);
+    the cached dict must not leak mutations between calls, and bad options still raise."""
+    from service.decision import optimize as opt
+
+    a = opt._check_options("ics", {"K": 0.5})
+    a["K"] = 99.0
+    b = opt._check_options("ics", {"K": 0.5})
+    assert b["K"] == 0.5
+    with pytest.raises(ValueError):
+        opt._check_options("ics", {"K": -1.0})
+    with pytest.raises(ValueError):
+        opt._check_options("ics", {"K": -1.0})     # the failure is not cached as a success
+
+
+def test_bounds_fast_path_checks_like_the_slow_path():
+    from service.decision import optimize as opt
+
+    lo, hi = opt._check_bounds(np.array([[-1.0, 1.0], [0.0, 2.0]]))
+    assert lo.tolist() == [-1.0, 0.0] and hi.tolist() == [1.0, 2.0]
+    for bad in (np.array([[1.0, -1.0]]), np.array([[0.0, np.inf]]), np.array([[np.nan, 1.0]])):
+        with pytest.raises(ValueError):
+            opt._check_bounds(bad)
