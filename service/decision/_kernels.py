@@ -50,20 +50,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
         def _viol_uv(dv, dc, sin_c, cos_c, early, prm, tm):  # pragma: no cover - compiled
             """Total violation of manoeuvre (dv, dc); ``sin_c``/``cos_c`` of the new course."""
             v0, c0, H, dthr = prm[0], prm[1], prm[2], prm[3]
-            turn_min, turn_max, r8c, r8v, eps_c, eps_v = prm[6] > 0.0, prm[7] > 0.0, prm[8], prm[9], prm[10], prm[11]
-            viol = 0.0
-            if turn_min and dc < 0.0:
-                viol += -dc
-            if turn_max and dc > 0.0:
-                viol += dc
-            if r8c > 0.0:
-                a = abs(dc)
-                if a > eps_c and a < r8c:
-                    viol += 1e-3 + r8c - a
-            if r8v > 0.0:
-                a = abs(dv)
-                if a > eps_v and a < r8v:
-                    viol += 1e-3 + (r8v - a) / max(v0, 1e-9)
+            viol = _global_viol(dv, dc, prm)   # turn restrictions and Rule 8 (shared with the scans)
             if early and viol > 0.0:
                 return viol
             sp = v0 + dv
