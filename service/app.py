@@ -448,12 +448,10 @@ class ColavService:
 
     # COLREGS Rule 13(d): "Any subsequent alteration of the bearing between the two vessels shall not
     # make the overtaking vessel a crossing vessel ... until she is finally past and clear."  The
-    # decision core is stateless, so the memory lives here; it reaches decide() only if
-    # service.decision.types.Target has an ``encounter_hint`` field (a proposed, optional extension).
-    _TARGET_HAS_HINT = "encounter_hint" in getattr(Target, "__dataclass_fields__", {})
-
+    # decision core is stateless, so the memory lives here and reaches decide() as
+    # Target.encounter_hint.
     def _with_encounter_hints(self, targets: list) -> list:
-        if not self._TARGET_HAS_HINT or not self._sticky_encounters:
+        if not self._sticky_encounters:
             return targets
         return [dataclasses.replace(t, encounter_hint=self._sticky_encounters[t.target_id])
                 if t.target_id in self._sticky_encounters else t for t in targets]

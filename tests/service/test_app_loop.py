@@ -263,7 +263,7 @@ async def test_shutdown_is_bounded_when_the_autopilot_is_gone(tmp_path):
         await r.ap.close()
 
 
-def test_rule13d_memory_reaches_decide_when_target_has_the_field(tmp_path, monkeypatch):
+def test_rule13d_memory_reaches_decide_as_encounter_hint(tmp_path):
     """Rule 13(d) memory: kept while at risk, dropped once past and clear; passed as
     ``Target.encounter_hint`` only if the decision core's Target has that (proposed) field."""
     import dataclasses as dc
@@ -279,13 +279,7 @@ def test_rule13d_memory_reaches_decide_when_target_has_the_field(tmp_path, monke
     svc._remember_encounters(d, [t])
     assert svc._sticky_encounters == {"mmsi:9": Encounter.OVERTAKING}
 
-    @dc.dataclass(frozen=True)
-    class HintTarget:          # stands in for a Target that gained the field
-        target_id: str
-        encounter_hint: object = None
-
-    monkeypatch.setattr(ColavService, "_TARGET_HAS_HINT", True)
-    out = svc._with_encounter_hints([HintTarget("mmsi:9"), HintTarget("mmsi:1")])
+    out = svc._with_encounter_hints([t, Target("mmsi:1", 900.0, 0.0, 0.0, 2.0)])
     assert out[0].encounter_hint is Encounter.OVERTAKING and out[1].encounter_hint is None
     past = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-5.0)
     svc._remember_encounters(dc.replace(d, assessments=(past,)), [t])
