@@ -264,8 +264,8 @@ async def test_shutdown_is_bounded_when_the_autopilot_is_gone(tmp_path):
 
 
 def test_rule13d_memory_reaches_decide_as_encounter_hint(tmp_path):
-    """Rule 13(d) memory: kept while at risk, dropped once past and clear; passed as
-    ``Target.encounter_hint`` only if the decision core's Target has that (proposed) field."""
+    """Rule 13(d) memory: kept while at risk, dropped once past and clear; passed to decide() as
+    ``Target.encounter_hint``."""
     import dataclasses as dc
 
     from service.decision.types import Target
