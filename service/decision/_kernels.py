@@ -34,6 +34,7 @@ penalised_early = None
 mesh_screen = None
 scan_bands = None
 refine = None
+cuckoo_block = None
 
 if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
     try:
@@ -110,15 +111,170 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 out[j] = _viol_target(ux, uy, prm[2], prm[3], tm, j)
 
         @njit(cache=True, nogil=True)
+        def _penalised_point(dv, dc, prm, tm):  # pragma: no cover - compiled
+            """Penalised value (Eq 23 cost, + P0 + violation if infeasible) and violation of one point."""
+            viol = _viol_point(dv, dc, False, prm, tm)
+            cost = prm[4] * abs(dv) + prm[5] * abs(dc)
+            return cost + (prm[12] + viol if viol > 0.0 else 0.0), viol
+
+        @njit(cache=True, nogil=True)
         def _exact_penalised(X, prm, tm, out_f, out_v):  # pragma: no cover - compiled
-            k1, k2, P0 = prm[4], prm[5], prm[12]
             for i in range(X.shape[0]):
-                dv = X[i, 0]
-                dc = X[i, 1]
-                viol = _viol_point(dv, dc, False, prm, tm)
-                out_v[i] = viol
-                cost = k1 * abs(dv) + k2 * abs(dc)
-                out_f[i] = cost + (P0 + viol if viol > 0.0 else 0.0)
+                out_f[i], out_v[i] = _penalised_point(X[i, 0], X[i, 1], prm, tm)
+
+        @njit(cache=True, nogil=True)
+        def _greedy_rows(X, f, Xn, lo, hi, changed_only, prm, tm):  # pragma: no cover - compiled
+            """Clip ``Xn`` to the box, evaluate its rows (only those that differ from ``X`` when
+            ``changed_only``; NaN -> +inf) and keep the better ones in place (greedy selection,
+            paper 4.2.3).  Returns the number of rows evaluated.  Same semantics as
+            ``optimize._greedy_changed`` / ``_greedy_all``."""
+            n, d = X.shape
+            nfev = 0
+            for i in range(n):
+                for k in range(d):
+                    v = Xn[i, k]
+                    if v < lo[k]:
+                        v = lo[k]
+                    if v > hi[k]:
+                        v = hi[k]
+                    Xn[i, k] = v
+            for i in range(n):
+                if changed_only:
+                    same = True
+                    for k in range(d):
+                        if Xn[i, k] != X[i, k]:
+                            same = False
+                    if same:
+                        continue
+                fn = _penalised_point(Xn[i, 0], Xn[i, 1], prm, tm)[0]
+                if fn != fn:
+                    fn = math.inf
+                nfev += 1
+                if fn < f[i]:
+                    f[i] = fn
+                    for k in range(d):
+                        X[i, k] = Xn[i, k]
+            return nfev
+
+        @njit(cache=True, nogil=True)
+        def _argmin_first(f):  # pragma: no cover - compiled
+            k = 0
+            for i in range(1, f.size):
+                if f[i] < f[k]:
+                    k = i
+            return k
+
+        @njit(cache=True, nogil=True)
+        def _cuckoo_block(b0, X, f, L, walk_r, perm_j, perm_k, R, cross, probes, mid_a, mid_b,
+                          lo, hi, width, par, st, prm, tm, hist):  # pragma: no cover - compiled
+            """Iterations ``b0 ..`` of one pre-drawn block of ``optimize._run_cuckoo`` (CS / ICS,
+            discovery "component" or "nest", no callback) with the compiled exact-model fitness:
+            the same steps, arithmetic and random numbers as the Python loop, so the same result
+            (tested bit for bit), without ~20 numpy calls per iteration.
+
+            Steps per iteration (paper 4.2.3): 2 Lévy flight (Eq 18; ``L`` holds alpha_c of Eq 20
+            times the Mantegna draw), greedy; 3 discovery + biased random walk (Eq 19; ``walk_r``
+            is 0 for undiscovered components), greedy; ICS only: 4 DE/rand/1 (Eq 21) + binomial
+            crossover (Eq 22), greedy; ext_local / ext_mid candidates replacing the worst nests;
+            5 best nest, history, ext_restart stall counter.
+
+            ``par`` = (ics, K, n_loc, n_mid, loc_up, loc_down, stall_max, rtol); ``st`` (in/out) =
+            (loc_scale, f_ref, stall, ib, nfev).  Returns the index after the last iteration done
+            and whether an ext_restart is due there (the caller redraws the population, whose
+            random numbers come after this block's, and resumes)."""
+            n, d = X.shape
+            ics = par[0] > 0.0
+            K = par[1]
+            n_loc = int(par[2])
+            n_mid = int(par[3])
+            loc_up, loc_down = par[4], par[5]
+            stall_max = int(par[6])
+            rtol = par[7]
+            loc_scale, f_ref, stall, ib, nfev = st[0], st[1], int(st[2]), int(st[3]), int(st[4])
+            Xn = np.empty((n, d))
+            m = n_loc + n_mid
+            P = np.empty((m, d))
+            fp = np.empty(m)
+            B = L.shape[0]
+            b = b0
+            restart = False
+            while b < B:
+                # step 2: Lévy flight, Eq 18, greedy selection
+                for i in range(n):
+                    for k in range(d):
+                        t = X[i, k] - X[ib, k]
+                        t *= L[b, i, k]
+                        Xn[i, k] = t + X[i, k]
+                nfev += _greedy_rows(X, f, Xn, lo, hi, True, prm, tm)
+                # step 3: discovery, biased random walk Eq 19, greedy selection
+                for i in range(n):
+                    for k in range(d):
+                        t = X[perm_j[b, i], k] - X[perm_k[b, i], k]
+                        t *= walk_r[b, i, k]
+                        Xn[i, k] = t + X[i, k]
+                nfev += _greedy_rows(X, f, Xn, lo, hi, True, prm, tm)
+                if ics:
+                    # step 4: DE/rand/1 Eq 21 + binomial crossover Eq 22, greedy selection
+                    for i in range(n):
+                        r0, r1, r2 = R[b, i, 0], R[b, i, 1], R[b, i, 2]
+                        for k in range(d):
+                            if cross[b, i, k]:
+                                Xn[i, k] = X[r0, k] + K * (X[r1, k] - X[r2, k])
+                            else:
+                                Xn[i, k] = X[i, k]
+                    nfev += _greedy_rows(X, f, Xn, lo, hi, False, prm, tm)
+                    if m > 0:
+                        # ext_local probes around the best nest and ext_mid midpoints (NOT in the paper)
+                        ib = _argmin_first(f)
+                        fbest = f[ib]
+                        for q in range(n_loc):
+                            for k in range(d):
+                                P[q, k] = X[ib, k] + probes[b, q, k] * (loc_scale * width[k])
+                        for q in range(n_mid):
+                            a, c = mid_a[b, q], mid_b[b, q]
+                            for k in range(d):
+                                P[n_loc + q, k] = (X[a, k] + X[c, k]) * 0.5
+                        for q in range(m):
+                            for k in range(d):
+                                v = P[q, k]
+                                if v < lo[k]:
+                                    v = lo[k]
+                                if v > hi[k]:
+                                    v = hi[k]
+                                P[q, k] = v
+                            fq = _penalised_point(P[q, 0], P[q, 1], prm, tm)[0]
+                            fp[q] = math.inf if fq != fq else fq
+                        nfev += m
+                        # the best candidates replace the worst nests, each only if better
+                        worst = np.argsort(-f, kind="mergesort")
+                        order = np.argsort(fp, kind="mergesort")
+                        for q in range(min(m, n)):
+                            w, o = worst[q], order[q]
+                            if fp[o] < f[w]:
+                                f[w] = fp[o]
+                                for k in range(d):
+                                    X[w, k] = P[o, k]
+                        if n_loc > 0:
+                            if fp[:n_loc].min() < fbest:
+                                loc_scale = min(loc_scale * loc_up, 0.5)
+                            else:
+                                loc_scale = max(loc_scale * loc_down, 1e-300)
+                # step 5: best nest
+                ib = _argmin_first(f)
+                fb = f[ib]
+                hist[b] = fb
+                b += 1
+                if stall_max > 0:
+                    if fb < f_ref - rtol * abs(f_ref):
+                        f_ref = fb
+                        stall = 0
+                    else:
+                        stall += 1
+                        if stall >= stall_max:
+                            restart = True
+                            break
+            st[0], st[1], st[2], st[3], st[4] = loc_scale, f_ref, float(stall), float(ib), float(nfev)
+            return b, restart
 
         @njit(cache=True, nogil=True)
         def _penalised_early(X, prm, tm, out_f):  # pragma: no cover - compiled
@@ -625,4 +781,5 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
         safety = _safety
         assess = _assess
         exact_penalised = _exact_penalised
+        cuckoo_block = _cuckoo_block
         HAVE_NUMBA = True

@@ -71,6 +71,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from . import _kernels
+
 __all__ = ["minimize", "OptimizeResult", "METHODS", "DEFAULTS", "mutation_indices", "levy_mantegna",
            "ics_step_size"]
 
@@ -344,10 +346,10 @@ def _greedy_changed(X: np.ndarray, f: np.ndarray, Xn: np.ndarray, ev: _Evaluator
 
 def _replace_worst(X: np.ndarray, f: np.ndarray, P: np.ndarray, fp: np.ndarray) -> None:
     """The best of the candidates ``P`` (values ``fp``) replace the worst nests, best candidate
-    into worst nest, each only if it is better than that nest (greedy; ext_* steps)."""
-    n, m = f.size, fp.size
-    worst = np.argpartition(f, n - m)[n - m:] if m < n else np.arange(n)
-    worst = worst[np.argsort(-f[worst], kind="stable")]
+    into worst nest, each only if it is better than that nest (greedy; ext_* steps).  The worst
+    nests are ``argsort(-f, stable)[:m]`` (ties: lowest index first), so the choice is defined
+    exactly and the compiled loop (``_kernels.cuckoo_block``) makes the same one."""
+    worst = np.argsort(-f, kind="stable")[:fp.size]
     order = np.argsort(fp, kind="stable")[:worst.size]
     take = fp[order] < f[worst]
     X[worst[take]] = P[order[take]]
@@ -476,6 +478,15 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
     hist: list[float] = []
     stopped = False
     ib = int(np.argmin(f))
+    kargs = _compiled_objective(ev.fun) if callback is None and not worst_mode else None
+    if kargs is not None:
+        par = np.array([float(ics), K if ics else 0.0, n_loc, n_mid, loc_up, loc_down, stall_max, rtol])
+        st = np.array([loc_scale, f_ref, 0.0, float(ib), 0.0])
+        hist_buf = np.empty(block)
+        no_r = np.zeros((block, n, 3), dtype=np.int64)
+        no_cross = np.zeros((block, n, d), dtype=bool)
+        no_probes = np.zeros((block, 0, d))
+        no_mid = np.zeros((block, 0), dtype=np.int64)
     t0 = 0
     while t0 < T and not stopped:
         B = min(block, T - t0)
@@ -500,6 +511,27 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
             if n_mid:
                 mid_a = gen.integers(0, n, size=(B, n_mid))
                 mid_b = (mid_a + gen.integers(1, n, size=(B, n_mid))) % n   # b != a
+        if kargs is not None:
+            # compiled objective: the same iterations in one compiled call per block (and per
+            # ext_restart), same random numbers, same result (see _compiled_objective)
+            b = 0
+            while b < B:
+                b_end, restart = _kernels.cuckoo_block(
+                    b, X, f, L, walk_r, perm_j, perm_k, R if ics else no_r[:B], cross if ics else no_cross[:B],
+                    probes if n_loc else no_probes[:B], mid_a if n_mid else no_mid[:B],
+                    mid_b if n_mid else no_mid[:B], lo, hi, width, par, st, kargs[0], kargs[1], hist_buf)
+                hist.extend(hist_buf[b:b_end].tolist())
+                b = b_end
+                if restart:   # ext_restart: as below
+                    ib = int(st[3])
+                    others = np.flatnonzero(ar != ib)
+                    Xr = lo + (hi - lo) * gen.random((n - 1, d))
+                    X[others] = Xr
+                    f[others] = ev(Xr)
+                    ib = int(np.argmin(f))
+                    st[0], st[1], st[2], st[3] = 0.1, f[ib], 0.0, float(ib)
+            t0 += B
+            continue
         for b in range(B):
             # Step 2: Lévy flight, Eq 18 (alpha_c from Eq 20 folded into L), greedy selection
             Xn = X - X[ib]
@@ -573,7 +605,27 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
                         ib = int(np.argmin(f))
                         f_ref, stall, loc_scale = f[ib], 0, 0.1
         t0 += B
+    if kargs is not None:
+        ib = int(st[3])
+        ev.nfev += int(st[4])
     return _finish(method, ev, X[ib], f[ib], hist, stopped)
+
+
+def _compiled_objective(fun) -> tuple[np.ndarray, np.ndarray] | None:
+    """The packed arguments ``(prm, tm)`` of the compiled exact-model fitness when ``fun`` is one
+    (``decision.fitness.Fitness`` with the numba kernel exposes them as ``compiled_penalised``),
+    else None.  Like scipy's ``LowLevelCallable``: CS/ICS then run each block of iterations in
+    ``_kernels.cuckoo_block``, with the same random numbers drawn here in the same order, the
+    same arithmetic and the same selection rules, so the result (x, fun, nfev, history) is the
+    one the Python loop gives (tests/decision/test_optimize_compiled.py checks it bit for bit).
+    decide() calls minimize() every cycle with a small budget; the Python loop's ~20 numpy calls
+    per iteration on 4-8 nests were most of its cost."""
+    if _kernels.cuckoo_block is None:
+        return None
+    args = getattr(fun, "compiled_penalised", None)
+    if args is None:
+        return None
+    return args
 
 
 def _run_pso(ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: np.ndarray, T: int,

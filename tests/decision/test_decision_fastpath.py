@@ -176,3 +176,47 @@ def test_emergency_pick_equals_lexsort_reference():
     got = D._emergency(p, (D._axis(float(B[0, 0]), float(B[0, 1]), p.settings.sweep_speed_step_mps),
                            D._axis(float(B[1, 0]), float(B[1, 1]), p.settings.sweep_course_step_rad)), [])
     assert np.array_equal(got, x)
+
+
+@needs_numba
+@pytest.mark.parametrize("method,pop,iters,opts", [
+    ("ics", 4, 1, {}),                                         # decide()'s adaptive budget
+    ("ics", 8, 5, {}),
+    ("ics", 30, 60, {}),                                       # several blocks of history
+    ("ics", 12, 40, {"ext_restart": 4}),                       # restarts redrawn between kernel calls
+    ("ics", 6, 10, {"ext_local": 0, "ext_mid": 0, "ext_restart": 0}),   # the paper-only ICS
+    ("ics", 10, 10, {"discovery": "nest"}),
+    ("cs", 10, 20, {}),
+])
+def test_compiled_cuckoo_loop_is_bit_identical_to_the_python_loop(method, pop, iters, opts):
+    """minimize() on the compiled fitness (Fitness.compiled_penalised) runs its iterations in
+    _kernels.cuckoo_block; a plain Python wrapper of the same fitness takes the numpy loop.
+    Same random numbers, same arithmetic: the same x, fun, nfev and history, bit for bit."""
+    from service.decision.optimize import _compiled_objective, minimize
+    rng = np.random.default_rng(11)
+    for p in _problems(12, 5, n=8):
+        fit = p.fitness
+        assert _compiled_objective(fit) is not None
+        python_loop = lambda X, fit=fit: fit(X)   # noqa: E731 - no compiled_penalised attribute
+        assert _compiled_objective(python_loop) is None
+        seed = int(rng.integers(1 << 30))
+        x0 = rng.uniform(p.bounds[:, 0], p.bounds[:, 1], (min(3, pop), 2))
+        a = minimize(python_loop, p.bounds, method=method, population=pop, iterations=iters, rng=seed, x0=x0, **opts)
+        b = minimize(fit, p.bounds, method=method, population=pop, iterations=iters, rng=seed, x0=x0, **opts)
+        assert np.array_equal(a.x, b.x) and a.fun == b.fun, (a, b)
+        assert a.nfev == b.nfev and a.nit == b.nit == iters
+        assert np.array_equal(a.history, b.history)
+
+
+@needs_numba
+def test_compiled_cuckoo_loop_is_not_used_with_a_callback_or_worst_discovery():
+    """The callback and the "worst" discovery mode are Python-loop features: results still equal."""
+    from service.decision.optimize import minimize
+    p = _problems(1, 9)[0]
+    seen = []
+    a = minimize(p.fitness, p.bounds, population=8, iterations=6, rng=3, callback=lambda x, f, k: seen.append(k))
+    b = minimize(lambda X: p.fitness(X), p.bounds, population=8, iterations=6, rng=3)
+    assert seen == [1, 2, 3, 4, 5, 6] and a.fun == b.fun and np.array_equal(a.history, b.history)
+    a = minimize(p.fitness, p.bounds, population=8, iterations=6, rng=3, discovery="worst")
+    b = minimize(lambda X: p.fitness(X), p.bounds, population=8, iterations=6, rng=3, discovery="worst")
+    assert a.fun == b.fun and a.nfev == b.nfev
