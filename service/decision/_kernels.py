@@ -35,6 +35,8 @@ mesh_screen = None
 scan_bands = None
 refine = None
 cuckoo_block = None
+classify = None
+emergency = None
 
 if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
     try:
@@ -777,6 +779,136 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                     if _viol_target(ux, uy, H, dthr, tm, j) > 0.0:
                         counts[j] += 1
 
+        @njit(cache=True, nogil=True)
+        def _wrap_2pi(a):  # pragma: no cover - compiled
+            """``frames.wrap_2pi`` (same arithmetic)."""
+            a = a % (2.0 * math.pi)
+            return 0.0 if a >= 2.0 * math.pi else a
+
+        @njit(cache=True, nogil=True)
+        def _classify(M, A, hint, prm, out):  # pragma: no cover - compiled
+            """``colregs.classify`` compiled (same rules, same arithmetic; tested against it).
+
+            ``M``: ``decide.ROWS`` matrix from ``_assess`` (rows 15 relative bearing, 16 aspect,
+            17 DCPA, 18 TCPA, 20 risk); ``A`` (T, 6) target inputs (column 2 course, 3 speed);
+            ``hint`` int8 Rule 13(d) memory (``colregs.ENCOUNTERS`` codes, -1 none; size 0 = none);
+            ``prm``: profile (0 colregs, 1 paper), abaft-beam angle, head-on bearing and course
+            tolerances, in-extremis DCPA and TCPA, own course, own speed.  ``out`` (4, T) int8:
+            encounter, role, side sign, turn sign (codes of ``colregs``)."""
+            two_pi = 2.0 * math.pi
+            paper = prm[0] > 0.0
+            beam, hb, hc, ext_d, ext_t, c0, v0 = prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7]
+            deg = math.pi / 180.0
+            has_hint = hint.size > 0
+            for j in range(A.shape[0]):
+                tc = A[j, 2]
+                enc, role, side, turn = 0, 0, 0, 0
+                if M[20, j] > 0.0:
+                    if paper:   # Fan et al. 2021 Fig 5 on the course difference
+                        diff = _wrap_2pi(c0 - tc) / deg
+                        same = diff <= 45.0 or diff >= 315.0
+                        role = 1
+                        if same and v0 > A[j, 3]:
+                            enc, side, turn = 4, 1, -1
+                        elif same:
+                            enc = 5
+                        elif diff >= 165.0 and diff <= 195.0:
+                            enc, side, turn = 1, -1, 1
+                        elif diff > 45.0 and diff < 165.0:
+                            enc, side, turn = 2, -1, 1
+                        elif diff > 195.0 and diff < 315.0:
+                            enc, side, turn = 3, 1, -1
+                    else:       # COLREGS Rules 13-17
+                        rb, asp = M[15, j], M[16, j]
+                        overtaking = asp > beam and asp < two_pi - beam
+                        overtaken = rb > beam and rb < two_pi - beam
+                        if has_hint:   # Rule 13(d)
+                            if hint[j] == 4:
+                                overtaking, overtaken = True, False
+                            elif hint[j] == 5:
+                                overtaking, overtaken = False, True
+                        if overtaking:
+                            enc, role = 4, 1
+                        elif overtaken:
+                            enc, role = 5, 2
+                        elif abs(_wrap_2pi(rb + math.pi) - math.pi) <= hb and \
+                                abs(_wrap_2pi(tc - c0 - math.pi + math.pi) - math.pi) <= hc:
+                            enc, role, side, turn = 1, 1, -1, 1
+                        elif rb <= beam:
+                            enc, role, side, turn = 2, 1, -1, 1
+                        else:
+                            enc, role = 3, 2
+                        tcpa = M[18, j]
+                        if role == 2 and M[17, j] < ext_d and tcpa >= 0.0 and tcpa <= ext_t:
+                            role = 3           # Rule 17(a)(ii)/(b)
+                            if enc == 3:
+                                turn = 1       # Rule 17(c)
+                out[0, j] = enc
+                out[1, j] = role
+                out[2, j] = side
+                out[3, j] = turn
+
+        @njit(cache=True, nogil=True)
+        def _pick_safest(X, n, prm, tm, n_all, buf):  # pragma: no cover - compiled
+            """``decide._emergency``'s ``pick`` over rows ``0..n-1`` of ``X``: the highest safety
+            score rounded as ``np.round(score, 9)`` (multiply, rint, divide, as numpy does), ties to
+            the lowest Eq 23 cost, then the first row.  -1 if a score is NaN (the caller then uses
+            the numpy reference, which sorts)."""
+            _safety(X[:n], prm, tm, n_all, buf)
+            mx = -math.inf
+            for i in range(n):
+                v = np.rint(buf[i] * 1e9) / 1e9
+                if v != v:
+                    return -1
+                buf[i] = v
+                if v > mx:
+                    mx = v
+            k1, k2 = prm[4], prm[5]
+            best, best_c = -1, math.inf
+            for i in range(n):
+                if buf[i] == mx:
+                    c = k1 * abs(X[i, 0]) + k2 * abs(X[i, 1])
+                    if best < 0 or c < best_c:
+                        best, best_c = i, c
+            return best
+
+        @njit(cache=True, nogil=True)
+        def _emergency(X, offs, sizes, box, prm, tm, n_all, out):  # pragma: no cover - compiled
+            """``decide._emergency`` compiled: pick the safest row of ``X`` (sweep mesh + extra
+            points), then for each refinement stage ``s`` the safest of the local grid
+            ``center + offs[stage rows]`` (clipped to the box, rows as ``decide._local``) plus the
+            center itself (last).  ``out`` = (dv, dc).  Returns False if a NaN score was met."""
+            m_max = 0
+            for st in range(sizes.size):
+                if sizes[st] > m_max:
+                    m_max = sizes[st]
+            buf = np.empty(max(X.shape[0], m_max + 1))
+            k = _pick_safest(X, X.shape[0], prm, tm, n_all, buf)
+            if k < 0:
+                return False
+            cx, cy = X[k, 0], X[k, 1]
+            Z = np.empty((m_max + 1, 2))
+            o = 0
+            for st in range(sizes.size):
+                m = sizes[st]
+                for i in range(m):
+                    z0 = cx + offs[o + i, 0]
+                    z1 = cy + offs[o + i, 1]
+                    Z[i, 0] = min(max(z0, box[0]), box[1])
+                    Z[i, 1] = min(max(z1, box[2]), box[3])
+                Z[m, 0] = cx
+                Z[m, 1] = cy
+                k = _pick_safest(Z, m + 1, prm, tm, n_all, buf)
+                if k < 0:
+                    return False
+                cx, cy = Z[k, 0], Z[k, 1]
+                o += m
+            out[0] = cx
+            out[1] = cy
+            return True
+
+        emergency = _emergency
+        classify = _classify
         violation_counts = _violation_counts
         safety = _safety
         assess = _assess

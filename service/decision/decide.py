@@ -234,6 +234,9 @@ def _local(center: np.ndarray, bounds: np.ndarray, hc: float, hv: float, sc: flo
 
 # --------------------------------------------------------------------------- problem
 
+_HINT_CODES = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
+_NO_HINT = np.zeros(0, dtype=np.int8)   # (writeable: a read-only array is another numba type)
+
 
 #: rows of the per-target matrix (rows 0-12 are the fitness kernel's layout, see ``_kernels``)
 ROWS = {k: i for i, k in enumerate(
@@ -316,11 +319,18 @@ class Problem:
         self.colocated = self.range < COLOCATED_M
         hint = None
         if any(t.encounter_hint is not None for t in self.targets):
-            codes = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
-            hint = np.array([codes.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
+            hint = np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
                              for t in self.targets], dtype=np.int8)
-        self.enc, self.role, self.side, self.turn = _col.classify(
-            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
+        if _kernels.HAVE_NUMBA and n:
+            C = np.empty((4, n), dtype=np.int8)
+            _kernels.classify(M, A, _NO_HINT if hint is None else hint,
+                              np.array([float(s.profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
+                                        s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s,
+                                        c0, v0]), C)
+            self.enc, self.role, self.side, self.turn = C
+        else:
+            self.enc, self.role, self.side, self.turn = _col.classify(
+                s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
         self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
         self.standon = self.risk & (self.role == _col.R_STAND)
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
@@ -534,9 +544,36 @@ def _solve(p: Problem):
     return best_x, best_f, res, (gv, gc), info
 
 
+_EMERGENCY_STAGES = ((5.0 * _DEG, 0.25, 0.5 * _DEG, 0.05),) + _REFINE
+
+
+@functools.lru_cache(maxsize=4)
+def _emergency_offsets() -> tuple[np.ndarray, np.ndarray]:
+    """The refinement stages' offsets stacked (rows as ``_offsets``) and the rows per stage."""
+    offs = [_offsets(*st) for st in _EMERGENCY_STAGES]
+    O = np.ascontiguousarray(np.concatenate(offs))
+    sizes = np.array([o.shape[0] for o in offs], dtype=np.int64)
+    O.flags.writeable = True   # numba: keep one array type
+    return O, sizes
+
+
 def _emergency(p: Problem, G, extra_pts: list[np.ndarray]) -> np.ndarray:
+    """The least-bad manoeuvre (see the module docstring, step 5): the safest point of the sweep
+    mesh and ``extra_pts``, refined on local grids.  Compiled when the kernel is available (same
+    points and ties as the numpy ``pick`` below; tested), else numpy."""
     fit, B = p.fitness, p.bounds
     X = np.concatenate([_mesh(*G)] + [np.atleast_2d(x) for x in extra_pts])
+    if fit.use_kernel and fit.tc_index.size:
+        offs, sizes = _emergency_offsets()
+        out = np.empty(2)
+        if _kernels.emergency(np.ascontiguousarray(X, dtype=float), offs, sizes, fit._box, fit._prm, fit._tm,
+                              int(fit.all.Lx.size), out):
+            return out
+    return _emergency_numpy(p, X)
+
+
+def _emergency_numpy(p: Problem, X: np.ndarray) -> np.ndarray:
+    fit, B = p.fitness, p.bounds
 
     def pick(X):
         """The first row of ``np.lexsort((cost, -round(score, 9)))``: the safest (to 1e-9), then the
@@ -550,7 +587,7 @@ def _emergency(p: Problem, G, extra_pts: list[np.ndarray]) -> np.ndarray:
         return X[k], sc[k]
 
     x, _ = pick(X)
-    for hc, hv, sc, sv in ((5.0 * _DEG, 0.25, 0.5 * _DEG, 0.05),) + _REFINE:
+    for hc, hv, sc, sv in _EMERGENCY_STAGES:
         x, _ = pick(np.vstack([_local(x, B, hc, hv, sc, sv), x[None, :]]))
     return x
 
@@ -626,18 +663,20 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
                         extra={"n_threats": 0, "n_stand_on": int(np.sum(p.standon))})
     x, fx, res, G, info = _solve(p)
     fit = p.fitness
-    feasible = bool(fit.violation(x[None, :])[0] <= 0.0)
+    viol = float(fit.violation(x[None, :])[0])
+    feasible = viol <= 0.0
     if feasible:
         action = Action.AVOID
     else:
         x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
         action = Action.EMERGENCY
+        viol = float(fit.violation(x[None, :])[0])
     dv, dc = float(x[0]), float(x[1])
     cost = float(fit.cost(x[None, :])[0])
     binding = _binding(p, x, feasible)
     if not feasible:
         info["safety_score"] = float(fit.safety_score(x[None, :])[0])
-    info["violation"] = float(fit.violation(x[None, :])[0])
+    info["violation"] = viol
     info["n_threats"] = int(np.sum(p.actor))
     info["n_stand_on"] = int(np.sum(p.standon))
     info["sweep_x"] = tuple(float(v) for v in info["sweep_x"])

@@ -106,8 +106,8 @@ class Fitness:
         self.turn_min = bool(turn_min)   # some target forbids port alterations
         self.turn_max = bool(turn_max)   # some target forbids starboard alterations
         self.bounds = np.asarray(bounds, dtype=float)
-        self.P0 = 1.0 + self.k1 * float(np.max(np.abs(self.bounds[0]))) + \
-            self.k2 * float(np.max(np.abs(self.bounds[1])))
+        b = self.bounds.tolist()
+        self.P0 = 1.0 + self.k1 * max(abs(b[0][0]), abs(b[0][1])) + self.k2 * max(abs(b[1][0]), abs(b[1][1]))
         self.all = targets
         if self.exact:
             # constrained targets, side-constrained and nearest first (early exit in ``scan``)

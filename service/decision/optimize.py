@@ -65,7 +65,9 @@ ext_mid=0`` gives the paper-only algorithm):
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -159,6 +161,15 @@ def ics_step_size(t: np.ndarray | int, T: int, alpha_max: float, alpha_min: floa
     return (alpha_max - alpha_min) / (1.0 + np.exp(3.0 * gamma * t / T - gamma)) + alpha_min
 
 
+@functools.lru_cache(maxsize=64)
+def _step_schedule(T: int, alpha_max: float, alpha_min: float, gamma: float) -> np.ndarray:
+    """``ics_step_size`` for t = 1..T (cached, read-only: minimize() is called every decision cycle
+    with the same T)."""
+    a = ics_step_size(np.arange(1, T + 1), T, alpha_max, alpha_min, gamma)
+    a.flags.writeable = False
+    return a
+
+
 def mutation_indices(rng: np.random.Generator, n: int, size: int | None = None) -> np.ndarray:
     """Indices (r1, r2, r3) for the DE mutation of Eq 21: for each target i in 0..n-1, three
     distinct indices, all different from i, uniformly over ordered triples.
@@ -170,8 +181,7 @@ def mutation_indices(rng: np.random.Generator, n: int, size: int | None = None) 
         raise ValueError(f"DE mutation needs a population of at least 4, got {n}")
     m = 1 if size is None else int(size)
     keys = rng.random((m, n, n))
-    diag = np.arange(n)
-    keys[:, diag, diag] = 2.0  # never pick i itself (keys are in [0, 1))
+    keys.reshape(m, n * n)[:, ::n + 1] = 2.0  # the diagonal: never pick i itself (keys are in [0, 1))
     if n <= 32:   # small populations: one sort is cheaper than partition + sort of the three
         out = np.argsort(keys, axis=-1)[..., :3]
     else:
@@ -181,11 +191,34 @@ def mutation_indices(rng: np.random.Generator, n: int, size: int | None = None) 
     return out[0] if size is None else out
 
 
-def _as_generator(rng: int | np.random.Generator | None) -> np.random.Generator:
+_SEEDED = threading.local()
+
+
+def _as_generator(rng: int | np.random.Generator | None, cached: bool = True) -> np.random.Generator:
+    """The Generator to draw from: ``rng`` itself, a fresh ``default_rng()`` for None, or for an
+    int seed a generator in the state ``default_rng(seed)`` starts in (one per seed and thread,
+    reset to that state: the same numbers as a new ``default_rng(seed)`` without building its
+    SeedSequence, ~10x cheaper -- decide() passes the same seed every cycle).  ``cached=False``
+    (a minimize() called from inside another one's objective or callback) builds a new one."""
     if isinstance(rng, np.random.Generator):
         return rng
-    if rng is None or isinstance(rng, (int, np.integer)):
-        return np.random.default_rng(rng)
+    if rng is None:
+        return np.random.default_rng()
+    if isinstance(rng, (int, np.integer)):
+        if not cached:
+            return np.random.default_rng(rng)
+        cache = getattr(_SEEDED, "gens", None)
+        if cache is None:
+            cache = _SEEDED.gens = {}
+        key = int(rng)
+        hit = cache.get(key)
+        if hit is None:
+            if len(cache) >= 32:
+                cache.clear()
+            gen = np.random.default_rng(key)
+            hit = cache[key] = (gen, gen.bit_generator.state)
+        hit[0].bit_generator.state = hit[1]
+        return hit[0]
     raise ValueError(f"rng must be None, an int seed or a numpy.random.Generator, got {type(rng).__name__}")
 
 
@@ -368,9 +401,10 @@ def _init_population(gen: np.random.Generator, lo: np.ndarray, hi: np.ndarray, n
             raise ValueError(f"x0 must have shape (m, {d}) (or ({d},)), got {np.shape(x0)}")
         if s.shape[0] > n:
             raise ValueError(f"x0 has {s.shape[0]} points, more than the population ({n})")
-        if not np.all(np.isfinite(s)):
+        if not np.isfinite(s).all():
             raise ValueError("x0 must be finite")
-        X[: s.shape[0]] = np.clip(s, lo, hi)
+        X[: s.shape[0]] = s
+        _clip(X[: s.shape[0]], lo, hi)
     return X
 
 
@@ -420,14 +454,18 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], bounds: Sequence[Sequence[
     opts = _check_options(method, options)
     if method == "ics" and opts["ext_local"] >= population:
         raise ValueError(f"option 'ext_local' ({opts['ext_local']}) must be < population ({population})")
-    gen = _as_generator(rng)
+    depth = getattr(_SEEDED, "depth", 0)   # > 0: called from inside a running minimize()
+    gen = _as_generator(rng, cached=depth == 0)
     n, T = int(population), int(iterations)
-
-    X = _init_population(gen, lo, hi, n, x0)
-    ev = _Evaluator(fun)
-    if method == "pso":
-        return _run_pso(ev, X, lo, hi, T, gen, callback, opts)
-    return _run_cuckoo(method, ev, X, lo, hi, T, gen, callback, opts)
+    _SEEDED.depth = depth + 1
+    try:
+        X = _init_population(gen, lo, hi, n, x0)
+        ev = _Evaluator(fun)
+        if method == "pso":
+            return _run_pso(ev, X, lo, hi, T, gen, callback, opts)
+        return _run_cuckoo(method, ev, X, lo, hi, T, gen, callback, opts)
+    finally:
+        _SEEDED.depth = depth
 
 
 def _finish(method: str, ev: _Evaluator, x: np.ndarray, fx: float, hist: list[float],
@@ -459,7 +497,7 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
     sigma_u = _mantegna_sigma(beta)
     inv_beta = 1.0 / beta
     if ics:
-        alphas = ics_step_size(np.arange(1, T + 1), T, o["alpha_max"], o["alpha_min"], o["gamma"])
+        alphas = _step_schedule(T, o["alpha_max"], o["alpha_min"], o["gamma"])
         K, pcr, stall_max, rtol = o["K"], o["pcr"], o["ext_restart"], o["ext_restart_rtol"]
         n_loc = o["ext_local"]
         n_mid = min(n - 1, int(round(o["ext_mid"] * n)))  # ext_mid is a fraction of the population

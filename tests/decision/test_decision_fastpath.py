@@ -220,3 +220,71 @@ def test_compiled_cuckoo_loop_is_not_used_with_a_callback_or_worst_discovery():
     a = minimize(p.fitness, p.bounds, population=8, iterations=6, rng=3, discovery="worst")
     b = minimize(lambda X: p.fitness(X), p.bounds, population=8, iterations=6, rng=3, discovery="worst")
     assert a.fun == b.fun and a.nfev == b.nfev
+
+
+@needs_numba
+@pytest.mark.parametrize("profile", ["colregs", "paper"])
+def test_compiled_classify_matches_colregs_classify(profile):
+    """_kernels.classify (used by Problem) == colregs.classify, including the sector boundaries
+    (bearings and course differences exactly on 22.5 deg abaft the beam, 45, 165, 195, 315 deg),
+    the in-extremis gate edges and Rule 13(d) hints."""
+    from service.decision import colregs as col
+    rng = np.random.default_rng(7)
+    s = DecisionSettings(profile=profile)
+    deg = math.pi / 180.0
+    edges = np.array([0.0, s.abaft_beam_rad, 2 * math.pi - s.abaft_beam_rad, 45 * deg, 165 * deg, 195 * deg,
+                      315 * deg, s.head_on_bearing_tol_rad, 2 * math.pi - s.head_on_bearing_tol_rad, math.pi])
+    for trial in range(40):
+        n = 64
+        rb = np.where(rng.random(n) < 0.3, rng.choice(edges, n), rng.uniform(0, 2 * math.pi, n))
+        asp = np.where(rng.random(n) < 0.3, rng.choice(edges, n), rng.uniform(0, 2 * math.pi, n))
+        c0 = float(rng.choice([0.0, 1.0, 3.0, 5.5]))
+        tc = np.where(rng.random(n) < 0.3, (c0 - rng.choice(edges, n)) % (2 * math.pi), rng.uniform(0, 2 * math.pi, n))
+        v0 = float(rng.uniform(0, 8))
+        ts = np.where(rng.random(n) < 0.2, v0, rng.uniform(0, 8, n))
+        dcpa = np.where(rng.random(n) < 0.2, s.in_extremis_dcpa_m, rng.uniform(0, 2 * s.in_extremis_dcpa_m, n))
+        tcpa = np.where(rng.random(n) < 0.2, rng.choice([0.0, s.in_extremis_tcpa_s], n), rng.uniform(-50, 400, n))
+        risk = rng.random(n) < 0.8
+        hint = rng.choice(np.array([-1, 0, 1, 2, 3, 4, 5], dtype=np.int8), n) if trial % 2 else None
+        M = np.zeros((len(D.ROWS), n))
+        M[D.ROWS["rel_bearing"]], M[D.ROWS["aspect"]] = rb, asp
+        M[D.ROWS["dcpa"]], M[D.ROWS["tcpa"]], M[D.ROWS["risk"]] = dcpa, tcpa, risk
+        A = np.zeros((n, 6))
+        A[:, 2], A[:, 3] = tc, ts
+        out = np.empty((4, n), dtype=np.int8)
+        prm = np.array([float(profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
+                        s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0])
+        _kernels.classify(M, A, D._NO_HINT if hint is None else hint, prm, out)
+        ref = col.classify(s, c0, v0, tc, ts, rb, asp, risk, dcpa, tcpa, hint if profile == "colregs" else None)
+        for k, name in enumerate(("encounter", "role", "side", "turn")):
+            assert np.array_equal(out[k], ref[k]), (trial, name, np.flatnonzero(out[k] != ref[k]))
+
+
+@needs_numba
+def test_compiled_emergency_matches_the_numpy_reference():
+    """_kernels.emergency picks the same least-bad manoeuvre as decide._emergency_numpy (same
+    rounding of the safety score, same tie rule) on random boxed-in situations."""
+    rng = np.random.default_rng(21)
+    s = DecisionSettings()
+    n_emerg = 0
+    for trial in range(60):
+        own = OwnShip(0.0, 0.0, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.5, 8.0)))
+        k = int(rng.integers(6, 16))
+        r = rng.uniform(60.0, 200.0, k)
+        a = rng.uniform(0, 2 * math.pi, k)
+        ts = [Target(f"r{i}", float(r[i] * math.cos(a[i])), float(r[i] * math.sin(a[i])),
+                     float(a[i] + math.pi + rng.normal(0, 0.2)), float(rng.uniform(2, 8)),
+                     float(rng.choice([0.0, 40.0])), 0.0) for i in range(k)]
+        p = build_problem(own, ts, s)
+        if not p.needs_action:
+            continue
+        x, fx, res, G, info = D._solve(p)
+        if p.fitness.violation(x[None, :])[0] <= 0.0:
+            continue
+        n_emerg += 1
+        extra = [x, np.asarray(res.x, dtype=float), info["sweep_x"]]
+        got = D._emergency(p, G, extra)
+        X = np.concatenate([D._mesh(*G)] + [np.atleast_2d(e) for e in extra])
+        ref = D._emergency_numpy(p, X)
+        assert np.array_equal(got, ref), (trial, got, ref)
+    assert n_emerg >= 20
