@@ -145,12 +145,30 @@ def fmt_latency(rows) -> str:
         f"| {', '.join(f'{k} {v}' for k, v in sorted(r['actions'].items()))} |\n" for r in rows)
 
 
+def fmt_goals(qrows, runs) -> str:
+    """The issue's goals as PASS/FAIL lines (latency: the worst run's wall p99)."""
+    lines = []
+    if qrows:
+        w = min(r["within"] for r in qrows)
+        lines.append(f"- cost within 0.01 of the grid in >= 99 % of encounters (every size): "
+                     f"{'PASS' if w >= 0.99 else 'FAIL'} (lowest {100 * w:.1f} %)")
+        ws = sum(r["worse_than_sweep"] for r in qrows)
+        lines.append(f"- never worse than the coarse sweep: {'PASS' if ws == 0 else 'FAIL'} ({ws} cases)")
+    for n, lim in ((10, 2.0), (100, 20.0)):
+        p = [next(r for r in lrows if r["n"] == n)["p99_ms"] for lrows in runs]
+        lines.append(f"- decide() p99 <= {lim:g} ms with {n} targets: {'PASS' if max(p) <= lim else 'FAIL'} "
+                     f"(wall p99 {' / '.join(f'{v:.2f}' for v in p)} ms)")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="100 encounters per size, 100 timed decisions")
     ap.add_argument("--write-docs", action="store_true", help="write docs/bench_decision.md")
     ap.add_argument("--seed", type=int, default=2021)
     ap.add_argument("--latency-only", action="store_true", help="skip the quality tables")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run the latency table this many times (same decisions) and report every run's p99")
     args = ap.parse_args(argv)
     s = DecisionSettings()
     nq, nl = (100, 100) if args.quick else (1000, 500)
@@ -165,13 +183,24 @@ def main(argv=None) -> int:
     qt = fmt_quality(qrows)
     print("\n## Decision quality: decide() vs brute-force grid 0.5 deg x 0.05 m/s (cost gap = decide - grid)\n")
     print(qt)
-    lrows = []
-    for n in (1, 10, 50, 100, 200):
-        lrows.append(latency(n, nl, args.seed + 1000 + n, s))
+    runs = []
+    for k in range(max(1, args.repeat)):
+        lrows = [latency(n, nl, args.seed + 1000 + n, s) for n in (1, 10, 50, 100, 200)]
+        runs.append(lrows)
+        if k:
+            print(f"  latency run {k + 1}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    lrows = runs[-1]
     lt = fmt_latency(lrows)
+    if len(runs) > 1:
+        lt += (f"\n(the last of {len(runs)} runs over the same decisions; wall p99 ms of every run: "
+               + "; ".join(f"{n} targets " + " / ".join(f"{r[i]['p99_ms']:.2f}" for r in runs)
+                           for i, n in enumerate((1, 10, 50, 100, 200))) + ")\n")
+    goals = fmt_goals(qrows, runs)
     load_end = os.getloadavg()[0]
     print("## decide() latency (perf_counter, after warm-up)\n")
     print(lt)
+    print("## Goals\n")
+    print(goals)
     print(f"load average at end {load_end:.2f}; total {time.perf_counter() - t0:.0f} s")
     if args.write_docs and not args.latency_only:
         out = Path(__file__).resolve().parent.parent / "docs" / "bench_decision.md"
@@ -182,7 +211,7 @@ def main(argv=None) -> int:
             "See the module docstring of `bench/bench_decision.py` for the method and `docs/decision.md` for the "
             "algorithm.  Negative gaps: decide() is finer than the grid (local refinement below its resolution).\n\n"
             "## Decision quality: decide() vs brute-force grid (0.5 deg x 0.05 m/s, same bounds and constraints)\n\n"
-            + qt + "\n## decide() latency\n\n" + lt)
+            + qt + "\n## decide() latency\n\n" + lt + "\n## Goals\n\n" + goals)
         print(f"wrote {out}")
     return 0
 
