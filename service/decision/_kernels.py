@@ -387,10 +387,11 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             lattice (``_scan_first_feasible`` over ``decide._sorted_lattice``), without the table.
 
             The lattice is visited in increasing-cost bands of width ``4 max(k1 sv, k2 sc)``.  A band's
-            points that pass the turn restrictions and Rule 8 are gathered, tested in one branch-free
-            (vectorisable) pass against the target that stopped most points of the previous band, and
-            only the survivors get the full early-exit test.  The first band with a feasible point
-            ends the scan.  ``sin_tab``/``cos_tab``: sin/cos of the new course per column ``ic + kc``.
+            points that pass the turn restrictions and Rule 8 are gathered, then filtered by one
+            branch-free (vectorisable) clearance pass per target -- targets in decreasing order of the
+            points they stopped in earlier bands, survivors compacted after each pass -- and only the
+            points no target's clearance term stopped get the full early-exit test (side terms).  The
+            first band with a feasible point ends the scan.  ``sin_tab``/``cos_tab``: sin/cos of the new course per column ``ic + kc``.
             ``out`` = (dv, dc, cost).  Returns (found, points tested).  Needs ``k1, k2 > 0``."""
             k1, k2 = prm[4], prm[5]
             lo_v, hi_v, lo_c, hi_c = box[0], box[1], box[2], box[3]
@@ -407,10 +408,13 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             bco = np.empty(cap)
             brk = np.empty(cap, dtype=np.int64)
             mark = np.empty(cap, dtype=np.bool_)
+            bix = np.empty(cap, dtype=np.int64)
             T = tm.shape[1]
+            kills = np.zeros(T, dtype=np.int64)
+            order = np.arange(T)
+            first = 0
             r8v = prm[9]
             checked = 0
-            j0 = 0
             found = False
             best_cost = math.inf
             best_rank = 0
@@ -454,33 +458,51 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                             brk[nb] = (iv + kv) * nc + ic + kc
                             nb += 1
                 checked += nb
-                if nb > 0 and T > 0:
-                    _mark_clearance(j0, bdv, bsn, bcs, nb, prm, tm, mark)
-                else:
-                    for i in range(nb):
-                        mark[i] = False
-                first = j0
-                n_left = 0
+                # filter: one branch-free clearance pass per target (most-stopping target first,
+                # counts carried over from the previous bands), survivors compacted after each
+                # pass; a marked point is infeasible, so only the survivors need the exact test
+                alive = nb
                 for i in range(nb):
-                    if mark[i]:
-                        continue
-                    n_left += 1
-                    cost = bco[i]
-                    rank = brk[i]
+                    bix[i] = i
+                for jj in range(T):
+                    if alive == 0:
+                        break
+                    j = order[jj]
+                    _mark_clearance(j, bdv, bsn, bcs, alive, prm, tm, mark)
+                    w = 0
+                    for i in range(alive):
+                        if not mark[i]:
+                            bdv[w] = bdv[i]
+                            bsn[w] = bsn[i]
+                            bcs[w] = bcs[i]
+                            bix[w] = bix[i]
+                            w += 1
+                    kills[j] += alive - w
+                    alive = w
+                for i in range(alive):
+                    b = bix[i]
+                    cost = bco[b]
+                    rank = brk[b]
                     if found and (cost > best_cost or (cost == best_cost and rank > best_rank)):
                         continue
-                    viol, first = _viol_first(bdv[i], bdc[i], bsn[i], bcs[i], prm, tm, first)
+                    viol, first = _viol_first(bdv[i], bdc[b], bsn[i], bcs[i], prm, tm, first)
                     if viol <= 0.0:
                         found = True
                         best_cost = cost
                         best_rank = rank
                         out[0] = bdv[i]
-                        out[1] = bdc[i]
+                        out[1] = bdc[b]
                         out[2] = cost
                 if found:
                     break
-                if 2 * n_left > nb:   # most points got past j0: lead with the last violator
-                    j0 = first
+                # targets ordered by how many points they stopped so far (stable insertion sort)
+                for a in range(1, T):
+                    j = order[a]
+                    q = a - 1
+                    while q >= 0 and kills[order[q]] < kills[j]:
+                        order[q + 1] = order[q]
+                        q -= 1
+                    order[q + 1] = j
                 blo = bhi
             return found, checked
 

@@ -389,10 +389,18 @@ def _replace_worst(X: np.ndarray, f: np.ndarray, P: np.ndarray, fp: np.ndarray) 
     f[worst[take]] = fp[order[take]]
 
 
-def _init_population(gen: np.random.Generator, lo: np.ndarray, hi: np.ndarray, n: int,
+def _permutations(gen: np.random.Generator, ar: np.ndarray, B: int) -> np.ndarray:
+    """(B, n): each row a random permutation of ``ar`` (``gen.permuted`` along rows, in place)."""
+    P = np.empty((B, ar.size), dtype=ar.dtype)
+    P[:] = ar
+    return gen.permuted(P, axis=1, out=P)
+
+
+def _init_population(U0: np.ndarray, lo: np.ndarray, hi: np.ndarray, n: int,
                      x0: np.ndarray | None) -> np.ndarray:
+    """Uniform initial population ``lo + (hi - lo) U0`` (``U0`` (n, d) in [0, 1)), ``x0`` rows first."""
     d = lo.size
-    X = lo + (hi - lo) * gen.random((n, d))
+    X = lo + (hi - lo) * U0
     if x0 is not None:
         s = np.asarray(x0, dtype=float)
         if s.ndim == 1:
@@ -459,11 +467,24 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], bounds: Sequence[Sequence[
     n, T = int(population), int(iterations)
     _SEEDED.depth = depth + 1
     try:
-        X = _init_population(gen, lo, hi, n, x0)
+        key = _draws_key(rng, method, n, lo.size, T, opts)
+        hit = _DRAWS.get(key) if key is not None else None
+        if hit is not None:   # the numbers this seed gives for this shape: already drawn once
+            U0, first, post_state = hit
+            gen.bit_generator.state = post_state
+        else:
+            U0, first = gen.random((n, lo.size)), None
+        X = _init_population(U0, lo, hi, n, x0)
         ev = _Evaluator(fun)
         if method == "pso":
             return _run_pso(ev, X, lo, hi, T, gen, callback, opts)
-        return _run_cuckoo(method, ev, X, lo, hi, T, gen, callback, opts)
+        store = None
+        if key is not None and hit is None:
+            def store(draws, key=key, U0=U0, gen=gen):
+                if len(_DRAWS) >= _DRAWS_MAX:
+                    _DRAWS.clear()
+                _DRAWS[key] = (U0, draws, gen.bit_generator.state)
+        return _run_cuckoo(method, ev, X, lo, hi, T, gen, callback, opts, first, store)
     finally:
         _SEEDED.depth = depth
 
@@ -485,33 +506,100 @@ def _finish(method: str, ev: _Evaluator, x: np.ndarray, fx: float, hist: list[fl
 _BLOCK_FLOATS = 1 << 17  # pre-draw random numbers in blocks of about this many floats
 
 
+def _cuckoo_sizes(method: str, n: int, o: dict[str, Any]) -> tuple[int, int]:
+    """(ext_local probes, ext_mid midpoints) per iteration."""
+    if method != "ics":
+        return 0, 0
+    return o["ext_local"], min(n - 1, int(round(o["ext_mid"] * n)))  # ext_mid is a fraction of N
+
+
+def _cuckoo_block(method: str, n: int, d: int, T: int, o: dict[str, Any]) -> int:
+    """Iterations whose random numbers are drawn at once (about ``_BLOCK_FLOATS`` floats)."""
+    n_loc, n_mid = _cuckoo_sizes(method, n, o)
+    # floats drawn per iteration: levy u,v (+normal), discovery mask and r, perms, DE (keys n*n,
+    # crossover mask, j_rand), ext_local probes, ext_mid pairs
+    per_it = n * d * (4 + o["levy_normal"]) + 2 * n + (n * n + n * d + n if method == "ics" else 0) \
+        + n_loc * d + 2 * n_mid
+    return max(1, min(T, _BLOCK_FLOATS // max(per_it, 1)))
+
+
+#: random numbers of a whole run for (int seed, method, N, d, T, options) when the run fits in one
+#: block: a fresh ``default_rng(seed)`` gives exactly these every time (decide() calls minimize()
+#: every cycle with the same seed and shape), so they are drawn once; the generator is then set to
+#: the state after them (``ext_restart`` draws continue from there, as without the cache)
+_DRAWS: dict[tuple, tuple] = {}
+_DRAWS_MAX = 32
+
+
+def _draws_key(rng, method: str, n: int, d: int, T: int, o: dict[str, Any]) -> tuple | None:
+    if method == "pso" or T < 1 or isinstance(rng, (bool, np.bool_)) \
+            or not isinstance(rng, (int, np.integer)) or T > _cuckoo_block(method, n, d, T, o):
+        return None
+    try:
+        key = (int(rng), method, n, d, T, tuple(sorted(o.items())))
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def _draw_cuckoo(gen: np.random.Generator, method: str, B: int, t0: int, n: int, d: int, alphas: np.ndarray,
+                 o: dict[str, Any]) -> tuple:
+    """One block's random numbers, in a fixed order: Lévy steps (Mantegna, Eq 18, times alpha of
+    Eq 20), the discovery walk factors (Eq 19, 0 where not discovered), two permutations, and for
+    ICS the DE indices (Eq 21), crossover mask with j_rand (Eq 22), ext_local probes and ext_mid
+    pairs.  Returns ``(L, walk_r, perm_j, perm_k, R, cross, probes, mid_a, mid_b)`` (None = unused)."""
+    ics = method == "ics"
+    pa, beta = o["pa"], o["beta"]
+    n_loc, n_mid = _cuckoo_sizes(method, n, o)
+    ar = np.arange(n)
+    L = gen.standard_normal((B, n, d)) * _mantegna_sigma(beta)
+    L /= np.abs(gen.standard_normal((B, n, d))) ** (1.0 / beta)        # Mantegna, Eq 18
+    if o["levy_normal"]:
+        L *= gen.standard_normal((B, n, d))
+    L *= alphas[t0:t0 + B, None, None]
+    walk_r = gen.random((B, n, d))
+    if o["discovery"] != "worst":
+        disc_u = gen.random((B, n, d) if o["discovery"] == "component" else (B, n, 1))
+        np.multiply(walk_r, disc_u < pa, out=walk_r)                 # undiscovered: no move (r >= 0)
+    perm_j = _permutations(gen, ar, B)
+    perm_k = _permutations(gen, ar, B)
+    R = cross = probes = mid_a = mid_b = None
+    if ics:
+        R = mutation_indices(gen, n, size=B)                        # Eq 21 indices
+        cross = gen.random((B, n, d)) < o["pcr"]                    # Eq 22
+        jr = gen.integers(0, d, size=(B, n))
+        cross[np.arange(B)[:, None], ar[None, :], jr] = True        # j = j_rand
+        probes = gen.standard_normal((B, n_loc, d)) if n_loc else None
+        if n_mid:
+            mid_a = gen.integers(0, n, size=(B, n_mid))
+            mid_b = (mid_a + gen.integers(1, n, size=(B, n_mid))) % n   # b != a
+    return L, walk_r, perm_j, perm_k, R, cross, probes, mid_a, mid_b
+
+
 def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: np.ndarray, T: int,
-                gen: np.random.Generator, callback, o: dict[str, Any]) -> OptimizeResult:
-    """CS (Eqs 18-19) and ICS (Eqs 18-22, section 4.2.3) main loop."""
+                gen: np.random.Generator, callback, o: dict[str, Any], first: tuple | None = None,
+                store=None) -> OptimizeResult:
+    """CS (Eqs 18-19) and ICS (Eqs 18-22, section 4.2.3) main loop.  ``first``: the first block's
+    random numbers if already drawn (``_DRAWS``); ``store(draws)`` is called with them otherwise."""
     n, d = X.shape
     f = ev(X)
     ics = method == "ics"
-    pa, beta, levy_normal = o["pa"], o["beta"], o["levy_normal"]
+    pa = o["pa"]
     worst_mode = o["discovery"] == "worst"
     n_aband = min(n - 1, int(math.ceil(pa * n))) if worst_mode else 0
-    sigma_u = _mantegna_sigma(beta)
-    inv_beta = 1.0 / beta
+    n_loc, n_mid = _cuckoo_sizes(method, n, o)
     if ics:
         alphas = _step_schedule(T, o["alpha_max"], o["alpha_min"], o["gamma"])
-        K, pcr, stall_max, rtol = o["K"], o["pcr"], o["ext_restart"], o["ext_restart_rtol"]
-        n_loc = o["ext_local"]
-        n_mid = min(n - 1, int(round(o["ext_mid"] * n)))  # ext_mid is a fraction of the population
+        K, stall_max, rtol = o["K"], o["ext_restart"], o["ext_restart_rtol"]
     else:
         alphas = np.full(T, o["alpha"])
-        stall_max, rtol, n_loc, n_mid = 0, 0.0, 0, 0
+        stall_max, rtol = 0, 0.0
     width = hi - lo
     loc_scale = 0.1
     loc_up, loc_down = 2.0, 2.0 ** -0.25   # 1/5th success rule
     stall, f_ref = 0, float(np.min(f))
-    # floats drawn per iteration: levy u,v (+normal), discovery mask and r, perms, DE (keys n*n,
-    # crossover mask, j_rand)
-    per_it = n * d * (4 + levy_normal) + 2 * n + (n * n + n * d + n if ics else 0) + n_loc * d + 2 * n_mid
-    block = max(1, min(T, _BLOCK_FLOATS // max(per_it, 1)))
+    block = _cuckoo_block(method, n, d, T, o)
     ar = np.arange(n)
     hist: list[float] = []
     stopped = False
@@ -528,27 +616,14 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
     t0 = 0
     while t0 < T and not stopped:
         B = min(block, T - t0)
-        # ---- pre-draw this block's random numbers (fixed order -> reproducible)
-        L = gen.standard_normal((B, n, d)) * sigma_u
-        L /= np.abs(gen.standard_normal((B, n, d))) ** inv_beta        # Mantegna, Eq 18
-        if levy_normal:
-            L *= gen.standard_normal((B, n, d))
-        L *= alphas[t0:t0 + B, None, None]
-        walk_r = gen.random((B, n, d))
-        if not worst_mode:
-            disc_u = gen.random((B, n, d) if o["discovery"] == "component" else (B, n, 1))
-            walk_r[np.broadcast_to(disc_u >= pa, walk_r.shape)] = 0.0     # undiscovered: no move
-        perm_j = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
-        perm_k = gen.permuted(np.broadcast_to(ar, (B, n)), axis=1)
-        if ics:
-            R = mutation_indices(gen, n, size=B)                        # Eq 21 indices
-            cross = gen.random((B, n, d)) < pcr                         # Eq 22
-            jr = gen.integers(0, d, size=(B, n))
-            cross[np.arange(B)[:, None], ar[None, :], jr] = True        # j = j_rand
-            probes = gen.standard_normal((B, n_loc, d)) if n_loc else None
-            if n_mid:
-                mid_a = gen.integers(0, n, size=(B, n_mid))
-                mid_b = (mid_a + gen.integers(1, n, size=(B, n_mid))) % n   # b != a
+        # ---- this block's random numbers (fixed order -> reproducible)
+        if t0 == 0 and first is not None:
+            draws = first
+        else:
+            draws = _draw_cuckoo(gen, method, B, t0, n, d, alphas, o)
+            if t0 == 0 and store is not None:
+                store(draws)
+        L, walk_r, perm_j, perm_k, R, cross, probes, mid_a, mid_b = draws
         if kargs is not None:
             # compiled objective: the same iterations in one compiled call per block (and per
             # ext_restart), same random numbers, same result (see _compiled_objective)

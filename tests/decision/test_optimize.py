@@ -98,8 +98,6 @@ def test_result_is_frozen_dataclass():
 def test_reexport_from_package():
     import service.decision as dec
 
-    if not hasattr(dec, "minimize"):
-        pytest.skip("service.decision.__init__ does not re-export minimize yet")
     assert dec.minimize is minimize
 
 
@@ -113,6 +111,34 @@ def test_seed_repeatability(method):
     assert a.fun == b.fun and a.nfev == b.nfev
     np.testing.assert_array_equal(a.history, b.history)
     assert not (np.array_equal(a.x, c.x) and np.array_equal(a.history, c.history))
+
+
+@pytest.mark.parametrize("method,opts", [("ics", {}), ("ics", {"ext_restart": 2}), ("cs", {}),
+                                         ("ics", {"discovery": "worst"})])
+def test_int_seed_reuses_its_draws_and_gives_the_fresh_generator_result(method, opts):
+    """An int seed's random numbers are drawn once per (seed, shape, options) and reused (decide()
+    calls minimize() every cycle with the same seed); every call equals a run on a new
+    default_rng(seed), also with ext_restart draws after the cached ones, and in a nested call."""
+    from service.decision import optimize as O
+    F = tf.get("griewank")
+    O._DRAWS.clear()
+    ref = minimize(F.fun, F.bounds(), method=method, population=6, iterations=12, rng=np.random.default_rng(5), **opts)
+    assert not O._DRAWS                                  # a Generator is never cached
+    for _ in range(3):
+        r = minimize(F.fun, F.bounds(), method=method, population=6, iterations=12, rng=5, **opts)
+        np.testing.assert_array_equal(r.x, ref.x)
+        np.testing.assert_array_equal(r.history, ref.history)
+        assert r.nfev == ref.nfev
+    assert len(O._DRAWS) == 1
+    inner = []
+
+    def nested(X):      # an objective that runs minimize with the same seed inside
+        inner.append(minimize(F.fun, F.bounds(), method=method, population=6, iterations=12, rng=5, **opts).fun)
+        return F.fun(X)
+
+    r = minimize(nested, F.bounds(), method=method, population=6, iterations=12, rng=5, **opts)
+    assert r.fun == ref.fun and np.array_equal(r.history, ref.history)
+    assert inner and all(v == ref.fun for v in inner)
 
 
 def test_fresh_rng_when_none():
