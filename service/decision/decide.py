@@ -398,8 +398,12 @@ def _sorted_lattice(course_step_rad: float, speed_step_mps: float, max_course_ra
 def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
     """Optimizer population/iterations; with ``adaptive_budget`` ICS runs with its smallest
     population (4 nests, seeded with the sweep's best points) for one iteration: the sweep, the
-    exact cost-ordered scan and the refinement carry the accuracy, ICS adds exploration, and its
-    fixed per-call cost (~0.2 ms) plus ~0.3 ms per iteration is what the 2 ms budget allows."""
+    exact cost-ordered scan and the refinement carry the accuracy, ICS adds exploration.  Larger
+    budgets are cheap since the iterations run compiled (8 x 10: ~+0.1 ms at 10 targets), but
+    they do not lower the cost: measured on 300 encounters with 10 and 100 targets, 8 x 10 to
+    16 x 20 moved the final cost by -3e-4 to +1e-4 on average, better and worse in similar shares
+    (the incumbent changes where the lattice scan and the refinement look).  The paper's 30 x 100
+    (``adaptive_budget=False``) costs ~5-6 ms per decision at 10 targets."""
     if not s.adaptive_budget:
         return s.population, s.iterations
     pop, it = 4, 1
