@@ -23,7 +23,8 @@ every cycle as in Fig 7)::
   ticker drives command timeouts and the link watchdog's view when telemetry stops.
 * Every decision is appended to ``<records.dir>/decisions.jsonl`` (one JSON object per line: own
   ship, targets, the decision, the guidance state and the commanded setpoint) - the input of
-  ``usv-colav report``.
+  ``usv-colav report``.  The file rotates by size (``records.max_file_mb``, ``records.backups``;
+  ``service.records``).
 
 For tests and the lead's end-to-end runs the service is constructible with injected parts::
 
@@ -58,6 +59,7 @@ from service.guidance import (
 from service.link import AutopilotLink
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
+from service.records import RotatingJsonl
 from service.tracks import TrackTable
 
 log = logging.getLogger("usv_colav.app")
@@ -90,6 +92,7 @@ class ServiceStats:
     lost_cycles: int = 0             # ... while one was already pending (coalesced: one cycle lost)
     records_written: int = 0
     record_errors: int = 0
+    record_rotations: int = 0        # decisions file rotated by size (records.max_file_mb)
     publish_errors: int = 0
     nmea_datagrams: int = 0
     nmea_events: int = 0
@@ -159,7 +162,8 @@ class ColavService:
         self._cycle_due = asyncio.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._executor: concurrent.futures.ThreadPoolExecutor | None = None
-        self._records = None
+        self._records: RotatingJsonl | None = None
+        self._records_cfg = config.records
         self.records_dir: Path | None = Path(config.records.dir) if config.records.dir else None
         self.decisions_path: Path | None = (self.records_dir / config.records.decisions_file
                                             if self.records_dir else None)
@@ -231,8 +235,8 @@ class ColavService:
                 except (NotImplementedError, RuntimeError):  # pragma: no cover - non-POSIX
                     signal.signal(sig, lambda *_: self.request_stop())
         if self.decisions_path is not None:
-            self.records_dir.mkdir(parents=True, exist_ok=True)
-            self._records = self.decisions_path.open("a", encoding="utf-8", buffering=1)
+            rc = self._records_cfg
+            self._records = RotatingJsonl(self.decisions_path, int(rc.max_file_mb * 1e6), rc.backups).open()
         self._executor = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="decide")
         if self.warm_up:
             await self._loop.run_in_executor(self._executor, self._warm_up)
@@ -537,6 +541,7 @@ class ColavService:
         try:
             self._records.write(json.dumps(rec, separators=(",", ":")) + "\n")
             self.stats.records_written += 1
+            self.stats.record_rotations = self._records.rotations
         except Exception as exc:
             self.stats.record_errors += 1
             log.warning("event=record_failed error=%r", exc)

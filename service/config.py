@@ -268,6 +268,9 @@ class TracksConfig(_Section):
 class RecordsConfig(_Section):
     dir: str | None = Field("runs/latest", description="run directory for logs; empty = no records")
     decisions_file: str = "decisions.jsonl"
+    max_file_mb: float = Field(100.0, ge=0, description="rotate decisions_file before it passes this size "
+                                                        "(MB; 0 = never): it becomes <name>.1.jsonl, ...")
+    backups: int = Field(9, ge=0, le=999, description="rotated decision files kept (the oldest is deleted)")
     log_format: Literal["kv", "json"] = "kv"
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
 

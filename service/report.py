@@ -2,7 +2,8 @@
 
 Inputs found in RUN_DIR:
 
-* ``decisions.jsonl`` (required) - the service's decision log (one line per cycle, see service.app);
+* ``decisions.jsonl`` (required) - the service's decision log (one line per cycle, see service.app),
+  with its rotated parts ``decisions.<k>.jsonl`` read first, oldest first (service.records);
 * the plant's ground truth, if present (``sim.records`` format): a JSON-lines log whose lines carry
   ``own.cog_deg`` and ``setpoint`` (any ``*.jsonl`` other than the decision log), and a summary JSON
   with ``collisions`` (any ``*.json``).
@@ -26,6 +27,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from service.records import parts
 
 DECISIONS = "decisions.jsonl"
 
@@ -69,15 +72,20 @@ def load_run(run_dir: str | Path, decisions_file: str = DECISIONS) -> RunData:
     if not d.is_dir():
         raise ReportError(f"run directory not found: {d}")
     dp = d / decisions_file
-    if not dp.is_file():
+    logs = parts(dp)             # rotated parts (service.records) oldest first, then the current file
+    if not logs:
         cands = sorted(d.glob("*decisions*.jsonl"))
         if not cands:
             raise ReportError(f"no {decisions_file} in {d}")
-        dp = cands[0]
-    decisions, bad = _read_jsonl(dp)
+        logs = [cands[0]]
+    decisions, bad = [], 0
+    for lp in logs:
+        recs, b = _read_jsonl(lp)
+        decisions += recs
+        bad += b
     run = RunData(d, decisions, bad_lines=bad)
     for p in sorted(d.glob("*.jsonl")):
-        if p == dp:
+        if p in logs:
             continue
         try:
             with p.open(encoding="utf-8") as fh:

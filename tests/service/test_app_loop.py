@@ -23,7 +23,7 @@ from service.decision.types import (  # noqa: E402
 from service.guidance import State  # noqa: E402
 
 
-def make_cfg(url, tmp_path, **guidance):
+def make_cfg(url, tmp_path, records=None, **guidance):
     g = dict(clear_cycles=3, clear_time_s=1.0, mode_timeout_s=0.5, shutdown_timeout_s=3.0)
     g.update(guidance)
     return load_config(
@@ -34,7 +34,7 @@ def make_cfg(url, tmp_path, **guidance):
         ais={"nmea_udp": "127.0.0.1:0"},
         zenoh={"enabled": False},
         guidance=g,
-        records={"dir": str(tmp_path / "run")},
+        records={"dir": str(tmp_path / "run"), **(records or {})},
     )
 
 
@@ -78,11 +78,11 @@ class Rig:
         return rc, time.monotonic() - t0
 
 
-async def start_rig(tmp_path, *, time_scale=10.0, decide=None, **guidance):
+async def start_rig(tmp_path, *, time_scale=10.0, decide=None, records=None, **guidance):
     ap = FakeAutopilot(time_scale=time_scale, hb_period_s=0.05)
     url = await ap.start()
     fake = decide if decide is not None else ScriptedDecide()
-    svc = ColavService(make_cfg(url, tmp_path, **guidance), decide_fn=fake, warm_up=False)
+    svc = ColavService(make_cfg(url, tmp_path, records, **guidance), decide_fn=fake, warm_up=False)
     task = asyncio.create_task(svc.run())
     assert await until(lambda: svc.guidance.state is State.TRANSIT, 5.0), svc.guidance.reason
     return Rig(ap, svc, task, fake)
@@ -284,3 +284,23 @@ def test_rule13d_memory_reaches_decide_as_encounter_hint(tmp_path):
     past = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-5.0)
     svc._remember_encounters(dc.replace(d, assessments=(past,)), [t])
     assert svc._sticky_encounters == {}
+
+
+async def test_decision_log_rotates_by_size(tmp_path):
+    """records.max_file_mb / backups: the service's decisions.jsonl rotates, every line is whole JSON."""
+    r = await start_rig(tmp_path, records={"max_file_mb": 0.004, "backups": 2})
+    try:
+        assert await until(lambda: r.svc.stats.record_rotations >= 3, 20.0)
+    finally:
+        await r.stop()
+        await r.ap.close()
+    run = tmp_path / "run"
+    names = sorted(p.name for p in run.glob("decisions*.jsonl"))
+    assert names == ["decisions.1.jsonl", "decisions.2.jsonl", "decisions.jsonl"]
+    seqs = []
+    for name in ("decisions.2.jsonl", "decisions.1.jsonl", "decisions.jsonl"):
+        p = run / name
+        assert p.stat().st_size <= 4000
+        seqs += [json.loads(ln)["seq"] for ln in p.read_text().splitlines()]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))      # consecutive, oldest part first
+    assert r.svc.stats.record_errors == 0
