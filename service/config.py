@@ -194,8 +194,12 @@ class DecisionConfig(_Section):
     max_course_change_deg: float = Field(90.0, gt=0, le=180)
     min_speed_mps: float = Field(0.0, ge=0)
     max_speed_mps: float = Field(10.0, gt=0)
-    rule8_min_course_change_deg: float = Field(0.0, ge=0, le=90)
-    rule8_min_speed_change_frac: float = Field(0.0, ge=0, le=1)
+    # COLREGS Rule 8(b): an alteration "large enough to be readily apparent", on by default in the
+    # service (the pure core's DecisionSettings default is the paper's method, off); 0 = off
+    rule8_min_course_change_deg: float = Field(30.0, ge=0, le=90, description="Rule 8(b): a course alteration "
+                                               "is at least this large (0 = off)")
+    rule8_min_speed_change_frac: float = Field(0.25, ge=0, le=1, description="Rule 8(b): a speed alteration "
+                                               "is at least this fraction of the speed (0 = off)")
     method: str = "ics"
     population: int = Field(30, ge=2)
     iterations: int = Field(100, ge=1)

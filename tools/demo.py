@@ -96,6 +96,14 @@ async def _pump(stream, prefix: str, sink) -> None:
         sink.write(line.decode(errors="replace"))
 
 
+def _scenario_path(arg: str) -> Path | None:
+    """A scenario file, or a bare name looked up in config/scenarios/ (as usv-colav-sim does)."""
+    for p in (Path(arg), ROOT / "config/scenarios" / arg, ROOT / "config/scenarios" / f"{arg}.toml"):
+        if p.is_file():
+            return p
+    return None
+
+
 async def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default=str(ROOT / "config/scenarios/table3.toml"))
@@ -104,6 +112,12 @@ async def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--run-dir", default=None, help="default runs/demo-<UTC time>")
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time bound on the whole demo")
     args = ap.parse_args(argv)
+    scenario = _scenario_path(args.scenario)
+    if scenario is None:
+        names = ", ".join(sorted(p.stem for p in (ROOT / "config/scenarios").glob("*.toml")))
+        print(f"demo: no scenario {args.scenario!r} (a TOML file, or one of: {names})", file=sys.stderr)
+        return 2
+    args.scenario = str(scenario)
 
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     run_dir = Path(args.run_dir or ROOT / "runs" / f"demo-{stamp}").resolve()
