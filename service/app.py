@@ -93,6 +93,7 @@ class ServiceStats:
     records_written: int = 0
     record_errors: int = 0
     record_rotations: int = 0        # decisions file rotated by size (records.max_file_mb)
+    record_rotate_errors: int = 0    # ... rotations the file system refused (logged; the log goes on)
     publish_errors: int = 0
     nmea_datagrams: int = 0
     nmea_events: int = 0
@@ -257,7 +258,7 @@ class ColavService:
             from service.decision import decide, warmup
 
             # the kernels are shared: warm them even when decide() is wrapped (benchmarks, tests)
-            log.info("event=warm_up seconds=%.2f", warmup())
+            log.info("event=warm_up seconds=%.2f", warmup(self.settings))
             if self.decide_fn is not decide:
                 own = OwnShip(0.0, 0.0, 0.0, 3.0)
                 self.decide_fn(own, [Target("warmup", 500.0, 5.0, math.pi, 3.0)], self.settings)
@@ -541,10 +542,12 @@ class ColavService:
         try:
             self._records.write(json.dumps(rec, separators=(",", ":")) + "\n")
             self.stats.records_written += 1
-            self.stats.record_rotations = self._records.rotations
         except Exception as exc:
             self.stats.record_errors += 1
             log.warning("event=record_failed error=%r", exc)
+        finally:
+            self.stats.record_rotations = self._records.rotations
+            self.stats.record_rotate_errors = self._records.rotate_errors
 
     # -- commands ---------------------------------------------------------------------------------------
     def _execute(self, cmds) -> None:

@@ -283,6 +283,13 @@ class RecordsConfig(_Section):
     def _empty_is_none(cls, v: str | None) -> str | None:
         return None if v is None or v.strip() == "" else v
 
+    @field_validator("max_file_mb")
+    @classmethod
+    def _rotation_size(cls, v: float) -> float:
+        if 0.0 < v < 0.001:
+            raise ValueError("max_file_mb must be 0 (never rotate) or >= 0.001 (1 kB)")
+        return v
+
 
 class ColavConfig(BaseSettings):
     """Root of the configuration (see ``config/usv-colav.toml``)."""

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +32,7 @@ from typing import Any
 from service.records import parts
 
 DECISIONS = "decisions.jsonl"
+_NUMBERED = re.compile(r"\.[1-9]\d*\.jsonl$")   # a rotated part (service.records)
 
 
 class ReportError(Exception):
@@ -73,11 +75,11 @@ def load_run(run_dir: str | Path, decisions_file: str = DECISIONS) -> RunData:
         raise ReportError(f"run directory not found: {d}")
     dp = d / decisions_file
     logs = parts(dp)             # rotated parts (service.records) oldest first, then the current file
-    if not logs:
-        cands = sorted(d.glob("*decisions*.jsonl"))
+    if not logs:                 # another records.decisions_file: its current file (not a numbered part)
+        cands = [p for p in sorted(d.glob("*decisions*.jsonl")) if not _NUMBERED.search(p.name)]
         if not cands:
             raise ReportError(f"no {decisions_file} in {d}")
-        logs = [cands[0]]
+        logs = parts(cands[0])
     decisions, bad = [], 0
     for lp in logs:
         recs, b = _read_jsonl(lp)

@@ -557,7 +557,7 @@ def _emergency_offsets() -> tuple[np.ndarray, np.ndarray]:
     offs = [_offsets(*st) for st in _EMERGENCY_STAGES]
     O = np.ascontiguousarray(np.concatenate(offs))
     sizes = np.array([o.shape[0] for o in offs], dtype=np.int64)
-    O.flags.writeable = True   # numba: keep one array type
+    O.flags.writeable = True   # numba: keep one array type (shared: never modify it in place)
     return O, sizes
 
 
@@ -692,12 +692,16 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         compute_time_s=time.perf_counter() - t_start, reason=_describe(action, dc, dv, p), extra=info)
 
 
-def warmup() -> float:
-    """Compile/load the numba kernels (a few seconds cold, ~1 s from the on-disk cache) by running
-    a normal and an emergency decision; call once at service start-up.  Returns the seconds taken."""
+def warmup(settings: DecisionSettings | None = None) -> float:
+    """Compile/load the numba kernels (~18 s cold, ~0.5 s from the on-disk cache) by running a
+    normal and an emergency decision with ``settings`` (default: ``DecisionSettings()``) and, when
+    those differ, with the defaults too; call once at service start-up with the settings the
+    service will use (e.g. ``method="cs"`` compiles its own loop).  Returns the seconds taken."""
     t0 = time.perf_counter()
     own = OwnShip(0.0, 0.0, 0.0, 5.0)
-    decide(own, [Target("warmup", 1000.0, 0.0, math.pi, 5.0)])
-    decide(own, [Target(f"w{k}", 120.0 * math.cos(k * math.pi / 6), 120.0 * math.sin(k * math.pi / 6),
-                        k * math.pi / 6 + math.pi, 6.0) for k in range(12)])
+    ring = [Target(f"w{k}", 120.0 * math.cos(k * math.pi / 6), 120.0 * math.sin(k * math.pi / 6),
+                   k * math.pi / 6 + math.pi, 6.0) for k in range(12)]
+    for s in {id(x): x for x in (settings, _DEFAULT_SETTINGS) if x is not None}.values():
+        decide(own, [Target("warmup", 1000.0, 0.0, math.pi, 5.0)], s)
+        decide(own, ring, s)
     return time.perf_counter() - t0

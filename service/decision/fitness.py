@@ -119,12 +119,17 @@ class Fitness:
         self.r8c = float(settings.rule8_min_course_change_rad)
         self.r8v = float(settings.rule8_min_speed_change_frac) * self.v0
         self.use_kernel = bool(self.exact and _kernels.HAVE_NUMBA)
-        #: ``(prm, tm)`` of the compiled kernel behind ``__call__`` (None on the numpy path):
-        #: ``optimize.minimize`` then runs its CS/ICS iterations compiled, same results
-        self.compiled_penalised = None
         if self.use_kernel:
             self._pack(matrix)
-            self.compiled_penalised = (self._prm, self._tm)
+
+    @property
+    def compiled_penalised(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(prm, tm)`` of the compiled kernel behind ``__call__``, for ``optimize.minimize`` to run
+        its CS/ICS iterations compiled (same results); None on the numpy path (``use_kernel`` off)
+        or when a subclass overrides ``__call__`` (the kernel would not be what it computes)."""
+        if not self.use_kernel or type(self).__call__ is not Fitness.__call__:
+            return None
+        return self._prm, self._tm
 
     # ---------------------------------------------------------------- pieces
     def cost(self, X: np.ndarray) -> np.ndarray:

@@ -526,7 +526,9 @@ def _cuckoo_block(method: str, n: int, d: int, T: int, o: dict[str, Any]) -> int
 #: random numbers of a whole run for (int seed, method, N, d, T, options) when the run fits in one
 #: block: a fresh ``default_rng(seed)`` gives exactly these every time (decide() calls minimize()
 #: every cycle with the same seed and shape), so they are drawn once; the generator is then set to
-#: the state after them (``ext_restart`` draws continue from there, as without the cache)
+#: the state after them (``ext_restart`` draws continue from there, as without the cache).  The arrays
+#: are shared by every later call with the key: nothing may modify them in place (they stay writeable
+#: because numba compiles read-only arrays as another type)
 _DRAWS: dict[tuple, tuple] = {}
 _DRAWS_MAX = 32
 
@@ -566,7 +568,8 @@ def _draw_cuckoo(gen: np.random.Generator, method: str, B: int, t0: int, n: int,
     perm_k = _permutations(gen, ar, B)
     R = cross = probes = mid_a = mid_b = None
     if ics:
-        R = mutation_indices(gen, n, size=B)                        # Eq 21 indices
+        R = np.ascontiguousarray(mutation_indices(gen, n, size=B))  # Eq 21 indices (contiguous:
+        #                                                             one compiled cuckoo_block type)
         cross = gen.random((B, n, d)) < o["pcr"]                    # Eq 22
         jr = gen.integers(0, d, size=(B, n))
         cross[np.arange(B)[:, None], ar[None, :], jr] = True        # j = j_rand
@@ -730,12 +733,16 @@ def _compiled_objective(fun) -> tuple[np.ndarray, np.ndarray] | None:
     else None.  Like scipy's ``LowLevelCallable``: CS/ICS then run each block of iterations in
     ``_kernels.cuckoo_block``, with the same random numbers drawn here in the same order, the
     same arithmetic and the same selection rules, so the result (x, fun, nfev, history) is the
-    one the Python loop gives (tests/decision/test_optimize_compiled.py checks it bit for bit).
+    one the Python loop gives (tests/decision/test_decision_fastpath.py checks it bit for bit, up to
+    the sign of a zero coordinate when a bound is exactly -0.0 / +0.0: numpy's maximum/minimum keep
+    the bound's zero, the kernel the point's).
     decide() calls minimize() every cycle with a small budget; the Python loop's ~20 numpy calls
     per iteration on 4-8 nests were most of its cost."""
     if _kernels.cuckoo_block is None:
         return None
-    args = getattr(fun, "compiled_penalised", None)
+    if not isinstance(getattr(type(fun), "compiled_penalised", None), property):
+        return None    # only the class's own property counts (not a proxy forwarding attributes)
+    args = fun.compiled_penalised
     if args is None:
         return None
     return args

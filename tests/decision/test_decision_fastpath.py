@@ -201,7 +201,8 @@ def test_compiled_cuckoo_loop_is_bit_identical_to_the_python_loop(method, pop, i
         assert _compiled_objective(python_loop) is None
         seed = int(rng.integers(1 << 30))
         x0 = rng.uniform(p.bounds[:, 0], p.bounds[:, 1], (min(3, pop), 2))
-        a = minimize(python_loop, p.bounds, method=method, population=pop, iterations=iters, rng=seed, x0=x0, **opts)
+        a = minimize(python_loop, p.bounds, method=method, population=pop, iterations=iters,
+                     rng=np.random.default_rng(seed), x0=x0, **opts)      # fresh draws, Python loop
         b = minimize(fit, p.bounds, method=method, population=pop, iterations=iters, rng=seed, x0=x0, **opts)
         assert np.array_equal(a.x, b.x) and a.fun == b.fun, (a, b)
         assert a.nfev == b.nfev and a.nit == b.nit == iters
@@ -288,3 +289,49 @@ def test_compiled_emergency_matches_the_numpy_reference():
         ref = D._emergency_numpy(p, X)
         assert np.array_equal(got, ref), (trial, got, ref)
     assert n_emerg >= 20
+
+
+@needs_numba
+def test_compiled_loop_only_for_the_fitness_itself():
+    """The compiled loop is taken only for a Fitness whose __call__ is the kernel: not for a subclass
+    overriding __call__, not with use_kernel off, not for a proxy forwarding attributes; and ICS/CS
+    share one compiled cuckoo_block signature (no compile at the first real decision)."""
+    from service.decision.fitness import Fitness
+    from service.decision.optimize import _compiled_objective, minimize
+    p = _problems(1, 13)[0]
+    fit = p.fitness
+    assert _compiled_objective(fit) is not None
+
+    class Scaled(Fitness):
+        def __call__(self, X):
+            return 2.0 * super().__call__(X)
+
+    sub = object.__new__(Scaled)
+    sub.__dict__.update(fit.__dict__)
+    assert _compiled_objective(sub) is None
+    r = minimize(sub, p.bounds, population=6, iterations=5, rng=1)
+    ref = minimize(lambda X: 2.0 * fit(X), p.bounds, population=6, iterations=5, rng=1)
+    assert r.fun == ref.fun
+
+    class Proxy:
+        def __init__(self, f):
+            self.f, self.calls = f, 0
+
+        def __getattr__(self, k):
+            return getattr(self.f, k)
+
+        def __call__(self, X):
+            self.calls += 1
+            return self.f(X)
+
+    px = Proxy(fit)
+    assert _compiled_objective(px) is None
+    minimize(px, p.bounds, population=6, iterations=5, rng=1)
+    assert px.calls > 5
+    off = object.__new__(Fitness)
+    off.__dict__.update(fit.__dict__)
+    off.use_kernel = False
+    assert _compiled_objective(off) is None
+    minimize(fit, p.bounds, method="ics", population=6, iterations=3, rng=2)
+    minimize(fit, p.bounds, method="cs", population=6, iterations=3, rng=2)
+    assert len(_kernels.cuckoo_block.signatures) == 1

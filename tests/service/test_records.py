@@ -93,3 +93,67 @@ def test_report_reads_the_rotated_parts_in_order(tmp_path):
     run = load_run(d)
     assert [r["seq"] for r in run.decisions] == list(range(100 - len(run.decisions), 100))
     assert len(run.decisions) > 60 and run.truth_path == d / "truth.jsonl"   # parts are not taken as truth
+
+
+def test_a_failed_reopen_raises_and_the_log_resumes_when_the_disk_does(tmp_path, monkeypatch):
+    """A rotation whose reopen fails (full or read-only disk) makes write() raise OSError (the
+    service counts it); the next writes try to reopen, and once that works the log goes on."""
+    from pathlib import Path
+    p = tmp_path / "d.jsonl"
+    w = RotatingJsonl(p, 400, 2).open()
+    real_open = Path.open
+    broken = {"on": False}
+
+    def flaky_open(self, *a, **k):
+        if broken["on"] and self == p:
+            raise OSError(28, "No space left on device")
+        return real_open(self, *a, **k)
+
+    monkeypatch.setattr(Path, "open", flaky_open)
+    lines_ok = 0
+    for i in range(6):
+        w.write(_line(i))
+        lines_ok += 1
+    broken["on"] = True
+    failures = 0
+    for i in range(6, 12):
+        try:
+            w.write(_line(i))
+        except OSError:
+            failures += 1
+    assert failures >= 1
+    broken["on"] = False
+    for i in range(12, 20):
+        w.write(_line(i))               # resumes
+    w.close()
+    seqs = [json.loads(ln)["seq"] for q in parts(p) for ln in q.read_text().splitlines()]
+    assert seqs[-8:] == list(range(12, 20)) and w.rotate_errors >= 1
+
+
+def test_parts_beyond_backups_are_deleted_and_only_canonical_numbers_count(tmp_path):
+    p = tmp_path / "decisions.jsonl"
+    for k in (1, 2, 5, 7):
+        part_path(p, k).write_text(_line(100 + k))
+    (tmp_path / "decisions.01.jsonl").write_text(_line(0))      # not a part
+    assert [q.name for q in parts(p)] == ["decisions.7.jsonl", "decisions.5.jsonl", "decisions.2.jsonl",
+                                          "decisions.1.jsonl"]
+    w = RotatingJsonl(p, 300, 2).open()
+    for i in range(10):
+        w.write(_line(i))
+    w.close()
+    assert sorted(q.name for q in tmp_path.glob("decisions.*.jsonl")) == \
+        ["decisions.01.jsonl", "decisions.1.jsonl", "decisions.2.jsonl"]
+
+
+def test_report_fallback_reads_all_parts_of_a_renamed_log(tmp_path):
+    """A run whose log is not called decisions.jsonl (records.decisions_file): the report finds it
+    and reads its rotated parts too, oldest first."""
+    from service.report import load_run
+    w = RotatingJsonl(tmp_path / "boat1_decisions.jsonl", 1500, 5).open()
+    for i in range(100):
+        w.write(json.dumps({"seq": i, "t_s": i * 0.2, "decision": {"action": "keep"}}) + "\n")
+    w.close()
+    assert w.rotations >= 2
+    run = load_run(tmp_path)
+    assert [r["seq"] for r in run.decisions] == list(range(100 - len(run.decisions), 100))
+    assert run.decisions[-1]["seq"] == 99 and len(run.decisions) > 50
