@@ -468,10 +468,16 @@ class ColavService:
         for tid in [k for k in self._sticky_encounters if k not in present]:
             del self._sticky_encounters[tid]
         for a in decision.assessments:
-            if a.encounter is Encounter.OVERTAKING and a.risk:
-                self._sticky_encounters[a.target_id] = Encounter.OVERTAKING
-            elif a.target_id in self._sticky_encounters and not a.risk and a.tcpa_s < 0:
-                del self._sticky_encounters[a.target_id]      # finally past and clear
+            # Rule 13(d) binds the overtaking vessel whichever of the two she is: the own ship
+            # overtaking stays the give-way vessel, a vessel overtaking the own ship stays the
+            # give-way one (the own ship stand-on) when she draws abeam, "until finally past and clear"
+            if a.encounter in (Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN) and a.risk:
+                self._sticky_encounters[a.target_id] = a.encounter
+            elif a.target_id in self._sticky_encounters and not a.risk and a.tcpa_s < 0 \
+                    and a.range_m > self.settings.dcpa_threshold_m:
+                # finally past and clear: opening, out of the risk gate and beyond its DCPA distance
+                # (abeam at the CPA the TCPA sign flickers, and the risk gate with it)
+                del self._sticky_encounters[a.target_id]
 
     def _publish_decision(self, decision, own, seq, t_s, utc_iso, latlon) -> None:
         try:

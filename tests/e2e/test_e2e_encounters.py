@@ -96,6 +96,9 @@ async def test_being_overtaken_stands_on(tmp_path):
     run = await run_closed_loop(SCENARIOS / "being_overtaken.toml", tmp_path)
     enc = {a["encounter"] for d in run.decisions for a in d["decision"]["assessments"] if a["risk"]}
     assert "being_overtaken" in enc
+    # Rule 13(d): drawing abeam does not make the overtaking vessel a crossing one (the own ship
+    # would become the give-way vessel of a crossing from starboard)
+    assert enc == {"being_overtaken"}, enc
     _stood_on_until_in_extremis(run)
     _assert_safe_and_resumed(run)
 

@@ -281,8 +281,24 @@ def test_rule13d_memory_reaches_decide_as_encounter_hint(tmp_path):
 
     out = svc._with_encounter_hints([t, Target("mmsi:1", 900.0, 0.0, 0.0, 2.0)])
     assert out[0].encounter_hint is Encounter.OVERTAKING and out[1].encounter_hint is None
-    past = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-5.0)
+    at_cpa = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-0.5)
+    svc._remember_encounters(dc.replace(d, assessments=(at_cpa,)), [t])
+    assert svc._sticky_encounters == {"mmsi:9": Encounter.OVERTAKING}   # abeam at 80 m: not yet clear
+    past = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-5.0, range_m=150.0)
     svc._remember_encounters(dc.replace(d, assessments=(past,)), [t])
+    assert svc._sticky_encounters == {}
+    # a vessel overtaking the own ship stays the give-way vessel when she draws abeam
+    overtaken = dc.replace(over, encounter=Encounter.BEING_OVERTAKEN, role=Role.STAND_ON)
+    svc._remember_encounters(dc.replace(d, assessments=(overtaken,)), [t])
+    assert svc._sticky_encounters == {"mmsi:9": Encounter.BEING_OVERTAKEN}
+    assert svc._with_encounter_hints([t])[0].encounter_hint is Encounter.BEING_OVERTAKEN
+    abeam = dc.replace(overtaken, encounter=Encounter.BEING_OVERTAKEN, risk=True, tcpa_s=5.0)
+    svc._remember_encounters(dc.replace(d, assessments=(abeam,)), [t])
+    assert svc._sticky_encounters == {"mmsi:9": Encounter.BEING_OVERTAKEN}
+    svc._remember_encounters(dc.replace(d, assessments=(dc.replace(abeam, risk=False, tcpa_s=-3.0),)), [t])
+    assert svc._sticky_encounters == {"mmsi:9": Encounter.BEING_OVERTAKEN}
+    svc._remember_encounters(dc.replace(d, assessments=(dc.replace(abeam, risk=False, tcpa_s=-30.0,
+                                                                   range_m=120.0),)), [t])
     assert svc._sticky_encounters == {}
 
 
