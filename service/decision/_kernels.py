@@ -125,6 +125,18 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 out_f[i], out_v[i] = _penalised_point(X[i, 0], X[i, 1], prm, tm)
 
         @njit(cache=True, nogil=True)
+        def _clip_rows(A, m, lo, hi):  # pragma: no cover - compiled
+            """Clip rows ``0..m-1`` of ``A`` to the box in place (``optimize._clip``; a NaN stays NaN)."""
+            for i in range(m):
+                for k in range(A.shape[1]):
+                    v = A[i, k]
+                    if v < lo[k]:
+                        v = lo[k]
+                    if v > hi[k]:
+                        v = hi[k]
+                    A[i, k] = v
+
+        @njit(cache=True, nogil=True)
         def _greedy_rows(X, f, Xn, lo, hi, changed_only, prm, tm):  # pragma: no cover - compiled
             """Clip ``Xn`` to the box, evaluate its rows (only those that differ from ``X`` when
             ``changed_only``; NaN -> +inf) and keep the better ones in place (greedy selection,
@@ -132,14 +144,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             ``optimize._greedy_changed`` / ``_greedy_all``."""
             n, d = X.shape
             nfev = 0
-            for i in range(n):
-                for k in range(d):
-                    v = Xn[i, k]
-                    if v < lo[k]:
-                        v = lo[k]
-                    if v > hi[k]:
-                        v = hi[k]
-                    Xn[i, k] = v
+            _clip_rows(Xn, n, lo, hi)
             for i in range(n):
                 if changed_only:
                     same = True
@@ -236,14 +241,8 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                             a, c = mid_a[b, q], mid_b[b, q]
                             for k in range(d):
                                 P[n_loc + q, k] = (X[a, k] + X[c, k]) * 0.5
+                        _clip_rows(P, m, lo, hi)
                         for q in range(m):
-                            for k in range(d):
-                                v = P[q, k]
-                                if v < lo[k]:
-                                    v = lo[k]
-                                if v > hi[k]:
-                                    v = hi[k]
-                                P[q, k] = v
                             fq = _penalised_point(P[q, 0], P[q, 1], prm, tm)[0]
                             fp[q] = math.inf if fq != fq else fq
                         nfev += m
