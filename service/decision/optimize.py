@@ -2,7 +2,10 @@
 
 ``minimize(fun, bounds, method="ics" | "cs" | "pso", ...)`` minimises a vectorised objective
 ``fun: (n, d) -> (n,)`` inside box ``bounds``.  Pure numpy, no I/O; every random number comes from
-one ``numpy.random.Generator`` so a seed gives a bit-identical result.
+one ``numpy.random.Generator`` so a seed gives a bit-identical result.  When ``fun`` is the decision
+core's compiled fitness, CS/ICS run their iterations compiled with the same numbers and results
+(``_compiled_objective``); an int seed's numbers for a one-block run are drawn once per shape
+(``_DRAWS``).
 
 Methods (Fan et al. 2021, Applied Sciences 11, 9741, sections 4.1-4.2):
 
