@@ -73,6 +73,8 @@ from typing import Any
 
 import numpy as np
 
+from protocols.netutil import free_port
+
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 DOCS = ROOT / "docs" / "bench_service_loop.md"
@@ -268,12 +270,6 @@ def relay_main(listen_port: int, upstream_port: int, log_path: str, max_wall_s: 
 
 
 # ---------------------------------------------------------------------------------------- one case
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @dataclass
 class Case:
     n_targets: int

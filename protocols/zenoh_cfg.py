@@ -17,6 +17,8 @@ from typing import Any
 
 import zenoh
 
+from protocols.netutil import free_port
+
 MODES = ("peer", "client", "router")
 
 DEFAULT_PREFIX = "usv/{vessel}/colav"
@@ -96,10 +98,8 @@ def make_config(
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
-    """A TCP port free on ``host`` right now (bind to 0, read, close).  For tests."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
+    """A TCP port free on ``host`` right now (``protocols.netutil.free_port``).  For tests."""
+    return free_port(socket.SOCK_STREAM, host)
 
 
 def loopback_endpoint(port: int | None = None) -> str:

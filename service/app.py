@@ -44,10 +44,11 @@ import logging
 import math
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
 from service.config import ROVER_MODE_NAMES, ColavConfig
@@ -292,13 +293,7 @@ class ColavService:
             if not self.guidance.handback_done:
                 log.warning("event=handback_timeout state=%s", self.guidance.state.value)
                 self.link.send_statustext("COLAV: stopped, hand-back unconfirmed", 2)
-        for t in self._tasks:
-            t.cancel()
-        for t in self._tasks:
-            try:
-                await t
-            except (asyncio.CancelledError, Exception):
-                pass
+        await cancel_and_wait(self._tasks)
         self._tasks = []
         if self._nmea_transport is not None:
             self._nmea_transport.close()

@@ -31,11 +31,12 @@ import math
 import time
 import unicodedata
 from dataclasses import dataclass, field
-from typing import Awaitable, Callable
+from typing import Callable
 
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from protocols.mavlink.endpoints import Endpoint, open_endpoint, parse_url
+from protocols.netutil import cancel_and_wait
 
 log = logging.getLogger("usv_colav.link")
 
@@ -157,16 +158,7 @@ class AutopilotLink:
 
     async def close(self) -> None:
         self._closed = True
-        tasks = list(self._tasks)
-        if self._connect_task is not None:
-            tasks.append(self._connect_task)
-        for t in tasks:
-            t.cancel()
-        for t in tasks:
-            try:
-                await t
-            except (asyncio.CancelledError, Exception):
-                pass
+        await cancel_and_wait([*self._tasks, self._connect_task])
         for waiters in list(self._ack_waiters.values()) + list(self._param_waiters.values()):
             for f in waiters:
                 if not f.done():

@@ -32,14 +32,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from protocols.netutil import free_port
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
-
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class ZenohWatcher:
@@ -122,8 +118,8 @@ async def main(argv: list[str] | None = None) -> int:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     run_dir = Path(args.run_dir or ROOT / "runs" / f"demo-{stamp}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    mav_port, ais_port, zenoh_port = (_free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM),
-                                      _free_port(socket.SOCK_STREAM))
+    mav_port, ais_port, zenoh_port = (free_port(socket.SOCK_STREAM), free_port(socket.SOCK_DGRAM),
+                                      free_port(socket.SOCK_STREAM))
     zenoh_ep = f"tcp/127.0.0.1:{zenoh_port}"
     print(f"demo: run dir {run_dir}")
     print(f"demo: MAVLink tcp 127.0.0.1:{mav_port}, AIS NMEA udp 127.0.0.1:{ais_port}, Zenoh {zenoh_ep}")

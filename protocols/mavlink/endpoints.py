@@ -22,7 +22,9 @@ import logging
 import os
 import time
 from dataclasses import dataclass
-from typing import Awaitable, Callable, Union
+from typing import Callable, Union
+
+from protocols.netutil import cancel_and_wait
 
 log = logging.getLogger(__name__)
 
@@ -278,12 +280,7 @@ class TcpClientEndpoint(_StreamOwner):
         for proto in list(self._streams):
             if proto.transport is not None:
                 proto.transport.close()
-        if self._task is not None:
-            self._task.cancel()
-            try:
-                await self._task
-            except (asyncio.CancelledError, Exception):
-                pass
+        await cancel_and_wait([self._task])
 
 
 class _DatagramProtocol(asyncio.DatagramProtocol):

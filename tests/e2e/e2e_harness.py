@@ -11,14 +11,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import math
 import socket
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from pathlib import Path
 from typing import Any, Awaitable, Callable
 
-import pytest
+
+from protocols.netutil import free_port
 
 from service.app import ColavService
 from service.config import load_config
@@ -29,12 +29,6 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"
 E2E_SPEEDUP = 25.0
 ROVER_AUTO, ROVER_GUIDED, ROVER_HOLD = 10, 15, 4
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -96,7 +90,7 @@ async def run_closed_loop(scenario_path: str | Path, tmp_path: Path, *, speedup:
     """Run the scenario to its end with the service in the loop; ``during(ctx)`` (ctx.plant, ctx.svc,
     ctx.tap, ctx.nmea_port) runs concurrently for tests that interfere (operator, garbage, ...)."""
     scenario = load_scenario(scenario_path) if not hasattr(scenario_path, "scenario") else scenario_path
-    nmea_port = free_udp_port() if nmea else None
+    nmea_port = free_port(socket.SOCK_DGRAM) if nmea else None
     wall_timeout_s = wall_timeout_s or (scenario.scenario.duration_s / speedup) * 5 + 30
     modes: list[tuple[float, int]] = []
     async with start_plant(scenario, speedup=speedup, mavlink=("tcpin:127.0.0.1:0",), wait_for_client_s=30.0,

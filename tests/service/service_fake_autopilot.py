@@ -20,6 +20,7 @@ from protocols.geo import LocalFrame, deg_to_e7
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from protocols.mavlink.endpoints import open_endpoint
+from protocols.netutil import cancel_and_wait
 
 AUTO, GUIDED, MANUAL, HOLD = 10, 15, 0, 4
 
@@ -74,13 +75,7 @@ class FakeAutopilot:
         return f"{'tcp' if kind == 'tcpin' else 'udpout'}:127.0.0.1:{port}"
 
     async def close(self):
-        for t in self._tasks:
-            t.cancel()
-        for t in self._tasks:
-            try:
-                await t
-            except (asyncio.CancelledError, Exception):
-                pass
+        await cancel_and_wait(self._tasks)
         if self._ep is not None:
             await self._ep.close()
 

@@ -7,7 +7,6 @@
 * ``plant`` — an async fixture: a plant sped up (``PLANT_SPEEDUP``) on a free loopback TCP port and a
   free UDP port, in-process, via :func:`sim.runner.start_plant`; stopped (sockets closed) on teardown.
 * ``gcs`` — a :class:`MavClient` connected to ``plant``'s TCP endpoint.
-* ``free_udp_port()`` — a free loopback UDP port number (for AIS receivers).
 
 Every wait is bounded in wall time; nothing listens beyond 127.0.0.1.
 """
@@ -16,7 +15,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
 from typing import Any, Callable
 
 import pytest
@@ -29,18 +27,6 @@ from protocols.mavlink.endpoints import open_endpoint  # noqa: E402
 
 PLANT_SPEEDUP = 20.0
 ORIGIN = (38.90, 121.60)
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def scenario_dict(*, mode: str = "HOLD", armed: bool = False, duration_s: float = 600.0,
