@@ -27,18 +27,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 from pydantic_settings import TomlConfigSettingsSource
 
+from protocols.ardupilot import ROVER_MODE_NAMES, ROVER_MODES
 from service.decision.types import DecisionSettings
 
 ENV_PREFIX = "USV_COLAV__"
 ENV_CONFIG_FILE = "USV_COLAV_CONFIG"   # path of the TOML file when --config is not given
 
-# ArduPilot Rover custom_mode numbers (ArduPilot Rover/mode.h, enum class Mode::Number).
-ROVER_MODES: dict[str, int] = {
-    "MANUAL": 0, "ACRO": 1, "STEERING": 3, "HOLD": 4, "LOITER": 5, "FOLLOW": 6, "SIMPLE": 7,
-    "DOCK": 8, "CIRCLE": 9, "AUTO": 10, "RTL": 11, "SMART_RTL": 12, "GUIDED": 15,
-    "INITIALISING": 16,
-}
-ROVER_MODE_NAMES: dict[int, str] = {v: k for k, v in ROVER_MODES.items()}
 
 
 DEFAULT_STREAM_RATES_HZ: dict[str, float] = {

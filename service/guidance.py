@@ -41,6 +41,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Union
 
+from protocols.ardupilot import ROVER_MODE_NAMES
 from service.decision.types import Action, Decision, Encounter, Role, TargetAssessment
 
 # MAVLink constants (common.xml), repeated here so the state machine needs no pymavlink import.
@@ -57,9 +58,6 @@ SEVERITY_NOTICE = 5
 SEVERITY_INFO = 6
 
 ROVER_GUIDED = 15
-_DEFAULT_MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW",
-                       7: "SIMPLE", 8: "DOCK", 9: "CIRCLE", 10: "AUTO", 11: "RTL", 12: "SMART_RTL",
-                       15: "GUIDED", 16: "INITIALISING"}
 
 
 class State(str, enum.Enum):
@@ -149,7 +147,7 @@ class GuidanceSettings:
     mode_retries: int = 3
     engage_backoff_s: float = 5.0
     setpoint_period_s: float = 0.25
-    mode_names: dict = field(default_factory=lambda: dict(_DEFAULT_MODE_NAMES))
+    mode_names: dict = field(default_factory=lambda: dict(ROVER_MODE_NAMES))
 
     def __post_init__(self) -> None:
         if self.setpoint_period_s > 0.5:
@@ -586,7 +584,7 @@ def settings_from_config(g, mavlink=None, mode_names: dict | None = None) -> Gui
         clear_cycles=g.clear_cycles, clear_time_s=g.clear_time_s, mode_timeout_s=g.mode_timeout_s,
         mode_retries=g.mode_retries, engage_backoff_s=g.engage_backoff_s,
         setpoint_period_s=1.0 / rate,
-        mode_names=dict(mode_names) if mode_names else dict(_DEFAULT_MODE_NAMES),
+        mode_names=dict(mode_names) if mode_names else dict(ROVER_MODE_NAMES),
     )
 
 

@@ -63,10 +63,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from protocols.ardupilot import ROVER_MODES
 from sim.controller import Setpoint
 from sim.dynamics import wrap_pi
 
-MODE_NUMBERS: dict[str, int] = {"MANUAL": 0, "HOLD": 4, "LOITER": 5, "AUTO": 10, "RTL": 11, "GUIDED": 15}
+#: the Rover modes this plant implements (numbers: protocols.ardupilot.ROVER_MODES)
+MODE_NUMBERS: dict[str, int] = {m: ROVER_MODES[m] for m in ("MANUAL", "HOLD", "LOITER", "AUTO", "RTL", "GUIDED")}
 MODE_NAMES: dict[int, str] = {v: k for k, v in MODE_NUMBERS.items()}
 
 MAV_CMD_NAV_WAYPOINT = 16

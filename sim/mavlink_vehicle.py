@@ -52,14 +52,13 @@ from typing import Any, Callable, Iterable
 from protocols.geo import deg_to_e7
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
+from sim.autopilot import MODE_NAMES, MODE_NUMBERS
 
 log = logging.getLogger(__name__)
 
 # ---------------------------------------------------------------------------------------------------
 # constants
 
-MODE_NUMBERS = {"MANUAL": 0, "HOLD": 4, "LOITER": 5, "AUTO": 10, "RTL": 11, "GUIDED": 15}
-MODE_NAMES = {v: k for k, v in MODE_NUMBERS.items()}
 AUTOPILOT_MODES = {"AUTO", "GUIDED", "RTL", "LOITER"}      # Mode::is_autopilot_mode() in Rover
 MANUAL_INPUT_MODES = {"MANUAL"}                            # Mode::has_manual_input()
 
