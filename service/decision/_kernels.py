@@ -21,7 +21,8 @@ import os
 
 import numpy as np  # noqa: F401  (the compiled kernels take numpy arrays)
 
-__all__ = ["HAVE_NUMBA", "exact_penalised", "scan_first_feasible"]
+__all__ = ["HAVE_NUMBA", "exact_penalised", "penalised_early", "per_target", "assess", "classify", "safety",
+           "mesh_screen", "scan_first_feasible", "scan_bands", "refine", "emergency", "cuckoo_block"]
 
 HAVE_NUMBA = False
 exact_penalised = None
@@ -29,7 +30,6 @@ scan_first_feasible = None
 per_target = None
 assess = None
 safety = None
-violation_counts = None
 penalised_early = None
 mesh_screen = None
 scan_bands = None
@@ -649,7 +649,6 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
         scan_first_feasible = _scan_first_feasible
         mesh_screen = _mesh_screen
         scan_bands = _scan_bands
-        mark_clearance = _mark_clearance
         refine = _refine
         per_target = _per_target
         penalised_early = _penalised_early
@@ -660,7 +659,6 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             ``A`` (T, 6): north, east, course, speed, length, beam; ``own``: north, east, course, speed;
             ``prm``: safety radius, DCPA gate, TCPA gate, horizon, max speed, co-located distance.
             ``out`` rows: see ``decide.ROWS``."""
-            two_pi = 2.0 * math.pi
             on, oe, c0, v0 = own[0], own[1], own[2], own[3]
             R, dthr, tthr, H, vmax, colo = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
             ux = v0 * math.sin(c0)
@@ -680,21 +678,13 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                 ww = wx * wx + wy * wy
                 tcpa = (Lx * wx + Ly * wy) / ww if ww > 0.0 else 0.0
                 dcpa = math.hypot(Lx - wx * tcpa, Ly - wy * tcpa)
-                brg = math.atan2(Lx, Ly) % two_pi
-                if brg >= two_pi:
-                    brg = 0.0
-                rb = (brg - c0) % two_pi
-                if rb >= two_pi:
-                    rb = 0.0
-                asp = (brg + math.pi - tc) % two_pi
-                if asp >= two_pi:
-                    asp = 0.0
+                brg = _wrap_2pi(math.atan2(Lx, Ly))
+                rb = _wrap_2pi(brg - c0)
+                asp = _wrap_2pi(brg + math.pi - tc)
                 beam = 0.16 * tl if (tb <= 0.0 and tl > 0.0) else tb
                 a = beam / 2.0 + R
                 b = tl / 2.0 + R
-                al = (math.pi / 2.0 - tc) % two_pi
-                if al >= two_pi:
-                    al = 0.0
+                al = _wrap_2pi(math.pi / 2.0 - tc)
                 t = al - math.pi / 2.0
                 ct = math.cos(t)
                 st = math.sin(t)
@@ -786,19 +776,6 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             for i in range(n):
                 dm = dmin[i] if T > 0 else 1.0
                 out[i] = min(dm, 1.0e300) + 1e-3 * acc[i] / max(n_all, 1)
-
-        @njit(cache=True, nogil=True)
-        def _violation_counts(X, prm, tm, counts):  # pragma: no cover - compiled
-            """How many rows of X violate each target (to order targets for early exit)."""
-            v0, c0, H, dthr = prm[0], prm[1], prm[2], prm[3]
-            for i in range(X.shape[0]):
-                sp = v0 + X[i, 0]
-                c = c0 + X[i, 1]
-                ux = sp * math.sin(c)
-                uy = sp * math.cos(c)
-                for j in range(tm.shape[1]):
-                    if _viol_target(ux, uy, H, dthr, tm, j) > 0.0:
-                        counts[j] += 1
 
         @njit(cache=True, nogil=True)
         def _wrap_2pi(a):  # pragma: no cover - compiled
@@ -930,7 +907,6 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
 
         emergency = _emergency
         classify = _classify
-        violation_counts = _violation_counts
         safety = _safety
         assess = _assess
         exact_penalised = _exact_penalised

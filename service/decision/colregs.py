@@ -57,7 +57,7 @@ import numpy as np
 from .frames import wrap_2pi, wrap_pi
 from .types import DecisionSettings, Encounter, Role, Side
 
-__all__ = ["ENCOUNTERS", "ROLES", "SIDES", "classify", "side_sign_to_side"]
+__all__ = ["ENCOUNTERS", "ROLES", "SIDES", "classify"]
 
 #: integer codes used in the vectorised arrays -> enums
 ENCOUNTERS = (Encounter.NO_RISK, Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY,
@@ -76,10 +76,6 @@ def _assign(out: np.ndarray, conds, values) -> None:
     """``np.select`` semantics (first true condition wins) without its overhead: assign in reverse."""
     for c, v in zip(reversed(conds), reversed(values)):
         out[c] = v
-
-
-def side_sign_to_side(sign: int) -> Side:
-    return SIDES[int(sign)]
 
 
 def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,

@@ -17,7 +17,7 @@ Pipeline (docs/decision.md has the full story):
    a. a coarse sweep of the decision space (``sweep_course_step_rad`` x ``sweep_speed_step_mps``,
       default 5 deg x 0.25 m/s, one vectorised evaluation);
    b. the optimizer (``settings.method``, ICS by default) seeded through ``x0`` with the sweep's
-      best points; with ``adaptive_budget`` (default) population 8 x 2 iterations, the paper's
+      best points; with ``adaptive_budget`` (default) 4 nests x 1 iteration, the paper's
       ``population`` x ``iterations`` otherwise (the sweep and the scan carry the accuracy, the
       optimizer adds exploration; its per-iteration overhead is what the latency budget allows);
    c. a cost-ordered scan of the 0.5 deg x 0.05 m/s lattice for the first feasible point cheaper
@@ -316,7 +316,6 @@ class Problem:
         aspect = M[r["aspect"]]
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
-        self.colocated = self.range < COLOCATED_M
         hint = None
         if any(t.encounter_hint is not None for t in self.targets):
             hint = np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
@@ -395,7 +394,7 @@ def _sorted_lattice(course_step_rad: float, speed_step_mps: float, max_course_ra
     return P, c, K, dc
 
 
-def _budget(s: DecisionSettings, n_constrained: int) -> tuple[int, int]:
+def _budget(s: DecisionSettings) -> tuple[int, int]:
     """Optimizer population/iterations; with ``adaptive_budget`` ICS runs with its smallest
     population (4 nests, seeded with the sweep's best points) for one iteration: the sweep, the
     exact cost-ordered scan and the refinement carry the accuracy, ICS adds exploration.  Larger
@@ -461,7 +460,7 @@ def _solve(p: Problem):
     # seeds: the overall best and the best on each side (port turn, no turn, starboard turn)
     seeds = [i_best] + [j for j in sd[1:] if j >= 0 and j != i_best]
     n_con = int(fit.tc_index.size) if fit.exact else int(fit.tl.Lx.size)
-    pop, iters = _budget(s, n_con)
+    pop, iters = _budget(s)
     X0 = np.array([_mesh_point(gv, gc, j) for j in seeds])
     res = minimize(fit, B, method=s.method, population=pop, iterations=iters, rng=s.seed, x0=X0[:pop])
     cands = [(float(fG[j]), X0[k].copy()) for k, j in enumerate(seeds)]
@@ -477,10 +476,10 @@ def _solve(p: Problem):
 
     bands = fit.use_kernel and s.k1 > 0.0 and s.k2 > 0.0
 
-    def scan(lattice, c_lo, c_hi):
-        """First feasible lattice point with c_lo <= cost < c_hi; updates the incumbent."""
+    def scan(lattice, c_hi):
+        """First feasible lattice point with cost < c_hi; updates the incumbent."""
         nonlocal best_f, best_x
-        if bands and c_lo == 0.0:
+        if bands:
             # compiled cost-band scan: the same point as the sorted-table scan below, no table
             sc, sv = lattice
             dv_axis, dc_axis = _lattice(sc, sv, lat[0], lat[1])
@@ -488,31 +487,28 @@ def _solve(p: Problem):
             out = np.empty(3)
             found, n = _kernels.scan_bands(float(sv), float(sc), (dv_axis.size - 1) // 2, (dc_axis.size - 1) // 2,
                                            np.sin(c), np.cos(c), float(c_hi), fit._box, fit._prm, fit._tm, out)
-            if found:
-                x = out[:2].copy()
-                f = float(fit(x[None, :])[0])
-                if f < best_f:
-                    best_f, best_x = f, x
+            # a found point is feasible, so its penalised value is its cost, out[2] (Eq 23)
+            if found and out[2] < best_f:
+                best_f, best_x = float(out[2]), out[:2].copy()
             return bool(found), int(n)
         P, pc, K, dc_axis = _sorted_lattice(*lattice, *lat)
-        i0 = int(np.searchsorted(pc, c_lo, side="left")) if c_lo > 0.0 else 0
-        i, n = fit.scan(P[i0:], pc[i0:], c_hi, K[i0:], dc_axis)
+        i, n = fit.scan(P, pc, c_hi, K, dc_axis)
         if i >= 0:
-            f = float(fit(P[i0 + i:i0 + i + 1])[0])
+            f = float(fit(P[i:i + 1])[0])
             if f < best_f:
-                best_f, best_x = f, P[i0 + i].copy()
+                best_f, best_x = f, P[i].copy()
         return i >= 0, n
 
     if cmax < math.inf:
         # exact on the 0.5 deg x 0.05 m/s lattice: nothing cheaper than the result is feasible on it
-        _, n_scan = scan(_LATTICE, 0.0, cmax)
+        _, n_scan = scan(_LATTICE, cmax)
     else:
         # nothing feasible yet: the scan must visit the whole lattice to prove infeasibility; use the
         # 1 deg x 0.1 m/s lattice (4x fewer points; a feasible region thinner than that is no manoeuvre
         # to rely on), and if it finds a feasible point, the fine lattice below its cost (exact again)
-        found, n_scan = scan(_LATTICE_COARSE, 0.0, cmax)
+        found, n_scan = scan(_LATTICE_COARSE, cmax)
         if found:
-            _, n2 = scan(_LATTICE, 0.0, best_f)
+            _, n2 = scan(_LATTICE, best_f)
             n_scan += n2
     # the box edges (e.g. stop: dv = -v) are generally off the lattice: try them on the lattice's
     # courses (as a 2-row mesh: first minimum, the same point as argmin over the stacked rows)
@@ -565,7 +561,7 @@ def _emergency(p: Problem, G, extra_pts: list[np.ndarray]) -> np.ndarray:
     """The least-bad manoeuvre (see the module docstring, step 5): the safest point of the sweep
     mesh and ``extra_pts``, refined on local grids.  Compiled when the kernel is available (same
     points and ties as the numpy ``pick`` below; tested), else numpy."""
-    fit, B = p.fitness, p.bounds
+    fit = p.fitness
     X = np.concatenate([_mesh(*G)] + [np.atleast_2d(x) for x in extra_pts])
     if fit.use_kernel and fit.tc_index.size:
         offs, sizes = _emergency_offsets()

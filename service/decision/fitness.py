@@ -95,7 +95,6 @@ class Fitness:
     def __init__(self, settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
                  targets: TargetArrays, bounds: np.ndarray, turn_min: bool, turn_max: bool,
                  matrix: np.ndarray | None = None):
-        self.s = settings
         self.c0 = float(own_course_rad)
         self.v0 = float(own_speed_mps)
         self.k1 = float(settings.k1)
@@ -270,29 +269,17 @@ class Fitness:
         B = self.bounds
         self._box = np.array([B[0, 0], B[0, 1], B[1, 0], B[1, 1]])
 
-    def early_exit_order(self, X: np.ndarray) -> np.ndarray | None:
-        """Constrained targets ordered by how many rows of ``X`` violate them (most first), for
-        the early exit of ``scan`` (kernel path only; the order does not change any result)."""
-        if not self.use_kernel or self._tm.shape[1] < 2:
-            return None
-        counts = np.zeros(self._tm.shape[1], dtype=np.int64)
-        _kernels.violation_counts(np.ascontiguousarray(X, dtype=float), self._prm, self._tm, counts)
-        return np.argsort(-counts, kind="stable")
-
-    def scan(self, P: np.ndarray, costs: np.ndarray, cmax: float, K: np.ndarray | None = None,
-             dc_axis: np.ndarray | None = None, order: np.ndarray | None = None) -> tuple[int, int]:
+    def scan(self, P: np.ndarray, costs: np.ndarray, cmax: float, K: np.ndarray,
+             dc_axis: np.ndarray) -> tuple[int, int]:
         """First feasible point of ``P`` (rows sorted by ascending ``costs``) inside the bounds with
-        cost < ``cmax``: ``(index or -1, points checked)``.  Compiled with early exit per point
-        (exact model); otherwise numpy batches in cost order."""
+        cost < ``cmax``: ``(index or -1, points checked)``.  ``K[i]``: the index of row i's course in
+        ``dc_axis`` (the kernel's sin/cos table).  Compiled with early exit per point (exact model);
+        otherwise numpy batches in cost order."""
         B = self.bounds
         if self.use_kernel:
-            if K is None:   # no course table given: one column per point
-                K = np.arange(P.shape[0])
-                dc_axis = P[:, 1]
             c = self.c0 + dc_axis
-            tm = self._tm if order is None else np.ascontiguousarray(self._tm[:, order])
             i, k = _kernels.scan_first_feasible(P, K, np.sin(c), np.cos(c), costs, float(cmax), self._box,
-                                                self._prm, tm)
+                                                self._prm, self._tm)
             return int(i), int(k)
         stop = int(np.searchsorted(costs, cmax, side="left"))
         idx = np.arange(stop)

@@ -606,7 +606,6 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
     loc_up, loc_down = 2.0, 2.0 ** -0.25   # 1/5th success rule
     stall, f_ref = 0, float(np.min(f))
     block = _cuckoo_block(method, n, d, T, o)
-    ar = np.arange(n)
     hist: list[float] = []
     stopped = False
     ib = int(np.argmin(f))
@@ -641,13 +640,8 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
                     mid_b if n_mid else no_mid[:B], lo, hi, width, par, st, kargs[0], kargs[1], hist_buf)
                 hist.extend(hist_buf[b:b_end].tolist())
                 b = b_end
-                if restart:   # ext_restart: as below
-                    ib = int(st[3])
-                    others = np.flatnonzero(ar != ib)
-                    Xr = lo + (hi - lo) * gen.random((n - 1, d))
-                    X[others] = Xr
-                    f[others] = ev(Xr)
-                    ib = int(np.argmin(f))
+                if restart:
+                    ib = _restart(X, f, int(st[3]), lo, hi, gen, ev)
                     st[0], st[1], st[2], st[3] = 0.1, f[ib], 0.0, float(ib)
             t0 += B
             continue
@@ -717,17 +711,25 @@ def _run_cuckoo(method: str, ev: _Evaluator, X: np.ndarray, lo: np.ndarray, hi: 
                 else:
                     stall += 1
                     if stall >= stall_max:
-                        others = np.flatnonzero(ar != ib)
-                        Xr = lo + (hi - lo) * gen.random((n - 1, d))
-                        X[others] = Xr
-                        f[others] = ev(Xr)
-                        ib = int(np.argmin(f))
+                        ib = _restart(X, f, ib, lo, hi, gen, ev)
                         f_ref, stall, loc_scale = f[ib], 0, 0.1
         t0 += B
     if kargs is not None:
         ib = int(st[3])
         ev.nfev += int(st[4])
     return _finish(method, ev, X[ib], f[ib], hist, stopped)
+
+
+def _restart(X: np.ndarray, f: np.ndarray, ib: int, lo: np.ndarray, hi: np.ndarray,
+             gen: np.random.Generator, ev: _Evaluator) -> int:
+    """ext_restart (NOT in the paper): every nest but the best ``ib`` redrawn uniformly in the box
+    and evaluated, in place; returns the new best nest."""
+    n, d = X.shape
+    others = np.flatnonzero(np.arange(n) != ib)
+    Xr = lo + (hi - lo) * gen.random((n - 1, d))
+    X[others] = Xr
+    f[others] = ev(Xr)
+    return int(np.argmin(f))
 
 
 def _compiled_objective(fun) -> tuple[np.ndarray, np.ndarray] | None:
