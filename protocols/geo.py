@@ -12,7 +12,7 @@ edge (``deg_to_e7`` / ``e7_to_deg``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 WGS84_A_M = 6378137.0
 WGS84_F = 1.0 / 298.257223563
@@ -25,22 +25,20 @@ class LocalFrame:
 
     origin_lat_deg: float
     origin_lon_deg: float
+    #: meridian (north) and prime-vertical (east, times cos lat) radii at the origin (derived once)
+    _radii_m: tuple[float, float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (-90.0 < self.origin_lat_deg < 90.0) or not math.isfinite(self.origin_lat_deg):
             raise ValueError(f"origin_lat_deg must be in (-90, 90), got {self.origin_lat_deg!r}")
         if not (-180.0 <= self.origin_lon_deg <= 180.0) or not math.isfinite(self.origin_lon_deg):
             raise ValueError(f"origin_lon_deg must be in [-180, 180], got {self.origin_lon_deg!r}")
-
-    @property
-    def _radii_m(self) -> tuple[float, float]:
-        """Meridian (north) and prime-vertical (east, times cos lat) radii at the origin."""
         lat = math.radians(self.origin_lat_deg)
         s2 = math.sin(lat) ** 2
         denom = math.sqrt(1.0 - WGS84_E2 * s2)
         r_meridian = WGS84_A_M * (1.0 - WGS84_E2) / denom**3
         r_normal = WGS84_A_M / denom
-        return r_meridian, r_normal * math.cos(lat)
+        object.__setattr__(self, "_radii_m", (r_meridian, r_normal * math.cos(lat)))
 
     def to_ned(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """(lat, lon) in degrees -> (north_m, east_m) from the origin."""

@@ -42,6 +42,13 @@ def validate_vessel(vessel: str) -> str:
     return vessel
 
 
+def validate_endpoint(endpoint: str) -> str:
+    """Return ``endpoint`` if it is a Zenoh locator such as ``tcp/127.0.0.1:7447``, else raise ValueError."""
+    if not isinstance(endpoint, str) or not _ENDPOINT_RE.match(endpoint):
+        raise ValueError(f"invalid zenoh endpoint {endpoint!r} (expected e.g. tcp/127.0.0.1:7447)")
+    return endpoint
+
+
 def key_prefix(vessel: str, prefix: str = DEFAULT_PREFIX) -> str:
     """``usv/<vessel>/colav`` (the prefix template may be configured; ``{vessel}`` is substituted)."""
     validate_vessel(vessel)
@@ -82,8 +89,7 @@ def make_config(
     if mode not in MODES:
         raise ValueError(f"zenoh mode must be one of {MODES}, got {mode!r}")
     for ep in (*listen, *connect):
-        if not isinstance(ep, str) or not _ENDPOINT_RE.match(ep):
-            raise ValueError(f"invalid zenoh endpoint {ep!r} (expected e.g. tcp/127.0.0.1:7447)")
+        validate_endpoint(ep)
     if mode == "client" and not connect:
         raise ValueError("client mode needs at least one connect endpoint")
     cfg = zenoh.Config()  # immediately overridden below: never used with its defaults

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import functools
 import dataclasses
 import datetime as _dt
 import json
@@ -69,6 +70,7 @@ STAMPED = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME"})
 DecideFn = Callable[[OwnShip, list, DecisionSettings], Decision]
 
 
+@functools.cache
 def _version() -> str:
     try:
         from importlib.metadata import version
@@ -399,7 +401,7 @@ class ColavService:
             return
         actual_own = own
         self.tracks.prune(t_s)
-        views = [v for v in self.tracks.tracks(t_s)
+        views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
         targets = self._with_encounter_hints([v.to_target() for v in views])
@@ -655,8 +657,7 @@ class ColavService:
         now_s = self.now_s()
         utc = self.utc()
         for tr in tracks:
-            age = max(0.0, utc - float(tr.stamp_unix_s))
-            if self.tracks.update_external(tr, now_s - age):
+            if self.tracks.update_external_stamped(tr, now_s, utc):
                 self.stats.external_tracks += 1
 
     def nmea_stats(self) -> dict:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from pathlib import Path
 from typing import Any, Literal
 
@@ -28,6 +27,7 @@ from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, Settings
 from pydantic_settings import TomlConfigSettingsSource
 
 from protocols.ardupilot import ROVER_MODE_NAMES, ROVER_MODES
+from protocols.zenoh_cfg import key_expr, key_prefix, validate_endpoint, validate_vessel
 from service.decision.types import DecisionSettings
 
 ENV_PREFIX = "USV_COLAV__"
@@ -60,9 +60,7 @@ class VesselConfig(_Section):
     @field_validator("name")
     @classmethod
     def _name_is_key_safe(cls, v: str) -> str:
-        if not re.fullmatch(r"[A-Za-z0-9_\-]+", v):
-            raise ValueError("must be letters, digits, '_' or '-' (it is a Zenoh key segment)")
-        return v
+        return validate_vessel(v)       # it is a Zenoh key chunk (protocols.zenoh_cfg)
 
     @model_validator(mode="after")
     def _origin_pair(self) -> "VesselConfig":
@@ -157,13 +155,10 @@ class ZenohConfig(_Section):
     @field_validator("connect", "listen")
     @classmethod
     def _endpoints(cls, v: list[str]) -> list[str]:
-        for e in v:
-            if not re.fullmatch(r"(tcp|udp|tls|quic|unixsock-stream)/.+", e):
-                raise ValueError(f"bad Zenoh endpoint {e!r} (e.g. tcp/127.0.0.1:7447)")
-        return v
+        return [validate_endpoint(e) for e in v]     # the checks the publisher applies
 
     def key(self, vessel: str, leaf: str) -> str:
-        return f"{self.prefix.format(vessel=vessel)}/{leaf}"
+        return key_expr(vessel, leaf, self.prefix)
 
     def tracks_in_key(self, vessel: str) -> str:
         return self.tracks_in.format(prefix=self.prefix.format(vessel=vessel), vessel=vessel)
@@ -310,6 +305,11 @@ class ColavConfig(BaseSettings):
         if path is not None:
             sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
         return tuple(sources)
+
+    @model_validator(mode="after")
+    def _zenoh_keys(self) -> "ColavConfig":
+        key_prefix(self.vessel.name, self.zenoh.prefix)   # the publisher's check, at load time
+        return self
 
     # -- views ----------------------------------------------------------------------------------
     def key(self, leaf: str) -> str:

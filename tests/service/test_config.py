@@ -106,3 +106,15 @@ def test_dump_round_trips(tmp_path):
     f = tmp_path / "rt.toml"
     f.write_text(dump_toml(c))
     assert load_config(f).model_dump() == c.model_dump()
+
+
+@pytest.mark.parametrize("overrides,field", [
+    ({"vessel": {"name": "a" * 65}}, "vessel.name"),                       # a Zenoh chunk is 1-64 chars
+    ({"zenoh": {"prefix": "usv/{vessel}/co*lav"}}, "invalid key prefix"),   # no wildcards in keys
+    ({"zenoh": {"listen": ["tcp/127.0.0.1 7447"]}}, "zenoh.listen"),
+])
+def test_config_refuses_what_the_zenoh_publisher_would_refuse(overrides, field):
+    """The config applies protocols.zenoh_cfg's checks, so a bad key or endpoint is a ConfigError at
+    load time (exit 2 with the field), not a ValueError from the publisher at start-up."""
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        load_config(None, **overrides)
