@@ -45,7 +45,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from protocols.geo import LocalFrame
+from protocols.geo import LocalFrame, e7_to_deg
 from protocols.nmea import KNOT_MPS, AisPosition, AisStatic
 from protocols.schemas import TrackMsg, TrackTableMsg
 from service.decision.types import Target
@@ -314,8 +314,8 @@ class TrackTable:
         """
         try:
             flags = int(getattr(msg, "flags", 0))
-            lat = int(msg.lat) * 1e-7
-            lon = int(msg.lon) * 1e-7
+            lat = e7_to_deg(int(msg.lat))
+            lon = e7_to_deg(int(msg.lon))
             lat_ok = -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0 and not (lat == 0.0 and lon == 0.0)
             cog_c = int(msg.COG)
             cog = math.radians(cog_c / 100.0) % TWO_PI if (flags & _F_VALID_COG and 0 <= cog_c < 36000) else None

@@ -219,8 +219,7 @@ class Autopilot:
         self._now_s = 0.0
         self._auto_speed_mps: float | None = None  # DO_CHANGE_SPEED override
         self._leg_origin: tuple[float, float] | None = None
-        self._hold_point: tuple[float, float] | None = None  # None + _hold_pending -> resolve at update
-        self._hold_pending = False
+        self._hold_point: tuple[float, float] | None = None  # None: resolve at the next update
         self._holding_inside = False
         self._guided = _Guided()
         self._ref_id = 0
@@ -344,7 +343,6 @@ class Autopilot:
     def _request_hold(self) -> None:
         """Hold at the point where the boat would come to rest (resolved now or at next update)."""
         self._hold_point = None
-        self._hold_pending = True
         self._holding_inside = False
         if self._state is not None:
             self._resolve_hold(self._state)
@@ -352,7 +350,6 @@ class Autopilot:
     def _resolve_hold(self, s: _StateLike) -> None:
         d = max(0.0, s.sog_mps) * self._p("STOP_RUNOUT")
         self._hold_point = (s.north_m + d * math.cos(s.cog_rad), s.east_m + d * math.sin(s.cog_rad))
-        self._hold_pending = False
 
     # ------------------------------------------------------------------ mission
     def set_mission(self, items: list[MissionItem] | tuple[MissionItem, ...]) -> None:
@@ -517,7 +514,7 @@ class Autopilot:
 
     def _hold(self, s: _StateLike) -> Setpoint:
         """Station keeping around the hold point (LOITER, RTL arrival, stops): inside LOIT_RADIUS stop."""
-        if self._hold_pending or self._hold_point is None:
+        if self._hold_point is None:
             self._resolve_hold(s)
         n, e = self._hold_point  # type: ignore[misc]
         r = self._p("LOIT_RADIUS")
@@ -596,7 +593,6 @@ class Autopilot:
             self._rtl_reached = True
             self._emit(StatusText(MAV_SEVERITY_INFO, "Reached destination"))
             self._hold_point = self._home
-            self._hold_pending = False
             return self._hold(s)
         return sp
 
@@ -615,7 +611,6 @@ class Autopilot:
             if self._holding_inside or d <= self._p("WP_RADIUS"):
                 if not self._holding_inside:
                     self._hold_point = (g.north_m, g.east_m)
-                    self._hold_pending = False
                 return self._hold(s)
             sp, _ = self._goto_point(s, g.north_m, g.east_m, g.speed_mps, self._p("WP_RADIUS"), True)
             return sp

@@ -49,10 +49,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable
 
-from protocols.geo import deg_to_e7
+from protocols.geo import deg_to_e7, e7_to_deg
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from sim.autopilot import MODE_NAMES, MODE_NUMBERS
+from sim.dynamics import wrap_pi
 
 log = logging.getLogger(__name__)
 
@@ -158,10 +159,6 @@ def _finite(*xs: float) -> bool:
 
 def _wrap_2pi(a: float) -> float:
     return a % (2.0 * math.pi)
-
-
-def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _cdeg_0_36000(rad: float) -> int:
@@ -546,7 +543,7 @@ class MavlinkVehicle:
                 for x in (nav_bearing, target_bearing, wp_dist, xtrack, speed_err)]
         nb, tb, wd, xt, se = vals
         return self._tx.mav.nav_controller_output_encode(
-            0.0, 0.0, int(round(math.degrees(_wrap_pi(nb)))), int(round(math.degrees(_wrap_pi(tb)))),
+            0.0, 0.0, int(round(math.degrees(wrap_pi(nb)))), int(round(math.degrees(wrap_pi(tb)))),
             int(min(max(wd, 0.0), 65535)), 0.0, se, xt)
 
     def _position_target(self) -> Any | None:
@@ -585,7 +582,7 @@ class MavlinkVehicle:
         vx = vy = yaw = yr = 0.0
         if course is not None and speed is not None and _finite(course, speed):
             vx, vy = float(speed) * math.cos(course), float(speed) * math.sin(course)
-            yaw = _wrap_pi(float(course))
+            yaw = wrap_pi(float(course))
         else:
             mask |= VEL_IGNORE | YAW_IGNORE
         if yaw_rate is not None and _finite(yaw_rate):
@@ -653,7 +650,7 @@ class MavlinkVehicle:
             return tx.local_position_ned_encode(self.time_boot_ms, f["north"], f["east"], 0.0,
                                                 f["vn"], f["ve"], 0.0)
         if mid == ID_ATTITUDE:
-            return tx.attitude_encode(self.time_boot_ms, 0.0, 0.0, _wrap_pi(f["heading"]), 0.0, 0.0, f["r"])
+            return tx.attitude_encode(self.time_boot_ms, 0.0, 0.0, wrap_pi(f["heading"]), 0.0, 0.0, f["r"])
         if mid == ID_VFR_HUD:
             thr = self._throttle_pct()
             hdg = int(round(math.degrees(_wrap_2pi(f["heading"])))) % 360
@@ -825,7 +822,7 @@ class MavlinkVehicle:
 
     def _on_command_int(self, msg: Any) -> None:
         p = [msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z]
-        self._command(msg, int(msg.command), p, lat_lon=(msg.x * 1e-7, msg.y * 1e-7), frame=int(msg.frame),
+        self._command(msg, int(msg.command), p, lat_lon=(e7_to_deg(msg.x), e7_to_deg(msg.y)), frame=int(msg.frame),
                       latlon_e7=(int(msg.x), int(msg.y)))
 
     def _command(self, msg: Any, cmd: int, p: list[float], *, lat_lon, frame, latlon_e7=None) -> None:
@@ -1018,12 +1015,13 @@ class MavlinkVehicle:
 
     # ------------------------------------------------------------------------------- GUIDED msgs
     def _speed_max(self) -> float:
-        """Rover ``Mode::get_speed_default``: WP_SPEED, or CRUISE_SPEED when WP_SPEED is 0."""
-        table = self._param_table()
-        wp = table.get("WP_SPEED", 0.0)
+        """Rover ``Mode::get_speed_default``: WP_SPEED, or CRUISE_SPEED when WP_SPEED is 0 (read from
+        the autopilot's parameters: this runs on every setpoint, the whole table is not needed)."""
+        params = self.ap.params
+        wp = float(params.get("WP_SPEED", 0.0))
         if wp > 0:
             return wp
-        return table.get("CRUISE_SPEED", 2.0)
+        return float(params.get("CRUISE_SPEED", 2.0))
 
     def _apply_targets(self, *, pos_ne, vx, vy, yaw, yaw_rate, mask, body_yaw=None) -> None:
         """The branch ladder of ``GCS_MAVLINK_Rover::handle_set_position_target_*``."""
@@ -1087,7 +1085,7 @@ class MavlinkVehicle:
             if not _valid_latlon_e7(msg.lat_int, msg.lon_int):
                 self.stats.reject("bad_latlon")
                 return
-            pos_ne = self._to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
+            pos_ne = self._to_ned(e7_to_deg(msg.lat_int), e7_to_deg(msg.lon_int))
         self._apply_targets(pos_ne=pos_ne, vx=msg.vx, vy=msg.vy, yaw=msg.yaw, yaw_rate=msg.yaw_rate,
                             mask=msg.type_mask)
 
@@ -1268,7 +1266,7 @@ class MavlinkVehicle:
                 return None, mav.MAV_MISSION_INVALID_PARAM5_X
             if abs(y_e7) > 1800000000:
                 return None, mav.MAV_MISSION_INVALID_PARAM6_Y
-            north, east = self._to_ned(x_e7 * 1e-7, y_e7 * 1e-7)
+            north, east = self._to_ned(e7_to_deg(x_e7), e7_to_deg(y_e7))
         z = float(msg.z) if _finite(msg.z) else 0.0
         item = MissionItem(seq=int(msg.seq), command=cmd, north_m=north, east_m=east, frame=frame,
                            param1=float(msg.param1), param2=float(msg.param2), param3=float(msg.param3),
@@ -1322,7 +1320,7 @@ class MavlinkVehicle:
             x, y, z, ac = deg_to_e7(lat), deg_to_e7(lon), 0.0, 1
         if legacy:
             self.send(self._tx.mav.mission_item_encode(s, c, seq, frame, cmd, current, ac, p1, p2, p3, p4,
-                                                       x * 1e-7, y * 1e-7, z, mav.MAV_MISSION_TYPE_MISSION))
+                                                       e7_to_deg(x), e7_to_deg(y), z, mav.MAV_MISSION_TYPE_MISSION))
         else:
             self.send(self._tx.mav.mission_item_int_encode(s, c, seq, frame, cmd, current, ac, p1, p2, p3,
                                                            p4, x, y, z, mav.MAV_MISSION_TYPE_MISSION))
