@@ -597,15 +597,7 @@ class ColavService:
                 self.scheduler.reset()
                 log.warning("event=autopilot_reboot epoch=%d", self.clock.epoch)
             t_s = self.now_s()
-            if mtype == "GLOBAL_POSITION_INT":
-                had_frame = self.ownship.frame is not None
-                self.ownship.handle(msg, t_s)
-                if not had_frame and self.ownship.frame is not None:
-                    self.tracks.set_frame(self.ownship.frame)
-                    log.info("event=frame_origin source=%s lat=%.7f lon=%.7f", self.ownship.origin_source,
-                             self.ownship.frame.origin_lat_deg, self.ownship.frame.origin_lon_deg)
-            else:
-                self.ownship.handle(msg, t_s)
+            self._feed_ownship(msg, t_s)
             if self.scheduler.due(t_s):
                 if self._deciding or self._cycle_due.is_set():   # previous cycle still running / pending
                     self.stats.busy_skips += 1
@@ -631,12 +623,19 @@ class ColavService:
                 self.stats.ais_vessel += 1
                 self.tracks.update_ais_vessel_msg(msg, self.now_s())
         elif mtype in ("VFR_HUD", "HOME_POSITION"):
-            had_frame = self.ownship.frame is not None
-            self.ownship.handle(msg, self.now_s())
-            if not had_frame and self.ownship.frame is not None:
-                self.tracks.set_frame(self.ownship.frame)
+            self._feed_ownship(msg, self.now_s())
         elif mtype == "STATUSTEXT":
             log.info("event=autopilot_statustext severity=%d text=%r", msg.severity, msg.text)
+
+    def _feed_ownship(self, msg, t_s: float) -> None:
+        """Own-ship message; when it fixes the local frame (first GLOBAL_POSITION_INT or
+        HOME_POSITION), hand the frame to the track table and log its origin."""
+        had_frame = self.ownship.frame is not None
+        self.ownship.handle(msg, t_s)
+        if not had_frame and self.ownship.frame is not None:
+            self.tracks.set_frame(self.ownship.frame)
+            log.info("event=frame_origin source=%s lat=%.7f lon=%.7f", self.ownship.origin_source,
+                     self.ownship.frame.origin_lat_deg, self.ownship.frame.origin_lon_deg)
 
     def _on_nmea(self, data: bytes, addr) -> None:
         self.stats.nmea_datagrams += 1
