@@ -34,7 +34,7 @@ from __future__ import annotations
 import enum
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal, Union
 
@@ -419,7 +419,7 @@ def parse_external_tracks(payload: bytes | bytearray | memoryview | str) -> Pars
             elif isinstance(obj, dict):
                 tracks = (ExternalTrack.model_validate(obj),)
             elif isinstance(obj, list):
-                tracks = tuple(_validate_list(obj))
+                tracks = tuple(_TRACK_LIST.validate_python(obj))
             else:
                 return ParseResult((), "invalid_schema", f"expected an object or an array, got {type(obj).__name__}")
         except ValidationError as exc:
@@ -427,10 +427,6 @@ def parse_external_tracks(payload: bytes | bytearray | memoryview | str) -> Pars
         return ParseResult(tracks)
     except Exception as exc:  # noqa: BLE001 - never crash on outside input
         return ParseResult((), "internal_error", repr(exc)[:200])
-
-
-def _validate_list(obj: list[Any]) -> list[ExternalTrack]:
-    return list(_TRACK_LIST.validate_python(obj))
 
 
 _TRACK_LIST: TypeAdapter[list[ExternalTrack]] = TypeAdapter(list[ExternalTrack])
@@ -554,7 +550,3 @@ def json_schema(name: str) -> dict[str, Any]:
 
 def all_schemas() -> dict[str, dict[str, Any]]:
     return {name: json_schema(name) for name in SCHEMA_MODELS}
-
-
-def _names(e: Iterable[enum.Enum]) -> list[str]:
-    return [m.value for m in e]
