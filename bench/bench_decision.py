@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from service.decision import Action, DecisionSettings, OwnShip, Target, build_problem, decide
+from service.decision import Action, DecisionSettings, OwnShip, Target, build_problem, decide, warmup
 from service.decision import _kernels
 from service.decision.decide import fine_grid
 from service.decision.frames import velocity_xy
@@ -102,7 +102,8 @@ def latency(n_targets: int, count: int, seed: int, settings: DecisionSettings):
         own, ts = encounter(rng, n_targets)
         if build_problem(own, ts, settings).needs_action:
             cases.append((own, ts))
-    decide(*cases[0], settings)  # warm-up (numba cache load, lattice cache)
+    warmup(settings)              # as the service does at start-up: every kernel loaded, emergency too
+    decide(*cases[0], settings)   # lattice caches for this size
     times, cpu, nfev, acts, emerg = [], [], [], {}, []
     for own, ts in cases:
         c0 = time.thread_time()
