@@ -13,9 +13,10 @@ This module is the only place with sockets and clocks:
   work per batch; if it falls further behind it re-anchors and counts an overrun) and sleeps on the
   loop until the next step is due.
 * **MAVLink.**  Any number of endpoints (``tcpin:``, ``tcp:``, ``udpin:``, ``udpout:``, serial) from
-  :mod:`protocols.mavlink.endpoints`.  Every endpoint gets every frame the vehicle sends (telemetry
-  and replies: broadcast, as ArduPilot routes); each peer has its own parser.  Replies to incoming
-  messages are flushed at once, not at the next step.
+  :mod:`protocols.mavlink.endpoints`.  Endpoint *i* is the vehicle's link *i* (an ArduPilot SERIALn
+  port): its own stream rates, replies to what came in on it, broadcasts (STATUSTEXT, ...) and what
+  the vehicle routes to it from the other links (:mod:`sim.mav_routing`); each peer has its own
+  parser.  Replies to incoming messages are flushed at once, not at the next step.
 * **AIS.**  The plant's AIS schedule (``plant.ais_due``) yields reports; their NMEA 0183 ``!AIVDM``
   lines go out as UDP datagrams (``ais_udp=(host, port)``, one or more ``\\r\\n``-terminated lines per
   datagram, at most ~1 kB each) and their AIS_VESSEL fields go to the vehicle (sent on MAVLink only
@@ -170,7 +171,8 @@ class PlantRunner:
             plant = Plant(scenario, step_s=self.step_s, rng=np.random.default_rng(seed))
         self.plant = plant
         self.vehicle = MavlinkVehicle(plant, system_id=system_id, component_id=component_id,
-                                      ais_vessel_always=ais_vessel_always)
+                                      ais_vessel_always=ais_vessel_always,
+                                      links=range(len(self.mavlink_specs)))
         self.vehicle.register_param("SIM_SPEEDUP", lambda: -1.0 if self.speedup is None else self.speedup,
                                     self._set_speedup)
         self.endpoints: list[Endpoint] = []
@@ -232,7 +234,7 @@ class PlantRunner:
 
     def _make_on_data(self, index: int) -> Callable[[bytes, str], None]:
         def on_data(data: bytes, peer: str) -> None:
-            self.vehicle.receive(data, f"{index}/{peer}")
+            self.vehicle.receive(data, f"{index}/{peer}", link=index)
             self._flush()
         return on_data
 
@@ -361,16 +363,17 @@ class PlantRunner:
             self._waiters = keep
 
     def _flush(self) -> None:
-        frames = self.vehicle.drain_frames()
-        if not frames:
-            return
-        data = b"".join(frames)
-        for ep in self.endpoints:
-            if ep.spec.kind in ("udpin", "udpout") and len(data) > UDP_MAX_DATAGRAM:
+        """Each endpoint gets its own link's frames (telemetry at that link's rates, replies to its
+        peers, broadcasts, frames routed to it from other links)."""
+        for index, frames in self.vehicle.drain_links().items():
+            if not isinstance(index, int) or index >= len(self.endpoints):
+                continue
+            ep = self.endpoints[index]
+            if ep.spec.kind in ("udpin", "udpout"):
                 for chunk in _chunks(frames, UDP_MAX_DATAGRAM):
                     ep.send(chunk)
             else:
-                ep.send(data)
+                ep.send(b"".join(frames))
 
     def _send_ais_udp(self, reports: Iterable[Any]) -> None:
         tr = self._ais_transport

@@ -315,14 +315,23 @@ async def test_sim_parameters_speedup_and_ais_noise(plant, gcs):
 
 
 async def test_configurable_system_and_component_ids(mk_scenario, connect):
-    async with start_plant(mk_scenario(), speedup=20, system_id=7, component_id=3) as h:
+    async with start_plant(mk_scenario(), speedup=20, system_id=7, component_id=3,
+                           mavlink=["tcpin:127.0.0.1:0", "tcpin:127.0.0.1:0"]) as h:
         c = await connect(h.client_urls[0])
         hb = await c.wait_msg("HEARTBEAT")
         assert (hb.get_srcSystem(), hb.get_srcComponent()) == (7, 3)
         c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=1, target_component=1)
         assert await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, timeout_s=0.5) is None
+        # our system, another component that has been heard on the other link: routed there, not
+        # acted on (MAVLink_routing rule 2d); an unheard component would be ours to act on (rule 1e)
+        other = await connect(h.client_urls[1], system_id=7, component_id=9)
+        assert await other.wait_msg("HEARTBEAT") is not None
+        assert await h.wait_for(lambda: any(r.compid == 9 for r in h.vehicle.router.routes), wall_timeout_s=3)
         c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=7, target_component=9)
-        assert await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, timeout_s=0.5) is None   # other component
+        got = await other.wait_msg("COMMAND_LONG", timeout_s=3.0)
+        assert got is not None and got.get_srcSystem() == 255 and got.target_component == 9
+        assert await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, timeout_s=0.5) is None
+        assert not h.plant.autopilot.armed
         c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, target_system=7, target_component=3)
         ack = await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM)
         assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED and h.plant.autopilot.armed

@@ -26,10 +26,14 @@ async def test_several_endpoints_all_get_telemetry_and_replies(plant, connect):
         assert await c.wait_msg("HEARTBEAT", timeout_s=3.0) is not None
     n = [len(c.received) for c in (tcp1, tcp2, udp)]
     udp.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)          # a command over UDP ...
-    for c, since in zip((tcp1, tcp2, udp), n):                      # ... is acked on every link
-        ack = await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, since=since)
-        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
-        assert (ack.target_system, ack.target_component) == (253, 192)
+    ack = await udp.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, since=n[2])   # ... is acked on its link
+    assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+    assert (ack.target_system, ack.target_component) == (253, 192)
+    for c, since in zip((tcp1, tcp2), n):     # the TCP link sees the armed HEARTBEAT, not the ACK
+        hb = await c.wait_msg("HEARTBEAT", lambda m: m.get_srcComponent() == 1
+                              and m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED, since=since)
+        assert hb is not None
+        assert not [m for m in c.received[since:] if m.get_type() == "COMMAND_ACK"]
     assert plant.vehicle.codec_stats["peers"] >= 3
 
 
@@ -263,11 +267,11 @@ async def test_udpout_and_tcp_client_endpoints(mk_scenario):
                                   and any(m.get_type() == "HEARTBEAT" for m in got["tcp"]),
                                   sim_timeout_s=30, wall_timeout_s=5)
             assert ok
-            # a command over the (plant-initiated) TCP link is acked on both links
+            # a command over the (plant-initiated) TCP link is acked on that link only
             tx = MavCodec(255, 2)
             tcp_srv.send(tx.encode(tx.mav.command_long_encode(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0,
                                                               1, 0, 0, 0, 0, 0, 0)))
-            ok = await h.wait_for(lambda: all(any(m.get_type() == "COMMAND_ACK" for m in got[k]) for k in got),
+            ok = await h.wait_for(lambda: any(m.get_type() == "COMMAND_ACK" for m in got["tcp"]),
                                   sim_timeout_s=30, wall_timeout_s=5)
             assert ok and h.plant.autopilot.armed
     finally:
