@@ -28,7 +28,8 @@ It decides *when* the service takes the helm and gives it back; *what* to steer 
 * The operator wins: any mode the service did not set (MANUAL, HOLD, ...) or a disarm while engaging,
   avoiding or resuming stands the service down at once (no further commands) and latches OVERRIDE
   until the mode returns to an engage mode.
-* Every state change emits a STATUSTEXT (e.g. ``COLAV: give-way head-on MMSI 123, alter to 035°``).
+* Every state change emits a STATUSTEXT (e.g. ``COLAV: give-way head-on MMSI 123, alter 035``): ASCII,
+  at most 50 characters, naming only a target that is a threat in that cycle (README: "STATUSTEXT").
 
 Times: ``t_s`` is continuous autopilot time (service.clock) for cadence and hysteresis; ``wall_s``
 is wall time for command timeouts.  Nothing here reads a clock or does I/O.
@@ -301,8 +302,8 @@ class Guidance:
         if self.state is State.ENGAGING:
             self.stats.engagements += 1
             sp = self.setpoint
-            text = (f"COLAV: GUIDED, steering {int(round(math.degrees(sp.course_rad))) % 360:03d}°"
-                    f" {sp.speed_mps:.1f} m/s" if sp is not None else "COLAV: GUIDED")
+            text = (f"COLAV: GUIDED, steering {int(round(math.degrees(sp.course_rad))) % 360:03d}"
+                    f" at {sp.speed_mps:.1f} m/s" if sp is not None else "COLAV: GUIDED")
             self._goto(State.AVOID, t_s, "avoiding", out, _clip(text))
             self._emit_setpoint(t_s, out)
         elif self.state is State.RESUMING:
@@ -439,7 +440,7 @@ class Guidance:
             self.stats.stand_on_cycles += 1
             ids = frozenset(a.target_id for a in d.assessments if a.risk and a.role is Role.STAND_ON)
             if ids != self._stand_on_ids and st is State.TRANSIT:
-                a = _primary(d)
+                a = _primary(d, ids)
                 who = _target_label(a.target_id) if a is not None else "target"
                 out.append(StatusText(_clip(f"COLAV: stand-on {who}, keep course"), SEVERITY_NOTICE))
                 self.reason = f"stand-on {who}, keep course and speed (Rule 17)"
@@ -533,16 +534,15 @@ def _target_label(target_id: str) -> str:
     return target_id[:14]
 
 
-def _primary(d: Decision) -> TargetAssessment | None:
-    """The target that drives the manoeuvre: binding, else the most urgent at risk, else nearest."""
-    if not d.assessments:
+def _primary(d: Decision, among: frozenset | None = None) -> TargetAssessment | None:
+    """The threat that drives the manoeuvre: the most urgent binding threat, else the most urgent
+    threat (``among``: only those ids); None when nothing is at risk in this cycle (a binding target
+    that is not a threat is never named)."""
+    risky = [a for a in d.assessments if a.risk and (among is None or a.target_id in among)]
+    pool = [a for a in risky if a.binding] or risky
+    if not pool:
         return None
-    binding = [a for a in d.assessments if a.binding]
-    risky = [a for a in d.assessments if a.risk]
-    pool = binding or risky
-    if pool:
-        return min(pool, key=lambda a: (a.tcpa_s if a.tcpa_s >= 0 else math.inf, a.range_m))
-    return min(d.assessments, key=lambda a: a.range_m)
+    return min(pool, key=lambda a: (a.tcpa_s if a.tcpa_s >= 0 else math.inf, a.range_m))
 
 
 def _primary_key(d: Decision) -> tuple:
@@ -551,7 +551,9 @@ def _primary_key(d: Decision) -> tuple:
 
 
 def describe(d: Decision) -> str:
-    """One STATUSTEXT (<= 50 chars): ``COLAV: give-way head-on MMSI 123, alter to 035°``."""
+    """One STATUSTEXT (ASCII, <= 50 chars): ``COLAV: [EMERGENCY|role] [encounter] [target,] alter CCC``
+    (or ``speed S.S m/s`` when only the speed changes), e.g. ``COLAV: give-way head-on MMSI 123,
+    alter 035``; the encounter word is left out when the text would be longer than 50."""
     a = _primary(d)
     parts = ["COLAV:"]
     if d.action is Action.EMERGENCY:
@@ -566,7 +568,7 @@ def describe(d: Decision) -> str:
         parts.append(_target_label(a.target_id) + ",")
     course_deg = int(round(math.degrees(d.course_rad))) % 360
     if abs(d.delta_course_rad) >= math.radians(0.5) or abs(d.delta_speed_mps) < 0.05:
-        action = f"alter to {course_deg:03d}°"
+        action = f"alter {course_deg:03d}"
     else:
         action = f"speed {d.speed_mps:.1f} m/s"
     text = " ".join(parts) + " " + action

@@ -143,13 +143,13 @@ def test_engage_confirmed_by_ack_then_heartbeat():
     out = h.decide(dec())
     assert h.g.state is State.ENGAGING
     assert of(out, SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
-    assert of(out, StatusText)[0].text == "COLAV: give-way head-on MMSI 123, alter to 035°"
+    assert of(out, StatusText)[0].text == "COLAV: give-way head-on MMSI 123, alter 035"
     assert h.g.prior_mode == AUTO
     assert h.ack() == []                  # ACK alone is not enough
     assert h.g.state is State.ENGAGING
     out = h.hb(GUIDED)
     assert h.g.state is State.AVOID
-    assert of(out, StatusText)[0].text == "COLAV: GUIDED, steering 035° 5.0 m/s"
+    assert of(out, StatusText)[0].text == "COLAV: GUIDED, steering 035 at 5.0 m/s"
     sp = of(out, VelocitySetpoint)
     assert sp == [VelocitySetpoint(math.radians(35.0), 5.0)]
 
@@ -396,7 +396,7 @@ def test_avoid_announces_new_primary_target():
     h = transit()
     h.engage()
     out = h.decide(dec(assessments=(assess("mmsi:777", enc=Encounter.CROSSING_GIVE_WAY),)))
-    assert of(out, StatusText)[0].text == "COLAV: give-way crossing MMSI 777, alter to 035°"
+    assert of(out, StatusText)[0].text == "COLAV: give-way crossing MMSI 777, alter 035"
     assert of(h.decide(dec(assessments=(assess("mmsi:777", enc=Encounter.CROSSING_GIVE_WAY),))),
               StatusText) == []
 

@@ -1,0 +1,112 @@
+"""STATUSTEXT: the README's table is exactly what the service sends, and a text names only targets
+that are threats in that cycle."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+from service.decision.types import Action, Decision, Encounter, Role, Side, TargetAssessment
+from service.guidance import (
+    MAV_RESULT_ACCEPTED, CommandAck, DecisionMade, Guidance, GuidanceSettings, Heartbeat, ShutdownRequested,
+    StatusText, Tick, describe,
+)
+from service.link import ascii_text
+
+ROOT = Path(__file__).resolve().parents[2]
+AUTO, GUIDED, HOLD = 10, 15, 4
+
+
+def readme_texts() -> list[str]:
+    block = ROOT.joinpath("README.md").read_text().split("<!-- statustext:begin -->")[1]
+    block = block.split("<!-- statustext:end -->")[0]
+    return [t for row in block.splitlines()[2:] for t in re.findall(r"`([^`]*)`", row)]
+
+
+def assess(tid, *, risk=True, binding=True, enc=Encounter.HEAD_ON, role=Role.GIVE_WAY, tcpa=60.0, rng=500.0):
+    return TargetAssessment(tid, enc, role, Side.PORT, rng, 0.0, 0.0, 20.0, tcpa, risk, risk, binding)
+
+
+def dec(action=Action.AVOID, course_deg=35.0, speed=5.0, assessments=(), dcourse_deg=35.0, dspeed=0.0):
+    return Decision(action, math.radians(course_deg), speed, math.radians(dcourse_deg), dspeed, 1.0,
+                    action is not Action.EMERGENCY, tuple(assessments))
+
+
+def _run_guidance() -> list[str]:
+    """Drive the state machine through watch, stand-on, engage, a new threat, clear, resume, standby,
+    override and shutdown; return every STATUSTEXT it emitted (as the link puts it on the wire)."""
+    g = Guidance(GuidanceSettings(clear_cycles=2, clear_time_s=0.5, mode_timeout_s=1.0, mode_retries=1))
+    texts: list[str] = []
+    t = [0.0]
+
+    def ev(e_fn):
+        t[0] += 0.2
+        texts.extend(ascii_text(c.text) for c in g.handle(e_fn(t[0], 100.0 + t[0])) if isinstance(c, StatusText))
+
+    ev(lambda t, w: Heartbeat(t, w, AUTO, True))
+    ev(lambda t, w: DecisionMade(t, w, dec(Action.STAND_ON, 0.0, 5.0, (assess(
+        "mmsi:257100002", role=Role.STAND_ON, enc=Encounter.CROSSING_STAND_ON),), 0.0)))
+    for _ in range(3):
+        ev(lambda t, w: DecisionMade(t, w, dec(assessments=(assess("mmsi:257100001"),))))
+    ev(lambda t, w: CommandAck(t, w, 176, MAV_RESULT_ACCEPTED))
+    ev(lambda t, w: Heartbeat(t, w, GUIDED, True))
+    ev(lambda t, w: DecisionMade(t, w, dec(course_deg=60.0, dcourse_deg=60.0, assessments=(
+        assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),
+        assess("mmsi:257100001", risk=False, binding=False)))))
+    for _ in range(6):
+        ev(lambda t, w: DecisionMade(t, w, dec(Action.KEEP, 0.0, 5.0, (
+            assess("mmsi:257100001", risk=False, binding=False, tcpa=-30.0),
+            assess("mmsi:257100003", risk=False, binding=False, tcpa=-30.0)), 0.0)))
+        ev(lambda t, w: Tick(t, w))
+    ev(lambda t, w: CommandAck(t, w, 176, MAV_RESULT_ACCEPTED))
+    ev(lambda t, w: Heartbeat(t, w, AUTO, True))
+    ev(lambda t, w: Heartbeat(t, w, HOLD, True))
+    ev(lambda t, w: Heartbeat(t, w, AUTO, True))
+    ev(lambda t, w: ShutdownRequested(t, w))
+    return texts
+
+
+def test_every_text_sent_is_in_the_readme_table():
+    table = set(readme_texts())
+    sent = _run_guidance()
+    assert len(sent) >= 8, sent
+    missing = [s for s in sent if s not in table]
+    assert not missing, f"texts sent but not in README: {missing}"
+
+
+def test_readme_examples_are_what_describe_sends():
+    table = readme_texts()
+    examples = [
+        dec(assessments=(assess("mmsi:257100001"),)),
+        dec(speed=2.5, dcourse_deg=0.0, dspeed=-2.5, assessments=(assess("mmsi:257100001"),)),
+        dec(Action.EMERGENCY, 80.0, assessments=(assess("mmsi:257100001", role=Role.IN_EXTREMIS),)),
+        dec(course_deg=60.0, dcourse_deg=60.0,
+            assessments=(assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY),)),
+    ]
+    for d in examples:
+        text = describe(d)
+        assert text in table, text
+    for text in table:
+        assert text == ascii_text(text) and len(text) <= 50 and text.startswith("COLAV: "), text
+    # every fixed wording in the code is in the table (a new or changed text must be added there)
+    code = "".join(ROOT.joinpath("service", f).read_text() for f in ("guidance.py", "app.py"))
+    for lead in set(re.findall(r'"COLAV: ([A-Za-z][A-Za-z -]*)', code)):
+        lead = lead.split("{")[0].strip()
+        assert any(t.startswith("COLAV: " + lead) for t in table), lead
+
+
+def test_only_threats_of_the_cycle_are_named():
+    # Table 3's first alert: the binding cone was a no-risk vessel's; the threats were two others
+    d = dec(assessments=(
+        assess("mmsi:412000004", risk=False, binding=True, rng=300.0),
+        assess("mmsi:412000002", enc=Encounter.CROSSING_GIVE_WAY, tcpa=90.0, binding=False),
+        assess("mmsi:412000003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=70.0, binding=False)))
+    text = describe(d)
+    assert "412000004" not in text and "MMSI 412000003" in text, text
+    # a binding threat comes before a more urgent non-binding one
+    d = dec(assessments=(assess("mmsi:1", tcpa=10.0, binding=False), assess("mmsi:2", tcpa=50.0)))
+    assert "MMSI 2," in describe(d)
+    # nothing at risk: no target named
+    d = dec(assessments=(assess("mmsi:412000004", risk=False),))
+    assert "MMSI" not in describe(d)
