@@ -69,9 +69,19 @@ def setup_logging(level: str = "INFO", fmt: str = "kv", stream=None) -> None:
     logging.getLogger("zenoh").setLevel(logging.WARNING)
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("usv-colav")
+    except PackageNotFoundError:   # pragma: no cover - running from a bare source tree
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="usv-colav", description="Collision-avoidance service for unmanned "
                                 "surface vessels, beside an ArduPilot Rover autopilot.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run the avoidance daemon")
     r.add_argument("--config", "-c", help="TOML config file (default $USV_COLAV_CONFIG, else built-in defaults)")

@@ -143,7 +143,8 @@ class ZenohConfig(_Section):
     enabled: bool = True
     mode: Literal["peer", "client"] = "peer"
     connect: list[str] = Field(default_factory=list, description="endpoints, e.g. tcp/127.0.0.1:7447")
-    listen: list[str] = Field(default_factory=list)
+    listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"],
+                              description="a subscriber on this computer connects here; [] and no connect warns")
     multicast_scouting: bool = Field(False, description="off by default: explicit endpoints only")
     gossip_scouting: bool = False
     prefix: str = Field("usv/{vessel}/colav", description="key prefix; {vessel} = vessel.name")

@@ -43,6 +43,7 @@ log = logging.getLogger("usv_colav.link")
 VELOCITY_ONLY_TYPE_MASK = 3527   # ignore position (1|2|4), accel (64|128|256), yaw (1024), yaw rate (2048)
 AUTOPILOT_TYPES = frozenset({mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_TYPE_GROUND_ROVER})
 STATUSTEXT_CHUNK = 50
+NO_AUTOPILOT_REPEAT_S = 30.0    # the "no autopilot" WARNING repeats this often while it lasts
 
 OnMessage = Callable[[object, float], None]
 OnLinkEvent = Callable[[str], None]
@@ -137,6 +138,8 @@ class AutopilotLink:
         self._closed = False
         self._started = False
         self.connected_event = asyncio.Event()
+        self._started_wall: float | None = None
+        self._warned_wall: float | None = None
 
     # -- lifecycle ----------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -154,6 +157,7 @@ class AutopilotLink:
         self._tasks = [loop.create_task(self._heartbeat_loop(), name="link heartbeat"),
                        loop.create_task(self._watchdog_loop(), name="link watchdog")]
         self._started = True
+        self._started_wall = self.wall()
         log.info("event=link_open url=%s sysid=%d compid=%d", self.url, self.system_id, self.component_id)
 
     async def close(self) -> None:
@@ -317,6 +321,8 @@ class AutopilotLink:
                 log.warning("event=autopilot_lost silent_s=%.1f", now - last)
                 self._emit("lost")
             silent = now - (last if last is not None else since_reopen)
+            if not self.alive:
+                self._warn_silent(now)
             if not self.alive and silent > self.cfg.reopen_after_s and now - since_reopen > self.cfg.reopen_after_s:
                 try:
                     await self._reopen()
@@ -324,6 +330,37 @@ class AutopilotLink:
                     self.stats.handler_errors += 1
                     log.exception("event=link_reopen_error")
                 since_reopen = self.wall()
+
+    def _warn_silent(self, now: float) -> None:
+        """WARNING with the reason when no autopilot heartbeat for ``heartbeat_timeout_s`` (since start
+        or since it was lost), then again every ``NO_AUTOPILOT_REPEAT_S``."""
+        since = self.last_heartbeat_wall if self.last_heartbeat_wall is not None else self._started_wall
+        if since is None or now - since < self.cfg.heartbeat_timeout_s:
+            return
+        if self._warned_wall is not None and now - self._warned_wall < NO_AUTOPILOT_REPEAT_S:
+            return
+        self._warned_wall = now
+        log.warning("event=no_autopilot url=%s silent_s=%.0f reason=%r", self.url, now - since,
+                    self.silence_reason())
+
+    def silence_reason(self) -> str:
+        """Why no autopilot is heard, as far as this side can tell."""
+        ep = self.endpoint
+        if ep is None:
+            return "the link could not be opened (retrying)"
+        if ep.last_error:
+            return f"{ep.last_error} (retrying)"
+        if ep.peer_count == 0:
+            return {"udpin": "no datagram received yet", "tcpin": "no client connected"}.get(
+                ep.spec.kind, "not connected")
+        if ep.stats.bytes_in == 0:
+            return "connected, but nothing received"
+        if sum(c.stats.messages_in for c in self._rx.values()) == 0:
+            return "bytes received, but no valid MAVLink 2 (wrong baud rate or protocol?)"
+        if self._pinned:
+            return (f"MAVLink received, but no HEARTBEAT from the configured autopilot "
+                    f"{self.target_system}:{self.target_component}")
+        return "MAVLink received, but no autopilot HEARTBEAT (only GCS / companion ones)"
 
     async def _reopen(self) -> None:
         self.stats.reopens += 1

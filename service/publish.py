@@ -83,6 +83,11 @@ class ZenohPublisher:
     # -- asyncio side -------------------------------------------------------------------------------
     async def start(self) -> None:
         self._loop = asyncio.get_running_loop()
+        z = self.zcfg
+        if not z.listen and not z.connect and not z.multicast_scouting:
+            log.warning("event=zenoh_unreachable reason=%r", "zenoh is enabled with no listen or connect "
+                        "endpoint and scouting off: no subscriber can reach it; set zenoh.listen, e.g. "
+                        "[\"tcp/127.0.0.1:7447\"], or zenoh.connect to a router")
         self._thread = threading.Thread(target=self._worker, name="zenoh-publisher", daemon=True)
         self._thread.start()
 

@@ -51,8 +51,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wait-for-client", type=float, default=0.0, metavar="SECONDS",
                    help="like ArduPilot SITL, hold the clock until a MAVLink peer connects (at most "
                         "SECONDS of wall time; default 0 = start at once)")
-    p.add_argument("-v", "--verbose", action="count", default=0)
+    p.add_argument("-v", "--verbose", action="count", default=0, help="debug logging")
+    p.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     return p
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("usv-colav")
+    except PackageNotFoundError:   # pragma: no cover - running from a bare source tree
+        return "unknown"
+
 
 
 async def _amain(args: argparse.Namespace) -> int:
@@ -68,12 +80,26 @@ async def _amain(args: argparse.Namespace) -> int:
         except (NotImplementedError, RuntimeError):   # pragma: no cover - non-POSIX
             pass
     await runner.start()
-    log.info("plant up: %s (speed-up %s), MAVLink on %s", runner.scenario.scenario.name,
-             args.speedup, ", ".join(ep.spec.url + f" (port {ep.local_port})" for ep in runner.endpoints))
+    sc = runner.scenario.scenario
+    log.info("usv-colav-sim %s: scenario %s (%s targets, %.0f s, step %.3f s), speed-up %s, sysid %d compid %d",
+             _version(), sc.name, len(runner.scenario.targets), runner.duration_s, runner.step_s,
+             args.speedup, args.sysid, args.compid)
+    for i, ep in enumerate(runner.endpoints):
+        log.info("MAVLink link %d: %s (port %d); a local peer connects with %s", i, ep.spec.url,
+                 ep.local_port, runner.client_urls[i])
+    log.info("AIS NMEA over UDP to %s; AIS_VESSEL on MAVLink %s", "%s:%d" % args.ais_udp_value
+             if args.ais_udp_value else "nowhere (no --ais-udp)",
+             "always" if args.ais_vessel_always else "when asked (SET_MESSAGE_INTERVAL 301)")
+    if args.log or args.summary:
+        log.info("ground truth to %s, summary to %s", args.log or "-", args.summary or "stdout")
     try:
         summary = await runner.run()
     finally:
         await runner.stop()
+    st = runner.stats
+    log.info("plant stopped at t=%.1f s: %d steps, %d overruns, real-time factor %.1f, MAVLink in %d out %d",
+             runner.t_s, st.steps, st.overruns, st.real_time_factor, runner.vehicle.stats.messages_in,
+             runner.vehicle.stats.messages_out)
     if summary is not None and args.summary is None:
         print(json.dumps(summary, indent=2, default=str))
     return 0
@@ -82,8 +108,8 @@ async def _amain(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    level = logging.WARNING if args.quiet else logging.DEBUG if args.verbose else logging.INFO
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         args.speedup_value = parse_speedup(args.speedup)
         args.ais_udp_value = parse_hostport(args.ais_udp) if args.ais_udp else None

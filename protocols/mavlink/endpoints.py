@@ -114,6 +114,7 @@ class Endpoint:
         self._on_disconnect = on_disconnect
         self.stats = EndpointStats()
         self._closed = False
+        self.last_error: str | None = None      # why the last connect attempt failed (None: it did not)
 
     # subclasses override
     @property
@@ -238,6 +239,15 @@ class TcpServerEndpoint(_StreamOwner):
                 pass
 
 
+def _os_error_text(exc: OSError) -> str:
+    """``connection refused``, ``timed out``, ... : the reason an operator can act on."""
+    if isinstance(exc, ConnectionRefusedError):
+        return "connection refused (nothing listens there)"
+    if isinstance(exc, TimeoutError):
+        return "connect timed out"
+    return exc.strerror.lower() if exc.strerror else str(exc) or type(exc).__name__
+
+
 class TcpClientEndpoint(_StreamOwner):
     """``tcp:HOST:PORT`` — connects, and reconnects with exponential backoff (wall time)."""
 
@@ -264,11 +274,13 @@ class TcpClientEndpoint(_StreamOwner):
                 self._lost.clear()
                 await loop.create_connection(lambda: _StreamProtocol(self, self.spec.url),
                                              self.spec.host, self.spec.port)
+                self.last_error = None
                 delay = self._backoff[0]
                 await self._lost.wait()
             except asyncio.CancelledError:
                 raise
             except OSError as exc:
+                self.last_error = _os_error_text(exc)
                 log.debug("connect %s failed: %s", self.spec.url, exc)
             if not self._reconnect or self._closed:
                 return
