@@ -165,6 +165,8 @@ class ZenohPublisher:
                 pass
 
     def _worker(self) -> None:
+        import zenoh
+
         delay = self._retry_s[0]
         while not self._stop.is_set():
             session = None
@@ -172,7 +174,11 @@ class ZenohPublisher:
             try:
                 session = self._session_factory()
                 self.stats.session_opens += 1
-                pubs = {key: session.declare_publisher(key) for key in
+                # BLOCK: Zenoh waits for room in its transmit queue instead of dropping (its default,
+                # DROP, lost decisions under load); only this worker waits, and while it does the
+                # bounded queue above keeps the newest messages and counts what it drops
+                cc = zenoh.CongestionControl.BLOCK
+                pubs = {key: session.declare_publisher(key, congestion_control=cc) for key in
                         (self.keys["decision"], self.keys["tracks"], self.keys["status"])}
                 decl.extend(pubs.values())
                 decl.append(session.liveliness().declare_token(self.keys["alive"]))

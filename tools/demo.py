@@ -50,6 +50,7 @@ class ZenohWatcher:
         self.counts: Counter[str] = Counter()
         self.invalid: Counter[str] = Counter()
         self.first_error: str | None = None
+        self.decision_seqs: list[int] = []       # in arrival order
         self._lock = threading.Lock()
         self._validators = {}
         try:
@@ -68,14 +69,25 @@ class ZenohWatcher:
         leaf = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._lock:
             self.counts[leaf] += 1
-            v = self._validators.get(leaf)
-            if v is None:
-                return
             try:
-                v.validate(json.loads(sample.payload.to_bytes()))
+                doc = json.loads(sample.payload.to_bytes())
+                if leaf == "decision":
+                    self.decision_seqs.append(int(doc["seq"]))
+                v = self._validators.get(leaf)
+                if v is not None:
+                    v.validate(doc)
             except Exception as exc:  # schema violation or bad JSON
                 self.invalid[leaf] += 1
                 self.first_error = self.first_error or f"{leaf}: {exc}"[:300]
+
+    def seq_report(self) -> tuple[int, int, int, int, list[tuple[int, int]]]:
+        """(first seq, last seq, received, lost after the first, gaps as (after seq, missing n))."""
+        with self._lock:
+            seqs = sorted(set(self.decision_seqs))
+        if not seqs:
+            return (-1, -1, 0, 0, [])
+        gaps = [(a, b - a - 1) for a, b in zip(seqs, seqs[1:]) if b - a > 1]
+        return (seqs[0], seqs[-1], len(seqs), sum(n for _, n in gaps), gaps)
 
     def close(self) -> None:
         try:
@@ -90,6 +102,14 @@ async def _pump(stream, prefix: str, sink) -> None:
         if not line:
             return
         sink.write(line.decode(errors="replace"))
+
+
+def _port_open(host: str, port: int) -> bool:
+    try:
+        with socket.create_connection((host, port), timeout=0.2):
+            return True
+    except OSError:
+        return False
 
 
 def _scenario_path(arg: str) -> Path | None:
@@ -153,7 +173,12 @@ async def main(argv: list[str] | None = None) -> int:
     rc = 0
     t0 = time.monotonic()
     try:
-        # the service's Zenoh listener comes up a moment after start: connect with retries
+        # the service's Zenoh listener comes up a moment after start; a Zenoh peer whose first
+        # connect fails only retries with a growing back-off, so wait for the port to accept first
+        for _ in range(300):
+            if service.returncode is not None or _port_open("127.0.0.1", zenoh_port):
+                break
+            await asyncio.sleep(0.1)
         for _ in range(50):
             if service.returncode is not None:
                 break
@@ -162,6 +187,17 @@ async def main(argv: list[str] | None = None) -> int:
                 break
             except Exception:
                 await asyncio.sleep(0.2)
+        # a Zenoh peer whose first connect fails retries in the background: the subscriber has joined
+        # only once something arrives (the 1 Hz status, on wall time); start the plant after that, so
+        # every decision is published to a subscriber that is there
+        t_join = time.monotonic()
+        while watcher is not None and not watcher.counts.get("status") and service.returncode is None \
+                and time.monotonic() - t_join < 30.0:
+            await asyncio.sleep(0.05)
+        if watcher is not None and watcher.counts.get("status"):
+            print(f"demo: Zenoh subscriber joined ({time.monotonic() - t0:.1f} s after the service started)")
+        else:
+            print("demo: the Zenoh subscriber received nothing in 30 s; starting the plant anyway", file=sys.stderr)
         # the plant holds its clock until the service's MAVLink link is up (like ArduPilot SITL)
         plant = await asyncio.create_subprocess_exec(
             str(BIN / "usv-colav-sim"), "--scenario", args.scenario, "--speedup", str(args.speedup),
@@ -208,6 +244,12 @@ async def main(argv: list[str] | None = None) -> int:
               f"{bad} failed schema validation")
         if watcher.first_error:
             print(f"demo: first schema error: {watcher.first_error}")
+        first, last, got, lost, gaps = watcher.seq_report()
+        print(f"demo: decisions seq {first}..{last}: {got} received, {lost} lost after the subscriber joined"
+              + (f" (gaps after seq {', '.join(f'{a} (-{n})' for a, n in gaps[:8])}"
+                 f"{', ...' if len(gaps) > 8 else ''})" if gaps else ""))
+        if lost:
+            rc = 1
         if watcher.counts.get("decision", 0) == 0 or bad:
             rc = 1
     else:

@@ -83,6 +83,11 @@ async def test_zenoh_subscriber_receives_decisions_that_validate(tmp_path):
     assert not errors, errors[:3]
     assert len(got["decision"]) > 100
     assert got["status"] and got["tracks"]
+    # nothing lost once the subscriber had joined: consecutive seq from the first one received to
+    # the service's last decision (BLOCK congestion control, docs/zenoh.md)
+    seqs = [d["seq"] for d in got["decision"]]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    assert seqs[-1] == run.service.seq - 1 and run.service.publisher.stats.dropped == 0
     actions = {d["action"] for d in got["decision"]}
     assert "avoid" in actions
     assert run.summary["collisions"] == 0
