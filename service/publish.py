@@ -175,8 +175,8 @@ class ZenohPublisher:
                 session = self._session_factory()
                 self.stats.session_opens += 1
                 # BLOCK: Zenoh waits for room in its transmit queue instead of dropping (its default,
-                # DROP, lost decisions under load); only this worker waits, and while it does the
-                # bounded queue above keeps the newest messages and counts what it drops
+                # DROP, discards when that queue is full); only this worker waits, and while it does
+                # the bounded queue above keeps the newest messages and counts what it drops
                 cc = zenoh.CongestionControl.BLOCK
                 pubs = {key: session.declare_publisher(key, congestion_control=cc) for key in
                         (self.keys["decision"], self.keys["tracks"], self.keys["status"])}
