@@ -122,6 +122,10 @@ class _NmeaProtocol(asyncio.DatagramProtocol):
         log.debug("event=nmea_socket_error error=%r", exc)
 
 
+COMPILING_NOTE = ("compiling decision kernels once for this machine, ~40-70 s on 2 cores; cached "
+                  "afterwards ('make venv' and 'usv-colav warm-up' do it ahead)")
+
+
 class ColavService:
     """The daemon.  ``await run()`` until :meth:`request_stop` (or a signal, if installed)."""
 
@@ -243,7 +247,12 @@ class ColavService:
             self._records = RotatingJsonl(self.decisions_path, int(rc.max_file_mb * 1e6), rc.backups).open()
         self._executor = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="decide")
         if self.warm_up:
-            await self._loop.run_in_executor(self._executor, self._warm_up)
+            fut = self._loop.run_in_executor(self._executor, self._warm_up)
+            try:
+                await asyncio.wait_for(asyncio.shield(fut), 1.5)
+            except asyncio.TimeoutError:   # numba's on-disk cache is cold: say what takes so long
+                log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
+                await fut
         try:
             await self.publisher.start()
         except Exception as exc:  # Zenoh is best-effort

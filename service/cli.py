@@ -90,6 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--log-format", choices=["kv", "json"])
     c = sub.add_parser("check-config", help="print the effective configuration, or the error (exit 2)")
     c.add_argument("config", nargs="?", help="TOML config file")
+    sub.add_parser("warm-up", help="compile the decision kernels into numba's on-disk cache (once per "
+                   "machine and CPU model; 'make venv' and the Docker build run it)")
     rep = sub.add_parser("report", help="summary table and plots of a run directory")
     rep.add_argument("run_dir")
     rep.add_argument("--out", help="where to write report.md and the plots (default RUN_DIR)")
@@ -134,6 +136,23 @@ def _cmd_check(args) -> int:
     return 0
 
 
+def _cmd_warm_up() -> int:
+    import time
+
+    t0 = time.perf_counter()
+    sys.stdout.write("usv-colav: compiling decision kernels once (cached afterwards; ~40-70 s on 2 cores "
+                     "when cold, ~1 s when cached) ...\n")
+    sys.stdout.flush()
+    from service.decision import warmup
+    from service.decision._kernels import HAVE_NUMBA
+
+    s = warmup()
+    where = "numba on-disk cache" if HAVE_NUMBA else "no numba: numpy path, nothing to compile"
+    sys.stdout.write(f"usv-colav: decision kernels ready in {time.perf_counter() - t0:.1f} s "
+                     f"(warm-up {s:.1f} s, {where})\n")
+    return 0
+
+
 def _cmd_report(args) -> int:
     from service.report import ReportError, make_report
 
@@ -155,6 +174,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _cmd_check(args)
     if args.command == "report":
         return _cmd_report(args)
+    if args.command == "warm-up":
+        return _cmd_warm_up()
     return 2  # pragma: no cover
 
 

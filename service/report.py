@@ -11,9 +11,12 @@ Inputs found in RUN_DIR:
 Outputs (written to RUN_DIR or ``--out``):
 
 * ``report.md`` - the summary table (also printed);
-* ``trajectories.png`` - own track (coloured by guidance state) with the targets' tracks and safety
-  circles at the closest approach, as in the paper's Fig 10;
-* ``course_speed.png`` - commanded vs actual course and speed over time, as in the paper's Fig 11.
+* ``trajectories.png`` - the encounter, cropped to it: own ship and targets (one name and colour
+  each, ground truth and the service's view), time ticks every 30 s, safety circles at each closest
+  approach, and a row of snapshot panels (takeover, closest approach, hand-back, end) as in the
+  paper's Fig 10;
+* ``course_speed.png`` - commanded, decided and actual course and speed over time, as in the paper's
+  Fig 11 (course hidden below 0.5 m/s over ground).
 
 Plots use matplotlib's Agg backend (no display).  The plant's frame is translated onto the
 service's frame through the own ship's lat/lon (a translation is exact enough over a few km).
@@ -249,102 +252,18 @@ def format_table(s: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-_STATE_COLOURS = {"transit": "tab:blue", "engaging": "tab:orange", "avoid": "tab:red", "resuming": "tab:purple",
-                  "standby": "tab:gray", "override": "black"}
-
-
 def plot_trajectories(run: RunData, path: Path) -> Path:
-    import matplotlib
+    """Chart of the encounter with Fig-10-like snapshot panels (:mod:`service.plots`)."""
+    from service.plots import plot_trajectories as plot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle
-
-    recs = run.decisions
-    fig, ax = plt.subplots(figsize=(8, 8))
-    # own ship, east on x, north on y (chart view), coloured by state
-    for state, colour in _STATE_COLOURS.items():
-        pts = [(r["own"]["east_m"], r["own"]["north_m"]) for r in recs if r["state"] == state]
-        if pts:
-            ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=4, color=colour, label=f"own ({state})")
-    tracks: dict[str, list] = {}
-    for r in recs:
-        for t in r.get("targets", []):
-            tracks.setdefault(t["id"], []).append((r["t_s"], t["east_m"], t["north_m"]))
-    radius = recs[-1].get("safety_radius_m") or 50.0
-    own_at = {r["t_s"]: (r["own"]["east_m"], r["own"]["north_m"]) for r in recs}
-    for tid, pts in sorted(tracks.items()):
-        ax.plot([p[1] for p in pts], [p[2] for p in pts], "--", lw=1, label=f"{tid} (service view)")
-        # safety circle at the closest approach
-        best = min(pts, key=lambda p: math.hypot(p[1] - own_at[p[0]][0], p[2] - own_at[p[0]][1]))
-        ax.add_patch(Circle((best[1], best[2]), radius, fill=False, ls=":", color="gray"))
-        ax.plot([best[1], own_at[best[0]][0]], [best[2], own_at[best[0]][1]], ":", color="gray", lw=0.8)
-    if run.truth:
-        dn, de = _truth_shift(run)
-        ax.plot([t["own"]["east_m"] + de for t in run.truth], [t["own"]["north_m"] + dn for t in run.truth],
-                "-", color="tab:green", lw=1, alpha=0.7, label="own (ground truth)")
-        gt: dict[Any, list] = {}
-        for t in run.truth:
-            for tg in t.get("targets", []):
-                gt.setdefault(tg.get("name") or tg.get("mmsi"), []).append((tg["east_m"] + de, tg["north_m"] + dn))
-        for name, pts in gt.items():
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], "-", lw=0.8, alpha=0.6, label=f"{name} (ground truth)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
-    ax.set_title(f"Trajectories (safety circles r = {radius:g} m at closest approach)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return plot(run, path, _truth_shift(run), _truth_time_offset(run))
 
 
 def plot_course_speed(run: RunData, path: Path) -> Path:
-    import matplotlib
+    """Commanded / decided / actual course and speed over time, Fig-11-like (:mod:`service.plots`)."""
+    from service.plots import plot_course_speed as plot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    recs = run.decisions
-    t = [r["t_s"] for r in recs]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    cmd = [(r["t_s"], r["commanded"]) for r in recs if r.get("commanded")]
-    a1.plot(t, [_signed(r["own"]["course_deg"]) for r in recs], ".", ms=2, label="actual COG (service)")
-    a1.plot(t, [_signed(r["decision"]["course_deg"]) for r in recs], "-", lw=0.8, alpha=0.6, label="decided course")
-    if cmd:
-        a1.plot([c[0] for c in cmd], [_signed(c[1]["course_deg"]) for c in cmd], "o", ms=2, label="commanded course")
-    a2.plot(t, [r["own"]["speed_mps"] for r in recs], ".", ms=2, label="actual SOG (service)")
-    a2.plot(t, [r["decision"]["speed_mps"] for r in recs], "-", lw=0.8, alpha=0.6, label="decided speed")
-    if cmd:
-        a2.plot([c[0] for c in cmd], [c[1]["speed_mps"] for c in cmd], "o", ms=2, label="commanded speed")
-    if run.truth:
-        # plant time and autopilot time share the origin only if the plant started with the service;
-        # align by the first common sample of the boot clock when the records carry it
-        off = _truth_time_offset(run)
-        tt = [x["t_s"] + off for x in run.truth]
-        a1.plot(tt, [_signed(x["own"]["cog_deg"]) for x in run.truth], "-", lw=0.8, color="tab:green", label="COG (ground truth)")
-        a2.plot(tt, [x["own"]["sog_mps"] for x in run.truth], "-", lw=0.8, color="tab:green", label="SOG (ground truth)")
-    a1.set_ylabel("course [deg, -180..180]")
-    a2.set_ylabel("speed [m/s]")
-    a2.set_xlabel("autopilot time [s]")
-    for a in (a1, a2):
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=7)
-    a1.set_title("Commanded vs actual course and speed")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def _signed(course_deg):
-    """Compass degrees -> (-180, 180] so a course around north does not jump 0/360 (as the paper's -39 deg)."""
-    if course_deg is None:
-        return float("nan")
-    d = course_deg % 360.0
-    return d - 360.0 if d > 180.0 else d
+    return plot(run, path, _truth_time_offset(run))
 
 
 def _truth_time_offset(run: RunData) -> float:

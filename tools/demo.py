@@ -104,6 +104,26 @@ async def _pump(stream, prefix: str, sink) -> None:
         sink.write(line.decode(errors="replace"))
 
 
+async def _echo_compiling(log_path: Path, t0: float) -> None:
+    """Say on the console what a cold start spends its time on (the service logs to a file)."""
+    seen = set()
+    while True:
+        await asyncio.sleep(0.25)
+        try:
+            text = log_path.read_text(errors="replace")
+        except OSError:
+            continue
+        for event, fmt in (("event=warm_up_compiling", "demo: the service is compiling its decision kernels "
+                            "once for this machine (~40-70 s on 2 cores; cached afterwards) ..."),
+                           ("event=warm_up ", "demo: decision kernels ready ({:.1f} s after start)"),
+                           ("event=started", "demo: service started ({:.1f} s)")):
+            if event in text and event not in seen:
+                seen.add(event)
+                print(fmt.format(time.monotonic() - t0), flush=True)
+        if "event=started" in seen:
+            return
+
+
 def _port_open(host: str, port: int) -> bool:
     try:
         with socket.create_connection((host, port), timeout=0.2):
@@ -172,12 +192,13 @@ async def main(argv: list[str] | None = None) -> int:
     plant = None
     rc = 0
     t0 = time.monotonic()
+    echo = asyncio.create_task(_echo_compiling(run_dir / "service.log", t0))
     try:
         # the service's Zenoh listener comes up a moment after start; a Zenoh peer whose first
         # connect fails only retries with a growing back-off, so wait for the port to accept first
-        for _ in range(300):
-            if service.returncode is not None or _port_open("127.0.0.1", zenoh_port):
-                break
+        # (after the warm-up: a cold first run compiles for a minute or two before it listens)
+        while service.returncode is None and not _port_open("127.0.0.1", zenoh_port) \
+                and time.monotonic() - t0 < args.timeout_s / 2:
             await asyncio.sleep(0.1)
         for _ in range(50):
             if service.returncode is not None:
@@ -192,12 +213,12 @@ async def main(argv: list[str] | None = None) -> int:
         # every decision is published to a subscriber that is there
         t_join = time.monotonic()
         while watcher is not None and not watcher.counts.get("status") and service.returncode is None \
-                and time.monotonic() - t_join < 30.0:
+                and time.monotonic() - t_join < 60.0:
             await asyncio.sleep(0.05)
         if watcher is not None and watcher.counts.get("status"):
             print(f"demo: Zenoh subscriber joined ({time.monotonic() - t0:.1f} s after the service started)")
         else:
-            print("demo: the Zenoh subscriber received nothing in 30 s; starting the plant anyway", file=sys.stderr)
+            print("demo: the Zenoh subscriber received nothing in 60 s; starting the plant anyway", file=sys.stderr)
         # the plant holds its clock until the service's MAVLink link is up (like ArduPilot SITL)
         plant = await asyncio.create_subprocess_exec(
             str(BIN / "usv-colav-sim"), "--scenario", args.scenario, "--speedup", str(args.speedup),
@@ -222,6 +243,7 @@ async def main(argv: list[str] | None = None) -> int:
             except asyncio.TimeoutError:
                 service.kill()
                 await service.wait()
+        echo.cancel()
         if plant is not None and plant.returncode is None:
             plant.kill()
             await plant.wait()
