@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 export MAVLINK20 := 1
 export MAVLINK_DIALECT := ardupilotmega
 
-.PHONY: demo test bench venv clean
+.PHONY: demo test bench venv clean docker-smoke
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,bench]'
 	$(BIN)/python -m bench.run_all $(BENCH_ARGS)
+
+## build the image and run check-config + a short loop against the plant (skipped without docker/podman)
+docker-smoke: $(STAMP)
+	tools/docker_smoke.sh
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs
