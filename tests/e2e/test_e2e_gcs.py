@@ -22,6 +22,9 @@ from sim.runner import start_plant
 from sim.scenario import load_scenario
 
 pytestmark = pytest.mark.e2e
+# 10x by default; E2E_GCS_SPEEDUP=1 measures it in real time (about 2-3 minutes)
+SPEEDUP = float(os.environ.get("E2E_GCS_SPEEDUP", "10"))
+SLOW = 10.0 / SPEEDUP          # wall-time bounds scale with the speed-up
 
 
 def _mavproxy() -> list[str]:
@@ -35,7 +38,7 @@ async def test_mavproxy_sees_the_service_and_does_not_slow_it(tmp_path):
     cmd = _mavproxy()
     scenario = load_scenario(SCENARIOS / "head_on.toml")
     lines: list[str] = []
-    async with start_plant(scenario, speedup=10.0, mavlink=("tcpin:127.0.0.1:0", "tcpin:127.0.0.1:0"),
+    async with start_plant(scenario, speedup=SPEEDUP, mavlink=("tcpin:127.0.0.1:0", "tcpin:127.0.0.1:0"),
                            wait_for_client_s=30.0) as plant:
         svc_url, gcs_url = plant.client_urls
         # the GCS first, as an operator would have it: it asks every stream at 4 Hz on its link
@@ -65,8 +68,8 @@ async def test_mavproxy_sees_the_service_and_does_not_slow_it(tmp_path):
             task = asyncio.create_task(svc.run())
             await asyncio.wait_for(svc.started.wait(), 30)
             t0, ticks0, skipped0 = plant.t_s, svc.scheduler.stats.ticks, svc.scheduler.stats.skipped
-            assert await wait_until(lambda: any("AP: COLAV:" in ln for ln in lines), 30), "\n".join(lines)
-            await plant.wait_sim_time(t0 + 60.0, timeout_s=30)
+            assert await wait_until(lambda: any("AP: COLAV:" in ln for ln in lines), 30 * SLOW), "\n".join(lines)
+            await plant.wait_sim_time(t0 + 60.0, timeout_s=30 * SLOW)
             t1 = plant.t_s
             skipped = svc.scheduler.stats.skipped - skipped0
             ticks = svc.scheduler.stats.ticks - ticks0
