@@ -122,8 +122,10 @@ class _NmeaProtocol(asyncio.DatagramProtocol):
         log.debug("event=nmea_socket_error error=%r", exc)
 
 
-COMPILING_NOTE = ("compiling decision kernels once for this machine, ~40-70 s on 2 cores; cached "
-                  "afterwards ('make venv' and 'usv-colav warm-up' do it ahead)")
+WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 40-120 s
+COMPILING_NOTE = ("still warming up: compiling the decision kernels once for this machine (cold numba "
+                  "cache), ~40-120 s on 2 cores; cached afterwards ('make venv' and 'usv-colav warm-up' "
+                  "do it ahead)")
 
 
 class ColavService:
@@ -246,17 +248,17 @@ class ColavService:
             rc = self._records_cfg
             self._records = RotatingJsonl(self.decisions_path, int(rc.max_file_mb * 1e6), rc.backups).open()
         self._executor = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="decide")
-        if self.warm_up:
-            fut = self._loop.run_in_executor(self._executor, self._warm_up)
-            try:
-                await asyncio.wait_for(asyncio.shield(fut), 1.5)
-            except asyncio.TimeoutError:   # numba's on-disk cache is cold: say what takes so long
-                log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
-                await fut
-        try:
+        try:   # Zenoh first: subscribers can join while the kernels warm up, before the first decision
             await self.publisher.start()
         except Exception as exc:  # Zenoh is best-effort
             log.warning("event=zenoh_start_failed error=%r", exc)
+        if self.warm_up:
+            fut = self._loop.run_in_executor(self._executor, self._warm_up)
+            try:
+                await asyncio.wait_for(asyncio.shield(fut), WARM_UP_SLOW_S)
+            except asyncio.TimeoutError:   # numba's on-disk cache is cold: say what takes so long
+                log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
+                await fut
         await self.link.start()
         hp = self.cfg.ais.nmea_host_port
         if hp is not None:

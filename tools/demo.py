@@ -114,7 +114,7 @@ async def _echo_compiling(log_path: Path, t0: float) -> None:
         except OSError:
             continue
         for event, fmt in (("event=warm_up_compiling", "demo: the service is compiling its decision kernels "
-                            "once for this machine (~40-70 s on 2 cores; cached afterwards) ..."),
+                            "once for this machine (~40-120 s on 2 cores; cached afterwards) ..."),
                            ("event=warm_up ", "demo: decision kernels ready ({:.1f} s after start)"),
                            ("event=started", "demo: service started ({:.1f} s)")):
             if event in text and event not in seen:
@@ -193,6 +193,15 @@ async def main(argv: list[str] | None = None) -> int:
     rc = 0
     t0 = time.monotonic()
     echo = asyncio.create_task(_echo_compiling(run_dir / "service.log", t0))
+    # the plant starts at once, in parallel; its clock waits for the service's MAVLink link, which the
+    # service opens only after its Zenoh listener is up and its kernels are warm (so the subscriber
+    # below has joined before the first decision)
+    plant = await asyncio.create_subprocess_exec(
+        str(BIN / "usv-colav-sim"), "--scenario", args.scenario, "--speedup", str(args.speedup),
+        "--mavlink", f"tcpin:127.0.0.1:{mav_port}", "--ais-udp", f"127.0.0.1:{ais_port}",
+        "--log", str(run_dir / "truth.jsonl"), "--summary", str(run_dir / "plant_summary.json"),
+        "--wait-for-client", str(args.timeout_s),
+        stdout=plant_log, stderr=asyncio.subprocess.STDOUT, cwd=ROOT)
     try:
         # the service's Zenoh listener comes up a moment after start; a Zenoh peer whose first
         # connect fails only retries with a growing back-off, so wait for the port to accept first
@@ -208,24 +217,15 @@ async def main(argv: list[str] | None = None) -> int:
                 break
             except Exception:
                 await asyncio.sleep(0.2)
-        # a Zenoh peer whose first connect fails retries in the background: the subscriber has joined
-        # only once something arrives (the 1 Hz status, on wall time); start the plant after that, so
-        # every decision is published to a subscriber that is there
+        # the subscriber has joined once something arrives (the 1 Hz status, on wall time)
         t_join = time.monotonic()
         while watcher is not None and not watcher.counts.get("status") and service.returncode is None \
                 and time.monotonic() - t_join < 60.0:
             await asyncio.sleep(0.05)
         if watcher is not None and watcher.counts.get("status"):
-            print(f"demo: Zenoh subscriber joined ({time.monotonic() - t0:.1f} s after the service started)")
+            print(f"demo: Zenoh subscriber joined ({time.monotonic() - t0:.1f} s after start)")
         else:
-            print("demo: the Zenoh subscriber received nothing in 60 s; starting the plant anyway", file=sys.stderr)
-        # the plant holds its clock until the service's MAVLink link is up (like ArduPilot SITL)
-        plant = await asyncio.create_subprocess_exec(
-            str(BIN / "usv-colav-sim"), "--scenario", args.scenario, "--speedup", str(args.speedup),
-            "--mavlink", f"tcpin:127.0.0.1:{mav_port}", "--ais-udp", f"127.0.0.1:{ais_port}",
-            "--log", str(run_dir / "truth.jsonl"), "--summary", str(run_dir / "plant_summary.json"),
-            "--wait-for-client", "60",
-            stdout=plant_log, stderr=asyncio.subprocess.STDOUT, cwd=ROOT)
+            print("demo: the Zenoh subscriber received nothing in 60 s", file=sys.stderr)
         try:
             await asyncio.wait_for(plant.wait(), timeout=args.timeout_s)
         except asyncio.TimeoutError:
