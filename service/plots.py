@@ -100,7 +100,13 @@ class _Tracks:
                     ys.append(p[2])
         x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
         m = max(0.12 * max(x1 - x0, y1 - y0), 2.0 * self.radius)
-        return x0 - m, x1 + m, y0 - m, y1 + m
+        x0, x1, y0, y1 = x0 - m, x1 + m, y0 - m, y1 + m
+        w, h = x1 - x0, y1 - y0          # not narrower than 3:5 either way (a straight run is a strip)
+        if w < 0.6 * h:
+            x0, x1 = 0.5 * (x0 + x1) - 0.3 * h, 0.5 * (x0 + x1) + 0.3 * h
+        elif h < 0.6 * w:
+            y0, y1 = 0.5 * (y0 + y1) - 0.3 * w, 0.5 * (y0 + y1) + 0.3 * w
+        return x0, x1, y0, y1
 
 
 def _instants(run: Any, tr: _Tracks) -> list[tuple[float, str]]:
@@ -217,8 +223,8 @@ def _snapshot(ax, tr: _Tracks, t: float, label: str, Circle) -> None:
         ax.set_axis_off()
         return
     near = [math.hypot(p[1] - o[1], p[2] - o[2]) for k in tr.keys if (p := tr.at(tr.target(k), t))]
-    near = [d for d in near if d <= CROP_RANGE_M]
-    half = min(max(3.0 * tr.radius, 250.0, 1.2 * max(near, default=0.0)), CROP_RANGE_M)
+    near = [d for d in near if d <= 2.0 * CROP_RANGE_M]
+    half = min(max(3.0 * tr.radius, 250.0, 1.15 * max(near, default=0.0)), 2.0 * CROP_RANGE_M)
     for k in tr.keys:
         pts = tr.target(k)
         p = tr.at(pts, t)
