@@ -93,3 +93,31 @@ def test_each_link_has_its_own_sequence_numbers(mk_scenario):
         seqs = [m.get_seq() for m in _got(v, link)]
         assert len(seqs) > 5
         assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))
+
+
+def test_a_single_link_caller_needs_no_link(mk_scenario, mk_target):
+    """The in-process contract (campaign/ drives the plant without sockets): receive(data, peer),
+    update(), drain_frames(), push_ais(plant.ais_due(t)), register_param(); _nmea_lines_of."""
+    from sim.runner import _nmea_lines_of
+
+    plant = Plant(mk_scenario(targets=[mk_target()]))
+    v = MavlinkVehicle(plant)
+    v.register_param("SIM_TEST", lambda: 4.5)
+    gcs = MavCodec(255, 190)
+    v.receive(gcs.encode(gcs.mav.command_long_encode(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                     mav.MAVLINK_MSG_ID_AIS_VESSEL, 1e6, 0, 0, 0, 0, 0)), "peer")
+    v.receive(gcs.encode(gcs.mav.param_request_read_encode(1, 1, b"SIM_TEST", -1)), "peer")
+    lines, frames = [], []
+    for _ in range(600):                       # 30 s: a class A report comes every 2-10 s
+        plant.step(plant.step_s)
+        reports = plant.ais_due(plant.t_s)
+        if reports:
+            lines += [ln for r in reports for ln in _nmea_lines_of(r)]
+            v.push_ais(reports)
+        v.update()
+        frames += v.drain_frames()
+    msgs = MavCodec(9, 9).feed(b"".join(frames))
+    types = {m.get_type() for m in msgs}
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "COMMAND_ACK", "PARAM_VALUE", "AIS_VESSEL"} <= types, types
+    assert next(m for m in msgs if m.get_type() == "PARAM_VALUE").param_value == 4.5
+    assert lines and all(ln.startswith("!AIVDM") for ln in lines)
