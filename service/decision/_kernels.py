@@ -137,6 +137,27 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                     A[i, k] = v
 
         @njit(cache=True, nogil=True)
+        def _stable_argsort(a):  # pragma: no cover - compiled
+            """``np.argsort(a, kind="mergesort")`` (stable, NaN last) for the few nests of a cuckoo
+            block: an insertion sort, which numba compiles in a fraction of the time its mergesort
+            takes (~19 s of a cold start otherwise)."""
+            n = a.size
+            idx = np.empty(n, dtype=np.int64)
+            key = np.empty(n)
+            for i in range(n):
+                idx[i] = i
+                key[i] = math.inf if a[i] != a[i] else a[i]
+            for i in range(1, n):
+                j = idx[i]
+                v = key[j]
+                k = i - 1
+                while k >= 0 and key[idx[k]] > v:
+                    idx[k + 1] = idx[k]
+                    k -= 1
+                idx[k + 1] = j
+            return idx
+
+        @njit(cache=True, nogil=True)
         def _greedy_rows(X, f, Xn, lo, hi, changed_only, prm, tm):  # pragma: no cover - compiled
             """Clip ``Xn`` to the box, evaluate its rows (only those that differ from ``X`` when
             ``changed_only``; NaN -> +inf) and keep the better ones in place (greedy selection,
@@ -247,8 +268,8 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                             fp[q] = math.inf if fq != fq else fq
                         nfev += m
                         # the best candidates replace the worst nests, each only if better
-                        worst = np.argsort(-f, kind="mergesort")
-                        order = np.argsort(fp, kind="mergesort")
+                        worst = _stable_argsort(-f)
+                        order = _stable_argsort(fp)
                         for q in range(min(m, n)):
                             w, o = worst[q], order[q]
                             if fp[o] < f[w]:

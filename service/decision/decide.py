@@ -433,6 +433,8 @@ def _mesh_screen(fit: Fitness, dv: np.ndarray, dc: np.ndarray):
     if fit.use_kernel:
         f = np.empty(dv.size * dc.size)
         seeds = np.empty(4, dtype=np.int64)
+        # writable arrays, as _refine passes them: one compiled signature instead of two (~10 s cold)
+        dv, dc = np.require(dv, requirements="W"), np.require(dc, requirements="W")
         _kernels.mesh_screen(dv, dc, fit._prm, fit._tm, f, seeds)
         return f, seeds.tolist()
     G = _mesh(dv, dc)
