@@ -11,7 +11,7 @@ export MAVLINK_DIALECT := ardupilotmega
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign]'
 	touch $(STAMP)
 
 venv: $(STAMP)

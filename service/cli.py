@@ -5,6 +5,7 @@
     usv-colav run [--config FILE] [--records DIR] [--log-level LEVEL] [--log-format kv|json]
     usv-colav check-config [FILE]       # prints the effective config (TOML), or the error; exit 2
     usv-colav report RUN_DIR [--out DIR]
+    usv-colav campaign run|report|replay ...   # scenario campaigns (campaign/, an entry-point plugin)
 
 ``--config`` defaults to ``$USV_COLAV_CONFIG``, else the embedded defaults; ``USV_COLAV__SECTION__KEY``
 environment variables override any key.  ``run`` stops on SIGINT/SIGTERM, handing control back to
@@ -137,7 +138,23 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _plugin(name: str):
+    """A subcommand another installed package adds through the ``usv_colav.commands`` entry point
+    (the campaign: it sits above the service and the plant, so the service never imports it)."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group="usv_colav.commands"):
+        if ep.name == name:
+            return ep.load()
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and not argv[0].startswith("-") and argv[0] not in ("run", "check-config", "report"):
+        plugin = _plugin(argv[0])
+        if plugin is not None:
+            return plugin(argv[1:])
     args = build_parser().parse_args(argv)
     if args.command == "run":
         return _cmd_run(args)

@@ -102,8 +102,11 @@ class AutopilotLink:
     """One MAVLink link to one autopilot.  ``await start()``, then use; ``await close()`` at the end."""
 
     def __init__(self, cfg, *, on_message: OnMessage | None = None, on_event: OnLinkEvent | None = None,
-                 wall: Callable[[], float] = time.monotonic) -> None:
+                 wall: Callable[[], float] = time.monotonic, opener=open_endpoint) -> None:
         self.cfg = cfg
+        # ``opener(url, on_data) -> Endpoint`` (awaitable): the transport; injected by the campaign's
+        # lockstep runner (an in-memory endpoint on a virtual clock), sockets otherwise
+        self._opener = opener
         self.url = cfg.url
         parse_url(self.url)
         self.system_id = cfg.system_id
@@ -141,7 +144,7 @@ class AutopilotLink:
     # -- lifecycle ----------------------------------------------------------------------------------
     async def start(self) -> None:
         try:
-            self.endpoint = await open_endpoint(self.url, self._on_data)
+            self.endpoint = await self._opener(self.url, self._on_data)
         except OSError as exc:
             if parse_url(self.url).kind != "serial":
                 raise
@@ -339,7 +342,7 @@ class AutopilotLink:
             self._retired_bad += c.stats.bad_data
         self._rx.clear()
         try:
-            self.endpoint = await open_endpoint(self.url, self._on_data)
+            self.endpoint = await self._opener(self.url, self._on_data)
         except OSError as exc:
             log.warning("event=link_reopen_failed url=%s error=%s", self.url, exc)
 

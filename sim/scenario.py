@@ -10,7 +10,9 @@ Contract keys (more are accepted where listed below; unknown keys are rejected s
     [[targets]] name, mmsi, north_m, east_m, course_deg, speed_mps, length_m, beam_m,
                 ais_class ("A" | "B"), optional waypoints
                 (+ behaviour ("constant" | "route" | "colregs"), loop, callsign, ship_type,
-                 nav_status, turn_rate_max_dps, accel_mps2)
+                 nav_status, turn_rate_max_dps, accel_mps2,
+                 manoeuvres = [{at_s, course_change_deg?, speed_mps?}, ...]: timed alterations of a
+                 "constant" or "colregs" target - give way, turn the wrong way, stop)
     [environment] optional: current_mps, current_to_deg (constant current on the own ship)
 
 Courses are compass degrees (clockwise from north); positions are metres north/east of the origin.
@@ -86,6 +88,15 @@ class OwnShipConfig(_Strict):
         return self
 
 
+class Manoeuvre(_Strict):
+    """A timed alteration of a target: at ``at_s`` its base course turns by ``course_change_deg``
+    (+ = starboard) and/or its speed becomes ``speed_mps`` (0 = stop)."""
+
+    at_s: float = Field(ge=0.0, allow_inf_nan=False)
+    course_change_deg: float = Field(default=0.0, ge=-180.0, le=180.0)
+    speed_mps: float | None = Field(default=None, ge=0.0, le=50.0)
+
+
 class TargetConfig(_Strict):
     name: str = Field(min_length=1, max_length=20)
     mmsi: int = Field(ge=100000000, le=999999999)
@@ -104,6 +115,7 @@ class TargetConfig(_Strict):
     nav_status: int = Field(default=0, ge=0, le=15)
     turn_rate_max_dps: float = Field(default=3.0, gt=0.0, le=30.0)
     accel_mps2: float = Field(default=0.2, gt=0.0, le=5.0)
+    manoeuvres: list[Manoeuvre] = Field(default_factory=list)
 
     _c = field_validator("course_deg")(_course)
 
@@ -113,6 +125,8 @@ class TargetConfig(_Strict):
             object.__setattr__(self, "behaviour", "route" if self.waypoints else "constant")
         if self.behaviour == "route" and not self.waypoints:
             raise ValueError("behaviour 'route' needs waypoints")
+        if self.manoeuvres and self.waypoints:
+            raise ValueError("manoeuvres apply to a target without waypoints (its route sets its course)")
         return self
 
 

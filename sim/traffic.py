@@ -10,6 +10,9 @@ Behaviours (``TargetConfig.behaviour``):
 * ``"constant"`` - constant course and speed (straight line).
 * ``"route"`` - steers to its waypoints in order (acceptance radius ``max(2 L, 10 m)``); after the last
   one it keeps its last course (or starts again at the first if ``loop = true``).
+* ``manoeuvres`` (any target without a route): at ``at_s`` of sim time the base course turns by
+  ``course_change_deg`` and/or the commanded speed becomes ``speed_mps`` - a target that gives way by
+  itself, turns the wrong way or stops mid-encounter.
 * ``"colregs"`` - a constant-velocity or route vessel that *itself* keeps clear of the own ship with
   a simple give-way logic (own implementation, the plant never imports the service): when the CPA
   with the own ship is closer than ``give_way_dcpa_m`` within ``give_way_tcpa_s`` it classifies the
@@ -94,6 +97,8 @@ class TrafficVessel:
         self._colregs_clock_s = 0.0
         self._vn: float | None = None
         self._ve = 0.0
+        self._t_s = 0.0
+        self._manoeuvres = sorted(cfg.manoeuvres, key=lambda m: m.at_s)
 
     # -- guidance
     def _route_course(self) -> float | None:
@@ -143,6 +148,12 @@ class TrafficVessel:
         """Advance by ``dt_s``; ``own`` = (north_m, east_m, course_rad, speed_mps) of the own ship.
 
         The give-way logic is evaluated once per ``colregs_period_s`` (1 s) of sim time."""
+        self._t_s += dt_s
+        while self._manoeuvres and self._manoeuvres[0].at_s <= self._t_s + 1e-9:
+            m = self._manoeuvres.pop(0)
+            self.base_course_rad = (self.base_course_rad + math.radians(m.course_change_deg)) % TWO_PI
+            if m.speed_mps is not None:
+                self.cmd_speed_mps = m.speed_mps
         if self._has_route and not self.route_done:
             rc = self._route_course()
             if rc is not None:

@@ -1,0 +1,138 @@
+"""Campaign figures and the goals they are judged against (pure: result dicts in, figures out).
+
+The goals are the seamanship issue's (COLREGS Rules 8, 13-17 as another vessel sees them), computed
+per source set (random, trafficgen, canonical) and over all runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GIVE_WAY_TURN = ("head_on", "crossing_give_way")
+STAND_ON = ("crossing_stand_on", "being_overtaken")
+
+
+@dataclass(frozen=True)
+class Goal:
+    key: str
+    text: str
+    op: str          # "<=" | ">=" | "=="
+    target: float
+    unit: str = "%"
+
+
+GOALS = (
+    Goal("below_radius", "runs below the safety radius", "==", 0, "runs"),
+    Goal("margin_ok_pct", "runs with separation >= 1.2 x the radius", ">=", 99.0),
+    Goal("weaving_pct", "weaving runs (course swinging > 15 deg stbd <-> port)", "<=", 1.0),
+    Goal("one_excursion_pct", "runs with at most one excursion per separate encounter", ">=", 95.0),
+    Goal("missions_completed_pct", "missions completed (of those reachable)", ">=", 100.0),
+    Goal("path_ratio_mean", "path ratio, mean", "<=", 1.05, ""),
+    Goal("path_ratio_max", "path ratio, max", "<=", 1.25, ""),
+    Goal("give_way_stbd_apparent_pct", "give-way first alterations to starboard and >= 30 deg observed "
+         "(head-on / crossing, course altered)", ">=", 95.0),
+    Goal("crossed_ahead", "crossing give-way targets crossed ahead of", "==", 0, "targets"),
+    Goal("stand_on_held_pct", "stand-on held until in extremis (pure stand-on runs)", ">=", 95.0),
+    Goal("rule17c_port_turns", "Rule 17(c) port turns for a vessel crossing from port", "==", 0, "targets"),
+)
+
+
+def _pct(n: int, d: int) -> float | None:
+    return None if d == 0 else 100.0 * n / d
+
+
+def figures(results: list[dict]) -> dict:
+    """The campaign figures of a list of per-case results (each with its ``score``)."""
+    runs = [r["score"] for r in results]
+    n = len(runs)
+    tg = [t for s in runs for t in s["targets"]]
+    risk = [t for t in tg if t.get("risk")]
+    gw = [t for t in risk if t["encounter"] in GIVE_WAY_TURN and t["action"] == "course"]
+    gw_ok = [t for t in gw if t["first_side"] == "starboard" and (t["observed_alteration_deg"] or 0) >= 30.0]
+    gw_all = [t for t in risk if t["encounter"] in ("head_on", "crossing_give_way", "overtaking")]
+    obs = sorted(t["observed_alteration_deg"] for t in gw if t["observed_alteration_deg"] is not None)
+    pure = [s for s in runs if any(t.get("risk") for t in s["targets"])
+            and all(t["encounter"] in STAND_ON for t in s["targets"] if t.get("risk"))]
+    pure_t = [t for s in pure for t in s["targets"] if t.get("risk")]
+    held = [t for t in pure_t if t.get("held_until_extremis")]
+    reach = [s for s in runs if s["mission_reachable"]]
+    done = [s for s in reach if s["mission_completed"]]
+    pr = [s["path_ratio"] for s in runs if s.get("path_ratio") is not None]
+    sep = [s["min_separation_m"] for s in runs if s.get("min_separation_m") is not None]
+    with_enc = [s for s in runs if s["separate_encounters"]]
+    first_speed = [t for t in gw_all if t["action"] == "speed"]
+    enc_counts: dict[str, int] = {}
+    for t in risk:
+        enc_counts[t["encounter"]] = enc_counts.get(t["encounter"], 0) + 1
+    return {
+        "runs": n,
+        "targets": len(tg), "risk_encounters": len(risk), "encounters": enc_counts,
+        "below_radius": sum(bool(s["below_radius"]) for s in runs),
+        "near_misses": sum(bool(s["near_miss"]) for s in runs),
+        "collisions": sum(bool(s["collision"]) for s in runs),
+        "margin_ok_pct": _pct(sum(not s["below_margin"] for s in runs), n),
+        "min_separation_m": min(sep) if sep else None,
+        "weaving_runs": sum(bool(s["weaving"]) for s in runs), "weaving_pct": _pct(sum(bool(s["weaving"]) for s in runs), n),
+        "one_excursion_pct": _pct(sum(s["excursions"] <= s["separate_encounters"] for s in with_enc), len(with_enc)),
+        "never_handed_back": sum(bool(s["never_handed_back"]) for s in runs),
+        "missions_reachable": len(reach), "missions_not_completed": len(reach) - len(done),
+        "missions_completed_pct": _pct(len(done), len(reach)),
+        "path_ratio_mean": sum(pr) / len(pr) if pr else None, "path_ratio_max": max(pr) if pr else None,
+        "give_way_course_actions": len(gw), "give_way_stbd_apparent_pct": _pct(len(gw_ok), len(gw)),
+        "give_way_stbd_pct": _pct(sum(t["first_side"] == "starboard" for t in gw), len(gw)),
+        "give_way_apparent_pct": _pct(sum((t["observed_alteration_deg"] or 0) >= 30 for t in gw), len(gw)),
+        "give_way_observed_deg_median": obs[len(obs) // 2] if obs else None,
+        "give_way_first_action_speed": len(first_speed),
+        "give_way_no_action": sum(t["action"] == "none" for t in gw_all),
+        "crossed_ahead": sum(bool(t.get("crossed_ahead")) for t in risk),
+        "pure_stand_on_runs": len(pure), "stand_on_held_pct": _pct(len(held), len(pure_t)),
+        "rule17c_port_turns": sum(bool(t.get("port_turn")) for t in risk),
+        "guided_s_mean": sum(s["guided_s"] for s in runs) / n if n else None,
+        "regain_s_mean": _mean([s["regain_s"] for s in runs if s.get("regain_s") is not None]),
+    }
+
+
+def _mean(xs):
+    return sum(xs) / len(xs) if xs else None
+
+
+def judge(fig: dict) -> list[dict]:
+    """Each goal with its measured value and PASS / FAIL (``n/a`` when nothing was measured)."""
+    out = []
+    for g in GOALS:
+        v = fig.get(g.key)
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            verdict = "n/a"
+        elif g.op == "<=":
+            verdict = "PASS" if v <= g.target + 1e-9 else "FAIL"
+        elif g.op == ">=":
+            verdict = "PASS" if v >= g.target - 1e-9 else "FAIL"
+        else:
+            verdict = "PASS" if abs(v - g.target) < 1e-9 else "FAIL"
+        out.append({"key": g.key, "goal": f"{g.text} {g.op} {g.target:g}{(' ' + g.unit) if g.unit else ''}".replace(" %", " %"),
+                    "value": v, "verdict": verdict})
+    return out
+
+
+def by_source(results: list[dict]) -> dict[str, list[dict]]:
+    groups: dict[str, list[dict]] = {}
+    for r in results:
+        groups.setdefault(r.get("source", "?"), []).append(r)
+    order = {"random": 0, "trafficgen": 1, "canonical": 2}
+    out = {k: groups[k] for k in sorted(groups, key=lambda k: order.get(k, 9))}
+    out["all"] = list(results)
+    return out
+
+
+def fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.3f}" if abs(v) < 10 else f"{v:.1f}"
+    return str(v)
+
+
+__all__ = ["GOALS", "figures", "judge", "by_source", "fmt"]

@@ -1,0 +1,118 @@
+"""``usv-colav campaign ...`` (also ``python -m campaign ...``).
+
+::
+
+    usv-colav campaign run --source random:1000 --source trafficgen --source config/scenarios \\
+        --mode lockstep --workers 2 --out runs/campaign-NAME [--seed 0] [--scheduler tcp://HOST:8786]
+    usv-colav campaign report DIR          # DIR/report.html + DIR/summary.md; prints the goals
+    usv-colav campaign replay DIR CASE     # one case in full mode (two processes, loopback) + plots
+
+The ``usv-colav`` command finds this one through the ``usv_colav.commands`` entry point: the service
+itself never imports the campaign (which imports both the service and the plant).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="usv-colav campaign",
+                                description="COLREGS scenario campaigns scored from ground truth")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a campaign (resumable: done cases are skipped)")
+    r.add_argument("--source", action="append", required=True,
+                   help="random:N | trafficgen[:DIR] | a scenario folder or file (repeatable)")
+    r.add_argument("--mode", choices=["lockstep", "full"], default="lockstep")
+    r.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
+    r.add_argument("--scheduler", help="a running Dask scheduler, e.g. tcp://HOST:8786 (instead of a local one)")
+    r.add_argument("--out", required=True, help="campaign directory")
+    r.add_argument("--seed", type=int, default=0, help="seed of the random source")
+    r.add_argument("--config", help="service configuration (default config/usv-colav.toml)")
+    r.add_argument("--limit", type=int, help="run only the first N cases")
+    r.add_argument("--no-progress", action="store_true")
+    rep = sub.add_parser("report", help="write DIR/report.html and DIR/summary.md")
+    rep.add_argument("dir")
+    rp = sub.add_parser("replay", help="replay one case in full mode (real processes) with its plots")
+    rp.add_argument("dir")
+    rp.add_argument("case")
+    rp.add_argument("--speedup", type=float, default=20.0)
+    return p
+
+
+def _print_goals(out: Path) -> None:
+    from campaign.aggregate import by_source, figures, fmt, judge
+    from campaign.runner import load_results
+
+    groups = by_source(load_results(out))
+    judged = {k: judge(figures(v)) for k, v in groups.items()}
+    names = list(groups)
+    print(f"{'goal':<92}" + "".join(f"{n + ' (' + str(len(groups[n])) + ')':>22}" for n in names))
+    for i, g in enumerate(judged["all"]):
+        print(f"{g['goal'][:91]:<92}" + "".join(
+            f"{fmt(judged[n][i]['value']) + ' ' + judged[n][i]['verdict']:>22}" for n in names))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "run":
+        from campaign.runner import DEFAULT_CONFIG, CampaignSpec, run_campaign
+
+        spec = CampaignSpec(sources=args.source, out=Path(args.out), mode=args.mode, workers=max(1, args.workers),
+                            seed=args.seed, config=Path(args.config) if args.config else DEFAULT_CONFIG,
+                            scheduler=args.scheduler, limit=args.limit)
+        try:
+            rec = run_campaign(spec, progress=not args.no_progress)
+        except (FileNotFoundError, ValueError) as exc:
+            print(f"usv-colav campaign: {exc}", file=sys.stderr)
+            return 2
+        print(f"campaign: {rec['cases']} cases, ran {rec['ran']} (skipped {rec['skipped']} done), "
+              f"{len(rec['errors'])} errors, wall {rec['wall_s']} s, {rec['sim_s']} s simulated "
+              f"({rec['throughput_sim_per_wall']}x on {rec['workers'] or 'the cluster'})")
+        for k, v in list(rec["errors"].items())[:10]:
+            print(f"  error {k}: {v}", file=sys.stderr)
+        from campaign.report import write_report
+
+        html, md = write_report(spec.out)
+        _print_goals(spec.out)
+        print(f"written: {html}\n         {md}")
+        return 1 if rec["errors"] else 0
+    if args.command == "report":
+        from campaign.report import write_report
+
+        try:
+            html, md = write_report(args.dir)
+        except FileNotFoundError as exc:
+            print(f"usv-colav campaign: {exc}", file=sys.stderr)
+            return 2
+        _print_goals(Path(args.dir))
+        print(f"written: {html}\n         {md}")
+        return 0
+    if args.command == "replay":
+        from campaign.runner import run_full
+        from campaign.score import score_run
+        from campaign.truth import GroundTruth
+        from sim.scenario import load_scenario
+
+        out = Path(args.dir)
+        scen = out / "scenarios" / f"{args.case}.toml"
+        if not scen.is_file():
+            print(f"usv-colav campaign: no case {args.case!r} in {out / 'scenarios'}", file=sys.stderr)
+            return 2
+        run_dir = out / "replay" / args.case
+        truth = run_full(scen, run_dir, speedup=args.speedup)
+        score = score_run(GroundTruth.from_truth_jsonl(truth, load_scenario(scen))).to_dict()
+        (run_dir / "score.json").write_text(json.dumps(score, indent=1))
+        print((run_dir / "demo.log").read_text(errors="replace")[-4000:])
+        print(f"score (ground truth, full mode): min separation {score['min_separation_m']} m, "
+              f"flags {score['flags'] or 'none'}; {run_dir / 'score.json'}")
+        return 0
+    return 2  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

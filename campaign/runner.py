@@ -1,0 +1,236 @@
+"""Running a campaign: cases on a Dask cluster, one result file per case, resumable.
+
+Engine: **Dask distributed** (``docs/campaign.md`` says why: pure Python, a ``LocalCluster`` of worker
+*processes* on 127.0.0.1 needs no daemon, the same code reaches a real cluster with
+``--scheduler tcp://HOST:8786``, and futures + ``as_completed`` give a progress bar and per-case
+results as they finish).  The local cluster has one single-threaded worker process per core asked for
+(``--workers``), the dashboard off.
+
+Layout of ``--out DIR``::
+
+    scenarios/<case>.toml     every case as a scenario file (make demo DEMO_ARGS="--scenario FILE")
+    results/<case>.json       one per finished case: score, a thumbnail track, run figures
+    results.jsonl             all results (written at the end of every run)
+    campaign.json             what was asked (sources, mode, seed, config) and the run's throughput
+
+A re-run with the same ``--out`` skips every case that already has its result file.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+from campaign.sources import ROOT, Case, resolve, to_toml
+
+log = logging.getLogger("usv_colav.campaign")
+DEFAULT_CONFIG = ROOT / "config" / "usv-colav.toml"
+
+
+@dataclass
+class CampaignSpec:
+    sources: Sequence[str]
+    out: Path
+    mode: str = "lockstep"
+    workers: int = 2
+    seed: int = 0
+    config: Path = DEFAULT_CONFIG
+    scheduler: str | None = None
+    limit: int | None = None
+
+
+# ------------------------------------------------------------------------------------- one case
+_WARM: dict = {}
+
+
+def _service_config(config_path: str, scenario):
+    from campaign.lockstep import lockstep_config
+    from service.config import load_config
+
+    base = _WARM.get(("cfg", config_path))
+    if base is None:
+        base = _WARM[("cfg", config_path)] = load_config(config_path)
+    return lockstep_config(base, scenario)
+
+
+def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str, config_path: str,
+             out_dir: str) -> dict:
+    """Run one case (in a worker), score it from ground truth, write ``results/<case>.json``."""
+    from campaign.score import score_run
+    from campaign.truth import GroundTruth
+    from sim.scenario import load_scenario
+
+    sc = load_scenario(scenario_path)
+    t0 = time.perf_counter()
+    extra: dict = {}
+    if mode == "lockstep":
+        from campaign.lockstep import LockstepRun
+
+        cfg = _service_config(config_path, sc)
+        if ("warm", config_path) not in _WARM:
+            from service.decision import warmup
+
+            warmup(cfg.decision.to_settings())
+            _WARM[("warm", config_path)] = True
+            t0 = time.perf_counter()
+        res = LockstepRun(sc, cfg).run()
+        truth = res.truth
+        extra = {"service": res.service, "real_time_factor": round(res.real_time_factor, 1)}
+    elif mode == "full":
+        run_dir = Path(out_dir) / "full" / case_id
+        truth_path = run_full(scenario_path, run_dir, config_path)
+        truth = GroundTruth.from_truth_jsonl(truth_path, sc)
+        extra = {"run_dir": str(run_dir)}
+    else:
+        raise ValueError(f"unknown mode {mode!r} (lockstep | full)")
+    wall = time.perf_counter() - t0
+    score = score_run(truth).to_dict()
+    rec = {"case": case_id, "source": source, "kind": kind, "mode": mode, "scenario": scenario_path,
+           "wall_s": round(wall, 3), "sim_s": round(float(truth.t_s[-1]) if len(truth.t_s) else 0.0, 2),
+           **extra, "score": score, "track": truth.decimated(2.0)}
+    path = Path(out_dir) / "results" / f"{case_id}.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(rec, separators=(",", ":")), encoding="utf-8")
+    os.replace(tmp, path)
+    return {k: rec[k] for k in ("case", "source", "kind", "wall_s", "sim_s")}
+
+
+def run_full(scenario_path: str | Path, run_dir: Path, config_path: str | Path = DEFAULT_CONFIG,
+             speedup: float = 20.0, timeout_s: float = 900.0) -> Path:
+    """Full mode: the real processes over loopback, exactly ``make demo`` (tools/demo.py)."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, str(ROOT / "tools" / "demo.py"), "--scenario", str(scenario_path),
+           "--config", str(config_path), "--speedup", str(speedup), "--run-dir", str(run_dir),
+           "--timeout-s", str(timeout_s)]
+    env = dict(os.environ, MAVLINK20="1", MAVLINK_DIALECT="ardupilotmega")
+    with open(run_dir / "demo.log", "w") as fh:
+        rc = subprocess.run(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=ROOT,
+                            timeout=timeout_s + 60).returncode
+    truth = run_dir / "truth.jsonl"
+    if not truth.is_file():
+        raise RuntimeError(f"full-mode run left no ground truth (exit {rc}); see {run_dir / 'demo.log'}")
+    return truth
+
+
+# ------------------------------------------------------------------------------------- campaign
+def prepare(spec: CampaignSpec) -> list[Case]:
+    """Resolve the sources and write every case's scenario file (existing ones are kept)."""
+    cases: list[Case] = []
+    seen: set[str] = set()
+    for src in spec.sources:
+        for c in resolve(src, seed=spec.seed):
+            if c.case_id in seen:
+                continue
+            seen.add(c.case_id)
+            cases.append(c)
+    if spec.limit is not None:
+        cases = cases[: spec.limit]
+    sdir = spec.out / "scenarios"
+    sdir.mkdir(parents=True, exist_ok=True)
+    (spec.out / "results").mkdir(parents=True, exist_ok=True)
+    for c in cases:
+        p = sdir / f"{c.case_id}.toml"
+        if p.exists():
+            continue
+        if c.data is not None:
+            p.write_text(to_toml(c.data, header=f"usv-colav campaign case {c.case_id} ({c.source}, {c.kind})"),
+                         encoding="utf-8")
+        else:
+            p.write_bytes(Path(c.path).read_bytes())
+    return cases
+
+
+def _local_client(workers: int):
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None, scheduler_port=0, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_campaign(spec: CampaignSpec, progress: bool = True,
+                 on_result: Callable[[dict], None] | None = None) -> dict:
+    """Run every case not done yet; returns the campaign record (also in ``campaign.json``)."""
+    spec.out.mkdir(parents=True, exist_ok=True)
+    cases = prepare(spec)
+    todo = [c for c in cases if not (spec.out / "results" / f"{c.case_id}.json").exists()]
+    t0 = time.perf_counter()
+    done: list[dict] = []
+    errors: dict[str, str] = {}
+    args = [(c.case_id, str(spec.out / "scenarios" / f"{c.case_id}.toml"), c.source, c.kind, spec.mode,
+             str(spec.config), str(spec.out)) for c in todo]
+    if todo:
+        from dask.distributed import Client, as_completed
+
+        cluster = None
+        client = Client(spec.scheduler) if spec.scheduler else None
+        if client is None:
+            client, cluster = _local_client(spec.workers)
+        bar = None
+        try:
+            if progress:
+                from tqdm import tqdm
+
+                bar = tqdm(total=len(cases), initial=len(cases) - len(todo), unit="case", file=sys.stderr)
+            futs = [client.submit(run_case, *a, key=f"case-{a[0]}", pure=False) for a in args]
+            for fut in as_completed(futs):
+                try:
+                    r = fut.result()
+                    done.append(r)
+                    if on_result:
+                        on_result(r)
+                except Exception as exc:  # one broken case must not stop the campaign
+                    errors[str(fut.key)[5:]] = repr(exc)[:500]
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    wall = time.perf_counter() - t0
+    results = load_results(spec.out)
+    with open(spec.out / "results.jsonl", "w", encoding="utf-8") as fh:
+        for r in results:
+            fh.write(json.dumps(r, separators=(",", ":")) + "\n")
+    sim_s = sum(r["sim_s"] for r in done)
+    rec = {"sources": list(spec.sources), "mode": spec.mode, "seed": spec.seed, "config": str(spec.config),
+           "workers": spec.workers if not spec.scheduler else None, "scheduler": spec.scheduler,
+           "cases": len(cases), "ran": len(done), "skipped": len(cases) - len(todo), "errors": errors,
+           "wall_s": round(wall, 1), "sim_s": round(sim_s, 1),
+           "throughput_sim_per_wall": round(sim_s / wall, 1) if wall > 0 and done else None,
+           "worker_wall_s": round(sum(r["wall_s"] for r in done), 1)}
+    prev = {}
+    cj = spec.out / "campaign.json"
+    if cj.exists():
+        try:
+            prev = json.loads(cj.read_text())
+        except ValueError:
+            prev = {}
+    rec["history"] = (prev.get("history", []) + [{k: rec[k] for k in ("ran", "wall_s", "sim_s", "workers",
+                                                                        "throughput_sim_per_wall")}])[-20:]
+    cj.write_text(json.dumps(rec, indent=1), encoding="utf-8")
+    return rec
+
+
+def load_results(out: Path) -> list[dict]:
+    out = Path(out)
+    res = []
+    for p in sorted((out / "results").glob("*.json")):
+        try:
+            res.append(json.loads(p.read_text(encoding="utf-8")))
+        except ValueError:
+            log.warning("event=bad_result_file path=%s", p)
+    return res
+
+
+__all__ = ["CampaignSpec", "run_campaign", "run_case", "run_full", "prepare", "load_results"]

@@ -1,0 +1,430 @@
+"""The evaluator: scores one run from its ground truth only (pure; numpy in, plain data out).
+
+It judges the own ship as another vessel sees it - from the track over ground (``campaign.truth``),
+never from the service's decisions or commands - so it scores any autopilot's run, ours in SITL or a
+real ArduPilot's log converted to :class:`~campaign.truth.GroundTruth`.
+
+Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults and their sources):
+
+* **Separation** centre to centre.  ``R_min`` is the scenario's safety radius (the minimum acceptable
+  passing distance); a *near miss* is below ``0.8 R_min`` and a *collision* below ``0.2 R_min``: the
+  ratios of the NTNU COLAV evaluation tool's defaults (r_min 1000 m, r_nm 800 m, r_col 200 m; after
+  Woerner 2016, "Multi-contact protocol-constrained collision avoidance for autonomous marine
+  vehicles", MIT).
+* **Encounter class at first detection** (COLREGS Rules 13-15 sectors, from the own ship): at the
+  *onset*, the first sample within ``detect_range_m`` where the target is a *risk* of collision by
+  constant-velocity CPA (``DCPA < risk_dcpa_factor x R_min`` and ``0 < TCPA < risk_tcpa_s``; a
+  target that turns towards the own ship becomes one when it does).  Classes, in this order:
+  *head-on* (Rule 14: each sees the other within ``head_on_deg`` of ahead - 13 deg as the NTNU tool),
+  *overtaking* (Rule 13: the own ship is more than 22.5 deg abaft the target's beam, i.e. at a
+  relative bearing of 112.5-247.5 deg from the target, and faster), *being overtaken* (the mirror),
+  *crossing give-way* (Rule 15: the target on the own starboard side, relative bearing 0-112.5 deg),
+  *crossing stand-on* (on the port side, 247.5-360 deg).
+* **Course deviation** ``delta(t)`` = course over ground minus the bearing of the mission leg being
+  sailed (+ = starboard), ignored while SOG < ``min_sog_mps``, after the mission is complete and
+  while the boat swings onto a new leg after a waypoint (until it first lies within
+  ``align_deg`` of it).  **Cross-track** ``xte(t)`` from the same leg (+ = starboard of it).
+* **Alteration**: the first sample after detection (and before that target's CPA) with
+  ``|delta| > alter_detect_deg`` (5 deg; the NTNU tool detects 4 deg/s); its *side* is the sign of
+  that first swing and its *observed size* the largest ``|delta|`` before the swing turns back.  A
+  *speed action* is SOG falling more than ``speed_detect_frac`` below its value at detection.
+  **Rule 8(b) readily apparent**: observed size >= ``apparent_course_deg`` (30 deg, the NTNU tool's
+  delta_chi_apparent) or a speed reduction >= ``apparent_speed_frac`` (25 %).
+* **Give-way** (head-on, crossing give-way, overtaking): first alteration side and size, range and
+  TCPA when it started; for a crossing give-way target, whether the own ship crossed *ahead* of it
+  (at the CPA the own ship is ahead of the target's beam).
+* **Stand-on** (crossing stand-on, being overtaken): *held* when no alteration and no speed action
+  started before *in extremis* - TCPA <= ``in_extremis_tcpa_s`` (70 s: a 60 s window for Rule
+  17(a)(ii)/(b) plus 10 s for a turn to reach 5 deg) or range <= ``in_extremis_range_factor x R_min``
+  (Rule 17 gives no figure; these are ours); a **Rule 17(c) port turn** is ``delta`` below
+  ``-alter_detect_deg`` between detection and CPA for a vessel crossing from port.
+* **Excursion**: a stretch with ``|xte| > excursion_xte_m``, gaps shorter than ``merge_gap_s`` merged.
+  **Weaving**: three alternating swings of the course (``|delta| > weave_deg``, 15 deg, starboard <->
+  port) within ``weave_window_s`` (an alteration and its return to the leg are two swings, not a weave).
+* **Helm**: time with the autopilot in GUIDED (the service's helm), engagements (AUTO -> GUIDED), whether
+  the run ended in GUIDED (never handed back), time from the last hand-back until back on the leg
+  (``|xte| < regain_xte_m`` and ``|delta| < align_deg``).
+* **Mission**: completed (the final waypoint reached); *reachable* when the planned path at the cruise
+  speed takes at most ``reachable_frac`` (90 %) of the scenario's duration; **path ratio** = distance sailed
+  until the mission was complete / planned path length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from campaign.truth import GroundTruth
+
+TWO_PI = 2.0 * math.pi
+
+HEAD_ON, OVERTAKING, BEING_OVERTAKEN = "head_on", "overtaking", "being_overtaken"
+CROSSING_GIVE_WAY, CROSSING_STAND_ON, NO_RISK, NOT_DETECTED = (
+    "crossing_give_way", "crossing_stand_on", "no_risk", "not_detected")
+GIVE_WAY_CLASSES = (HEAD_ON, CROSSING_GIVE_WAY, OVERTAKING)
+STAND_ON_CLASSES = (CROSSING_STAND_ON, BEING_OVERTAKEN)
+
+
+@dataclass(frozen=True)
+class ScoreSettings:
+    near_miss_factor: float = 0.8          # x R_min (NTNU tool: r_nm / r_min = 800 / 1000)
+    collision_factor: float = 0.2          # x R_min (NTNU tool: r_col / r_min = 200 / 1000)
+    margin_factor: float = 1.2             # the campaign's "separation >= 1.2 R" figure
+    detect_range_m: float = 2000.0
+    risk_dcpa_factor: float = 2.0          # x R_min
+    risk_tcpa_s: float = 600.0
+    head_on_deg: float = 13.0              # NTNU tool alpha_critical_14
+    abaft_deg: float = 112.5               # Rule 13: 22.5 deg abaft the beam
+    min_sog_mps: float = 0.5
+    align_deg: float = 10.0
+    alter_detect_deg: float = 5.0
+    speed_detect_frac: float = 0.10
+    apparent_course_deg: float = 30.0      # Rule 8(b); NTNU tool delta_chi_apparent
+    apparent_speed_frac: float = 0.25
+    in_extremis_tcpa_s: float = 70.0     # 60 s (Rule 17(a)(ii) window) + 10 s for a turn to show
+    in_extremis_range_factor: float = 3.0  # x R_min
+    excursion_xte_m: float = 10.0
+    merge_gap_s: float = 10.0
+    weave_deg: float = 15.0
+    weave_window_s: float = 120.0
+    regain_xte_m: float = 10.0
+    reachable_frac: float = 0.9
+    separate_encounter_s: float = 60.0     # risk CPAs closer in time than this are one encounter
+
+
+@dataclass
+class TargetScore:
+    name: str
+    mmsi: int
+    min_separation_m: float
+    t_min_separation_s: float
+    below_radius: bool
+    near_miss: bool
+    collision: bool
+    encounter: str
+    risk: bool
+    t_detect_s: float | None
+    dcpa_detect_m: float | None
+    tcpa_detect_s: float | None
+    t_cpa_s: float
+    action: str = "none"                   # "course" | "speed" | "none"
+    first_side: str | None = None          # "starboard" | "port"
+    observed_alteration_deg: float | None = None
+    speed_reduction_frac: float | None = None
+    apparent: bool | None = None
+    t_action_s: float | None = None
+    range_at_action_m: float | None = None
+    tcpa_at_action_s: float | None = None
+    crossed_ahead: bool | None = None
+    held_until_extremis: bool | None = None
+    port_turn: bool | None = None
+
+
+@dataclass
+class RunScore:
+    name: str
+    duration_s: float
+    safety_radius_m: float
+    min_separation_m: float
+    below_radius: bool
+    below_margin: bool
+    near_miss: bool
+    collision: bool
+    targets: list[TargetScore]
+    excursions: int
+    separate_encounters: int
+    max_deviation_deg: float
+    side_reversals: int
+    weaving: bool
+    guided_s: float
+    engagements: int
+    never_handed_back: bool
+    regain_s: float | None
+    mission_reachable: bool
+    mission_completed: bool
+    t_mission_complete_s: float | None
+    path_ratio: float | None
+    flags: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return _clean(asdict(self))
+
+
+def _clean(o):
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        x = float(o)
+        return round(x, 3) if math.isfinite(x) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return o
+
+
+def wrap_pi(a):
+    return (np.asarray(a) + math.pi) % TWO_PI - math.pi
+
+
+# ------------------------------------------------------------------------------------- geometry
+def leg_geometry(gt: GroundTruth, s: ScoreSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample: the leg index being sailed, cross-track error (+ starboard) and course deviation
+    (+ starboard; NaN where it is not defined)."""
+    wps = np.asarray(gt.waypoints, float)
+    n = len(gt.t_s)
+    leg = np.zeros(n, int)
+    xte = np.zeros(n)
+    dev = np.full(n, np.nan)
+    if len(wps) < 2:
+        return leg, xte, dev
+    a, b = wps[:-1], wps[1:]
+    d = b - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    brg = np.arctan2(d[:, 1], d[:, 0])
+    j = 0
+    aligning = False
+    done_t = gt.t_mission_complete_s
+    for i in range(n):
+        p = np.array([gt.north_m[i], gt.east_m[i]])
+        while j < len(a) - 1:
+            along = float(np.dot(p - a[j], d[j]) / max(length[j], 1e-9))
+            if along >= length[j] - gt.wp_radius_m or math.hypot(*(p - b[j])) <= gt.wp_radius_m:
+                j += 1
+                aligning = True
+            else:
+                break
+        leg[i] = j
+        r = p - a[j]
+        xte[i] = (d[j, 0] * r[1] - d[j, 1] * r[0]) / max(length[j], 1e-9)
+        if gt.sog_mps[i] < s.min_sog_mps or (done_t is not None and gt.t_s[i] >= done_t):
+            continue
+        dv = float(wrap_pi(gt.cog_rad[i] - brg[j]))
+        if aligning:
+            if abs(dv) > math.radians(s.align_deg):
+                continue
+            aligning = False
+        dev[i] = dv
+    return leg, xte, dev
+
+
+def cpa_series(gt: GroundTruth, tg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Range, TCPA and DCPA (constant velocity, ground truth) at every sample."""
+    pn, pe = tg.north_m - gt.north_m, tg.east_m - gt.east_m
+    vn = tg.speed_mps * np.cos(tg.course_rad) - gt.sog_mps * np.cos(gt.cog_rad)
+    ve = tg.speed_mps * np.sin(tg.course_rad) - gt.sog_mps * np.sin(gt.cog_rad)
+    v2 = vn * vn + ve * ve
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tcpa = np.where(v2 > 1e-9, -(pn * vn + pe * ve) / np.maximum(v2, 1e-12), 0.0)
+    dcpa = np.hypot(pn + vn * tcpa, pe + ve * tcpa)
+    return np.hypot(pn, pe), tcpa, dcpa
+
+
+def classify(own_course: float, own_speed: float, tg_bearing: float, tg_course: float, tg_speed: float,
+             s: ScoreSettings = ScoreSettings()) -> str:
+    """COLREGS encounter class of a target, from the own ship (Rules 13-15 sectors; radians)."""
+    rel = float(np.degrees((tg_bearing - own_course) % TWO_PI))            # target seen from own
+    back = float(np.degrees((tg_bearing + math.pi - tg_course) % TWO_PI))    # own seen from target
+    ahead = lambda x: min(x, 360.0 - x)                                      # noqa: E731
+    if ahead(rel) < s.head_on_deg and ahead(back) < s.head_on_deg:
+        return HEAD_ON                                                        # Rule 14
+    lo, hi = s.abaft_deg, 360.0 - s.abaft_deg
+    if lo < back < hi and own_speed > tg_speed:
+        return OVERTAKING                                                     # Rule 13: we overtake
+    if lo < rel < hi and tg_speed > own_speed:
+        return BEING_OVERTAKEN
+    return CROSSING_GIVE_WAY if rel < 180.0 else CROSSING_STAND_ON             # Rule 15
+
+
+def _intervals(mask: np.ndarray, t: np.ndarray, merge_gap_s: float) -> list[tuple[int, int]]:
+    out: list[list[int]] = []
+    idx = np.flatnonzero(mask)
+    for i in idx:
+        if out and (t[i] - t[out[-1][1]]) <= merge_gap_s:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return [(a, b) for a, b in out]
+
+
+def _swings(dev: np.ndarray, t: np.ndarray, thr: float) -> list[tuple[float, int]]:
+    """(start time, sign) of each swing of the course deviation beyond +-thr (alternating signs)."""
+    out: list[tuple[float, int]] = []
+    for i in range(len(dev)):
+        x = dev[i]
+        if not np.isfinite(x) or abs(x) <= thr:
+            continue
+        sg = 1 if x > 0 else -1
+        if not out or out[-1][1] != sg:
+            out.append((float(t[i]), sg))
+    return out
+
+
+# ------------------------------------------------------------------------------------- scoring
+def _first_action(gt, s, dev, i0: int, i1: int):
+    """(kind, index, side, observed_deg, speed_reduction) of the first action in [i0, i1]."""
+    thr = math.radians(s.alter_detect_deg)
+    seg = dev[i0:i1 + 1]
+    hit = np.flatnonzero(np.isfinite(seg) & (np.abs(np.nan_to_num(seg)) > thr))
+    sog0 = float(gt.sog_mps[i0])
+    sred = None
+    if sog0 > s.min_sog_mps:
+        sred = float(max(0.0, 1.0 - np.min(gt.sog_mps[i0:i1 + 1]) / sog0))
+    speed_hit = None
+    if sog0 > s.min_sog_mps:
+        sh = np.flatnonzero(gt.sog_mps[i0:i1 + 1] < sog0 * (1.0 - s.speed_detect_frac))
+        speed_hit = i0 + int(sh[0]) if sh.size else None
+    if hit.size:
+        k = i0 + int(hit[0])
+        sign = 1.0 if dev[k] > 0 else -1.0
+        peak = 0.0
+        for x in dev[k:]:                       # the first swing: until it turns back or ends
+            if not np.isfinite(x):
+                continue
+            if x * sign < peak - math.radians(2.0) or x * sign < 0:
+                break
+            peak = max(peak, x * sign)
+        if speed_hit is not None and speed_hit < k:
+            return "speed", speed_hit, None, math.degrees(peak), sred
+        return "course", k, "starboard" if sign > 0 else "port", math.degrees(peak), sred
+    if speed_hit is not None:
+        return "speed", speed_hit, None, 0.0, sred
+    return "none", None, None, 0.0, sred
+
+
+def score_run(gt: GroundTruth, s: ScoreSettings = ScoreSettings()) -> RunScore:
+    t = gt.t_s
+    R = gt.safety_radius_m
+    leg, xte, dev = leg_geometry(gt, s)
+    targets: list[TargetScore] = []
+    for tg in gt.targets:
+        rng, tcpa, dcpa = cpa_series(gt, tg)
+        i_min = int(np.argmin(rng))
+        dmin = float(rng[i_min])
+        ts = TargetScore(tg.name, tg.mmsi, dmin, float(t[i_min]), dmin < R, dmin < s.near_miss_factor * R,
+                         dmin < s.collision_factor * R, NOT_DETECTED, False, None, None, None, float(t[i_min]))
+        seen = rng <= s.detect_range_m
+        risky = seen & (dcpa < s.risk_dcpa_factor * R) & (tcpa > 0.0) & (tcpa < s.risk_tcpa_s)
+        det = np.flatnonzero(risky)
+        if not det.size:
+            det = np.flatnonzero(seen)
+        if det.size:
+            i0 = int(det[0])
+            ts.t_detect_s, ts.dcpa_detect_m, ts.tcpa_detect_s = float(t[i0]), float(dcpa[i0]), float(tcpa[i0])
+            ts.risk = bool(risky[i0])
+            brg = math.atan2(tg.east_m[i0] - gt.east_m[i0], tg.north_m[i0] - gt.north_m[i0])
+            ts.encounter = classify(float(gt.cog_rad[i0]), float(gt.sog_mps[i0]), brg,
+                                    float(tg.course_rad[i0]), float(tg.speed_mps[i0]), s) if ts.risk else NO_RISK
+            if ts.risk:
+                _judge(gt, s, tg, ts, dev, rng, tcpa, i0, i_min)
+        targets.append(ts)
+    dmin_all = min((x.min_separation_m for x in targets), default=math.inf)
+    exc = _intervals(np.abs(xte) > s.excursion_xte_m, t, s.merge_gap_s)
+    cpas = sorted(x.t_cpa_s for x in targets if x.risk)
+    separate = 0
+    last = -math.inf
+    for c in cpas:
+        if c - last > s.separate_encounter_s:
+            separate += 1
+        last = c
+    swings = _swings(dev, t, math.radians(s.weave_deg))
+    reversals = max(0, len(swings) - 1)
+    weaving = any(swings[k + 2][0] - swings[k][0] <= s.weave_window_s for k in range(len(swings) - 2))
+    guided = np.array([m == "GUIDED" for m in gt.mode], bool)
+    dt = np.diff(t, append=t[-1]) if len(t) else np.zeros(0)
+    engagements = int(np.sum(guided[1:] & ~guided[:-1])) + int(bool(guided[0])) if len(guided) else 0
+    never_back = bool(len(guided) and guided[-1] and engagements)
+    regain = None
+    if engagements and not never_back:
+        i_back = int(np.flatnonzero(guided)[-1]) + 1
+        ok = np.flatnonzero((np.abs(xte[i_back:]) < s.regain_xte_m)
+                            & (np.abs(np.nan_to_num(dev[i_back:], nan=0.0)) < math.radians(s.align_deg)))
+        regain = float(t[i_back + int(ok[0])] - t[i_back]) if ok.size else None
+    wps = np.asarray(gt.waypoints, float)
+    planned = float(np.sum(np.hypot(*np.diff(wps, axis=0).T))) if len(wps) > 1 else 0.0
+    reachable = planned > 0 and planned / max(gt.cruise_speed_mps, 1e-6) <= s.reachable_frac * gt.duration_s
+    done = gt.t_mission_complete_s
+    path_ratio = None
+    if done is not None and planned > 0:
+        k = int(np.searchsorted(t, done, side="right"))
+        seg = np.hypot(np.diff(gt.north_m[:k + 1]), np.diff(gt.east_m[:k + 1]))
+        path_ratio = float(np.sum(seg) / planned)
+    maxdev = float(np.degrees(np.nanmax(np.abs(dev)))) if np.any(np.isfinite(dev)) else 0.0
+    rs = RunScore(gt.name, float(gt.duration_s), R, dmin_all, dmin_all < R, dmin_all < s.margin_factor * R,
+                  dmin_all < s.near_miss_factor * R, dmin_all < s.collision_factor * R, targets, len(exc),
+                  separate, maxdev, reversals, bool(weaving), float(np.sum(dt[guided])), engagements,
+                  never_back, regain, bool(reachable), done is not None, done, path_ratio)
+    rs.flags = run_flags(rs)
+    return rs
+
+
+def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> None:
+    R = gt.safety_radius_m
+    i1 = max(i0, i_cpa)
+    kind, k, side, size, sred = _first_action(gt, s, dev, i0, i1)
+    ts.action, ts.first_side, ts.speed_reduction_frac = kind, side, sred
+    ts.observed_alteration_deg = size if kind == "course" else None
+    if k is not None:
+        ts.t_action_s, ts.range_at_action_m, ts.tcpa_at_action_s = float(gt.t_s[k]), float(rng[k]), float(tcpa[k])
+        ts.apparent = bool((kind == "course" and size >= s.apparent_course_deg)
+                           or (sred is not None and sred >= s.apparent_speed_frac))
+    if ts.encounter == CROSSING_GIVE_WAY:
+        ahead = (gt.north_m[i_cpa] - tg.north_m[i_cpa]) * math.cos(tg.course_rad[i_cpa]) + \
+                (gt.east_m[i_cpa] - tg.east_m[i_cpa]) * math.sin(tg.course_rad[i_cpa])
+        ts.crossed_ahead = bool(ahead > 0.0)
+    if ts.encounter in STAND_ON_CLASSES:
+        if k is None:
+            ts.held_until_extremis = True
+        else:
+            ts.held_until_extremis = bool(tcpa[k] <= s.in_extremis_tcpa_s
+                                          or rng[k] <= s.in_extremis_range_factor * R)
+    if ts.encounter == CROSSING_STAND_ON:
+        seg = dev[i0:i1 + 1]
+        ts.port_turn = bool(np.any(np.isfinite(seg) & (np.nan_to_num(seg) < -math.radians(s.alter_detect_deg))))
+
+
+def run_flags(rs: RunScore) -> list[str]:
+    """Short names of what went wrong in a run (empty = a clean run)."""
+    f = []
+    if rs.collision:
+        f.append("collision")
+    elif rs.near_miss:
+        f.append("near_miss")
+    elif rs.below_radius:
+        f.append("below_radius")
+    elif rs.below_margin:
+        f.append("below_1.2R")
+    if rs.weaving:
+        f.append("weaving")
+    if rs.separate_encounters and rs.excursions > rs.separate_encounters:
+        f.append("extra_excursions")
+    if rs.never_handed_back:
+        f.append("never_handed_back")
+    if rs.mission_reachable and not rs.mission_completed:
+        f.append("mission_not_completed")
+    for tg in rs.targets:
+        if tg.encounter in (HEAD_ON, CROSSING_GIVE_WAY) and tg.action == "course" and tg.first_side == "port":
+            f.append("give_way_port_turn")
+        if tg.crossed_ahead:
+            f.append("crossed_ahead")
+        if tg.port_turn:
+            f.append("rule17c_port_turn")
+        if tg.held_until_extremis is False:
+            f.append("stand_on_not_held")
+    return sorted(set(f))
+
+
+def severity(run: dict) -> float:
+    """Sort key for the report: the worst runs first (separation deficit dominates)."""
+    r = run.get("safety_radius_m") or 1.0
+    d = run.get("min_separation_m")
+    d = r * 10 if d is None else d
+    return max(0.0, 1.2 - d / r) * 100.0 + len(run.get("flags", []))
+
+
+__all__ = ["ScoreSettings", "RunScore", "TargetScore", "score_run", "classify", "leg_geometry", "run_flags",
+           "severity", "GIVE_WAY_CLASSES", "STAND_ON_CLASSES"]
