@@ -1,0 +1,155 @@
+"""The evaluator on synthetic ground truth: each track is built by hand so the right answer is known
+from the geometry (not from the code under test)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from campaign.score import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, HEAD_ON, OVERTAKING, BEING_OVERTAKEN,
+                            ScoreSettings, classify, score_run)
+from campaign.truth import GroundTruth, TargetTruth
+
+DT = 0.5
+
+
+def own_track(course_deg_fn, speed_fn=lambda t: 5.0, T=300.0, start=(0.0, 0.0)):
+    t = np.arange(0.0, T + 1e-9, DT)
+    c = np.radians([course_deg_fn(x) for x in t])
+    v = np.array([speed_fn(x) for x in t])
+    n = np.empty_like(t)
+    e = np.empty_like(t)
+    n[0], e[0] = start
+    for i in range(1, len(t)):
+        n[i] = n[i - 1] + v[i - 1] * math.cos(c[i - 1]) * DT
+        e[i] = e[i - 1] + v[i - 1] * math.sin(c[i - 1]) * DT
+    return t, n, e, c % (2 * math.pi), v
+
+
+def straight_target(t, n0, e0, course_deg, speed, name="T", mmsi=200000001):
+    c = math.radians(course_deg)
+    return TargetTruth(name, mmsi, n0 + speed * math.cos(c) * t, e0 + speed * math.sin(c) * t,
+                       np.full_like(t, c % (2 * math.pi)), np.full_like(t, speed), 30.0, 8.0)
+
+
+def truth(t, n, e, c, v, targets, mode=None, waypoints=((0.0, 0.0), (1400.0, 0.0)), done=None, R=50.0):
+    mode = tuple(mode) if mode is not None else ("AUTO",) * len(t)
+    if done is None:
+        k = np.flatnonzero(np.hypot(n - waypoints[-1][0], e - waypoints[-1][1]) <= 5.0)
+        done = float(t[k[0]]) if k.size else None
+    return GroundTruth("synthetic", t, n, e, c, v, mode, tuple(targets), tuple(waypoints), R, float(t[-1]),
+                       t_mission_complete_s=done)
+
+
+def test_clean_starboard_alteration_and_return_is_one_excursion_no_weave():
+    # +35 deg for 50 s, then back across to the leg at -35 deg for 50 s, then on the leg
+    fn = lambda x: 35.0 if 10 <= x < 60 else (-35.0 if 60 <= x < 110 else 0.0)   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    tgt = straight_target(t, 1200.0, 0.0, 180.0, 5.0)
+    rs = score_run(truth(t, n, e, c, v, [tgt]))
+    assert not rs.weaving and rs.excursions == 1 and rs.side_reversals == 1
+    ts = rs.targets[0]
+    assert ts.encounter == HEAD_ON and ts.first_side == "starboard"
+    assert ts.observed_alteration_deg == pytest.approx(35.0, abs=0.5) and ts.apparent
+
+
+def test_weave_is_detected():
+    # the symptom of the seamanship issue: the side flips +-30 deg every 8-10 s for ~100 s
+    fn = lambda x: (30.0 if int((x - 20) // 9) % 2 == 0 else -30.0) if 20 <= x < 120 else 0.0   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    rs = score_run(truth(t, n, e, c, v, [straight_target(t, 1200.0, 0.0, 180.0, 5.0)]))
+    assert rs.weaving and rs.side_reversals >= 5
+    assert "weaving" in rs.flags
+
+
+def test_alteration_just_below_30_deg_is_not_readily_apparent():
+    fn = lambda x: 29.6 if 10 <= x < 80 else 0.0   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    ts = score_run(truth(t, n, e, c, v, [straight_target(t, 1200.0, 0.0, 180.0, 5.0)])).targets[0]
+    assert ts.action == "course" and ts.apparent is False
+    assert ts.observed_alteration_deg == pytest.approx(29.6, abs=0.3)
+
+
+def test_stand_on_held_and_port_turn_for_a_port_side_vessel():
+    # target crossing from port: starts on the port bow, heading east, collision at (600, 0) at t = 120
+    t, n, e, c, v = own_track(lambda x: 0.0)
+    port = straight_target(t, 600.0, -600.0, 90.0, 5.0)
+    held = score_run(truth(t, n, e, c, v, [port]))
+    ts = held.targets[0]
+    assert ts.encounter == CROSSING_STAND_ON and ts.held_until_extremis and not ts.port_turn
+    assert ts.action == "none" and held.below_radius          # it held on into the collision
+    # now the own ship turns 30 deg to port early (Rule 17(c) forbids it)
+    t, n, e, c, v = own_track(lambda x: -30.0 if 20 <= x < 100 else 0.0)
+    bad = score_run(truth(t, n, e, c, v, [port]))
+    ts = bad.targets[0]
+    assert ts.port_turn and ts.held_until_extremis is False and ts.first_side == "port"
+    assert {"rule17c_port_turn", "stand_on_not_held"} <= set(bad.flags)
+
+
+def test_stand_on_acting_in_extremis_counts_as_held():
+    port = None
+    # acts only 40 s before the CPA (TCPA <= 70 s): held until in extremis, to starboard
+    t, n, e, c, v = own_track(lambda x: 40.0 if 80 <= x < 140 else 0.0)
+    port = straight_target(t, 600.0, -600.0, 90.0, 5.0)
+    ts = score_run(truth(t, n, e, c, v, [port])).targets[0]
+    assert ts.held_until_extremis and ts.first_side == "starboard" and not ts.port_turn
+
+
+def test_crossing_give_way_astern_versus_ahead():
+    # target from starboard heading west; collision at (600, 0) at t = 120 if nobody acts
+    def run(turn_deg):
+        t, n, e, c, v = own_track(lambda x: turn_deg if 10 <= x < 150 else 0.0)
+        return score_run(truth(t, n, e, c, v, [straight_target(t, 600.0, 600.0, 270.0, 5.0)]))
+    astern = run(45.0).targets[0]
+    assert astern.encounter == CROSSING_GIVE_WAY and astern.crossed_ahead is False
+    assert astern.first_side == "starboard" and astern.apparent
+    ahead = run(-45.0)
+    assert ahead.targets[0].crossed_ahead is True
+    assert {"crossed_ahead", "give_way_port_turn"} <= set(ahead.flags)
+
+
+def test_avoid_that_never_terminates():
+    t, n, e, c, v = own_track(lambda x: 30.0 if x >= 20 else 0.0, T=400.0)
+    mode = ["AUTO" if x < 20 else "GUIDED" for x in t]
+    rs = score_run(truth(t, n, e, c, v, [straight_target(t, 1200.0, 0.0, 180.0, 5.0)], mode=mode))
+    assert rs.never_handed_back and rs.engagements == 1 and rs.regain_s is None
+    assert rs.mission_reachable and not rs.mission_completed and rs.path_ratio is None
+    assert {"never_handed_back", "mission_not_completed"} <= set(rs.flags)
+    assert rs.guided_s == pytest.approx(380.0, abs=1.0)
+
+
+def test_hand_back_regain_and_path_ratio():
+    fn = lambda x: 30.0 if 10 <= x < 40 else (-30.0 if 40 <= x < 70 else 0.0)   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    mode = ["GUIDED" if 10 <= x < 40 else "AUTO" for x in t]
+    rs = score_run(truth(t, n, e, c, v, [straight_target(t, 1200.0, 0.0, 180.0, 5.0)], mode=mode))
+    assert not rs.never_handed_back and rs.engagements == 1
+    assert rs.regain_s == pytest.approx(30.0, abs=2.0)        # back on the leg 30 s after the hand-back
+    assert rs.mission_completed
+    # 60 s at 30 deg off: path 1400 + 60*5*(1 - cos 30) longer, about 1.03 x over 1400 m planned
+    assert 1.0 < rs.path_ratio < 1.04
+
+
+def test_separation_thresholds_follow_the_radius():
+    t, n, e, c, v = own_track(lambda x: 0.0)
+    # target passes 45 m abeam: below R = 50, above 0.8 R = 40
+    rs = score_run(truth(t, n, e, c, v, [straight_target(t, 1200.0, 45.0, 180.0, 5.0)]))
+    assert rs.below_radius and not rs.near_miss and not rs.collision
+    assert rs.min_separation_m == pytest.approx(45.0, abs=0.5)
+    s = ScoreSettings(near_miss_factor=0.95)
+    assert score_run(truth(t, n, e, c, v, [straight_target(t, 1200.0, 45.0, 180.0, 5.0)]), s).near_miss
+
+
+@pytest.mark.parametrize("rel_deg, tg_course_deg, tg_speed, expected", [
+    (0.0, 180.0, 5.0, HEAD_ON),
+    (10.0, 190.0, 5.0, HEAD_ON),
+    (20.0, 200.0, 5.0, CROSSING_GIVE_WAY),       # outside the 13 deg head-on cone
+    (112.0, 300.0, 5.0, CROSSING_GIVE_WAY),      # forward of 22.5 deg abaft the starboard beam
+    (113.0, 0.0, 8.0, BEING_OVERTAKEN),          # abaft it and faster: overtaking us
+    (300.0, 90.0, 5.0, CROSSING_STAND_ON),
+    (0.0, 0.0, 2.0, OVERTAKING),                 # we are abaft her beam and faster
+])
+def test_classify_sectors(rel_deg, tg_course_deg, tg_speed, expected):
+    assert classify(0.0, 5.0, math.radians(rel_deg), math.radians(tg_course_deg), tg_speed) == expected
