@@ -4,7 +4,7 @@
 
     usv-colav campaign run --source random:1000 --source trafficgen --source config/scenarios \\
         --mode lockstep --workers 2 --out runs/campaign-NAME [--seed 0] [--scheduler tcp://HOST:8786]
-    usv-colav campaign report DIR          # DIR/report.html + DIR/summary.md; prints the goals
+    usv-colav campaign report DIR [--rescore]  # DIR/report.html + DIR/summary.md; prints the goals
     usv-colav campaign replay DIR CASE     # one case in full mode (two processes, loopback) + plots
 
 The ``usv-colav`` command finds this one through the ``usv_colav.commands`` entry point: the service
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-progress", action="store_true")
     rep = sub.add_parser("report", help="write DIR/report.html and DIR/summary.md")
     rep.add_argument("dir")
+    rep.add_argument("--rescore", action="store_true", help="score every case again from DIR/truth/*.npz")
     rp = sub.add_parser("replay", help="replay one case in full mode (real processes) with its plots")
     rp.add_argument("dir")
     rp.add_argument("case")
@@ -84,6 +85,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "report":
         from campaign.report import write_report
 
+        if args.rescore:
+            from campaign.runner import rescore
+
+            print(f"re-scored {rescore(Path(args.dir))} case(s) from their ground truth")
         try:
             html, md = write_report(args.dir)
         except FileNotFoundError as exc:

@@ -83,7 +83,7 @@ class LockstepRun:
     """One scenario, plant + service, on a virtual clock.  ``LockstepRun(sc, cfg).run()``."""
 
     def __init__(self, scenario: Any, config: ColavConfig, *, seed: int = 0, sample_s: float = 0.1,
-                 duration_s: float | None = None) -> None:
+                 duration_s: float | None = None, stop_after_mission_s: float | None = 10.0) -> None:
         self.scenario = scenario
         # NMEA is fed in memory: the service must not bind its UDP port
         self.nmea = config.ais.nmea_udp is not None
@@ -93,6 +93,9 @@ class LockstepRun:
         self.step_s = info.step_s
         self.duration_s = float(duration_s if duration_s is not None else info.duration_s)
         self.sample_every = max(1, int(round(sample_s / self.step_s)))
+        # the run ends this long after the mission is complete (nothing is left to score: the boat
+        # holds at the last waypoint); None = run the scenario's whole duration
+        self.stop_after_mission_s = stop_after_mission_s
         self.plant: Plant | None = None
         self.vehicle: MavlinkVehicle | None = None
         self.svc: ColavService | None = None
@@ -154,6 +157,10 @@ class LockstepRun:
                 self._flush()
                 if steps % self.sample_every == 0:
                     sampler.sample()
+                    done = sampler.t_mission_complete_s
+                    if (done is not None and self.stop_after_mission_s is not None
+                            and plant.t_s >= done + self.stop_after_mission_s):
+                        break
                 delay = t0 + steps * self.step_s - loop.time()
                 await asyncio.sleep(delay if delay > 0 else 0)
         finally:

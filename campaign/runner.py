@@ -10,6 +10,7 @@ Layout of ``--out DIR``::
 
     scenarios/<case>.toml     every case as a scenario file (make demo DEMO_ARGS="--scenario FILE")
     results/<case>.json       one per finished case: score, a thumbnail track, run figures
+    truth/<case>.npz          its ground truth every 0.5 s (``campaign report --rescore`` re-scores)
     results.jsonl             all results (written at the end of every run)
     campaign.json             what was asked (sources, mode, seed, config) and the run's throughput
 
@@ -91,6 +92,8 @@ def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str
     else:
         raise ValueError(f"unknown mode {mode!r} (lockstep | full)")
     wall = time.perf_counter() - t0
+    (Path(out_dir) / "truth").mkdir(exist_ok=True)
+    truth.save_npz(Path(out_dir) / "truth" / f"{case_id}.npz")
     score = score_run(truth).to_dict()
     rec = {"case": case_id, "source": source, "kind": kind, "mode": mode, "scenario": scenario_path,
            "wall_s": round(wall, 3), "sim_s": round(float(truth.t_s[-1]) if len(truth.t_s) else 0.0, 2),
@@ -220,6 +223,23 @@ def run_campaign(spec: CampaignSpec, progress: bool = True,
                                                                         "throughput_sim_per_wall")}])[-20:]
     cj.write_text(json.dumps(rec, indent=1), encoding="utf-8")
     return rec
+
+
+def rescore(out: Path) -> int:
+    """Score every case again from its stored ground truth (after a change to the evaluator)."""
+    from campaign.score import score_run
+    from campaign.truth import GroundTruth
+
+    n = 0
+    for p in sorted((Path(out) / "results").glob("*.json")):
+        npz = Path(out) / "truth" / f"{p.stem}.npz"
+        if not npz.is_file():
+            continue
+        rec = json.loads(p.read_text(encoding="utf-8"))
+        rec["score"] = score_run(GroundTruth.load_npz(npz)).to_dict()
+        p.write_text(json.dumps(rec, separators=(",", ":")), encoding="utf-8")
+        n += 1
+    return n
 
 
 def load_results(out: Path) -> list[dict]:

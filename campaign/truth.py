@@ -96,6 +96,36 @@ class GroundTruth:
                    duration_s=info.duration_s, cruise_speed_mps=own.cruise_speed_mps,
                    wp_radius_m=own.wp_radius_m, **arrays)
 
+    # ------------------------------------------------------------------------------ storage
+    def save_npz(self, path: str | Path, every_s: float = 0.5) -> None:
+        """Keep the ground truth (every ``every_s``) so a campaign can be re-scored without re-running."""
+        dt = float(np.median(np.diff(self.t_s))) if len(self.t_s) > 1 else every_s
+        idx = np.arange(0, len(self.t_s), max(1, int(round(every_s / dt))))
+        f = lambda a: np.asarray(a, float)[idx]                                # noqa: E731
+        arrays = {"t_s": f(self.t_s), "north_m": f(self.north_m), "east_m": f(self.east_m),
+                  "cog_rad": f(self.cog_rad), "sog_mps": f(self.sog_mps),
+                  "guided": np.array([self.mode[i] == "GUIDED" for i in idx])}
+        for k, tg in enumerate(self.targets):
+            arrays[f"tg{k}"] = np.stack([f(tg.north_m), f(tg.east_m), f(tg.course_rad), f(tg.speed_mps)])
+        head = {"name": self.name, "waypoints": self.waypoints, "safety_radius_m": self.safety_radius_m,
+                "duration_s": self.duration_s, "cruise_speed_mps": self.cruise_speed_mps,
+                "wp_radius_m": self.wp_radius_m, "t_mission_complete_s": self.t_mission_complete_s,
+                "targets": [[tg.name, tg.mmsi, tg.length_m, tg.beam_m] for tg in self.targets]}
+        np.savez_compressed(path, header=np.array(json.dumps(head)), **arrays)
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> "GroundTruth":
+        z = np.load(path)
+        head = json.loads(str(z["header"]))
+        targets = tuple(TargetTruth(nm, int(mm), *z[f"tg{k}"], ln, bm)
+                        for k, (nm, mm, ln, bm) in enumerate(head["targets"]))
+        return cls(name=head["name"], t_s=z["t_s"], north_m=z["north_m"], east_m=z["east_m"],
+                   cog_rad=z["cog_rad"], sog_mps=z["sog_mps"],
+                   mode=tuple("GUIDED" if g else "AUTO" for g in z["guided"]), targets=targets,
+                   waypoints=tuple(tuple(w) for w in head["waypoints"]), safety_radius_m=head["safety_radius_m"],
+                   duration_s=head["duration_s"], cruise_speed_mps=head["cruise_speed_mps"],
+                   wp_radius_m=head["wp_radius_m"], t_mission_complete_s=head["t_mission_complete_s"])
+
     # ------------------------------------------------------------------------------ views
     def decimated(self, every_s: float = 2.0) -> dict:
         """A small JSON-able copy of the tracks (report thumbnails)."""
