@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 export MAVLINK20 := 1
 export MAVLINK_DIALECT := ardupilotmega
 
-.PHONY: demo test bench venv clean
+.PHONY: demo test bench campaign venv clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,9 +20,16 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python tools/demo.py $(DEMO_ARGS)
 
-## the test suite (what .ci/run runs)
+## the test suite (what .ci/run runs); as root it installs Debian's chromium for the report's render test
 test: $(STAMP)
+	@command -v chromium >/dev/null 2>&1 || [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1 || \
+	  { apt-get update -qq >/dev/null 2>&1; DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1; } || true
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+## a quick scenario campaign (lockstep, 2 Dask workers): the canonical set + 20 random encounters
+CAMPAIGN_ARGS ?= --source config/scenarios --source random:20 --workers 2 --out runs/campaign-quick
+campaign: $(STAMP)
+	$(BIN)/usv-colav campaign run $(CAMPAIGN_ARGS)
 
 ## benchmarks (installs the reference optimizers too); each prints a table
 bench: $(STAMP)
