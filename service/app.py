@@ -271,8 +271,9 @@ class ColavService:
     async def _main_loop(self) -> None:
         loop = self._loop
         self._tasks = [loop.create_task(self._decision_task(), name="decision"),
-                       loop.create_task(self._ticker_task(), name="ticker"),
-                       loop.create_task(self._publish_task(), name="publish")]
+                       loop.create_task(self._ticker_task(), name="ticker")]
+        if not isinstance(self.publisher, NullPublisher):   # Zenoh off: no messages to build
+            self._tasks.append(loop.create_task(self._publish_task(), name="publish"))
         stop = loop.create_task(self._stop.wait())
         try:
             done, _ = await asyncio.wait([stop, *self._tasks], return_when=asyncio.FIRST_COMPLETED)

@@ -357,7 +357,13 @@ class Problem:
                                    rel_speed=np.hypot(wx, wy))
         self.turn_min = bool(np.any(self.actor & (self.turn > 0)))
         self.turn_max = bool(np.any(self.actor & (self.turn < 0)))
-        self.fitness = Fitness(s, c0, v0, self.arrays, self.bounds, self.turn_min, self.turn_max, matrix=M)
+
+    @functools.cached_property
+    def fitness(self) -> Fitness:
+        """The Eq 23 objective under the constraints; built on first use (a KEEP / STAND_ON decision,
+        most cycles, needs none)."""
+        return Fitness(self.settings, self.c0, self.v0, self.arrays, self.bounds, self.turn_min, self.turn_max,
+                       matrix=self.matrix)
 
     @property
     def needs_action(self) -> bool:
