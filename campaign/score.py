@@ -406,6 +406,8 @@ def run_flags(rs: RunScore) -> list[str]:
         f.append("never_handed_back")
     if rs.mission_reachable and not rs.mission_completed:
         f.append("mission_not_completed")
+    risk = [tg for tg in rs.targets if tg.risk]
+    pure_stand_on = bool(risk) and all(tg.encounter in STAND_ON_CLASSES for tg in risk)
     for tg in rs.targets:
         if tg.encounter in (HEAD_ON, CROSSING_GIVE_WAY) and tg.action == "course" and tg.first_side == "port":
             f.append("give_way_port_turn")
@@ -413,7 +415,7 @@ def run_flags(rs: RunScore) -> list[str]:
             f.append("crossed_ahead")
         if tg.port_turn:
             f.append("rule17c_port_turn")
-        if tg.held_until_extremis is False:
+        if tg.held_until_extremis is False and pure_stand_on:   # (with a give-way target too, it must act)
             f.append("stand_on_not_held")
     return sorted(set(f))
 
