@@ -136,3 +136,32 @@ def fmt(v) -> str:
 
 
 __all__ = ["GOALS", "figures", "judge", "by_source", "fmt"]
+
+
+def compare(a: list[dict], b: list[dict], tol_m: float = 5.0) -> list[dict]:
+    """Case by case, do two campaigns (e.g. lockstep and full mode) reach the same outcomes?  Same
+    encounter class, first action and side per target, same flags, mission outcome and engagements,
+    and minimum separation within ``tol_m``."""
+    bb = {r["case"]: r["score"] for r in b}
+    out = []
+    for r in a:
+        sb = bb.get(r["case"])
+        if sb is None:
+            continue
+        sa = r["score"]
+        diffs = []
+        for ta, tb in zip(sa["targets"], sb["targets"]):
+            for k in ("encounter", "action", "first_side"):
+                if ta[k] != tb[k]:
+                    diffs.append(f"{ta['name']}.{k}: {ta[k]} / {tb[k]}")
+        for k in ("mission_completed", "engagements", "never_handed_back"):
+            if sa[k] != sb[k]:
+                diffs.append(f"{k}: {sa[k]} / {sb[k]}")
+        if set(sa["flags"]) != set(sb["flags"]):
+            diffs.append(f"flags: {sorted(sa['flags'])} / {sorted(sb['flags'])}")
+        dsep = abs((sa["min_separation_m"] or 0.0) - (sb["min_separation_m"] or 0.0))
+        if dsep > tol_m:
+            diffs.append(f"min separation {sa['min_separation_m']} / {sb['min_separation_m']} m")
+        out.append({"case": r["case"], "sep_a_m": sa["min_separation_m"], "sep_b_m": sb["min_separation_m"],
+                    "dsep_m": round(dsep, 2), "same": not diffs, "diffs": diffs})
+    return out

@@ -6,6 +6,7 @@
         --mode lockstep --workers 2 --out runs/campaign-NAME [--seed 0] [--scheduler tcp://HOST:8786]
     usv-colav campaign report DIR [--rescore]  # DIR/report.html + DIR/summary.md; prints the goals
     usv-colav campaign replay DIR CASE     # one case in full mode (two processes, loopback) + plots
+    usv-colav campaign compare DIR_A DIR_B # same outcomes case by case? (e.g. lockstep vs full mode)
 
 The ``usv-colav`` command finds this one through the ``usv_colav.commands`` entry point: the service
 itself never imports the campaign (which imports both the service and the plant).
@@ -38,6 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write DIR/report.html and DIR/summary.md")
     rep.add_argument("dir")
     rep.add_argument("--rescore", action="store_true", help="score every case again from DIR/truth/*.npz")
+    cp = sub.add_parser("compare", help="case by case outcomes of two campaigns (e.g. lockstep vs full)")
+    cp.add_argument("a")
+    cp.add_argument("b")
+    cp.add_argument("--tol-m", type=float, default=5.0, help="minimum-separation tolerance (default 5 m)")
     rp = sub.add_parser("replay", help="replay one case in full mode (real processes) with its plots")
     rp.add_argument("dir")
     rp.add_argument("case")
@@ -97,6 +102,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         _print_goals(Path(args.dir))
         print(f"written: {html}\n         {md}")
         return 0
+    if args.command == "compare":
+        from campaign.aggregate import compare
+        from campaign.runner import load_results
+
+        rows = compare(load_results(Path(args.a)), load_results(Path(args.b)), args.tol_m)
+        print(f"| case | min sep A [m] | min sep B [m] | diff [m] | same outcome |\n|---|---:|---:|---:|---|")
+        for r in rows:
+            print(f"| {r['case']} | {r['sep_a_m']} | {r['sep_b_m']} | {r['dsep_m']} | "
+                  f"{'yes' if r['same'] else 'no: ' + '; '.join(r['diffs'])} |")
+        same = sum(r["same"] for r in rows)
+        print(f"\n{same} of {len(rows)} cases with the same outcomes (min separation within {args.tol_m:g} m)")
+        return 0 if same == len(rows) else 1
     if args.command == "replay":
         from campaign.runner import run_full
         from campaign.score import score_run

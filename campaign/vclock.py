@@ -8,9 +8,11 @@ takes ``x`` seconds of virtual time and no wall time; the order of events is exa
 loop whose callbacks take no time.
 
 Only the selector is replaced: before advancing the clock it polls the real selector with a zero
-timeout, so ``call_soon_threadsafe`` from a worker thread still wakes the loop (virtual time then
-does not advance while the loop waits for that thread: with nothing scheduled it blocks on the real
-selector, bounded by ``MAX_REAL_BLOCK_S``).
+timeout.  Work handed to a thread with ``run_in_executor`` (the service's ``decision.run_in_thread``)
+holds the clock: while any is pending the loop blocks on the real selector (bounded by
+``MAX_REAL_BLOCK_S`` per pass) instead of jumping ahead, so a decision on a worker thread takes no
+virtual time, as an inline one.  A bare thread that calls ``call_soon_threadsafe`` still wakes the
+loop, but the clock does not wait for it.
 
     loop = VirtualTimeLoop()
     try:
@@ -58,6 +60,8 @@ class _VirtualSelector(selectors.BaseSelector):
             return events
         if timeout is None:                       # nothing scheduled: only a thread can wake us
             return self._real.select(MAX_REAL_BLOCK_S)
+        if self.clock is not None and self.clock.threads_busy:
+            return self._real.select(min(timeout, MAX_REAL_BLOCK_S))
         if self.clock is not None:
             self.clock.advance(timeout)
         return []
@@ -75,8 +79,19 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         # so floating-point rounding of "now + delay - now" must not leave it a hair short
         self._clock_resolution = 1e-9
 
+    threads_busy = 0
+
     def time(self) -> float:
         return self._vtime
+
+    def run_in_executor(self, executor, func, *args):
+        fut = super().run_in_executor(executor, func, *args)
+        self.threads_busy += 1
+        fut.add_done_callback(self._thread_done)
+        return fut
+
+    def _thread_done(self, _fut) -> None:
+        self.threads_busy -= 1
 
     def advance(self, dt_s: float) -> None:
         if dt_s > 0:

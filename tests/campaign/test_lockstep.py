@@ -1,0 +1,97 @@
+"""The virtual clock and the lockstep run: sleeps cost no wall time, timers keep their order, threads
+still wake the loop, and a lockstep run is deterministic (the same ground truth twice)."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+
+import numpy as np
+
+from campaign.lockstep import LockstepRun, lockstep_config
+from campaign.runner import DEFAULT_CONFIG
+from campaign.sources import SCENARIO_DIR
+from campaign.vclock import VirtualTimeLoop
+from service.config import load_config
+from sim.scenario import load_scenario
+
+
+def _run(coro_fn):
+    loop = VirtualTimeLoop()
+    try:
+        return loop.run_until_complete(coro_fn())
+    finally:
+        loop.close()
+
+
+def test_an_hour_of_sleeps_takes_no_wall_time_and_keeps_order():
+    order = []
+
+    async def main():
+        loop = asyncio.get_running_loop()
+
+        async def ticker(name, period, n):
+            for _ in range(n):
+                await asyncio.sleep(period)
+                order.append((round(loop.time(), 6), name))
+        await asyncio.gather(ticker("fast", 0.25, 14400), ticker("slow", 60.0, 60))
+        return loop.time()
+
+    w0 = time.perf_counter()
+    end = _run(main)
+    assert abs(end - 3600.0) < 1e-6
+    assert time.perf_counter() - w0 < 20.0
+    assert order == sorted(order, key=lambda x: x[0])            # virtual time never runs backwards
+    assert (60.0, "slow") in order and (60.0, "fast") in order
+
+
+def test_wait_for_times_out_in_virtual_time():
+    async def main():
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        try:
+            await asyncio.wait_for(asyncio.sleep(100.0), 3.0)
+        except asyncio.TimeoutError:
+            return loop.time() - t0
+        return None
+
+    assert abs(_run(main) - 3.0) < 1e-6
+
+
+def test_work_on_a_thread_holds_the_clock():
+    # decision.run_in_thread: the decision runs on a worker thread while timers are pending; the
+    # virtual clock must not jump over them while the thread works (it takes no virtual time)
+    async def main():
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        fired = []
+        loop.call_later(0.2, fired.append, "timer")
+        value = await asyncio.wait_for(loop.run_in_executor(None, lambda: (time.sleep(0.3), 42)[1]), 1e6)
+        return value, loop.time() - t0, fired
+
+    value, dt, fired = _run(main)
+    assert value == 42 and dt < 1e-6 and fired == []
+
+
+def test_a_bare_thread_still_wakes_the_loop():
+    async def main():
+        loop = asyncio.get_running_loop()
+        fut = loop.create_future()
+        threading.Thread(target=lambda: (time.sleep(0.05), loop.call_soon_threadsafe(fut.set_result, 42))).start()
+        return await fut                       # nothing scheduled: the loop blocks on the real selector
+
+    assert _run(main) == 42
+
+
+def test_lockstep_run_is_deterministic_and_closes_the_loop():
+    sc = load_scenario(SCENARIO_DIR / "crossing_starboard.toml")
+    cfg = lockstep_config(load_config(DEFAULT_CONFIG), sc)
+    a = LockstepRun(sc, cfg).run()
+    b = LockstepRun(sc, cfg).run()
+    assert np.array_equal(a.truth.north_m, b.truth.north_m) and np.array_equal(a.truth.east_m, b.truth.east_m)
+    assert a.truth.mode == b.truth.mode
+    assert a.service["engagements"] == 1 and a.service["resumes"] == 1 and a.service["exit_code"] == 0
+    # the service really flew it: GUIDED for part of the run, then the mission completed in AUTO
+    assert "GUIDED" in a.truth.mode and a.truth.mode[-1] == "AUTO" and a.truth.t_mission_complete_s
+    assert a.sim_s < sc.scenario.duration_s                       # ended 10 s after the mission
