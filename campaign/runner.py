@@ -4,7 +4,8 @@ Engine: **Dask distributed** (``docs/campaign.md`` says why: pure Python, a ``Lo
 *processes* on 127.0.0.1 needs no daemon, the same code reaches a real cluster with
 ``--scheduler tcp://HOST:8786``, and futures + ``as_completed`` give a progress bar and per-case
 results as they finish).  The local cluster has one single-threaded worker process per core asked for
-(``--workers``), the dashboard off.
+(``--workers``); every port (scheduler, workers, the scheduler's HTTP health routes) is a free one on
+127.0.0.1, and no dashboard is installed.
 
 Layout of ``--out DIR``::
 
@@ -154,8 +155,10 @@ def prepare(spec: CampaignSpec) -> list[Case]:
 def _local_client(workers: int):
     from dask.distributed import Client, LocalCluster
 
+    # loopback only, free ports: the scheduler always serves its health routes over HTTP (the bokeh
+    # dashboard is not installed); give that a free loopback port too instead of the fixed 8787
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, scheduler_port=0, silence_logs=logging.ERROR)
+                           dashboard_address="127.0.0.1:0", scheduler_port=0, silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
