@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="seed of the random source")
     r.add_argument("--config", help="service configuration (default config/usv-colav.toml)")
     r.add_argument("--limit", type=int, help="run only the first N cases")
+    r.add_argument("--speedup", type=float, default=20.0, help="full mode: the plant's speed-up (default 20)")
     r.add_argument("--no-progress", action="store_true")
     rep = sub.add_parser("report", help="write DIR/report.html and DIR/summary.md")
     rep.add_argument("dir")
@@ -70,7 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         spec = CampaignSpec(sources=args.source, out=Path(args.out), mode=args.mode, workers=max(1, args.workers),
                             seed=args.seed, config=Path(args.config) if args.config else DEFAULT_CONFIG,
-                            scheduler=args.scheduler, limit=args.limit)
+                            scheduler=args.scheduler, limit=args.limit, speedup=args.speedup)
         try:
             rec = run_campaign(spec, progress=not args.no_progress)
         except (FileNotFoundError, ValueError) as exc:
@@ -81,6 +82,11 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"({rec['throughput_sim_per_wall']}x on {rec['workers'] or 'the cluster'})")
         for k, v in list(rec["errors"].items())[:10]:
             print(f"  error {k}: {v}", file=sys.stderr)
+        if rec.get("host_not_ok"):
+            print(f"campaign: WARNING the host fell behind in {len(rec['host_not_ok'])} full-mode run(s) (plant "
+                  f"overruns or skipped decision periods): {', '.join(rec['host_not_ok'][:10])}; their figures "
+                  f"are not a fair measure - re-run them on a quieter machine or with a lower --speedup",
+                  file=sys.stderr)
         from campaign.report import write_report
 
         html, md = write_report(spec.out)
@@ -127,6 +133,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         run_dir = out / "replay" / args.case
         truth = run_full(scen, run_dir, speedup=args.speedup)
+        from campaign.runner import host_health
+
+        health = host_health(run_dir)
+        if not health["host_ok"]:
+            print(f"replay: WARNING the host fell behind ({health}): not a fair measure of the service",
+                  file=sys.stderr)
         score = score_run(GroundTruth.from_truth_jsonl(truth, load_scenario(scen))).to_dict()
         (run_dir / "score.json").write_text(json.dumps(score, indent=1))
         print((run_dir / "demo.log").read_text(errors="replace")[-4000:])

@@ -46,6 +46,7 @@ class CampaignSpec:
     config: Path = DEFAULT_CONFIG
     scheduler: str | None = None
     limit: int | None = None
+    speedup: float = 20.0           # full mode: the plant's speed-up
 
 
 # ------------------------------------------------------------------------------------- one case
@@ -63,7 +64,7 @@ def _service_config(config_path: str, scenario):
 
 
 def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str, config_path: str,
-             out_dir: str) -> dict:
+             out_dir: str, speedup: float = 20.0) -> dict:
     """Run one case (in a worker), score it from ground truth, write ``results/<case>.json``."""
     from campaign.score import score_run
     from campaign.truth import GroundTruth
@@ -87,9 +88,9 @@ def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str
         extra = {"service": res.service, "real_time_factor": round(res.real_time_factor, 1)}
     elif mode == "full":
         run_dir = Path(out_dir) / "full" / case_id
-        truth_path = run_full(scenario_path, run_dir, config_path)
+        truth_path = run_full(scenario_path, run_dir, config_path, speedup=speedup)
         truth = GroundTruth.from_truth_jsonl(truth_path, sc)
-        extra = {"run_dir": str(run_dir)}
+        extra = {"run_dir": str(run_dir), **host_health(run_dir)}
     else:
         raise ValueError(f"unknown mode {mode!r} (lockstep | full)")
     wall = time.perf_counter() - t0
@@ -103,7 +104,26 @@ def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(rec, separators=(",", ":")), encoding="utf-8")
     os.replace(tmp, path)
-    return {k: rec[k] for k in ("case", "source", "kind", "wall_s", "sim_s")}
+    return {k: rec[k] for k in ("case", "source", "kind", "wall_s", "sim_s", "host_ok") if k in rec}
+
+
+def host_health(run_dir: Path) -> dict:
+    """Did the host keep up with a full-mode run?  The plant's overruns (it fell behind its speed-up
+    and re-anchored) and the service's skipped decision periods; a run with either is not a fair
+    measure of the service (``host_ok`` False: re-run it on a quieter machine or at a lower speed-up)."""
+    out: dict = {"plant_overruns": None, "service_skipped_periods": None}
+    try:
+        out["plant_overruns"] = int(json.loads((run_dir / "plant_summary.json").read_text())["runner"]["overruns"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    try:
+        for ln in (run_dir / "service.log").read_text(errors="replace").splitlines():
+            if "event=stopped" in ln and "skipped_periods=" in ln:
+                out["service_skipped_periods"] = int(ln.split("skipped_periods=", 1)[1].split()[0])
+    except (OSError, ValueError):
+        pass
+    out["host_ok"] = not (out["plant_overruns"] or out["service_skipped_periods"])
+    return out
 
 
 def run_full(scenario_path: str | Path, run_dir: Path, config_path: str | Path = DEFAULT_CONFIG,
@@ -172,7 +192,7 @@ def run_campaign(spec: CampaignSpec, progress: bool = True,
     done: list[dict] = []
     errors: dict[str, str] = {}
     args = [(c.case_id, str(spec.out / "scenarios" / f"{c.case_id}.toml"), c.source, c.kind, spec.mode,
-             str(spec.config), str(spec.out)) for c in todo]
+             str(spec.config), str(spec.out), spec.speedup) for c in todo]
     if todo:
         from dask.distributed import Client, as_completed
 
@@ -214,7 +234,8 @@ def run_campaign(spec: CampaignSpec, progress: bool = True,
            "cases": len(cases), "ran": len(done), "skipped": len(cases) - len(todo), "errors": errors,
            "wall_s": round(wall, 1), "sim_s": round(sim_s, 1),
            "throughput_sim_per_wall": round(sim_s / wall, 1) if wall > 0 and done else None,
-           "worker_wall_s": round(sum(r["wall_s"] for r in done), 1)}
+           "worker_wall_s": round(sum(r["wall_s"] for r in done), 1),
+           "host_not_ok": sorted(r["case"] for r in done if r.get("host_ok") is False)}
     prev = {}
     cj = spec.out / "campaign.json"
     if cj.exists():

@@ -87,7 +87,9 @@ def _lockstep(name: str):
 
 def _full(name: str, tmp_path):
     sc = load_scenario(SCENARIO_DIR / f"{name}.toml")
-    return score_run(GroundTruth.from_truth_jsonl(run_full(SCENARIO_DIR / f"{name}.toml", tmp_path / name), sc))
+    # 10x: on 2 cores the plant, the service and the Zenoh subscriber keep up with it (host_health)
+    truth = run_full(SCENARIO_DIR / f"{name}.toml", tmp_path / name, speedup=10.0)
+    return score_run(GroundTruth.from_truth_jsonl(truth, sc))
 
 
 @pytest.mark.parametrize("name", ["head_on", "crossing_starboard"])
