@@ -22,8 +22,8 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   *crossing stand-on* (on the port side, 247.5-360 deg).
 * **Course deviation** ``delta(t)`` = course over ground minus the bearing of the mission leg being
   sailed (+ = starboard), ignored while SOG < ``min_sog_mps``, after the mission is complete and
-  while the boat swings onto a new leg after a waypoint (until it first lies within
-  ``align_deg`` of it).  **Cross-track** ``xte(t)`` from the same leg (+ = starboard of it).
+  while the boat swings onto a leg - at the start and after each waypoint - until it first lies
+  within ``align_deg`` of it.  **Cross-track** ``xte(t)`` from the same leg (+ = starboard of it).
 * **Alteration**: the first sample after detection (and before that target's CPA) with
   ``|delta| > alter_detect_deg`` (5 deg; the NTNU tool detects 4 deg/s); its *side* is the sign of
   that first swing and its *observed size* the largest ``|delta|`` before the swing turns back.  A
@@ -187,7 +187,7 @@ def leg_geometry(gt: GroundTruth, s: ScoreSettings) -> tuple[np.ndarray, np.ndar
     length = np.hypot(d[:, 0], d[:, 1])
     brg = np.arctan2(d[:, 1], d[:, 0])
     j = 0
-    aligning = False
+    aligning = True          # also at the start: a boat that starts off the first leg turns onto it
     done_t = gt.t_mission_complete_s
     for i in range(n):
         p = np.array([gt.north_m[i], gt.east_m[i]])
