@@ -5,6 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 export MAVLINK20 := 1
 export MAVLINK_DIALECT := ardupilotmega
+MAVPROXY_PINS := MAVProxy==1.8.75 pynmeagps==1.1.8 defusedxml==0.7.1 pyserial==3.5
 
 .PHONY: demo test bench campaign venv clean docker-smoke
 
@@ -12,6 +13,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign]'
+	# MAVProxy, a real GCS for tests/e2e/test_e2e_gcs.py, without its hard map/camera dependencies
+	# (vtk, opencv-python: ~0.9 GB that its console mode never imports)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps $(MAVPROXY_PINS)
 	$(BIN)/usv-colav warm-up
 	touch $(STAMP)
 
@@ -34,7 +38,7 @@ campaign: $(STAMP)
 
 ## benchmarks (installs the reference optimizers too); each prints a table
 bench: $(STAMP)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,bench]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign,bench]'
 	$(BIN)/python -m bench.run_all $(BENCH_ARGS)
 
 ## build the image and run check-config + a short loop against the plant (skipped without docker/podman)

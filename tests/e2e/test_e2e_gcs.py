@@ -30,7 +30,7 @@ SLOW = 10.0 / SPEEDUP          # wall-time bounds scale with the speed-up
 def _mavproxy() -> list[str]:
     exe = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
     if exe is None:
-        pytest.skip("MAVProxy is not installed (it is in the test extra: make venv)")
+        pytest.skip("MAVProxy is not installed (make venv installs it, without its map and camera dependencies)")
     return [sys.executable, exe]
 
 
