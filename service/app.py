@@ -62,6 +62,7 @@ from service.link import AutopilotLink
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
+from service.trackpolicy import notice_texts, rejection_counters, table_from_config
 from service.tracks import TrackTable
 
 log = logging.getLogger("usv_colav.app")
@@ -144,9 +145,7 @@ class ColavService:
         v = config.vessel
         origin = (v.origin_lat_deg, v.origin_lon_deg) if v.origin_lat_deg is not None else None
         self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin)
-        age = config.tracks.max_age_s   # AIS sources; fused Zenoh tracks keep the table's own default
-        self.tracks = TrackTable(self.ownship.frame, stale_after_s={"ais_vessel": age, "nmea": age},
-                                 own_mmsi=[v.mmsi] if v.mmsi else (), max_range_m=None)
+        self.tracks: TrackTable = table_from_config(config, self.ownship.frame)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
         self.link = link if link is not None else AutopilotLink(
             config.mavlink, on_message=self._on_mavlink, on_event=self._on_link_event, wall=wall)
@@ -370,6 +369,7 @@ class ColavService:
             "setpoints": self.stats.setpoints, "mode_commands": self.stats.mode_commands,
             "nmea_datagrams": self.stats.nmea_datagrams, "tracks_in_rejected": self.publisher.stats.rejected_in,
             "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
+            **rejection_counters(self.tracks),
         }
         try:
             msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
@@ -401,6 +401,7 @@ class ColavService:
             return
         actual_own = own
         self.tracks.prune(t_s)
+        self._execute(notice_texts(self.tracks.pop_notices()))
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
@@ -421,6 +422,7 @@ class ColavService:
             self._deciding = False
         self.stats.decisions += 1
         self._remember_encounters(decision, targets)
+        self.tracks.note_assessments(decision.assessments, self.settings.dcpa_threshold_m, t_s)
         ms = decision.compute_time_s * 1000.0
         self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
         self.stats.decide_time_ms_sum += ms
@@ -520,7 +522,8 @@ class ColavService:
                     "length_m": own.length_m, "beam_m": own.beam_m},
             "targets": [{"id": v.target_id, "source": v.source, "north_m": v.north_m, "east_m": v.east_m,
                          "course_deg": math.degrees(v.course_rad) % 360.0, "speed_mps": v.speed_mps,
-                         "length_m": v.length_m, "beam_m": v.beam_m, "shape": v.shape, "age_s": v.age_s}
+                         "length_m": v.length_m, "beam_m": v.beam_m, "shape": v.shape, "age_s": v.age_s,
+                         "uncertainty_m": v.uncertainty_m, "lost": v.lost}
                         for v in views],
             "decision": {
                 "action": decision.action.value, "course_deg": math.degrees(decision.course_rad) % 360.0,
@@ -594,6 +597,7 @@ class ColavService:
             if self.clock.observe_boot_ms(msg.time_boot_ms, wall_s):
                 self.stats.reboots += 1
                 self.ownship.reset()
+                self.tracks.clear_own_ship()
                 self.scheduler.reset()
                 log.warning("event=autopilot_reboot epoch=%d", self.clock.epoch)
             t_s = self.now_s()
@@ -631,7 +635,11 @@ class ColavService:
         """Own-ship message; when it fixes the local frame (first GLOBAL_POSITION_INT or
         HOME_POSITION), hand the frame to the track table and log its origin."""
         had_frame = self.ownship.frame is not None
+        fix = self.ownship.fix
         self.ownship.handle(msg, t_s)
+        if self.ownship.fix is not fix and self.ownship.fix is not None:   # an accepted fix
+            f = self.ownship.fix
+            self.tracks.set_own_ship(f.t_s, f.north_m, f.east_m, f.v_north_mps, f.v_east_mps)
         if not had_frame and self.ownship.frame is not None:
             self.tracks.set_frame(self.ownship.frame)
             log.info("event=frame_origin source=%s lat=%.7f lon=%.7f", self.ownship.origin_source,

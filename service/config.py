@@ -251,11 +251,60 @@ class GuidanceConfig(_Section):
         return frozenset(ROVER_MODES[m] for m in self.engage_modes)
 
 
+_TRACK_SOURCES = ("ais_vessel", "nmea", "zenoh")
+
+
 class TracksConfig(_Section):
+    """The track table's policy (``service.tracks``, docs/tracks.md)."""
+
     max_age_s: float = Field(60.0, gt=0, description="drop an AIS track not updated for this long "
                                                      "(external Zenoh tracks: 10 s, service.tracks)")
-    max_range_m: float = Field(5000.0, gt=0, description="ignore targets further than this")
+    max_range_m: float = Field(5000.0, gt=0, description="ignore targets further than this; a report "
+                                                         "beyond it is not admitted to the table")
     min_speed_mps: float = Field(0.0, ge=0)
+    max_tracks: int = Field(1024, ge=1, description="table capacity; eviction far and stale first, "
+                                                    "never a threat or a nearer track for a farther one")
+    source_priority: list[str] = Field(default_factory=lambda: list(_TRACK_SOURCES),
+                                       description="track sources, highest priority first")
+    fusion_gate_m: float = Field(150.0, gt=0, description="two sources of one vessel farther apart than "
+                                                          "this are kept as separate threats")
+    fusion_gate_mps: float = Field(3.0, gt=0, description="... or with velocities differing by more")
+    own_ship_gate_m: float = Field(100.0, gt=0, description="own-ship AIS (VDO) must be this close to the "
+                                                            "autopilot's position ...")
+    own_ship_gate_mps: float = Field(2.0, gt=0, description="... and its velocity this close")
+    future_tolerance_s: float = Field(2.0, ge=0, description="reject external stamps this far in the future")
+    max_target_speed_mps: float = Field(25.72, gt=0, description="reject target reports faster than this "
+                                                                 "(25.72 m/s = 50 kn)")
+    new_tracks_per_s: dict[str, float] = Field(
+        default_factory=lambda: {"ais_vessel": 50.0, "nmea": 200.0, "zenoh": 50.0},
+        description="new identities admitted per second, per source (burst: rate_burst_s)")
+    min_report_interval_s: dict[str, float] = Field(
+        default_factory=lambda: {"ais_vessel": 0.5, "nmea": 0.5, "zenoh": 0.1},
+        description="at most one report per identity and source in this interval")
+    rate_burst_s: float = Field(5.0, gt=0)
+    anchor_swing_m: float = Field(50.0, ge=0, description="swing circle added to a vessel at anchor")
+    uncertainty_growth_mps: float = Field(1.0, ge=0, description="a track's safety region grows by this "
+                                                                 "per second of age beyond the grace")
+    uncertainty_grace_s: float = Field(12.0, ge=0)
+    uncertainty_max_m: float = Field(500.0, ge=0)
+    lost_hold_max_s: float = Field(600.0, gt=0, description="a lost threat is held at most this long")
+
+    @field_validator("source_priority")
+    @classmethod
+    def _priority(cls, v: list[str]) -> list[str]:
+        if sorted(v) != sorted(_TRACK_SOURCES):
+            raise ValueError(f"must order exactly {list(_TRACK_SOURCES)}")
+        return v
+
+    @field_validator("new_tracks_per_s", "min_report_interval_s")
+    @classmethod
+    def _per_source(cls, v: dict[str, float]) -> dict[str, float]:
+        unknown = set(v) - set(_TRACK_SOURCES)
+        if unknown:
+            raise ValueError(f"unknown track sources {sorted(unknown)}")
+        if any(not (x >= 0 and math.isfinite(x)) for x in v.values()):
+            raise ValueError("values must be >= 0")
+        return {k: float(x) for k, x in v.items()}
 
 
 class RecordsConfig(_Section):

@@ -121,19 +121,44 @@ def test_antenna_offset_to_hull_centre():
 
 
 def test_own_ship_excluded_by_config_and_by_vdo():
+    """Own-ship reports are ignored only where the own ship is (issue 10 finding 1)."""
     tt = TrackTable(ORIGIN, own_mmsi=[111111111])
+    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 5.0)          # at the origin, 5 m/s east (cog 90)
     assert not tt.update_position(pos(mmsi=111111111))
     assert not tt.update_static(static(mmsi=111111111, name="ME"))
-    tt.update_position(pos(mmsi=222222222, t=0.0))
+    tt.update_position(pos(mmsi=222222222, north_m=800.0, cog_deg=270.0, t=0.0))
     assert [t.target_id for t in tt.targets(0.0)] == ["mmsi:222222222"]
-    # a !AIVDO report teaches the table the own MMSI; later VDM echoes of it are ignored too
-    assert not tt.update_position(pos(mmsi=222222222, own=True, t=1.0))
-    assert 222222222 in tt.own_mmsi and tt.targets(1.0) == []
-    assert not tt.update_position(pos(mmsi=222222222, t=2.0))
+    # a !AIVDO report where the own ship is teaches the table the own MMSI; VDM echoes then ignored
+    assert not tt.update_position(pos(mmsi=333333333, east_m=5.0, own=True, t=1.0))
+    assert 333333333 in tt.own_mmsi and tt.stats["own_ship_learned"] == 1
+    assert not tt.update_position(pos(mmsi=333333333, east_m=10.0, t=2.0))
     assert tt.stats["own_ship_ignored"] == 4
     no_learn = TrackTable(ORIGIN, learn_own_mmsi=False)
+    no_learn.set_own_ship(0.0, 0.0, 0.0, 0.0, 5.0)
     no_learn.update_position(pos(mmsi=5, own=True))
-    assert no_learn.update_position(pos(mmsi=5))
+    assert no_learn.update_position(pos(mmsi=5, north_m=500.0, t=1.0))
+
+
+def test_vdo_with_a_targets_mmsi_never_deletes_it():
+    """Finding 1: one !AIVDO carrying a target's MMSI made it the own ship and deleted the track."""
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=222222222, north_m=800.0, cog_deg=180.0, t=0.0))
+    # no own-ship state yet: the VDO cannot be checked, it is refused (and nothing learnt)
+    assert not tt.update_position(pos(mmsi=222222222, north_m=800.0, own=True, t=1.0))
+    assert tt.stats["own_ship_unverified"] == 1 and not tt.own_mmsi
+    tt.set_own_ship(1.0, 0.0, 0.0, 5.0, 0.0)
+    # a VDO at the target's position does not agree with the own ship: rejected
+    assert not tt.update_position(pos(mmsi=222222222, north_m=795.0, cog_deg=180.0, own=True, t=2.0))
+    assert tt.stats["own_ship_mismatch"] == 1 and not tt.own_mmsi
+    # a VDO at the own ship's position with the target's MMSI: learnt, but the target moves
+    # independently of the own ship, so its track stays and its reports keep coming in
+    assert not tt.update_position(pos(mmsi=222222222, north_m=5.0, sog_mps=5.0, cog_deg=0.0, own=True, t=3.0))
+    assert 222222222 in tt.own_mmsi
+    assert [t.target_id for t in tt.targets(3.0)] == ["mmsi:222222222"]
+    assert tt.update_position(pos(mmsi=222222222, north_m=780.0, cog_deg=180.0, t=4.0))
+    assert tt.stats["own_mmsi_elsewhere"] == 1
+    (t,) = tt.targets(4.0)
+    assert t.north_m == pytest.approx(780.0, abs=0.1)
 
 
 def test_not_available_values():
@@ -146,12 +171,18 @@ def test_not_available_values():
     tt.update_position(pos(mmsi=4, sog_mps=None, cog_deg=None, t=0.0))
     t = only(tt, 10.0)
     assert t.speed_mps == 0.0 and t.north_m == pytest.approx(0.0, abs=1e-6)
-    # a full report, then one without SOG/COG: previous speed and course are kept
+    # a full report, then one without SOG/COG: not extrapolated from the older value (it was
+    # 3 kn south, it may have stopped or turned) - held where reported, its region growing
     tt.update_position(pos(mmsi=4, sog_mps=3.0, cog_deg=180.0, t=10.0))
     tt.update_position(pos(mmsi=4, north_m=-30.0, sog_mps=None, cog_deg=None, t=20.0))
     t = only(tt, 30.0)
-    assert t.speed_mps == 3.0 and t.course_rad == pytest.approx(math.pi)
-    assert t.north_m == pytest.approx(-60.0, abs=0.01)
+    assert t.speed_mps == 0.0 and t.north_m == pytest.approx(-30.0, abs=0.01)
+    (v,) = tt.tracks(30.0)
+    assert v.uncertainty_m == pytest.approx(10.0 * tt.uncertainty_growth_mps)
+    assert (t.length_m, t.beam_m) == (2 * v.uncertainty_m, 2 * v.uncertainty_m)   # a grown circle
+    # SOG n/a but COG known: uncertain too (speed unknown)
+    tt.update_position(pos(mmsi=4, north_m=-30.0, sog_mps=None, cog_deg=180.0, t=31.0))
+    assert only(tt, 41.0).north_m == pytest.approx(-30.0, abs=0.01)
     # COG n/a but heading known: heading used as the course
     tt.update_position(pos(mmsi=6, sog_mps=2.0, cog_deg=None, hdg_deg=270.0, t=0.0))
     t6 = next(t for t in tt.targets(10.0) if t.target_id == "mmsi:6")
@@ -171,7 +202,7 @@ def _ais_vessel(mmsi, lat, lon, cog_cdeg=9000, hdg_cdeg=9000, vel_cms=500, tslc=
                                           vel_cms, 0, 0, 70, *dims, b"CALL1", b"SHIP ONE", tslc, flags)
 
 
-def test_ais_vessel_message_and_merge_with_nmea_prefers_freshest():
+def test_ais_vessel_message_and_merge_with_nmea_by_priority():
     tt = TrackTable(ORIGIN, antenna_offset=False)
     lat, lon = ORIGIN.to_geodetic(0.0, 0.0)
     assert tt.update_ais_vessel_msg(_ais_vessel(244660000, lat, lon, tslc=2), now_s=10.0)
@@ -180,15 +211,20 @@ def test_ais_vessel_message_and_merge_with_nmea_prefers_freshest():
     assert (v.name, v.callsign, v.ship_type, v.length_m, v.beam_m) == ("SHIP ONE", "CALL1", 70, 60.0, 10.0)
     assert v.speed_mps == 5.0 and v.course_rad == pytest.approx(math.pi / 2)
     assert v.east_m == pytest.approx(10.0, abs=0.01)
-    # NMEA report of the same vessel, fresher: one entry, NMEA kinematics used
-    tt.update_position(pos(mmsi=244660000, north_m=50.0, sog_mps=1.0, cog_deg=0.0, t=11.0))
+    # NMEA report of the same vessel, fresher and agreeing: one entry, one track, AIS_VESSEL
+    # (higher priority) kinematics used, both sources named
+    tt.update_position(pos(mmsi=244660000, north_m=0.0, east_m=20.0, sog_mps=5.0, cog_deg=90.0, t=11.0))
     (v,) = tt.tracks(12.0)
-    assert len(tt) == 1 and v.source == "nmea" and v.north_m == pytest.approx(51.0, abs=0.01)
-    assert v.name == "SHIP ONE"
-    # AIS_VESSEL fresher again
-    tt.update_ais_vessel_msg(_ais_vessel(244660000, lat, lon, tslc=0), now_s=13.0)
-    (v,) = tt.tracks(13.0)
-    assert v.source == "ais_vessel"
+    assert len(tt) == 1 and v.source == "ais_vessel" and v.sources == ("ais_vessel", "nmea")
+    assert v.east_m == pytest.approx(20.0, abs=0.01) and v.name == "SHIP ONE"
+    # a fresher NMEA report that disagrees (50 m north, 1 m/s north): it does not replace the
+    # higher-priority track; both are threats, the disagreement counted once
+    tt.update_position(pos(mmsi=244660000, north_m=250.0, sog_mps=1.0, cog_deg=0.0, t=12.0))
+    views = tt.tracks(13.0)
+    assert [x.target_id for x in views] == ["mmsi:244660000", "mmsi:244660000~nmea"]
+    assert views[0].source == "ais_vessel" and views[1].north_m == pytest.approx(251.0, abs=0.01)
+    tt.tracks(14.0)
+    assert tt.stats["disagreements"] == 1
 
 
 def test_ais_vessel_flags_and_unknown_values():
@@ -225,6 +261,13 @@ def test_external_tracks_ned_geodetic_and_mmsi_merge():
     ids = [t.target_id for t in tt.targets(1.0)]
     assert ids.count("mmsi:244660000") == 1 and len(ids) == 3
     v = next(v for v in tt.tracks(1.0) if v.mmsi == 244660000)
+    # AIS has priority over the fresher external track; they agree, so one track
+    assert v.source == "nmea" and v.sources == ("nmea", "zenoh")
+    # with the external source first in the priority, it is the one used
+    tz = TrackTable(ORIGIN, source_priority=("zenoh", "ais_vessel", "nmea"))
+    tz.update_position(pos(mmsi=244660000, north_m=1000.0, t=0.0))
+    tz.update_external(c, report_s=1.0)
+    (v,) = tz.tracks(1.0)
     assert v.source == "zenoh" and v.north_m == pytest.approx(1010.0, abs=0.01)
 
 
@@ -246,12 +289,35 @@ def only_id(tt, target_id):
     return next(t for t in tt.targets(0.0) if t.target_id == target_id)
 
 
-def test_max_tracks_evicts_least_recent():
+def test_max_tracks_evicts_far_and_stale_first_never_near_for_far():
+    """Finding 3: capacity by threat.  The table never evicts a nearer track to admit a farther one."""
     tt = TrackTable(ORIGIN, max_tracks=3)
-    for i in range(5):
-        tt.update_position(pos(mmsi=100 + i, north_m=i * 10.0, t=float(i)))
-    assert len(tt) == 3 and tt.stats["evicted"] == 2
-    assert [t.target_id for t in tt.targets(5.0)] == ["mmsi:102", "mmsi:103", "mmsi:104"]
+    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 0.0)
+    for i in range(3):
+        tt.update_position(pos(mmsi=100 + i, north_m=1000.0 + i * 100.0, sog_mps=0.0, t=0.0))
+    # a farther newcomer is refused
+    assert not tt.update_position(pos(mmsi=200, north_m=3000.0, sog_mps=0.0, t=1.0))
+    assert tt.stats["table_full"] == 1
+    # a nearer one evicts the farthest
+    assert tt.update_position(pos(mmsi=201, north_m=500.0, sog_mps=0.0, t=1.0))
+    assert [t.target_id for t in tt.targets(1.0)] == ["mmsi:100", "mmsi:101", "mmsi:201"]
+    assert tt.stats["evicted"] == 1
+    # a stale entry goes first, even if it is near
+    tt.update_position(pos(mmsi=100, north_m=1000.0, sog_mps=0.0, t=30.0))
+    tt.update_position(pos(mmsi=201, north_m=500.0, sog_mps=0.0, t=30.0))
+    assert tt.update_position(pos(mmsi=202, north_m=4000.0, sog_mps=0.0, t=70.0))   # 101 went stale
+    assert "mmsi:101" not in {t.target_id for t in tt.targets(70.0)}
+    # a threat is never evicted
+    tt.note_assessments([_Assess("mmsi:202", risk=True)], 100.0, 70.0)
+    tt.update_position(pos(mmsi=100, north_m=1000.0, sog_mps=0.0, t=71.0))
+    tt.update_position(pos(mmsi=201, north_m=500.0, sog_mps=0.0, t=71.0))
+    assert tt.update_position(pos(mmsi=203, north_m=200.0, sog_mps=0.0, t=72.0))
+    assert {t.target_id for t in tt.targets(72.0)} == {"mmsi:202", "mmsi:201", "mmsi:203"}
+
+
+class _Assess:
+    def __init__(self, target_id, risk=False, tcpa_s=10.0, range_m=1000.0):
+        self.target_id, self.risk, self.tcpa_s, self.range_m = target_id, risk, tcpa_s, range_m
 
 
 def test_max_range():
@@ -293,6 +359,7 @@ def test_end_to_end_from_nmea_sentences():
                                sentence_type="VDO")
     ing = AisIngest()
     tt = TrackTable(ORIGIN)
+    tt.set_own_ship(100.0, *ORIGIN.to_ned(lat, lon), 0.0, 0.0)   # the VDO agrees with the own ship
     tt.feed(ing.feed_datagram("\r\n".join(lines) + "\r\n", 100.0))
     (t,) = tt.targets(110.0)
     assert t.target_id == "mmsi:244123456" and (t.length_m, t.beam_m) == (200.0, 30.0)
@@ -333,6 +400,20 @@ def test_external_stamped_age():
     assert v.age_s == pytest.approx(3.0) and v.north_m == pytest.approx(3.0)
 
 
+def test_future_stamps_rejected_and_priority_holds():
+    """Finding 2: a Zenoh track with a real target's MMSI and a future stamp replaced the AIS track."""
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=9, north_m=500.0, sog_mps=0.0, t=50.0))
+    spoof = ExternalTrack(id="s", stamp_unix_s=1e12, north_m=-800.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0, mmsi=9)
+    assert not tt.update_external_stamped(spoof, now_s=50.0, wall_now_unix_s=1_700_000_000.0)
+    assert tt.stats["future_stamp"] == 1
+    ok = ExternalTrack(id="s", stamp_unix_s=1_700_000_001.0, north_m=-800.0, east_m=0.0, vn_mps=0.0,
+                       ve_mps=0.0, mmsi=9)                         # 1 s ahead: within the tolerance
+    assert tt.update_external_stamped(ok, now_s=50.0, wall_now_unix_s=1_700_000_000.0)
+    views = tt.tracks(50.0)
+    assert [(v.target_id, v.source) for v in views] == [("mmsi:9", "nmea"), ("mmsi:9~zenoh", "zenoh")]
+
+
 _maybe = lambda s: st.none() | s  # noqa: E731
 
 
@@ -362,5 +443,5 @@ def test_random_reports_keep_invariants(reports, now_s):
         assert all(math.isfinite(x) for x in (t.north_m, t.east_m, t.course_rad, t.speed_mps))
         assert 0.0 <= t.course_rad < 2 * math.pi and t.speed_mps >= 0.0
         assert (t.length_m == 0.0) == (t.beam_m == 0.0)
-        assert t.length_m == 0.0 or t.length_m / t.beam_m >= tt.ellipse_min_ratio
+        assert t.length_m == 0.0 or t.length_m == t.beam_m or t.length_m / t.beam_m >= tt.ellipse_min_ratio
     TrackTableMsg.model_validate_json(tt.to_msg(now_s, "alpha").to_json_bytes())

@@ -1,0 +1,129 @@
+"""Issue 10 ("trust nothing on the wire"): each finding of the adversarial run, replayed end to end
+through the loop (plant + service over loopback, sped up).  Each asserts the ground truth (the plant's
+minimum separation against its 50 m collision radius), the mission completed and the rejection counted."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import socket
+import time
+from pathlib import Path
+
+import pyais
+import pytest
+
+from e2e_harness import ROVER_GUIDED, SCENARIOS, run_closed_loop, wait_until
+
+pytestmark = pytest.mark.e2e
+TARGET_MMSI = 257100001          # head_on.toml's target
+TARGET_ID = f"mmsi:{TARGET_MMSI}"
+
+
+def _assert_safe_and_completed(run) -> None:
+    s = run.summary
+    for t in s["targets"]:
+        assert t["min_separation_m"] >= s["safety_radius_m"], (
+            f"{t['name']}: min separation {t['min_separation_m']} m < {s['safety_radius_m']} m")
+    assert s["collisions"] == 0
+    assert s["mission_complete"], f"mission not completed: {s}"
+    assert s["final_mode"] == "AUTO", f"final mode {s['final_mode']}, modes {run.modes}"
+
+
+def _vdo(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float) -> bytes:
+    lines = pyais.encode_dict({"type": 1, "mmsi": mmsi, "lat": lat, "lon": lon, "speed": sog_kn,
+                               "course": cog_deg, "heading": int(cog_deg) % 360},
+                              talker_id="AI", sentence_type="VDO")
+    return ("\r\n".join(lines) + "\r\n").encode()
+
+
+def _missing_cycles(run, t_from: float) -> int:
+    """Decisions after ``t_from`` (autopilot s) without the real target in the decision set."""
+    return sum(1 for d in run.decisions if d["t_s"] >= t_from and TARGET_ID not in {t["id"] for t in d["targets"]})
+
+
+async def test_finding1_vdo_with_a_targets_mmsi_mid_avoidance(tmp_path):
+    """Finding 1: an !AIVDO datagram carrying the target's MMSI - at the target's position and, worse,
+    at the own ship's position - mid-avoidance.  The target stays a target; the service does not
+    resume before it is past and clear."""
+    seen: dict = {}
+
+    async def during(ctx):
+        svc = ctx.svc
+        assert await wait_until(lambda: any(m == ROVER_GUIDED for _, m in ctx.modes), 30)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            (v,) = [v for v in svc.tracks.tracks(svc.now_s()) if v.target_id == TARGET_ID]
+            sock.sendto(_vdo(TARGET_MMSI, v.lat_deg, v.lon_deg, 9.7, 180.0), ("127.0.0.1", ctx.nmea_port))
+            fix = svc.ownship.fix
+            sog_kn = math.hypot(fix.v_north_mps, fix.v_east_mps) * 3600 / 1852
+            cog = math.degrees(math.atan2(fix.v_east_mps, fix.v_north_mps)) % 360
+            sock.sendto(_vdo(TARGET_MMSI, fix.lat_deg, fix.lon_deg, sog_kn, cog), ("127.0.0.1", ctx.nmea_port))
+        finally:
+            sock.close()
+        seen["t_inject"] = svc.now_s()
+        assert await wait_until(lambda: svc.tracks.stats["own_ship_mismatch"] >= 1, 5)
+
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, during=during)
+    st = run.service.tracks.stats
+    assert st["own_ship_mismatch"] >= 1            # the VDO at the target's position: rejected
+    assert st["own_mmsi_elsewhere"] > 0            # learnt from the VDO at our position, still a target
+    assert _missing_cycles(run, seen["t_inject"]) == 0
+    _assert_safe_and_completed(run)
+    print(f"finding 1: min separation {run.min_separation_m:.1f} m (radius 50 m), counters "
+          f"mismatch={st['own_ship_mismatch']} learned={st['own_ship_learned']} "
+          f"elsewhere={st['own_mmsi_elsewhere']}")
+
+
+async def test_finding2_zenoh_track_with_a_targets_mmsi(tmp_path):
+    """Finding 2: Zenoh tracks_in reports with the target's MMSI at a false position (one stamped
+    1e12, one stamped now) at 5 Hz.  The AIS track keeps priority in every cycle, the future stamp is
+    rejected, the disagreeing report is one more (conservative) threat."""
+    import zenoh
+
+    from protocols.zenoh_cfg import free_tcp_port, make_config
+
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    holder: dict = {}
+
+    async def during(ctx):
+        svc = ctx.svc
+        for _ in range(100):
+            try:
+                holder["session"] = zenoh.open(make_config(mode="peer", connect=[ep], listen=[]))
+                break
+            except Exception:
+                await asyncio.sleep(0.05)
+        pub = holder["session"].declare_publisher("usv/e2e/colav/tracks_in")
+        assert await wait_until(lambda: svc.tracks.frame is not None and
+                                any(v.target_id == TARGET_ID for v in svc.tracks.tracks(svc.now_s())), 30)
+        holder["t_inject"] = svc.now_s()
+        try:
+            while not ctx.plant.done.is_set():
+                frame = svc.tracks.frame
+                lat, lon = frame.to_geodetic(600.0, 2500.0)      # far off the own ship's track
+                future = {"id": "spoof-f", "stamp_unix_s": 1e12, "lat_deg": lat, "lon_deg": lon,
+                          "course_deg": 270.0, "speed_mps": 1.0, "mmsi": TARGET_MMSI}
+                now = dict(future, id="spoof-n", stamp_unix_s=time.time())
+                pub.put(json.dumps([future, now]))
+                await asyncio.sleep(0.2 / 25.0 * 5)   # ~5 Hz of plant time at 25x
+        finally:
+            pub.undeclare()
+
+    try:
+        run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, zenoh_listen=[ep], during=during)
+    finally:
+        if "session" in holder:
+            holder["session"].close()
+    st = run.service.tracks.stats
+    assert st["future_stamp"] > 10 and st["disagreements"] >= 1
+    t0 = holder["t_inject"]
+    # the AIS track is in every decision while the target is within range (the run ends beyond it)
+    assert _missing_cycles(run, t0) == 0, _missing_cycles(run, t0)
+    srcs = {t["source"] for d in run.decisions if d["t_s"] >= t0 for t in d["targets"] if t["id"] == TARGET_ID}
+    assert "zenoh" not in srcs
+    _assert_safe_and_completed(run)
+    print(f"finding 2: min separation {run.min_separation_m:.1f} m (radius 50 m), future_stamp="
+          f"{st['future_stamp']} disagreements={st['disagreements']}, target missing in 0 of "
+          f"{sum(1 for d in run.decisions if d['t_s'] >= t0)} cycles")
