@@ -400,7 +400,7 @@ class ColavService:
             self.stats.no_own_ship += 1
             return
         actual_own = own
-        self.tracks.prune(t_s)
+        self.tracks.maybe_prune(t_s)     # at 1 Hz: tracks() skips stale reports by itself
         self._execute(notice_texts(self.tracks.pop_notices()))
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m

@@ -171,9 +171,11 @@ class _Entry:
     disagree: set = field(default_factory=set)   # sources kept apart (counted once per episode)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True, eq=True)
 class TrackView:
-    """One track as seen at ``now_s`` (dead-reckoned), for publishing and logs."""
+    """One track as seen at ``now_s`` (dead-reckoned), for publishing and logs.  Read-only by
+    convention (not ``frozen``: a frozen dataclass's ``__init__`` costs ~2x, and one view per
+    track per cycle is on the per-cycle path)."""
 
     target_id: str
     source: str
@@ -345,6 +347,7 @@ class TrackTable:
         self._own: tuple[float, float, float, float, float] | None = None   # t, n, e, vn, ve
         self._threats: set[str] = set()
         self._notices: list[tuple[str, str]] = []
+        self._last_prune_s: float | None = None
 
     # -- frame, own ship and housekeeping ---------------------------------------------------
 
@@ -801,6 +804,20 @@ class TrackTable:
         age = now_s - k.report_s
         return -self.future_tolerance_s <= age <= self.stale_after_s[k.source]
 
+    def _holdable(self, k: _Kin, now_s: float) -> bool:
+        """A stale report of a threat that :meth:`prune` will hold as lost."""
+        age = now_s - k.report_s
+        return -self.future_tolerance_s <= age <= self.lost_hold_max_s
+
+    def maybe_prune(self, now_s: float, every_s: float = 1.0) -> int:
+        """:meth:`prune` at most every ``every_s`` of table time (the per-cycle call is cheap;
+        :meth:`tracks` skips stale reports by itself)."""
+        last = self._last_prune_s
+        if last is not None and 0.0 <= now_s - last < every_s:
+            return 0
+        self._last_prune_s = now_s
+        return self.prune(now_s)
+
     def prune(self, now_s: float) -> int:
         """Drop stale kinematic reports (a threat's are held: it is *lost*, see the module doc),
         and entries with neither current kinematics nor recent static data.  Returns the number
@@ -845,6 +862,7 @@ class TrackTable:
             return []
         out = []
         prio = self.priority
+        threats = self._threats
         for e in self._entries.values():
             kins = e.kin
             if not kins:
@@ -853,12 +871,13 @@ class TrackTable:
                 (k,) = kins.values()
                 if self._live(k, now_s):
                     out.append(self._view(e, k, now_s, frame, geodetic, (k.source,)))
-                elif e.lost_since_s is not None:
+                elif e.lost_since_s is not None or (e.target_id in threats and self._holdable(k, now_s)):
                     out.append(self._view(e, k, now_s, frame, geodetic, (), lost=True))
                 continue
             live = sorted((k for k in kins.values() if self._live(k, now_s)), key=lambda k: prio[k.source])
             if not live:
-                if e.lost_since_s is not None:
+                if e.lost_since_s is not None or (e.target_id in threats and any(
+                        self._holdable(k, now_s) for k in kins.values())):
                     k = min(kins.values(), key=lambda k: (prio[k.source], -k.report_s))
                     out.append(self._view(e, k, now_s, frame, geodetic, (), lost=True))
                 continue
@@ -957,7 +976,8 @@ class TrackTable:
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
             north_m=n, east_m=ea, course_rad=k.course_rad, speed_mps=k.speed_mps,
             length_m=length, beam_m=beam, shape="ellipse" if ellipse else "circle", age_s=dt,
-            uncertainty_m=self._grow(k, now_s, dt), lost=lost, sources=sources)
+            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= self.uncertainty_grace_s)
+                           else self._grow(k, now_s, dt)), lost=lost, sources=sources)
 
 
 def _check_sources(m: Mapping[str, Any], what: str) -> None:

@@ -127,3 +127,58 @@ async def test_finding2_zenoh_track_with_a_targets_mmsi(tmp_path):
     print(f"finding 2: min separation {run.min_separation_m:.1f} m (radius 50 m), future_stamp="
           f"{st['future_stamp']} disagreements={st['disagreements']}, target missing in 0 of "
           f"{sum(1 for d in run.decisions if d['t_s'] >= t0)} cycles")
+
+
+async def test_finding3_flood_of_far_zenoh_tracks_never_evicts_the_threat(tmp_path):
+    """Finding 3: unique far-away Zenoh tracks at ~2,400/s (wall) evicted real targets from the table.
+    Now far ones are not admitted (tracks.max_range_m), in-range ones farther than the target fill a
+    small table (cap 64 here) without evicting it, new identities are rate-limited - all counted."""
+    import zenoh
+
+    from protocols.zenoh_cfg import free_tcp_port, make_config
+
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    holder: dict = {"sent": 0}
+
+    async def during(ctx):
+        svc = ctx.svc
+        for _ in range(100):
+            try:
+                holder["session"] = zenoh.open(make_config(mode="peer", connect=[ep], listen=[]))
+                break
+            except Exception:
+                await asyncio.sleep(0.05)
+        pub = holder["session"].declare_publisher("usv/e2e/colav/tracks_in")
+        assert await wait_until(lambda: svc.tracks.frame is not None and
+                                any(v.target_id == TARGET_ID for v in svc.tracks.tracks(svc.now_s())), 30)
+        holder["t_inject"] = svc.now_s()
+        i = 0
+        try:
+            while not ctx.plant.done.is_set():
+                batch = []
+                for _ in range(100):
+                    r = 20_000.0 if i % 4 else 4_000.0          # 3/4 far away, 1/4 in range but far
+                    b = (i * 0.618) % (2 * math.pi)
+                    batch.append({"id": f"flood-{i}", "stamp_unix_s": time.time(), "north_m": r * math.cos(b),
+                                  "east_m": r * math.sin(b), "vn_mps": 0.0, "ve_mps": 0.0})
+                    i += 1
+                pub.put(json.dumps(batch))
+                holder["sent"] += len(batch)
+                await asyncio.sleep(1 / 24)                   # ~2,400 tracks per wall second
+        finally:
+            pub.undeclare()
+
+    try:
+        run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, zenoh_listen=[ep], during=during,
+                                    extra={"tracks": {"max_tracks": 64}})
+    finally:
+        if "session" in holder:
+            holder["session"].close()
+    st = run.service.tracks.stats
+    assert st["out_of_range"] > 1000, st
+    assert len(run.service.tracks) <= 64
+    assert _missing_cycles(run, holder["t_inject"]) == 0
+    _assert_safe_and_completed(run)
+    print(f"finding 3: min separation {run.min_separation_m:.1f} m (radius 50 m), sent {holder['sent']}, "
+          f"out_of_range={st['out_of_range']} new_rate_limited={st['new_rate_limited']} "
+          f"table_full={st['table_full']} evicted={st['evicted']}")

@@ -445,3 +445,75 @@ def test_random_reports_keep_invariants(reports, now_s):
         assert (t.length_m == 0.0) == (t.beam_m == 0.0)
         assert t.length_m == 0.0 or t.length_m == t.beam_m or t.length_m / t.beam_m >= tt.ellipse_min_ratio
     TrackTableMsg.model_validate_json(tt.to_msg(now_s, "alpha").to_json_bytes())
+
+
+def test_admission_by_range_and_rate_limits():
+    tt = TrackTable(ORIGIN, admit_range_m=5000.0, new_tracks_per_s={"zenoh": 2.0}, rate_burst_s=1.0)
+    tt.set_own_ship(0.0, 1000.0, 0.0, 0.0, 0.0)
+    assert not tt.update_position(pos(mmsi=1, north_m=7000.0, t=0.0))      # 6 km from the own ship
+    assert tt.stats["out_of_range"] == 1 and len(tt) == 0
+    assert tt.update_position(pos(mmsi=1, north_m=5500.0, t=1.0))          # 4.5 km: admitted
+    assert not tt.update_position(pos(mmsi=1, north_m=5500.0, t=1.2))      # 0.2 s later: rate-limited
+    assert tt.stats["rate_limited"] == 1
+    # it leaves the range: that source's report is dropped (nothing stale stays in the decision set)
+    assert not tt.update_position(pos(mmsi=1, north_m=6500.0, t=5.0))
+    assert tt.targets(5.0) == []
+    # a flood of new identities: at most the bucket's burst, then its rate
+    ok = [tt.update_external(ExternalTrack(id=f"f{i}", stamp_unix_s=1.0, north_m=100.0 + i, east_m=0.0,
+                                           vn_mps=0.0, ve_mps=0.0), report_s=10.0) for i in range(10)]
+    assert sum(ok) == 2 and tt.stats["new_rate_limited"] == 8
+    assert tt.update_external(ExternalTrack(id="f99", stamp_unix_s=1.0, north_m=100.0, east_m=0.0,
+                                            vn_mps=0.0, ve_mps=0.0), report_s=10.6)
+
+
+def test_plausibility_speed_ceiling():
+    tt = TrackTable(ORIGIN)
+    assert not tt.update_position(pos(mmsi=1, sog_mps=600.0))
+    lat, lon = ORIGIN.to_geodetic(100.0, 0.0)
+    assert not tt.update_ais_vessel_msg(_ais_vessel(2, lat, lon, vel_cms=60000), now_s=0.0)
+    assert tt.stats["implausible_speed"] == 2 and len(tt) == 0
+    assert tt.rejections() == {"implausible_speed": 2}
+
+
+def test_navigational_status_at_anchor_and_moored():
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    # at anchor, SOG noise 0.8 m/s: a stationary obstacle with its swing circle
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=0.8, cog_deg=90.0, t=0.0, nav_status=1))
+    (v,) = tt.tracks(10.0)
+    assert v.speed_mps == 0.0 and v.east_m == pytest.approx(0.0, abs=0.01) and v.uncertainty_m == 50.0
+    t = only(tt, 10.0)
+    assert (t.length_m, t.beam_m) == (100.0, 100.0)
+    # "moored" and reporting 8 kn, within its circle: stationary (SOG noise / a stale status)...
+    tt.update_position(pos(mmsi=2, north_m=-300.0, sog_mps=4.0, cog_deg=0.0, t=0.0, nav_status=5))
+    tt.update_position(pos(mmsi=2, north_m=-290.0, sog_mps=4.0, cog_deg=0.0, t=10.0, nav_status=5))
+    v2 = next(v for v in tt.tracks(10.0) if v.mmsi == 2)
+    assert v2.speed_mps == 0.0
+    # ... until it leaves it: then it is moving whatever its status says
+    tt.update_position(pos(mmsi=2, north_m=-200.0, sog_mps=4.0, cog_deg=0.0, t=30.0, nav_status=5))
+    v2 = next(v for v in tt.tracks(30.0) if v.mmsi == 2)
+    assert v2.speed_mps == 4.0 and tt.stats["status_contradicted"] == 1
+
+
+def test_lost_threat_is_held_with_growing_uncertainty_until_past_and_clear():
+    """Finding 5: a threat whose AIS stops is not dropped (nor 'clear') before its CPA."""
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_position(pos(mmsi=8, north_m=-2000.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True), _Assess("mmsi:8")], 100.0, 0.0)
+    assert tt.threat_ids == {"mmsi:7"}
+    tt.prune(30.0)
+    assert [v.target_id for v in tt.tracks(30.0)] == ["mmsi:7"]          # 8 stale and dropped; 7 held
+    (v,) = tt.tracks(30.0)
+    assert v.lost and v.north_m == pytest.approx(850.0, abs=0.01) and v.uncertainty_m == pytest.approx(20.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")] and tt.stats["lost"] == 1
+    (v,) = tt.tracks(100.0)
+    assert v.uncertainty_m == pytest.approx(90.0)
+    # decide() still sees it closing: held
+    tt.note_assessments([_Assess("mmsi:7", risk=False, tcpa_s=50.0, range_m=500.0)], 100.0, 100.0)
+    tt.prune(150.0)
+    assert len(tt.tracks(150.0)) == 1
+    # past its CPA and beyond the gate plus its uncertainty: released, then dropped
+    tt.note_assessments([_Assess("mmsi:7", risk=False, tcpa_s=-10.0, range_m=400.0)], 100.0, 250.0)
+    assert tt.pop_notices() == [("released", "mmsi:7")]
+    tt.prune(251.0)
+    assert tt.tracks(251.0) == [] and len(tt) == 0
