@@ -182,3 +182,47 @@ async def test_finding3_flood_of_far_zenoh_tracks_never_evicts_the_threat(tmp_pa
     print(f"finding 3: min separation {run.min_separation_m:.1f} m (radius 50 m), sent {holder['sent']}, "
           f"out_of_range={st['out_of_range']} new_rate_limited={st['new_rate_limited']} "
           f"table_full={st['table_full']} evicted={st['evicted']}")
+
+
+async def test_finding5_track_silent_mid_encounter_is_not_clear(tmp_path):
+    """Finding 5: the target's AIS stops mid-avoidance.  It used to be dead-reckoned for max_age_s,
+    dropped, and the encounter called clear before the closest approach.  Now it is held as lost
+    (its region growing), the GCS is told once, and the service resumes only once it is past."""
+    seen: dict = {}
+
+    async def during(ctx):
+        texts = seen["texts"] = []
+        send = ctx.svc.link.send_statustext
+
+        def record(text, severity=6):
+            texts.append((severity, text))
+            return send(text, severity)
+
+        ctx.svc.link.send_statustext = record          # what the GCS is told, as sent on the link
+        assert await wait_until(lambda: any(m == ROVER_GUIDED for _, m in ctx.modes), 30)
+        plant = ctx.plant.plant
+        orig = plant.ais_due
+        plant.ais_due = lambda *a, **k: [r for r in orig(*a, **k) if r.mmsi != TARGET_MMSI]
+        seen["t_silent"] = ctx.plant.t_s
+
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, during=during,
+                                extra={"tracks": {"max_age_s": 20.0}})
+    svc = run.service
+    st = svc.tracks.stats
+    assert st["lost"] == 1 and st["lost_released"] == 1, st
+    lost_texts = [t for _, t in seen["texts"] if "track lost" in t]
+    assert lost_texts == ["COLAV: track lost MMSI 257100001, holding"], seen["texts"]
+    lost_decisions = [d for d in run.decisions if any(t["id"] == TARGET_ID and t.get("lost") for t in d["targets"])]
+    assert lost_decisions, "the silent target was never held as lost"
+    assert max(t["uncertainty_m"] for d in lost_decisions for t in d["targets"] if t["id"] == TARGET_ID) > 10.0
+    # no resume while the lost target was still closing
+    resumed = [d["t_s"] for d in run.decisions if d["state"] == "resuming"]
+    assert resumed
+    closing_lost = [d["t_s"] for d in lost_decisions
+                    if any(a["id"] == TARGET_ID and a["tcpa_s"] is not None and a["tcpa_s"] > 0
+                           for a in d["decision"]["assessments"])]
+    assert not closing_lost or min(resumed) > max(closing_lost)
+    _assert_safe_and_completed(run)
+    print(f"finding 5: min separation {run.min_separation_m:.1f} m (radius 50 m), lost for "
+          f"{len(lost_decisions)} cycles, max uncertainty "
+          f"{max(t['uncertainty_m'] for d in lost_decisions for t in d['targets'] if t['id'] == TARGET_ID):.0f} m")
