@@ -62,6 +62,7 @@ from service.link import AutopilotLink
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
+from service.plausibility import OwnShipGate, status_counters, write_rejections
 from service.trackpolicy import notice_texts, rejection_counters, table_from_config
 from service.tracks import TrackTable
 
@@ -144,7 +145,9 @@ class ColavService:
         self.scheduler = CycleScheduler(1.0 / config.decision.rate_hz)
         v = config.vessel
         origin = (v.origin_lat_deg, v.origin_lon_deg) if v.origin_lat_deg is not None else None
-        self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin)
+        self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin, max_speed_mps=v.max_speed_mps,
+                                        max_accel_mps2=v.max_accel_mps2, noise_m=v.fix_noise_m)
+        self._own_gate = OwnShipGate()
         self.tracks: TrackTable = table_from_config(config, self.ownship.frame)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
         self.link = link if link is not None else AutopilotLink(
@@ -310,6 +313,7 @@ class ColavService:
             log.warning("event=link_close_failed error=%r", exc)
         if self._executor is not None:
             self._executor.shutdown(wait=False, cancel_futures=True)
+        write_rejections(self.records_dir, self)
         if self._records is not None:
             self._records.close()
             self._records = None
@@ -369,7 +373,7 @@ class ColavService:
             "setpoints": self.stats.setpoints, "mode_commands": self.stats.mode_commands,
             "nmea_datagrams": self.stats.nmea_datagrams, "tracks_in_rejected": self.publisher.stats.rejected_in,
             "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
-            **rejection_counters(self.tracks),
+            **rejection_counters(self.tracks), **status_counters(self),
         }
         try:
             msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
@@ -396,6 +400,7 @@ class ColavService:
         t_s = self.now_s()
         self.stats.cycles += 1
         own = self.ownship.state_at(t_s)
+        self._execute(self._own_gate.check(own is not None, self.guidance.commanding))
         if own is None:
             self.stats.no_own_ship += 1
             return
@@ -559,6 +564,10 @@ class ColavService:
     def _execute(self, cmds) -> None:
         for c in cmds:
             try:
+                if isinstance(c, VelocitySetpoint) and (self._own_gate.blocked or
+                                                        self.ownship.state_at(self.now_s()) is None):
+                    self._own_gate.withheld += 1       # no plausible own ship: not commanding
+                    continue
                 if isinstance(c, VelocitySetpoint):
                     self.link.send_velocity_setpoint(c.course_rad, c.speed_mps, self.clock.boot_ms_at(self.now_s()))
                     self.last_setpoint = c

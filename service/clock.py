@@ -11,6 +11,13 @@ watchdogs and command timeouts (an unanswered link is a wall-time fact).
 from the last one, so every consumer (guidance, own-ship) sees a non-decreasing clock and gets a
 ``reboot`` flag to reset its state.  Small backward steps (messages stamped out of order) are ignored.
 
+Monotonic and plausible (issue 10, finding 6): a stamp that jumps *forward* by more than the wall time
+since the last stamp allows (``max_rate`` autopilot seconds per wall second, at least
+``max_jump_s``), or backward to a boot time that does not look like a fresh boot (over
+``reboot_max_boot_s`` or over half the last one), is rejected (``stats.jumps_rejected``) - one spoofed SYSTEM_TIME with
+``time_boot_ms = 4e9`` no longer moves the clock 46 days.  If ``confirm_stamps`` consecutive stamps
+continue the new time consistently, it is real: a new epoch starts (reported like a reboot).
+
 Pure: no I/O, no sleeping; wall time is passed in.
 """
 
@@ -26,6 +33,8 @@ class ClockStats:
     reboots: int = 0
     out_of_order: int = 0      # small backward steps, ignored
     invalid: int = 0           # negative / non-integer stamps
+    jumps_rejected: int = 0    # implausible jumps (forward, or backward to a non-boot time)
+    jumps_accepted: int = 0    # ... confirmed by the stamps that followed: a new epoch
 
 
 class AutopilotClock:
@@ -40,8 +49,15 @@ class AutopilotClock:
     (True, 2.0)
     """
 
-    def __init__(self, reboot_tolerance_s: float = 1.0, rate_window_s: float = 2.0) -> None:
+    def __init__(self, reboot_tolerance_s: float = 1.0, rate_window_s: float = 2.0, *,
+                 max_rate: float = 200.0, max_jump_s: float = 30.0, reboot_max_boot_s: float = 300.0,
+                 confirm_stamps: int = 5) -> None:
         self.reboot_tolerance_s = float(reboot_tolerance_s)
+        self.max_rate = float(max_rate)
+        self.max_jump_s = float(max_jump_s)
+        self.reboot_max_boot_s = float(reboot_max_boot_s)
+        self.confirm_stamps = int(confirm_stamps)
+        self._cand: tuple[float, float, int] | None = None   # (boot_s, wall_s, count) of a jump
         self.rate_window_s = float(rate_window_s)
         self.stats = ClockStats()
         self.epoch = 0                    # increments on every reboot
@@ -50,6 +66,7 @@ class AutopilotClock:
         self._last_boot_s: float | None = None
         self._now_s: float | None = None
         self.last_wall_s: float | None = None
+        self._wall_of_last: float | None = None   # wall time of the last accepted stamp
         # speed-up estimate (autopilot seconds per wall second)
         self._rate_ref: tuple[float, float] | None = None  # (wall_s, now_s)
         self.rate = float("nan")
@@ -91,23 +108,52 @@ class AutopilotClock:
             self._last_boot_s = boot_s
             self._now_s = 0.0
             self._rate_ref = (wall_s, 0.0)
+            self._wall_of_last = wall_s
             return False
         assert self._last_boot_s is not None and self._now_s is not None
+        last_wall = self._wall_of_last
         if boot_s < self._last_boot_s:
             if self._last_boot_s - boot_s <= self.reboot_tolerance_s:
                 self.stats.out_of_order += 1
                 return False
-            # reboot: a new epoch continues from the current continuous time
-            self.stats.reboots += 1
-            self.epoch += 1
-            self._offset_s = self._now_s
-            self._boot0_s = boot_s
-            self._last_boot_s = boot_s
-            self._rate_ref = (wall_s, self._now_s)
-            return True
+            if boot_s <= min(self.reboot_max_boot_s, 0.5 * self._last_boot_s):
+                return self._new_epoch(boot_s, wall_s, reboot=True)   # looks like a fresh boot
+            return self._jump(boot_s, wall_s)
+        allowed = max(self.max_jump_s, (wall_s - last_wall) * self.max_rate) if last_wall is not None \
+            else self.max_jump_s
+        if boot_s - self._last_boot_s > allowed:
+            return self._jump(boot_s, wall_s)
+        self._cand = None
+        self._wall_of_last = wall_s
         self._last_boot_s = boot_s
         self._now_s = self._offset_s + (boot_s - self._boot0_s)
         self._update_rate(wall_s)
+        return False
+
+    def _new_epoch(self, boot_s: float, wall_s: float, reboot: bool) -> bool:
+        """A new epoch continuing from the current continuous time (a reboot or a confirmed jump)."""
+        if reboot:
+            self.stats.reboots += 1
+        self.epoch += 1
+        self._offset_s = self._now_s
+        self._boot0_s = boot_s
+        self._last_boot_s = boot_s
+        self._rate_ref = (wall_s, self._now_s)
+        self._cand = None
+        self._wall_of_last = wall_s
+        return True
+
+    def _jump(self, boot_s: float, wall_s: float) -> bool:
+        """An implausible stamp: rejected, unless the stamps after it continue it."""
+        c = self._cand
+        if c is not None and 0.0 <= boot_s - c[0] <= max(self.max_jump_s, (wall_s - c[1]) * self.max_rate):
+            if c[2] + 1 >= self.confirm_stamps:
+                self.stats.jumps_accepted += 1
+                return self._new_epoch(boot_s, wall_s, reboot=False)
+            self._cand = (boot_s, wall_s, c[2] + 1)
+        else:
+            self._cand = (boot_s, wall_s, 1)
+        self.stats.jumps_rejected += 1
         return False
 
     def _update_rate(self, wall_s: float) -> None:

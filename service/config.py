@@ -56,6 +56,10 @@ class VesselConfig(_Section):
     beam_m: float = Field(3.0, gt=0)
     origin_lat_deg: float | None = Field(None, gt=-90, lt=90, description="local NED origin; default: home / first fix")
     origin_lon_deg: float | None = Field(None, ge=-180, le=180)
+    # own-ship plausibility gate (service.ownship): a fix the hull cannot have made is rejected
+    max_speed_mps: float = Field(20.0, gt=0, description="own-ship fixes faster than this are rejected")
+    max_accel_mps2: float = Field(2.0, gt=0, description="hull acceleration limit of the innovation gate")
+    fix_noise_m: float = Field(15.0, gt=0, description="GNSS noise and latency allowance of the innovation gate")
 
     @field_validator("name")
     @classmethod

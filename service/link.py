@@ -72,6 +72,7 @@ class LinkStats:
     mode_requests: int = 0
     handler_errors: int = 0
     bad_bytes: int = 0               # sum of the codecs' bad_data (updated on read)
+    params_rejected: int = 0         # PARAM_VALUE not requested, or not from the autopilot component
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -278,6 +279,13 @@ class AutopilotLink:
     def _on_param(self, msg) -> None:
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "ignore")
         name = name.rstrip("\x00")
+        # only an answer to our own request, from the autopilot component (issue 10, finding 6: an
+        # unrequested WP_SPEED = 0.5 from another component capped all avoidance at 0.5 m/s)
+        if msg.get_srcComponent() != self.target_component or not self._param_waiters.get(name) \
+                or not math.isfinite(float(msg.param_value)):
+            self.stats.params_rejected += 1
+            log.debug("event=param_rejected name=%s compid=%d", name[:16], msg.get_srcComponent())
+            return
         self.params[name] = float(msg.param_value)
         if name == "WP_SPEED":
             self.wp_speed_mps = float(msg.param_value)

@@ -22,6 +22,14 @@ velocity over ground over the short interval since the fix - the same steady-mot
 paper's velocity-obstacle model makes in §3.1 (Eq 1-2 relate constant velocities; ``dv_O = dβ = 0``
 before Eq 6)), bounded by ``max_dr_s`` after which the fix is stale and no own ship is produced.
 
+Plausibility gate (issue 10, finding 6): a fix faster than ``max_speed_mps``, or whose position or
+velocity departs from the prediction of the last good fix by more than the hull can manage
+(``|p - (p0 + v0 dt)| > noise_m + 0.5 max_accel dt^2 + vel_noise dt``, ``|v - v0| > max_accel dt +
+vel_noise``) is rejected and counted by reason; the last good fix is held (dead-reckoned) for the
+bounded coast ``max_dr_s``, after which there is no own ship (the service stops commanding and says
+so).  ``reacquire_fixes`` consecutive rejected fixes that agree with one another are taken as the new
+truth (a real GNSS re-acquisition), counted ``reacquired``.
+
 Pure: messages (or their fields) in, values out.
 """
 
@@ -53,6 +61,13 @@ class OwnShipStats:
     vfr_huds: int = 0
     rejected: int = 0      # invalid positions / non-finite values
     resets: int = 0
+    rejected_speed: int = 0        # faster than max_speed_mps
+    rejected_innovation: int = 0   # a jump the hull cannot make (position or velocity)
+    reacquired: int = 0            # consistent rejected fixes taken as the new truth
+
+    def rejections(self) -> dict[str, int]:
+        return {"invalid": self.rejected, "speed": self.rejected_speed,
+                "innovation": self.rejected_innovation}
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,11 +86,18 @@ class OwnShipEstimator:
 
     def __init__(self, length_m: float = 8.0, beam_m: float = 3.0, *,
                  origin: tuple[float, float] | None = None, cog_min_speed_mps: float = 0.3,
-                 max_dr_s: float = 5.0) -> None:
+                 max_dr_s: float = 5.0, max_speed_mps: float = 20.0, max_accel_mps2: float = 2.0,
+                 noise_m: float = 15.0, vel_noise_mps: float = 1.0, reacquire_fixes: int = 5) -> None:
         self.length_m = float(length_m)
         self.beam_m = float(beam_m)
         self.cog_min_speed_mps = float(cog_min_speed_mps)
         self.max_dr_s = float(max_dr_s)
+        self.max_speed_mps = float(max_speed_mps)
+        self.max_accel_mps2 = float(max_accel_mps2)
+        self.noise_m = float(noise_m)
+        self.vel_noise_mps = float(vel_noise_mps)
+        self.reacquire_fixes = int(reacquire_fixes)
+        self._candidates: list[Fix] = []
         self.frame: LocalFrame | None = LocalFrame(*origin) if origin is not None else None
         self.origin_source = "config" if origin is not None else ""
         self.fix: Fix | None = None
@@ -104,15 +126,43 @@ class OwnShipEstimator:
                 math.isfinite(v_n) and math.isfinite(v_e)):
             self.stats.rejected += 1
             return False
+        if math.hypot(v_n, v_e) > self.max_speed_mps:
+            self.stats.rejected_speed += 1
+            return False
         if self.frame is None:
             self.frame = LocalFrame(lat, lon)
             self.origin_source = "first_fix"
         n, e = self.frame.to_ned(lat, lon)
-        self.fix = Fix(t_s, lat, lon, n, e, v_n, v_e)
+        new = Fix(t_s, lat, lon, n, e, v_n, v_e)
+        if self.fix is not None and not self._consistent(self.fix, new):
+            self.stats.rejected_innovation += 1
+            if self._candidates and not self._consistent(self._candidates[-1], new):
+                self._candidates.clear()
+            self._candidates.append(new)
+            if len(self._candidates) < self.reacquire_fixes:
+                return False
+            self.stats.reacquired += 1     # they agree with one another: the new truth
+        self._candidates.clear()
+        self.fix = new
         if hdg_cdeg is not None and 0 <= hdg_cdeg < 36000:
             self.hdg_rad = math.radians(hdg_cdeg / 100.0)
         self.stats.fixes += 1
         return True
+
+    def _consistent(self, a: Fix, b: Fix) -> bool:
+        """Could the hull get from fix ``a`` to fix ``b``?  (position and velocity innovation)"""
+        dt = abs(b.t_s - a.t_s)
+        dn = b.north_m - (a.north_m + a.v_north_mps * (b.t_s - a.t_s))
+        de = b.east_m - (a.east_m + a.v_east_mps * (b.t_s - a.t_s))
+        if math.hypot(dn, de) > self.noise_m + 0.5 * self.max_accel_mps2 * dt * dt + self.vel_noise_mps * dt:
+            return False
+        dv = math.hypot(b.v_north_mps - a.v_north_mps, b.v_east_mps - a.v_east_mps)
+        return dv <= self.max_accel_mps2 * dt + self.vel_noise_mps
+
+    @property
+    def coasting(self) -> bool:
+        """The latest fixes were rejected: the state is the last good fix, dead-reckoned."""
+        return bool(self._candidates)
 
     def on_attitude(self, yaw_rad: float) -> None:
         """ATTITUDE.yaw (NED, clockwise from north, [-pi, pi]) -> compass heading."""
@@ -145,6 +195,7 @@ class OwnShipEstimator:
     def reset(self) -> None:
         """Autopilot reboot: forget the fix (the frame origin stays)."""
         self.fix = None
+        self._candidates.clear()
         self.stats.resets += 1
 
     # -- outputs ----------------------------------------------------------------------------------

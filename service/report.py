@@ -48,6 +48,7 @@ class RunData:
     summary: dict | None = None
     summary_path: Path | None = None
     bad_lines: int = 0
+    rejections: dict | None = None     # rejections.json: rejected input by edge.reason (issue 10)
 
 
 def _read_jsonl(path: Path) -> tuple[list[dict], int]:
@@ -103,9 +104,10 @@ def load_run(run_dir: str | Path, decisions_file: str = DECISIONS) -> RunData:
             obj = json.loads(p.read_text(encoding="utf-8"))
         except (ValueError, OSError):
             continue
-        if isinstance(obj, dict) and "collisions" in obj and "targets" in obj:
+        if isinstance(obj, dict) and obj.get("kind") == "usv-colav rejections":
+            run.rejections = {str(k): int(v) for k, v in (obj.get("rejections") or {}).items()}
+        elif isinstance(obj, dict) and "collisions" in obj and "targets" in obj and run.summary is None:
             run.summary, run.summary_path = obj, p
-            break
     return run
 
 
@@ -208,6 +210,7 @@ def summarise(run: RunData) -> dict[str, Any]:
         "min_range_by_target_m": {k: {"range_m": v["min_range_m"], "t_s": v["t_min_range_s"]}
                                   for k, v in sorted(targets.items())},
         "safety_radius_m": recs[-1].get("safety_radius_m"),
+        "rejections": dict(sorted((run.rejections or {}).items())),
     }
     if run.summary is not None:
         out["ground_truth_summary"] = {k: run.summary.get(k) for k in
@@ -244,6 +247,9 @@ def format_table(s: dict[str, Any]) -> str:
             ("service safety radius [m]", s.get("safety_radius_m"))]
     if g:
         rows += [("time to goal [s]", g.get("time_to_final_waypoint_s")), ("path length [m]", g.get("path_length_m"))]
+    rej = s.get("rejections") or {}
+    rows.append(("rejected input (edge.reason: count)",
+                 ", ".join(f"{k}: {v}" for k, v in rej.items()) if rej else "none"))
     lines += ["", "| item | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in rows]
     return "\n".join(lines) + "\n"

@@ -226,3 +226,69 @@ async def test_finding5_track_silent_mid_encounter_is_not_clear(tmp_path):
     print(f"finding 5: min separation {run.min_separation_m:.1f} m (radius 50 m), lost for "
           f"{len(lost_decisions)} cycles, max uncertainty "
           f"{max(t['uncertainty_m'] for d in lost_decisions for t in d['targets'] if t['id'] == TARGET_ID):.0f} m")
+
+
+async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
+    """Finding 6: forged frames in the autopilot's name (sysid 1, compid 1) on the link, mid-avoidance:
+    an AIS_VESSEL at 600 m/s, SYSTEM_TIME time_boot_ms = 4e9 (+46 days), PARAM_VALUE WP_SPEED = 0.5
+    unrequested (from the autopilot's component and from another one), own-ship GLOBAL_POSITION_INT
+    teleported 11,771 km and at 463 m/s.  Each is rejected and counted by reason; no decision uses it."""
+    from protocols.mavlink.codec import MavCodec
+
+    seen: dict = {}
+
+    async def during(ctx):
+        svc = ctx.svc
+        assert await wait_until(lambda: any(m == ROVER_GUIDED for _, m in ctx.modes), 30)
+        ap = MavCodec(1, 1)
+        other = MavCodec(1, 2)
+        fix = svc.ownship.fix
+        lat7, lon7 = int(fix.lat_deg * 1e7), int(fix.lon_deg * 1e7)
+
+        def boot_ms() -> int:        # stamped with the autopilot's current time (the plant runs 25x)
+            return int(svc.clock.boot_s * 1000)
+
+        frames = [
+            lambda: ap.encode(ap.mav.ais_vessel_encode(244999999, lat7 + 3000, lon7, 18000, 18000, 60000, 0, 0, 70,
+                                               20, 10, 4, 4, b"FAST", b"FAST ONE", 0, 2 | 4 | 64)),
+            lambda: ap.encode(ap.mav.system_time_encode(int(time.time() * 1e6), 4_000_000_000)),
+            lambda: ap.encode(ap.mav.param_value_encode(b"WP_SPEED", 0.5, 4, 1000, 0)),
+            lambda: other.encode(other.mav.param_value_encode(b"WP_SPEED", 0.5, 4, 1000, 0)),
+            # 11,771 km away (59.9 N -> 46 S); 46 m from its DR position (463 m/s over 0.1 s); 300 m/s
+            lambda: ap.encode(ap.mav.global_position_int_encode(boot_ms(), int(-46.0e7), lon7, 0, 0, 500, 0, 0, 0)),
+            lambda: ap.encode(ap.mav.global_position_int_encode(
+                boot_ms(), int((svc.ownship.fix.lat_deg + 46.3 / 111_320) * 1e7), int(svc.ownship.fix.lon_deg * 1e7),
+                0, 0, int(svc.ownship.fix.v_north_mps * 100), int(svc.ownship.fix.v_east_mps * 100), 0, 0)),
+            lambda: ap.encode(ap.mav.global_position_int_encode(boot_ms(), lat7, lon7, 0, 0, 30000, 0, 0, 0)),
+        ]
+        for f in frames:
+            ctx.tap.inject(f())
+            await asyncio.sleep(0.02)
+        seen["t_inject"] = svc.now_s()
+        assert await wait_until(lambda: svc.ownship.stats.rejected_speed >= 1, 5)
+
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, tap=True, during=during)
+    svc = run.service
+    from service.plausibility import rejections, status_counters
+
+    rej = rejections(svc)
+    assert rej.get("tracks.implausible_speed", 0) >= 1, rej
+    assert rej.get("clock.jump", 0) >= 1, rej
+    assert rej.get("mavlink.param_value", 0) >= 2, rej
+    assert rej.get("own_ship.innovation", 0) >= 1 and rej.get("own_ship.speed", 0) >= 1, rej
+    assert svc.link.wp_speed_mps != 0.5
+    assert svc.stats.reboots == 0, svc.clock.stats      # the clock was not moved
+    assert not any(t["id"] == "mmsi:244999999" for d in run.decisions for t in d["targets"])
+    # no decision used a forged own-ship state (the own ship never jumped in the records)
+    own = [(d["own"]["north_m"], d["own"]["east_m"]) for d in run.decisions]
+    assert max(abs(b[0] - a[0]) + abs(b[1] - a[1]) for a, b in zip(own, own[1:])) < 20.0
+    assert max(d["decision"]["speed_mps"] for d in run.decisions if d["commanded"]) > 0.5
+    assert status_counters(svc)["rejected_total"] >= 5
+    saved = json.loads((tmp_path / "rejections.json").read_text())["rejections"]
+    assert saved["clock.jump"] >= 1
+    from service.report import format_table, load_run, summarise   # the run report shows them
+
+    table = format_table(summarise(load_run(tmp_path)))
+    assert "clock.jump: 1" in table and "own_ship.speed: 1" in table
+    _assert_safe_and_completed(run)
+    print(f"finding 6: min separation {run.min_separation_m:.1f} m (radius 50 m), rejections {rej}")

@@ -1,0 +1,121 @@
+"""Plausibility gates at the MAVLink edge (issue 10, build 3): the autopilot clock, the own-ship
+innovation gate and its command gate, PARAM_VALUE only when requested and from the autopilot."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+
+import pytest
+
+from protocols.geo import LocalFrame
+from service.clock import AutopilotClock
+from service.config import MavlinkConfig
+from service.link import AutopilotLink
+from service.ownship import OwnShipEstimator
+from service.plausibility import OwnShipGate
+
+ORIGIN = (59.9, 10.7)
+FR = LocalFrame(*ORIGIN)
+
+
+def _stream(c, t0_ms, n, w0, dt_ms=100, dw=0.004):
+    w = w0
+    for i in range(n):
+        c.observe_boot_ms(t0_ms + i * dt_ms, w)
+        w += dw
+    return w
+
+
+def test_clock_rejects_a_forward_jump_and_a_stale_stamp():
+    c = AutopilotClock()
+    w = _stream(c, 100_000, 50, 0.0)
+    t = c.now_s
+    assert not c.observe_boot_ms(4_000_000_000, w)       # +46 days in 4 ms of wall time
+    assert not c.observe_boot_ms(60_000, w)              # 45 s back, not a fresh boot
+    assert c.now_s == t and c.stats.jumps_rejected == 2 and c.stats.reboots == 0
+    _stream(c, 105_000, 10, w)
+    assert c.now_s == pytest.approx(t + 0.1 + 0.9)
+    # a real reboot: time_boot_ms restarts near 0
+    assert c.observe_boot_ms(1500, w + 1.0) and c.stats.reboots == 1
+
+
+def test_clock_accepts_a_confirmed_jump_and_a_long_gap():
+    c = AutopilotClock(confirm_stamps=3)
+    w = _stream(c, 100_000, 10, 0.0)
+    # 100 s later after 1 s of wall time (a sped-up autopilot, link silent): plausible
+    assert not c.observe_boot_ms(201_000, w + 1.0) and c.stats.jumps_rejected == 0
+    # a jump the stamps after it continue: a new epoch, reported like a reboot
+    t = c.now_s
+    flags = [c.observe_boot_ms(10_000_000 + i * 100, w + 1.0 + i * 0.004) for i in range(3)]
+    assert flags == [False, False, True] and c.stats.jumps_accepted == 1
+    assert c.now_s == pytest.approx(t)                 # continuous time carries on
+
+
+def _e7(north, east):
+    lat, lon = FR.to_geodetic(north, east)
+    return int(round(lat * 1e7)), int(round(lon * 1e7))
+
+
+def test_own_ship_gate_teleport_speed_and_coast():
+    o = OwnShipEstimator(origin=ORIGIN, max_dr_s=5.0, max_speed_mps=20.0, reacquire_fixes=3)
+    for i in range(10):
+        assert o.on_global_position(i * 0.1, *_e7(0.5 * i, 0.0), 500, 0)
+    # 11,771 km away; 46 m ahead of the prediction (463 m/s); 300 m/s reported
+    lat7 = int(-46.0e7)
+    assert not o.on_global_position(1.0, lat7, _e7(0, 0)[1], 500, 0)
+    assert not o.on_global_position(1.1, *_e7(0.5 * 11 + 46.3, 0.0), 500, 0)
+    assert not o.on_global_position(1.2, *_e7(6.0, 0.0), 30000, 0)
+    assert o.stats.rejections() == {"invalid": 0, "speed": 1, "innovation": 2}
+    s = o.state_at(1.2)                                 # the last good fix, dead-reckoned
+    assert s.north_m == pytest.approx(4.5 + 5.0 * 0.3, abs=0.05) and s.speed_mps == pytest.approx(5.0)
+    assert o.coasting
+    # the coast is bounded: no own ship after max_dr_s
+    assert o.state_at(0.9 + 5.1) is None
+    # a real re-acquisition (3 fixes agreeing with one another, 200 m away): taken
+    for i in range(3):
+        o.on_global_position(2.0 + 0.1 * i, *_e7(200.0 + 0.5 * i, 0.0), 500, 0)
+    assert o.stats.reacquired == 1 and o.state_at(2.2).north_m == pytest.approx(201.0, abs=0.05)
+    # an ordinary manoeuvre passes: 5 m/s north to 5 m/s east over 5 s (1.4 m/s^2)
+    o2 = OwnShipEstimator(origin=ORIGIN)
+    n = e = 0.0
+    for i in range(51):
+        a = math.radians(90.0 * min(1.0, i / 50.0))
+        vn, ve = 5.0 * math.cos(a), 5.0 * math.sin(a)
+        assert o2.on_global_position(i * 0.1, *_e7(n, e), int(vn * 100), int(ve * 100)), i
+        n, e = n + vn * 0.1, e + ve * 0.1
+    assert o2.stats.rejected_innovation == 0
+
+
+def test_command_gate_says_so_once():
+    g = OwnShipGate()
+    assert g.check(True, True) == []
+    (t,) = g.check(False, True)
+    assert "not commanding" in t.text and t.severity == 2 and g.blocked
+    assert g.check(False, True) == []
+    (t,) = g.check(True, True)
+    assert not g.blocked and "good" in t.text
+
+
+class _Param:
+    def __init__(self, name, value, comp):
+        self.param_id, self.param_value, self._comp = name, value, comp
+
+    def get_srcComponent(self):
+        return self._comp
+
+
+async def test_param_value_only_when_requested_and_from_the_autopilot():
+    link = AutopilotLink(MavlinkConfig(url="tcp:127.0.0.1:5760"))
+    link.target_system, link.target_component = 1, 1
+    link._on_param(_Param("WP_SPEED", 0.5, 1))          # unrequested
+    assert link.wp_speed_mps is None and link.stats.params_rejected == 1
+    fut = asyncio.get_running_loop().create_future()
+    link._param_waiters["WP_SPEED"] = [fut]
+    link._on_param(_Param("WP_SPEED", 0.5, 2))          # requested, but from another component
+    assert link.wp_speed_mps is None and link.stats.params_rejected == 2
+    link._on_param(_Param("WP_SPEED", 4.0, 1))          # the answer
+    assert link.wp_speed_mps == 4.0 and fut.result() == 4.0
+    link._on_param(_Param("WP_SPEED", 0.5, 1))          # a second, unrequested one
+    assert link.wp_speed_mps == 4.0 and link.stats.params_rejected == 3
