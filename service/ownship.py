@@ -28,7 +28,8 @@ velocity departs from the prediction of the last good fix by more than the hull 
 vel_noise``) is rejected and counted by reason; the last good fix is held (dead-reckoned) for the
 bounded coast ``max_dr_s``, after which there is no own ship (the service stops commanding and says
 so).  ``reacquire_fixes`` consecutive rejected fixes that agree with one another are taken as the new
-truth (a real GNSS re-acquisition), counted ``reacquired``.
+truth (a real GNSS re-acquisition), counted ``reacquired``; after the coast (or a gap in the fixes
+longer than it) that is the only way back.
 
 Pure: messages (or their fields) in, values out.
 """
@@ -134,7 +135,8 @@ class OwnShipEstimator:
             self.origin_source = "first_fix"
         n, e = self.frame.to_ned(lat, lon)
         new = Fix(t_s, lat, lon, n, e, v_n, v_e)
-        if self.fix is not None and not self._consistent(self.fix, new):
+        # after the bounded coast the last good fix predicts nothing: only consistent fixes re-acquire
+        if self.fix is not None and (t_s - self.fix.t_s > self.max_dr_s or not self._consistent(self.fix, new)):
             self.stats.rejected_innovation += 1
             if self._candidates and not self._consistent(self._candidates[-1], new):
                 self._candidates.clear()

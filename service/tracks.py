@@ -19,7 +19,7 @@ Policy (see docs/tracks.md):
   ais_vessel > nmea > zenoh): a fresher report from a lower-priority source does not replace it.
   When a lower-priority live report disagrees with it by more than ``fusion_gate_m`` (position,
   both dead-reckoned to now) or ``fusion_gate_mps`` (velocity), it is kept as a **separate
-  threat** ``<id>~<source>`` (conservative; counted ``disagreements``);
+  threat** ``<id>:<source>`` (conservative; counted ``disagreements``);
 * static data (name, callsign, type, dimensions) merge by MMSI from AIS types 5/19/24 and
   AIS_VESSEL; a field that is not available never overwrites a known one.  length = bow + stern,
   beam = port + starboard (ITU-R M.1371 dimension fields); external length/beam are used only
@@ -776,7 +776,7 @@ class TrackTable:
         gate and farther than ``clear_range_m`` plus its uncertainty - COLREGS Rule 8(d)
         "until the other vessel is finally past and clear"."""
         for a in assessments:
-            tid = a.target_id.split("~", 1)[0]
+            tid = self.base_id(a.target_id)
             if a.risk:
                 if tid in self._entries:
                     self._threats.add(tid)
@@ -787,6 +787,14 @@ class TrackTable:
                 if e is not None and e.lost_since_s is not None:
                     self._notices.append(("released", tid))
                     self._count("lost_released")
+
+    def base_id(self, target_id: str) -> str:
+        """The vessel's id of a view id (``<id>:<source>`` of a disagreeing source -> ``<id>``)."""
+        if target_id not in self._entries:
+            base, sep, src = target_id.rpartition(":")
+            if sep and src in self.priority and base in self._entries:
+                return base
+        return target_id
 
     @property
     def threat_ids(self) -> frozenset[str]:
@@ -854,7 +862,7 @@ class TrackTable:
     def tracks(self, now_s: float, *, geodetic: bool = True) -> list[TrackView]:
         """Current tracks, dead-reckoned to ``now_s``, sorted by id.  Needs a frame.
         ``geodetic=False`` skips lat/lon (``None``) for speed.  A source that disagrees with
-        the track beyond the fusion gates is one more view ``<id>~<source>``."""
+        the track beyond the fusion gates is one more view ``<id>:<source>``."""
         frame = self._frame
         if frame is None:
             if self._entries:
@@ -890,7 +898,7 @@ class TrackTable:
                     if k.source not in e.disagree:
                         e.disagree.add(k.source)
                         self._count("disagreements")
-                    out.append(dataclasses.replace(v, target_id=f"{e.target_id}~{k.source}"))
+                    out.append(dataclasses.replace(v, target_id=f"{e.target_id}:{k.source}"))
                 else:
                     e.disagree.discard(k.source)
         out.sort(key=lambda v: v.target_id)

@@ -119,3 +119,38 @@ async def test_param_value_only_when_requested_and_from_the_autopilot():
     assert link.wp_speed_mps == 4.0 and fut.result() == 4.0
     link._on_param(_Param("WP_SPEED", 0.5, 1))          # a second, unrequested one
     assert link.wp_speed_mps == 4.0 and link.stats.params_rejected == 3
+
+
+async def test_service_stops_commanding_when_own_position_is_implausible(tmp_path):
+    """Own-ship fixes that jump about (a faulty or spoofed GNSS): the last good fix is held for the
+    bounded coast, then the service sends no setpoints and tells the GCS once; it commands again once
+    consistent fixes come back."""
+    import random
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_app_loop import GUIDED, State, start_rig, until
+
+    r = await start_rig(tmp_path)
+    ap, svc, fake = r.ap, r.svc, r.fake
+    try:
+        fake.threat = True
+        assert await until(lambda: ap.mode == GUIDED and svc.guidance.state is State.AVOID)
+        good = ap.lat_lon_e7
+        rng = random.Random(1)
+        ap.lat_lon_e7 = lambda n, e: good(n + rng.uniform(-2000, 2000), e + rng.uniform(-2000, 2000))
+        assert await until(lambda: any("own position rejected" in t for t in ap.statustexts), 5.0)
+        n_sp = len(ap.setpoints)
+        await asyncio.sleep(0.3)                       # ~3 s of autopilot time
+        assert len(ap.setpoints) <= n_sp + 1 and svc._own_gate.withheld > 0
+        assert svc.ownship.stats.rejected_innovation > 10
+        assert sum("own position rejected" in t for t in ap.statustexts) == 1
+        ap.lat_lon_e7 = good
+        assert await until(lambda: any("own position good" in t for t in ap.statustexts), 5.0)
+        n_sp = len(ap.setpoints)
+        assert await until(lambda: len(ap.setpoints) > n_sp + 2, 5.0)
+    finally:
+        svc.request_stop()
+        await asyncio.wait_for(r.task, 10)
+        await ap.close()

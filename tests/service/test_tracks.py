@@ -221,7 +221,7 @@ def test_ais_vessel_message_and_merge_with_nmea_by_priority():
     # higher-priority track; both are threats, the disagreement counted once
     tt.update_position(pos(mmsi=244660000, north_m=250.0, sog_mps=1.0, cog_deg=0.0, t=12.0))
     views = tt.tracks(13.0)
-    assert [x.target_id for x in views] == ["mmsi:244660000", "mmsi:244660000~nmea"]
+    assert [x.target_id for x in views] == ["mmsi:244660000", "mmsi:244660000:nmea"]
     assert views[0].source == "ais_vessel" and views[1].north_m == pytest.approx(251.0, abs=0.01)
     tt.tracks(14.0)
     assert tt.stats["disagreements"] == 1
@@ -411,7 +411,7 @@ def test_future_stamps_rejected_and_priority_holds():
                        ve_mps=0.0, mmsi=9)                         # 1 s ahead: within the tolerance
     assert tt.update_external_stamped(ok, now_s=50.0, wall_now_unix_s=1_700_000_000.0)
     views = tt.tracks(50.0)
-    assert [(v.target_id, v.source) for v in views] == [("mmsi:9", "nmea"), ("mmsi:9~zenoh", "zenoh")]
+    assert [(v.target_id, v.source) for v in views] == [("mmsi:9", "nmea"), ("mmsi:9:zenoh", "zenoh")]
 
 
 _maybe = lambda s: st.none() | s  # noqa: E731
