@@ -6,7 +6,7 @@ Kept out of ``service.app`` so the wiring there stays a few lines."""
 from __future__ import annotations
 
 from service.guidance import SEVERITY_NOTICE, SEVERITY_WARNING, StatusText, _clip, _target_label
-from service.tracks import REJECT_KEYS, TrackTable
+from service.tracks import TrackTable
 
 
 def table_from_config(cfg, frame) -> TrackTable:
@@ -46,10 +46,7 @@ def notice_texts(notices) -> list[StatusText]:
 
 
 def rejection_counters(table: TrackTable) -> dict[str, int]:
-    """``tracks_rej_<reason>`` for the Zenoh status (every reason, zero or not)."""
-    return {f"tracks_rej_{k}": int(table.stats.get(k, 0)) for k in REJECT_KEYS} | {
-        "tracks_disagreements": int(table.stats.get("disagreements", 0)),
-        "tracks_evicted": int(table.stats.get("evicted", 0)),
-        "tracks_lost": int(table.stats.get("lost", 0)),
-        "tracks_own_mmsi_elsewhere": int(table.stats.get("own_mmsi_elsewhere", 0)),
-    }
+    """Track-table counters for the Zenoh status beside its refusals (those are in
+    ``service.plausibility.status_counters`` as ``rej.tracks.<reason>``)."""
+    return {f"tracks_{k}": int(table.stats.get(k, 0))
+            for k in ("disagreements", "evicted", "lost", "lost_released", "own_mmsi_elsewhere")}

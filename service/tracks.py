@@ -118,7 +118,7 @@ STAT_KEYS = (
     "own_ship_learned", "own_ship_mismatch", "own_ship_unverified", "own_mmsi_elsewhere",
     "disagreements", "future_stamp", "implausible_speed", "out_of_range", "table_full",
     "rate_limited", "new_rate_limited", "status_stationary", "status_contradicted",
-    "uncertain_motion", "lost", "lost_released", "lost_expired",
+    "uncertain_motion", "lost", "lost_released", "lost_expired", "duplicate",
 )
 
 REJECT_KEYS = ("position_not_available", "invalid", "stale_report", "own_ship_mismatch",
@@ -146,6 +146,7 @@ class _Kin:
     cache: tuple | None = None      # (frame, dims, north0_m, east0_m): hull centre in NED
     extra_m: float = 0.0            # fixed growth of the safety region (anchor swing circle)
     uncertain: bool = False         # motion unknown: uncertainty grows from the report time
+    raw: tuple | None = None        # the AIS fields as received (duplicate detection)
 
 
 @dataclass(slots=True)
@@ -656,6 +657,14 @@ class TrackTable:
         if who != "target":
             return False
         key = f"mmsi:{mmsi}"
+        prev = self._entries.get(key)
+        cur = prev.kin.get(source) if prev is not None else None
+        if cur is not None and cur.raw == (lat, lon, sog, cog, hdg, nav_status) and \
+                0.0 <= report_s - cur.report_s <= 2.0:
+            # the same report again (AIS_VESSEL repeats the last one with a whole-second tslc): keep
+            # the first, better-dated copy; not a rejection
+            self._count("duplicate")
+            return False
         return self._store(key, mmsi, source, report_s, ne, ais_class, nav_status,
                            lambda: self._ais_kin_obj(source, report_s, lat, lon, sog, cog, hdg, nav_status, ne, key))
 
@@ -681,7 +690,7 @@ class TrackTable:
             self._count("uncertain_motion")
             speed = 0.0      # not extrapolated from a stale value: held, uncertainty growing
         return _Kin(source, float(report_s), float(lat), float(lon), None, None, course, speed, hdg,
-                    True, known, None, extra, uncertain)
+                    True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status))
 
     def _store(self, key: str, mmsi: int | None, source: str, report_s: float, ne,
                ais_class: str | None, nav_status, make_kin) -> bool:

@@ -453,7 +453,9 @@ def test_admission_by_range_and_rate_limits():
     assert not tt.update_position(pos(mmsi=1, north_m=7000.0, t=0.0))      # 6 km from the own ship
     assert tt.stats["out_of_range"] == 1 and len(tt) == 0
     assert tt.update_position(pos(mmsi=1, north_m=5500.0, t=1.0))          # 4.5 km: admitted
-    assert not tt.update_position(pos(mmsi=1, north_m=5500.0, t=1.2))      # 0.2 s later: rate-limited
+    assert not tt.update_position(pos(mmsi=1, north_m=5500.0, t=1.2))      # the same report again
+    assert tt.stats["duplicate"] == 1 and tt.stats["rate_limited"] == 0
+    assert not tt.update_position(pos(mmsi=1, north_m=5501.0, t=1.3))      # 0.3 s later: rate-limited
     assert tt.stats["rate_limited"] == 1
     # it leaves the range: that source's report is dropped (nothing stale stays in the decision set)
     assert not tt.update_position(pos(mmsi=1, north_m=6500.0, t=5.0))
