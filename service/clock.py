@@ -35,6 +35,7 @@ class ClockStats:
     invalid: int = 0           # negative / non-integer stamps
     jumps_rejected: int = 0    # implausible jumps (forward, or backward to a non-boot time)
     jumps_accepted: int = 0    # ... confirmed by the stamps that followed: a new epoch
+    last_rejected_boot_s: float | None = None   # the last rejected stamp (for the logs)
 
 
 class AutopilotClock:
@@ -154,6 +155,7 @@ class AutopilotClock:
         else:
             self._cand = (boot_s, wall_s, 1)
         self.stats.jumps_rejected += 1
+        self.stats.last_rejected_boot_s = boot_s
         return False
 
     def _update_rate(self, wall_s: float) -> None:

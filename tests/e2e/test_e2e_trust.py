@@ -282,8 +282,9 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
     assert svc.stats.reboots == 0, svc.clock.stats      # the clock was not moved
     assert not any(t["id"] == "mmsi:244999999" for d in run.decisions for t in d["targets"])
     # no decision used a forged own-ship state (the own ship never jumped in the records)
-    own = [(d["own"]["north_m"], d["own"]["east_m"]) for d in run.decisions]
-    assert max(abs(b[0] - a[0]) + abs(b[1] - a[1]) for a, b in zip(own, own[1:])) < 20.0
+    own = [(d["t_s"], d["own"]["north_m"], d["own"]["east_m"]) for d in run.decisions]
+    implied = max(math.hypot(b[1] - a[1], b[2] - a[2]) / max(b[0] - a[0], 0.2) for a, b in zip(own, own[1:]))
+    assert implied < 10.0, implied                  # the boat sails at 5 m/s
     assert max(d["decision"]["speed_mps"] for d in run.decisions if d["commanded"]) > 0.5
     assert status_counters(svc)["rejected_total"] >= 5
     saved = json.loads((tmp_path / "rejections.json").read_text())["rejections"]
@@ -293,4 +294,5 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
     table = format_table(summarise(load_run(tmp_path)))
     assert "clock.jump: " in table and "own_ship.speed: 1" in table
     _assert_safe_and_completed(run)
-    print(f"finding 6: min separation {run.min_separation_m:.1f} m (radius 50 m), rejections {rej}")
+    print(f"finding 6: min separation {run.min_separation_m:.1f} m (radius 50 m), rejections {rej}, "
+          f"clock {svc.clock.stats}")
