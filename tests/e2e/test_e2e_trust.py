@@ -296,3 +296,72 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
     _assert_safe_and_completed(run)
     print(f"finding 6: min separation {run.min_separation_m:.1f} m (radius 50 m), rejections {rej}, "
           f"clock {svc.clock.stats}")
+
+
+async def test_finding8_national_feed_density_every_near_vessel_reaches_decide(tmp_path):
+    """Finding 8: a national AIS feed (2,000 MMSIs, ~150 reports/s of autopilot time) with the own ship
+    in a busy strait.  Far vessels are not admitted; every vessel within tracks.max_range_m reaches
+    decide() in every cycle; vessels at anchor / moored (reporting SOG noise) are stationary obstacles;
+    the head-on ship is never missing; the mission completes."""
+    import numpy as np
+
+    rng = np.random.default_rng(8)
+    n_near, n_far = 150, 1850
+    holder: dict = {}
+
+    async def during(ctx):
+        svc = ctx.svc
+        assert await wait_until(lambda: svc.tracks.frame is not None, 30)
+        frame = svc.tracks.frame
+        # near: 800-4,500 m off the own ship's track line, within 5 km; far: 6-150 km
+        side = rng.choice([-1.0, 1.0], n_near)
+        east = np.concatenate([side * rng.uniform(800.0, 3000.0, n_near), rng.uniform(-1, 1, n_far)])
+        north = np.concatenate([rng.uniform(-3000.0, 3500.0, n_near), np.zeros(n_far)])
+        far_r, far_b = rng.uniform(6000.0, 150_000.0, n_far), rng.uniform(0, 2 * math.pi, n_far)
+        north[n_near:], east[n_near:] = far_r * np.cos(far_b), far_r * np.sin(far_b)
+        keep = np.hypot(north[:n_near], east[:n_near]) < 4800.0
+        holder["near_ids"] = {f"mmsi:{230_000_000 + i}" for i in range(n_near) if keep[i]}
+        lines = []
+        for i in range(n_near + n_far):
+            status = (1, 5, 0)[i % 3] if i < n_near else 0          # at anchor, moored (SOG noise), underway
+            sog = (0.4, 5.0, 0.0)[i % 3] if i < n_near else 8.0    # (near "underway" ones: drifting at 0)
+            lat, lon = frame.to_geodetic(float(north[i]), float(east[i]))
+            lines.append(pyais.encode_dict({"type": 1, "mmsi": 230_000_000 + i, "lat": lat, "lon": lon,
+                                            "speed": sog, "course": 90.0, "heading": 90, "status": status},
+                                           talker_id="AI", sentence_type="VDM")[0])
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        holder["t_start"] = svc.now_s()
+        sent = 0
+        try:
+            # 150 reports per second of autopilot time, 10 lines per datagram: every vessel every ~13 s
+            while not ctx.plant.done.is_set():
+                t = svc.now_s()
+                due = int((t - holder["t_start"]) * 150.0) - sent
+                for _ in range(max(0, min(due, 300)) // 10):
+                    chunk = [lines[(sent + k) % len(lines)] for k in range(10)]
+                    sock.sendto(("\r\n".join(chunk) + "\r\n").encode(), ("127.0.0.1", ctx.nmea_port))
+                    sent += 10
+                await asyncio.sleep(0.01)
+        finally:
+            sock.close()
+        holder["sent"] = sent
+
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, during=during, speedup=10.0)
+    st = run.service.tracks.stats
+    t_full = holder["t_start"] + 15.0          # every vessel has reported once by then
+    late = [d for d in run.decisions if d["t_s"] > t_full]
+    assert late
+    worst = min(len(holder["near_ids"] & {t["id"] for t in d["targets"]}) / len(holder["near_ids"]) for d in late)
+    assert worst == 1.0, worst
+    assert _missing_cycles(run, t_full) == 0
+    assert st["out_of_range"] > 1000 and st["table_full"] == 0 and st["evicted"] == 0
+    moving_near = {t["id"] for d in late for t in d["targets"] if t["id"] in holder["near_ids"] and t["speed_mps"] > 0}
+    assert not moving_near, sorted(moving_near)[:5]     # at anchor / moored / stopped: stationary
+    anchored = [t for t in late[-1]["targets"] if t["id"] in holder["near_ids"] and t["uncertainty_m"] >= 50.0]
+    assert len(anchored) >= len(holder["near_ids"]) // 3 - 5
+    _assert_safe_and_completed(run)
+    n_targets = [len(d["targets"]) for d in late]
+    ms = sorted(d["decision"]["compute_ms"] for d in late)
+    print(f"finding 8: min separation {run.min_separation_m:.1f} m (radius 50 m), {holder['sent']} reports, "
+          f"{len(holder['near_ids'])} near vessels all in every decision (targets {min(n_targets)}-{max(n_targets)}), "
+          f"out_of_range={st['out_of_range']}, decide() median {ms[len(ms) // 2]:.1f} ms p99 {ms[int(0.99 * (len(ms) - 1))]:.1f} ms")
