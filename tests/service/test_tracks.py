@@ -438,12 +438,17 @@ def test_random_reports_keep_invariants(reports, now_s):
     tt.prune(now_s)
     targets = tt.targets(now_s)
     assert len(tt) <= 4 and len({t.target_id for t in targets}) == len(targets)
+    views = {v.target_id: v for v in tt.tracks(now_s, geodetic=False)}
     for t in targets:
         assert int(t.target_id.split(":")[1]) not in tt.own_mmsi
         assert all(math.isfinite(x) for x in (t.north_m, t.east_m, t.course_rad, t.speed_mps))
         assert 0.0 <= t.course_rad < 2 * math.pi and t.speed_mps >= 0.0
         assert (t.length_m == 0.0) == (t.beam_m == 0.0)
-        assert t.length_m == 0.0 or t.length_m == t.beam_m or t.length_m / t.beam_m >= tt.ellipse_min_ratio
+        # the hull if an ellipse (length / beam >= ellipse_min_ratio), else none, grown by the uncertainty
+        v = views[t.target_id]
+        assert v.shape == "circle" or v.length_m / v.beam_m >= tt.ellipse_min_ratio
+        hull = (v.length_m, v.beam_m) if v.shape == "ellipse" else (0.0, 0.0)
+        assert (t.length_m, t.beam_m) == pytest.approx((hull[0] + 2 * v.uncertainty_m, hull[1] + 2 * v.uncertainty_m))
     TrackTableMsg.model_validate_json(tt.to_msg(now_s, "alpha").to_json_bytes())
 
 
