@@ -796,6 +796,8 @@ class TrackTable:
                 if e is not None and e.lost_since_s is not None:
                     self._notices.append(("released", tid))
                     self._count("lost_released")
+                    e.kin.clear()            # its reports are all stale: gone now, not at the next prune
+                    e.lost_since_s = None
 
     def base_id(self, target_id: str) -> str:
         """The vessel's id of a view id (``<id>:<source>`` of a disagreeing source -> ``<id>``)."""

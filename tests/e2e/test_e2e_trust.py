@@ -211,7 +211,7 @@ async def test_finding5_track_silent_mid_encounter_is_not_clear(tmp_path):
                                 extra={"tracks": {"max_age_s": 20.0}})
     svc = run.service
     st = svc.tracks.stats
-    assert st["lost"] == 1 and st["lost_released"] == 1, st
+    assert st["lost"] == 1 and st["lost_released"] == 1, (st, seen["texts"])
     lost_texts = [t for _, t in seen["texts"] if "track lost" in t]
     assert lost_texts == ["COLAV: track lost MMSI 257100001, holding"], seen["texts"]
     lost_decisions = [d for d in run.decisions if any(t["id"] == TARGET_ID and t.get("lost") for t in d["targets"])]
