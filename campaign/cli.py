@@ -113,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from campaign.runner import load_results
 
         rows = compare(load_results(Path(args.a)), load_results(Path(args.b)), args.tol_m)
-        print(f"| case | min sep A [m] | min sep B [m] | diff [m] | same outcome |\n|---|---:|---:|---:|---|")
+        print("| case | min sep A [m] | min sep B [m] | diff [m] | same outcome |\n|---|---:|---:|---:|---|")
         for r in rows:
             print(f"| {r['case']} | {r['sep_a_m']} | {r['sep_b_m']} | {r['dsep_m']} | "
                   f"{'yes' if r['same'] else 'no: ' + '; '.join(r['diffs'])} |")

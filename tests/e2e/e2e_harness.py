@@ -236,3 +236,29 @@ async def wait_until(pred: Callable[[], bool], timeout_s: float, step_s: float =
             return True
         await asyncio.sleep(step_s)
     return pred()
+
+
+def assert_safe_and_completed(run) -> None:
+    """Plant ground truth: no target inside the scenario's radius, the mission done, AUTO at the end."""
+    s = run.summary
+    for t in s["targets"]:
+        assert t["min_separation_m"] >= s["safety_radius_m"], (
+            f"{t['name']}: min separation {t['min_separation_m']} m < {s['safety_radius_m']} m")
+    assert s["collisions"] == 0
+    assert s["mission_complete"], f"mission not completed: {s}"
+    assert s["final_mode"] == "AUTO", f"final mode {s['final_mode']}, modes {run.modes}"
+
+
+async def open_zenoh_peer(endpoint: str, tries: int = 100):
+    """A Zenoh peer session connected to ``endpoint`` (scouting off); the service's listener is up a
+    moment after it starts, so connect with retries.  The caller closes it."""
+    import zenoh
+
+    from protocols.zenoh_cfg import make_config
+
+    for _ in range(tries - 1):
+        try:
+            return zenoh.open(make_config(mode="peer", connect=[endpoint], listen=[]))
+        except Exception:
+            await asyncio.sleep(0.05)
+    return zenoh.open(make_config(mode="peer", connect=[endpoint], listen=[]))

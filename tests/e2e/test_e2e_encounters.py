@@ -9,19 +9,13 @@ from __future__ import annotations
 
 import pytest
 
-from e2e_harness import ROVER_AUTO, ROVER_GUIDED, SCENARIOS, run_closed_loop
+from e2e_harness import ROVER_AUTO, ROVER_GUIDED, SCENARIOS, assert_safe_and_completed, run_closed_loop
 
 pytestmark = pytest.mark.e2e
 
 
 def _assert_safe_and_resumed(run) -> None:
-    s = run.summary
-    for t in s["targets"]:
-        assert t["min_separation_m"] >= s["safety_radius_m"], (
-            f"{t['name']}: min separation {t['min_separation_m']} m < {s['safety_radius_m']} m")
-    assert s["collisions"] == 0
-    assert s["mission_complete"], f"mission not completed: {s}"
-    assert s["final_mode"] == "AUTO", f"final mode {s['final_mode']}, modes {run.modes}"
+    assert_safe_and_completed(run)
     assert run.service.stats.decide_errors == 0
 
 

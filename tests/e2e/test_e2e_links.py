@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from e2e_harness import (ROVER_GUIDED, ROVER_HOLD, SCENARIOS, Gcs, run_closed_loop, service_overrides,
+from e2e_harness import (open_zenoh_peer, ROVER_GUIDED, ROVER_HOLD, SCENARIOS, Gcs, run_closed_loop, service_overrides,
                          wait_until)
 
 pytestmark = pytest.mark.e2e
@@ -39,9 +39,7 @@ async def test_ais_by_nmea_only(tmp_path):
 
 async def test_zenoh_subscriber_receives_decisions_that_validate(tmp_path):
     import jsonschema
-    import zenoh
-
-    from protocols.zenoh_cfg import free_tcp_port, make_config
+    from protocols.zenoh_cfg import free_tcp_port
 
     port = free_tcp_port()
     ep = f"tcp/127.0.0.1:{port}"
@@ -65,12 +63,7 @@ async def test_zenoh_subscriber_receives_decisions_that_validate(tmp_path):
     holder: dict = {}
 
     async def during(ctx):
-        for _ in range(100):   # the service's listener is up once it has started; connect with retries
-            try:
-                holder["session"] = zenoh.open(make_config(mode="peer", connect=[ep], listen=[]))
-                break
-            except Exception:
-                await asyncio.sleep(0.05)
+        holder["session"] = await open_zenoh_peer(ep)
         holder["sub"] = holder["session"].declare_subscriber("usv/e2e/colav/**", on_sample)
 
     try:
@@ -164,9 +157,7 @@ async def test_plant_restarted_mid_run_service_recovers(tmp_path):
 async def test_hostile_input_on_every_port_is_counted_and_survived(tmp_path):
     """Malformed NMEA on the AIS port, MAVLink garbage on the autopilot link and bad Zenoh payloads on
     tracks_in: each is rejected and counted, and the service still avoids."""
-    import zenoh
-
-    from protocols.zenoh_cfg import free_tcp_port, make_config
+    from protocols.zenoh_cfg import free_tcp_port
 
     zport = free_tcp_port()
     ep = f"tcp/127.0.0.1:{zport}"
@@ -188,12 +179,7 @@ async def test_hostile_input_on_every_port_is_counted_and_survived(tmp_path):
             ctx.tap.inject(bytes([0xFD, 9, 0, 0, i, 1, 1, 0, 0, 0]) + b"\x00" * 11 + b"junk" * 8)
             await asyncio.sleep(0.01)
         # Zenoh: bad payloads on tracks_in
-        for _ in range(100):
-            try:
-                holder["session"] = zenoh.open(make_config(mode="peer", connect=[ep], listen=[]))
-                break
-            except Exception:
-                await asyncio.sleep(0.05)
+        holder["session"] = await open_zenoh_peer(ep)
         pub = holder["session"].declare_publisher("usv/e2e/colav/tracks_in")
         for payload in (b"not json", b"{}", b'{"tracks": [{"id": 5}]}', b"\xff\xfe", b"[]",
                         json.dumps({"id": "x", "north_m": "far"}).encode()):

@@ -9,26 +9,16 @@ import json
 import math
 import socket
 import time
-from pathlib import Path
 
 import pyais
 import pytest
 
-from e2e_harness import ROVER_GUIDED, SCENARIOS, run_closed_loop, wait_until
+from e2e_harness import (ROVER_GUIDED, SCENARIOS, assert_safe_and_completed, open_zenoh_peer,
+                         run_closed_loop, wait_until)
 
 pytestmark = pytest.mark.e2e
 TARGET_MMSI = 257100001          # head_on.toml's target
 TARGET_ID = f"mmsi:{TARGET_MMSI}"
-
-
-def _assert_safe_and_completed(run) -> None:
-    s = run.summary
-    for t in s["targets"]:
-        assert t["min_separation_m"] >= s["safety_radius_m"], (
-            f"{t['name']}: min separation {t['min_separation_m']} m < {s['safety_radius_m']} m")
-    assert s["collisions"] == 0
-    assert s["mission_complete"], f"mission not completed: {s}"
-    assert s["final_mode"] == "AUTO", f"final mode {s['final_mode']}, modes {run.modes}"
 
 
 def _vdo(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float) -> bytes:
@@ -72,7 +62,7 @@ async def test_finding1_vdo_with_a_targets_mmsi_mid_avoidance(tmp_path):
     assert st["own_ship_mismatch"] >= 1            # the VDO at the target's position: rejected
     assert st["own_mmsi_elsewhere"] > 0            # learnt from the VDO at our position, still a target
     assert _missing_cycles(run, seen["t_inject"]) == 0
-    _assert_safe_and_completed(run)
+    assert_safe_and_completed(run)
     print(f"finding 1: min separation {run.min_separation_m:.1f} m (radius 50 m), counters "
           f"mismatch={st['own_ship_mismatch']} learned={st['own_ship_learned']} "
           f"elsewhere={st['own_mmsi_elsewhere']}")
@@ -82,21 +72,14 @@ async def test_finding2_zenoh_track_with_a_targets_mmsi(tmp_path):
     """Finding 2: Zenoh tracks_in reports with the target's MMSI at a false position (one stamped
     1e12, one stamped now) at 5 Hz.  The AIS track keeps priority in every cycle, the future stamp is
     rejected, the disagreeing report is one more (conservative) threat."""
-    import zenoh
-
-    from protocols.zenoh_cfg import free_tcp_port, make_config
+    from protocols.zenoh_cfg import free_tcp_port
 
     ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     holder: dict = {}
 
     async def during(ctx):
         svc = ctx.svc
-        for _ in range(100):
-            try:
-                holder["session"] = zenoh.open(make_config(mode="peer", connect=[ep], listen=[]))
-                break
-            except Exception:
-                await asyncio.sleep(0.05)
+        holder["session"] = await open_zenoh_peer(ep)
         pub = holder["session"].declare_publisher("usv/e2e/colav/tracks_in")
         assert await wait_until(lambda: svc.tracks.frame is not None and
                                 any(v.target_id == TARGET_ID for v in svc.tracks.tracks(svc.now_s())), 30)
@@ -125,7 +108,7 @@ async def test_finding2_zenoh_track_with_a_targets_mmsi(tmp_path):
     assert _missing_cycles(run, t0) == 0, _missing_cycles(run, t0)
     srcs = {t["source"] for d in run.decisions if d["t_s"] >= t0 for t in d["targets"] if t["id"] == TARGET_ID}
     assert "zenoh" not in srcs
-    _assert_safe_and_completed(run)
+    assert_safe_and_completed(run)
     print(f"finding 2: min separation {run.min_separation_m:.1f} m (radius 50 m), future_stamp="
           f"{st['future_stamp']} disagreements={st['disagreements']}, target missing in 0 of "
           f"{sum(1 for d in run.decisions if d['t_s'] >= t0)} cycles")
@@ -135,21 +118,14 @@ async def test_finding3_flood_of_far_zenoh_tracks_never_evicts_the_threat(tmp_pa
     """Finding 3: unique far-away Zenoh tracks at ~2,400/s (wall) evicted real targets from the table.
     Now far ones are not admitted (tracks.max_range_m), in-range ones farther than the target fill a
     small table (cap 64 here) without evicting it, new identities are rate-limited - all counted."""
-    import zenoh
-
-    from protocols.zenoh_cfg import free_tcp_port, make_config
+    from protocols.zenoh_cfg import free_tcp_port
 
     ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     holder: dict = {"sent": 0}
 
     async def during(ctx):
         svc = ctx.svc
-        for _ in range(100):
-            try:
-                holder["session"] = zenoh.open(make_config(mode="peer", connect=[ep], listen=[]))
-                break
-            except Exception:
-                await asyncio.sleep(0.05)
+        holder["session"] = await open_zenoh_peer(ep)
         pub = holder["session"].declare_publisher("usv/e2e/colav/tracks_in")
         assert await wait_until(lambda: svc.tracks.frame is not None and
                                 any(v.target_id == TARGET_ID for v in svc.tracks.tracks(svc.now_s())), 30)
@@ -180,7 +156,7 @@ async def test_finding3_flood_of_far_zenoh_tracks_never_evicts_the_threat(tmp_pa
     assert st["out_of_range"] > 1000, st
     assert len(run.service.tracks) <= 64
     assert _missing_cycles(run, holder["t_inject"]) == 0
-    _assert_safe_and_completed(run)
+    assert_safe_and_completed(run)
     print(f"finding 3: min separation {run.min_separation_m:.1f} m (radius 50 m), sent {holder['sent']}, "
           f"out_of_range={st['out_of_range']} new_rate_limited={st['new_rate_limited']} "
           f"table_full={st['table_full']} evicted={st['evicted']}")
@@ -224,7 +200,7 @@ async def test_finding5_track_silent_mid_encounter_is_not_clear(tmp_path):
                     if any(a["id"] == TARGET_ID and a["tcpa_s"] is not None and a["tcpa_s"] > 0
                            for a in d["decision"]["assessments"])]
     assert not closing_lost or min(resumed) > max(closing_lost)
-    _assert_safe_and_completed(run)
+    assert_safe_and_completed(run)
     print(f"finding 5: min separation {run.min_separation_m:.1f} m (radius 50 m), lost for "
           f"{len(lost_decisions)} cycles, max uncertainty "
           f"{max(t['uncertainty_m'] for d in lost_decisions for t in d['targets'] if t['id'] == TARGET_ID):.0f} m")
@@ -293,7 +269,7 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
 
     table = format_table(summarise(load_run(tmp_path)))
     assert "clock.jump: " in table and "own_ship.speed: 1" in table
-    _assert_safe_and_completed(run)
+    assert_safe_and_completed(run)
     print(f"finding 6: min separation {run.min_separation_m:.1f} m (radius 50 m), rejections {rej}, "
           f"clock {svc.clock.stats}")
 
@@ -359,7 +335,7 @@ async def test_finding8_national_feed_density_every_near_vessel_reaches_decide(t
     assert not moving_near, sorted(moving_near)[:5]     # at anchor / moored / stopped: stationary
     anchored = [t for t in late[-1]["targets"] if t["id"] in holder["near_ids"] and t["uncertainty_m"] >= 50.0]
     assert len(anchored) >= len(holder["near_ids"]) // 3 - 5
-    _assert_safe_and_completed(run)
+    assert_safe_and_completed(run)
     n_targets = [len(d["targets"]) for d in late]
     ms = sorted(d["decision"]["compute_ms"] for d in late)
     print(f"finding 8: min separation {run.min_separation_m:.1f} m (radius 50 m), {holder['sent']} reports, "
