@@ -1,0 +1,118 @@
+"""Track table: the own ship is never a target, whatever the source; a full table never drops the
+track that was just heard from; an old report never overwrites a newer one (issue 12)."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_tracks import ORIGIN, _ais_vessel, pos  # noqa: E402
+
+from protocols.schemas import ExternalTrack  # noqa: E402
+from service.tracks import TrackTable  # noqa: E402
+
+OWN = 244000001
+OTHER = 244000002
+
+
+def ids(tt, now_s):
+    return sorted(t.target_id for t in tt.targets(now_s))
+
+
+# -- eviction ---------------------------------------------------------------------------------
+
+def test_full_table_never_evicts_the_track_just_updated():
+    """Three vessels at about the same range, the table full.  The first one created is heard
+    from again; a fourth vessel appears.  Whatever the eviction policy, the vessel just heard
+    from must stay (an older-updated track at similar range exists to make room)."""
+    tt = TrackTable(ORIGIN, max_tracks=3)
+    for i, t in enumerate((0.0, 1.0, 2.0)):
+        tt.update_position(pos(mmsi=100 + i, north_m=1000.0, east_m=10.0 * i, sog_mps=0.0, t=t))
+    tt.update_position(pos(mmsi=100, north_m=1000.0, east_m=0.0, sog_mps=0.0, t=3.0))   # heard again
+    tt.update_position(pos(mmsi=103, north_m=1000.0, east_m=30.0, sog_mps=0.0, t=4.0))  # newcomer
+    now = ids(tt, 4.0)
+    assert len(now) == 3 and tt.stats["evicted"] == 1
+    assert "mmsi:100" in now and "mmsi:103" in now
+    assert "mmsi:101" not in now            # the least recently heard, at the same range
+
+
+def test_eviction_keeps_every_fresh_track_over_many_arrivals():
+    """Vessels keep arriving into a full table while two vessels report every second: those two are
+    never evicted."""
+    tt = TrackTable(ORIGIN, max_tracks=4)
+    for k in range(20):
+        t = float(k)
+        for m in (1, 2):
+            tt.update_position(pos(mmsi=m, north_m=800.0, east_m=100.0 * m, sog_mps=0.0, t=t + 0.1))
+        tt.update_position(pos(mmsi=1000 + k, north_m=800.0, east_m=-100.0, sog_mps=0.0, t=t + 0.5))
+        now = ids(tt, t + 0.5)
+        assert "mmsi:1" in now and "mmsi:2" in now and f"mmsi:{1000 + k}" in now, (k, now)
+        assert len(tt) <= 4
+
+
+# -- the own ship is never a target -------------------------------------------------------------
+
+def test_own_mmsi_via_ais_vessel_is_not_a_target():
+    """The autopilot's AIS receiver hears the own transponder: AIS_VESSEL with the own MMSI."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    lat, lon = ORIGIN.to_geodetic(0.0, 0.0)
+    assert not tt.update_ais_vessel_msg(_ais_vessel(OWN, lat, lon), now_s=1.0)
+    assert not tt.update_ais_vessel(mmsi=OWN, lat_deg=lat, lon_deg=lon, cog_rad=0.0, sog_mps=5.0,
+                                    heading_rad=None, report_s=1.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon), now_s=1.0)
+    assert ids(tt, 1.0) == [f"mmsi:{OTHER}"]
+    assert tt.stats["own_ship_ignored"] == 2
+
+
+def test_own_mmsi_via_zenoh_is_not_a_target():
+    """A fused radar track tagged with the own MMSI (the radar sees its own ship's AIS): ignored,
+    by the configured MMSI and by one learnt from !AIVDO."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    me = ExternalTrack(id="radar-1", stamp_unix_s=1.0, north_m=0.0, east_m=0.0, vn_mps=0.0, ve_mps=5.0,
+                       mmsi=OWN)
+    assert not tt.update_external(me, report_s=1.0)
+    assert not tt.update_external_stamped(me, now_s=1.0, wall_now_unix_s=2.0)
+    assert ids(tt, 1.0) == [] and tt.stats["own_ship_ignored"] == 2
+    # learnt: !AIVDO tells the table its own MMSI, the radar track of it is then dropped too
+    tt.update_position(pos(mmsi=OTHER, own=True, t=1.0))
+    them = ExternalTrack(id="radar-2", stamp_unix_s=1.0, north_m=5.0, east_m=0.0, vn_mps=0.0, ve_mps=5.0,
+                         mmsi=OTHER)
+    assert not tt.update_external(them, report_s=1.5)
+    assert ids(tt, 1.5) == []
+    # an untagged track and a tagged other vessel are targets
+    assert tt.update_external(ExternalTrack(id="radar-3", stamp_unix_s=1.0, north_m=500.0, east_m=0.0,
+                                            vn_mps=0.0, ve_mps=0.0), report_s=1.5)
+    assert tt.update_external(ExternalTrack(id="radar-4", stamp_unix_s=1.0, north_m=-500.0, east_m=0.0,
+                                            vn_mps=0.0, ve_mps=0.0, mmsi=244000003), report_s=1.5)
+    assert ids(tt, 1.5) == ["ext:radar-3", "mmsi:244000003"]
+
+
+# -- out of order ---------------------------------------------------------------------------------
+
+def test_out_of_order_external_track_is_ignored():
+    """A late-delivered Zenoh sample older than the one held must not move the target back."""
+    tt = TrackTable(ORIGIN)
+    new = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=300.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0)
+    old = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=100.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0)
+    assert tt.update_external(new, report_s=10.0)
+    assert not tt.update_external(old, report_s=8.0)
+    assert tt.stats["stale_report"] == 1
+    (t,) = tt.targets(10.0)
+    assert t.north_m == pytest.approx(300.0)
+    # a newer one is taken
+    assert tt.update_external(old, report_s=11.0)
+    (t,) = tt.targets(11.0)
+    assert t.north_m == pytest.approx(100.0)
+
+
+def test_equal_time_external_report_replaces():
+    tt = TrackTable(ORIGIN)
+    a = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=300.0, east_m=0.0, course_deg=90.0, speed_mps=1.0)
+    b = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=310.0, east_m=0.0, course_deg=90.0, speed_mps=1.0)
+    assert tt.update_external(a, report_s=10.0) and tt.update_external(b, report_s=10.0)
+    (t,) = tt.targets(10.0)
+    assert t.north_m == pytest.approx(310.0) and t.course_rad == pytest.approx(math.pi / 2)
