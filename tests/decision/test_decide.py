@@ -67,11 +67,14 @@ def test_in_extremis_acts_and_not_to_port_for_port_side_vessel():
     t = Target("x", 150.0, -150.0, D(90), 5.0)
     d = decide(OWN, [t])
     assert d.assessments[0].role is Role.IN_EXTREMIS
-    assert d.action in (Action.AVOID, Action.EMERGENCY)
-    assert (d.delta_course_rad != 0.0) or (d.delta_speed_mps != 0.0)
-    if d.action is Action.AVOID:
-        assert d.delta_course_rad >= 0.0
-        assert d.assessments[0].dcpa_after_m >= R - 1e-6
+    # 30 s from collision there is still a feasible escape: the stand-on vessel takes it, to starboard
+    # (Rule 17(c): not to port for a vessel on her own port side), and clears the safety radius
+    assert d.action is Action.AVOID and d.feasible
+    assert d.delta_course_rad > 0.0
+    assert d.assessments[0].dcpa_after_m >= R - 1e-6
+    # Rule 17(c) is what keeps it off the port side: without the restriction a port turn is cheaper
+    p = build_problem(OWN, [t], DecisionSettings())
+    assert p.turn[0] == 1
 
 
 def test_overtaking_keeps_clear():
@@ -110,10 +113,10 @@ def test_linearised_model_head_on():
 def test_zero_own_speed():
     own = OwnShip(0.0, 0.0, 0.0, 0.0)
     d = decide(own, [Target("h", 300.0, 0.0, math.pi, 5.0)])
-    assert d.action in (Action.AVOID, Action.EMERGENCY)
-    assert np.isfinite(d.course_rad) and d.speed_mps >= 0.0
-    if d.action is Action.AVOID:
-        assert d.delta_speed_mps > 0.0 and d.assessments[0].dcpa_after_m >= R - 1e-6
+    # stopped, a vessel 60 s away head-on: get under way (a stopped boat cannot turn out of the way)
+    assert d.action is Action.AVOID and d.feasible
+    assert np.isfinite(d.course_rad) and d.speed_mps > 0.0
+    assert d.delta_speed_mps > 0.0 and d.assessments[0].dcpa_after_m >= R - 1e-6
 
 
 def test_colocated_target_is_defined():
@@ -137,7 +140,15 @@ def test_many_targets():
                  rng.uniform(0, 8), rng.choice([0.0, 50.0]), 10.0) for i in range(300)]
     d = decide(OWN, ts)
     assert len(d.assessments) == 300 and np.isfinite(d.cost)
-    assert d.action in (Action.KEEP, Action.STAND_ON, Action.AVOID, Action.EMERGENCY)
+    assert [a.target_id for a in d.assessments] == [str(i) for i in range(300)]
+    # the action follows from the risk picture: a give-way threat -> avoid (feasible here), clear of
+    # every threat after the manoeuvre
+    p = build_problem(OWN, ts, DecisionSettings())
+    assert p.needs_action
+    assert d.action is Action.AVOID and d.feasible
+    for a, actor in zip(d.assessments, p.actor):
+        if actor:
+            assert a.dcpa_after_m >= R - 1e-6 or a.tcpa_after_s < 0.0
 
 
 def test_deterministic_with_seed():
@@ -146,21 +157,31 @@ def test_deterministic_with_seed():
     assert (a.course_rad, a.speed_mps, a.cost, a.optimizer.nfev) == (b.course_rad, b.speed_mps, b.cost, b.optimizer.nfev)
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", range(16))
 def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
+    """Seeds 0-11: 1-7 converging targets; 12-15: a ring of 12-15 vessels closing in from 60-160 m
+    (boxed in, EMERGENCY: the least-bad manoeuvre is at least as safe as the fine grid's safest point)."""
     rng = np.random.default_rng(seed)
     own = OwnShip(0.0, 0.0, rng.uniform(0, 2 * math.pi), rng.uniform(1, 8))
     ts = []
-    for i in range(int(rng.integers(1, 8))):
+    crowd = seed >= 12
+    for i in range(int(rng.integers(12, 16)) if crowd else 0):   # a ring closing in from 60-160 m
+        r, a = rng.uniform(60.0, 160.0), rng.uniform(0, 2 * math.pi)
+        ts.append(Target(f"r{i}", r * math.cos(a), r * math.sin(a), (a + math.pi + rng.normal(0, 0.2)) % (2 * math.pi),
+                         rng.uniform(3, 8)))
+    for i in range(0 if crowd else int(rng.integers(1, 8))):
         tc, vt, ct = rng.uniform(30, 250), rng.uniform(0, 8), rng.uniform(0, 2 * math.pi)
         ux, uy = velocity_xy(own.course_rad, own.speed_mps)
         vx, vy = velocity_xy(ct, vt)
         off = rng.normal(0, 40, 2)
         ts.append(Target(str(i), (uy - vy) * tc + off[1], (ux - vx) * tc + off[0], ct, vt))
     d = decide(own, ts)
-    if d.action not in (Action.AVOID, Action.EMERGENCY):
-        return
     p = build_problem(own, ts, DecisionSettings())
+    if not p.needs_action:   # nothing to give way to: course and speed unchanged, at no cost
+        assert d.action is (Action.STAND_ON if np.any(p.standon) else Action.KEEP)
+        assert (d.delta_course_rad, d.delta_speed_mps, d.cost) == (0.0, 0.0, 0.0)
+        return
+    assert d.action is (Action.AVOID if d.feasible else Action.EMERGENCY)
     G = fine_grid(p.bounds)
     f = p.fitness(G)
     grid_feasible = bool(f.min() < p.fitness.P0)
@@ -168,6 +189,9 @@ def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
     if d.feasible:
         assert d.cost <= f.min() + 0.01
         assert d.cost <= d.extra["sweep_cost"] + 1e-12
+    else:
+        assert crowd
+        assert d.extra["safety_score"] >= p.fitness.safety_score(G).max() - 1e-3
 
 
 def test_numpy_fallback_gives_the_same_decision(monkeypatch):
@@ -207,5 +231,10 @@ def test_other_optimizers(method):
 
 
 def test_warmup_runs():
+    """warmup() leaves every kernel a decision uses compiled (or loaded from the cache), for both
+    the normal and the emergency path, so the first real decision compiles nothing."""
     from service.decision import warmup
-    assert warmup() >= 0.0
+    assert warmup() > 0.0
+    if _kernels.HAVE_NUMBA:
+        for name in ("assess", "classify", "exact_penalised", "safety", "emergency", "cuckoo_block"):
+            assert getattr(_kernels, name).signatures, name

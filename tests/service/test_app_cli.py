@@ -102,7 +102,10 @@ def test_report(tmp_path, capsys):
     assert "61.0" in row and "False" in row                 # per target: ground-truth min separation
     for f in ("report.md", "report.json", "trajectories.png", "course_speed.png"):
         p = out / f
-        assert p.is_file() and p.stat().st_size > 1000 or f.endswith((".md", ".json"))
+        assert p.is_file(), f
+        assert p.stat().st_size > (1000 if f.endswith(".png") else 0), f
+    md = (out / "report.md").read_text()
+    assert "| decisions | 60 over" in md and any(ln.startswith("| T1 (mmsi:1)") for ln in md.splitlines())
     assert str(out / "trajectories.png") in text            # tells where the files are
     s = json.loads((out / "report.json").read_text())
     assert s["actions"] == {"keep": 35, "avoid": 25} and s["bad_lines"] == 1

@@ -108,24 +108,34 @@ async def test_command_ack_retry_and_timeout(pair):
     assert await link.command(mav.MAV_CMD_DO_REPOSITION, ()) == mav.MAV_RESULT_UNSUPPORTED
 
 
-async def test_set_mode_confirmed_and_retried(pair):
+async def test_send_set_mode_wire_format_and_ack_reach_the_service(pair):
+    """The path the service uses (app._execute: fire-and-forget SET_MODE; guidance reads the ACK and
+    the heartbeat): COMMAND_LONG DO_SET_MODE with the custom-mode flag to the learnt autopilot, the
+    retry counted in ``confirmation``; the COMMAND_ACK (accepted or denied) and the heartbeat that
+    shows the new mode are handed to on_message."""
     ap, link, msgs, events = pair
     assert await link.wait_connected(3.0)
-    assert await link.set_mode(GUIDED)
-    assert ap.mode == GUIDED and link.custom_mode == GUIDED
-    # denied: retried, then False
+    n0 = link.stats.mode_requests
+    link.send_set_mode(GUIDED)
+    assert await until(lambda: ap.mode == GUIDED)
+    c = [c for c in ap.commands if c.command == mav.MAV_CMD_DO_SET_MODE][-1]
+    assert (c.param1, c.param2, c.confirmation) == (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED, 0)
+    assert (c.target_system, c.target_component) == (7, 1)
+    assert link.stats.mode_requests == n0 + 1
+
+    def acks():
+        return [(m.command, m.result) for m in msgs if m.get_type() == "COMMAND_ACK"]
+
+    assert await until(lambda: (mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED) in acks())
+    assert await until(lambda: link.custom_mode == GUIDED and any(
+        m.get_type() == "HEARTBEAT" and m.custom_mode == GUIDED for m in msgs))
+    # a refused mode: the DENIED ACK reaches the service, the mode is unchanged; a retry says attempt 2
     ap.deny_modes = {HOLD}
-    assert not await link.set_mode(HOLD, retries=1)
-    assert sum(1 for c in ap.commands if c.command == mav.MAV_CMD_DO_SET_MODE and c.param2 == HOLD) == 2
-    # accepted but the heartbeat never shows it: not confirmed
-    ap.deny_modes = set()
-    ap.ignore_modes = {AUTO}
-    assert not await link.set_mode(AUTO, retries=0, timeout_s=0.1)
-    ap.ignore_modes = set()
-    # ACK lost once: the retry gets it
-    ap.drop_acks[mav.MAV_CMD_DO_SET_MODE] = 1
-    assert await link.set_mode(AUTO)
-    assert link.custom_mode == AUTO
+    link.send_set_mode(HOLD, confirmation=1)
+    assert await until(lambda: (mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_DENIED) in acks())
+    c = [c for c in ap.commands if c.command == mav.MAV_CMD_DO_SET_MODE][-1]
+    assert (c.param2, c.confirmation) == (HOLD, 1)
+    assert ap.mode == GUIDED and link.custom_mode == GUIDED
 
 
 async def test_setpoint_statustext_wire_format(pair):
