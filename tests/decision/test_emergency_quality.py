@@ -1,0 +1,109 @@
+"""EMERGENCY quality (issue 12): when no manoeuvre clears every vessel, the least-bad one is (nearly)
+the safest there is and clearly safer than holding course.
+
+Safety score (``Fitness.safety_score``, larger is safer): ``min_T dmin + 1e-3 mean_T min(dmin, 1)``,
+``dmin`` = closest approach over the horizon / safety radius.  The reference is a brute-force
+grid over the whole manoeuvre box at 0.5 deg x 0.05 m/s (``decide.fine_grid``).
+
+Tolerance: the search refines the best point of a coarse sweep, so it may end on a lower peak than
+the grid's best one when two peaks are nearly equal.  Measured over 55 random boxed-in situations:
+52 within 1e-9 of the grid's maximum (or above it), the worst 0.025 below.  Stated tolerance:
+``SCORE_TOL = 0.03`` (3 % of the safety radius, 1.5 m at 50 m) for any single situation, and at
+least 90 % of situations within ``1e-6``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from service.decision import Action, DecisionSettings, OwnShip, Target, _kernels, build_problem, decide
+from service.decision.decide import fine_grid
+
+SCORE_TOL = 0.03
+D = math.radians
+
+
+def ring(rng):
+    own = OwnShip(0.0, 0.0, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.5, 8.0)))
+    k = int(rng.integers(6, 16))
+    r = rng.uniform(60.0, 200.0, k)
+    a = rng.uniform(0, 2 * math.pi, k)
+    ts = [Target(f"r{i}", float(r[i] * math.cos(a[i])), float(r[i] * math.sin(a[i])),
+                 float(a[i] + math.pi + rng.normal(0, 0.2)), float(rng.uniform(2, 8)),
+                 float(rng.choice([0.0, 40.0])), 0.0) for i in range(k)]
+    return own, ts
+
+
+def emergencies(seed, count):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(10 * count):
+        own, ts = ring(rng)
+        d = decide(own, ts)
+        if d.action is Action.EMERGENCY:
+            out.append((own, ts, d))
+            if len(out) == count:
+                break
+    assert len(out) == count
+    return out
+
+
+def scores(own, ts, d):
+    p = build_problem(own, ts, DecisionSettings())
+    grid_max = float(p.fitness.safety_score(fine_grid(p.bounds)).max())
+    hold = float(p.fitness.safety_score(np.zeros((1, 2)))[0])
+    got = float(p.fitness.safety_score(np.array([[d.delta_speed_mps, d.delta_course_rad]]))[0])
+    return got, grid_max, hold
+
+
+def test_the_reported_score_is_the_commanded_manoeuvres():
+    for own, ts, d in emergencies(3, 5):
+        got, _, _ = scores(own, ts, d)
+        assert d.extra["safety_score"] == pytest.approx(got, abs=1e-9)
+        assert not d.feasible and d.extra["violation"] > 0.0
+
+
+@pytest.mark.parametrize("numba", [True, False])
+def test_emergency_is_as_safe_as_the_brute_force_grid_and_safer_than_holding_course(numba, monkeypatch):
+    if numba and not _kernels.HAVE_NUMBA:
+        pytest.skip("numba kernel not available")
+    if not numba:
+        monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    cases = emergencies(5, 30 if numba else 10)
+    gaps = []
+    for own, ts, d in cases:
+        got, grid_max, hold = scores(own, ts, d)
+        assert got >= grid_max - SCORE_TOL, (got, grid_max)
+        assert got > hold + 1e-3, (got, hold)
+        gaps.append(grid_max - got)
+    assert np.mean(np.array(gaps) <= 1e-6) >= 0.9, sorted(gaps)[-5:]
+
+
+def test_boxed_in_ring_least_bad_manoeuvre():
+    """Twelve vessels converging from 120 m (the suite's boxed-in case): no escape exists; the
+    least-bad manoeuvre keeps the closest approach far from what holding course gives."""
+    ts = [Target(f"b{k}", 120.0 * math.cos(D(a)), 120.0 * math.sin(D(a)), D(a + 180), 6.0)
+          for k, a in enumerate(range(0, 360, 30))]
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    d = decide(own, ts)
+    assert d.action is Action.EMERGENCY and not d.feasible
+    got, grid_max, hold = scores(own, ts, d)
+    assert got >= grid_max - 1e-6
+    assert got > 2.0 * hold
+    closest_after = min(a.dcpa_after_m for a in d.assessments if a.tcpa_after_s >= 0.0)
+    closest_hold = min(a.dcpa_m for a in d.assessments if a.tcpa_s >= 0.0)
+    assert closest_after > closest_hold + 10.0, (closest_after, closest_hold)
+    assert "EMERGENCY" in d.reason
+
+
+def test_emergency_respects_the_manoeuvre_box():
+    s = DecisionSettings()
+    for own, ts, d in emergencies(11, 8):
+        p = build_problem(own, ts, s)
+        B = p.bounds
+        assert B[0, 0] - 1e-12 <= d.delta_speed_mps <= B[0, 1] + 1e-12
+        assert B[1, 0] - 1e-12 <= d.delta_course_rad <= B[1, 1] + 1e-12
+        assert 0.0 <= d.speed_mps <= s.max_speed_mps + 1e-9
