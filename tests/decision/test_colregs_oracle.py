@@ -275,8 +275,7 @@ def test_geometric_path_matches_the_oracle(rb, cd, own_course_deg, numba, monkey
         monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
     own, tgt = _scene(rb, cd, own_course_deg)
     p = build_problem(own, [tgt], DecisionSettings(dcpa_threshold_m=2000.0, tcpa_threshold_s=1e4, horizon_s=1e4))
-    if not p.risk[0]:
-        pytest.skip("opening geometry: no risk")   # never for the scenes above (asserted below)
+    assert p.risk[0]                               # every scene closes the own ship
     assert math.degrees(p.rel_bearing[0]) == pytest.approx(rb % 360.0, abs=1e-6)
     got = (col.ENCOUNTERS[p.enc[0]], col.ROLES[p.role[0]], col.SIDES[int(p.side[0])], int(p.turn[0]))
     assert got == oracle(rb, cd, dcpa_m=float(p.dcpa[0]), tcpa_s=float(p.tcpa[0]))

@@ -130,7 +130,10 @@ def test_boxed_in_is_emergency_never_an_exception():
           for k, a in enumerate(range(0, 360, 30))]
     d = decide(OWN, ts)
     assert d.action is Action.EMERGENCY and not d.feasible
-    assert d.extra["safety_score"] >= 0.0
+    # the least-bad manoeuvre is far safer than holding course into the ring (score: clearance /
+    # safety radius at the closest approach; test_emergency_quality checks it against a full grid)
+    hold = build_problem(OWN, ts, DecisionSettings()).fitness.safety_score(np.zeros((1, 2)))[0]
+    assert d.extra["safety_score"] > 2.0 * hold and d.extra["safety_score"] > 0.3
     assert any(a.binding for a in d.assessments)
 
 

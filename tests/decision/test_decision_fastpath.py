@@ -133,12 +133,12 @@ def test_numpy_fallback_same_decisions_on_random_encounters(monkeypatch):
     fast = [decide(o, t) for o, t in cases]
     monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
     slow = [decide(o, t) for o, t in cases]
+    assert sum(a.action is Action.AVOID for a in fast) >= 6
     for a, b in zip(fast, slow):
         assert a.action is b.action
-        if a.action is Action.AVOID:
-            assert a.cost == pytest.approx(b.cost, abs=1e-6)
-            assert a.delta_course_rad == pytest.approx(b.delta_course_rad, abs=1e-6)
-            assert a.delta_speed_mps == pytest.approx(b.delta_speed_mps, abs=1e-6)
+        assert a.cost == pytest.approx(b.cost, abs=1e-6)
+        assert a.delta_course_rad == pytest.approx(b.delta_course_rad, abs=1e-6)
+        assert a.delta_speed_mps == pytest.approx(b.delta_speed_mps, abs=1e-6)
 
 
 def test_validation_cache_still_rejects_bad_settings_and_keeps_ics_running():
