@@ -263,3 +263,87 @@ def test_emergency_decision_engages_with_a_critical_text():
     texts = of(out, StatusText)
     assert texts and texts[0].severity == 2 and "EMERGENCY" in texts[0].text
     assert of(out, SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
+
+
+# -- what the operator sees: texts, severities, reasons, status, counters ------------------------
+
+def texts(out):
+    return [(t.text, t.severity) for t in of(out, StatusText)]
+
+
+def test_refused_takeover_is_reported_critically_and_backs_off():
+    h = transit(engage_backoff_s=4.0)
+    h.decide(dec())
+    t_fail = None
+    for _ in range(3):
+        out = h.ack(MAV_RESULT_DENIED)
+        t_fail = h.t
+    assert texts(out) == [("COLAV: GUIDED refused, avoid manually!", 2)]
+    assert h.g.state is State.TRANSIT and h.g.reason == "GUIDED refused"
+    assert h.g.last_change_s == t_fail
+    st = h.g.status()
+    assert st["state"] == "transit" and st["setpoint_course_deg"] is None and st["pending_mode"] is None
+    assert (h.g.stats.mode_failures, h.g.stats.mode_requests, h.g.stats.mode_retries, h.g.stats.overrides) == (1, 3, 2, 0)
+    # backs off: no new takeover for engage_backoff_s, then it tries again
+    assert of(h.decide(dec(), dt=1.0), SetMode) == []
+    assert of(h.decide(dec(), dt=2.0), SetMode) == []
+    assert of(h.decide(dec(), dt=1.1), SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
+
+
+def test_failed_hand_back_tells_the_operator_to_take_control():
+    h = resuming(mode_retries=1)
+    out = []
+    for _ in range(2):
+        out = h.ack(MAV_RESULT_DENIED)
+    assert texts(out) == [("COLAV: resume AUTO failed, take control", 2)]
+    assert h.g.state is State.OVERRIDE and h.g.reason == "resume AUTO failed"
+    assert h.g.last_change_s == h.t
+    assert (h.g.stats.mode_failures, h.g.stats.overrides, h.g.stats.resumes) == (1, 1, 0)
+    st = h.g.status()
+    assert st["setpoint_course_deg"] is None and st["setpoint_speed_mps"] is None and st["pending_mode"] is None
+    assert commands(h.decide(dec())) == []
+
+
+def test_shutdown_texts_and_reasons():
+    h = avoiding()
+    out = h.ev(ShutdownRequested(h.t, h.wall))
+    assert texts(out) == [("COLAV: shutting down, back to AUTO", 5)]
+    assert h.g.reason == "shutdown, back to AUTO" and h.g.last_change_s == h.t
+    st = h.g.status()
+    assert st["state"] == "resuming" and st["pending_mode"] == "AUTO" and st["setpoint_course_deg"] is None
+    h2 = transit()
+    out = h2.ev(ShutdownRequested(h2.t, h2.wall))
+    assert texts(out) == [("COLAV: shutting down", 5)] and h2.g.reason == "shut down"
+    assert h2.ev(ShutdownRequested(h2.t, h2.wall)) == []          # said once
+
+
+def test_status_while_avoiding_tells_everything():
+    h = avoiding()
+    st = h.g.status()
+    assert st == {"state": "avoid", "reason": "avoiding", "mode": "GUIDED", "armed": True, "prior_mode": "AUTO",
+                  "stand_on": [], "setpoint_course_deg": 35.0, "setpoint_speed_mps": 5.0, "last_action": "avoid",
+                  "pending_mode": None}
+    assert (h.g.stats.engagements, h.g.stats.transitions, h.g.stats.decisions) == (1, 3, 1)
+    assert h.g.commanding and not h.g.handback_done
+
+
+def test_status_before_any_heartbeat():
+    from service.guidance import Guidance
+    g = Guidance()
+    assert g.status() == {"state": "standby", "reason": "no heartbeat yet", "mode": "?", "armed": False,
+                          "prior_mode": None, "stand_on": [], "setpoint_course_deg": None,
+                          "setpoint_speed_mps": None, "last_action": None, "pending_mode": None}
+
+
+def test_settings_from_config_maps_every_field():
+    from service.config import GuidanceConfig, MavlinkConfig
+    from service.guidance import settings_from_config
+    g = GuidanceConfig(engage_modes=["AUTO", "RTL"], require_armed=False, engage_cycles=2, reengage_cycles=3,
+                       clear_cycles=4, clear_time_s=6.5, mode_timeout_s=0.7, mode_retries=5, engage_backoff_s=8.0)
+    s = settings_from_config(g, MavlinkConfig(url="tcp:127.0.0.1:9", setpoint_rate_hz=5.0), {10: "AUTO", 11: "RTL"})
+    assert s.engage_modes == frozenset({10, 11}) and s.require_armed is False
+    assert (s.engage_cycles, s.reengage_cycles, s.clear_cycles) == (2, 3, 4)
+    assert (s.clear_time_s, s.mode_timeout_s, s.mode_retries, s.engage_backoff_s) == (6.5, 0.7, 5, 8.0)
+    assert s.setpoint_period_s == 0.2 and s.mode_names == {10: "AUTO", 11: "RTL"}
+    d = settings_from_config(GuidanceConfig())
+    assert d.setpoint_period_s == 0.25 and d.mode_names[15] == "GUIDED" and d.engage_modes == frozenset({10})
