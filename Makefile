@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 export MAVLINK20 := 1
 export MAVLINK_DIALECT := ardupilotmega
 
-.PHONY: demo test bench venv clean
+.PHONY: demo test bench venv clean mutation
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,5 +29,11 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,bench]'
 	$(BIN)/python -m bench.run_all $(BENCH_ARGS)
 
+## mutation testing of the safety core with mutmut (not in CI; docs/testing.md): every mutant in scope,
+## or MUTATION_ARGS="--sample 40" for a seeded sample per module; prints mutmut's score per module
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,mutation]'
+	$(BIN)/python tools/mutation.py $(MUTATION_ARGS)
+
 clean:
-	rm -rf $(VENV) build *.egg-info runs
+	rm -rf $(VENV) build *.egg-info runs mutants

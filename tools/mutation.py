@@ -1,0 +1,104 @@
+"""``make mutation``: mutmut over the safety core (docs/testing.md), scoped, optionally sampled.
+
+Scope (issue 12): all of service/guidance.py, service/tracks.py, service/ownship.py and
+service/decision/colregs.py; the emergency search and the side/turn constraints of
+service/decision/decide.py and service/decision/fitness.py (``SCOPE`` below, mutmut mutant-name
+patterns: mutmut 3 mutates per function).  The test selection is pyproject's
+``[tool.mutmut] pytest_add_cli_args_test_selection`` (mutmut runs, per mutant, only the selected
+tests that cover the mutated function, stopping at the first failure).
+
+    python tools/mutation.py                  # every mutant in scope
+    python tools/mutation.py --sample 60      # a seeded random sample of up to 60 per module
+    python tools/mutation.py --report         # only print the table of the last run
+
+Runs mutmut at ``nice -n 10`` with ``--max-children`` workers, then prints mutmut's own result
+per module (tools/mutation_score.py: score = (killed + timeout) / (total - skipped)).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+# mutmut 3 names: <module>.x_<function>__mutmut_<n>, <module>.xǁ<Class>ǁ<method>__mutmut_<n> ('?' = ǁ)
+SCOPE = {
+    "service/guidance.py": ["service.guidance.*"],
+    "service/tracks.py": ["service.tracks.*"],
+    "service/ownship.py": ["service.ownship.*"],
+    "service/decision/colregs.py": ["service.decision.colregs.*"],
+    "service/decision/decide.py": [          # the emergency (least-bad) search and its use in decide()
+        "service.decision.decide.x__emergency_offsets__mutmut_*", "service.decision.decide.x__emergency__mutmut_*",
+        "service.decision.decide.x__emergency_numpy__mutmut_*", "service.decision.decide.x__binding__mutmut_*",
+        "service.decision.decide.x_decide__mutmut_*",
+    ],
+    "service/decision/fitness.py": [         # side (pass port/starboard) and turn/Rule 8 constraints, safety score
+        "service.decision.fitness.x?Fitness?target_violations__mutmut_*",
+        "service.decision.fitness.x?Fitness?global_violations__mutmut_*",
+        "service.decision.fitness.x?Fitness?violation_numpy__mutmut_*",
+        "service.decision.fitness.x?Fitness?safety_score__mutmut_*",
+        "service.decision.fitness.x?Fitness?safety_score_numpy__mutmut_*",
+    ],
+}
+PATTERNS = [p for ps in SCOPE.values() for p in ps]
+# a cheap mutant, to make mutmut generate the mutants (and collect its test stats) on a first run
+BOOTSTRAP = "service.decision.colregs.x__assign__mutmut_1"
+
+
+def meta(path: str) -> dict:
+    f = ROOT / "mutants" / (path + ".meta")
+    return json.loads(f.read_text()) if f.exists() else {}
+
+
+def names_in_scope(path: str) -> list[str]:
+    keys = meta(path).get("exit_code_by_key", {})
+    return sorted(k for k in keys if any(fnmatch.fnmatch(k, p) for p in SCOPE[path]))
+
+
+def mutmut(args: list[str], max_children: int, env: dict) -> int:
+    cmd = ["nice", "-n", "10", str(BIN / "mutmut"), "run", "--max-children", str(max_children)] + args
+    return subprocess.call(cmd, cwd=ROOT, env=env)
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sample", type=int, default=0, help="up to N random mutants per module (0 = all)")
+    ap.add_argument("--seed", type=int, default=12)
+    ap.add_argument("--max-children", type=int, default=2)
+    ap.add_argument("--report", action="store_true", help="print the last results only")
+    a = ap.parse_args(argv)
+    env = dict(os.environ)
+    env.setdefault("USV_COLAV_MODEL_EXAMPLES", "40")   # the guidance model test, per mutant
+    if not a.report:
+        if not all(meta(p) for p in SCOPE):
+            mutmut([BOOTSTRAP], a.max_children, env)
+        if a.sample:
+            rng = random.Random(a.seed)
+            chosen: list[str] = []
+            for path in SCOPE:
+                names = names_in_scope(path)
+                chosen += sorted(rng.sample(names, min(a.sample, len(names))))
+            print(f"mutation: {len(chosen)} sampled mutants (seed {a.seed})", flush=True)
+            mutmut(chosen, a.max_children, env)
+        else:
+            mutmut(PATTERNS, a.max_children, env)
+    names = [n for p in SCOPE for n in names_in_scope(p)]
+    if a.sample:
+        rng = random.Random(a.seed)
+        names = [n for p in SCOPE for n in sorted(rng.sample(names_in_scope(p), min(a.sample, len(names_in_scope(p)))))]
+    sys.path.insert(0, str(ROOT / "tools"))
+    import mutation_score
+    os.chdir(ROOT)
+    return mutation_score.main(names)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
