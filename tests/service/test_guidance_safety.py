@@ -13,10 +13,12 @@ import math
 import os
 import sys
 
+import pytest
+
 from service.decision.types import Action
 from service.guidance import (
     MAV_CMD_DO_SET_MODE, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_IN_PROGRESS, SetMode,
-    ShutdownRequested, State, StatusText, VelocitySetpoint,
+    ShutdownRequested, State, StatusText, Tick, VelocitySetpoint,
 )
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -347,3 +349,128 @@ def test_settings_from_config_maps_every_field():
     assert s.setpoint_period_s == 0.2 and s.mode_names == {10: "AUTO", 11: "RTL"}
     d = settings_from_config(GuidanceConfig())
     assert d.setpoint_period_s == 0.25 and d.mode_names[15] == "GUIDED" and d.engage_modes == frozenset({10})
+
+
+# -- details an operator reads or relies on (mutation survivors, docs/testing.md) --------------------
+
+def test_statustext_never_longer_than_the_mavlink_field():
+    from service.guidance import STATUSTEXT_MAX, _clip
+    assert _clip("x" * 50) == "x" * 50
+    assert _clip("x" * 51) == "x" * 49 + "~" and len(_clip("y" * 200)) == STATUSTEXT_MAX
+    from service.decision.types import Encounter, Role
+    from test_guidance import assess
+    d = dec(assessments=(assess("radar:" + "r" * 40, enc=Encounter.CROSSING_GIVE_WAY, role=Role.GIVE_WAY),))
+    from service.guidance import describe
+    assert len(describe(d)) <= STATUSTEXT_MAX
+
+
+def test_describe_keeps_the_encounter_word_when_the_text_fits_exactly():
+    from service.guidance import STATUSTEXT_MAX, describe
+    from test_guidance import assess
+    # "COLAV: give-way head-on MMSI <id>, alter to 035°": choose the id so that it is exactly 50 chars
+    base = len("COLAV: give-way head-on MMSI , alter to 035°")
+    tid = "9" * (STATUSTEXT_MAX - base)
+    text = describe(dec(assessments=(assess("mmsi:" + tid),)))
+    assert len(text) == STATUSTEXT_MAX and "head-on" in text
+    longer = describe(dec(assessments=(assess("mmsi:" + tid + "9"),)))
+    assert "head-on" not in longer and longer.startswith("COLAV: give-way MMSI")
+
+
+def test_describe_reports_a_small_course_change_as_a_course():
+    """>= 0.5 deg of course change is reported as the new course even with a speed change too."""
+    from service.guidance import describe
+    d = dec(course_deg=1.0, dcourse_deg=1.0)
+    d = type(d)(d.action, d.course_rad, 4.0, d.delta_course_rad, -1.0, d.cost, d.feasible, d.assessments)
+    assert describe(d).endswith("alter to 001°")
+    d2 = type(d)(d.action, 0.0, 4.0, 0.0, -1.0, d.cost, d.feasible, d.assessments)
+    assert describe(d2).endswith("speed 4.0 m/s")
+
+
+def test_primary_target_is_the_one_at_its_cpa_now():
+    """Two risk targets: one at its closest approach right now (TCPA 0), one 10 s from it: the
+    status text names the one at CPA (the most urgent)."""
+    from service.guidance import describe
+    from test_guidance import assess
+    d = dec(assessments=(assess("mmsi:222", tcpa=10.0, binding=False, rng=100.0),
+                         assess("mmsi:111", tcpa=0.0, binding=False, rng=300.0)))
+    assert "MMSI 111" in describe(d)
+
+
+def test_target_exactly_at_cpa_is_not_past_and_clear():
+    """Rule 8(d): keep the action until the other vessel is *past* and clear: TCPA 0 is not past."""
+    from test_guidance import assess
+    h = avoiding()
+    at_cpa = dec(Action.KEEP, 0.0, 5.0, (assess(risk=False, tcpa=0.0, binding=False),), 0.0)
+    for _ in range(20):
+        h.decide(at_cpa)
+    assert h.g.state is State.AVOID
+
+
+def test_emergency_while_avoiding_is_announced_critically():
+    from test_guidance import assess
+    h = avoiding()
+    out = h.decide(dec(Action.EMERGENCY, assessments=(assess("mmsi:999"),)))
+    t = of(out, StatusText)
+    assert [x.severity for x in t] == [2] and "EMERGENCY" in t[0].text and "MMSI 999" in t[0].text
+    out = h.decide(dec(Action.AVOID, assessments=(assess("mmsi:998"),)))
+    assert [x.severity for x in of(out, StatusText)] == [4]
+
+
+def test_stand_on_notice_severity():
+    from service.decision.types import Encounter, Role
+    from test_guidance import assess
+    h = transit()
+    so = dec(Action.STAND_ON, 0.0, 5.0, (assess(enc=Encounter.CROSSING_STAND_ON, role=Role.STAND_ON),), 0.0)
+    assert [(t.text, t.severity) for t in of(h.decide(so), StatusText)] == [("COLAV: stand-on MMSI 123, keep course", 5)]
+
+
+@pytest.mark.parametrize("where", ["engaging", "avoid", "resuming"])
+def test_override_time_is_recorded(where):
+    h = {"engaging": lambda: _engaging(), "avoid": avoiding, "resuming": resuming}[where]()
+    h.tick(0.3)
+    h.hb(HOLD)
+    assert h.g.state is State.OVERRIDE and h.g.last_change_s == h.t
+    assert h.g.reason == "operator took HOLD"
+
+
+def _engaging():
+    h = transit()
+    h.decide(dec())
+    return h
+
+
+def test_status_after_a_resume_has_no_setpoint():
+    h = resuming()
+    h.ack()
+    h.hb(AUTO)
+    assert h.g.state is State.TRANSIT
+    st = h.g.status()
+    assert st["setpoint_course_deg"] is None and st["setpoint_speed_mps"] is None and st["reason"] == "resumed AUTO"
+
+
+def test_one_setpoint_per_instant():
+    """A tick at the same autopilot time as the last setpoint does not send it again (a clock
+    going backwards does: the autopilot rebooted)."""
+    h = avoiding()
+    h.tick(0.3)
+    out = h.ev(Tick(h.t, h.wall))
+    assert of(out, VelocitySetpoint) == []
+    out = h.ev(Tick(h.t - 5.0, h.wall))
+    assert len(of(out, VelocitySetpoint)) == 1
+
+
+def test_mode_timeout_is_inclusive():
+    """The retry goes out when mode_timeout_s has elapsed, not one tick later."""
+    from service.guidance import DecisionMade
+    h = transit()
+    h.ev(DecisionMade(1.0, 200.0, dec()))
+    assert of(h.ev(Tick(1.5, 200.5)), SetMode) == []
+    assert of(h.ev(Tick(2.0, 201.0)), SetMode) == [SetMode(GUIDED, "GUIDED", 2)]
+
+
+def test_settings_from_config_without_a_rate_uses_4_hz():
+    from types import SimpleNamespace
+
+    from service.config import GuidanceConfig
+    from service.guidance import settings_from_config
+    assert settings_from_config(GuidanceConfig(), SimpleNamespace()).setpoint_period_s == 0.25
