@@ -312,3 +312,17 @@ def test_paper_profile_sector_edges(impl):
             enc, role, side, turn = decoded(res, k)
             assert role is Role.GIVE_WAY
             assert (enc, side, turn) == paper_oracle(d, faster), (d, faster)
+
+
+def test_classify_returns_int8_codes_and_accepts_0_1_risk():
+    """The documented output: int8 code arrays (as the compiled kernel writes them); the risk gate
+    may come as 0/1 numbers (e.g. a float matrix row)."""
+    s = DecisionSettings()
+    rb = np.radians([100.0, 270.0])
+    cd = np.radians([270.0, 90.0])
+    asp = np.mod(rb + math.pi - cd, 2 * math.pi)
+    out = col.classify(s, 0.0, 5.0, cd, np.full(2, 4.0), rb, asp, np.array([1.0, 0.0]),
+                       np.full(2, 500.0), np.full(2, 200.0))
+    assert all(a.dtype == np.int8 for a in out)
+    assert [col.ENCOUNTERS[e] for e in out[0]] == [GW, NO]
+    assert [col.ROLES[r] for r in out[1]] == [Role.GIVE_WAY, Role.NONE]

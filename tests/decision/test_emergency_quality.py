@@ -107,3 +107,15 @@ def test_emergency_respects_the_manoeuvre_box():
         assert B[0, 0] - 1e-12 <= d.delta_speed_mps <= B[0, 1] + 1e-12
         assert B[1, 0] - 1e-12 <= d.delta_course_rad <= B[1, 1] + 1e-12
         assert 0.0 <= d.speed_mps <= s.max_speed_mps + 1e-9
+
+
+def test_decision_record_fields():
+    """What the decision log and the Zenoh record carry: booleans, the optimizer report, timing."""
+    for own, ts, d in emergencies(3, 2):
+        assert all(isinstance(a.binding, bool) for a in d.assessments)
+        assert any(a.binding for a in d.assessments)
+        assert d.optimizer.seeded is True and d.optimizer.nfev > 0
+        assert d.compute_time_s > 0.0 and d.extra["n_threats"] >= 1
+    k = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("far", 5000.0, 5000.0, 0.0, 1.0)])
+    assert k.action is Action.KEEP and k.compute_time_s > 0.0
+    assert k.extra == {"n_threats": 0, "n_stand_on": 0} and k.optimizer is None

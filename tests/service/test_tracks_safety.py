@@ -116,3 +116,45 @@ def test_equal_time_external_report_replaces():
     assert tt.update_external(a, report_s=10.0) and tt.update_external(b, report_s=10.0)
     (t,) = tt.targets(10.0)
     assert t.north_m == pytest.approx(310.0) and t.course_rad == pytest.approx(math.pi / 2)
+
+
+# -- published counters and fields (mutation survivors, docs/testing.md) -----------------------------
+
+def test_counters_name_what_was_received():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, t=0.0))
+    tt.update_static(static(mmsi=1, name="ONE", t=0.0))
+    assert (tt.stats["positions"], tt.stats["statics"]) == (1, 1)
+
+
+def test_ais_vessel_cog_36000_is_unknown_even_when_flagged_valid():
+    """COG 36000 cdeg is "not available": the heading is used, never north."""
+    tt = TrackTable(ORIGIN)
+    lat, lon = ORIGIN.to_geodetic(100.0, 0.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(7, lat, lon, cog_cdeg=36000, hdg_cdeg=9000), now_s=0.0)
+    (v,) = tt.tracks(0.0)
+    assert v.course_rad == pytest.approx(math.pi / 2)
+    assert tt.update_ais_vessel_msg(_ais_vessel(8, lat, lon, cog_cdeg=35999, hdg_cdeg=9000), now_s=0.0)
+    v8 = next(v for v in tt.tracks(0.0) if v.mmsi == 8)
+    assert v8.course_rad == pytest.approx(math.radians(359.99))
+
+
+def test_default_range_limit_is_50_km():
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, north_m=49_999.0, sog_mps=0.0))
+    tt.update_position(pos(mmsi=2, north_m=50_000.6, sog_mps=0.0))
+    assert ids(tt, 0.0) == ["mmsi:1"]
+
+
+def test_bad_staleness_setting_is_named():
+    with pytest.raises(ValueError, match="stale_after_s must be > 0"):
+        TrackTable(ORIGIN, stale_after_s=0.0)
+
+
+def test_track_table_message_carries_the_utc_time():
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, t=0.0))
+    m = tt.to_msg(0.0, "boat", utc_iso="2026-12-17T18:00:00Z")
+    assert m.utc_iso == "2026-12-17T18:00:00Z" and m.vessel == "boat" and len(m.tracks) == 1
+    assert m.origin_lat_deg == pytest.approx(54.0) and m.origin_lon_deg == pytest.approx(10.0)
