@@ -9,6 +9,8 @@ tests that cover the mutated function, stopping at the first failure).
 
     python tools/mutation.py                  # every mutant in scope
     python tools/mutation.py --sample 60      # a seeded random sample of up to 60 per module
+    python tools/mutation.py --sample 40 --seed 12,13 --rerun-unkilled
+                                              # union of two samples; only mutants not yet killed run
     python tools/mutation.py --report         # only print the table of the last run
 
 Runs mutmut at ``nice -n 10`` with ``--max-children`` workers, then prints mutmut's own result
@@ -63,6 +65,28 @@ def names_in_scope(path: str) -> list[str]:
     return sorted(k for k in keys if any(fnmatch.fnmatch(k, p) for p in SCOPE[path]))
 
 
+def selection(sample: int, seeds: str) -> list[str]:
+    """Up to ``sample`` mutants per module for each seed (union over the seeds), sorted."""
+    out: set[str] = set()
+    for seed in (int(x) for x in str(seeds).split(",")):
+        rng = random.Random(seed)
+        for path in SCOPE:
+            names = names_in_scope(path)
+            out.update(rng.sample(names, min(sample, len(names))))
+    return sorted(out)
+
+
+_EXIT: dict[str, int | None] = {}
+
+
+def killed(name: str) -> bool:
+    if not _EXIT:
+        for path in SCOPE:
+            _EXIT.update(meta(path).get("exit_code_by_key", {}))
+    from mutmut.stats import status_by_exit_code
+    return status_by_exit_code[_EXIT.get(name)] in ("killed", "timeout")
+
+
 def mutmut(args: list[str], max_children: int, env: dict) -> int:
     cmd = ["nice", "-n", "10", str(BIN / "mutmut"), "run", "--max-children", str(max_children)] + args
     return subprocess.call(cmd, cwd=ROOT, env=env)
@@ -71,7 +95,9 @@ def mutmut(args: list[str], max_children: int, env: dict) -> int:
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sample", type=int, default=0, help="up to N random mutants per module (0 = all)")
-    ap.add_argument("--seed", type=int, default=12)
+    ap.add_argument("--seed", default="12", help="sample seed(s), comma-separated: the union is taken")
+    ap.add_argument("--rerun-unkilled", action="store_true",
+                    help="run only mutants not already killed (results of killed ones stand: tests only grow)")
     ap.add_argument("--max-children", type=int, default=2)
     ap.add_argument("--report", action="store_true", help="print the last results only")
     a = ap.parse_args(argv)
@@ -80,20 +106,15 @@ def main(argv: list[str]) -> int:
     if not a.report:
         if not all(meta(p) for p in SCOPE):
             mutmut([BOOTSTRAP], a.max_children, env)
-        if a.sample:
-            rng = random.Random(a.seed)
-            chosen: list[str] = []
-            for path in SCOPE:
-                names = names_in_scope(path)
-                chosen += sorted(rng.sample(names, min(a.sample, len(names))))
-            print(f"mutation: {len(chosen)} sampled mutants (seed {a.seed})", flush=True)
-            mutmut(chosen, a.max_children, env)
-        else:
+        chosen = selection(a.sample, a.seed) if a.sample else None
+        if a.rerun_unkilled:
+            chosen = [n for n in (chosen or [n for p in SCOPE for n in names_in_scope(p)]) if not killed(n)]
+        if chosen is None:
             mutmut(PATTERNS, a.max_children, env)
-    names = [n for p in SCOPE for n in names_in_scope(p)]
-    if a.sample:
-        rng = random.Random(a.seed)
-        names = [n for p in SCOPE for n in sorted(rng.sample(names_in_scope(p), min(a.sample, len(names_in_scope(p)))))]
+        elif chosen:
+            print(f"mutation: {len(chosen)} mutants to run (sample {a.sample or 'all'}, seed {a.seed})", flush=True)
+            mutmut(chosen, a.max_children, env)
+    names = selection(a.sample, a.seed) if a.sample else [n for p in SCOPE for n in names_in_scope(p)]
     sys.path.insert(0, str(ROOT / "tools"))
     import mutation_score
     os.chdir(ROOT)
