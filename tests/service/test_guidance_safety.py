@@ -474,3 +474,13 @@ def test_settings_from_config_without_a_rate_uses_4_hz():
     from service.config import GuidanceConfig
     from service.guidance import settings_from_config
     assert settings_from_config(GuidanceConfig(), SimpleNamespace()).setpoint_period_s == 0.25
+
+
+def test_stand_on_without_a_named_target():
+    h = transit()
+    so = dec(Action.STAND_ON, 0.0, 5.0, (), 0.0)
+    assert [t.text for t in of(h.decide(so), StatusText)] == []        # nothing at risk to stand on for
+    from service.decision.types import Encounter, Role
+    from test_guidance import assess
+    so = dec(Action.STAND_ON, 0.0, 5.0, (assess("mmsi:5", enc=Encounter.CROSSING_STAND_ON, role=Role.STAND_ON),), 0.0)
+    assert [t.text for t in of(h.decide(so), StatusText)] == ["COLAV: stand-on MMSI 5, keep course"]

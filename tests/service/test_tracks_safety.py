@@ -158,3 +158,14 @@ def test_track_table_message_carries_the_utc_time():
     m = tt.to_msg(0.0, "boat", utc_iso="2026-12-17T18:00:00Z")
     assert m.utc_iso == "2026-12-17T18:00:00Z" and m.vessel == "boat" and len(m.tracks) == 1
     assert m.origin_lat_deg == pytest.approx(54.0) and m.origin_lon_deg == pytest.approx(10.0)
+
+
+def test_duck_typed_external_track_without_an_mmsi_attribute():
+    """update_external takes any object with the ExternalTrack fields; one without ``mmsi`` at all
+    is an untagged track, not an error."""
+    from types import SimpleNamespace
+    tt = TrackTable(ORIGIN)
+    tr = SimpleNamespace(id="cam-1", lat_deg=None, lon_deg=None, north_m=200.0, east_m=0.0,
+                         course_speed=lambda: (math.pi, 2.0))
+    assert tt.update_external(tr, report_s=0.0)
+    assert ids(tt, 0.0) == ["ext:cam-1"] and tt.stats["invalid"] == 0
