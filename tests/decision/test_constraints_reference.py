@@ -122,3 +122,12 @@ def test_side_constraint_numpy_head_on(monkeypatch):
     assert not f.use_kernel
     tv = f.target_violations(np.array([[0.0, -D(10)], [0.0, D(30)]]), f.tc)
     assert tv[0, 0] > 0.0 and tv[1, 0] == 0.0
+
+
+def test_rule8_speed_penalty_at_low_own_speed():
+    """25 % of 2 m/s is 0.5 m/s: a smaller speed change is still penalised."""
+    p = build_problem(OwnShip(0.0, 0.0, 0.0, 2.0), SCENE[:1], DecisionSettings(rule8_min_speed_change_frac=0.25))
+    f = p.fitness
+    assert f.r8v == pytest.approx(0.5)
+    g = f.global_violations(np.array([[0.2, D(40)], [0.5, D(40)]]))
+    assert g[0] == pytest.approx(1e-3 + 0.3 / 2.0) and g[1] == 0.0

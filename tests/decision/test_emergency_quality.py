@@ -119,3 +119,38 @@ def test_decision_record_fields():
     k = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("far", 5000.0, 5000.0, 0.0, 1.0)])
     assert k.action is Action.KEEP and k.compute_time_s > 0.0
     assert k.extra == {"n_threats": 0, "n_stand_on": 0} and k.optimizer is None
+
+
+def test_feasible_means_no_violation_at_all():
+    """AVOID only for a manoeuvre that violates nothing; any violation left, however small, is an
+    EMERGENCY (the least-bad manoeuvre), and the record says how much is left."""
+    rng = np.random.default_rng(5)
+    n_small = 0
+    for _ in range(40):
+        own, ts = ring(rng)
+        d = decide(own, ts)
+        p = build_problem(own, ts, DecisionSettings())
+        v = float(p.fitness.violation(np.array([[d.delta_speed_mps, d.delta_course_rad]]))[0])
+        assert d.extra["violation"] == pytest.approx(v, abs=1e-12)
+        assert d.feasible == (v <= 0.0) and (d.action is Action.AVOID) == d.feasible
+        n_small += 0.0 < v < 1.0
+    assert n_small >= 5
+
+
+def test_record_extra_keys_and_reasons():
+    d = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("h", 1000.0, 0.0, math.pi, 5.0)])
+    assert d.action is Action.AVOID
+    assert d.extra["n_stand_on"] == 0 and d.extra["n_threats"] == 1
+    assert isinstance(d.extra["sweep_x"], tuple) and len(d.extra["sweep_x"]) == 2
+    assert all(isinstance(v, float) for v in d.extra["sweep_x"])
+    k = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("far", 5000.0, 5000.0, 0.0, 1.0)])
+    assert k.reason == "keep: no risk of collision" and all(isinstance(a.binding, bool) for a in k.assessments)
+    s = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("p", 600.0, -600.0, D(90), 5.0)])
+    assert s.action is Action.STAND_ON and s.reason == "stand on (Rule 17(a)(i)): 1 give-way target(s)"
+
+
+def test_linearised_model_marks_the_binding_target():
+    d = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("h", 1000.0, 0.0, math.pi, 5.0), Target("far", -3000.0, 3000.0, 0.0, 1.0)],
+               DecisionSettings(constraint_model="linearised"))
+    assert d.action is Action.AVOID
+    assert [a.binding for a in d.assessments] == [True, False]

@@ -484,3 +484,10 @@ def test_stand_on_without_a_named_target():
     from test_guidance import assess
     so = dec(Action.STAND_ON, 0.0, 5.0, (assess("mmsi:5", enc=Encounter.CROSSING_STAND_ON, role=Role.STAND_ON),), 0.0)
     assert [t.text for t in of(h.decide(so), StatusText)] == ["COLAV: stand-on MMSI 5, keep course"]
+
+
+def test_setpoint_rate_of_2_hz_is_allowed_and_slower_is_not():
+    from service.guidance import GuidanceSettings
+    assert GuidanceSettings(setpoint_period_s=0.5).setpoint_period_s == 0.5
+    with pytest.raises(ValueError, match="setpoint_period_s must be <= 0.5"):
+        GuidanceSettings(setpoint_period_s=0.51)

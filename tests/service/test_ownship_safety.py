@@ -87,3 +87,22 @@ def test_bad_attitude_and_positions_are_rejected_and_counted():
     assert not o.on_global_position(0.0, 10 * 10**7, 181 * 10**7, 0, 0)
     assert o.on_global_position(0.0, 10 * 10**7, 180 * 10**7, 0, 0)
     assert o.stats.rejected == 5 and o.stats.fixes == 1
+
+
+def test_origin_source_and_counters():
+    assert OwnShipEstimator(origin=ORIGIN).origin_source == "config"
+    assert OwnShipEstimator().origin_source == ""
+    o = OwnShipEstimator(origin=ORIGIN)
+    for y in (0.1, 0.2, 0.3):
+        o.on_attitude(y)
+    assert o.stats.attitudes == 3
+
+
+def test_slow_own_ship_without_any_heading_reports_north():
+    """Below the COG speed and no heading source at all: the course is 0 (north), a defined value
+    rather than a guess from the noise of the velocity."""
+    fr = LocalFrame(*ORIGIN)
+    o = OwnShipEstimator(origin=ORIGIN)
+    o.handle(gpi(fr, 0.0, 0.0, 10, 10), t_s=0.0)       # 0.14 m/s, hdg unknown
+    sog, cog = o.speed_course()
+    assert sog == pytest.approx(math.hypot(0.1, 0.1)) and cog == 0.0
