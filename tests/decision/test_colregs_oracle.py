@@ -326,3 +326,10 @@ def test_classify_returns_int8_codes_and_accepts_0_1_risk():
     assert all(a.dtype == np.int8 for a in out)
     assert [col.ENCOUNTERS[e] for e in out[0]] == [GW, NO]
     assert [col.ROLES[r] for r in out[1]] == [Role.GIVE_WAY, Role.NONE]
+
+
+def test_classify_names_a_bad_profile():
+    s = DecisionSettings(profile="navy")
+    with pytest.raises(ValueError, match="settings.profile must be 'colregs' or 'paper', got 'navy'"):
+        col.classify(s, 0.0, 5.0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.ones(1, bool),
+                     np.zeros(1), np.zeros(1))

@@ -169,3 +169,16 @@ def test_duck_typed_external_track_without_an_mmsi_attribute():
                          course_speed=lambda: (math.pi, 2.0))
     assert tt.update_external(tr, report_s=0.0)
     assert ids(tt, 0.0) == ["ext:cam-1"] and tt.stats["invalid"] == 0
+
+
+def test_course_in_degrees_is_always_below_360():
+    """A course a hair below north (rounding) is published as 0 deg, never 360 (the schema's range)."""
+    from service.tracks import _deg360
+    assert _deg360(-1e-20) == 0.0 and _deg360(2 * math.pi) == 0.0
+    assert _deg360(math.pi) == pytest.approx(180.0)
+
+
+def test_update_static_says_it_took_the_report():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    assert tt.update_static(static(mmsi=3, name="THREE")) is True
