@@ -427,8 +427,11 @@ def test_stand_on_notice_severity():
 @pytest.mark.parametrize("where", ["engaging", "avoid", "resuming"])
 def test_override_time_is_recorded(where):
     h = {"engaging": lambda: _engaging(), "avoid": avoiding, "resuming": resuming}[where]()
-    h.tick(0.3)
-    h.hb(HOLD)
+    for _ in range(OPERATOR_HEARTBEATS):        # the stand-down may wait for the stream to confirm
+        h.tick(0.3)
+        h.hb(HOLD)
+        if h.g.state is State.OVERRIDE:
+            break
     assert h.g.state is State.OVERRIDE and h.g.last_change_s == h.t
     assert h.g.reason == "operator took HOLD"
 
