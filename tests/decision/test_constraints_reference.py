@@ -131,3 +131,19 @@ def test_rule8_speed_penalty_at_low_own_speed():
     assert f.r8v == pytest.approx(0.5)
     g = f.global_violations(np.array([[0.2, D(40)], [0.5, D(40)]]))
     assert g[0] == pytest.approx(1e-3 + 0.3 / 2.0) and g[1] == 0.0
+
+
+def test_rule8_speed_penalty_below_1_mps():
+    """The speed shortfall is measured against the own speed, also below 1 m/s."""
+    p = build_problem(OwnShip(0.0, 0.0, 0.0, 0.8), SCENE[:1], DecisionSettings(rule8_min_speed_change_frac=0.25))
+    g = p.fitness.global_violations(np.array([[0.1, D(40)]]))
+    assert g[0] == pytest.approx(1e-3 + 0.1 / 0.8)
+
+
+@needs_numba
+def test_safety_score_numpy_of_a_single_target_equals_the_kernel():
+    p = build_problem(OWN, SCENE[:1], DecisionSettings())
+    X = points(p, 50)
+    ref = p.fitness.safety_score_numpy(X)
+    assert np.all(np.isfinite(ref))
+    assert np.allclose(p.fitness.safety_score(X), ref, rtol=1e-9, atol=1e-12)

@@ -256,6 +256,7 @@ def test_setpoint_streamed_at_the_configured_rate_while_avoiding():
     for _ in range(40):                         # 40 x 0.05 s = 2 s at 4 Hz
         sps += len(of(h.tick(0.05), VelocitySetpoint))
     assert 7 <= sps <= 9
+    assert h.g.stats.setpoints == sps + 1        # + the one sent on confirmation
     assert all(math.isclose(s.course_rad, math.radians(35.0)) for s in of(h.tick(0.3), VelocitySetpoint))
 
 
@@ -265,6 +266,7 @@ def test_emergency_decision_engages_with_a_critical_text():
     texts = of(out, StatusText)
     assert texts and texts[0].severity == 2 and "EMERGENCY" in texts[0].text
     assert of(out, SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
+    assert h.g.stats.emergency_cycles == 1
 
 
 # -- what the operator sees: texts, severities, reasons, status, counters ------------------------

@@ -86,7 +86,8 @@ def test_bad_attitude_and_positions_are_rejected_and_counted():
     assert not o.on_global_position(0.0, 90 * 10**7, 0, 0, 0)
     assert not o.on_global_position(0.0, 10 * 10**7, 181 * 10**7, 0, 0)
     assert o.on_global_position(0.0, 10 * 10**7, 180 * 10**7, 0, 0)
-    assert o.stats.rejected == 5 and o.stats.fixes == 1
+    assert o.on_global_position(1.0, 10 * 10**7, -180 * 10**7, 0, 0)    # the antimeridian, both signs
+    assert o.stats.rejected == 5 and o.stats.fixes == 2
 
 
 def test_origin_source_and_counters():

@@ -182,3 +182,10 @@ def test_update_static_says_it_took_the_report():
     from test_tracks import static
     tt = TrackTable(ORIGIN)
     assert tt.update_static(static(mmsi=3, name="THREE")) is True
+
+
+def test_out_of_order_ais_report_is_counted():
+    tt = TrackTable(ORIGIN)
+    assert tt.update_position(pos(mmsi=1, north_m=100.0, t=10.0))
+    assert not tt.update_position(pos(mmsi=1, north_m=0.0, t=9.0))
+    assert tt.stats["stale_report"] == 1
