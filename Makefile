@@ -5,13 +5,18 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 export MAVLINK20 := 1
 export MAVLINK_DIALECT := ardupilotmega
+MAVPROXY_PINS := MAVProxy==1.8.75 pynmeagps==1.1.8 defusedxml==0.7.1 pyserial==3.5
 
-.PHONY: demo test bench campaign venv clean mutation
+.PHONY: demo test bench campaign venv clean docker-smoke mutation
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign]'
+	# MAVProxy, a real GCS for tests/e2e/test_e2e_gcs.py, without its hard map/camera dependencies
+	# (vtk, opencv-python: ~0.9 GB that its console mode never imports)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps $(MAVPROXY_PINS)
+	$(BIN)/usv-colav warm-up
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -33,8 +38,12 @@ campaign: $(STAMP)
 
 ## benchmarks (installs the reference optimizers too); each prints a table
 bench: $(STAMP)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,bench]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign,bench]'
 	$(BIN)/python -m bench.run_all $(BENCH_ARGS)
+
+## build the image and run check-config + a short loop against the plant (skipped without docker/podman)
+docker-smoke: $(STAMP)
+	tools/docker_smoke.sh
 
 ## mutation testing of the safety core with mutmut (not in CI; docs/testing.md): every mutant in scope,
 ## or MUTATION_ARGS="--sample 40" for a seeded sample per module; prints mutmut's score per module

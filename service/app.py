@@ -62,6 +62,8 @@ from service.link import AutopilotLink
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
+from service.plausibility import OwnShipGate, status_counters, write_rejections
+from service.trackpolicy import notice_texts, rejection_counters, table_from_config
 from service.tracks import TrackTable
 
 log = logging.getLogger("usv_colav.app")
@@ -122,6 +124,12 @@ class _NmeaProtocol(asyncio.DatagramProtocol):
         log.debug("event=nmea_socket_error error=%r", exc)
 
 
+WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 40-120 s
+COMPILING_NOTE = ("still warming up: compiling the decision kernels once for this machine (cold numba "
+                  "cache), ~40-120 s on 2 cores; cached afterwards ('make venv' and 'usv-colav warm-up' "
+                  "do it ahead)")
+
+
 class ColavService:
     """The daemon.  ``await run()`` until :meth:`request_stop` (or a signal, if installed)."""
 
@@ -143,10 +151,10 @@ class ColavService:
         self.scheduler = CycleScheduler(1.0 / config.decision.rate_hz)
         v = config.vessel
         origin = (v.origin_lat_deg, v.origin_lon_deg) if v.origin_lat_deg is not None else None
-        self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin)
-        age = config.tracks.max_age_s   # AIS sources; fused Zenoh tracks keep the table's own default
-        self.tracks = TrackTable(self.ownship.frame, stale_after_s={"ais_vessel": age, "nmea": age},
-                                 own_mmsi=[v.mmsi] if v.mmsi else (), max_range_m=None)
+        self.ownship = OwnShipEstimator(v.length_m, v.beam_m, origin=origin, max_speed_mps=v.max_speed_mps,
+                                        max_accel_mps2=v.max_accel_mps2, noise_m=v.fix_noise_m)
+        self._own_gate = OwnShipGate()
+        self.tracks: TrackTable = table_from_config(config, self.ownship.frame)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
         self.link = link if link is not None else AutopilotLink(
             config.mavlink, on_message=self._on_mavlink, on_event=self._on_link_event, wall=wall)
@@ -242,12 +250,17 @@ class ColavService:
             rc = self._records_cfg
             self._records = RotatingJsonl(self.decisions_path, int(rc.max_file_mb * 1e6), rc.backups).open()
         self._executor = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="decide")
-        if self.warm_up:
-            await self._loop.run_in_executor(self._executor, self._warm_up)
-        try:
+        try:   # Zenoh first: subscribers can join while the kernels warm up, before the first decision
             await self.publisher.start()
         except Exception as exc:  # Zenoh is best-effort
             log.warning("event=zenoh_start_failed error=%r", exc)
+        if self.warm_up:
+            fut = self._loop.run_in_executor(self._executor, self._warm_up)
+            try:
+                await asyncio.wait_for(asyncio.shield(fut), WARM_UP_SLOW_S)
+            except asyncio.TimeoutError:   # numba's on-disk cache is cold: say what takes so long
+                log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
+                await fut
         await self.link.start()
         hp = self.cfg.ais.nmea_host_port
         if hp is not None:
@@ -312,6 +325,7 @@ class ColavService:
             log.warning("event=link_close_failed error=%r", exc)
         if self._executor is not None:
             self._executor.shutdown(wait=False, cancel_futures=True)
+        write_rejections(self.records_dir, self)
         if self._records is not None:
             self._records.close()
             self._records = None
@@ -371,6 +385,7 @@ class ColavService:
             "setpoints": self.stats.setpoints, "mode_commands": self.stats.mode_commands,
             "nmea_datagrams": self.stats.nmea_datagrams, "tracks_in_rejected": self.publisher.stats.rejected_in,
             "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
+            **rejection_counters(self.tracks), **status_counters(self),
         }
         try:
             msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
@@ -397,11 +412,13 @@ class ColavService:
         t_s = self.now_s()
         self.stats.cycles += 1
         own = self.ownship.state_at(t_s)
+        self._execute(self._own_gate.check(own is not None, self.guidance.commanding))
         if own is None:
             self.stats.no_own_ship += 1
             return
         actual_own = own
-        self.tracks.prune(t_s)
+        self.tracks.maybe_prune(t_s)     # at 1 Hz: tracks() skips stale reports by itself
+        self._execute(notice_texts(self.tracks.pop_notices()))
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
@@ -422,6 +439,7 @@ class ColavService:
             self._deciding = False
         self.stats.decisions += 1
         self._remember_encounters(decision, targets)
+        self.tracks.note_assessments(decision.assessments, self.settings.dcpa_threshold_m, t_s)
         ms = decision.compute_time_s * 1000.0
         self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
         self.stats.decide_time_ms_sum += ms
@@ -521,7 +539,8 @@ class ColavService:
                     "length_m": own.length_m, "beam_m": own.beam_m},
             "targets": [{"id": v.target_id, "source": v.source, "north_m": v.north_m, "east_m": v.east_m,
                          "course_deg": math.degrees(v.course_rad) % 360.0, "speed_mps": v.speed_mps,
-                         "length_m": v.length_m, "beam_m": v.beam_m, "shape": v.shape, "age_s": v.age_s}
+                         "length_m": v.length_m, "beam_m": v.beam_m, "shape": v.shape, "age_s": v.age_s,
+                         "uncertainty_m": v.uncertainty_m, "lost": v.lost}
                         for v in views],
             "decision": {
                 "action": decision.action.value, "course_deg": math.degrees(decision.course_rad) % 360.0,
@@ -557,6 +576,10 @@ class ColavService:
     def _execute(self, cmds) -> None:
         for c in cmds:
             try:
+                if isinstance(c, VelocitySetpoint) and (self._own_gate.blocked or
+                                                        self.ownship.state_at(self.now_s()) is None):
+                    self._own_gate.withheld += 1       # no plausible own ship: not commanding
+                    continue
                 if isinstance(c, VelocitySetpoint):
                     self.link.send_velocity_setpoint(c.course_rad, c.speed_mps, self.clock.boot_ms_at(self.now_s()))
                     self.last_setpoint = c
@@ -595,6 +618,7 @@ class ColavService:
             if self.clock.observe_boot_ms(msg.time_boot_ms, wall_s):
                 self.stats.reboots += 1
                 self.ownship.reset()
+                self.tracks.clear_own_ship()
                 self.scheduler.reset()
                 log.warning("event=autopilot_reboot epoch=%d", self.clock.epoch)
             t_s = self.now_s()
@@ -632,7 +656,11 @@ class ColavService:
         """Own-ship message; when it fixes the local frame (first GLOBAL_POSITION_INT or
         HOME_POSITION), hand the frame to the track table and log its origin."""
         had_frame = self.ownship.frame is not None
+        fix = self.ownship.fix
         self.ownship.handle(msg, t_s)
+        if self.ownship.fix is not fix and self.ownship.fix is not None:   # an accepted fix
+            f = self.ownship.fix
+            self.tracks.set_own_ship(f.t_s, f.north_m, f.east_m, f.v_north_mps, f.v_east_mps)
         if not had_frame and self.ownship.frame is not None:
             self.tracks.set_frame(self.ownship.frame)
             log.info("event=frame_origin source=%s lat=%.7f lon=%.7f", self.ownship.origin_source,

@@ -43,6 +43,7 @@ log = logging.getLogger("usv_colav.link")
 VELOCITY_ONLY_TYPE_MASK = 3527   # ignore position (1|2|4), accel (64|128|256), yaw (1024), yaw rate (2048)
 AUTOPILOT_TYPES = frozenset({mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_TYPE_GROUND_ROVER})
 STATUSTEXT_CHUNK = 50
+NO_AUTOPILOT_REPEAT_S = 30.0    # the "no autopilot" WARNING repeats this often while it lasts
 
 OnMessage = Callable[[object, float], None]
 OnLinkEvent = Callable[[str], None]
@@ -72,6 +73,7 @@ class LinkStats:
     mode_requests: int = 0
     handler_errors: int = 0
     bad_bytes: int = 0               # sum of the codecs' bad_data (updated on read)
+    params_rejected: int = 0         # PARAM_VALUE not requested, or not from the autopilot component
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -140,6 +142,8 @@ class AutopilotLink:
         self._closed = False
         self._started = False
         self.connected_event = asyncio.Event()
+        self._started_wall: float | None = None
+        self._warned_wall: float | None = None
 
     # -- lifecycle ----------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -157,6 +161,7 @@ class AutopilotLink:
         self._tasks = [loop.create_task(self._heartbeat_loop(), name="link heartbeat"),
                        loop.create_task(self._watchdog_loop(), name="link watchdog")]
         self._started = True
+        self._started_wall = self.wall()
         log.info("event=link_open url=%s sysid=%d compid=%d", self.url, self.system_id, self.component_id)
 
     async def close(self) -> None:
@@ -281,6 +286,13 @@ class AutopilotLink:
     def _on_param(self, msg) -> None:
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "ignore")
         name = name.rstrip("\x00")
+        # only an answer to our own request, from the autopilot component (issue 10, finding 6: an
+        # unrequested WP_SPEED = 0.5 from another component capped all avoidance at 0.5 m/s)
+        if msg.get_srcComponent() != self.target_component or not self._param_waiters.get(name) \
+                or not math.isfinite(float(msg.param_value)):
+            self.stats.params_rejected += 1
+            log.debug("event=param_rejected name=%s compid=%d", name[:16], msg.get_srcComponent())
+            return
         self.params[name] = float(msg.param_value)
         if name == "WP_SPEED":
             self.wp_speed_mps = float(msg.param_value)
@@ -320,6 +332,8 @@ class AutopilotLink:
                 log.warning("event=autopilot_lost silent_s=%.1f", now - last)
                 self._emit("lost")
             silent = now - (last if last is not None else since_reopen)
+            if not self.alive:
+                self._warn_silent(now)
             if not self.alive and silent > self.cfg.reopen_after_s and now - since_reopen > self.cfg.reopen_after_s:
                 try:
                     await self._reopen()
@@ -327,6 +341,37 @@ class AutopilotLink:
                     self.stats.handler_errors += 1
                     log.exception("event=link_reopen_error")
                 since_reopen = self.wall()
+
+    def _warn_silent(self, now: float) -> None:
+        """WARNING with the reason when no autopilot heartbeat for ``heartbeat_timeout_s`` (since start
+        or since it was lost), then again every ``NO_AUTOPILOT_REPEAT_S``."""
+        since = self.last_heartbeat_wall if self.last_heartbeat_wall is not None else self._started_wall
+        if since is None or now - since < self.cfg.heartbeat_timeout_s:
+            return
+        if self._warned_wall is not None and now - self._warned_wall < NO_AUTOPILOT_REPEAT_S:
+            return
+        self._warned_wall = now
+        log.warning("event=no_autopilot url=%s silent_s=%.0f reason=%r", self.url, now - since,
+                    self.silence_reason())
+
+    def silence_reason(self) -> str:
+        """Why no autopilot is heard, as far as this side can tell."""
+        ep = self.endpoint
+        if ep is None:
+            return "the link could not be opened (retrying)"
+        if ep.last_error:
+            return f"{ep.last_error} (retrying)"
+        if ep.peer_count == 0:
+            return {"udpin": "no datagram received yet", "tcpin": "no client connected"}.get(
+                ep.spec.kind, "not connected")
+        if ep.stats.bytes_in == 0:
+            return "connected, but nothing received"
+        if sum(c.stats.messages_in for c in self._rx.values()) == 0:
+            return "bytes received, but no valid MAVLink 2 (wrong baud rate or protocol?)"
+        if self._pinned:
+            return (f"MAVLink received, but no HEARTBEAT from the configured autopilot "
+                    f"{self.target_system}:{self.target_component}")
+        return "MAVLink received, but no autopilot HEARTBEAT (only GCS / companion ones)"
 
     async def _reopen(self) -> None:
         self.stats.reopens += 1

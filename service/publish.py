@@ -83,6 +83,11 @@ class ZenohPublisher:
     # -- asyncio side -------------------------------------------------------------------------------
     async def start(self) -> None:
         self._loop = asyncio.get_running_loop()
+        z = self.zcfg
+        if not z.listen and not z.connect and not z.multicast_scouting:
+            log.warning("event=zenoh_unreachable reason=%r", "zenoh is enabled with no listen or connect "
+                        "endpoint and scouting off: no subscriber can reach it; set zenoh.listen, e.g. "
+                        "[\"tcp/127.0.0.1:7447\"], or zenoh.connect to a router")
         self._thread = threading.Thread(target=self._worker, name="zenoh-publisher", daemon=True)
         self._thread.start()
 
@@ -160,6 +165,8 @@ class ZenohPublisher:
                 pass
 
     def _worker(self) -> None:
+        import zenoh
+
         delay = self._retry_s[0]
         while not self._stop.is_set():
             session = None
@@ -167,7 +174,11 @@ class ZenohPublisher:
             try:
                 session = self._session_factory()
                 self.stats.session_opens += 1
-                pubs = {key: session.declare_publisher(key) for key in
+                # BLOCK: Zenoh waits for room in its transmit queue instead of dropping (its default,
+                # DROP, discards when that queue is full); only this worker waits, and while it does
+                # the bounded queue above keeps the newest messages and counts what it drops
+                cc = zenoh.CongestionControl.BLOCK
+                pubs = {key: session.declare_publisher(key, congestion_control=cc) for key in
                         (self.keys["decision"], self.keys["tracks"], self.keys["status"])}
                 decl.extend(pubs.values())
                 decl.append(session.liveliness().declare_token(self.keys["alive"]))
