@@ -38,8 +38,9 @@ def test_configured_own_mmsi_is_never_a_target(tmp_path):
 
 async def test_stale_own_fix_while_avoiding_holds_the_manoeuvre_without_new_decisions(tmp_path):
     """AVOID, then the own-ship fix goes stale (GPS lost): no decision is made on a position that is
-    not known (counted), the service does not hand back on it, and it keeps streaming the last
-    avoidance setpoint; when the fix returns, decisions go on."""
+    not known (counted), the service does not hand back on it, it stops commanding and says so
+    (no setpoints from an unknown position); when the fix returns, it says so, decisions go on and
+    it hands back once clear."""
     rig = await start_rig(tmp_path)
     ap, svc, fake = rig.ap, rig.svc, rig.fake
     try:
@@ -48,13 +49,17 @@ async def test_stale_own_fix_while_avoiding_holds_the_manoeuvre_without_new_deci
         fake.threat = False          # were a decision made, it would say "clear" and resume
         keep = svc.ownship.max_dr_s
         svc.ownship.max_dr_s = -1.0  # every fix is now too old to dead-reckon from
-        calls, skipped, sps = fake.calls, svc.stats.no_own_ship, len(ap.setpoints)
+        calls, skipped = fake.calls, svc.stats.no_own_ship
         assert await until(lambda: svc.stats.no_own_ship >= skipped + 20)
         assert fake.calls == calls
         assert svc.guidance.state is State.AVOID and ap.mode == GUIDED
-        assert await until(lambda: len(ap.setpoints) >= sps + 5)
+        assert await until(lambda: "COLAV: own position rejected, not commanding" in ap.statustexts)
+        sps = len(ap.setpoints)
+        assert await until(lambda: svc.stats.no_own_ship >= skipped + 40)
+        assert len(ap.setpoints) <= sps + 1          # (one may have been on the wire)
         svc.ownship.max_dr_s = keep
         assert await until(lambda: fake.calls > calls + 5)
+        assert await until(lambda: "COLAV: own position good again" in ap.statustexts)
         assert await until(lambda: svc.guidance.state is State.TRANSIT, 10.0)   # clear: resumed
     finally:
         if not rig.task.done():

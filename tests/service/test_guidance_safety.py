@@ -369,8 +369,8 @@ def test_statustext_never_longer_than_the_mavlink_field():
 def test_describe_keeps_the_encounter_word_when_the_text_fits_exactly():
     from service.guidance import STATUSTEXT_MAX, describe
     from test_guidance import assess
-    # "COLAV: give-way head-on MMSI <id>, alter to 035°": choose the id so that it is exactly 50 chars
-    base = len("COLAV: give-way head-on MMSI , alter to 035°")
+    # "COLAV: give-way head-on MMSI <id>, alter 035": choose the id so that it is exactly 50 chars
+    base = len("COLAV: give-way head-on MMSI , alter 035")
     tid = "9" * (STATUSTEXT_MAX - base)
     text = describe(dec(assessments=(assess("mmsi:" + tid),)))
     assert len(text) == STATUSTEXT_MAX and "head-on" in text
@@ -383,7 +383,7 @@ def test_describe_reports_a_small_course_change_as_a_course():
     from service.guidance import describe
     d = dec(course_deg=1.0, dcourse_deg=1.0)
     d = type(d)(d.action, d.course_rad, 4.0, d.delta_course_rad, -1.0, d.cost, d.feasible, d.assessments)
-    assert describe(d).endswith("alter to 001°")
+    assert describe(d).endswith("alter 001")
     d2 = type(d)(d.action, 0.0, 4.0, 0.0, -1.0, d.cost, d.feasible, d.assessments)
     assert describe(d2).endswith("speed 4.0 m/s")
 

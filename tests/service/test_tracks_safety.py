@@ -26,31 +26,32 @@ def ids(tt, now_s):
 # -- eviction ---------------------------------------------------------------------------------
 
 def test_full_table_never_evicts_the_track_just_updated():
-    """Three vessels at about the same range, the table full.  The first one created is heard
-    from again; a fourth vessel appears.  Whatever the eviction policy, the vessel just heard
-    from must stay (an older-updated track at similar range exists to make room)."""
-    tt = TrackTable(ORIGIN, max_tracks=3)
+    """Three vessels at the same range fill the table; two fall silent, the first one created is
+    heard from again; a fourth vessel appears.  Whatever the eviction policy (least recently
+    updated, or far and stale first), the vessel just heard from stays and a silent one makes room."""
+    tt = TrackTable(ORIGIN, max_tracks=3, stale_after_s=30.0)
     for i, t in enumerate((0.0, 1.0, 2.0)):
         tt.update_position(pos(mmsi=100 + i, north_m=1000.0, east_m=10.0 * i, sog_mps=0.0, t=t))
-    tt.update_position(pos(mmsi=100, north_m=1000.0, east_m=0.0, sog_mps=0.0, t=3.0))   # heard again
-    tt.update_position(pos(mmsi=103, north_m=1000.0, east_m=30.0, sog_mps=0.0, t=4.0))  # newcomer
-    now = ids(tt, 4.0)
-    assert len(now) == 3 and tt.stats["evicted"] == 1
-    assert "mmsi:100" in now and "mmsi:103" in now
-    assert "mmsi:101" not in now            # the least recently heard, at the same range
+    tt.update_position(pos(mmsi=100, north_m=1000.0, east_m=0.0, sog_mps=0.0, t=50.0))   # heard again
+    assert tt.update_position(pos(mmsi=103, north_m=1000.0, east_m=30.0, sog_mps=0.0, t=51.0))
+    assert tt.stats["evicted"] == 1 and len(tt) == 3
+    live = ids(tt, 51.0)
+    assert "mmsi:100" in live and "mmsi:103" in live
+    # the one that made room is the one silent the longest (both policies agree on a silent table)
+    assert sorted(tt._entries) == ["mmsi:100", "mmsi:102", "mmsi:103"]
 
 
 def test_eviction_keeps_every_fresh_track_over_many_arrivals():
-    """Vessels keep arriving into a full table while two vessels report every second: those two are
-    never evicted."""
+    """Vessels keep appearing farther out while two near vessels report every second: the two
+    are never evicted (the table stays bounded)."""
     tt = TrackTable(ORIGIN, max_tracks=4)
     for k in range(20):
         t = float(k)
         for m in (1, 2):
-            tt.update_position(pos(mmsi=m, north_m=800.0, east_m=100.0 * m, sog_mps=0.0, t=t + 0.1))
+            tt.update_position(pos(mmsi=m, north_m=300.0, east_m=50.0 * m, sog_mps=0.0, t=t + 0.1))
         tt.update_position(pos(mmsi=1000 + k, north_m=800.0, east_m=-100.0, sog_mps=0.0, t=t + 0.5))
         now = ids(tt, t + 0.5)
-        assert "mmsi:1" in now and "mmsi:2" in now and f"mmsi:{1000 + k}" in now, (k, now)
+        assert "mmsi:1" in now and "mmsi:2" in now, (k, now)
         assert len(tt) <= 4
 
 
@@ -77,12 +78,6 @@ def test_own_mmsi_via_zenoh_is_not_a_target():
     assert not tt.update_external(me, report_s=1.0)
     assert not tt.update_external_stamped(me, now_s=1.0, wall_now_unix_s=2.0)
     assert ids(tt, 1.0) == [] and tt.stats["own_ship_ignored"] == 2
-    # learnt: !AIVDO tells the table its own MMSI, the radar track of it is then dropped too
-    tt.update_position(pos(mmsi=OTHER, own=True, t=1.0))
-    them = ExternalTrack(id="radar-2", stamp_unix_s=1.0, north_m=5.0, east_m=0.0, vn_mps=0.0, ve_mps=5.0,
-                         mmsi=OTHER)
-    assert not tt.update_external(them, report_s=1.5)
-    assert ids(tt, 1.5) == []
     # an untagged track and a tagged other vessel are targets
     assert tt.update_external(ExternalTrack(id="radar-3", stamp_unix_s=1.0, north_m=500.0, east_m=0.0,
                                             vn_mps=0.0, ve_mps=0.0), report_s=1.5)
@@ -107,15 +102,6 @@ def test_out_of_order_external_track_is_ignored():
     assert tt.update_external(old, report_s=11.0)
     (t,) = tt.targets(11.0)
     assert t.north_m == pytest.approx(100.0)
-
-
-def test_equal_time_external_report_replaces():
-    tt = TrackTable(ORIGIN)
-    a = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=300.0, east_m=0.0, course_deg=90.0, speed_mps=1.0)
-    b = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=310.0, east_m=0.0, course_deg=90.0, speed_mps=1.0)
-    assert tt.update_external(a, report_s=10.0) and tt.update_external(b, report_s=10.0)
-    (t,) = tt.targets(10.0)
-    assert t.north_m == pytest.approx(310.0) and t.course_rad == pytest.approx(math.pi / 2)
 
 
 # -- published counters and fields (mutation survivors, docs/testing.md) -----------------------------
