@@ -7,7 +7,7 @@ export MAVLINK20 := 1
 export MAVLINK_DIALECT := ardupilotmega
 MAVPROXY_PINS := MAVProxy==1.8.75 pynmeagps==1.1.8 defusedxml==0.7.1 pyserial==3.5
 
-.PHONY: demo test bench campaign venv clean docker-smoke
+.PHONY: demo test bench campaign venv clean docker-smoke mutation
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -45,5 +45,11 @@ bench: $(STAMP)
 docker-smoke: $(STAMP)
 	tools/docker_smoke.sh
 
+## mutation testing of the safety core with mutmut (not in CI; docs/testing.md): every mutant in scope,
+## or MUTATION_ARGS="--sample 40" for a seeded sample per module; prints mutmut's score per module
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign,mutation]'
+	$(BIN)/python tools/mutation.py $(MUTATION_ARGS)
+
 clean:
-	rm -rf $(VENV) build *.egg-info runs
+	rm -rf $(VENV) build *.egg-info runs mutants

@@ -1,0 +1,498 @@
+"""Guidance: what an operator must be able to rely on (issue 12).
+
+Heartbeat races while handing back, an operator switching back to AUTO while the service asks for
+GUIDED, a shutdown from every state, IN_PROGRESS / DENIED acknowledgements.  The tests are written
+in terms of what the operator sees: after the operator's mode is seen in the autopilot's heartbeats
+(a few of them: the stand-down may be confirmed by the heartbeat stream), the service sends no more
+SET_MODE or setpoints; a shutdown always hands the helm back or says why.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import pytest
+
+from service.decision.types import Action
+from service.guidance import (
+    MAV_CMD_DO_SET_MODE, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_IN_PROGRESS, SetMode,
+    ShutdownRequested, State, StatusText, Tick, VelocitySetpoint,
+)
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_guidance import AUTO, GUIDED, HOLD, Harness, dec, keep_past, of  # noqa: E402
+
+OPERATOR_HEARTBEATS = 3   # heartbeats showing the operator's mode before we expect silence
+
+
+def commands(out):
+    """The commands that move the boat (mode changes and setpoints), not status texts."""
+    return [c for c in out if isinstance(c, (SetMode, VelocitySetpoint))]
+
+
+def transit(**kw):
+    h = Harness(**kw)
+    h.hb(AUTO, True)
+    assert h.g.state is State.TRANSIT
+    return h
+
+
+def avoiding(**kw):
+    h = transit(**kw)
+    h.engage()
+    return h
+
+
+def resuming(**kw):
+    """AVOID -> RESUMING: SET_MODE AUTO sent, not yet confirmed."""
+    h = avoiding(**kw)
+    out = []
+    for _ in range(10):
+        out += h.decide(keep_past())
+        if h.g.state is State.RESUMING:
+            break
+    assert h.g.state is State.RESUMING
+    assert of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+    return h
+
+
+def silent_after_operator(h, mode, n=OPERATOR_HEARTBEATS, ticks=40):
+    """The operator's mode shown in ``n`` heartbeats; then ticks (past every timeout) and, unless
+    the operator chose an engage mode (AUTO: the service watches again and may take over on a new
+    threat, by design), a threat decision: everything the service sends from then on (must be
+    nothing that moves the boat)."""
+    for _ in range(n):
+        h.tick(0.05)
+        h.hb(mode)
+    later = []
+    for _ in range(ticks):
+        later += h.tick(0.1, dwall=0.5)
+        h.hb(mode)
+    if mode != AUTO:
+        later += h.decide(dec())
+    return later
+
+
+# -- RESUMING: heartbeats that the service itself caused --------------------------------------------
+
+def test_resuming_heartbeats_still_showing_guided_do_not_stand_down():
+    """Handing back: the autopilot is still in GUIDED (our mode) until it applies SET_MODE AUTO.
+    Those heartbeats are ours, not the operator's: the hand-back completes, no OVERRIDE."""
+    h = resuming()
+    for _ in range(5):
+        h.hb(GUIDED)
+        assert h.g.state is State.RESUMING
+    assert h.g.stats.overrides == 0
+    out = h.ack()
+    assert h.g.state is State.RESUMING          # ACK, but the heartbeat still shows GUIDED
+    out += h.hb(AUTO)
+    assert h.g.state is State.TRANSIT and h.g.stats.resumes == 1 and h.g.stats.overrides == 0
+    assert "COLAV: resumed AUTO" in [t.text for t in of(out, StatusText)]
+
+
+def test_resuming_heartbeat_in_the_prior_mode_before_the_ack_waits_for_the_ack():
+    """Race: the heartbeat shows AUTO before the COMMAND_ACK arrives: still resuming (no early
+    claim), the ACK then completes it."""
+    h = resuming()
+    h.hb(AUTO)
+    assert h.g.state is State.RESUMING and h.g.stats.resumes == 0
+    h.ack()
+    assert h.g.state is State.TRANSIT and h.g.stats.resumes == 1
+
+
+def test_resuming_operator_takes_hold_stands_down():
+    h = resuming()
+    later = silent_after_operator(h, HOLD)
+    assert h.g.state is State.OVERRIDE
+    assert commands(later) == []
+
+
+# -- ENGAGING: the operator switches back to AUTO -----------------------------------------------------
+
+def test_engaging_operator_back_to_auto_after_guided_is_an_override():
+    """GUIDED requested and seen, not yet acknowledged; the operator switches back to AUTO.  The
+    service must not fight the operator by re-sending SET_MODE GUIDED."""
+    h = transit()
+    out = h.decide(dec())
+    assert of(out, SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
+    h.hb(GUIDED)                                # the autopilot applied it, the ACK is late
+    assert h.g.state is State.ENGAGING
+    later = silent_after_operator(h, AUTO)
+    assert commands(later) == []
+    assert h.g.state is not State.ENGAGING and h.g.state is not State.AVOID
+    assert h.g.stats.overrides == 1
+
+
+def test_engaging_heartbeats_still_in_auto_are_not_an_override():
+    """Before the autopilot applies GUIDED its heartbeats still show AUTO: ours to wait for."""
+    h = transit()
+    h.decide(dec())
+    for _ in range(3):
+        h.hb(AUTO)
+        assert h.g.state is State.ENGAGING
+    h.ack()
+    h.hb(GUIDED)
+    assert h.g.state is State.AVOID and h.g.stats.overrides == 0
+
+
+def test_engaging_operator_takes_hold_stands_down():
+    h = transit()
+    h.decide(dec())
+    later = silent_after_operator(h, HOLD)
+    assert commands(later) == [] and h.g.state is State.OVERRIDE
+
+
+def test_avoiding_operator_takes_auto_stands_down():
+    h = avoiding()
+    later = silent_after_operator(h, AUTO)
+    assert commands(later) == []
+    assert h.g.state is not State.AVOID and h.g.stats.overrides == 1
+
+
+# -- acknowledgements -----------------------------------------------------------------------------
+
+def test_in_progress_ack_waits_without_retrying():
+    """MAV_RESULT_IN_PROGRESS: the autopilot is working on it; no retry, no failure; the final
+    ACCEPTED + heartbeat confirms."""
+    h = transit()
+    h.decide(dec())
+    out = h.ack(MAV_RESULT_IN_PROGRESS)
+    assert of(out, SetMode) == [] and h.g.state is State.ENGAGING
+    assert h.g.stats.mode_retries == 0 and h.g.stats.mode_failures == 0
+    h.ack(MAV_RESULT_ACCEPTED)
+    h.hb(GUIDED)
+    assert h.g.state is State.AVOID
+
+
+def test_in_progress_ack_then_silence_retries_after_the_timeout():
+    h = transit()
+    h.decide(dec())
+    h.ack(MAV_RESULT_IN_PROGRESS)
+    out = h.tick(0.1, dwall=1.1)
+    assert of(out, SetMode) == [SetMode(GUIDED, "GUIDED", 2)]
+
+
+def test_in_progress_does_not_count_as_accepted():
+    """An IN_PROGRESS ACK followed by a GUIDED heartbeat is not yet confirmed (until the timeout
+    accepts the heartbeat)."""
+    h = transit()
+    h.decide(dec())
+    h.ack(MAV_RESULT_IN_PROGRESS)
+    h.hb(GUIDED)
+    assert h.g.state is State.ENGAGING
+    h.tick(0.1, dwall=1.1)
+    assert h.g.state is State.AVOID and h.g.stats.acks_missing == 1
+
+
+def test_denied_ack_retries_then_gives_up_and_says_so():
+    h = transit()
+    h.decide(dec())
+    sent = []
+    for _ in range(3):
+        out = h.ack(MAV_RESULT_DENIED)
+        sent += of(out, SetMode)
+    assert sent == [SetMode(GUIDED, "GUIDED", 2), SetMode(GUIDED, "GUIDED", 3)]
+    assert h.g.state is State.TRANSIT
+    texts = [t.text for t in of(out, StatusText)]
+    assert texts == ["COLAV: GUIDED refused, avoid manually!"]
+
+
+def test_ack_for_another_command_is_ignored():
+    h = transit()
+    h.decide(dec())
+    h.ack(MAV_RESULT_ACCEPTED, command=MAV_CMD_DO_SET_MODE + 1)
+    h.hb(GUIDED)
+    assert h.g.state is State.ENGAGING
+
+
+# -- shutdown from every state --------------------------------------------------------------------
+
+def test_shutdown_during_engaging_hands_back_to_the_prior_mode():
+    """SET_MODE GUIDED may already be applied: a shutdown while engaging must ask for AUTO back."""
+    h = transit()
+    h.decide(dec())
+    h.hb(GUIDED)                                # applied, not acknowledged
+    out = h.ev(ShutdownRequested(h.t, h.wall))
+    assert of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+    assert h.g.state is State.RESUMING and not h.g.handback_done
+    h.ack()
+    h.hb(AUTO)
+    assert h.g.handback_done and h.g.mode == AUTO
+
+
+def test_shutdown_while_resuming_keeps_the_hand_back_going():
+    """Already handing back: no second SET_MODE, no status noise; the hand-back completes."""
+    h = resuming()
+    out = h.ev(ShutdownRequested(h.t, h.wall))
+    assert commands(out) == [] and h.g.state is State.RESUMING and not h.g.handback_done
+    assert h.decide(dec()) == []                # no re-engagement while shutting down
+    h.ack()
+    h.hb(AUTO)
+    assert h.g.handback_done and h.g.state is State.TRANSIT
+
+
+def test_shutdown_while_resuming_retries_a_lost_hand_back():
+    h = resuming()
+    h.ev(ShutdownRequested(h.t, h.wall))
+    out = h.tick(0.1, dwall=1.1)
+    assert of(out, SetMode) == [SetMode(AUTO, "AUTO", 2)]
+
+
+def test_shutdown_from_avoid_sends_no_more_setpoints():
+    h = avoiding()
+    out = h.ev(ShutdownRequested(h.t, h.wall))
+    assert of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+    later = []
+    for _ in range(10):
+        later += h.tick(0.3)
+    assert of(later, VelocitySetpoint) == []
+
+
+def test_setpoint_streamed_at_the_configured_rate_while_avoiding():
+    h = avoiding()
+    sps = 0
+    for _ in range(40):                         # 40 x 0.05 s = 2 s at 4 Hz
+        sps += len(of(h.tick(0.05), VelocitySetpoint))
+    assert 7 <= sps <= 9
+    assert h.g.stats.setpoints == sps + 1        # + the one sent on confirmation
+    assert all(math.isclose(s.course_rad, math.radians(35.0)) for s in of(h.tick(0.3), VelocitySetpoint))
+
+
+def test_emergency_decision_engages_with_a_critical_text():
+    h = transit()
+    out = h.decide(dec(Action.EMERGENCY))
+    texts = of(out, StatusText)
+    assert texts and texts[0].severity == 2 and "EMERGENCY" in texts[0].text
+    assert of(out, SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
+    assert h.g.stats.emergency_cycles == 1
+
+
+# -- what the operator sees: texts, severities, reasons, status, counters ------------------------
+
+def texts(out):
+    return [(t.text, t.severity) for t in of(out, StatusText)]
+
+
+def test_refused_takeover_is_reported_critically_and_backs_off():
+    h = transit(engage_backoff_s=4.0)
+    h.decide(dec())
+    t_fail = None
+    for _ in range(3):
+        out = h.ack(MAV_RESULT_DENIED)
+        t_fail = h.t
+    assert texts(out) == [("COLAV: GUIDED refused, avoid manually!", 2)]
+    assert h.g.state is State.TRANSIT and h.g.reason == "GUIDED refused"
+    assert h.g.last_change_s == t_fail
+    st = h.g.status()
+    assert st["state"] == "transit" and st["setpoint_course_deg"] is None and st["pending_mode"] is None
+    assert (h.g.stats.mode_failures, h.g.stats.mode_requests, h.g.stats.mode_retries, h.g.stats.overrides) == (1, 3, 2, 0)
+    # backs off: no new takeover for engage_backoff_s, then it tries again
+    assert of(h.decide(dec(), dt=1.0), SetMode) == []
+    assert of(h.decide(dec(), dt=2.0), SetMode) == []
+    assert of(h.decide(dec(), dt=1.1), SetMode) == [SetMode(GUIDED, "GUIDED", 1)]
+
+
+def test_failed_hand_back_tells_the_operator_to_take_control():
+    h = resuming(mode_retries=1)
+    out = []
+    for _ in range(2):
+        out = h.ack(MAV_RESULT_DENIED)
+    assert texts(out) == [("COLAV: resume AUTO failed, take control", 2)]
+    assert h.g.state is State.OVERRIDE and h.g.reason == "resume AUTO failed"
+    assert h.g.last_change_s == h.t
+    assert (h.g.stats.mode_failures, h.g.stats.overrides, h.g.stats.resumes) == (1, 1, 0)
+    st = h.g.status()
+    assert st["setpoint_course_deg"] is None and st["setpoint_speed_mps"] is None and st["pending_mode"] is None
+    assert commands(h.decide(dec())) == []
+
+
+def test_shutdown_texts_and_reasons():
+    h = avoiding()
+    out = h.ev(ShutdownRequested(h.t, h.wall))
+    assert texts(out) == [("COLAV: shutting down, back to AUTO", 5)]
+    assert h.g.reason == "shutdown, back to AUTO" and h.g.last_change_s == h.t
+    st = h.g.status()
+    assert st["state"] == "resuming" and st["pending_mode"] == "AUTO" and st["setpoint_course_deg"] is None
+    h2 = transit()
+    out = h2.ev(ShutdownRequested(h2.t, h2.wall))
+    assert texts(out) == [("COLAV: shutting down", 5)] and h2.g.reason == "shut down"
+    assert h2.ev(ShutdownRequested(h2.t, h2.wall)) == []          # said once
+
+
+def test_status_while_avoiding_tells_everything():
+    h = avoiding()
+    st = h.g.status()
+    assert st == {"state": "avoid", "reason": "avoiding", "mode": "GUIDED", "armed": True, "prior_mode": "AUTO",
+                  "stand_on": [], "setpoint_course_deg": 35.0, "setpoint_speed_mps": 5.0, "last_action": "avoid",
+                  "pending_mode": None}
+    assert (h.g.stats.engagements, h.g.stats.transitions, h.g.stats.decisions) == (1, 3, 1)
+    assert h.g.commanding and not h.g.handback_done
+
+
+def test_status_before_any_heartbeat():
+    from service.guidance import Guidance
+    g = Guidance()
+    assert g.status() == {"state": "standby", "reason": "no heartbeat yet", "mode": "?", "armed": False,
+                          "prior_mode": None, "stand_on": [], "setpoint_course_deg": None,
+                          "setpoint_speed_mps": None, "last_action": None, "pending_mode": None}
+
+
+def test_settings_from_config_maps_every_field():
+    from service.config import GuidanceConfig, MavlinkConfig
+    from service.guidance import settings_from_config
+    g = GuidanceConfig(engage_modes=["AUTO", "RTL"], require_armed=False, engage_cycles=2, reengage_cycles=3,
+                       clear_cycles=4, clear_time_s=6.5, mode_timeout_s=0.7, mode_retries=5, engage_backoff_s=8.0)
+    s = settings_from_config(g, MavlinkConfig(url="tcp:127.0.0.1:9", setpoint_rate_hz=5.0), {10: "AUTO", 11: "RTL"})
+    assert s.engage_modes == frozenset({10, 11}) and s.require_armed is False
+    assert (s.engage_cycles, s.reengage_cycles, s.clear_cycles) == (2, 3, 4)
+    assert (s.clear_time_s, s.mode_timeout_s, s.mode_retries, s.engage_backoff_s) == (6.5, 0.7, 5, 8.0)
+    assert s.setpoint_period_s == 0.2 and s.mode_names == {10: "AUTO", 11: "RTL"}
+    d = settings_from_config(GuidanceConfig())
+    assert d.setpoint_period_s == 0.25 and d.mode_names[15] == "GUIDED" and d.engage_modes == frozenset({10})
+
+
+# -- details an operator reads or relies on (mutation survivors, docs/testing.md) --------------------
+
+def test_statustext_never_longer_than_the_mavlink_field():
+    from service.guidance import STATUSTEXT_MAX, _clip
+    assert _clip("x" * 50) == "x" * 50
+    assert _clip("x" * 51) == "x" * 49 + "~" and len(_clip("y" * 200)) == STATUSTEXT_MAX
+    from service.decision.types import Encounter, Role
+    from test_guidance import assess
+    d = dec(assessments=(assess("radar:" + "r" * 40, enc=Encounter.CROSSING_GIVE_WAY, role=Role.GIVE_WAY),))
+    from service.guidance import describe
+    assert len(describe(d)) <= STATUSTEXT_MAX
+
+
+def test_describe_keeps_the_encounter_word_when_the_text_fits_exactly():
+    from service.guidance import STATUSTEXT_MAX, describe
+    from test_guidance import assess
+    # "COLAV: give-way head-on MMSI <id>, alter 035": choose the id so that it is exactly 50 chars
+    base = len("COLAV: give-way head-on MMSI , alter 035")
+    tid = "9" * (STATUSTEXT_MAX - base)
+    text = describe(dec(assessments=(assess("mmsi:" + tid),)))
+    assert len(text) == STATUSTEXT_MAX and "head-on" in text
+    longer = describe(dec(assessments=(assess("mmsi:" + tid + "9"),)))
+    assert "head-on" not in longer and longer.startswith("COLAV: give-way MMSI")
+
+
+def test_describe_reports_a_small_course_change_as_a_course():
+    """>= 0.5 deg of course change is reported as the new course even with a speed change too."""
+    from service.guidance import describe
+    d = dec(course_deg=1.0, dcourse_deg=1.0)
+    d = type(d)(d.action, d.course_rad, 4.0, d.delta_course_rad, -1.0, d.cost, d.feasible, d.assessments)
+    assert describe(d).endswith("alter 001")
+    d2 = type(d)(d.action, 0.0, 4.0, 0.0, -1.0, d.cost, d.feasible, d.assessments)
+    assert describe(d2).endswith("speed 4.0 m/s")
+
+
+def test_primary_target_is_the_one_at_its_cpa_now():
+    """Two risk targets: one at its closest approach right now (TCPA 0), one 10 s from it: the
+    status text names the one at CPA (the most urgent)."""
+    from service.guidance import describe
+    from test_guidance import assess
+    d = dec(assessments=(assess("mmsi:222", tcpa=10.0, binding=False, rng=100.0),
+                         assess("mmsi:111", tcpa=0.0, binding=False, rng=300.0)))
+    assert "MMSI 111" in describe(d)
+
+
+def test_target_exactly_at_cpa_is_not_past_and_clear():
+    """Rule 8(d): keep the action until the other vessel is *past* and clear: TCPA 0 is not past."""
+    from test_guidance import assess
+    h = avoiding()
+    at_cpa = dec(Action.KEEP, 0.0, 5.0, (assess(risk=False, tcpa=0.0, binding=False),), 0.0)
+    for _ in range(20):
+        h.decide(at_cpa)
+    assert h.g.state is State.AVOID
+
+
+def test_emergency_while_avoiding_is_announced_critically():
+    from test_guidance import assess
+    h = avoiding()
+    out = h.decide(dec(Action.EMERGENCY, assessments=(assess("mmsi:999"),)))
+    t = of(out, StatusText)
+    assert [x.severity for x in t] == [2] and "EMERGENCY" in t[0].text and "MMSI 999" in t[0].text
+    out = h.decide(dec(Action.AVOID, assessments=(assess("mmsi:998"),)))
+    assert [x.severity for x in of(out, StatusText)] == [4]
+
+
+def test_stand_on_notice_severity():
+    from service.decision.types import Encounter, Role
+    from test_guidance import assess
+    h = transit()
+    so = dec(Action.STAND_ON, 0.0, 5.0, (assess(enc=Encounter.CROSSING_STAND_ON, role=Role.STAND_ON),), 0.0)
+    assert [(t.text, t.severity) for t in of(h.decide(so), StatusText)] == [("COLAV: stand-on MMSI 123, keep course", 5)]
+
+
+@pytest.mark.parametrize("where", ["engaging", "avoid", "resuming"])
+def test_override_time_is_recorded(where):
+    h = {"engaging": lambda: _engaging(), "avoid": avoiding, "resuming": resuming}[where]()
+    for _ in range(OPERATOR_HEARTBEATS):        # the stand-down may wait for the stream to confirm
+        h.tick(0.3)
+        h.hb(HOLD)
+        if h.g.state is State.OVERRIDE:
+            break
+    assert h.g.state is State.OVERRIDE and h.g.last_change_s == h.t
+    assert h.g.reason == "operator took HOLD"
+
+
+def _engaging():
+    h = transit()
+    h.decide(dec())
+    return h
+
+
+def test_status_after_a_resume_has_no_setpoint():
+    h = resuming()
+    h.ack()
+    h.hb(AUTO)
+    assert h.g.state is State.TRANSIT
+    st = h.g.status()
+    assert st["setpoint_course_deg"] is None and st["setpoint_speed_mps"] is None and st["reason"] == "resumed AUTO"
+
+
+def test_one_setpoint_per_instant():
+    """A tick at the same autopilot time as the last setpoint does not send it again (a clock
+    going backwards does: the autopilot rebooted)."""
+    h = avoiding()
+    h.tick(0.3)
+    out = h.ev(Tick(h.t, h.wall))
+    assert of(out, VelocitySetpoint) == []
+    out = h.ev(Tick(h.t - 5.0, h.wall))
+    assert len(of(out, VelocitySetpoint)) == 1
+
+
+def test_mode_timeout_is_inclusive():
+    """The retry goes out when mode_timeout_s has elapsed, not one tick later."""
+    from service.guidance import DecisionMade
+    h = transit()
+    h.ev(DecisionMade(1.0, 200.0, dec()))
+    assert of(h.ev(Tick(1.5, 200.5)), SetMode) == []
+    assert of(h.ev(Tick(2.0, 201.0)), SetMode) == [SetMode(GUIDED, "GUIDED", 2)]
+
+
+def test_settings_from_config_without_a_rate_uses_4_hz():
+    from types import SimpleNamespace
+
+    from service.config import GuidanceConfig
+    from service.guidance import settings_from_config
+    assert settings_from_config(GuidanceConfig(), SimpleNamespace()).setpoint_period_s == 0.25
+
+
+def test_stand_on_without_a_named_target():
+    h = transit()
+    so = dec(Action.STAND_ON, 0.0, 5.0, (), 0.0)
+    assert [t.text for t in of(h.decide(so), StatusText)] == []        # nothing at risk to stand on for
+    from service.decision.types import Encounter, Role
+    from test_guidance import assess
+    so = dec(Action.STAND_ON, 0.0, 5.0, (assess("mmsi:5", enc=Encounter.CROSSING_STAND_ON, role=Role.STAND_ON),), 0.0)
+    assert [t.text for t in of(h.decide(so), StatusText)] == ["COLAV: stand-on MMSI 5, keep course"]
+
+
+def test_setpoint_rate_of_2_hz_is_allowed_and_slower_is_not():
+    from service.guidance import GuidanceSettings
+    assert GuidanceSettings(setpoint_period_s=0.5).setpoint_period_s == 0.5
+    with pytest.raises(ValueError, match="setpoint_period_s must be <= 0.5"):
+        GuidanceSettings(setpoint_period_s=0.51)

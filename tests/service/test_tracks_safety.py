@@ -1,0 +1,177 @@
+"""Track table: the own ship is never a target, whatever the source; a full table never drops the
+track that was just heard from; an old report never overwrites a newer one (issue 12)."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_tracks import ORIGIN, _ais_vessel, pos  # noqa: E402
+
+from protocols.schemas import ExternalTrack  # noqa: E402
+from service.tracks import TrackTable  # noqa: E402
+
+OWN = 244000001
+OTHER = 244000002
+
+
+def ids(tt, now_s):
+    return sorted(t.target_id for t in tt.targets(now_s))
+
+
+# -- eviction ---------------------------------------------------------------------------------
+
+def test_full_table_never_evicts_the_track_just_updated():
+    """Three vessels at the same range fill the table; two fall silent, the first one created is
+    heard from again; a fourth vessel appears.  Whatever the eviction policy (least recently
+    updated, or far and stale first), the vessel just heard from stays and a silent one makes room."""
+    tt = TrackTable(ORIGIN, max_tracks=3, stale_after_s=30.0)
+    for i, t in enumerate((0.0, 1.0, 2.0)):
+        tt.update_position(pos(mmsi=100 + i, north_m=1000.0, east_m=10.0 * i, sog_mps=0.0, t=t))
+    tt.update_position(pos(mmsi=100, north_m=1000.0, east_m=0.0, sog_mps=0.0, t=50.0))   # heard again
+    assert tt.update_position(pos(mmsi=103, north_m=1000.0, east_m=30.0, sog_mps=0.0, t=51.0))
+    assert tt.stats["evicted"] == 1 and len(tt) == 3
+    live = ids(tt, 51.0)
+    assert "mmsi:100" in live and "mmsi:103" in live
+    # the one that made room is the one silent the longest (both policies agree on a silent table)
+    assert sorted(tt._entries) == ["mmsi:100", "mmsi:102", "mmsi:103"]
+
+
+def test_eviction_keeps_every_fresh_track_over_many_arrivals():
+    """Vessels keep appearing farther out while two near vessels report every second: the two
+    are never evicted (the table stays bounded)."""
+    tt = TrackTable(ORIGIN, max_tracks=4)
+    for k in range(20):
+        t = float(k)
+        for m in (1, 2):
+            tt.update_position(pos(mmsi=m, north_m=300.0, east_m=50.0 * m, sog_mps=0.0, t=t + 0.1))
+        tt.update_position(pos(mmsi=1000 + k, north_m=800.0, east_m=-100.0, sog_mps=0.0, t=t + 0.5))
+        now = ids(tt, t + 0.5)
+        assert "mmsi:1" in now and "mmsi:2" in now, (k, now)
+        assert len(tt) <= 4
+
+
+# -- the own ship is never a target -------------------------------------------------------------
+
+def test_own_mmsi_via_ais_vessel_is_not_a_target():
+    """The autopilot's AIS receiver hears the own transponder: AIS_VESSEL with the own MMSI."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    lat, lon = ORIGIN.to_geodetic(0.0, 0.0)
+    assert not tt.update_ais_vessel_msg(_ais_vessel(OWN, lat, lon), now_s=1.0)
+    assert not tt.update_ais_vessel(mmsi=OWN, lat_deg=lat, lon_deg=lon, cog_rad=0.0, sog_mps=5.0,
+                                    heading_rad=None, report_s=1.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon), now_s=1.0)
+    assert ids(tt, 1.0) == [f"mmsi:{OTHER}"]
+    assert tt.stats["own_ship_ignored"] == 2
+
+
+def test_own_mmsi_via_zenoh_is_not_a_target():
+    """A fused radar track tagged with the own MMSI (the radar sees its own ship's AIS): ignored,
+    by the configured MMSI and by one learnt from !AIVDO."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    me = ExternalTrack(id="radar-1", stamp_unix_s=1.0, north_m=0.0, east_m=0.0, vn_mps=0.0, ve_mps=5.0,
+                       mmsi=OWN)
+    assert not tt.update_external(me, report_s=1.0)
+    assert not tt.update_external_stamped(me, now_s=1.0, wall_now_unix_s=2.0)
+    assert ids(tt, 1.0) == [] and tt.stats["own_ship_ignored"] == 2
+    # an untagged track and a tagged other vessel are targets
+    assert tt.update_external(ExternalTrack(id="radar-3", stamp_unix_s=1.0, north_m=500.0, east_m=0.0,
+                                            vn_mps=0.0, ve_mps=0.0), report_s=1.5)
+    assert tt.update_external(ExternalTrack(id="radar-4", stamp_unix_s=1.0, north_m=-500.0, east_m=0.0,
+                                            vn_mps=0.0, ve_mps=0.0, mmsi=244000003), report_s=1.5)
+    assert ids(tt, 1.5) == ["ext:radar-3", "mmsi:244000003"]
+
+
+# -- out of order ---------------------------------------------------------------------------------
+
+def test_out_of_order_external_track_is_ignored():
+    """A late-delivered Zenoh sample older than the one held must not move the target back."""
+    tt = TrackTable(ORIGIN)
+    new = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=300.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0)
+    old = ExternalTrack(id="r", stamp_unix_s=1.0, north_m=100.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0)
+    assert tt.update_external(new, report_s=10.0)
+    assert not tt.update_external(old, report_s=8.0)
+    assert tt.stats["stale_report"] == 1
+    (t,) = tt.targets(10.0)
+    assert t.north_m == pytest.approx(300.0)
+    # a newer one is taken
+    assert tt.update_external(old, report_s=11.0)
+    (t,) = tt.targets(11.0)
+    assert t.north_m == pytest.approx(100.0)
+
+
+# -- published counters and fields (mutation survivors, docs/testing.md) -----------------------------
+
+def test_counters_name_what_was_received():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, t=0.0))
+    tt.update_static(static(mmsi=1, name="ONE", t=0.0))
+    assert (tt.stats["positions"], tt.stats["statics"]) == (1, 1)
+
+
+def test_ais_vessel_cog_36000_is_unknown_even_when_flagged_valid():
+    """COG 36000 cdeg is "not available": the heading is used, never north."""
+    tt = TrackTable(ORIGIN)
+    lat, lon = ORIGIN.to_geodetic(100.0, 0.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(7, lat, lon, cog_cdeg=36000, hdg_cdeg=9000), now_s=0.0)
+    (v,) = tt.tracks(0.0)
+    assert v.course_rad == pytest.approx(math.pi / 2)
+    assert tt.update_ais_vessel_msg(_ais_vessel(8, lat, lon, cog_cdeg=35999, hdg_cdeg=9000), now_s=0.0)
+    v8 = next(v for v in tt.tracks(0.0) if v.mmsi == 8)
+    assert v8.course_rad == pytest.approx(math.radians(359.99))
+
+
+def test_default_range_limit_is_50_km():
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, north_m=49_999.0, sog_mps=0.0))
+    tt.update_position(pos(mmsi=2, north_m=50_000.6, sog_mps=0.0))
+    assert ids(tt, 0.0) == ["mmsi:1"]
+
+
+def test_bad_staleness_setting_is_named():
+    with pytest.raises(ValueError, match="stale_after_s must be > 0"):
+        TrackTable(ORIGIN, stale_after_s=0.0)
+
+
+def test_track_table_message_carries_the_utc_time():
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, t=0.0))
+    m = tt.to_msg(0.0, "boat", utc_iso="2026-12-17T18:00:00Z")
+    assert m.utc_iso == "2026-12-17T18:00:00Z" and m.vessel == "boat" and len(m.tracks) == 1
+    assert m.origin_lat_deg == pytest.approx(54.0) and m.origin_lon_deg == pytest.approx(10.0)
+
+
+def test_duck_typed_external_track_without_an_mmsi_attribute():
+    """update_external takes any object with the ExternalTrack fields; one without ``mmsi`` at all
+    is an untagged track, not an error."""
+    from types import SimpleNamespace
+    tt = TrackTable(ORIGIN)
+    tr = SimpleNamespace(id="cam-1", lat_deg=None, lon_deg=None, north_m=200.0, east_m=0.0,
+                         course_speed=lambda: (math.pi, 2.0))
+    assert tt.update_external(tr, report_s=0.0)
+    assert ids(tt, 0.0) == ["ext:cam-1"] and tt.stats["invalid"] == 0
+
+
+def test_course_in_degrees_is_always_below_360():
+    """A course a hair below north (rounding) is published as 0 deg, never 360 (the schema's range)."""
+    from service.tracks import _deg360
+    assert _deg360(-1e-20) == 0.0 and _deg360(2 * math.pi) == 0.0
+    assert _deg360(math.pi) == pytest.approx(180.0)
+
+
+def test_update_static_says_it_took_the_report():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    assert tt.update_static(static(mmsi=3, name="THREE")) is True
+
+
+def test_out_of_order_ais_report_is_counted():
+    tt = TrackTable(ORIGIN)
+    assert tt.update_position(pos(mmsi=1, north_m=100.0, t=10.0))
+    assert not tt.update_position(pos(mmsi=1, north_m=0.0, t=9.0))
+    assert tt.stats["stale_report"] == 1
