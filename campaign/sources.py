@@ -32,7 +32,7 @@ from protocols.geo import LocalFrame
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = ROOT / "config" / "scenarios"
-TRAFFICGEN_DIR = ROOT.parent / "shared" / "data" / "trafficgen" / "data" / "baseline_situations_generated"
+TRAFFICGEN_DIR = ROOT / "config" / "trafficgen" / "baseline"     # DNV's 55 baseline situations (MIT), bundled
 
 OWN_SPEED_MPS = 5.0
 RADIUS_M = 50.0
