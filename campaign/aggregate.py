@@ -110,7 +110,7 @@ def judge(fig: dict) -> list[dict]:
             verdict = "PASS" if v >= g.target - 1e-9 else "FAIL"
         else:
             verdict = "PASS" if abs(v - g.target) < 1e-9 else "FAIL"
-        out.append({"key": g.key, "goal": f"{g.text} {g.op} {g.target:g}{(' ' + g.unit) if g.unit else ''}".replace(" %", " %"),
+        out.append({"key": g.key, "goal": f"{g.text} {g.op} {g.target:g}{(' ' + g.unit) if g.unit else ''}",
                     "value": v, "verdict": verdict})
     return out
 

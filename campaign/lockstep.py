@@ -35,10 +35,11 @@ from service.link import AutopilotLink
 from service.publish import NullPublisher
 from sim.mavlink_vehicle import MavlinkVehicle
 from sim.plant import Plant
+from sim.runner import UDP_MAX_DATAGRAM
+from sim.runner_util import nmea_datagrams
 
 UNIX_EPOCH_S = 1.8e9            # the plant's and the service's UTC at t = 0 (any fixed value)
 NMEA_PEER = ("127.0.0.1", 10110)
-UDP_MAX_DATAGRAM = 1024
 
 
 class MemoryEndpoint(Endpoint):
@@ -116,16 +117,8 @@ class LockstepRun:
             self._ep.deliver(b"".join(frames))
 
     def _send_nmea(self, reports) -> None:
-        lines = [(s.rstrip("\r\n") + "\r\n").encode("ascii", "replace") for r in reports for s in r.sentences]
-        buf, size = [], 0
-        for ln in lines:
-            if buf and size + len(ln) > UDP_MAX_DATAGRAM:
-                self.svc._on_nmea(b"".join(buf), NMEA_PEER)
-                buf, size = [], 0
-            buf.append(ln)
-            size += len(ln)
-        if buf:
-            self.svc._on_nmea(b"".join(buf), NMEA_PEER)
+        for dgram in nmea_datagrams(reports, UDP_MAX_DATAGRAM):    # the datagrams the runner sends
+            self.svc._on_nmea(dgram, NMEA_PEER)
 
     # -- run ---------------------------------------------------------------------------------------
     async def _main(self) -> None:

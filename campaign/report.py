@@ -39,8 +39,8 @@ def _thumb(r: dict, size: int = 180) -> str:
     cn, ce = (lo_n + hi_n) / 2, (lo_e + hi_e) / 2
     k = size / span
 
-    def xy(n, e):
-        return (ce - span / 2 + 0.0, 0) if False else ((e - (ce - span / 2)) * k, (cn + span / 2 - n) * k)
+    def xy(n, e):   # north up, east right, pixels
+        return (e - (ce - span / 2)) * k, (cn + span / 2 - n) * k
 
     def line(seq, colour, width=1.2, dash=""):
         if len(seq) < 2:

@@ -271,12 +271,11 @@ def _first_action(gt, s, dev, i0: int, i1: int):
     seg = dev[i0:i1 + 1]
     hit = np.flatnonzero(np.isfinite(seg) & (np.abs(np.nan_to_num(seg)) > thr))
     sog0 = float(gt.sog_mps[i0])
-    sred = None
+    sred = speed_hit = None
     if sog0 > s.min_sog_mps:
-        sred = float(max(0.0, 1.0 - np.min(gt.sog_mps[i0:i1 + 1]) / sog0))
-    speed_hit = None
-    if sog0 > s.min_sog_mps:
-        sh = np.flatnonzero(gt.sog_mps[i0:i1 + 1] < sog0 * (1.0 - s.speed_detect_frac))
+        sog = gt.sog_mps[i0:i1 + 1]
+        sred = float(max(0.0, 1.0 - np.min(sog) / sog0))
+        sh = np.flatnonzero(sog < sog0 * (1.0 - s.speed_detect_frac))
         speed_hit = i0 + int(sh[0]) if sh.size else None
     if hit.size:
         k = i0 + int(hit[0])

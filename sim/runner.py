@@ -50,7 +50,7 @@ from protocols.mavlink.endpoints import Endpoint, EndpointSpec, open_endpoint, p
 from sim.mavlink_vehicle import MavlinkVehicle
 from sim.runner_util import (  # noqa: F401  (parse_*, RunnerStats and _nmea_lines_of are imported from here)
     RunnerStats, _AisUdpProtocol, _chunks, _client_url, _nmea_lines_of, _open_recorder, _summary_of,
-    _write_json, parse_hostport, parse_speedup,
+    _write_json, nmea_datagrams, parse_hostport, parse_speedup,
 )
 
 log = logging.getLogger(__name__)
@@ -302,10 +302,7 @@ class PlantRunner:
         tr = self._ais_transport
         if tr is None:
             return
-        lines: list[bytes] = []
-        for rep in reports:
-            lines.extend((ln.rstrip("\r\n") + "\r\n").encode("ascii", "replace") for ln in _nmea_lines_of(rep))
-        for dgram in _chunks(lines, UDP_MAX_DATAGRAM):
+        for dgram in nmea_datagrams(reports, UDP_MAX_DATAGRAM):
             try:
                 tr.sendto(dgram)
                 self.stats.ais_datagrams += 1

@@ -110,6 +110,13 @@ def _chunks(parts: Sequence[bytes], limit: int) -> Iterable[bytes]:
         yield b"".join(buf)
 
 
+def nmea_datagrams(reports: Iterable[Any], limit: int) -> Iterable[bytes]:
+    """The ``!AIVDM`` sentences of AIS reports as UDP payloads: CRLF-terminated lines, at most
+    ``limit`` bytes per datagram (a line is never split)."""
+    lines = [(ln.rstrip("\r\n") + "\r\n").encode("ascii", "replace") for rep in reports for ln in _nmea_lines_of(rep)]
+    return _chunks(lines, limit)
+
+
 def _write_json(path: Path, obj: Any) -> None:
     import json
 
