@@ -65,7 +65,6 @@ def test_converging_traffic_is_near_parallel_and_manoeuvres_appear():
     assert {t["ais_class"] for t in tg} == {"A", "B"}
 
 
-@pytest.mark.skipif(not TRAFFICGEN_DIR.is_dir(), reason="shared trafficgen data not present")
 def test_trafficgen_baseline_converts_scaled_to_our_boat():
     cases = resolve("trafficgen")
     assert len(cases) == 55
