@@ -37,8 +37,9 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-import functools
 import dataclasses
+import functools
+import inspect
 import datetime as _dt
 import json
 import logging
@@ -52,8 +53,9 @@ from typing import Any, Callable
 from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
+from service.returnleg import Leg, return_course
 from service.config import ROVER_MODE_NAMES, ColavConfig
-from service.decision.types import Decision, DecisionSettings, OwnShip, Target
+from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
     CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State, StatusText, Tick,
     VelocitySetpoint, settings_from_config,
@@ -80,6 +82,12 @@ def _version() -> str:
         return version("usv-colav")
     except Exception:
         return "0+unknown"
+
+
+def _clear(d: Decision) -> bool:
+    """KEEP with no encounter remembered as not yet past and clear."""
+    mem = getattr(d, "memory", None)
+    return d.action is Action.KEEP and (mem is None or not mem.active)
 
 
 def _utc_iso(t: float) -> str:
@@ -186,7 +194,15 @@ class ColavService:
         self.last_own: OwnShip | None = None
         self.last_setpoint: VelocitySetpoint | None = None
         self.reference: tuple[float, float] | None = None   # (course_rad, speed_mps) of the mission
-        self._sticky_encounters: dict = {}                   # target_id -> Encounter (Rule 13(d))
+        # encounter memory between decisions (service.decision.memory): passed to decide() and taken
+        # back from Decision.memory every cycle; a decide_fn without a ``memory`` parameter is stateless
+        self.memory = None
+        self.leg: Leg | None = None          # the mission leg at takeover (service.returnleg)
+        self._on_track = True
+        try:
+            self._decide_has_memory = "memory" in inspect.signature(self.decide_fn).parameters
+        except (TypeError, ValueError):
+            self._decide_has_memory = False
         self._status_dirty = True
         self._last_state = self.guidance.state
         self._last_reason = self.guidance.reason
@@ -422,15 +438,18 @@ class ColavService:
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
                  if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
-        targets = self._with_encounter_hints([v.to_target() for v in views])
+        targets = [v.to_target() for v in views]
         settings = self._effective_settings()
-        own = self._reference_own(own)
+        own, back = self._reference_own(own)
         self._deciding = True
         try:
-            if self.cfg.decision.run_in_thread:
-                decision = await self._loop.run_in_executor(self._executor, self.decide_fn, own, targets, settings)
-            else:   # ~1-5 ms: inline is cheaper than a GIL hand-off to a thread (switch interval 5 ms)
-                decision = self.decide_fn(own, targets, settings)
+            decision = await self._call_decide(own, targets, settings, t_s)
+            if back is not None and _clear(decision):
+                # clear at the mission course: return to the leg when the return course is clear too
+                # (service.returnleg), else sail the mission course (a parallel leg) until it is
+                ret = await self._call_decide(back, targets, settings, t_s)
+                if _clear(ret):
+                    decision = ret
         except Exception as exc:
             self.stats.decide_errors += 1
             log.error("event=decide_failed error=%r n_targets=%d", exc, len(targets))
@@ -438,7 +457,8 @@ class ColavService:
         finally:
             self._deciding = False
         self.stats.decisions += 1
-        self._remember_encounters(decision, targets)
+        if self._decide_has_memory:
+            self.memory = getattr(decision, "memory", None)
         self.tracks.note_assessments(decision.assessments, self.settings.dcpa_threshold_m, t_s)
         ms = decision.compute_time_s * 1000.0
         self.stats.decide_time_ms_max = max(self.stats.decide_time_ms_max, ms)
@@ -449,10 +469,11 @@ class ColavService:
         self.last_decision, self.last_own = decision, actual_own
         t_now = self.now_s()
         before = self.guidance.state
-        self._execute(self.guidance.handle(DecisionMade(t_now, self.wall(), decision)))
+        self._execute(self.guidance.handle(DecisionMade(t_now, self.wall(), decision, on_track=self._on_track)))
         after = self.guidance.state
         if before is State.TRANSIT and after is State.ENGAGING:
             self.reference = (actual_own.course_rad, actual_own.speed_mps)
+            self.leg = Leg(actual_own.north_m, actual_own.east_m, actual_own.course_rad)
             log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(actual_own.course_rad),
                      actual_own.speed_mps)
         self._track_state()
@@ -467,34 +488,6 @@ class ColavService:
                   seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
                   self.guidance.state.value, len(targets), ms)
 
-    # COLREGS Rule 13(d): "Any subsequent alteration of the bearing between the two vessels shall not
-    # make the overtaking vessel a crossing vessel ... until she is finally past and clear."  The
-    # decision core is stateless, so the memory lives here and reaches decide() as
-    # Target.encounter_hint.
-    def _with_encounter_hints(self, targets: list) -> list:
-        if not self._sticky_encounters:
-            return targets
-        return [dataclasses.replace(t, encounter_hint=self._sticky_encounters[t.target_id])
-                if t.target_id in self._sticky_encounters else t for t in targets]
-
-    def _remember_encounters(self, decision: Decision, targets: list) -> None:
-        from service.decision.types import Encounter
-
-        present = {t.target_id for t in targets}
-        for tid in [k for k in self._sticky_encounters if k not in present]:
-            del self._sticky_encounters[tid]
-        for a in decision.assessments:
-            # Rule 13(d) binds the overtaking vessel whichever of the two she is: the own ship
-            # overtaking stays the give-way vessel, a vessel overtaking the own ship stays the
-            # give-way one (the own ship stand-on) when she draws abeam, "until finally past and clear"
-            if a.encounter in (Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN) and a.risk:
-                self._sticky_encounters[a.target_id] = a.encounter
-            elif a.target_id in self._sticky_encounters and not a.risk and a.tcpa_s < 0 \
-                    and a.range_m > self.settings.dcpa_threshold_m:
-                # finally past and clear: opening, out of the risk gate and beyond its DCPA distance
-                # (abeam at the CPA the TCPA sign flickers, and the risk gate with it)
-                del self._sticky_encounters[a.target_id]
-
     def _publish_decision(self, decision, own, seq, t_s, utc_iso, latlon) -> None:
         try:
             from protocols.schemas import decision_msg_from
@@ -506,25 +499,45 @@ class ColavService:
             self.stats.publish_errors += 1
             log.warning("event=decision_msg_failed error=%r", exc)
 
-    def _reference_own(self, own: OwnShip) -> OwnShip:
-        """While engaged, decide() alters the mission velocity, not the already altered one.
+    async def _call_decide(self, own: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> Decision:
+        fn = self.decide_fn
+        if self._decide_has_memory:
+            fn = functools.partial(self.decide_fn, memory=self.memory, now_s=t_s)
+        if self.cfg.decision.run_in_thread:
+            return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
+        return fn(own, targets, settings)   # ~1-5 ms: inline is cheaper than a GIL hand-off (switch interval 5 ms)
 
-        The paper re-plans every cycle from the actual state (Fig 7); its Eq 23 cost counts the change
-        of course and speed.  Counting it from the *present* velocity lets the manoeuvre drift (each
-        cycle's small change becomes the next cycle's reference) and makes "clear" mean "clear at the
-        altered velocity" - resuming then brings the threat back (chatter).  With
+    def _reference_own(self, own: OwnShip) -> tuple[OwnShip, OwnShip | None]:
+        """The own ship decide() is asked about, and (when off the leg) the return-course one.
+
+        While engaged, decide() alters the mission velocity, not the already altered one.  The paper
+        re-plans every cycle from the actual state (Fig 7); its Eq 23 cost counts the change of course
+        and speed.  Counting it from the *present* velocity lets the manoeuvre drift (each cycle's
+        small change becomes the next cycle's reference) and makes "clear" mean "clear at the altered
+        velocity" - resuming then brings the threat back (chatter).  With
         ``guidance.replan_reference = "mission"`` the position is the actual one and the velocity is
         the one the autopilot was flying when the service took over, so the decision is the smallest
         departure from the mission that clears every threat, and KEEP means the mission is clear.
+
+        Off the leg (service.returnleg) the second value is the own ship on the intercept course back
+        to it: once the mission course is clear, that is asked about too, and flown when it is clear.
         """
-        if self.cfg.guidance.replan_reference != "mission":
-            return own
+        self._on_track = True
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
             if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
-                self.reference = None
-            return own
+                self.reference, self.leg = None, None
+            return own, None
+        g = self.cfg.guidance
         course, speed = self.reference
-        return dataclasses.replace(own, course_rad=course, speed_mps=speed)
+        back = None
+        if self.leg is not None and g.return_intercept_deg > 0.0:
+            rc, _, self._on_track = return_course(self.leg, own.north_m, own.east_m,
+                                                  math.radians(g.return_intercept_deg), g.return_capture_m)
+            if not self._on_track:
+                back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
+        if g.replan_reference != "mission":
+            return own, back
+        return dataclasses.replace(own, course_rad=course, speed_mps=speed), back
 
     def _record(self, seq, t_s, own, latlon, views, decision: Decision, utc_iso: str) -> None:
         if self._records is None:
@@ -559,6 +572,7 @@ class ColavService:
             "safety_radius_m": self.settings.safety_radius_m,
             "reference": None if self.reference is None else {
                 "course_deg": math.degrees(self.reference[0]) % 360.0, "speed_mps": self.reference[1]},
+            "memory": None if getattr(decision, "memory", None) is None else decision.memory.to_dict(),
             "origin": None if self.ownship.frame is None else [self.ownship.frame.origin_lat_deg,
                                                                self.ownship.frame.origin_lon_deg],
         }

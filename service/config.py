@@ -194,6 +194,14 @@ class DecisionConfig(_Section):
                                                "is at least this large (0 = off)")
     rule8_min_speed_change_frac: float = Field(0.25, ge=0, le=1, description="Rule 8(b): a speed alteration "
                                                "is at least this fraction of the speed (0 = off)")
+    rule8_course_margin_deg: float = Field(3.0, ge=0, le=15, description="Rule 8(b) as others see it: "
+                                           "command this much more than the minimum, so the observed "
+                                           "course over ground reaches it (autopilot steady-state error, "
+                                           "COG noise at takeover)")
+    course_alone_max_deg: float = Field(60.0, ge=0, le=180, description="Rule 8(b): a new manoeuvre is a "
+                                        "course alteration alone when one of at most this clears (0 = Eq 23)")
+    clear_margin_frac: float = Field(0.1, ge=0, le=2, description="past and clear: outside the risk gate "
+                                     "widened by this fraction (hysteresis)")
     method: str = "ics"
     population: int = Field(30, ge=2)
     iterations: int = Field(100, ge=1)
@@ -214,8 +222,10 @@ class DecisionConfig(_Section):
             in_extremis_dcpa_m=self.in_extremis_dcpa_m, in_extremis_tcpa_s=self.in_extremis_tcpa_s,
             k1=self.k1, k2=self.k2, max_course_change_rad=math.radians(self.max_course_change_deg),
             min_speed_mps=self.min_speed_mps, max_speed_mps=self.max_speed_mps,
-            rule8_min_course_change_rad=math.radians(self.rule8_min_course_change_deg),
+            rule8_min_course_change_rad=math.radians(self.rule8_min_course_change_deg + self.rule8_course_margin_deg
+                                                     if self.rule8_min_course_change_deg > 0 else 0.0),
             rule8_min_speed_change_frac=self.rule8_min_speed_change_frac,
+            course_alone_max_rad=math.radians(self.course_alone_max_deg), clear_margin_frac=self.clear_margin_frac,
             method=self.method, population=self.population, iterations=self.iterations, seed=self.seed,
         )
 
@@ -235,6 +245,9 @@ class GuidanceConfig(_Section):
     replan_reference: Literal["mission", "current"] = Field(
         "mission", description="while avoiding, decide() alters the mission velocity (course/speed when "
                                "the service took over) - 'current' alters the present velocity instead")
+    return_intercept_deg: float = Field(30.0, ge=0, le=90, description="when clear, steer back onto the leg at "
+                                        "this angle before handing back (0 = hand back where the boat is)")
+    return_capture_m: float = Field(15.0, gt=0, description="... and hand back within this cross-track error")
 
     @field_validator("engage_modes")
     @classmethod

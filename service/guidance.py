@@ -87,6 +87,7 @@ class DecisionMade:
     t_s: float
     wall_s: float
     decision: Decision
+    on_track: bool = True     # the own ship is back on its mission leg (service.returnleg)
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,6 +204,7 @@ class Guidance:
         self._threat_streak = 0
         self._clear_streak = 0
         self._clear_since_s: float | None = None
+        self._returning = False                # "returning to track" said in this episode
         self._episode_threats: set[str] = set()
         self._resumed_before = False
         self._blocked_until_s = -math.inf
@@ -293,6 +295,7 @@ class Guidance:
         self._threat_streak = 0
         self._clear_streak = 0
         self._clear_since_s = None
+        self._returning = False
         self._episode_threats = set()
 
     def _confirmed(self, t_s: float, out: list[Command]) -> None:
@@ -459,6 +462,7 @@ class Guidance:
                     self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
                     self._episode_threats = {a.target_id for a in d.assessments if a.risk}
                     self._clear_streak, self._clear_since_s = 0, None
+                    self._returning = False
                     self._primary = _primary_key(d)
                     sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                     self._goto(State.ENGAGING, ev.t_s, "engaging", out, describe(d), sev)
@@ -480,7 +484,15 @@ class Guidance:
             if threat:
                 self._primary = key
             self._emit_setpoint(ev.t_s, out)     # re-planned every cycle (paper Fig 7)
-            if self._is_clear(d):
+            clear = self._is_clear(d)
+            if clear and not ev.on_track:
+                # past and clear, steering back onto the leg before handing back (service.returnleg)
+                if not self._returning:
+                    self._returning = True
+                    self.reason = "clear, returning to track"
+                    out.append(StatusText("COLAV: clear, returning to track", SEVERITY_INFO))
+                clear = False
+            if clear:
                 self._clear_streak += 1
                 if self._clear_since_s is None:
                     self._clear_since_s = ev.t_s
@@ -499,12 +511,20 @@ class Guidance:
         # RESUMING / STANDBY / OVERRIDE: decisions are recorded, nothing is commanded
 
     def _is_clear(self, d: Decision) -> bool:
-        """Every threat of this episode past CPA and opening; nothing at risk now (Rule 8(d))."""
+        """Every encounter of this episode finally past and clear; nothing at risk now (Rule 8(d)).
+
+        With the decision core's encounter memory (``d.memory``) "past and clear" is its judgement
+        (``service.decision.memory.past_and_clear``: every remembered encounter released, and an
+        encounter whose track vanished stays remembered for a grace period); without it (a stateless
+        ``decide_fn``) every threat of the episode must be past its CPA (TCPA < 0)."""
         if d.action is not Action.KEEP:
             return False
-        by_id = {a.target_id: a for a in d.assessments}
         if any(a.risk or a.in_cone and a.tcpa_s > 0 for a in d.assessments):
             return False
+        mem = getattr(d, "memory", None)
+        if mem is not None:
+            return not mem.active
+        by_id = {a.target_id: a for a in d.assessments}
         for tid in self._episode_threats:
             a = by_id.get(tid)
             if a is not None and not (a.tcpa_s < 0.0):

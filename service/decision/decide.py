@@ -48,6 +48,7 @@ Compute time is measured with ``time.perf_counter`` (measurement only, never log
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import operator
@@ -58,11 +59,13 @@ import numpy as np
 
 from . import _kernels
 from . import colregs as _col
+from . import memory as _mem
 from .fitness import Fitness, TargetArrays
-from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi
+from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi, wrap_pi
 from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_axes,
                        exact_min_clearance, gamma_angle, in_cone, phi_angle, relative_cpa)
 from .optimize import METHODS, minimize
+from .memory import EncounterMemory, Manoeuvre
 from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Target,
                     TargetAssessment)
 
@@ -119,7 +122,7 @@ def _validate_settings(s: DecisionSettings) -> None:
     pos = ("safety_radius_m", "tcpa_threshold_s", "horizon_s", "sweep_course_step_rad", "sweep_speed_step_mps")
     nonneg = ("dcpa_threshold_m", "in_extremis_dcpa_m", "in_extremis_tcpa_s", "k1", "k2", "min_speed_mps",
               "rule8_min_course_change_rad", "rule8_min_speed_change_frac", "head_on_bearing_tol_rad",
-              "head_on_course_tol_rad")
+              "head_on_course_tol_rad", "clear_margin_frac", "course_alone_max_rad")
     for f in pos:
         if _finite(f"settings.{f}", getattr(s, f)) <= 0.0:
             raise ValueError(f"settings.{f} must be > 0, got {getattr(s, f)!r}")
@@ -288,7 +291,8 @@ def _assess_numpy(A: np.ndarray, own: OwnShip, s: DecisionSettings) -> np.ndarra
 class Problem:
     """Everything ``decide`` derives from the inputs before solving (also used by bench/)."""
 
-    def __init__(self, own: OwnShip, targets: Sequence[Target], settings: DecisionSettings):
+    def __init__(self, own: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
+                 memory: EncounterMemory | None = None, now_s: float = 0.0):
         s = settings
         self.settings = s
         self.own = own
@@ -330,6 +334,23 @@ class Problem:
         else:
             self.enc, self.role, self.side, self.turn = _col.classify(
                 s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
+        # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
+        self.now_s = float(now_s)
+        self.memory_in = memory
+        extremis = (self.dcpa < s.in_extremis_dcpa_m) & (self.tcpa >= 0.0) & (self.tcpa <= s.in_extremis_tcpa_s)
+        self.risk = self.risk.copy()
+        # the target's offset to starboard of the own course at the CPA (for "passing on the agreed side")
+        tc_pos = np.maximum(self.tcpa, 0.0)
+        px, py = Lx - wx * tc_pos, Ly - wy * tc_pos
+        cpa_stbd = px * math.cos(c0) - py * math.sin(c0)
+        rel_speed = np.hypot(wx, wy)
+
+        def clear_of(side):
+            return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s)
+
+        self.active, self.memory_targets = _mem.recall(
+            memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
+            clear_of, extremis, s.profile == "colregs")
         self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
         self.standon = self.risk & (self.role == _col.R_STAND)
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
@@ -344,7 +365,9 @@ class Problem:
             mu1 = mu2 = gamma = phi = np.zeros(n)
             lin_cone = np.zeros(n, dtype=bool)
         # bounds of the decision space: speed row, course row
-        self.bounds = np.array([[s.min_speed_mps - v0, s.max_speed_mps - v0],
+        # (the present speed is always admissible: an own ship a little above max_speed_mps - e.g. Rover
+        # overshooting WP_SPEED after a turn - must not be forced into a "speed alteration" by the box)
+        self.bounds = np.array([[min(s.min_speed_mps - v0, 0.0), max(s.max_speed_mps - v0, 0.0)],
                                 [-s.max_course_change_rad, s.max_course_change_rad]])
         # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
         clear = M[r["clear"]] > 0.0
@@ -355,7 +378,10 @@ class Problem:
                                    clear=clear,
                                    lin=self.actor & lin_cone, gamma=gamma, mu1=mu1, mu2=mu2, phi=phi,
                                    rel_speed=np.hypot(wx, wy))
-        self.turn_min = bool(np.any(self.actor & (self.turn > 0)))
+        # Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
+        # (for it or for any other vessel) alters course to port towards it
+        self.turn_min = bool(np.any(self.actor & (self.turn > 0))) or (
+            s.profile == "colregs" and bool(np.any(self.risk & (self.enc == _col.E_STAND))))
         self.turn_max = bool(np.any(self.actor & (self.turn < 0)))
 
     @functools.cached_property
@@ -370,11 +396,14 @@ class Problem:
         return bool(np.any(self.actor))
 
 
-def build_problem(own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> Problem:
+def build_problem(own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
+                  memory: EncounterMemory | None = None, now_s: float = 0.0) -> Problem:
     """Validate and prepare (assessment + fitness) without solving."""
     validate_settings(settings)
     _validate_own(own_ship)
-    return Problem(own_ship, targets, settings)
+    if memory is not None and not isinstance(memory, EncounterMemory):
+        raise ValueError(f"memory must be an EncounterMemory or None, got {type(memory).__name__}")
+    return Problem(own_ship, targets, settings, memory, _finite("now_s", now_s))
 
 
 @functools.lru_cache(maxsize=8)
@@ -650,17 +679,138 @@ def _describe(action: Action, dc: float, dv: float, p: Problem) -> str:
     return f"{head}: {turn}, {spd} for {n_act} threat(s)"
 
 
-def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: DecisionSettings | None = None) -> Decision:
+_EPS_DC_RAD = 1e-4
+_EPS_DV_MPS = 1e-4
+#: below this own speed a course alteration does little: Rule 8(b)'s "course alone" is not preferred
+COURSE_ALONE_MIN_SPEED_MPS = 1.5
+
+
+def _turn_of(dc: float) -> int:
+    return 1 if dc > _EPS_DC_RAD else (-1 if dc < -_EPS_DC_RAD else 0)
+
+
+def _committed_box(bounds: np.ndarray, xc: np.ndarray) -> np.ndarray:
+    """The commitment box: the committed manoeuvre ``xc`` may only grow on its own side (a starboard
+    alteration stays starboard and at least as large; a speed reduction stays at least as large)."""
+    B = bounds.copy()
+    dv, dc = float(xc[0]), float(xc[1])
+    if dc > _EPS_DC_RAD:
+        B[1, 0] = max(B[1, 0], min(dc, B[1, 1]))
+    elif dc < -_EPS_DC_RAD:
+        B[1, 1] = min(B[1, 1], max(dc, B[1, 0]))
+    if dv < -_EPS_DV_MPS:
+        B[0, 1] = min(B[0, 1], max(dv, B[0, 0]))
+    elif dv > _EPS_DV_MPS:
+        B[0, 0] = max(B[0, 0], min(dv, B[0, 1]))
+    for i in range(2):   # committed at the edge of the box: a sliver, not an empty interval
+        if B[i, 1] - B[i, 0] < 1e-6:
+            if B[i, 1] >= bounds[i, 1]:
+                B[i, 0] = B[i, 1] - 1e-6
+            else:
+                B[i, 1] = B[i, 0] + 1e-6
+    return B
+
+
+def _course_alone(p: Problem) -> np.ndarray | None:
+    """Rule 8(b): the smallest course alteration alone (0.5 deg steps, starboard first on a tie, the
+    Rule 8 minimum itself included) of at most ``course_alone_max_rad`` that clears every constraint;
+    None if there is none or the own ship is too slow for a course alteration to act."""
+    s, B = p.settings, p.bounds
+    lim = min(s.course_alone_max_rad, B[1, 1], -B[1, 0])
+    if lim <= 0.0 or p.v0 < COURSE_ALONE_MIN_SPEED_MPS or not B[0, 0] <= 0.0 <= B[0, 1]:
+        return None
+    steps = np.arange(1, int(math.floor(lim / (0.5 * _DEG) + 1e-9)) + 1) * (0.5 * _DEG)
+    r8 = s.rule8_min_course_change_rad
+    if 0.0 < r8 <= lim:
+        steps = np.unique(np.concatenate([steps[steps > r8], [r8]]))
+    dc = np.column_stack([steps, -steps]).ravel()        # +a, -a, +b, -b, ... (starboard first)
+    X = np.column_stack([np.zeros(dc.size), dc])
+    ok = np.flatnonzero(p.fitness.violation(X) <= 0.0)
+    return X[ok[0]].copy() if ok.size else None
+
+
+def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info: dict, t_start: float,
+            commitment: str) -> Decision:
+    fit = p.fitness
+    dv, dc = float(x[0]), float(x[1])
+    v0, c0 = p.v0, p.c0
+    binding = _binding(p, x, feasible)
+    info["violation"] = float(fit.violation(x[None, :])[0])
+    if not feasible:
+        info["safety_score"] = float(fit.safety_score(x[None, :])[0])
+        info["rules_broken"] = _rules_broken(p, dc)
+    info["n_threats"] = int(np.sum(p.actor))
+    info["n_stand_on"] = int(np.sum(p.standon))
+    info["commitment"] = commitment
+    if "sweep_x" in info:
+        info["sweep_x"] = tuple(float(v) for v in info["sweep_x"])
+    course, speed = wrap_2pi(c0 + dc), max(0.0, v0 + dv)
+    old = p.memory_in.manoeuvre if p.memory_in is not None else None
+    keep_since = old is not None and commitment in ("held", "enlarged")
+    man = Manoeuvre(course, speed, _turn_of(dc), old.since_s if keep_since else p.now_s)
+    reason = _describe(action, dc, dv, p)
+    if commitment == "changed":
+        reason += " (committed manoeuvre no longer clears: changed)"
+    if not feasible and info["rules_broken"]:
+        reason += " breaking " + ", ".join(info["rules_broken"])
+    opt = None if res is None else OptimizerReport(method=res.method, nit=int(res.nit), nfev=int(res.nfev),
+                                                   fun=float(res.fun), seeded=True)
+    return Decision(
+        action=action, course_rad=course, speed_mps=speed, delta_course_rad=dc, delta_speed_mps=dv,
+        cost=float(fit.cost(x[None, :])[0]), feasible=feasible, assessments=_assessments(p, x, binding),
+        optimizer=opt, compute_time_s=time.perf_counter() - t_start, reason=reason, extra=info,
+        memory=EncounterMemory(p.now_s, p.memory_targets, man))
+
+
+def _rules_broken(p: Problem, dc: float) -> list[str]:
+    """The rules an EMERGENCY manoeuvre breaks (its side/turn restrictions are dropped)."""
+    out = []
+    if dc < -_EPS_DC_RAD:
+        if np.any(p.actor & (p.enc == _col.E_HEAD)):
+            out.append("Rule 14 (port turn head-on)")
+        if np.any(p.actor & (p.enc == _col.E_GIVE)):
+            out.append("Rule 15 (port turn, crossing)")
+        if np.any(p.risk & (p.enc == _col.E_STAND)):
+            out.append("Rule 17(c) (port turn, vessel on the port side)")
+    if dc > _EPS_DC_RAD and p.turn_max:
+        out.append("turn restriction (starboard)")
+    return out
+
+
+def _solve_feasible(p: Problem):
+    """Solve ``p``; returns (x, feasible, res, G, info)."""
+    x, fx, res, G, info = _solve(p)
+    feasible = float(p.fitness.violation(x[None, :])[0]) <= 0.0
+    return x, feasible, res, G, info
+
+
+def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: DecisionSettings | None = None,
+           memory: EncounterMemory | None = None, now_s: float | None = None) -> Decision:
     """Decide the new course and speed of the own ship (see module docstring).
 
     Returns a ``Decision`` with the absolute compass course and speed to command, the signed
     alteration (``+`` = starboard), the Eq 23 cost, feasibility, one ``TargetAssessment`` per
-    target (in input order), the optimizer figures and the compute time.  Never raises for a
-    valid but hopeless situation (``Action.EMERGENCY``); raises ``ValueError`` for invalid input.
+    target (in input order), the optimizer figures, the compute time and the encounter memory to
+    pass to the next call (``memory``, with ``now_s`` the autopilot time of this call; see
+    ``service.decision.memory``).  Never raises for a valid but hopeless situation
+    (``Action.EMERGENCY``); raises ``ValueError`` for invalid input.
+
+    Seamanship on top of the paper's Eq 23 (docs/decision.md, "Seamanship"):
+
+    * **commitment** -- a remembered manoeuvre is held while it still clears every threat; if it no
+      longer does, the smallest manoeuvre that enlarges it on the same side (``_committed_box``); only
+      if none exists is the problem solved afresh (``extra["commitment"] = "changed"``).  This is a
+      lexicographic change cost in front of Eq 23: first no change of side or kind, then Eq 23.
+    * **course alone** (Rule 8(b)) -- a new manoeuvre is a course alteration alone when one of at most
+      ``course_alone_max_rad`` clears (``_course_alone``), else the Eq 23 optimum.
+    * **no empty takeover** -- when doing nothing already clears every constraint (a target inside the
+      risk gate but outside the safety region), the action is ``KEEP`` (watching), not a zero "avoid".
     """
     t_start = time.perf_counter()
     settings = _DEFAULT_SETTINGS if settings is None else settings
-    p = build_problem(own_ship, targets, settings)
+    if now_s is None:
+        now_s = memory.t_s if memory is not None else 0.0
+    p = build_problem(own_ship, targets, settings, memory, now_s)
     v0, c0 = p.v0, p.c0
     if not p.needs_action:
         action = Action.STAND_ON if np.any(p.standon) else Action.KEEP
@@ -668,32 +818,38 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
                         delta_speed_mps=0.0, cost=0.0, feasible=True,
                         assessments=_assessments(p, None, np.zeros(p.n, dtype=bool)), optimizer=None,
                         compute_time_s=time.perf_counter() - t_start, reason=_describe(action, 0.0, 0.0, p),
-                        extra={"n_threats": 0, "n_stand_on": int(np.sum(p.standon))})
-    x, fx, res, G, info = _solve(p)
-    fit = p.fitness
-    viol = float(fit.violation(x[None, :])[0])
-    feasible = viol <= 0.0
-    if feasible:
-        action = Action.AVOID
+                        extra={"n_threats": 0, "n_stand_on": int(np.sum(p.standon))},
+                        memory=EncounterMemory(p.now_s, p.memory_targets, None))
+    committed = memory.manoeuvre if memory is not None else None
+    if committed is not None:
+        B = p.bounds
+        xc = np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
+                       min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])])
+        p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
+        if float(p.fitness.violation(xc[None, :])[0]) <= 0.0 and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD):
+            return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held")
+        x, feasible, res, G, info = _solve_feasible(p)
+        if feasible:
+            return _result(p, Action.AVOID, x, True, res, info, t_start, "enlarged")
+        p = build_problem(own_ship, targets, settings, memory, now_s)   # the full box, afresh
+        commitment = "changed"
     else:
-        x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
-        action = Action.EMERGENCY
-        viol = float(fit.violation(x[None, :])[0])
-    dv, dc = float(x[0]), float(x[1])
-    cost = float(fit.cost(x[None, :])[0])
-    binding = _binding(p, x, feasible)
-    if not feasible:
-        info["safety_score"] = float(fit.safety_score(x[None, :])[0])
-    info["violation"] = viol
-    info["n_threats"] = int(np.sum(p.actor))
-    info["n_stand_on"] = int(np.sum(p.standon))
-    info["sweep_x"] = tuple(float(v) for v in info["sweep_x"])
-    return Decision(
-        action=action, course_rad=wrap_2pi(c0 + dc), speed_mps=max(0.0, v0 + dv), delta_course_rad=dc,
-        delta_speed_mps=dv, cost=cost, feasible=feasible, assessments=_assessments(p, x, binding),
-        optimizer=OptimizerReport(method=res.method, nit=int(res.nit), nfev=int(res.nfev), fun=float(res.fun),
-                                  seeded=True),
-        compute_time_s=time.perf_counter() - t_start, reason=_describe(action, dc, dv, p), extra=info)
+        commitment = "new"
+    x, feasible, res, G, info = _solve_feasible(p)
+    if feasible:
+        if abs(x[0]) <= _EPS_DV_MPS and abs(x[1]) <= _EPS_DC_RAD:
+            # nothing to do: every constraint holds at the present velocity (risk gate, not safety region)
+            d = _result(p, Action.KEEP, np.zeros(2), True, res, info, t_start, "none")
+            return dataclasses.replace(d, reason="keep: inside the risk gate, clear of the safety region",
+                                       memory=dataclasses.replace(d.memory, manoeuvre=None))
+        if abs(x[0]) > _EPS_DV_MPS:
+            xa = _course_alone(p)
+            if xa is not None:
+                info["eq23_x"] = (float(x[0]), float(x[1]))
+                x = xa
+        return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
+    x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
+    return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)
 
 
 def warmup(settings: DecisionSettings | None = None) -> float:

@@ -14,6 +14,10 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # pragma: no cover
+    from .memory import EncounterMemory
 
 
 class Encounter(str, enum.Enum):
@@ -120,6 +124,8 @@ class Decision:
     compute_time_s: float = 0.0
     reason: str = ""            # human-readable one-liner (goes into STATUSTEXT / logs)
     extra: dict = field(default_factory=dict)
+    # the encounter memory to pass to the next decide() (service.decision.memory; None = stateless call)
+    memory: "EncounterMemory | None" = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,3 +161,8 @@ class DecisionSettings:
     adaptive_budget: bool = True        # ICS at its smallest budget, 4 nests x 1 iteration (decide._budget)
     sweep_course_step_rad: float = 0.08726646259971647     # coarse sweep: 5 deg ...
     sweep_speed_step_mps: float = 0.25                     # ... x 0.25 m/s (seeds the optimizer via x0)
+    # --- encounter memory and seamanship (service.decision.memory; docs/decision.md "Seamanship") ---
+    clear_margin_frac: float = 0.1      # past and clear: outside the risk gate widened by this fraction
+    # Rule 8(b) "alteration of course alone may be the most effective action": a new manoeuvre is a
+    # course alteration alone when one of at most this size clears every threat (0 = off: Eq 23 alone)
+    course_alone_max_rad: float = 1.0471975511965976       # 60 deg

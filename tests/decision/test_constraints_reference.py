@@ -83,9 +83,22 @@ def test_turn_rules_alone():
 
 
 def test_no_restriction_no_penalty():
-    p = build_problem(OWN, [Target("x", 500.0, -500.0, D(90), 5.0)], DecisionSettings())   # stand-on
+    # a vessel overtaking from astern: the own ship stands on, no side or turn restriction
+    p = build_problem(OWN, [Target("x", -300.0, 0.0, 0.0, 9.0)], DecisionSettings())
+    assert p.risk[0] and p.enc[0] == 5
     assert not (p.fitness.turn_min or p.fitness.turn_max)
     assert np.all(p.fitness.global_violations(points(p, 200)) == 0.0)
+
+
+def test_port_crossing_stand_on_forbids_port_turns_for_anyone():
+    """Rule 17(c), extended: while a vessel crossing from port is a risk (own ship stand-on), no
+    manoeuvre - for her or for another vessel - alters course to port, towards her."""
+    standon = Target("x", 500.0, -500.0, D(90), 5.0)
+    p = build_problem(OWN, [standon], DecisionSettings())
+    assert p.risk[0] and p.enc[0] == 3
+    assert p.fitness.turn_min and not p.fitness.turn_max
+    assert p.fitness.global_violations(np.array([[0.0, -D(10)]]))[0] == pytest.approx(D(10))
+    assert not build_problem(OWN, [standon], DecisionSettings(profile="paper")).fitness.turn_min
 
 
 def test_rule8_course_change_readily_apparent():

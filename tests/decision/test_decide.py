@@ -178,8 +178,12 @@ def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
         vx, vy = velocity_xy(ct, vt)
         off = rng.normal(0, 40, 2)
         ts.append(Target(str(i), (uy - vy) * tc + off[1], (ux - vx) * tc + off[0], ct, vt))
-    d = decide(own, ts)
-    p = build_problem(own, ts, DecisionSettings())
+    eq23 = DecisionSettings(course_alone_max_rad=0.0)     # the paper's Eq 23 alone (no Rule 8(b) preference)
+    d = decide(own, ts, eq23)
+    p = build_problem(own, ts, eq23)
+    if d.action is Action.KEEP and p.needs_action:    # doing nothing already clears: the grid agrees
+        assert d.feasible and p.fitness(np.zeros((1, 2)))[0] == 0.0
+        return
     if not p.needs_action:   # nothing to give way to: course and speed unchanged, at no cost
         assert d.action is (Action.STAND_ON if np.any(p.standon) else Action.KEEP)
         assert (d.delta_course_rad, d.delta_speed_mps, d.cost) == (0.0, 0.0, 0.0)
@@ -195,6 +199,39 @@ def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
     else:
         assert crowd
         assert d.extra["safety_score"] >= p.fitness.safety_score(G).max() - 1e-3
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_course_alone_is_the_smallest_clearing_course_alteration(seed):
+    """Rule 8(b): with the default settings a manoeuvre at ordinary speed is a course alteration alone
+    whenever one of <= 60 deg clears every constraint, and it is the smallest such (oracle: every
+    smaller course-only alteration on a 0.5 deg grid fails a constraint)."""
+    rng = np.random.default_rng(100 + seed)
+    own = OwnShip(0.0, 0.0, rng.uniform(0, 2 * math.pi), rng.uniform(3, 8))
+    ts = []
+    for i in range(int(rng.integers(1, 5))):
+        tc, vt, ct = rng.uniform(60, 250), rng.uniform(0, 8), rng.uniform(0, 2 * math.pi)
+        ux, uy = velocity_xy(own.course_rad, own.speed_mps)
+        vx, vy = velocity_xy(ct, vt)
+        off = rng.normal(0, 30, 2)
+        ts.append(Target(str(i), (uy - vy) * tc + off[1], (ux - vx) * tc + off[0], ct, vt))
+    d = decide(own, ts)
+    p = build_problem(own, ts, DecisionSettings())
+    dc = np.arange(0.5, 60.01, 0.5)
+    viol = {}
+    for a in dc:
+        for sgn in (1, -1):
+            viol[sgn * a] = float(p.fitness.violation(np.array([[0.0, D(sgn * a)]]))[0])
+    ok = [a for a, v in viol.items() if v <= 0.0]
+    if d.action is not Action.AVOID:
+        return
+    if ok:
+        assert d.delta_speed_mps == 0.0
+        best = min(abs(a) for a in ok)
+        assert abs(math.degrees(d.delta_course_rad)) <= best + 1e-6
+        assert float(p.fitness.violation(np.array([[0.0, d.delta_course_rad]]))[0]) <= 0.0
+    else:
+        assert d.delta_speed_mps != 0.0 or abs(math.degrees(d.delta_course_rad)) > 60.0
 
 
 def test_numpy_fallback_gives_the_same_decision(monkeypatch):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import math
 import os
@@ -263,43 +264,37 @@ async def test_shutdown_is_bounded_when_the_autopilot_is_gone(tmp_path):
         await r.ap.close()
 
 
-def test_rule13d_memory_reaches_decide_as_encounter_hint(tmp_path):
-    """Rule 13(d) memory: kept while at risk, dropped once past and clear; passed to decide() as
-    ``Target.encounter_hint``."""
-    import dataclasses as dc
+class MemoryDecide(ScriptedDecide):
+    """A stateful decide() stand-in: returns a memory counting the calls, records what it was given."""
 
-    from service.decision.types import Target
+    def __init__(self):
+        super().__init__()
+        self.seen = []
 
-    cfg = make_cfg("tcp:127.0.0.1:9", tmp_path)
-    svc = ColavService(cfg, decide_fn=ScriptedDecide(), warm_up=False)
-    over = TargetAssessment("mmsi:9", Encounter.OVERTAKING, Role.GIVE_WAY, Side.ANY, 80.0, 0.0, 0.0,
-                            40.0, 20.0, True, True, True)
-    d = Decision(Action.AVOID, 0.0, 2.0, 0.0, -3.0, 3.0, True, (over,))
-    t = Target("mmsi:9", 50.0, 50.0, 0.0, 2.0)
-    svc._remember_encounters(d, [t])
-    assert svc._sticky_encounters == {"mmsi:9": Encounter.OVERTAKING}
+    def __call__(self, own, targets, settings, memory=None, now_s=None):
+        from service.decision.memory import EncounterMemory
 
-    out = svc._with_encounter_hints([t, Target("mmsi:1", 900.0, 0.0, 0.0, 2.0)])
-    assert out[0].encounter_hint is Encounter.OVERTAKING and out[1].encounter_hint is None
-    at_cpa = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-0.5)
-    svc._remember_encounters(dc.replace(d, assessments=(at_cpa,)), [t])
-    assert svc._sticky_encounters == {"mmsi:9": Encounter.OVERTAKING}   # abeam at 80 m: not yet clear
-    past = dc.replace(over, encounter=Encounter.CROSSING_GIVE_WAY, risk=False, tcpa_s=-5.0, range_m=150.0)
-    svc._remember_encounters(dc.replace(d, assessments=(past,)), [t])
-    assert svc._sticky_encounters == {}
-    # a vessel overtaking the own ship stays the give-way vessel when she draws abeam
-    overtaken = dc.replace(over, encounter=Encounter.BEING_OVERTAKEN, role=Role.STAND_ON)
-    svc._remember_encounters(dc.replace(d, assessments=(overtaken,)), [t])
-    assert svc._sticky_encounters == {"mmsi:9": Encounter.BEING_OVERTAKEN}
-    assert svc._with_encounter_hints([t])[0].encounter_hint is Encounter.BEING_OVERTAKEN
-    abeam = dc.replace(overtaken, encounter=Encounter.BEING_OVERTAKEN, risk=True, tcpa_s=5.0)
-    svc._remember_encounters(dc.replace(d, assessments=(abeam,)), [t])
-    assert svc._sticky_encounters == {"mmsi:9": Encounter.BEING_OVERTAKEN}
-    svc._remember_encounters(dc.replace(d, assessments=(dc.replace(abeam, risk=False, tcpa_s=-3.0),)), [t])
-    assert svc._sticky_encounters == {"mmsi:9": Encounter.BEING_OVERTAKEN}
-    svc._remember_encounters(dc.replace(d, assessments=(dc.replace(abeam, risk=False, tcpa_s=-30.0,
-                                                                   range_m=120.0),)), [t])
-    assert svc._sticky_encounters == {}
+        self.seen.append((memory, now_s))
+        d = super().__call__(own, targets, settings)
+        return dataclasses.replace(d, memory=EncounterMemory(float(now_s), (), None))
+
+
+async def test_encounter_memory_threads_from_decision_to_decision_and_into_the_log(tmp_path):
+    """The service passes each Decision.memory into the next decide() call (with the cycle's autopilot
+    time) and writes it to decisions.jsonl, so a cycle can be replayed from the log."""
+    fake = MemoryDecide()
+    r = await start_rig(tmp_path, decide=fake)
+    try:
+        assert await until(lambda: len(fake.seen) >= 5)
+    finally:
+        await r.stop()
+        await r.ap.close()
+    assert fake.seen[0][0] is None
+    for (m_prev, t_prev), (m, t) in zip(fake.seen[1:], fake.seen[2:]):
+        assert m is not None and m.t_s == t_prev and t > t_prev
+    recs = [json.loads(x) for x in (tmp_path / "run" / "decisions.jsonl").read_text().splitlines()]
+    assert recs and all(x["memory"] == {"t_s": round(x["t_s"], 3), "targets": [], "manoeuvre": None}
+                        for x in recs)
 
 
 async def test_decision_log_rotates_by_size(tmp_path):

@@ -1,0 +1,208 @@
+"""Encounter memory: what a seaman remembers between two decisions (pure data, no I/O).
+
+``decide()`` is a pure function; the state that must survive from one cycle to the next is this
+explicit value, passed in (``decide(..., memory=m)``) and returned (``Decision.memory``).  It is
+frozen and serialisable (``to_dict`` / ``from_dict``): the service writes it to decisions.jsonl, so
+any cycle can be replayed from the log with the previous record's memory.
+
+Per target (``TargetMemory``), from the first cycle in which it is a risk until it is *past and
+clear*:
+
+* the **encounter class, role and passing side latched** as first classified.  COLREGS Rule 13(d):
+  "any subsequent alteration of the bearing between the two vessels shall not make the overtaking
+  vessel a crossing vessel ... until she is finally past and clear"; the same holds for a crossing or
+  head-on situation whose bearing is changed by the own ship's own alteration (Rule 8(d): the action
+  is held "until the other vessel is finally past and clear").  So there is no flip-flop at the
+  112.5 deg sector edge, at the head-on tolerance or when the TCPA sign flickers abeam.
+* the **in-extremis latch**: once a stand-on vessel acts (Rule 17(a)(ii)/(b)) it acts until past and
+  clear (it does not return to "stand on" because its own action opened the TCPA again).
+* first and last seen (autopilot time).
+
+Per manoeuvre (``Manoeuvre``): the committed course and speed (absolute), the side turned to and
+since when; ``decide()`` holds it while it stays feasible, may enlarge it on the same side, and
+changes side or kind only when that is infeasible (see ``decide``, "commitment").
+
+**Past and clear** (``past_and_clear``), judged at the velocity ``decide()`` is given (in the service,
+the course it would return to the track on): passed, or passing clear of the risk gate (widened by
+``clear_margin_frac``: hysteresis) on the side its encounter requires, or too slow to matter.  A
+CPA still ahead on the wrong side is never "clear", however large the DCPA.  A target that stays
+alongside inside the gate is not clear, and ``decide`` resolves that deliberately (see ``alongside``).  A remembered target missing from the input for more than ``FORGET_S`` is forgotten
+(the track table holds lost tracks itself, with a growing uncertainty: see docs/tracks.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import colregs as _col
+from .types import DecisionSettings, Encounter, Role
+
+__all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "alongside", "recall",
+           "FORGET_S"]
+
+#: a remembered target absent from the input this long is forgotten (s of autopilot time)
+FORGET_S = 10.0
+#: relative speed below which a target keeps station with the own ship (TCPA is meaningless)
+ALONGSIDE_REL_SPEED_MPS = 0.75
+
+_ENC = {e.value: e for e in Encounter}
+_ROLE = {r.value: r for r in Role}
+
+
+@dataclass(frozen=True, slots=True)
+class TargetMemory:
+    target_id: str
+    encounter: Encounter      # latched at the first risk cycle (Rules 13(d), 8(d))
+    role: Role                # GIVE_WAY / STAND_ON / IN_EXTREMIS (the latter latched, Rule 17)
+    side: int                 # passing-side sign as colregs.classify: -1 port, +1 starboard, 0 any
+    turn: int                 # turn restriction: +1 no port alteration, -1 no starboard, 0 free
+    first_seen_s: float
+    last_seen_s: float
+
+    def to_dict(self) -> dict:
+        return {"id": self.target_id, "encounter": self.encounter.value, "role": self.role.value,
+                "side": self.side, "turn": self.turn, "first_seen_s": round(self.first_seen_s, 3),
+                "last_seen_s": round(self.last_seen_s, 3)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TargetMemory":
+        return cls(str(d["id"]), _ENC[d["encounter"]], _ROLE[d["role"]], int(d["side"]), int(d["turn"]),
+                   float(d["first_seen_s"]), float(d["last_seen_s"]))
+
+
+@dataclass(frozen=True, slots=True)
+class Manoeuvre:
+    course_rad: float         # committed compass course (absolute)
+    speed_mps: float          # committed speed
+    turn: int                 # side altered to: +1 starboard, -1 port, 0 course held
+    since_s: float            # when this side/kind was chosen
+
+    def to_dict(self) -> dict:
+        return {"course_deg": round(math.degrees(self.course_rad) % 360.0, 4),
+                "speed_mps": round(self.speed_mps, 4), "turn": self.turn, "since_s": round(self.since_s, 3)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Manoeuvre":
+        return cls(math.radians(float(d["course_deg"])), float(d["speed_mps"]), int(d["turn"]),
+                   float(d["since_s"]))
+
+
+@dataclass(frozen=True, slots=True)
+class EncounterMemory:
+    t_s: float = 0.0
+    targets: tuple[TargetMemory, ...] = ()
+    manoeuvre: Manoeuvre | None = None
+
+    def get(self, target_id: str) -> TargetMemory | None:
+        for m in self.targets:
+            if m.target_id == target_id:
+                return m
+        return None
+
+    @property
+    def active(self) -> bool:
+        """Some encounter is not yet past and clear."""
+        return bool(self.targets)
+
+    @property
+    def active_ids(self) -> frozenset:
+        return frozenset(m.target_id for m in self.targets)
+
+    def to_dict(self) -> dict:
+        return {"t_s": round(self.t_s, 3), "targets": [m.to_dict() for m in self.targets],
+                "manoeuvre": None if self.manoeuvre is None else self.manoeuvre.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "EncounterMemory | None":
+        if d is None:
+            return None
+        man = d.get("manoeuvre")
+        return cls(float(d.get("t_s", 0.0)), tuple(TargetMemory.from_dict(x) for x in d.get("targets", ())),
+                   None if man is None else Manoeuvre.from_dict(man))
+
+
+def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
+                   s: DecisionSettings) -> np.ndarray:
+    """Per target: finally past and clear (Rule 8(d)) at the velocity of the assessment (in the
+    service: the course it would return on), outside the exact collision cone and one of:
+
+    * **passed**: the CPA is behind (TCPA < 0) and the range is at least the risk gate's DCPA widened
+      by ``clear_margin_frac``;
+    * **passing clear on the agreed side**: the CPA is ahead but at least that far off, with the
+      target on the side its encounter requires (``side``: -1 the own port side, +1 starboard, 0 any;
+      ``cpa_starboard_m``: the target's offset to starboard of the own course at the CPA) - a head-on
+      vessel passing starboard-to-starboard at this velocity is *not* clear, it must first pass;
+    * **too slow to matter**: its CPA is beyond the TCPA gate; or it keeps station (relative speed
+      ~0) at least that far off.
+    """
+    dcpa, tcpa, rng, w, stb, sd = (np.asarray(a, dtype=float) for a in
+                                   (dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side))
+    wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
+    station = w < 0.05
+    passed = (tcpa < 0.0) & (rng >= wide)
+    passing = (tcpa >= 0.0) & (dcpa >= wide) & ((sd == 0) | (np.sign(stb) == sd))
+    slow = tcpa > s.tcpa_threshold_s
+    return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | slow)
+
+
+def alongside(rel_speed_mps, range_m, s: DecisionSettings) -> np.ndarray:
+    """Per target: keeping station with the own ship inside the risk gate (relative speed below
+    ``ALONGSIDE_REL_SPEED_MPS``): a course alteration alone will not make it pass."""
+    return (np.asarray(rel_speed_mps, float) < ALONGSIDE_REL_SPEED_MPS) & \
+        (np.asarray(range_m, float) < s.dcpa_threshold_m * (1.0 + s.clear_margin_frac))
+
+
+def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
+           side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
+           colregs: bool):
+    """Apply the memory to this cycle's geometric classification (arrays changed in place) and
+    return ``(active, targets)``: the mask of targets in a remembered, not yet clear encounter, and
+    the ``TargetMemory`` tuple to carry on.
+
+    ``clear_of(side)``: ``past_and_clear`` per target for a passing-side array; ``extremis``: the Rule 17(a)(ii) gate per target
+    (current DCPA/TCPA inside the in-extremis thresholds).  A remembered target keeps its latched
+    class, role and side and counts as a risk until it is past and clear; a stand-on one becomes
+    in extremis when the gate closes and stays so; a new risk target is remembered as classified.
+    """
+    n = len(ids)
+    active = np.zeros(n, dtype=bool)
+    out: list[TargetMemory] = []
+    E, R = _col.ENCOUNTERS, _col.ROLES
+    mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
+    cand = np.flatnonzero(risk).tolist()
+    sd = side
+    if mem:
+        pos = {j: mem[tid] for j, tid in enumerate(ids) if tid in mem}
+        cand = sorted(set(cand) | set(pos))
+        if pos:
+            sd = side.copy()
+            for j, m in pos.items():
+                sd[j] = m.side
+    clear = clear_of(sd) if cand else np.zeros(n, dtype=bool)
+    for j in cand:
+        tid = ids[j]
+        m = mem.get(tid)
+        if clear[j]:
+            continue                                       # finally past and clear: forgotten
+        if m is not None:
+            rl = m.role
+            tn = m.turn
+            if rl is Role.STAND_ON and extremis[j]:
+                rl = Role.IN_EXTREMIS                       # Rule 17(a)(ii)/(b), latched from now on
+                if colregs and m.encounter is Encounter.CROSSING_STAND_ON:
+                    tn = 1                                  # Rule 17(c): no alteration to port
+            enc[j], role[j] = E.index(m.encounter), R.index(rl)
+            side[j], turn[j] = m.side, tn
+            risk[j] = True
+            active[j] = True
+            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s))
+        elif enc[j] != _col.E_NO:
+            active[j] = True
+            out.append(TargetMemory(tid, E[int(enc[j])], R[int(role[j])], int(side[j]), int(turn[j]), now_s, now_s))
+    if mem:   # remembered but absent this cycle: kept for a short grace
+        present = set(ids)
+        out.extend(m for m in memory.targets if m.target_id not in present and now_s - m.last_seen_s <= FORGET_S)
+    return active, tuple(out)
