@@ -53,7 +53,7 @@ from typing import Any, Callable
 from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
-from service.returnleg import Leg, return_course
+from service.returnleg import Leg, rejoin, return_course
 from service.config import ROVER_MODE_NAMES, ColavConfig
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
@@ -448,7 +448,7 @@ class ColavService:
                 # clear at the mission course: return to the leg when the return course is clear too
                 # (service.returnleg), else sail the mission course (a parallel leg) until it is
                 ret = await self._call_decide(back, targets, settings, t_s)
-                if _clear(ret):
+                if _clear(ret) and await self._rejoin_clear(back, targets, settings, t_s):
                     decision = ret
         except Exception as exc:
             self.stats.decide_errors += 1
@@ -506,6 +506,19 @@ class ColavService:
         if self.cfg.decision.run_in_thread:
             return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
         return fn(own, targets, settings)   # ~1-5 ms: inline is cheaper than a GIL hand-off (switch interval 5 ms)
+
+    async def _rejoin_clear(self, back: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
+        """Where the return course meets the leg, is the mission course clear (targets moved on at
+        their present velocities)?  (service.returnleg.rejoin)"""
+        course, speed = self.reference
+        t, n, e = rejoin(self.leg, back.north_m, back.east_m, back.course_rad, back.speed_mps,
+                         self.cfg.guidance.return_capture_m)
+        if not math.isfinite(t) or t <= 0.0:
+            return math.isfinite(t)
+        ahead = [dataclasses.replace(x, north_m=x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
+                                     east_m=x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
+        on_leg = dataclasses.replace(back, north_m=n, east_m=e, course_rad=course, speed_mps=speed)
+        return _clear(await self._call_decide(on_leg, ahead, settings, t_s))
 
     def _reference_own(self, own: OwnShip) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.

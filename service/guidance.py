@@ -478,7 +478,11 @@ class Guidance:
             self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
             self._episode_threats |= {a.target_id for a in d.assessments if a.risk}
             key = _primary_key(d)
-            if threat and key != self._primary:
+            if threat and (d.extra or {}).get("commitment") == "changed":
+                # the committed manoeuvre no longer clears: side or kind changed - say so (issue: commitment)
+                sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
+                out.append(StatusText(_clip(f"COLAV: plan changed, {_action_words(d)}"), sev))
+            elif threat and key != self._primary:
                 sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                 out.append(StatusText(describe(d), sev))
             if threat:
@@ -570,6 +574,14 @@ def _primary_key(d: Decision) -> tuple:
     return (d.action, a.target_id if a is not None else None)
 
 
+def _action_words(d: Decision) -> str:
+    """``alter CCC`` (the new course) or, when only the speed changes, ``speed S.S m/s``."""
+    course_deg = int(round(math.degrees(d.course_rad))) % 360
+    if abs(d.delta_course_rad) >= math.radians(0.5) or abs(d.delta_speed_mps) < 0.05:
+        return f"alter {course_deg:03d}"
+    return f"speed {d.speed_mps:.1f} m/s"
+
+
 def describe(d: Decision) -> str:
     """One STATUSTEXT (ASCII, <= 50 chars): ``COLAV: [EMERGENCY|role] [encounter] [target,] alter CCC``
     (or ``speed S.S m/s`` when only the speed changes), e.g. ``COLAV: give-way head-on MMSI 123,
@@ -586,11 +598,7 @@ def describe(d: Decision) -> str:
         if enc:
             parts.append(enc)
         parts.append(_target_label(a.target_id) + ",")
-    course_deg = int(round(math.degrees(d.course_rad))) % 360
-    if abs(d.delta_course_rad) >= math.radians(0.5) or abs(d.delta_speed_mps) < 0.05:
-        action = f"alter {course_deg:03d}"
-    else:
-        action = f"speed {d.speed_mps:.1f} m/s"
+    action = _action_words(d)
     text = " ".join(parts) + " " + action
     if len(text) > STATUSTEXT_MAX:   # drop the encounter word first
         text = " ".join(p for p in parts if p not in _ENC_TEXT.values()) + " " + action

@@ -9,6 +9,10 @@ is asked about while returning, so the return is only flown when it is clear of 
 an encounter is only "past and clear" when the return course clears it, not merely the mission
 course from the displaced position).
 
+Before flying it the service also looks ahead to where the intercept meets the leg (``rejoin``):
+the mission course from there, with every target moved on at its present velocity, must be clear
+as well - else the return would lead straight back into the encounter it has just left.
+
 The leg is the line the boat was sailing when the service took the helm: the own position and the
 mission course at takeover (the autopilot was tracking its leg; a takeover during a waypoint turn
 approximates the leg by that course).  Extra path of an intercept at angle ``a`` per metre of
@@ -20,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Leg", "cross_track_m", "return_course"]
+__all__ = ["Leg", "cross_track_m", "return_course", "rejoin"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,3 +48,17 @@ def return_course(leg: Leg, north_m: float, east_m: float, intercept_rad: float,
     if abs(xte) <= capture_m:
         return leg.course_rad % (2.0 * math.pi), xte, True
     return (leg.course_rad - math.copysign(intercept_rad, xte)) % (2.0 * math.pi), xte, False
+
+
+def rejoin(leg: Leg, north_m: float, east_m: float, course_rad: float, speed_mps: float, capture_m: float
+           ) -> tuple[float, float, float]:
+    """``(t_s, north_m, east_m)``: when and where the course ``course_rad`` at ``speed_mps`` comes
+    within ``capture_m`` of the leg (``inf`` and the present position if it never does)."""
+    xte = cross_track_m(leg, north_m, east_m)
+    rate = speed_mps * math.sin(course_rad - leg.course_rad)        # d(xte)/dt, + = to starboard
+    if abs(xte) <= capture_m:
+        return 0.0, north_m, east_m
+    if rate * xte >= 0.0 or abs(rate) < 1e-9:
+        return math.inf, north_m, east_m
+    t = (abs(xte) - capture_m) / abs(rate)
+    return t, north_m + speed_mps * math.cos(course_rad) * t, east_m + speed_mps * math.sin(course_rad) * t

@@ -37,11 +37,18 @@ SCOPE = {
     "service/tracks.py": ["service.tracks.*"],
     "service/ownship.py": ["service.ownship.*"],
     "service/decision/colregs.py": ["service.decision.colregs.*"],
-    "service/decision/decide.py": [          # the emergency (least-bad) search and its use in decide()
-        "service.decision.decide.x__emergency_offsets__mutmut_*", "service.decision.decide.x__emergency__mutmut_*",
-        "service.decision.decide.x__emergency_numpy__mutmut_*", "service.decision.decide.x__binding__mutmut_*",
-        "service.decision.decide.x_decide__mutmut_*",
+    "service/decision/decide.py": [          # the use of the emergency search, commitment and memory in decide()
+        "service.decision.decide.x__binding__mutmut_*", "service.decision.decide.x_decide__mutmut_*",
+        "service.decision.decide.x__result__mutmut_*",
     ],
+    "service/decision/solve.py": [           # the emergency (least-bad) search
+        "service.decision.solve.x__emergency_offsets__mutmut_*", "service.decision.solve.x__emergency__mutmut_*",
+        "service.decision.solve.x__emergency_numpy__mutmut_*",
+    ],
+    "service/decision/memory.py": ["service.decision.memory.*"],          # latches, past and clear
+    "service/decision/seamanship.py": ["service.decision.seamanship.*"],  # commitment, course alone, Rule 17(c)
+    "service/decision/resolve.py": ["service.decision.resolve.*"],        # time to clear
+    "service/returnleg.py": ["service.returnleg.*"],
     "service/decision/fitness.py": [         # side (pass port/starboard) and turn/Rule 8 constraints, safety score
         "service.decision.fitness.x?Fitness?target_violations__mutmut_*",
         "service.decision.fitness.x?Fitness?global_violations__mutmut_*",

@@ -125,7 +125,7 @@ class EncounterMemory:
 
 
 def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
-                   s: DecisionSettings) -> np.ndarray:
+                   s: DecisionSettings, postponed: bool = True, passing=True) -> np.ndarray:
     """Per target: finally past and clear (Rule 8(d)) at the velocity of the assessment (in the
     service: the course it would return on), outside the exact collision cone and one of:
 
@@ -134,17 +134,21 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
     * **passing clear on the agreed side**: the CPA is ahead but at least that far off, with the
       target on the side its encounter requires (``side``: -1 the own port side, +1 starboard, 0 any;
       ``cpa_starboard_m``: the target's offset to starboard of the own course at the CPA) - a head-on
-      vessel passing starboard-to-starboard at this velocity is *not* clear, it must first pass;
+      vessel passing starboard-to-starboard at this velocity is *not* clear, it must first pass.
+      Only where ``passing`` (per target) is true: the service's give-way encounters.  A vessel the
+      own ship stands on for (crossing from port, overtaking her) must have passed: returning to the
+      track before would be an alteration towards her (Rule 17(c));
     * **too slow to matter**: its CPA is beyond the TCPA gate; or it keeps station (relative speed
-      ~0) at least that far off.
+      ~0) at least that far off.  ``postponed=False`` leaves this out: the encounter must really end
+      (``resolve.time_to_clear``: a manoeuvre that merely stretches the CPA past the gate postpones it).
     """
     dcpa, tcpa, rng, w, stb, sd = (np.asarray(a, dtype=float) for a in
                                    (dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side))
     wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
     station = w < 0.05
     passed = (tcpa < 0.0) & (rng >= wide)
-    passing = (tcpa >= 0.0) & (dcpa >= wide) & ((sd == 0) | (np.sign(stb) == sd))
-    slow = tcpa > s.tcpa_threshold_s
+    passing = (tcpa >= 0.0) & (dcpa >= wide) & ((sd == 0) | (np.sign(stb) == sd)) & np.asarray(passing, bool)
+    slow = (tcpa > s.tcpa_threshold_s) & postponed
     return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | slow)
 
 
@@ -162,7 +166,8 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     return ``(active, targets)``: the mask of targets in a remembered, not yet clear encounter, and
     the ``TargetMemory`` tuple to carry on.
 
-    ``clear_of(side)``: ``past_and_clear`` per target for a passing-side array; ``extremis``: the Rule 17(a)(ii) gate per target
+    ``clear_of(side, role)``: ``past_and_clear`` per target for passing-side and role-code arrays
+    (``colregs`` codes); ``extremis``: the Rule 17(a)(ii) gate per target
     (current DCPA/TCPA inside the in-extremis thresholds).  A remembered target keeps its latched
     class, role and side and counts as a risk until it is past and clear; a stand-on one becomes
     in extremis when the gate closes and stays so; a new risk target is remembered as classified.
@@ -173,15 +178,15 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     E, R = _col.ENCOUNTERS, _col.ROLES
     mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
     cand = np.flatnonzero(risk).tolist()
-    sd = side
+    sd, rl = side, role
     if mem:
         pos = {j: mem[tid] for j, tid in enumerate(ids) if tid in mem}
         cand = sorted(set(cand) | set(pos))
         if pos:
-            sd = side.copy()
+            sd, rl = side.copy(), role.copy()
             for j, m in pos.items():
-                sd[j] = m.side
-    clear = clear_of(sd) if cand else np.zeros(n, dtype=bool)
+                sd[j], rl[j] = m.side, R.index(m.role)
+    clear = clear_of(sd, rl) if cand else np.zeros(n, dtype=bool)
     for j in cand:
         tid = ids[j]
         m = mem.get(tid)

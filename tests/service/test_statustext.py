@@ -3,6 +3,7 @@ that are threats in that cycle."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -54,10 +55,13 @@ def _run_guidance() -> list[str]:
     ev(lambda t, w: DecisionMade(t, w, dec(course_deg=60.0, dcourse_deg=60.0, assessments=(
         assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),
         assess("mmsi:257100001", risk=False, binding=False)))))
-    for _ in range(6):
+    changed = dataclasses.replace(dec(course_deg=120.0, dcourse_deg=120.0, assessments=(
+        assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),)), extra={"commitment": "changed"})
+    ev(lambda t, w: DecisionMade(t, w, changed))
+    for on_track in (False, False, True, True, True, True, True, True):
         ev(lambda t, w: DecisionMade(t, w, dec(Action.KEEP, 0.0, 5.0, (
             assess("mmsi:257100001", risk=False, binding=False, tcpa=-30.0),
-            assess("mmsi:257100003", risk=False, binding=False, tcpa=-30.0)), 0.0)))
+            assess("mmsi:257100003", risk=False, binding=False, tcpa=-30.0)), 0.0), on_track=on_track))
         ev(lambda t, w: Tick(t, w))
     ev(lambda t, w: CommandAck(t, w, 176, MAV_RESULT_ACCEPTED))
     ev(lambda t, w: Heartbeat(t, w, AUTO, True))
@@ -71,6 +75,7 @@ def test_every_text_sent_is_in_the_readme_table():
     table = set(readme_texts())
     sent = _run_guidance()
     assert len(sent) >= 8, sent
+    assert "COLAV: plan changed, alter 120" in sent and "COLAV: clear, returning to track" in sent
     missing = [s for s in sent if s not in table]
     assert not missing, f"texts sent but not in README: {missing}"
 

@@ -1,0 +1,177 @@
+"""Seamanship on top of the paper's Eq 23 (pure): commitment, Rule 8(b) course alone, resolving an
+encounter, and naming the rules an EMERGENCY breaks (docs/decision.md, "Seamanship").
+
+Used by ``decide()`` after the solver (``service.decision.solve``); ``p`` is its ``Problem``."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import colregs as _col
+from . import resolve as _res
+from .solve import _axis, _mesh
+
+if TYPE_CHECKING:   # pragma: no cover
+    from .decide import Problem
+
+__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "rules_broken", "turn_of"]
+
+_DEG = math.pi / 180.0
+_EPS_DC_RAD = 1e-4
+_EPS_DV_MPS = 1e-4
+#: below this own speed a course alteration does little: Rule 8(b)'s "course alone" is not preferred
+COURSE_ALONE_MIN_SPEED_MPS = 1.5
+
+
+def _turn_of(dc: float) -> int:
+    return 1 if dc > _EPS_DC_RAD else (-1 if dc < -_EPS_DC_RAD else 0)
+
+
+def _committed_box(bounds: np.ndarray, xc: np.ndarray) -> np.ndarray:
+    """The commitment box: the committed manoeuvre ``xc`` may only grow on its own side (a starboard
+    alteration stays starboard and at least as large; a speed reduction stays at least as large)."""
+    B = bounds.copy()
+    dv, dc = float(xc[0]), float(xc[1])
+    if dc > _EPS_DC_RAD:
+        B[1, 0] = max(B[1, 0], min(dc, B[1, 1]))
+    elif dc < -_EPS_DC_RAD:
+        B[1, 1] = min(B[1, 1], max(dc, B[1, 0]))
+    if dv < -_EPS_DV_MPS:
+        B[0, 1] = min(B[0, 1], max(dv, B[0, 0]))
+    elif dv > _EPS_DV_MPS:
+        B[0, 0] = max(B[0, 0], min(dv, B[0, 1]))
+    for i in range(2):   # committed at the edge of the box: a sliver, not an empty interval
+        if B[i, 1] - B[i, 0] < 1e-6:
+            if B[i, 1] >= bounds[i, 1]:
+                B[i, 0] = B[i, 1] - 1e-6
+            else:
+                B[i, 1] = B[i, 0] + 1e-6
+    return B
+
+
+def _enlarge_boxes(bounds: np.ndarray, xc: np.ndarray, step_course_rad: float, step_speed_mps: float) -> list:
+    """Boxes for a *substantial* enlargement of the committed manoeuvre ``xc`` (Rule 8(b): "a
+    succession of small alterations ... should be avoided"): its course alteration grown by at least
+    ``step_course_rad`` on its own side, or its speed reduction grown by at least ``step_speed_mps``;
+    then the plain commitment box (any growth) as the last resort.  Empty boxes are left out."""
+    base = _committed_box(bounds, xc)
+    dv, dc = float(xc[0]), float(xc[1])
+    out = []
+    if abs(dc) > _EPS_DC_RAD:
+        A = base.copy()
+        if dc > 0.0:
+            A[1, 0] = dc + step_course_rad
+        else:
+            A[1, 1] = dc - step_course_rad
+        if A[1, 1] - A[1, 0] > 1e-9:
+            out.append(A)
+    if dv <= _EPS_DV_MPS:
+        V = base.copy()
+        V[0, 1] = min(V[0, 1], min(dv, 0.0) - step_speed_mps)
+        if V[0, 1] - V[0, 0] > 1e-9:
+            out.append(V)
+    out.append(base)
+    return out
+
+
+def _course_alone(p: Problem) -> np.ndarray | None:
+    """Rule 8(b): the smallest course alteration alone (0.5 deg steps, starboard first on a tie, the
+    Rule 8 minimum itself included) of at most ``course_alone_max_rad`` that clears every constraint;
+    None if there is none or the own ship is too slow for a course alteration to act."""
+    s, B = p.settings, p.bounds
+    lim = min(s.course_alone_max_rad, B[1, 1], -B[1, 0])
+    if lim <= 0.0 or p.v0 < COURSE_ALONE_MIN_SPEED_MPS or not B[0, 0] <= 0.0 <= B[0, 1]:
+        return None
+    steps = np.arange(1, int(math.floor(lim / (0.5 * _DEG) + 1e-9)) + 1) * (0.5 * _DEG)
+    r8 = s.rule8_min_course_change_rad
+    if 0.0 < r8 <= lim:
+        steps = np.unique(np.concatenate([steps[steps > r8], [r8]]))
+    dc = np.column_stack([steps, -steps]).ravel()        # +a, -a, +b, -b, ... (starboard first)
+    X = np.column_stack([np.zeros(dc.size), dc])
+    ok = np.flatnonzero(p.fitness.violation(X) <= 0.0)
+    return X[ok[0]].copy() if ok.size else None
+
+
+#: extra path per metre of cross-track error of a 30 deg return to the leg (tan(15 deg); service.returnleg)
+RETURN_PATH_PER_M = math.tan(math.radians(15.0))
+#: a manoeuvre that loses this much more time than the best resolving one is replaced by it
+RESOLVE_FACTOR = 1.25
+
+
+def time_lost_s(p: Problem, X: np.ndarray, ttc: np.ndarray) -> np.ndarray:
+    """Mission time lost by holding each manoeuvre for its time to clear and then returning to the
+    leg: the along-track distance not made good plus the return's extra path, over the mission speed."""
+    v0 = max(p.v0, 1e-6)
+    v = np.maximum(0.0, p.v0 + X[:, 0])
+    t = np.where(np.isfinite(ttc), ttc, _res.SPAN_S)
+    # going faster than the mission earns nothing: the mission speed is what the autopilot flies
+    # (Rover clamps guided speed to WP_SPEED) and a speed-up is no way to give way
+    along = np.minimum(v, v0) * np.cos(X[:, 1])
+    return t * (1.0 - along / v0) + RETURN_PATH_PER_M * np.abs(v * np.sin(X[:, 1])) * t / v0
+
+
+def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:
+    """``x``, or a manoeuvre that ends the remembered encounters sooner and cheaper in mission time.
+
+    ``x`` (the Rule 8(b) / Eq 23 choice) is replaced by the feasible manoeuvre of a 10 deg x 0.5 m/s
+    grid (plus the Rule 8 minimum alteration; speed reductions only) that loses the least mission time (``time_lost_s``)
+    among those ending every encounter within ``RESOLVE_S`` (``resolve.time_to_clear``), when ``x``
+    does not end them within ``RESOLVE_S`` or loses more than ``RESOLVE_FACTOR`` times as much
+    time: a vessel alongside is let past with speed rather than escorted for minutes on a parallel
+    course.  If no grid manoeuvre ends them in time, the quickest one replaces ``x`` only if quicker."""
+    idx = np.flatnonzero(p.active)
+    if idx.size == 0:
+        return x
+    s, B, fit = p.settings, p.bounds, p.fitness
+    t_x = float(_res.time_to_clear(p, x, idx)[0])
+    info["time_to_clear_s"] = t_x
+    gc = _axis(float(B[1, 0]), float(B[1, 1]), 10.0 * _DEG)
+    r8 = s.rule8_min_course_change_rad
+    if r8 > 0.0:
+        gc = np.unique(np.concatenate([gc, [c for c in (r8, -r8) if B[1, 0] <= c <= B[1, 1]]]))
+    # speed-ups are no candidates: they are no way to give way and Rover clamps guided speed to WP_SPEED
+    G = _mesh(_axis(float(B[0, 0]), min(0.0, float(B[0, 1])), 0.5), gc)
+    G = G[fit.violation(G) <= 0.0]
+    if G.shape[0] == 0:
+        return x
+    ttc = _res.time_to_clear(p, G, idx)
+    lost = time_lost_s(p, G, ttc)
+    ok = ttc <= _res.RESOLVE_S
+    lost_x = float(time_lost_s(p, x[None, :], np.array([t_x]))[0])
+    info["time_lost_s"] = lost_x
+    cost = fit.cost(G)
+    if ok.any():
+        cand = np.flatnonzero(ok)
+        k = int(cand[np.lexsort((cost[cand], np.round(lost[cand], 0)))[0]])   # least time lost, then Eq 23
+        if t_x <= _res.RESOLVE_S and lost_x <= RESOLVE_FACTOR * float(lost[k]):
+            return x
+    else:
+        k = int(np.lexsort((cost, lost, ttc))[0])
+        if ttc[k] >= t_x:
+            return x
+    info["resolved_from_x"] = (float(x[0]), float(x[1]))
+    info["time_to_clear_s"] = float(ttc[k])
+    info["time_lost_s"] = float(lost[k])
+    return G[k].copy()
+
+
+def _rules_broken(p: Problem, dc: float) -> list[str]:
+    """The rules an EMERGENCY manoeuvre breaks (its side/turn restrictions are dropped)."""
+    out = []
+    if dc < -_EPS_DC_RAD:
+        if np.any(p.actor & (p.enc == _col.E_HEAD)):
+            out.append("Rule 14 (port turn head-on)")
+        if np.any(p.actor & (p.enc == _col.E_GIVE)):
+            out.append("Rule 15 (port turn, crossing)")
+        if np.any(p.risk & (p.enc == _col.E_STAND)):
+            out.append("Rule 17(c) (port turn, vessel on the port side)")
+    if dc > _EPS_DC_RAD and p.turn_max:
+        out.append("turn restriction (starboard)")
+    return out
+
+
+committed_box, enlarge_boxes, course_alone, resolving, rules_broken, turn_of = (
+    _committed_box, _enlarge_boxes, _course_alone, _resolving, _rules_broken, _turn_of)

@@ -1,0 +1,184 @@
+"""Encounter memory, commitment and resolution (service.decision.memory / decide / resolve).
+
+Each expectation is written from the rules (COLREGS Rules 8, 13(d), 14-17) and checked on the decision
+as a mariner sees it: the class a target keeps, the side and size of the alteration, when the
+encounter ends - and, for resolution, by an independent step-by-step simulation of both vessels."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from service.decision import Action, DecisionSettings, Encounter, OwnShip, Role, Target, decide
+from service.decision.memory import FORGET_S, EncounterMemory, Manoeuvre, TargetMemory, past_and_clear
+
+D = math.radians
+S = DecisionSettings(rule8_min_course_change_rad=D(33.0))
+OWN = OwnShip(0.0, 0.0, 0.0, 5.0)
+
+
+def enc(d, tid):
+    return next(a for a in d.assessments if a.target_id == tid)
+
+
+def test_rule13d_overtaking_stays_overtaking_when_the_bearing_changes():
+    """Rule 13(d): 'any subsequent alteration of the bearing ... shall not make the overtaking vessel a
+    crossing vessel ... until she is finally past and clear'."""
+    d1 = decide(OWN, [Target("t", 200.0, 10.0, 0.0, 2.0)], S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(d1, "t").encounter is Encounter.OVERTAKING
+    later = [Target("t", 20.0, 80.0, 0.0, 2.0)]      # forward of her beam now: geometrically a crossing
+    assert enc(decide(OWN, later, S), "t").encounter is Encounter.CROSSING_GIVE_WAY
+    d2 = decide(OWN, later, S, memory=d1.memory, now_s=10.0)
+    assert enc(d2, "t").encounter is Encounter.OVERTAKING and enc(d2, "t").risk
+
+
+def test_give_way_crossing_stays_give_way_when_the_target_draws_onto_the_port_bow():
+    """Once give-way in a crossing (target on the starboard side), the own ship does not become the
+    stand-on vessel because the bearing moved (Rule 8(d), no flip-flop at the sector edge)."""
+    d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    a1 = enc(d1, "x")
+    assert a1.encounter is Encounter.CROSSING_GIVE_WAY and d1.action is Action.AVOID
+    later = [Target("x", 150.0, -20.0, D(250), 2.0)]  # now fine on the port bow, CPA still ahead
+    assert enc(decide(OWN, later, S), "x").encounter is Encounter.CROSSING_STAND_ON
+    a2 = enc(decide(OWN, later, S, memory=d1.memory, now_s=20.0), "x")
+    assert a2.encounter is Encounter.CROSSING_GIVE_WAY and a2.role is Role.GIVE_WAY
+
+
+def test_stand_on_vessel_that_acted_keeps_acting_until_past_and_clear():
+    """Rule 17(a)(ii)/(b): in extremis the stand-on vessel acts - and does not return to standing on
+    because her own action opened the TCPA again; Rule 17(c): never to port for a vessel on her port side."""
+    d1 = decide(OWN, [Target("p", 300.0, -300.0, D(90), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    a1 = enc(d1, "p")
+    assert a1.encounter is Encounter.CROSSING_STAND_ON and a1.role is Role.IN_EXTREMIS
+    assert d1.action is Action.AVOID and d1.delta_course_rad >= 0.0
+    later = [Target("p", 400.0, -400.0, D(90), 5.0)]      # TCPA 80 s: outside the in-extremis gate
+    assert enc(decide(OWN, later, S), "p").role is Role.STAND_ON
+    d2 = decide(OWN, later, S, memory=d1.memory, now_s=5.0)
+    assert enc(d2, "p").role is Role.IN_EXTREMIS and d2.action is Action.AVOID
+    assert d2.delta_course_rad >= 0.0
+
+
+@pytest.mark.parametrize("case, expect", [
+    # (dcpa, tcpa, range, rel_speed, starboard offset at CPA, required side) -> past and clear?
+    ((30.0, -5.0, 90.0, 6.0, -30.0, -1), False),      # just passed, still close
+    ((30.0, -20.0, 150.0, 6.0, -30.0, -1), True),     # passed and 150 m off
+    ((150.0, 40.0, 400.0, 6.0, 150.0, -1), False),    # CPA ahead, 150 m - but on the wrong side
+    ((150.0, 40.0, 400.0, 6.0, -150.0, -1), True),    # ... on the agreed (port) side
+    ((150.0, 40.0, 400.0, 6.0, 150.0, 0), True),      # overtaking: either side
+    ((105.0, 40.0, 400.0, 6.0, -105.0, -1), False),   # inside the gate widened by 10 %
+    ((60.0, 0.0, 60.0, 0.0, -60.0, 0), False),        # keeping station 60 m off
+    ((120.0, 0.0, 120.0, 0.0, -120.0, 0), True),      # ... 120 m off
+    ((20.0, 400.0, 2000.0, 5.0, 0.0, 0), True),       # CPA beyond the 300 s gate (postponed)
+])
+def test_past_and_clear_rules(case, expect):
+    dcpa, tcpa, rng, w, stb, side = case
+    got = past_and_clear(np.array([False]), [dcpa], [tcpa], [rng], [w], [stb], [side], DecisionSettings())
+    assert bool(got[0]) is expect
+
+
+def test_passing_counts_as_clear_only_for_a_give_way_encounter():
+    """A vessel the own ship stands on for must have passed: turning back to the track while she is
+    still ahead on the port side would be an alteration towards her (Rule 17(c))."""
+    args = (np.array([False]), [150.0], [40.0], [400.0], [6.0], [-150.0], [0], DecisionSettings())
+    assert past_and_clear(*args, passing=[True])[0]
+    assert not past_and_clear(*args, passing=[False])[0]
+
+
+def test_past_and_clear_without_postponement():
+    got = past_and_clear(np.array([False]), [20.0], [400.0], [2000.0], [5.0], [0.0], [0], DecisionSettings(),
+                         postponed=False)
+    assert not got[0]
+
+
+def test_memory_releases_a_passed_target_and_forgets_an_absent_one():
+    m = EncounterMemory(0.0, (TargetMemory("a", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 0.0),
+                              TargetMemory("gone", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 0.0)), None)
+    passed = [Target("a", -200.0, -60.0, D(180), 5.0)]       # astern, opening, 209 m
+    d = decide(OWN, passed, S, memory=m, now_s=FORGET_S - 1.0)
+    assert d.memory.get("a") is None and d.memory.get("gone") is not None
+    assert d.action is Action.KEEP
+    assert decide(OWN, passed, S, memory=m, now_s=FORGET_S + 1.0).memory.get("gone") is None
+
+
+def test_memory_round_trips_through_json():
+    m = EncounterMemory(12.5, (TargetMemory("mmsi:1", Encounter.CROSSING_STAND_ON, Role.IN_EXTREMIS, 0, 1, 3.0, 12.5),),
+                        Manoeuvre(D(35.0), 4.5, 1, 8.0))
+    back = EncounterMemory.from_dict(json.loads(json.dumps(m.to_dict())))
+    assert back.to_dict() == m.to_dict()
+    assert back.targets == m.targets and back.manoeuvre.turn == 1
+    assert back.manoeuvre.course_rad == pytest.approx(D(35.0), abs=1e-6)
+
+
+HEAD_ON = [Target("h", 1000.0, 0.0, D(180), 5.0)]
+
+
+def test_commitment_holds_the_chosen_alteration_while_it_clears():
+    d1 = decide(OWN, HEAD_ON, S, memory=EncounterMemory(), now_s=0.0)
+    assert d1.action is Action.AVOID and d1.delta_course_rad >= D(33.0) - 1e-9 and d1.delta_speed_mps == 0.0
+    # 20 s later the own ship (on the mission reference) and the target have closed; the same alteration
+    # still clears, so it is held exactly - not re-optimised to another size or side
+    later = [Target("h", 800.0, 0.0, D(180), 5.0)]
+    d2 = decide(OwnShip(0.0, 0.0, 0.0, 5.0), later, S, memory=d1.memory, now_s=20.0)
+    assert d2.extra["commitment"] == "held"
+    assert d2.course_rad == pytest.approx(d1.course_rad, abs=1e-12) and d2.speed_mps == d1.speed_mps
+    assert d2.memory.manoeuvre.since_s == 0.0
+
+
+def test_commitment_enlarges_on_the_same_side_and_changes_side_only_when_it_must():
+    too_small = EncounterMemory(0.0, (), Manoeuvre(D(5.0), 5.0, 1, 0.0))
+    d = decide(OWN, HEAD_ON, S, memory=too_small, now_s=1.0)
+    # Rule 8(b): not a succession of small alterations - the further alteration is itself substantial
+    assert d.extra["commitment"] == "enlarged" and d.delta_course_rad >= D(5.0 + 33.0) - 1e-9
+    to_port = EncounterMemory(0.0, (), Manoeuvre(D(-40.0), 5.0, -1, 0.0))   # Rule 14 forbids it
+    d = decide(OWN, HEAD_ON, S, memory=to_port, now_s=1.0)
+    assert d.extra["commitment"] == "changed" and d.delta_course_rad > 0.0 and "changed" in d.reason
+    assert d.memory.manoeuvre.since_s == 1.0
+
+
+def test_no_takeover_when_doing_nothing_already_clears():
+    """A head-on ship that will pass port to port at 80 m (inside the 100 m risk gate, outside the 50 m
+    safety radius): nothing to do - KEEP, not an 'avoid' with zero change (issue: empty takeover)."""
+    d = decide(OWN, [Target("h", 2000.0, -80.0, D(180), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(d, "h").risk and d.action is Action.KEEP
+    assert d.delta_course_rad == 0.0 and d.delta_speed_mps == 0.0 and d.memory.manoeuvre is None
+
+
+def _ends_within(own: OwnShip, cmd_course: float, cmd_speed: float, t: Target, limit_s: float) -> float | None:
+    """Independent oracle: step both vessels at 1 s (own on the commanded velocity) and return the first
+    time at which, at the mission velocity (own.course/speed), the target has passed (CPA behind, >= 110 m)
+    or passes >= 110 m off; None if not within ``limit_s``."""
+    on, oe, tn, te = own.north_m, own.east_m, t.north_m, t.east_m
+    mn, me = own.speed_mps * math.cos(own.course_rad), own.speed_mps * math.sin(own.course_rad)
+    vn, ve = t.speed_mps * math.cos(t.course_rad), t.speed_mps * math.sin(t.course_rad)
+    cn, ce = cmd_speed * math.cos(cmd_course), cmd_speed * math.sin(cmd_course)
+    for k in range(int(limit_s) + 1):
+        ln, le = tn - on, te - oe
+        wn, we = mn - vn, me - ve                      # own minus target, at the mission velocity
+        w2 = wn * wn + we * we
+        tc = (ln * wn + le * we) / w2 if w2 > 1e-12 else 0.0
+        dc = math.hypot(ln - wn * tc, le - we * tc)
+        if (tc < 0 and math.hypot(ln, le) >= 110.0) or (tc >= 0 and dc >= 110.0):
+            return float(k)
+        on, oe, tn, te = on + cn, oe + ce, tn + vn, te + ve
+    return None
+
+
+def test_a_vessel_converging_alongside_is_resolved_not_postponed():
+    """A give-way vessel converging from the port side at nearly our speed, in extremis (CPA 55 s, 0 m):
+    turning away alone only postpones the encounter (at the mission course she is still converging) -
+    the chosen manoeuvre must end it within 240 s (checked by simulation), and never turn to port."""
+    T = 55.0
+    c, v = D(15.0), 4.86
+    tgt = Target("c", 5.0 * T - v * math.cos(c) * T, -v * math.sin(c) * T, c, v)
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+    a = enc(d, "c")
+    assert a.encounter is Encounter.CROSSING_STAND_ON and a.role is Role.IN_EXTREMIS
+    assert d.action is Action.AVOID and d.delta_course_rad >= 0.0
+    t_end = _ends_within(OWN, d.course_rad, d.speed_mps, tgt, 240.0)
+    assert t_end is not None, d.reason
+    # the stateless call (no memory: the paper's per-cycle optimum) only turns away: it does not end it
+    d0 = decide(OWN, [tgt], S)
+    assert _ends_within(OWN, d0.course_rad, d0.speed_mps, tgt, 240.0) is None

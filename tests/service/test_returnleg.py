@@ -1,0 +1,62 @@
+"""Return to the track (service.returnleg): the geometry checked against hand-worked cases."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from service.returnleg import Leg, cross_track_m, rejoin, return_course
+
+D = math.radians
+
+
+@pytest.mark.parametrize("course_deg, north, east, xte", [
+    (0.0, 100.0, 30.0, 30.0),        # leg north: 30 m east is starboard
+    (0.0, 100.0, -30.0, -30.0),
+    (90.0, 30.0, 100.0, -30.0),      # leg east: north of it is port
+    (90.0, -30.0, 100.0, 30.0),
+    (180.0, -50.0, 20.0, -20.0),     # leg south: east of it is port
+    (45.0, 0.0, math.sqrt(2) * 10, 10.0),
+])
+def test_cross_track_sign_is_starboard_positive(course_deg, north, east, xte):
+    assert cross_track_m(Leg(0.0, 0.0, D(course_deg)), north, east) == pytest.approx(xte, abs=1e-9)
+
+
+def test_return_course_turns_towards_the_leg_and_captures_it():
+    leg = Leg(0.0, 0.0, D(10.0))
+    c, xte, on = return_course(leg, 200.0, 120.0, D(30.0), 15.0)     # well to starboard of the leg
+    assert xte > 15.0 and not on and math.degrees(c) == pytest.approx(340.0)
+    c, xte, on = return_course(leg, 200.0, -60.0, D(30.0), 15.0)     # to port
+    assert xte < -15.0 and not on and math.degrees(c) == pytest.approx(40.0)
+    c, xte, on = return_course(leg, 500.0, 500.0 * math.tan(D(10.0)) + 5.0, D(30.0), 15.0)
+    assert on and abs(xte) <= 15.0 and math.degrees(c) == pytest.approx(10.0)
+    # the boundary is inclusive: exactly the capture distance to starboard counts as on the track
+    n = 300.0 * math.cos(D(10.0)) - 15.0 * math.sin(D(10.0))
+    e = 300.0 * math.sin(D(10.0)) + 15.0 * math.cos(D(10.0))
+    _, xte, on = return_course(leg, n, e, D(30.0), 15.0 + 1e-9)
+    assert on and xte == pytest.approx(15.0)
+    _, _, on = return_course(leg, n, e, D(30.0), 15.0 - 1e-6)
+    assert not on
+
+
+def test_return_course_closes_the_cross_track_error_when_flown():
+    """Flown for a while, the intercept course brings the boat onto the leg (an independent stepping check)."""
+    leg = Leg(0.0, 0.0, D(300.0))
+    n, e = 0.0, 80.0
+    for _ in range(400):
+        c, xte, on = return_course(leg, n, e, D(30.0), 15.0)
+        if on:
+            break
+        n, e = n + 1.0 * math.cos(c), e + 1.0 * math.sin(c)
+    assert on and abs(cross_track_m(leg, n, e)) <= 15.0
+
+
+def test_rejoin_is_where_the_intercept_meets_the_leg():
+    leg = Leg(0.0, 0.0, 0.0)                       # leg due north
+    c, _, _ = return_course(leg, 0.0, 100.0, D(30.0), 15.0)
+    t, n, e = rejoin(leg, 0.0, 100.0, c, 5.0, 15.0)
+    assert t == pytest.approx(85.0 / (5.0 * math.sin(D(30.0))))
+    assert e == pytest.approx(15.0) and n == pytest.approx(5.0 * math.cos(D(30.0)) * t)
+    assert rejoin(leg, 0.0, 100.0, D(10.0), 5.0, 15.0)[0] == math.inf      # heading away: never
+    assert rejoin(leg, 0.0, 10.0, c, 5.0, 15.0) == (0.0, 0.0, 10.0)         # already on it
