@@ -171,7 +171,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1,
                     help="run the latency table this many times (same decisions) and report every run's p99")
     args = ap.parse_args(argv)
-    s = DecisionSettings()
+    s = DecisionSettings(course_alone_max_rad=0.0)   # Eq 23 optimality (the Rule 8(b) course-alone preference off)
     nq, nl = (100, 100) if args.quick else (1000, 500)
     env = (f"python {platform.python_version()}, numpy {np.__version__}, numba kernel: {_kernels.HAVE_NUMBA}, "
            f"{os.cpu_count()} CPUs, load average at start {os.getloadavg()[0]:.2f}")

@@ -19,6 +19,7 @@ import time
 BENCHES = [
     ("bench_table2", [], ["--quick", "--no-ref"]),
     ("bench_decision", [], ["--quick"]),
+    ("bench_solver", [], ["--n", "60", "--targets", "1,10"]),
     ("bench_service_loop", [], ["--quick"]),
     ("bench_plant_rtf", [], ["--sim-s", "60", "--png", ""]),
     ("bench_plant_step", [], ["--seconds", "60"]),

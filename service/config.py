@@ -202,9 +202,13 @@ class DecisionConfig(_Section):
                                         "course alteration alone when one of at most this clears (0 = Eq 23)")
     clear_margin_frac: float = Field(0.1, ge=0, le=2, description="past and clear: outside the risk gate "
                                      "widened by this fraction (hysteresis)")
+    solver: Literal["hybrid", "ics"] = Field("hybrid", description="'hybrid': coarse sweep + the optimizer at "
+                                             "4 x 1 seeded from it + exact lattice scan + refinement (fast, "
+                                             "never worse than the grid); 'ics': the optimizer alone at "
+                                             "population x iterations is the decision (the paper's method)")
     method: str = "ics"
-    population: int = Field(30, ge=2)
-    iterations: int = Field(100, ge=1)
+    population: int = Field(30, ge=4, description="optimizer population (solver = 'ics' only)")
+    iterations: int = Field(100, ge=1, description="optimizer iterations (solver = 'ics' only)")
     seed: int | None = 0
 
     @model_validator(mode="after")
@@ -227,6 +231,7 @@ class DecisionConfig(_Section):
             rule8_min_speed_change_frac=self.rule8_min_speed_change_frac,
             course_alone_max_rad=math.radians(self.course_alone_max_deg), clear_margin_frac=self.clear_margin_frac,
             method=self.method, population=self.population, iterations=self.iterations, seed=self.seed,
+            solver=self.solver,
         )
 
 

@@ -17,9 +17,9 @@ Pipeline (docs/decision.md has the full story):
    a. a coarse sweep of the decision space (``sweep_course_step_rad`` x ``sweep_speed_step_mps``,
       default 5 deg x 0.25 m/s, one vectorised evaluation);
    b. the optimizer (``settings.method``, ICS by default) seeded through ``x0`` with the sweep's
-      best points; with ``adaptive_budget`` (default) 4 nests x 1 iteration, the paper's
-      ``population`` x ``iterations`` otherwise (the sweep and the scan carry the accuracy, the
-      optimizer adds exploration; its per-iteration overhead is what the latency budget allows);
+      best points, at 4 nests x 1 iteration (the sweep and the scan carry the accuracy, the
+      optimizer adds exploration); with ``solver = "ics"`` instead, the paper's ICS at
+      ``population`` x ``iterations`` alone is the decision (steps a, c, d are skipped);
    c. a cost-ordered scan of the 0.5 deg x 0.05 m/s lattice for the first feasible point cheaper
       than the incumbent (compiled, early exit), plus the box edges (stop / full speed);
    d. a local refinement: nested grids (0.1 deg x 0.01 m/s, 0.02 deg x 0.002 m/s,
@@ -142,8 +142,8 @@ def _validate_settings(s: DecisionSettings) -> None:
             raise ValueError(f"settings.{f} must be an int >= {lo}, got {v!r}")
     if s.seed is not None and (isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or s.seed < 0):
         raise ValueError(f"settings.seed must be None or an int >= 0, got {s.seed!r}")
-    if not isinstance(s.adaptive_budget, bool):
-        raise ValueError(f"settings.adaptive_budget must be a bool, got {s.adaptive_budget!r}")
+    if s.solver not in ("hybrid", "ics"):
+        raise ValueError(f"settings.solver must be 'hybrid' or 'ics', got {s.solver!r}")
 
 
 def _validate_own(o: OwnShip) -> None:

@@ -100,15 +100,15 @@ def _sorted_lattice(course_step_rad: float, speed_step_mps: float, max_course_ra
 
 
 def _budget(s: DecisionSettings) -> tuple[int, int]:
-    """Optimizer population/iterations; with ``adaptive_budget`` ICS runs with its smallest
+    """Optimizer population/iterations; with ``solver = "hybrid"`` ICS runs with its smallest
     population (4 nests, seeded with the sweep's best points) for one iteration: the sweep, the
     exact cost-ordered scan and the refinement carry the accuracy, ICS adds exploration.  Larger
     budgets are cheap since the iterations run compiled (8 x 10: ~+0.1 ms at 10 targets), but
     they do not lower the cost: measured on 300 encounters with 10 and 100 targets, 8 x 10 to
     16 x 20 moved the final cost by -3e-4 to +1e-4 on average, better and worse in similar shares
     (the incumbent changes where the lattice scan and the refinement look).  The paper's 30 x 100
-    (``adaptive_budget=False``) costs ~5-6 ms per decision at 10 targets."""
-    if not s.adaptive_budget:
+    (``solver = "ics"``, the optimizer alone) costs ~5-6 ms per decision at 10 targets."""
+    if s.solver == "ics":
         return s.population, s.iterations
     pop, it = 4, 1
     return min(s.population, pop), min(s.iterations, it)
@@ -158,6 +158,30 @@ def _mesh_point(dv: np.ndarray, dc: np.ndarray, i: int) -> np.ndarray:
 
 
 def _solve(p: Problem):
+    if p.settings.solver == "ics":
+        return _solve_ics(p)
+    return _solve_hybrid(p)
+
+
+def _solve_ics(p: Problem):
+    """``solver = "ics"``: the paper's method as the decision itself - the optimizer
+    (``settings.method``, ICS by default) at ``population`` x ``iterations`` over the whole box from a
+    random initial population (seeded), its best point is the answer (no sweep seeds, lattice scan
+    or refinement).  The sweep axes are returned only for the EMERGENCY search."""
+    s, fit, B = p.settings, p.fitness, p.bounds
+    res = minimize(fit, B, method=s.method, population=s.population, iterations=s.iterations, rng=s.seed)
+    gv = _axis(float(B[0, 0]), float(B[0, 1]), float(s.sweep_speed_step_mps))
+    gc = _axis(float(B[1, 0]), float(B[1, 1]), float(s.sweep_course_step_rad))
+    x = np.asarray(res.x, dtype=float)
+    info = dict(sweep_x=x.copy(), sweep_cost=float(res.fun), sweep_feasible=bool(res.fun < fit.P0), sweep_points=0,
+                refine_points=0, population=int(s.population), iterations=int(s.iterations),
+                n_constrained=int(fit.tc_index.size) if fit.exact else int(fit.tl.Lx.size), solver="ics")
+    return x, float(res.fun), res, (gv, gc), info
+
+
+def _solve_hybrid(p: Problem):
+    """``solver = "hybrid"`` (default): sweep, seeded ICS at 4 x 1, exact lattice scan, box edges,
+    local refinement (``decide``'s pipeline, steps 4a-4d)."""
     s, fit, B = p.settings, p.fitness, p.bounds
     gv = _axis(float(B[0, 0]), float(B[0, 1]), float(s.sweep_speed_step_mps))
     gc = _axis(float(B[1, 0]), float(B[1, 1]), float(s.sweep_course_step_rad))
@@ -248,7 +272,7 @@ def _solve(p: Problem):
             best_f, best_x = float(fz[k]), _mesh_point(zv, zc, k)
     info = dict(sweep_x=sweep_x, sweep_cost=sweep_f, sweep_feasible=bool(sweep_f < fit.P0),
                 sweep_points=int(fG.size), refine_points=nref, population=pop, iterations=iters,
-                n_constrained=n_con)
+                n_constrained=n_con, solver="hybrid")
     return best_x, best_f, res, (gv, gc), info
 
 

@@ -158,7 +158,9 @@ class DecisionSettings:
     head_on_bearing_tol_rad: float = 0.17453292519943295   # Rule 14: target within +-10 deg of ahead ...
     head_on_course_tol_rad: float = 0.2617993877991494     # ... on a course within +-15 deg of reciprocal
     abaft_beam_rad: float = 1.9634954084936207             # Rule 13: 112.5 deg = 22.5 deg abaft the beam
-    adaptive_budget: bool = True        # ICS at its smallest budget, 4 nests x 1 iteration (decide._budget)
+    # "hybrid" (default): coarse sweep + ICS at 4 nests x 1 iteration seeded from it + exact lattice scan
+    # + refinement; "ics": the paper's ICS at population x iterations alone is the decision (solve.py)
+    solver: str = "hybrid"
     sweep_course_step_rad: float = 0.08726646259971647     # coarse sweep: 5 deg ...
     sweep_speed_step_mps: float = 0.25                     # ... x 0.25 m/s (seeds the optimizer via x0)
     # --- encounter memory and seamanship (service.decision.memory; docs/decision.md "Seamanship") ---
