@@ -198,6 +198,7 @@ class ColavService:
         # back from Decision.memory every cycle; a decide_fn without a ``memory`` parameter is stateless
         self.memory = None
         self.leg: Leg | None = None          # the mission leg at takeover (service.returnleg)
+        self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO: (t_s, wp_dist_m, bearing_rad)
         self._on_track = True
         try:
             self._decide_has_memory = "memory" in inspect.signature(self.decide_fn).parameters
@@ -473,7 +474,11 @@ class ColavService:
         after = self.guidance.state
         if before is State.TRANSIT and after is State.ENGAGING:
             self.reference = (actual_own.course_rad, actual_own.speed_mps)
-            self.leg = Leg(actual_own.north_m, actual_own.east_m, actual_own.course_rad)
+            end = (None, None)
+            if self._nav is not None and t_s - self._nav[0] <= 3.0 and self._nav[1] > 0.0:
+                _, dist, brg = self._nav
+                end = (actual_own.north_m + dist * math.cos(brg), actual_own.east_m + dist * math.sin(brg))
+            self.leg = Leg(actual_own.north_m, actual_own.east_m, actual_own.course_rad, *end)
             log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(actual_own.course_rad),
                      actual_own.speed_mps)
         self._track_state()
@@ -676,6 +681,10 @@ class ColavService:
                 self.tracks.update_ais_vessel_msg(msg, self.now_s())
         elif mtype in ("VFR_HUD", "HOME_POSITION"):
             self._feed_ownship(msg, self.now_s())
+        elif mtype == "NAV_CONTROLLER_OUTPUT":
+            # the waypoint the autopilot steers for (AUTO): where the leg ends (service.returnleg)
+            if msg.get_srcComponent() == self.link.target_component and self.guidance.state is State.TRANSIT:
+                self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)))
         elif mtype == "STATUSTEXT":
             log.info("event=autopilot_statustext severity=%d text=%r", msg.severity, msg.text)
 

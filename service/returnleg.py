@@ -15,7 +15,9 @@ as well - else the return would lead straight back into the encounter it has jus
 
 The leg is the line the boat was sailing when the service took the helm: the own position and the
 mission course at takeover (the autopilot was tracking its leg; a takeover during a waypoint turn
-approximates the leg by that course).  Extra path of an intercept at angle ``a`` per metre of
+approximates the leg by that course), ending at the waypoint the autopilot was steering for
+(NAV_CONTROLLER_OUTPUT ``wp_dist`` / ``target_bearing`` at takeover, when the autopilot sends it):
+the return never runs past the waypoint - it steers for it instead, and hands back abreast of it.  Extra path of an intercept at angle ``a`` per metre of
 cross-track error: ``tan(a / 2)`` (0.27 m at 30 deg, 0.82 m at the ~80 deg of a line-of-sight return).
 """
 
@@ -24,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Leg", "cross_track_m", "return_course", "rejoin"]
+__all__ = ["Leg", "along_track_m", "cross_track_m", "return_course", "rejoin"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +34,13 @@ class Leg:
     north_m: float            # a point of the leg (the own position at takeover)
     east_m: float
     course_rad: float         # its compass direction (the mission course at takeover)
+    end_north_m: float | None = None   # the leg's waypoint, when known (NAV_CONTROLLER_OUTPUT at takeover)
+    end_east_m: float | None = None
+
+
+def along_track_m(leg: Leg, north_m: float, east_m: float) -> float:
+    """Distance along the leg from its point, + = in the leg's direction."""
+    return (north_m - leg.north_m) * math.cos(leg.course_rad) + (east_m - leg.east_m) * math.sin(leg.course_rad)
 
 
 def cross_track_m(leg: Leg, north_m: float, east_m: float) -> float:
@@ -42,11 +51,21 @@ def cross_track_m(leg: Leg, north_m: float, east_m: float) -> float:
 
 def return_course(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float
                   ) -> tuple[float, float, bool]:
-    """``(course_rad, xte_m, on_track)``: the leg's course when within ``capture_m`` of it, else the
-    intercept course ``intercept_rad`` towards it."""
+    """``(course_rad, xte_m, on_track)``: the leg's course when within ``capture_m`` of it (or, with a
+    known waypoint, once abreast of it: the autopilot then goes on to the next leg), else the
+    intercept course ``intercept_rad`` towards it - or straight for the waypoint when the intercept
+    would only meet the leg beyond it."""
     xte = cross_track_m(leg, north_m, east_m)
     if abs(xte) <= capture_m:
         return leg.course_rad % (2.0 * math.pi), xte, True
+    if leg.end_north_m is not None and leg.end_east_m is not None:
+        to_go = along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, north_m, east_m)
+        if to_go <= capture_m:
+            return leg.course_rad % (2.0 * math.pi), xte, True     # abreast of the waypoint: AUTO moves on
+        if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9):
+            # the intercept would meet the leg beyond its waypoint: steer for the waypoint itself
+            brg = math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
+            return brg, xte, False
     return (leg.course_rad - math.copysign(intercept_rad, xte)) % (2.0 * math.pi), xte, False
 
 

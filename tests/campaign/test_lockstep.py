@@ -94,4 +94,5 @@ def test_lockstep_run_is_deterministic_and_closes_the_loop():
     assert a.service["engagements"] == 1 and a.service["resumes"] == 1 and a.service["exit_code"] == 0
     # the service really flew it: GUIDED for part of the run, then the mission completed in AUTO
     assert "GUIDED" in a.truth.mode and a.truth.mode[-1] == "AUTO" and a.truth.t_mission_complete_s
-    assert a.sim_s < sc.scenario.duration_s                       # ended 10 s after the mission
+    # ended 10 s after the mission (or at the scenario's end, whichever is first)
+    assert a.sim_s <= min(sc.scenario.duration_s, a.truth.t_mission_complete_s + 10.0) + 0.1

@@ -60,3 +60,21 @@ def test_rejoin_is_where_the_intercept_meets_the_leg():
     assert e == pytest.approx(15.0) and n == pytest.approx(5.0 * math.cos(D(30.0)) * t)
     assert rejoin(leg, 0.0, 100.0, D(10.0), 5.0, 15.0)[0] == math.inf      # heading away: never
     assert rejoin(leg, 0.0, 10.0, c, 5.0, 15.0) == (0.0, 0.0, 10.0)         # already on it
+
+
+def test_return_never_runs_past_the_legs_waypoint():
+    """With the waypoint known, the return steers for it when the intercept would meet the leg beyond
+    it, and counts as back on the track once abreast of it (the autopilot then takes the next leg)."""
+    leg = Leg(0.0, 0.0, 0.0, 500.0, 0.0)                   # leg due north, waypoint 500 m ahead
+    c, _, on = return_course(leg, 100.0, 200.0, D(30.0), 15.0)   # 400 m to go, 200 m off: intercept
+    assert not on and math.degrees(c) == pytest.approx(330.0)
+    c, _, on = return_course(leg, 300.0, 200.0, D(30.0), 15.0)   # 200 m to go: the intercept overshoots
+    assert not on and math.degrees(c) == pytest.approx(math.degrees(math.atan2(-200.0, 200.0)) % 360.0)
+    assert return_course(leg, 490.0, 200.0, D(30.0), 15.0)[2]    # abreast of the waypoint: hand back
+    n, e = 300.0, 200.0
+    for _ in range(600):                                          # flown, it reaches the waypoint's line
+        c, _, on = return_course(leg, n, e, D(30.0), 15.0)
+        if on:
+            break
+        n, e = n + math.cos(c), e + math.sin(c)
+    assert on and n <= 500.0 and math.hypot(n - 500.0, e) <= 30.0

@@ -1,0 +1,117 @@
+"""Seamanship regressions through the real loop (issue 9), judged from the plant's ground truth as
+another vessel sees the own ship: ``campaign.lockstep`` runs the real service against the plant in
+virtual time (deterministic, a few seconds per run) and ``campaign.score`` scores the truth.
+
+Each scenario reproduces a symptom seen before the encounter memory: weaving, dithering without end,
+Rule 17(c) port turns, alterations that fall short of 30 deg over ground, speed cuts as first action,
+taking the helm without a manoeuvre, and not getting back onto the track."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from campaign.lockstep import LockstepRun, lockstep_config
+from campaign.runner import DEFAULT_CONFIG
+from campaign.score import score_run
+from service.config import load_config
+from sim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+CANON = ROOT / "config" / "scenarios"
+DATA = ROOT / "tests" / "data" / "seamanship"
+
+
+def run(path: Path):
+    sc = load_scenario(path)
+    res = LockstepRun(sc, lockstep_config(load_config(DEFAULT_CONFIG), sc)).run()
+    return res, score_run(res.truth)
+
+
+def risk_targets(s):
+    return [t for t in s.targets if t.risk]
+
+
+def assert_seamanlike(res, s):
+    assert s.min_separation_m >= 1.2 * s.safety_radius_m, s.min_separation_m
+    assert not s.weaving, f"weaving: {s.side_reversals} reversals"
+    assert s.excursions <= max(1, s.separate_encounters)
+    assert s.mission_completed and not s.never_handed_back, (s.mission_completed, s.never_handed_back)
+    assert res.truth.mode[-1] == "AUTO"
+
+
+def test_head_on_one_apparent_alteration_to_starboard_then_back_on_the_leg():
+    res, s = run(DATA / "head_on_long.toml")
+    assert_seamanlike(res, s)
+    (t,) = risk_targets(s)
+    assert t.encounter == "head_on" and t.action == "course" and t.first_side == "starboard"
+    assert t.observed_alteration_deg >= 30.0            # Rule 8(b), over ground (was 29.6-29.9)
+    assert s.engagements == 1 and s.side_reversals <= 1  # out and back: one alteration, one return
+    assert s.path_ratio <= 1.10
+    assert s.regain_s is not None and s.regain_s <= 30.0  # handed back on the leg, not off it
+
+
+def test_crossing_from_starboard_gives_way_astern_with_a_course_alteration():
+    res, s = run(CANON / "crossing_starboard.toml")
+    assert_seamanlike(res, s)
+    (t,) = risk_targets(s)
+    assert t.encounter == "crossing_give_way" and t.action == "course" and t.first_side == "starboard"
+    assert t.observed_alteration_deg >= 30.0 and t.crossed_ahead is False
+
+
+def test_crossing_from_port_stands_on_then_never_turns_to_port_for_her():
+    res, s = run(CANON / "crossing_port.toml")
+    assert_seamanlike(res, s)
+    (t,) = risk_targets(s)
+    assert t.encounter == "crossing_stand_on" and t.held_until_extremis      # Rule 17(a)(i)
+    assert t.port_turn is False                                                # Rule 17(c), to her CPA
+    assert t.action in ("none", "course") and t.first_side in (None, "starboard")
+
+
+def test_converging_alongside_is_resolved_and_the_helm_handed_back():
+    res, s = run(DATA / "converging_alongside.toml")
+    assert_seamanlike(res, s)
+    (t,) = risk_targets(s)
+    assert t.held_until_extremis and t.port_turn is False
+    assert s.engagements == 1 and s.guided_s <= 150.0    # one action that ends it (was: never handed back)
+
+
+def test_no_takeover_for_a_ship_passing_clear_inside_the_risk_gate():
+    res, s = run(DATA / "head_on_inside_gate.toml")
+    assert s.engagements == 0 and res.service["setpoints"] == 0          # the mission is left alone
+    assert s.mission_completed and s.min_separation_m >= 1.2 * s.safety_radius_m
+
+
+@pytest.mark.parametrize("name", ["table3", "being_overtaken", "overtaking"])
+def test_multi_ship_and_overtaking_encounters_do_not_weave(name):
+    res, s = run(CANON / f"{name}.toml")
+    assert_seamanlike(res, s)
+    _rules_kept(s)
+
+
+def test_mixed_traffic_keeps_the_rules():
+    """Five vessels, two legs: no weaving, starboard for head-on / crossing give-way, no port turn towards
+    a vessel on the port side that comes close.  (The mission is not completed within the scenario:
+    after the second leg's in-extremis action the slow vessel stays within the gate - see
+    test_mixed_traffic_completes_the_mission, a known shortfall.)"""
+    res, s = run(CANON / "mixed_traffic.toml")
+    assert s.min_separation_m >= 1.2 * s.safety_radius_m and not s.weaving
+    _rules_kept(s)
+
+
+@pytest.mark.xfail(strict=True, reason="known shortfall (issue 9): the in-extremis action on the second "
+                                       "leg is held to the end of the scenario")
+def test_mixed_traffic_completes_the_mission():
+    res, s = run(CANON / "mixed_traffic.toml")
+    assert s.mission_completed and not s.never_handed_back
+
+
+def _rules_kept(s):
+    for t in risk_targets(s):
+        # Rule 17(c) for a vessel crossing from port that comes close (within 3 R: the evaluator also
+        # flags a return to the track while such a vessel is still hundreds of metres off)
+        if t.encounter == "crossing_stand_on" and t.min_separation_m < 3.0 * s.safety_radius_m:
+            assert t.port_turn is False, t.name
+        if t.encounter in ("head_on", "crossing_give_way") and t.action == "course":
+            assert t.first_side == "starboard", t.name
