@@ -55,10 +55,11 @@ from service.clock import AutopilotClock, CycleScheduler
 from service.config import ROVER_MODE_NAMES, ColavConfig
 from service.decision.types import Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
-    CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State, StatusText, Tick,
-    VelocitySetpoint, settings_from_config,
+    AutopilotReboot, CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State,
+    StatusText, Tick, VelocitySetpoint, settings_from_config,
 )
 from service.link import AutopilotLink
+from service.modewatch import ModeWatch
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
@@ -156,6 +157,7 @@ class ColavService:
         self._own_gate = OwnShipGate()
         self.tracks: TrackTable = table_from_config(config, self.ownship.frame)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
+        self.modewatch = ModeWatch(config.guidance.mode_confirm_s)   # heartbeats to believe (issue 10)
         self.link = link if link is not None else AutopilotLink(
             config.mavlink, on_message=self._on_mavlink, on_event=self._on_link_event, wall=wall)
         if link is not None and getattr(link, "_on_message", None) is None:
@@ -584,6 +586,9 @@ class ColavService:
                     self.link.send_velocity_setpoint(c.course_rad, c.speed_mps, self.clock.boot_ms_at(self.now_s()))
                     self.last_setpoint = c
                     self.stats.setpoints += 1
+                elif isinstance(c, SetMode) and self.modewatch.suspect:
+                    self.modewatch.stats.commands_withheld += 1   # never fight an unconfirmed mode
+                    log.info("event=set_mode_withheld mode=%s reason=unconfirmed_heartbeat", c.name)
                 elif isinstance(c, SetMode):
                     self.link.send_set_mode(c.custom_mode, confirmation=min(c.attempt - 1, 255))
                     self.stats.mode_commands += 1
@@ -620,8 +625,11 @@ class ColavService:
                 self.ownship.reset()
                 self.tracks.clear_own_ship()
                 self.scheduler.reset()
-                log.warning("event=autopilot_reboot epoch=%d", self.clock.epoch)
+                log.warning("event=autopilot_reboot epoch=%d state=%s", self.clock.epoch,
+                            self.guidance.state.value)
+                self._on_reboot(wall_s)
             t_s = self.now_s()
+            self._believe(self.modewatch.tick(t_s), t_s, wall_s)
             self._feed_ownship(msg, t_s)
             if self.scheduler.due(t_s):
                 if self._deciding or self._cycle_due.is_set():   # previous cycle still running / pending
@@ -638,8 +646,9 @@ class ColavService:
                 from protocols.mavlink import mav
 
                 armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
-                self._execute(self.guidance.handle(Heartbeat(self.now_s(), wall_s, int(msg.custom_mode), armed)))
-                self._track_state()
+                t_s = self.now_s()
+                self.modewatch.heartbeat(t_s, int(msg.custom_mode), armed, self.guidance.pending_mode)
+                self._believe(self.modewatch.believed, t_s, wall_s)
         elif mtype == "COMMAND_ACK":
             self._execute(self.guidance.handle(CommandAck(self.now_s(), wall_s, int(msg.command), int(msg.result))))
             self._track_state()
@@ -651,6 +660,17 @@ class ColavService:
             self._feed_ownship(msg, self.now_s())
         elif mtype == "STATUSTEXT":
             log.info("event=autopilot_statustext severity=%d text=%r", msg.severity, msg.text)
+
+    def _believe(self, state, t_s: float, wall_s: float) -> None:
+        """Hand the believed (mode, armed) to guidance (every heartbeat, and when time confirms one)."""
+        if state is not None:
+            self._execute(self.guidance.handle(Heartbeat(t_s, wall_s, state[0], state[1])))
+            self._track_state()
+
+    def _on_reboot(self, wall_s: float) -> None:
+        """A reboot, not an operator action: stand down saying so; the rebooted state counts at once."""
+        self._execute(self.guidance.handle(AutopilotReboot(self.now_s(), wall_s)))
+        self._believe(self.modewatch.reboot(), self.now_s(), wall_s)
 
     def _feed_ownship(self, msg, t_s: float) -> None:
         """Own-ship message; when it fixes the local frame (first GLOBAL_POSITION_INT or

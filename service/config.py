@@ -231,6 +231,9 @@ class GuidanceConfig(_Section):
     mode_timeout_s: float = Field(1.5, gt=0, description="wait for ACK + heartbeat of a mode change (wall)")
     mode_retries: int = Field(3, ge=0)
     engage_backoff_s: float = Field(5.0, ge=0, description="after a refused takeover, wait this long")
+    mode_confirm_s: float = Field(1.5, ge=0, description="a mode change the service did not ask for is "
+                                  "believed when no heartbeat contradicts it for this long (autopilot "
+                                  "time; > the autopilot's heartbeat period; 0 = believe every heartbeat)")
     shutdown_timeout_s: float = Field(5.0, gt=0, description="bounded hand-back on SIGINT/SIGTERM (wall)")
     replan_reference: Literal["mission", "current"] = Field(
         "mission", description="while avoiding, decide() alters the mission velocity (course/speed when "

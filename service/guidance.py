@@ -109,7 +109,14 @@ class ShutdownRequested:
     wall_s: float
 
 
-Event = Union[Heartbeat, DecisionMade, CommandAck, Tick, ShutdownRequested]
+@dataclass(frozen=True, slots=True)
+class AutopilotReboot:
+    """The autopilot's clock went back to a fresh boot (service.clock): not an operator action."""
+    t_s: float
+    wall_s: float
+
+
+Event = Union[Heartbeat, DecisionMade, CommandAck, Tick, ShutdownRequested, AutopilotReboot]
 
 
 # -- commands -----------------------------------------------------------------------------------
@@ -219,6 +226,11 @@ class Guidance:
         return self.state is State.AVOID
 
     @property
+    def pending_mode(self) -> int | None:
+        """The mode of the DO_SET_MODE awaiting confirmation (a heartbeat showing it is expected)."""
+        return None if self._pending is None else self._pending.mode
+
+    @property
     def handback_done(self) -> bool:
         """After a shutdown request: nothing of ours is left to undo."""
         return self.shutting_down and self.state not in ACTIVE_STATES
@@ -248,6 +260,11 @@ class Guidance:
             self._on_tick(event, out)
         elif isinstance(event, ShutdownRequested):
             self._on_shutdown(event, out)
+        elif isinstance(event, AutopilotReboot):
+            if self.state in ACTIVE_STATES:     # our GUIDED context is gone: stand down, say why
+                self._stand_down(event.t_s, "autopilot rebooted", out)
+            else:
+                out.append(StatusText("COLAV: autopilot rebooted", SEVERITY_WARNING))
         else:
             raise TypeError(f"unknown event {event!r}")
         return out
@@ -592,6 +609,6 @@ def settings_from_config(g, mavlink=None, mode_names: dict | None = None) -> Gui
 
 __all__ = [
     "Guidance", "GuidanceSettings", "State", "Heartbeat", "DecisionMade", "CommandAck", "Tick",
-    "ShutdownRequested", "SetMode", "VelocitySetpoint", "StatusText", "describe", "settings_from_config",
+    "ShutdownRequested", "AutopilotReboot", "SetMode", "VelocitySetpoint", "StatusText", "describe", "settings_from_config",
     "MAV_CMD_DO_SET_MODE", "MAV_RESULT_ACCEPTED", "MAV_RESULT_DENIED",
 ]

@@ -29,75 +29,25 @@ import asyncio
 import logging
 import math
 import time
-import unicodedata
-from dataclasses import dataclass, field
 from typing import Callable
 
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from protocols.mavlink.endpoints import Endpoint, open_endpoint, parse_url
 from protocols.netutil import cancel_and_wait
+from service.linkstats import LinkStats, ascii_text, statustext_chunks, velocity_ned  # noqa: F401
 
 log = logging.getLogger("usv_colav.link")
 
 VELOCITY_ONLY_TYPE_MASK = 3527   # ignore position (1|2|4), accel (64|128|256), yaw (1024), yaw rate (2048)
 AUTOPILOT_TYPES = frozenset({mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_TYPE_GROUND_ROVER})
-STATUSTEXT_CHUNK = 50
+# what only the pinned autopilot (sysid *and* compid) may tell us (issue 10, build 4)
+AUTOPILOT_ONLY = frozenset({"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SYSTEM_TIME",
+                            "HOME_POSITION", "COMMAND_ACK", "PARAM_VALUE", "AIS_VESSEL"})
 NO_AUTOPILOT_REPEAT_S = 30.0    # the "no autopilot" WARNING repeats this often while it lasts
 
 OnMessage = Callable[[object, float], None]
 OnLinkEvent = Callable[[str], None]
-
-
-@dataclass
-class LinkStats:
-    messages_in: int = 0
-    by_type: dict[str, int] = field(default_factory=dict)
-    foreign_messages: int = 0        # from systems other than the autopilot (GCS, other vehicles)
-    own_echoes: int = 0              # our own frames routed back to us
-    autopilot_heartbeats: int = 0
-    heartbeats_out: int = 0
-    link_up: int = 0                 # autopilot heartbeat (re)gained
-    link_lost: int = 0
-    reopens: int = 0
-    commands_sent: int = 0
-    command_retries: int = 0
-    command_timeouts: int = 0
-    acks_in: int = 0
-    acks_unmatched: int = 0
-    stream_requests: int = 0
-    stream_requests_ok: int = 0
-    param_reads: int = 0
-    statustexts_out: int = 0
-    setpoints_out: int = 0
-    mode_requests: int = 0
-    handler_errors: int = 0
-    bad_bytes: int = 0               # sum of the codecs' bad_data (updated on read)
-    params_rejected: int = 0         # PARAM_VALUE not requested, or not from the autopilot component
-
-    def as_dict(self) -> dict:
-        d = dict(self.__dict__)
-        d["by_type"] = dict(self.by_type)
-        return d
-
-
-def velocity_ned(course_rad: float, speed_mps: float) -> tuple[float, float]:
-    """Compass course χ (clockwise from north) and speed v -> NED ``(vx, vy) = (v cos χ, v sin χ)`` in m/s
-    (the frame of SET_POSITION_TARGET_GLOBAL_INT vx/vy; Rover steers to ``atan2(vy, vx)``)."""
-    return speed_mps * math.cos(course_rad), speed_mps * math.sin(course_rad)
-
-
-def ascii_text(text: str) -> str:
-    """STATUSTEXT is ASCII on the wire (pymavlink decodes it as ASCII): ° -> 'deg', accents dropped."""
-    text = text.replace("°", "deg")
-    return unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode("ascii")
-
-
-def statustext_chunks(text: str, size: int = STATUSTEXT_CHUNK) -> list[str]:
-    t = ascii_text(text)
-    if not t:
-        return [""]
-    return [t[i:i + size] for i in range(0, len(t), size)]
 
 
 class AutopilotLink:
@@ -226,6 +176,11 @@ class AutopilotLink:
         if self.target_system == 0 or src_sys != self.target_system:
             self.stats.foreign_messages += 1
             return
+        if mtype in AUTOPILOT_ONLY and src_comp != self.target_component:
+            # another component of the autopilot's system (a camera, a second companion, a forger)
+            # never speaks for the own ship, its mode, our ACKs or parameters
+            self.stats.foreign_component += 1
+            return
         self.stats.messages_in += 1
         self.stats.by_type[mtype] = self.stats.by_type.get(mtype, 0) + 1
         if mtype == "COMMAND_ACK":
@@ -243,11 +198,15 @@ class AutopilotLink:
         return msg.autopilot != mav.MAV_AUTOPILOT_INVALID and msg.type in AUTOPILOT_TYPES
 
     def _on_autopilot_heartbeat(self, msg, now: float) -> None:
-        if self.target_system == 0 or (not self._pinned and not self.alive):
+        # pinned once: configured, or learned from the first autopilot heartbeat and kept for the
+        # life of the process (a link loss does not let another "autopilot" take its place)
+        if self.target_system == 0:
             self.target_system = msg.get_srcSystem()
-        if self.target_component == 0 or (not self._pinned and not self.alive):
+        if self.target_component == 0:
             self.target_component = msg.get_srcComponent()
+            log.info("event=autopilot_pinned sysid=%d compid=%d", self.target_system, self.target_component)
         if msg.get_srcSystem() != self.target_system or msg.get_srcComponent() != self.target_component:
+            self.stats.other_autopilot += 1
             return
         self.stats.autopilot_heartbeats += 1
         self.last_heartbeat_wall = now

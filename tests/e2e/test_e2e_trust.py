@@ -341,3 +341,44 @@ async def test_finding8_national_feed_density_every_near_vessel_reaches_decide(t
     print(f"finding 8: min separation {run.min_separation_m:.1f} m (radius 50 m), {holder['sent']} reports, "
           f"{len(holder['near_ids'])} near vessels all in every decision (targets {min(n_targets)}-{max(n_targets)}), "
           f"out_of_range={st['out_of_range']}, decide() median {ms[len(ms) // 2]:.1f} ms p99 {ms[int(0.99 * (len(ms) - 1))]:.1f} ms")
+
+
+async def test_finding4_one_spoofed_manual_heartbeat_mid_avoidance(tmp_path):
+    """Finding 4: one HEARTBEAT forged in the autopilot's name (sysid 1, compid 1, MANUAL) mid-avoidance,
+    then - a harder case - a burst of them.  The real heartbeats go on saying GUIDED: the service keeps
+    the helm (never stands down), the plant never leaves GUIDED until the hand-back to AUTO."""
+    from protocols.mavlink import mav
+    from protocols.mavlink.codec import MavCodec
+
+    seen: dict = {}
+
+    def forged(codec) -> bytes:
+        return codec.encode(codec.mav.heartbeat_encode(
+            mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED, 0, mav.MAV_STATE_ACTIVE))
+
+    async def during(ctx):
+        svc = ctx.svc
+        assert await wait_until(lambda: svc.guidance.state.value == "avoid", 30)
+        ap = MavCodec(1, 1)
+        ctx.tap.inject(forged(ap))
+        seen["t_inject"] = svc.now_s()
+        assert await wait_until(lambda: svc.modewatch.stats.contradicted >= 1, 5)
+        await asyncio.sleep(0.2)
+        for _ in range(5):                     # five more within 0.1 s of autopilot time
+            ctx.tap.inject(forged(ap))
+        assert await wait_until(lambda: svc.modewatch.stats.contradicted >= 2, 5)
+
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, tap=True, during=during)
+    svc = run.service
+    assert svc.guidance.stats.overrides == 0, svc.guidance.reason
+    assert svc.modewatch.stats.contradicted >= 2
+    guided = [m for _, m in run.modes]
+    assert 0 not in guided, run.modes                       # the plant was never in MANUAL
+    assert not any(d["state"] == "override" for d in run.decisions)
+    # it kept commanding after the forged frame, and handed back only once clear
+    after = [d for d in run.decisions if d["t_s"] > seen["t_inject"]]
+    assert any(d["commanded"] for d in after) and any(d["state"] == "resuming" for d in after)
+    assert_safe_and_completed(run)
+    print(f"finding 4: min separation {run.min_separation_m:.1f} m (radius 50 m), forged heartbeats "
+          f"contradicted {svc.modewatch.stats.contradicted}, overrides 0, modes {run.modes}")

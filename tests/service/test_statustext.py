@@ -90,7 +90,8 @@ def test_readme_examples_are_what_describe_sends():
     for text in table:
         assert text == ascii_text(text) and len(text) <= 50 and text.startswith("COLAV: "), text
     # every fixed wording in the code is in the table (a new or changed text must be added there)
-    code = "".join(ROOT.joinpath("service", f).read_text() for f in ("guidance.py", "app.py"))
+    code = "".join(ROOT.joinpath("service", f).read_text()
+                   for f in ("guidance.py", "app.py", "trackpolicy.py", "plausibility.py", "operator.py"))
     for lead in set(re.findall(r'"COLAV: ([A-Za-z][A-Za-z -]*)', code)):
         lead = lead.split("{")[0].strip()
         assert any(t.startswith("COLAV: " + lead) for t in table), lead

@@ -1,0 +1,1 @@
+"""Operator notices (issue 10, build 7)."""
