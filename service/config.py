@@ -73,6 +73,23 @@ class VesselConfig(_Section):
         return self
 
 
+class SigningConfig(_Section):
+    key_file: str = Field("", description="MAVLink 2 signing: a file holding the passphrase (key = SHA-256, "
+                          "as MAVProxy 'signing setup'); empty = no signing (docs/signing.md)")
+    link_id: int = Field(0, ge=0, le=255, description="link id in the signatures we send")
+    allow_unsigned: bool = Field(False, description="with a key: still accept unsigned / badly signed input "
+                                 "(counted; for a migration only)")
+
+    @field_validator("key_file")
+    @classmethod
+    def _key_loads(cls, v: str) -> str:
+        if v:
+            from protocols.mavlink.signing import load_key_file
+
+            load_key_file(v)  # ValueError names the problem
+        return v
+
+
 class MavlinkConfig(_Section):
     url: str = Field("tcp:127.0.0.1:5760", description="pymavlink-style connection string")
     system_id: int = Field(1, ge=1, le=255, description="our sysid (same as the autopilot's on a companion)")
@@ -90,6 +107,7 @@ class MavlinkConfig(_Section):
         description="MAV_CMD_SET_MESSAGE_INTERVAL requests sent on every (re)connect; merged over "
                     "the defaults; 0 = do not request")
     request_wp_speed: bool = Field(True, description="read WP_SPEED (guided speed clamp)")
+    signing: SigningConfig = Field(default_factory=SigningConfig)
 
     @field_validator("url")
     @classmethod

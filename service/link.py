@@ -34,8 +34,11 @@ from typing import Callable
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from protocols.mavlink.endpoints import Endpoint, open_endpoint, parse_url
+from protocols.mavlink.signing import signer_from_config
 from protocols.netutil import cancel_and_wait
-from service.linkstats import LinkStats, ascii_text, statustext_chunks, velocity_ned  # noqa: F401
+from service.linkstats import (  # noqa: F401
+    LinkStats, ascii_text, set_mode_confirmed, silence_reason, statustext_chunks, velocity_ned, warn_silent,
+)
 
 log = logging.getLogger("usv_colav.link")
 
@@ -67,7 +70,10 @@ class AutopilotLink:
         self._on_event = on_event
         self.wall = wall
         self.stats = LinkStats()
-        self._tx = MavCodec(self.system_id, self.component_id)
+        # MAVLink 2 signing (mavlink.signing.key_file): everything we send is signed, unsigned or badly
+        # signed input is dropped and counted by reason (protocols.mavlink.signing)
+        self.signer = signer_from_config(getattr(cfg, "signing", None))
+        self._tx = MavCodec(self.system_id, self.component_id, self.signer)
         self._rx: dict[str, MavCodec] = {}
         self._retired_bad = 0
         self.endpoint: Endpoint | None = None
@@ -112,7 +118,9 @@ class AutopilotLink:
                        loop.create_task(self._watchdog_loop(), name="link watchdog")]
         self._started = True
         self._started_wall = self.wall()
-        log.info("event=link_open url=%s sysid=%d compid=%d", self.url, self.system_id, self.component_id)
+        log.info("event=link_open url=%s sysid=%d compid=%d signing=%s", self.url, self.system_id,
+                 self.component_id, "off" if self.signer is None else
+                 f"on link_id={self.signer.state.link_id} allow_unsigned={self.signer.allow_unsigned}")
 
     async def close(self) -> None:
         self._closed = True
@@ -154,7 +162,7 @@ class AutopilotLink:
             if len(self._rx) > 64:  # udpin peers come and go; do not grow without bound
                 for k in list(self._rx)[:32]:
                     self._retired_bad += self._rx.pop(k).stats.bad_data
-            codec = self._rx[peer] = MavCodec(self.system_id, self.component_id)
+            codec = self._rx[peer] = MavCodec(self.system_id, self.component_id, self.signer)
         msgs = codec.feed(data)
         self.stats.bad_bytes = self._retired_bad + sum(c.stats.bad_data for c in self._rx.values())
         now = self.wall()
@@ -302,35 +310,11 @@ class AutopilotLink:
                 since_reopen = self.wall()
 
     def _warn_silent(self, now: float) -> None:
-        """WARNING with the reason when no autopilot heartbeat for ``heartbeat_timeout_s`` (since start
-        or since it was lost), then again every ``NO_AUTOPILOT_REPEAT_S``."""
-        since = self.last_heartbeat_wall if self.last_heartbeat_wall is not None else self._started_wall
-        if since is None or now - since < self.cfg.heartbeat_timeout_s:
-            return
-        if self._warned_wall is not None and now - self._warned_wall < NO_AUTOPILOT_REPEAT_S:
-            return
-        self._warned_wall = now
-        log.warning("event=no_autopilot url=%s silent_s=%.0f reason=%r", self.url, now - since,
-                    self.silence_reason())
+        warn_silent(self, now, NO_AUTOPILOT_REPEAT_S)
 
     def silence_reason(self) -> str:
-        """Why no autopilot is heard, as far as this side can tell."""
-        ep = self.endpoint
-        if ep is None:
-            return "the link could not be opened (retrying)"
-        if ep.last_error:
-            return f"{ep.last_error} (retrying)"
-        if ep.peer_count == 0:
-            return {"udpin": "no datagram received yet", "tcpin": "no client connected"}.get(
-                ep.spec.kind, "not connected")
-        if ep.stats.bytes_in == 0:
-            return "connected, but nothing received"
-        if sum(c.stats.messages_in for c in self._rx.values()) == 0:
-            return "bytes received, but no valid MAVLink 2 (wrong baud rate or protocol?)"
-        if self._pinned:
-            return (f"MAVLink received, but no HEARTBEAT from the configured autopilot "
-                    f"{self.target_system}:{self.target_component}")
-        return "MAVLink received, but no autopilot HEARTBEAT (only GCS / companion ones)"
+        """Why no autopilot is heard, as far as this side can tell (``service.linkstats``)."""
+        return silence_reason(self)
 
     async def _reopen(self) -> None:
         self.stats.reopens += 1
@@ -445,31 +429,7 @@ class AutopilotLink:
     async def set_mode(self, custom_mode: int, *, timeout_s: float | None = None,
                        retries: int | None = None) -> bool:
         """Change mode; True once COMMAND_ACK accepted *and* a heartbeat shows ``custom_mode``."""
-        timeout_s = self.cfg.command_timeout_s if timeout_s is None else timeout_s
-        retries = self.cfg.command_retries if retries is None else retries
-        loop = asyncio.get_running_loop()
-        for attempt in range(retries + 1):
-            hb = loop.create_future()
-            entry = (custom_mode, hb)
-            self._mode_waiters.append(entry)
-            try:
-                result = await self.command(
-                    mav.MAV_CMD_DO_SET_MODE, (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode),
-                    timeout_s=timeout_s, retries=0)
-                if result == mav.MAV_RESULT_ACCEPTED:
-                    if self.custom_mode == custom_mode:
-                        return True
-                    try:
-                        await asyncio.wait_for(hb, max(timeout_s, 2.5 * self.cfg.heartbeat_period_s))
-                        return True
-                    except asyncio.TimeoutError:
-                        pass
-            finally:
-                if entry in self._mode_waiters:
-                    self._mode_waiters.remove(entry)
-            if attempt < retries:
-                self.stats.command_retries += 1
-        return False
+        return await set_mode_confirmed(self, custom_mode, timeout_s, retries)
 
     async def request_streams(self) -> dict[str, int | None]:
         """MAV_CMD_SET_MESSAGE_INTERVAL(msg id, interval us) for every configured stream."""

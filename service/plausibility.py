@@ -42,6 +42,10 @@ def rejections(svc) -> dict[str, int]:
     ls = svc.link.stats
     put("mavlink.bad_bytes", getattr(ls, "bad_bytes", 0))
     put("mavlink.param_value", getattr(ls, "params_rejected", 0))
+    put("mavlink.foreign_component", getattr(ls, "foreign_component", 0))
+    sg = getattr(svc.link, "signer", None)
+    for k, v in (sg.stats.rejected.items() if sg is not None else ()):
+        put(f"mavlink.{k}", v)          # unsigned, bad_signature, replay, stale (MAVLink 2 signing)
     cs = svc.clock.stats
     put("clock.jump", cs.jumps_rejected)
     put("clock.invalid", cs.invalid)

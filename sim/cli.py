@@ -51,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wait-for-client", type=float, default=0.0, metavar="SECONDS",
                    help="like ArduPilot SITL, hold the clock until a MAVLink peer connects (at most "
                         "SECONDS of wall time; default 0 = start at once)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing as ArduPilot with this key installed (a passphrase file, key = "
+                        "SHA-256 as MAVProxy's 'signing setup'); without it, SETUP_SIGNING installs one")
+    p.add_argument("--signing-allow-unsigned", action="store_true",
+                   help="with signing on, still accept unsigned input (ArduPilot does on its USB port)")
     p.add_argument("-v", "--verbose", action="count", default=0, help="debug logging")
     p.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
@@ -72,7 +77,8 @@ async def _amain(args: argparse.Namespace) -> int:
         args.scenario, speedup=args.speedup_value, mavlink=args.mavlink or list(DEFAULT_MAVLINK),
         ais_udp=args.ais_udp_value, log_path=args.log, summary_path=args.summary, system_id=args.sysid,
         component_id=args.compid, ais_vessel_always=args.ais_vessel_always, step_s=args.step,
-        duration_s=args.duration, seed=args.seed, wait_for_client_s=args.wait_for_client or None)
+        duration_s=args.duration, seed=args.seed, wait_for_client_s=args.wait_for_client or None,
+        signing_key=args.signing_key_value, signing_allow_unsigned=args.signing_allow_unsigned)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         try:
@@ -87,6 +93,8 @@ async def _amain(args: argparse.Namespace) -> int:
     for i, ep in enumerate(runner.endpoints):
         log.info("MAVLink link %d: %s (port %d); a local peer connects with %s", i, ep.spec.url,
                  ep.local_port, runner.client_urls[i])
+    log.info("MAVLink signing: %s", "off (SETUP_SIGNING turns it on)" if not runner.vehicle.signing.enabled
+             else "on, unsigned input %s" % ("accepted" if args.signing_allow_unsigned else "dropped"))
     log.info("AIS NMEA over UDP to %s; AIS_VESSEL on MAVLink %s", "%s:%d" % args.ais_udp_value
              if args.ais_udp_value else "nowhere (no --ais-udp)",
              "always" if args.ais_vessel_always else "when asked (SET_MESSAGE_INTERVAL 301)")
@@ -113,6 +121,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args.speedup_value = parse_speedup(args.speedup)
         args.ais_udp_value = parse_hostport(args.ais_udp) if args.ais_udp else None
+        from protocols.mavlink.signing import load_key_file
+
+        args.signing_key_value = load_key_file(args.signing_key) if args.signing_key else None
         if not 1 <= args.sysid <= 255 or not 0 <= args.compid <= 255:
             raise ValueError("--sysid must be 1..255 and --compid 0..255")
         from protocols.mavlink.endpoints import parse_url

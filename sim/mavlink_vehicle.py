@@ -41,7 +41,7 @@ from typing import Any, Callable, Hashable, Iterable
 
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
-from sim import mav_commands, mav_guided, mav_telemetry
+from sim import mav_commands, mav_guided, mav_signing, mav_telemetry
 from sim.autopilot import MODE_NUMBERS
 from sim.mav_common import (
     ACC_IGNORE, ID_AIS_VESSEL, ID_HEARTBEAT, ID_MISSION_CURRENT, POS_IGNORE, VEL_IGNORE, YAW_IGNORE,
@@ -94,19 +94,24 @@ class MavlinkVehicle:
 
     def __init__(self, plant: Any, *, system_id: int = 1, component_id: int = 1,
                  ais_vessel_always: bool = False, unix_epoch_s: float | None = None,
-                 banner: bool = True, links: Iterable[Hashable] = (DEFAULT_LINK,)) -> None:
+                 banner: bool = True, links: Iterable[Hashable] = (DEFAULT_LINK,),
+                 signing_key: bytes | None = None, signing_allow_unsigned: bool = False) -> None:
         self.plant = plant
         self.system_id = int(system_id)
         self.component_id = int(component_id)
         self.ais_vessel_always = bool(ais_vessel_always)
+        self.unix_epoch_s = time.time() if unix_epoch_s is None else float(unix_epoch_s)
+        # MAVLink 2 signing as ArduPilot (sim.mav_signing): the clock is the plant's GPS time
+        self.signing = mav_signing.VehicleSigning(lambda: self.unix_epoch_s + self.now_s, signing_key,
+                                                  allow_unsigned=signing_allow_unsigned)
         self.mk = MavCodec(self.system_id, self.component_id).mav   # builds message objects only
         self._links: dict[Hashable, _Link] = {}
         for lk in links:
             self._link(lk)
         self._rx: dict[str, MavCodec] = {}
+        self._rx_link: dict[str, Hashable] = {}
         self.router = Router(self.system_id, self.component_id)
         self.stats = VehicleStats()
-        self.unix_epoch_s = time.time() if unix_epoch_s is None else float(unix_epoch_s)
         self._fields_cache: dict[str, float] | None = None
         self._st_id = 0
         self._ais: dict[int, _AisEntry] = {}
@@ -171,7 +176,8 @@ class MavlinkVehicle:
     def _link(self, link: Hashable) -> _Link:
         lk = self._links.get(link)
         if lk is None:
-            lk = self._links[link] = _Link(MavCodec(self.system_id, self.component_id))
+            lk = self._links[link] = _Link(MavCodec(self.system_id, self.component_id,
+                                                    self.signing.signer(link)))
         return lk
 
     @property
@@ -225,6 +231,11 @@ class MavlinkVehicle:
         """Every link's queued frames (links with nothing queued are left out)."""
         return {k: self.drain_frames(k) for k, lk in self._links.items() if lk.out}
 
+    def all_codecs(self) -> list[tuple[MavCodec, Hashable]]:
+        """Every codec with its link (SETUP_SIGNING re-keys them all)."""
+        return [(lk.tx, k) for k, lk in self._links.items()] + [
+            (c, self._rx_link.get(p, DEFAULT_LINK)) for p, c in self._rx.items()]
+
     @property
     def codec_stats(self) -> dict[str, Any]:
         """Per-peer codec counters (garbage, CRC errors, unknown ids) summed over peers."""
@@ -242,8 +253,11 @@ class MavlinkVehicle:
         codec = self._rx.get(peer)
         if codec is None:
             if len(self._rx) >= MAX_PEERS:
-                self._rx.pop(next(iter(self._rx)))
-            codec = self._rx[peer] = MavCodec(self.system_id, self.component_id)
+                old = next(iter(self._rx))
+                self._rx.pop(old)
+                self._rx_link.pop(old, None)
+            codec = self._rx[peer] = MavCodec(self.system_id, self.component_id, self.signing.signer(link))
+            self._rx_link[peer] = link
         for msg in codec.feed(data):
             self.handle_message(msg, link)
 
@@ -428,6 +442,7 @@ _HANDLERS: dict[str, Callable[[MavlinkVehicle, Any, Hashable], list[Any]]] = {
     "AUTOPILOT_VERSION_REQUEST": lambda v, m, lk: [mav_telemetry.autopilot_version(v)],
     "SYSTEM_TIME": _nothing,
     "COMMAND_ACK": _nothing,
+    "SETUP_SIGNING": mav_signing.on_setup_signing,
 }
 
 __all__ = ["MavlinkVehicle", "VehicleStats", "MODE_NUMBERS", "STREAM_GROUPS", "DEFAULT_LINK",

@@ -71,7 +71,8 @@ class PlantRunner:
                  system_id: int = 1, component_id: int = 1, ais_vessel_always: bool = False,
                  step_s: float | None = None, duration_s: float | None = None,
                  seed: int | None = 0, plant: Any = None,
-                 record_sample_s: float = 0.1, wait_for_client_s: float | None = None) -> None:
+                 record_sample_s: float = 0.1, wait_for_client_s: float | None = None,
+                 signing_key: bytes | None = None, signing_allow_unsigned: bool = False) -> None:
         from sim.plant import Plant
         from sim.scenario import load_scenario
 
@@ -95,6 +96,7 @@ class PlantRunner:
         self.plant = plant
         self.vehicle = MavlinkVehicle(plant, system_id=system_id, component_id=component_id,
                                       ais_vessel_always=ais_vessel_always,
+                                      signing_key=signing_key, signing_allow_unsigned=signing_allow_unsigned,
                                       links=range(len(self.mavlink_specs)))
         self.vehicle.register_param("SIM_SPEEDUP", lambda: -1.0 if self.speedup is None else self.speedup,
                                     self._set_speedup)

@@ -59,19 +59,23 @@ class MavCodec:
     ['HEARTBEAT']
     """
 
-    def __init__(self, system_id: int = 1, component_id: int = 1) -> None:
+    def __init__(self, system_id: int = 1, component_id: int = 1, signer=None) -> None:
         if not (1 <= int(system_id) <= 255):
             raise ValueError(f"system_id must be 1..255, got {system_id!r}")
         if not (0 <= int(component_id) <= 255):
             raise ValueError(f"component_id must be 0..255, got {component_id!r}")
         self.system_id = int(system_id)
         self.component_id = int(component_id)
+        # a protocols.mavlink.signing.Signer: sign what we send, drop unsigned / badly signed input
+        self.signer = signer
         self.stats = CodecStats()
         self.mav = self._new_parser()
 
     def _new_parser(self) -> "mav.MAVLink":
         m = mav.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
         m.robust_parsing = True  # bad data comes back as BAD_DATA messages instead of exceptions
+        if self.signer is not None:
+            self.signer.attach(m)
         return m
 
     # -- receive ---------------------------------------------------------------------------------
@@ -94,6 +98,8 @@ class MavCodec:
             mtype = msg.get_type()
             if mtype == "BAD_DATA":
                 reason = _reason_key(str(getattr(msg, "reason", "")))
+                if reason == "bad_signature" and self.signer is not None:
+                    continue     # a valid frame refused by the signing rules: counted by the signer
                 self.stats.bad_data += 1
                 if reason == "crc":
                     self.stats.crc_errors += 1
@@ -118,7 +124,10 @@ class MavCodec:
 
     # -- send --------------------------------------------------------------------------------------
     def encode(self, msg) -> bytes:
-        """Pack ``msg`` as a MAVLink 2 frame with our ids and the next sequence number."""
+        """Pack ``msg`` as a MAVLink 2 frame with our ids and the next sequence number (signed when
+        the codec has a signer)."""
+        if self.signer is not None:
+            self.signer.before_send()
         buf = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
         self.mav.total_packets_sent += 1

@@ -86,7 +86,7 @@ async def run_closed_loop(scenario_path: str | Path, tmp_path: Path, *, speedup:
                           nmea: bool = True, mavlink_ais: bool = True, zenoh_listen: list[str] | None = None,
                           extra: dict | None = None, tap: bool = False,
                           during: Callable[[Any], Awaitable[None]] | None = None,
-                          wall_timeout_s: float | None = None) -> Run:
+                          wall_timeout_s: float | None = None, plant_kw: dict | None = None) -> Run:
     """Run the scenario to its end with the service in the loop; ``during(ctx)`` (ctx.plant, ctx.svc,
     ctx.tap, ctx.nmea_port) runs concurrently for tests that interfere (operator, garbage, ...)."""
     scenario = load_scenario(scenario_path) if not hasattr(scenario_path, "scenario") else scenario_path
@@ -95,7 +95,7 @@ async def run_closed_loop(scenario_path: str | Path, tmp_path: Path, *, speedup:
     modes: list[tuple[float, int]] = []
     async with start_plant(scenario, speedup=speedup, mavlink=("tcpin:127.0.0.1:0",), wait_for_client_s=30.0,
                            ais_udp=(f"127.0.0.1:{nmea_port}" if nmea_port else None),
-                           log_path=tmp_path / "truth.jsonl") as plant:
+                           log_path=tmp_path / "truth.jsonl", **(plant_kw or {})) as plant:
         relay = await TcpTap(plant.ports[0]).start() if tap else None
         port = relay.port if relay else plant.ports[0]
         cfg = load_config(None, **service_overrides(

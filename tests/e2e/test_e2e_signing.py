@@ -1,0 +1,70 @@
+"""MAVLink 2 signing end to end (issue 10, build 5): the plant signs and requires signatures as
+ArduPilot does (a key installed, unsigned input dropped), the service signs with the same passphrase
+(``mavlink.signing.key_file``).  The canonical encounters pass through the signed loop; nothing the
+service sent was refused, nothing the plant sent was refused; an unsigned GCS cannot change the mode."""
+
+from __future__ import annotations
+
+import pytest
+
+from e2e_harness import ROVER_HOLD, SCENARIOS, Gcs, assert_safe_and_completed, run_closed_loop, wait_until
+
+from protocols.mavlink.signing import load_key_file
+
+pytestmark = pytest.mark.e2e
+PASSPHRASE = "e2e-signing-passphrase"
+
+
+def _key_file(tmp_path):
+    p = tmp_path / "signing.key"
+    p.write_text(PASSPHRASE + "\n")
+    p.chmod(0o600)
+    return p
+
+
+@pytest.mark.parametrize("scenario", ["head_on", "crossing_starboard", "overtaking", "table3"])
+async def test_signed_loop_passes_the_canonical_scenarios(tmp_path, scenario):
+    key_file = _key_file(tmp_path)
+    seen: dict = {}
+
+    async def during(ctx):
+        seen["plant_signing"] = ctx.plant.vehicle.signing
+
+    run = await run_closed_loop(SCENARIOS / f"{scenario}.toml", tmp_path, during=during,
+                                extra={"mavlink": {"signing": {"key_file": str(key_file)}}},
+                                plant_kw={"signing_key": load_key_file(key_file)})
+    svc = run.service
+    plant_sig = seen["plant_signing"]
+    assert plant_sig.enabled and plant_sig.stats.good > 100, plant_sig.stats
+    assert plant_sig.stats.rejected_total == 0, plant_sig.stats.rejected      # all we sent was signed
+    assert svc.link.signer.stats.good > 500 and svc.link.signer.stats.rejected_total == 0
+    assert svc.guidance.stats.engagements >= 1 and svc.guidance.stats.resumes >= 1
+    assert_safe_and_completed(run)
+    print(f"signed {scenario}: min separation {run.min_separation_m:.1f} m, service verified "
+          f"{svc.link.signer.stats.good} frames, plant {plant_sig.stats.good}")
+
+
+async def test_signed_plant_refuses_an_unsigned_gcs_mode_change(tmp_path):
+    """A second, unsigned client (a GCS without the key) asks HOLD mid-avoidance: refused, counted;
+    the service keeps avoiding and the mission completes."""
+    key_file = _key_file(tmp_path)
+    seen: dict = {}
+
+    async def during(ctx):
+        assert await wait_until(lambda: ctx.svc.guidance.state.value == "avoid", 30)
+        gcs = await Gcs.connect(ctx.plant.client_urls[0])
+        try:
+            for _ in range(3):
+                gcs.set_mode(ROVER_HOLD)
+            assert await wait_until(lambda: ctx.plant.vehicle.signing.stats.rejected.get("unsigned", 0) >= 3, 5)
+            seen["rejected"] = dict(ctx.plant.vehicle.signing.stats.rejected)
+        finally:
+            await gcs.close()
+
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, during=during,
+                                extra={"mavlink": {"signing": {"key_file": str(key_file)}}},
+                                plant_kw={"signing_key": load_key_file(key_file)})
+    assert seen["rejected"].get("unsigned", 0) >= 3
+    assert ROVER_HOLD not in [m for _, m in run.modes], run.modes
+    assert run.service.guidance.stats.overrides == 0
+    assert_safe_and_completed(run)
