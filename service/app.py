@@ -60,10 +60,11 @@ from service.guidance import (
 )
 from service.link import AutopilotLink
 from service.modewatch import ModeWatch
+from service.operator import Notices
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
-from service.plausibility import OwnShipGate, status_counters, write_rejections
+from service.plausibility import OwnShipGate, rejections, status_counters, write_rejections
 from service.trackpolicy import notice_texts, rejection_counters, table_from_config
 from service.tracks import TrackTable
 
@@ -158,6 +159,7 @@ class ColavService:
         self.tracks: TrackTable = table_from_config(config, self.ownship.frame)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
         self.modewatch = ModeWatch(config.guidance.mode_confirm_s)   # heartbeats to believe (issue 10)
+        self.notices = Notices()                                     # rate-limited operator texts
         self.link = link if link is not None else AutopilotLink(
             config.mavlink, on_message=self._on_mavlink, on_event=self._on_link_event, wall=wall)
         if link is not None and getattr(link, "_on_message", None) is None:
@@ -355,6 +357,9 @@ class ColavService:
             await asyncio.sleep(0.05)
             self._execute(self.guidance.handle(Tick(self.now_s(), self.wall())))
             self._track_state()
+            self._execute(self.notices.link_tick(self.wall()))
+            if self.notices.check_due(self.now_s()):      # bursts of rejected input, once a minute
+                self._execute(self.notices.rejections(rejections(self), self.now_s()))
 
     async def _publish_task(self) -> None:
         """Track table at tracks_rate_hz, status at status_rate_hz (wall time: for consumers)."""
@@ -594,6 +599,8 @@ class ColavService:
                     self.stats.mode_commands += 1
                     log.info("event=set_mode mode=%s attempt=%d", c.name, c.attempt)
                 elif isinstance(c, StatusText):
+                    if not self.notices.allow(c.text, self.now_s()):
+                        continue                       # rate-limited (service.operator)
                     self.link.send_statustext(c.text, c.severity)
                     self.stats.statustexts += 1
                     log.info("event=statustext severity=%d text=%r", c.severity, c.text)
@@ -614,6 +621,7 @@ class ColavService:
     # -- inputs -----------------------------------------------------------------------------------------
     def _on_link_event(self, event: str) -> None:
         self._status_dirty = True
+        self._execute(self.notices.link_event(event, self.wall()))
         if event == "lost":
             log.warning("event=autopilot_lost state=%s", self.guidance.state.value)
 

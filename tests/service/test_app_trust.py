@@ -122,3 +122,39 @@ async def test_own_ship_and_modes_only_from_the_pinned_component(tmp_path):
         assert (svc.link.target_system, svc.link.target_component) == (1, 1)
     finally:
         await _stop(rig)
+
+
+async def test_guided_refused_is_retried_but_told_once_a_minute(tmp_path):
+    """The autopilot refuses GUIDED while the threat lasts: the service keeps retrying every
+    engage_backoff_s (5 s of autopilot time) but the CRITICAL text goes out once a minute."""
+    rig = await start_rig(tmp_path)
+    ap, svc = rig.ap, rig.svc
+    try:
+        ap.deny_modes.add(GUIDED)
+        rig.fake.threat = True
+        t0 = ap.boot_s
+        assert await until(lambda: svc.guidance.stats.mode_failures >= 4, 10.0)
+        refused = [t for t in ap.statustexts if t == "COLAV: GUIDED refused, avoid manually!"]
+        assert ap.boot_s - t0 < 60.0 and len(refused) == 1, (ap.boot_s - t0, refused)
+        assert await until(lambda: ap.boot_s - t0 > 62.0, 15.0)
+        assert await until(lambda: len([t for t in ap.statustexts if "GUIDED refused" in t]) == 2, 5.0)
+    finally:
+        await _stop(rig)
+
+
+async def test_link_lost_and_back_and_a_burst_of_rejections_are_told(tmp_path):
+    rig = await start_rig(tmp_path)
+    ap, svc = rig.ap, rig.svc
+    try:
+        ap.silent = True                          # no heartbeat, no telemetry (it still listens)
+        assert await until(lambda: "COLAV: autopilot link lost" in ap.statustexts, 5.0)
+        ap.silent = False
+        assert await until(lambda: any(t.startswith("COLAV: autopilot link back after ") for t in ap.statustexts), 5.0)
+        forger = MavCodec(1, 1)
+        for _ in range(15):                       # unrequested PARAM_VALUEs: refused and counted
+            ap.send_raw(forger.encode(forger.mav.param_value_encode(b"WP_SPEED", 0.5, 4, 1000, 0)))
+        assert await until(lambda: any("rejected: mavlink.param_value" in t for t in ap.statustexts), 5.0)
+        (t,) = [t for t in ap.statustexts if "rejected:" in t]
+        assert t.startswith("COLAV: ") and int(t.split()[1]) >= 15
+    finally:
+        await _stop(rig)

@@ -60,7 +60,10 @@ def test_every_message_type_with_wild_fields_is_survived(mk_scenario, mk_target)
     rng = random.Random(20261214)
     plant, veh = _new_vehicle(mk_scenario, mk_target)
     tx = MavCodec(255, 190)
-    classes = sorted(mav.mavlink_map.values(), key=lambda c: c.id)
+    # SETUP_SIGNING with a random key would turn signing on, as in ArduPilot, and every later unsigned
+    # frame would be dropped before its handler (tests/sim/test_sim_mavlink_signing.py covers it)
+    classes = sorted((c for c in mav.mavlink_map.values() if c.id != mav.MAVLINK_MSG_ID_SETUP_SIGNING),
+                     key=lambda c: c.id)
     sent = 0
     for rnd in range(4):
         for cls in classes:
