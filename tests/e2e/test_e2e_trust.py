@@ -252,7 +252,9 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
     rej = rejections(svc)
     assert rej.get("tracks.implausible_speed", 0) >= 1, rej
     assert rej.get("clock.jump", 0) >= 1, rej
-    assert rej.get("mavlink.param_value", 0) >= 2, rej
+    # the unrequested one from the autopilot's component, and the one from component 2 (dropped at the
+    # link: nothing but the pinned autopilot component speaks for parameters, issue 10 build 4)
+    assert rej.get("mavlink.param_value", 0) >= 1 and rej.get("mavlink.foreign_component", 0) >= 1, rej
     assert rej.get("own_ship.innovation", 0) >= 1 and rej.get("own_ship.speed", 0) >= 1, rej
     assert svc.link.wp_speed_mps != 0.5
     assert svc.stats.reboots == 0, svc.clock.stats      # the clock was not moved
