@@ -215,6 +215,21 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert cli_main(["--scenario", str(good), "--speedup", "fast-ish"]) == 2
     assert cli_main(["--scenario", str(good), "--mavlink", "carrier-pigeon:1"]) == 2
     assert cli_main(["--scenario", str(good), "--sysid", "0"]) == 2
+    assert cli_main(["--scenario", str(good), "--signing-key", str(tmp_path / "no-such.key")]) == 2
+    assert "signing key file" in capsys.readouterr().err
+
+
+def test_cli_runs_with_a_signing_key(tmp_path):
+    """``--signing-key FILE`` is accepted and the run completes (what a signed plant sends and refuses:
+    tests/sim/test_sim_mavlink_signing.py, tests/e2e/test_e2e_signing.py)."""
+    sc = tmp_path / "cli.toml"
+    sc.write_text(SCENARIO_TOML)
+    key = tmp_path / "k"
+    key.write_text("plant-passphrase\n")
+    summary = tmp_path / "summary.json"
+    rc = cli_main(["--scenario", str(sc), "--speedup", "max", "--mavlink", "tcpin:127.0.0.1:0",
+                   "--summary", str(summary), "--signing-key", str(key), "--duration", "2"])
+    assert rc == 0 and json.loads(summary.read_text())["runner"]["sim_s"] == pytest.approx(2.0, abs=0.06)
 
 
 async def test_paced_speedup_never_runs_ahead_of_the_requested_factor(mk_scenario):
