@@ -688,6 +688,8 @@ class ColavService:
         if state is not None:
             self._execute(self.guidance.handle(Heartbeat(t_s, wall_s, state[0], state[1])))
             self._track_state()
+            g = self.guidance
+            self._execute(self.notices.unsteered(g.state is State.OVERRIDE, g.mode == g.s.guided_mode))
 
     def _on_reboot(self, wall_s: float) -> None:
         """A reboot, not an operator action: stand down saying so; the rebooted state counts at once."""

@@ -11,6 +11,11 @@
   ``LINK_FLAP_S`` of "back") is told only if it then stays lost ``LINK_FLAP_S``, and its "back" only
   if its "lost" was told.  A reboot is reported by guidance (``COLAV: autopilot rebooted ...``),
   rate-limited as above.
+* **GUIDED with nobody steering** (:meth:`Notices.unsteered`): after a stand-down the autopilot
+  shows GUIDED again (the operator chose it, or a stand-down was wrong): the service does not take
+  the helm back (the operator wins), but says once, CRITICAL, ``COLAV: GUIDED but not steering, take
+  control`` - Rover in GUIDED without setpoints stops and holds, which is no place to be in an
+  encounter (finding 4's end state).
 * **Bursts of rejected input** (:meth:`Notices.rejections`): at most once a minute, when at least
   ``burst_min`` inputs were refused at any edge (``service.plausibility.rejections``) since the last
   notice: ``COLAV: 57 rejected: mavlink.unsigned`` (WARNING; the commonest reason) and one INFO log line
@@ -24,7 +29,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 
-from service.guidance import SEVERITY_NOTICE, SEVERITY_WARNING, StatusText, _clip
+from service.guidance import SEVERITY_CRITICAL, SEVERITY_NOTICE, SEVERITY_WARNING, StatusText, _clip
 
 log = logging.getLogger("usv_colav.operator")
 
@@ -61,6 +66,7 @@ class Notices:
         self._rej_seen: dict[str, int] = {}
         self._rej_notice_s: float | None = None
         self._rej_check_s: float | None = None
+        self._unsteered_told = False
 
     # -- rate limit -----------------------------------------------------------------------------------
     def _lead(self, text: str) -> str | None:
@@ -112,6 +118,17 @@ class Notices:
             self._lost_told = True
             return [StatusText("COLAV: autopilot link lost", SEVERITY_WARNING)]
         return []
+
+    # -- GUIDED, but the service stood down -------------------------------------------------------------
+    def unsteered(self, overridden: bool, in_guided: bool) -> list[StatusText]:
+        """Once per episode of "stood down, and the autopilot is in GUIDED"."""
+        if not (overridden and in_guided):
+            self._unsteered_told = False
+            return []
+        if self._unsteered_told:
+            return []
+        self._unsteered_told = True
+        return [StatusText("COLAV: GUIDED but not steering, take control", SEVERITY_CRITICAL)]
 
     # -- rejected input -------------------------------------------------------------------------------
     def rejections(self, totals: dict[str, int], now_s: float) -> list[StatusText]:

@@ -63,6 +63,14 @@ async def test_one_forged_manual_heartbeat_does_not_stand_the_service_down(tmp_p
         n_cmd = len(ap.commands)
         assert await until(lambda: ap.boot_s > t0 + 5.0, 3.0)
         assert not [c for c in ap.commands[n_cmd:] if c.command == mav.MAV_CMD_DO_SET_MODE]
+        # back in GUIDED (the operator's choice, or a stand-down that was wrong): nobody steers - the
+        # service does not take the helm back, but says so once
+        n_sp = len(ap.setpoints)
+        ap.mode = GUIDED
+        assert await until(lambda: "COLAV: GUIDED but not steering, take control" in ap.statustexts, 5.0)
+        assert await until(lambda: ap.boot_s > t0 + 10.0, 3.0)
+        assert len(ap.setpoints) == n_sp and svc.guidance.state is State.OVERRIDE
+        assert ap.statustexts.count("COLAV: GUIDED but not steering, take control") == 1
     finally:
         await _stop(rig)
 

@@ -41,3 +41,13 @@ def test_a_burst_of_rejected_input_is_summarised_once_a_minute():
     (t,) = n.rejections({"nmea.checksum": 509, "mavlink.unsigned": 400}, 61.0)
     assert t.text == "COLAV: 860 rejected: nmea.checksum"          # counted since the last notice
     assert len(t.text) <= 50
+
+
+def test_guided_without_anyone_steering_is_told_once_per_episode():
+    n = Notices()
+    assert n.unsteered(False, True) == []                            # avoiding in GUIDED: fine
+    assert n.unsteered(True, False) == []                            # stood down, operator in HOLD
+    (t,) = n.unsteered(True, True)
+    assert t.text == "COLAV: GUIDED but not steering, take control" and t.severity == 2
+    assert n.unsteered(True, True) == []
+    assert n.unsteered(True, False) == [] and len(n.unsteered(True, True)) == 1   # a new episode
