@@ -57,14 +57,16 @@ from service.returnleg import Leg, rejoin, return_course
 from service.config import ROVER_MODE_NAMES, ColavConfig
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
-    CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State, StatusText, Tick,
-    VelocitySetpoint, settings_from_config,
+    AutopilotReboot, CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State,
+    StatusText, Tick, VelocitySetpoint, settings_from_config,
 )
 from service.link import AutopilotLink
+from service.modewatch import ModeWatch
+from service.operator import Notices
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
-from service.plausibility import OwnShipGate, status_counters, write_rejections
+from service.plausibility import OwnShipGate, rejections, status_counters, write_rejections
 from service.trackpolicy import notice_texts, rejection_counters, table_from_config
 from service.tracks import TrackTable
 
@@ -164,6 +166,8 @@ class ColavService:
         self._own_gate = OwnShipGate()
         self.tracks: TrackTable = table_from_config(config, self.ownship.frame)
         self.guidance = Guidance(settings_from_config(config.guidance, config.mavlink, ROVER_MODE_NAMES))
+        self.modewatch = ModeWatch(config.guidance.mode_confirm_s)   # heartbeats to believe (issue 10)
+        self.notices = Notices()                                     # rate-limited operator texts
         self.link = link if link is not None else AutopilotLink(
             config.mavlink, on_message=self._on_mavlink, on_event=self._on_link_event, wall=wall)
         if link is not None and getattr(link, "_on_message", None) is None:
@@ -370,6 +374,9 @@ class ColavService:
             await asyncio.sleep(0.05)
             self._execute(self.guidance.handle(Tick(self.now_s(), self.wall())))
             self._track_state()
+            self._execute(self.notices.link_tick(self.wall()))
+            if self.notices.check_due(self.now_s()):      # bursts of rejected input, once a minute
+                self._execute(self.notices.rejections(rejections(self), self.now_s()))
 
     async def _publish_task(self) -> None:
         """Track table at tracks_rate_hz, status at status_rate_hz (wall time: for consumers)."""
@@ -616,11 +623,16 @@ class ColavService:
                     self.link.send_velocity_setpoint(c.course_rad, c.speed_mps, self.clock.boot_ms_at(self.now_s()))
                     self.last_setpoint = c
                     self.stats.setpoints += 1
+                elif isinstance(c, SetMode) and self.modewatch.suspect:
+                    self.modewatch.stats.commands_withheld += 1   # never fight an unconfirmed mode
+                    log.info("event=set_mode_withheld mode=%s reason=unconfirmed_heartbeat", c.name)
                 elif isinstance(c, SetMode):
                     self.link.send_set_mode(c.custom_mode, confirmation=min(c.attempt - 1, 255))
                     self.stats.mode_commands += 1
                     log.info("event=set_mode mode=%s attempt=%d", c.name, c.attempt)
                 elif isinstance(c, StatusText):
+                    if not self.notices.allow(c.text, self.now_s()):
+                        continue                       # rate-limited (service.operator)
                     self.link.send_statustext(c.text, c.severity)
                     self.stats.statustexts += 1
                     log.info("event=statustext severity=%d text=%r", c.severity, c.text)
@@ -641,6 +653,7 @@ class ColavService:
     # -- inputs -----------------------------------------------------------------------------------------
     def _on_link_event(self, event: str) -> None:
         self._status_dirty = True
+        self._execute(self.notices.link_event(event, self.wall()))
         if event == "lost":
             log.warning("event=autopilot_lost state=%s", self.guidance.state.value)
 
@@ -652,8 +665,11 @@ class ColavService:
                 self.ownship.reset()
                 self.tracks.clear_own_ship()
                 self.scheduler.reset()
-                log.warning("event=autopilot_reboot epoch=%d", self.clock.epoch)
+                log.warning("event=autopilot_reboot epoch=%d state=%s", self.clock.epoch,
+                            self.guidance.state.value)
+                self._on_reboot(wall_s)
             t_s = self.now_s()
+            self._believe(self.modewatch.tick(t_s), t_s, wall_s)
             self._feed_ownship(msg, t_s)
             if self.scheduler.due(t_s):
                 if self._deciding or self._cycle_due.is_set():   # previous cycle still running / pending
@@ -670,8 +686,9 @@ class ColavService:
                 from protocols.mavlink import mav
 
                 armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
-                self._execute(self.guidance.handle(Heartbeat(self.now_s(), wall_s, int(msg.custom_mode), armed)))
-                self._track_state()
+                t_s = self.now_s()
+                self.modewatch.heartbeat(t_s, int(msg.custom_mode), armed, self.guidance.pending_mode)
+                self._believe(self.modewatch.believed, t_s, wall_s)
         elif mtype == "COMMAND_ACK":
             self._execute(self.guidance.handle(CommandAck(self.now_s(), wall_s, int(msg.command), int(msg.result))))
             self._track_state()
@@ -687,6 +704,19 @@ class ColavService:
                 self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)))
         elif mtype == "STATUSTEXT":
             log.info("event=autopilot_statustext severity=%d text=%r", msg.severity, msg.text)
+
+    def _believe(self, state, t_s: float, wall_s: float) -> None:
+        """Hand the believed (mode, armed) to guidance (every heartbeat, and when time confirms one)."""
+        if state is not None:
+            self._execute(self.guidance.handle(Heartbeat(t_s, wall_s, state[0], state[1])))
+            self._track_state()
+            g = self.guidance
+            self._execute(self.notices.unsteered(g.state is State.OVERRIDE, g.mode == g.s.guided_mode))
+
+    def _on_reboot(self, wall_s: float) -> None:
+        """A reboot, not an operator action: stand down saying so; the rebooted state counts at once."""
+        self._execute(self.guidance.handle(AutopilotReboot(self.now_s(), wall_s)))
+        self._believe(self.modewatch.reboot(), self.now_s(), wall_s)
 
     def _feed_ownship(self, msg, t_s: float) -> None:
         """Own-ship message; when it fixes the local frame (first GLOBAL_POSITION_INT or
