@@ -67,7 +67,7 @@ from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_a
 from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
-                         _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of)
+                         ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of)
 from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _budget, _emergency,  # noqa: F401
                     _emergency_numpy, _emergency_offsets, _lattice, _local, _local_axes, _mesh, _mesh_point,
                     _mesh_screen, _offsets, _solve, _sorted_lattice, coarse_grid, fine_grid)
@@ -440,9 +440,7 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
         memory=EncounterMemory(p.now_s, p.memory_targets, man))
 
 
-#: a committed manoeuvre is enlarged by at least this much when Rule 8's minimum is off
-_ENLARGE_MIN_COURSE_RAD = math.radians(10.0)
-_ENLARGE_MIN_SPEED_MPS = 0.5
+_ENLARGE_MIN_COURSE_RAD, _ENLARGE_MIN_SPEED_MPS = ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS
 
 
 def _solve_feasible(p: Problem):
@@ -466,9 +464,9 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     Seamanship on top of the paper's Eq 23 (docs/decision.md, "Seamanship"):
 
     * **commitment** -- a remembered manoeuvre is held while it still clears every threat; if it no
-      longer does, it is enlarged on the same side by a substantial step (at least the Rule 8 minimum
-      alteration or speed change more: ``_enlarge_boxes``, no "succession of small alterations"), or
-      else by any amount (``_committed_box``); only if none clears is the problem solved afresh
+      longer does, it is enlarged on the same side by a substantial step (the Rule 8 minimum
+      alteration or speed change more, else 10 deg / 0.5 m/s more: ``_enlarge_boxes``, no "succession
+      of small alterations"); only if none clears is the problem solved afresh
       (``extra["commitment"] = "changed"``).  This is a
       lexicographic change cost in front of Eq 23: first no change of side or kind, then Eq 23.
     * **course alone** (Rule 8(b)) -- a new manoeuvre is a course alteration alone when one of at most

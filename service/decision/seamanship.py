@@ -52,28 +52,38 @@ def _committed_box(bounds: np.ndarray, xc: np.ndarray) -> np.ndarray:
     return B
 
 
+#: the smallest further alteration / speed reduction a committed manoeuvre is enlarged by
+ENLARGE_MIN_COURSE_RAD = math.radians(10.0)
+ENLARGE_MIN_SPEED_MPS = 0.5
+
+
 def _enlarge_boxes(bounds: np.ndarray, xc: np.ndarray, step_course_rad: float, step_speed_mps: float) -> list:
     """Boxes for a *substantial* enlargement of the committed manoeuvre ``xc`` (Rule 8(b): "a
-    succession of small alterations ... should be avoided"): its course alteration grown by at least
-    ``step_course_rad`` on its own side, or its speed reduction grown by at least ``step_speed_mps``;
-    then the plain commitment box (any growth) as the last resort.  Empty boxes are left out."""
+    succession of small alterations ... should be avoided"), tried in order: its course alteration
+    grown by at least ``step_course_rad`` on its own side; its speed reduction grown by at least
+    ``step_speed_mps``; then the same with the smaller steps ``ENLARGE_MIN_*`` (10 deg, 0.5 m/s).
+    Never a growth smaller than those (a boat still turning onto the committed course would otherwise
+    be sent a degree more every cycle).  Empty boxes are left out."""
     base = _committed_box(bounds, xc)
     dv, dc = float(xc[0]), float(xc[1])
     out = []
-    if abs(dc) > _EPS_DC_RAD:
-        A = base.copy()
-        if dc > 0.0:
-            A[1, 0] = dc + step_course_rad
-        else:
-            A[1, 1] = dc - step_course_rad
-        if A[1, 1] - A[1, 0] > 1e-9:
-            out.append(A)
-    if dv <= _EPS_DV_MPS:
-        V = base.copy()
-        V[0, 1] = min(V[0, 1], min(dv, 0.0) - step_speed_mps)
-        if V[0, 1] - V[0, 0] > 1e-9:
-            out.append(V)
-    out.append(base)
+    steps = [(step_course_rad, step_speed_mps)]
+    if step_course_rad > ENLARGE_MIN_COURSE_RAD or step_speed_mps > ENLARGE_MIN_SPEED_MPS:
+        steps.append((min(step_course_rad, ENLARGE_MIN_COURSE_RAD), min(step_speed_mps, ENLARGE_MIN_SPEED_MPS)))
+    for sc, sv in steps:
+        if abs(dc) > _EPS_DC_RAD:
+            A = base.copy()
+            if dc > 0.0:
+                A[1, 0] = dc + sc
+            else:
+                A[1, 1] = dc - sc
+            if A[1, 1] - A[1, 0] > 1e-9:
+                out.append(A)
+        if dv <= _EPS_DV_MPS:
+            V = base.copy()
+            V[0, 1] = min(V[0, 1], min(dv, 0.0) - sv)
+            if V[0, 1] - V[0, 0] > 1e-9:
+                out.append(V)
     return out
 
 
