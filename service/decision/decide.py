@@ -443,6 +443,20 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
 _ENLARGE_MIN_COURSE_RAD, _ENLARGE_MIN_SPEED_MPS = ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS
 
 
+def _snap_rule8(xc: np.ndarray, p: Problem) -> np.ndarray:
+    """The committed manoeuvre re-expressed against the reference can land a hair under the Rule 8
+    minimum it was chosen at (floating point; the 4-decimal log when replayed): snap it back onto
+    the minimum, or the held alteration reads as "too small" and is enlarged at once."""
+    s = p.settings
+    x = xc.copy()
+    r8c, r8v = s.rule8_min_course_change_rad, s.rule8_min_speed_change_frac * p.v0
+    if r8c > 0.0 and r8c - 1e-5 <= abs(x[1]) < r8c:
+        x[1] = math.copysign(r8c, x[1])
+    if r8v > 0.0 and r8v - 1e-3 <= abs(x[0]) < r8v:
+        x[0] = math.copysign(r8v, x[0])
+    return np.clip(x, p.bounds[:, 0], p.bounds[:, 1])
+
+
 def _solve_feasible(p: Problem):
     """Solve ``p``; returns (x, feasible, res, G, info)."""
     x, fx, res, G, info = _solve(p)
@@ -491,8 +505,8 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     committed = memory.manoeuvre if memory is not None else None
     if committed is not None:
         B = p.bounds
-        xc = np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
-                       min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])])
+        xc = _snap_rule8(np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
+                                   min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])]), p)
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
         if float(p.fitness.violation(xc[None, :])[0]) <= 0.0 and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD):
             return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held")

@@ -127,6 +127,19 @@ def test_commitment_holds_the_chosen_alteration_while_it_clears():
     assert d2.memory.manoeuvre.since_s == 0.0
 
 
+def test_commitment_holds_an_alteration_at_exactly_the_rule8_minimum():
+    """The committed 33 deg, re-expressed against the reference (or read back from the log's 4
+    decimals), is a hair under the minimum: it is still the same alteration and is held, not enlarged."""
+    d1 = decide(OWN, HEAD_ON, S, memory=EncounterMemory(), now_s=0.0)
+    assert d1.delta_course_rad == pytest.approx(D(33.0), abs=1e-12)
+    logged = EncounterMemory.from_dict(json.loads(json.dumps(d1.memory.to_dict())))
+    for m in (d1.memory, logged):
+        d2 = decide(OwnShip(0.0, 0.0, D(0.0) + 1e-13, 5.0), [Target("h", 990.0, 0.0, D(180), 5.0)], S,
+                    memory=m, now_s=0.2)
+        assert d2.extra["commitment"] == "held", d2.extra["commitment"]
+        assert d2.course_rad == pytest.approx(d1.course_rad, abs=1e-4)
+
+
 def test_commitment_enlarges_on_the_same_side_and_changes_side_only_when_it_must():
     too_small = EncounterMemory(0.0, (), Manoeuvre(D(5.0), 5.0, 1, 0.0))
     d = decide(OWN, HEAD_ON, S, memory=too_small, now_s=1.0)
