@@ -53,6 +53,7 @@ from typing import Any, Callable
 from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
+from service.cyclelog import decide_inputs, decision_record
 from service.returnleg import Leg, rejoin, return_course
 from service.config import ROVER_MODE_NAMES, ColavConfig
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
@@ -204,6 +205,7 @@ class ColavService:
         self.leg: Leg | None = None          # the mission leg at takeover (service.returnleg)
         self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO: (t_s, wp_dist_m, bearing_rad)
         self._on_track = True
+        self._inputs: dict | None = None     # the decide() call whose decision was taken (service.cyclelog)
         try:
             self._decide_has_memory = "memory" in inspect.signature(self.decide_fn).parameters
         except (TypeError, ValueError):
@@ -452,12 +454,14 @@ class ColavService:
         self._deciding = True
         try:
             decision = await self._call_decide(own, targets, settings, t_s)
+            used = own
             if back is not None and _clear(decision):
                 # clear at the mission course: return to the leg when the return course is clear too
                 # (service.returnleg), else sail the mission course (a parallel leg) until it is
                 ret = await self._call_decide(back, targets, settings, t_s)
                 if _clear(ret) and await self._rejoin_clear(back, targets, settings, t_s):
-                    decision = ret
+                    decision, used = ret, back
+            self._inputs = decide_inputs(used, targets, settings) if self._records is not None else None
         except Exception as exc:
             self.stats.decide_errors += 1
             log.error("event=decide_failed error=%r n_targets=%d", exc, len(targets))
@@ -567,40 +571,13 @@ class ColavService:
     def _record(self, seq, t_s, own, latlon, views, decision: Decision, utc_iso: str) -> None:
         if self._records is None:
             return
-        sp = self.guidance.setpoint if self.guidance.commanding else None
-        rec = {
-            "seq": seq, "t_s": round(t_s, 3), "boot_ms": self.clock.boot_ms_at(t_s), "utc": utc_iso,
-            "state": self.guidance.state.value, "mode": self.guidance.s.name(self.guidance.mode),
-            "own": {"north_m": own.north_m, "east_m": own.east_m, "lat_deg": latlon[0], "lon_deg": latlon[1],
-                    "course_deg": math.degrees(own.course_rad) % 360.0, "speed_mps": own.speed_mps,
-                    "heading_deg": None if own.heading_rad is None else math.degrees(own.heading_rad) % 360.0,
-                    "length_m": own.length_m, "beam_m": own.beam_m},
-            "targets": [{"id": v.target_id, "source": v.source, "north_m": v.north_m, "east_m": v.east_m,
-                         "course_deg": math.degrees(v.course_rad) % 360.0, "speed_mps": v.speed_mps,
-                         "length_m": v.length_m, "beam_m": v.beam_m, "shape": v.shape, "age_s": v.age_s,
-                         "uncertainty_m": v.uncertainty_m, "lost": v.lost}
-                        for v in views],
-            "decision": {
-                "action": decision.action.value, "course_deg": math.degrees(decision.course_rad) % 360.0,
-                "speed_mps": decision.speed_mps, "delta_course_deg": math.degrees(decision.delta_course_rad),
-                "delta_speed_mps": decision.delta_speed_mps, "cost": _finite(decision.cost),
-                "feasible": decision.feasible, "reason": decision.reason,
-                "compute_ms": decision.compute_time_s * 1000.0,
-                "assessments": [{"id": a.target_id, "encounter": a.encounter.value, "role": a.role.value,
-                                 "side": a.required_side.value, "range_m": a.range_m,
-                                 "dcpa_m": _finite(a.dcpa_m), "tcpa_s": _finite(a.tcpa_s), "risk": a.risk,
-                                 "in_cone": a.in_cone, "binding": a.binding,
-                                 "dcpa_after_m": _finite(a.dcpa_after_m)} for a in decision.assessments],
-            },
-            "commanded": None if sp is None else {"course_deg": math.degrees(sp.course_rad) % 360.0,
-                                                  "speed_mps": sp.speed_mps},
-            "safety_radius_m": self.settings.safety_radius_m,
-            "reference": None if self.reference is None else {
-                "course_deg": math.degrees(self.reference[0]) % 360.0, "speed_mps": self.reference[1]},
-            "memory": None if getattr(decision, "memory", None) is None else decision.memory.to_dict(),
-            "origin": None if self.ownship.frame is None else [self.ownship.frame.origin_lat_deg,
-                                                               self.ownship.frame.origin_lon_deg],
-        }
+        frame = self.ownship.frame
+        rec = decision_record(
+            seq=seq, t_s=t_s, boot_ms=self.clock.boot_ms_at(t_s), utc_iso=utc_iso, state=self.guidance.state.value,
+            mode=self.guidance.s.name(self.guidance.mode), own=own, latlon=latlon, views=views, decision=decision,
+            commanded=self.guidance.setpoint if self.guidance.commanding else None,
+            safety_radius_m=self.settings.safety_radius_m, reference=self.reference,
+            origin=None if frame is None else [frame.origin_lat_deg, frame.origin_lon_deg], inputs=self._inputs)
         try:
             self._records.write(json.dumps(rec, separators=(",", ":")) + "\n")
             self.stats.records_written += 1

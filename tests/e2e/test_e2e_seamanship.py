@@ -115,3 +115,26 @@ def _rules_kept(s):
             assert t.port_turn is False, t.name
         if t.encounter in ("head_on", "crossing_give_way") and t.action == "course":
             assert t.first_side == "starboard", t.name
+
+
+def test_every_cycle_replays_from_the_decision_log(tmp_path):
+    """decisions.jsonl holds each cycle's decide() inputs and the memory it returned: re-running any
+    cycle with the previous record's memory gives the logged decision (issue 9: memory in the log)."""
+    import json
+
+    from service.cyclelog import replay_cycle
+
+    sc = load_scenario(DATA / "head_on_long.toml")
+    cfg = lockstep_config(load_config(DEFAULT_CONFIG), sc, records_dir=tmp_path)
+    LockstepRun(sc, cfg).run()
+    recs = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
+    settings = cfg.decision.to_settings()
+    acting = 0
+    for prev, rec in zip([None] + recs[:-1], recs):
+        d = replay_cycle(rec, prev, settings)
+        assert d.action.value == rec["decision"]["action"], rec["t_s"]
+        assert d.course_rad == pytest.approx(__import__("math").radians(rec["decision"]["course_deg"]), abs=1e-9)
+        assert d.speed_mps == pytest.approx(rec["decision"]["speed_mps"], abs=1e-9)
+        assert (d.memory.to_dict() if d.memory else None) == rec["memory"]
+        acting += d.action.value in ("avoid", "emergency")
+    assert len(recs) > 1000 and acting > 50
