@@ -1,6 +1,7 @@
 """``make mutation``: mutmut over the safety core (docs/testing.md), scoped, optionally sampled.
 
-Scope (issue 12): all of service/guidance.py, service/tracks.py, service/ownship.py and
+Scope (issue 12): all of service/guidance.py, the track table (service/tracktable/*.py, composed
+by service/tracks.py), service/ownship.py and
 service/decision/colregs.py; the emergency search and the side/turn constraints of
 service/decision/decide.py and service/decision/fitness.py (``SCOPE`` below, mutmut mutant-name
 patterns: mutmut 3 mutates per function).  The test selection is pyproject's
@@ -34,7 +35,12 @@ BIN = Path(sys.executable).parent
 # mutmut 3 names: <module>.x_<function>__mutmut_<n>, <module>.xǁ<Class>ǁ<method>__mutmut_<n> ('?' = ǁ)
 SCOPE = {
     "service/guidance.py": ["service.guidance.*"],
-    "service/tracks.py": ["service.tracks.*"],
+    "service/tracktable/model.py": ["service.tracktable.model.*"],
+    "service/tracktable/store.py": ["service.tracktable.store.*"],
+    "service/tracktable/ais.py": ["service.tracktable.ais.*"],
+    "service/tracktable/external.py": ["service.tracktable.external.*"],
+    "service/tracktable/views.py": ["service.tracktable.views.*"],
+    "service/tracktable/lost.py": ["service.tracktable.lost.*"],
     "service/ownship.py": ["service.ownship.*"],
     "service/decision/colregs.py": ["service.decision.colregs.*"],
     "service/decision/decide.py": [          # the emergency (least-bad) search and its use in decide()

@@ -1,0 +1,1 @@
+"""The track table's implementation, split by responsibility; the public API is :mod:`service.tracks`."""
