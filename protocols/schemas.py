@@ -356,7 +356,7 @@ class ExternalTrackBatch(_In):
     """Several external tracks in one message."""
 
     schema_version: Literal[1] = SCHEMA_VERSION
-    tracks: list[ExternalTrack] = Field(min_length=1, max_length=256)
+    tracks: list[ExternalTrack] = Field(min_length=1, max_length=256)   # MAX_EXTERNAL_TRACKS
 
 
 class ExternalTrackMsg(RootModel[Union[ExternalTrackBatch, ExternalTrack, list[ExternalTrack]]]):
@@ -375,6 +375,14 @@ class ExternalTrackMsg(RootModel[Union[ExternalTrackBatch, ExternalTrack, list[E
 
 
 MAX_EXTERNAL_PAYLOAD_BYTES = 256 * 1024
+"""Hard limit of one ``tracks_in`` payload (``zenoh.tracks_in_max_bytes`` may set a lower one)."""
+
+MAX_EXTERNAL_TRACKS = 256
+"""Hard limit of tracks in one ``tracks_in`` message (the schema's; ``zenoh.tracks_in_max_tracks``)."""
+
+PARSE_REASONS = ("too_large", "not_utf8", "invalid_json", "empty", "too_many_tracks", "invalid_schema",
+                 "internal_error")
+"""The rejection reasons of :func:`parse_external_tracks`."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -382,7 +390,7 @@ class ParseResult:
     """Outcome of :func:`parse_external_tracks`: ``tracks`` or a rejection ``reason``."""
 
     tracks: tuple[ExternalTrack, ...]
-    reason: str | None = None   # short code for counters: too_large|not_utf8|invalid_json|invalid_schema|empty
+    reason: str | None = None   # short code for counters: one of PARSE_REASONS
     detail: str = ""            # human-readable (first validation error), for logs
 
     @property
@@ -390,16 +398,25 @@ class ParseResult:
         return self.reason is None
 
 
-def parse_external_tracks(payload: bytes | bytearray | memoryview | str) -> ParseResult:
-    """Validate an ExternalTrackMsg payload.  Never raises (bad input is the outside world)."""
+def parse_external_tracks(payload: bytes | bytearray | memoryview | str, *,
+                          max_bytes: int = MAX_EXTERNAL_PAYLOAD_BYTES,
+                          max_tracks: int = MAX_EXTERNAL_TRACKS) -> ParseResult:
+    """Validate an ExternalTrackMsg payload.  Never raises (bad input is the outside world).
+
+    ``max_bytes`` (at most :data:`MAX_EXTERNAL_PAYLOAD_BYTES`) bounds the payload before it is
+    decoded (``too_large``); ``max_tracks`` (at most :data:`MAX_EXTERNAL_TRACKS`, the schema's
+    limit) bounds the tracks of one message, checked before the tracks are validated
+    (``too_many_tracks``)."""
     try:
+        max_bytes = min(int(max_bytes), MAX_EXTERNAL_PAYLOAD_BYTES)
+        max_tracks = min(int(max_tracks), MAX_EXTERNAL_TRACKS)
         if isinstance(payload, str):
             text = payload
-            if len(text) > MAX_EXTERNAL_PAYLOAD_BYTES:
+            if len(text) > max_bytes:
                 return ParseResult((), "too_large", f"{len(text)} chars")
         else:
             raw = bytes(payload)
-            if len(raw) > MAX_EXTERNAL_PAYLOAD_BYTES:
+            if len(raw) > max_bytes:
                 return ParseResult((), "too_large", f"{len(raw)} bytes")
             try:
                 text = raw.decode("utf-8")
@@ -411,8 +428,9 @@ def parse_external_tracks(payload: bytes | bytearray | memoryview | str) -> Pars
             return ParseResult((), "invalid_json", str(exc)[:200])
         if isinstance(obj, list) and not obj:
             return ParseResult((), "empty", "empty list")
-        if isinstance(obj, list) and len(obj) > 256:
-            return ParseResult((), "invalid_schema", "more than 256 tracks")
+        items = obj if isinstance(obj, list) else (obj.get("tracks") if isinstance(obj, dict) else None)
+        if isinstance(items, list) and len(items) > max_tracks:
+            return ParseResult((), "too_many_tracks", f"{len(items)} tracks, at most {max_tracks}")
         try:
             if isinstance(obj, dict) and "tracks" in obj:
                 tracks = tuple(ExternalTrackBatch.model_validate(obj).tracks)

@@ -5,6 +5,11 @@ built here sets multicast scouting and gossip explicitly (off unless asked), and
 endpoints (``tcp/127.0.0.1:PORT`` in tests).  Values go in with ``Config.insert_json5``.
 
 Key expressions: ``usv/<vessel>/colav/<leaf>`` (see :func:`key_expr`, docs/zenoh.md).
+
+Security (docs/zenoh.md, docs/security.md): :func:`security_extra` maps TLS certificates and
+user/password authentication onto Zenoh's ``transport/link/tls/*`` and ``transport/auth/usrpwd/*``
+keys, for :func:`make_config`'s ``extra``; :func:`insecure_listeners` names the endpoints that listen
+beyond loopback without TLS.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from __future__ import annotations
 import json
 import re
 import socket
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import zenoh
@@ -101,6 +106,52 @@ def make_config(
     for key, value in (extra or {}).items():
         cfg.insert_json5(key, json.dumps(value))
     return cfg
+
+
+TLS_KEYS = ("root_ca_certificate", "listen_certificate", "listen_private_key", "connect_certificate",
+            "connect_private_key", "enable_mtls", "verify_name_on_connect")
+"""Zenoh 1.x ``transport/link/tls`` settings (file paths, and two booleans)."""
+
+
+def security_extra(tls: Mapping[str, Any] | None = None, user: str | None = None,
+                   password: str | None = None, dictionary_file: str | None = None) -> dict[str, Any]:
+    """``{json5 key path: value}`` for :func:`make_config`'s ``extra``: the TLS settings present in
+    ``tls`` (keys of :data:`TLS_KEYS`; ``None`` values left out) under ``transport/link/tls``, and
+    user/password authentication under ``transport/auth/usrpwd``: ``user`` + ``password`` are what
+    this session presents when it connects, ``dictionary_file`` (``user:password`` lines) what it
+    accepts from peers that connect to it.  Raises ValueError on an unknown TLS key or a user
+    without a password."""
+    out: dict[str, Any] = {}
+    for k, v in (tls or {}).items():
+        if k not in TLS_KEYS:
+            raise ValueError(f"unknown zenoh TLS setting {k!r} (one of {', '.join(TLS_KEYS)})")
+        if v is not None:
+            out[f"transport/link/tls/{k}"] = v
+    if (user is None) != (password is None):
+        raise ValueError("zenoh user/password authentication needs both a user and a password")
+    if user is not None:
+        out["transport/auth/usrpwd/user"] = user
+        out["transport/auth/usrpwd/password"] = password
+    if dictionary_file is not None:
+        out["transport/auth/usrpwd/dictionary_file"] = dictionary_file
+    return out
+
+
+_LOOPBACK_HOSTS = ("127.", "localhost", "[::1]", "::1")
+
+
+def insecure_listeners(listen: Sequence[str]) -> list[str]:
+    """The endpoints of ``listen`` that accept connections beyond this computer without TLS
+    (anything but ``tls/`` and ``quic/`` on an address other than loopback; ``unixsock-stream``
+    is local)."""
+    out = []
+    for ep in listen:
+        proto, _, addr = ep.partition("/")
+        if proto in ("tls", "quic", "unixsock-stream"):
+            continue
+        if not addr.startswith(_LOOPBACK_HOSTS):
+            out.append(ep)
+    return out
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -384,6 +384,7 @@ class ColavService:
             "link_bad_bytes": self.link.stats.bad_bytes, "link_lost": self.link.stats.link_lost,
             "setpoints": self.stats.setpoints, "mode_commands": self.stats.mode_commands,
             "nmea_datagrams": self.stats.nmea_datagrams, "tracks_in_rejected": self.publisher.stats.rejected_in,
+            "tracks_in_received": self.publisher.stats.received_in,
             "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
             **rejection_counters(self.tracks), **status_counters(self),
         }

@@ -27,6 +27,7 @@ from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, Settings
 from pydantic_settings import TomlConfigSettingsSource
 
 from protocols.ardupilot import ROVER_MODE_NAMES, ROVER_MODES
+from protocols.schemas import MAX_EXTERNAL_PAYLOAD_BYTES, MAX_EXTERNAL_TRACKS
 from protocols.zenoh_cfg import key_expr, key_prefix, validate_endpoint, validate_vessel
 from service.decision.types import DecisionSettings
 
@@ -143,6 +144,42 @@ class AisConfig(_Section):
         return host.strip("[]"), int(port)
 
 
+class ZenohTlsConfig(_Section):
+    """Zenoh's TLS transport (``transport/link/tls``; docs/zenoh.md): PEM file paths."""
+
+    root_ca_certificate: str | None = Field(None, description="CA that signed the other side's certificate "
+                                            "(needed to connect to a tls/ endpoint; with enable_mtls, to "
+                                            "verify peers that connect here)")
+    listen_certificate: str | None = Field(None, description="this service's certificate for tls/ listen endpoints")
+    listen_private_key: str | None = Field(None, description="its private key")
+    connect_certificate: str | None = Field(None, description="mTLS: the certificate this service presents "
+                                            "when it connects")
+    connect_private_key: str | None = Field(None, description="mTLS: its private key")
+    enable_mtls: bool = Field(False, description="mutual TLS: peers must present a certificate signed by "
+                              "root_ca_certificate")
+    verify_name_on_connect: bool = Field(True, description="check the listener's certificate name against "
+                                         "the endpoint's host")
+
+
+class ZenohAuthConfig(_Section):
+    """Zenoh's user/password authentication (``transport/auth/usrpwd``; docs/zenoh.md)."""
+
+    user: str | None = Field(None, description="the user this service presents when it connects")
+    password_file: str | None = Field(None, description="file holding that user's password (one line)")
+    password: str | None = Field(None, description="the password itself (prefer password_file or the "
+                                 "USV_COLAV__ZENOH__AUTH__PASSWORD environment variable)")
+    dictionary_file: str | None = Field(None, description="user:password lines accepted from peers that "
+                                        "connect to this service's listen endpoints")
+
+    @model_validator(mode="after")
+    def _pairs(self) -> "ZenohAuthConfig":
+        if self.password is not None and self.password_file is not None:
+            raise ValueError("give password or password_file, not both")
+        if (self.user is None) != (self.password is None and self.password_file is None):
+            raise ValueError("user and password (or password_file) go together")
+        return self
+
+
 class ZenohConfig(_Section):
     enabled: bool = True
     mode: Literal["peer", "client"] = "peer"
@@ -156,11 +193,64 @@ class ZenohConfig(_Section):
     tracks_rate_hz: float = Field(1.0, gt=0)
     status_rate_hz: float = Field(1.0, gt=0)
     queue_size: int = Field(256, ge=1, description="publisher queue; oldest dropped when full")
+    # tracks_in limits (issue 10): checked on Zenoh's thread before a payload is parsed
+    tracks_in_rate_hz: float = Field(20.0, gt=0, description="tracks_in payloads accepted per second "
+                                     "(token bucket); beyond, rejected as rate_limited")
+    tracks_in_burst: int = Field(20, ge=1, description="token bucket size: payloads accepted back to back")
+    tracks_in_max_bytes: int = Field(64 * 1024, ge=256, le=MAX_EXTERNAL_PAYLOAD_BYTES,
+                                     description="larger tracks_in payloads are rejected as too_large "
+                                                 "(unparsed)")
+    tracks_in_max_tracks: int = Field(256, ge=1, le=MAX_EXTERNAL_TRACKS,
+                                      description="more tracks in one payload are rejected as too_many_tracks")
+    reject_log_interval_s: float = Field(10.0, gt=0, description="rejected tracks_in payloads are logged as "
+                                         "one summary line per interval (event=tracks_in_rejected)")
+    tls: ZenohTlsConfig = Field(default_factory=ZenohTlsConfig)
+    auth: ZenohAuthConfig = Field(default_factory=ZenohAuthConfig)
 
     @field_validator("connect", "listen")
     @classmethod
     def _endpoints(cls, v: list[str]) -> list[str]:
         return [validate_endpoint(e) for e in v]     # the checks the publisher applies
+
+    @model_validator(mode="after")
+    def _tls_endpoints(self) -> "ZenohConfig":
+        t = self.tls
+        if any(e.startswith("tls/") for e in self.listen) and not (t.listen_certificate and t.listen_private_key):
+            raise ValueError("a tls/ listen endpoint needs tls.listen_certificate and tls.listen_private_key")
+        if any(e.startswith("tls/") for e in self.connect) and not t.root_ca_certificate:
+            raise ValueError("a tls/ connect endpoint needs tls.root_ca_certificate")
+        if t.enable_mtls and not t.root_ca_certificate:
+            raise ValueError("tls.enable_mtls needs tls.root_ca_certificate (to verify the peers)")
+        if t.enable_mtls and self.connect and not (t.connect_certificate and t.connect_private_key):
+            raise ValueError("tls.enable_mtls with connect endpoints needs tls.connect_certificate and "
+                             "tls.connect_private_key")
+        return self
+
+    def session_config(self):
+        """The ``zenoh.Config`` of this section (:func:`protocols.zenoh_cfg.make_config`, with the
+        TLS and authentication settings).  Reads ``auth.password_file``; raises ValueError naming a
+        certificate, key or password file that cannot be read."""
+        from protocols.zenoh_cfg import make_config, security_extra
+
+        t = self.tls.model_dump()
+        for k, v in t.items():
+            if isinstance(v, str) and not Path(v).is_file():
+                raise ValueError(f"zenoh.tls.{k}: no such file {v!r}")
+        a = self.auth
+        password = a.password
+        if a.password_file is not None:
+            try:
+                password = Path(a.password_file).read_text().strip()
+            except OSError as exc:
+                raise ValueError(f"zenoh.auth.password_file: cannot read {a.password_file!r}: {exc}") from None
+        if a.dictionary_file is not None and not Path(a.dictionary_file).is_file():
+            raise ValueError(f"zenoh.auth.dictionary_file: no such file {a.dictionary_file!r}")
+        if not self.tls.enable_mtls:
+            t.pop("enable_mtls")          # Zenoh's default (off); only written when asked
+        extra = security_extra(t, a.user, password, a.dictionary_file)
+        return make_config(mode=self.mode, listen=self.listen, connect=self.connect,
+                           multicast_scouting=self.multicast_scouting, gossip=self.gossip_scouting,
+                           extra=extra)
 
     def key(self, vessel: str, leaf: str) -> str:
         return key_expr(vessel, leaf, self.prefix)
@@ -435,7 +525,7 @@ def dump_toml(cfg: ColavConfig) -> str:
         for k, v in tables.items():
             out.append(f"\n[{section}.{k}]")
             for kk, vv in v.items():
-                out.append(f"{kk} = {_toml_value(vv)}")
+                out.append(f"# {kk} = (unset)" if vv is None else f"{kk} = {_toml_value(vv)}")
         out.append("")
     return "\n".join(out)
 
@@ -456,6 +546,6 @@ def _toml_value(v: Any) -> str:
 
 __all__ = [
     "ColavConfig", "ConfigError", "load_config", "dump_toml", "ROVER_MODES", "ROVER_MODE_NAMES",
-    "VesselConfig", "MavlinkConfig", "AisConfig", "ZenohConfig", "DecisionConfig", "GuidanceConfig",
+    "VesselConfig", "MavlinkConfig", "AisConfig", "ZenohConfig", "ZenohTlsConfig", "ZenohAuthConfig", "DecisionConfig", "GuidanceConfig",
     "TracksConfig", "RecordsConfig",
 ]

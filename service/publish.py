@@ -9,6 +9,13 @@ Keys (``zenoh.prefix`` default ``usv/{vessel}/colav``):
 * subscription ``zenoh.tracks_in`` (default ``<prefix>/tracks_in``) — external tracks
   (:class:`protocols.schemas.ExternalTrackMsg`); bad payloads are rejected and counted by reason.
 
+``tracks_in`` is an open door for anyone on the Zenoh network, so before a payload is parsed (on
+Zenoh's thread) it must get a token (``zenoh.tracks_in_rate_hz``, burst ``tracks_in_burst``; else
+``rate_limited``) and fit ``tracks_in_max_bytes`` (else ``too_large``); a parsed message may hold at
+most ``tracks_in_max_tracks`` tracks (else ``too_many_tracks``).  Every payload is counted
+(``received_in`` = ``accepted_in`` + ``rejected_in``; ``rejected_by_reason``) and rejections are
+logged as one summary line per ``reject_log_interval_s`` (:class:`RejectLog`), never one per payload.
+
 Design: the event loop only serialises a message and appends it to a bounded queue (``put_*`` never
 blocks, never raises; when full the oldest message is dropped and counted).  One worker thread owns
 the Zenoh session: it opens it (retrying with backoff if the peer is not there or the session
@@ -29,7 +36,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from protocols.schemas import ParseResult, parse_external_tracks
+from protocols.schemas import MAX_EXTERNAL_PAYLOAD_BYTES, MAX_EXTERNAL_TRACKS, ParseResult, parse_external_tracks
 
 log = logging.getLogger("usv_colav.publish")
 
@@ -45,15 +52,84 @@ class PublishStats:
     serialise_errors: int = 0
     session_opens: int = 0
     session_failures: int = 0
-    received_in: int = 0
-    accepted_tracks_in: int = 0
-    rejected_in: int = 0
+    received_in: int = 0          # tracks_in payloads, all of them
+    accepted_in: int = 0          # payloads handed to the track table
+    accepted_tracks_in: int = 0   # tracks in those
+    rejected_in: int = 0          # payloads refused (received_in = accepted_in + rejected_in)
     rejected_by_reason: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
         d["rejected_by_reason"] = dict(self.rejected_by_reason)
         return d
+
+    def count_rejected(self, reason: str) -> None:
+        """One rejected payload.  Called under the publisher's lock from Zenoh's thread; a new
+        reason replaces the dict (copy on write), so a reader iterating it on the loop never sees
+        it change size."""
+        self.rejected_in += 1
+        d = self.rejected_by_reason
+        if reason in d:
+            d[reason] += 1
+        else:
+            self.rejected_by_reason = {**d, reason: 1}
+
+
+class TokenBucket:
+    """``rate_hz`` tokens per second, at most ``burst`` (time injected, seconds)."""
+
+    __slots__ = ("rate", "burst", "tokens", "t")
+
+    def __init__(self, rate_hz: float, burst: float) -> None:
+        self.rate, self.burst = float(rate_hz), float(burst)
+        self.tokens, self.t = float(burst), None
+
+    def take(self, t_s: float) -> bool:
+        if self.t is not None and t_s > self.t:
+            self.tokens = min(self.burst, self.tokens + (t_s - self.t) * self.rate)
+        if self.t is None or t_s > self.t:
+            self.t = t_s
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        return False
+
+
+class RejectLog:
+    """Rejected input logged as one summary line per ``interval_s``, not one line per payload.
+
+    :meth:`note` counts a rejection (and keeps the first detail of the interval); the first one
+    after a quiet interval is logged at once, the others are summed into the next line, written by
+    :meth:`note` or :meth:`flush` once ``interval_s`` has passed since the last line::
+
+        event=tracks_in_rejected count=412 since_s=10.0 reasons=rate_limited:400,invalid_json:12 first="..."
+    """
+
+    def __init__(self, logger: logging.Logger, event: str, interval_s: float = 10.0) -> None:
+        self.log, self.event, self.interval_s = logger, event, float(interval_s)
+        self._counts: dict[str, int] = {}
+        self._first = ""
+        self._last_s: float | None = None
+        self.lines = 0
+
+    def note(self, reason: str, detail: str, now_s: float) -> None:
+        if not self._counts:
+            self._first = f"{reason}: {detail[:120]}"
+        self._counts[reason] = self._counts.get(reason, 0) + 1
+        self.flush(now_s)
+
+    def flush(self, now_s: float, force: bool = False) -> None:
+        if not self._counts:
+            return
+        last = self._last_s
+        if not force and last is not None and now_s - last < self.interval_s:
+            return
+        reasons = ",".join(f"{k}:{v}" for k, v in sorted(self._counts.items()))
+        self.log.info("event=%s count=%d since_s=%.1f reasons=%s first=%r", self.event,
+                      sum(self._counts.values()), 0.0 if last is None else now_s - last, reasons, self._first)
+        self.lines += 1
+        self._counts = {}
+        self._last_s = now_s
 
 
 class ZenohPublisher:
@@ -73,6 +149,12 @@ class ZenohPublisher:
         self._session_factory = session_factory or self._open_session
         self._retry_s = retry_s
         self.stats = PublishStats()
+        # tracks_in limits (getattr: a bare settings object without them gets the schema's limits)
+        self._in_lock = threading.Lock()
+        self._in_bucket = TokenBucket(getattr(zcfg, "tracks_in_rate_hz", 20.0), getattr(zcfg, "tracks_in_burst", 20))
+        self.in_max_bytes = int(getattr(zcfg, "tracks_in_max_bytes", MAX_EXTERNAL_PAYLOAD_BYTES))
+        self.in_max_tracks = int(getattr(zcfg, "tracks_in_max_tracks", MAX_EXTERNAL_TRACKS))
+        self.reject_log = RejectLog(log, "tracks_in_rejected", getattr(zcfg, "reject_log_interval_s", 10.0))
         self._q: collections.deque = collections.deque(maxlen=int(zcfg.queue_size))
         self._cv = threading.Condition()
         self._stop = threading.Event()
@@ -88,6 +170,16 @@ class ZenohPublisher:
             log.warning("event=zenoh_unreachable reason=%r", "zenoh is enabled with no listen or connect "
                         "endpoint and scouting off: no subscriber can reach it; set zenoh.listen, e.g. "
                         "[\"tcp/127.0.0.1:7447\"], or zenoh.connect to a router")
+        from protocols.zenoh_cfg import insecure_listeners
+
+        open_eps = insecure_listeners(z.listen)
+        auth = getattr(z, "auth", None)
+        if open_eps:
+            log.warning("event=zenoh_insecure_listen endpoints=%s authentication=%s reason=%r", ",".join(open_eps),
+                        "usrpwd" if auth is not None and auth.dictionary_file else "none",
+                        "listening beyond loopback without TLS: anyone on that network can read the decisions "
+                        "and inject tracks_in (rate- and size-limited); use tls/ endpoints and zenoh.auth "
+                        "(docs/zenoh.md, docs/security.md)")
         self._thread = threading.Thread(target=self._worker, name="zenoh-publisher", daemon=True)
         self._thread.start()
 
@@ -100,6 +192,8 @@ class ZenohPublisher:
             await asyncio.get_running_loop().run_in_executor(None, t.join, timeout_s)
             if t.is_alive():
                 log.warning("event=zenoh_close_timeout timeout_s=%.1f", timeout_s)
+        with self._in_lock:
+            self.reject_log.flush(time.monotonic(), force=True)
 
     def put(self, leaf: str, msg) -> None:
         """Queue a pydantic message (``to_json_bytes``) or raw bytes for ``<prefix>/<leaf>``."""
@@ -126,19 +220,40 @@ class ZenohPublisher:
         self.put("status", msg)
 
     def _deliver_in(self, result: ParseResult, wall_s: float) -> None:   # on the loop
-        self.stats.received_in += 1
-        if not result.ok:
-            self.stats.rejected_in += 1
-            r = result.reason or "invalid"
-            self.stats.rejected_by_reason[r] = self.stats.rejected_by_reason.get(r, 0) + 1
-            log.info("event=tracks_in_rejected reason=%s detail=%r", r, result.detail[:120])
-            return
-        self.stats.accepted_tracks_in += len(result.tracks)
         if self._on_external is not None:
             try:
                 self._on_external(result.tracks, wall_s)
             except Exception:
                 log.exception("event=tracks_in_handler_failed")
+
+    def admit(self, payload: bytes | None, now_s: float) -> ParseResult | None:
+        """Gate, parse and count one ``tracks_in`` payload received at ``now_s`` (monotonic).
+        Returns the parsed tracks to hand to the loop, or None when it was rejected (counted by
+        reason, summarised in the log).  Thread-safe (Zenoh calls it from its own threads)."""
+        with self._in_lock:
+            self.stats.received_in += 1
+            if not self._in_bucket.take(now_s):
+                reason, detail = "rate_limited", f"over {self._in_bucket.rate:g}/s"
+            elif payload is None:
+                reason, detail = "unreadable", "payload could not be read"
+            elif len(payload) > self.in_max_bytes:
+                reason, detail = "too_large", f"{len(payload)} bytes > {self.in_max_bytes}"
+            else:
+                reason = None
+            if reason is not None:
+                self.stats.count_rejected(reason)
+                self.reject_log.note(reason, detail, now_s)
+                return None
+        result = parse_external_tracks(payload, max_bytes=self.in_max_bytes, max_tracks=self.in_max_tracks)
+        with self._in_lock:
+            if not result.ok:
+                r = result.reason or "invalid"
+                self.stats.count_rejected(r)
+                self.reject_log.note(r, result.detail, now_s)
+                return None
+            self.stats.accepted_in += 1
+            self.stats.accepted_tracks_in += len(result.tracks)
+        return result
 
     # -- zenoh side (worker thread / zenoh threads) -----------------------------------------------------
     def _open_session(self):
@@ -147,20 +262,25 @@ class ZenohPublisher:
         from protocols.zenoh_cfg import make_config
 
         z = self.zcfg
+        if hasattr(z, "session_config"):     # service.config.ZenohConfig: with TLS and authentication
+            return zenoh.open(z.session_config())
         conf = make_config(mode=z.mode, listen=z.listen, connect=z.connect,
                            multicast_scouting=z.multicast_scouting, gossip=z.gossip_scouting)
         return zenoh.open(conf)
 
     def _on_sample(self, sample) -> None:   # zenoh thread
+        now = time.monotonic()
         try:
             payload = sample.payload.to_bytes()
         except Exception:
-            payload = b""
-        result = parse_external_tracks(payload)
+            payload = None
+        result = self.admit(payload, now)
+        if result is None:
+            return
         loop = self._loop
         if loop is not None and not loop.is_closed():
             try:
-                loop.call_soon_threadsafe(self._deliver_in, result, time.monotonic())
+                loop.call_soon_threadsafe(self._deliver_in, result, now)
             except RuntimeError:   # loop closing
                 pass
 
@@ -212,6 +332,8 @@ class ZenohPublisher:
             with self._cv:
                 while not self._q and not self._stop.is_set():
                     self._cv.wait(0.5)
+                    with self._in_lock:     # the summary of rejected tracks_in, once per interval
+                        self.reject_log.flush(time.monotonic())
                 if self._stop.is_set() and not self._q:
                     return          # stopping: what was queued has been flushed
                 batch = list(self._q)
