@@ -6,6 +6,7 @@
     usv-colav check-config [FILE]       # prints the effective config (TOML), or the error; exit 2
     usv-colav report RUN_DIR [--out DIR]
     usv-colav campaign run|report|replay ...   # scenario campaigns (campaign/, an entry-point plugin)
+    usv-colav replay NMEA_LOG [--speed X] ...  # a recorded AIS log paced into the service against the plant
 
 ``--config`` defaults to ``$USV_COLAV_CONFIG``, else the embedded defaults; ``USV_COLAV__SECTION__KEY``
 environment variables override any key.  ``run`` stops on SIGINT/SIGTERM, handing control back to
