@@ -59,6 +59,10 @@ class AisIngestMixin:
                           to_starboard_m: float | None = None) -> bool:
         """A MAVLink AIS_VESSEL report in SI values (``None`` = not available)."""
         self._count("ais_vessel")
+        if sog_mps is not None and math.isfinite(sog_mps) and sog_mps > self.max_target_speed_mps:
+            # refused whole: an implausible report's names and dimensions are not believed either
+            self._count("implausible_speed")
+            return False
         ok = self._ais_kin(int(mmsi), lat_deg, lon_deg, sog_mps, cog_rad, heading_rad, report_s,
                            "ais_vessel", None)
         own = int(mmsi) in self.own_mmsi and f"mmsi:{int(mmsi)}" not in self._entries

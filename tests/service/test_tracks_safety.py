@@ -175,3 +175,22 @@ def test_out_of_order_ais_report_is_counted():
     assert tt.update_position(pos(mmsi=1, north_m=100.0, t=10.0))
     assert not tt.update_position(pos(mmsi=1, north_m=0.0, t=9.0))
     assert tt.stats["stale_report"] == 1
+
+
+def test_implausible_ais_vessel_changes_no_static_data():
+    """A refused (implausible) AIS_VESSEL does not rename or resize the vessel of its MMSI either
+    (found by the closed-loop fuzz test: its name and dimensions used to be merged): a spoofed
+    report could otherwise shrink a real ship's hull to a dot."""
+    from test_tracks import ORIGIN as O, _ais_vessel as av
+
+    tt = TrackTable(O, antenna_offset=False)
+    lat, lon = O.to_geodetic(500.0, 0.0)
+    assert tt.update_ais_vessel_msg(av(244660000, lat, lon, dims=(150, 40, 15, 15)), now_s=10.0)
+    (v,) = tt.tracks(10.0)
+    assert (v.length_m, v.beam_m, v.name) == (190.0, 30.0, "SHIP ONE")
+    fast = av(244660000, lat, lon, vel_cms=4000, dims=(1, 1, 1, 1))      # 40 m/s > 50 kn
+    fast.name = b"SPOOF"
+    assert not tt.update_ais_vessel_msg(fast, now_s=11.0)
+    assert tt.stats["implausible_speed"] == 1
+    (v,) = tt.tracks(11.0)
+    assert (v.length_m, v.beam_m, v.name) == (190.0, 30.0, "SHIP ONE")
