@@ -358,8 +358,10 @@ def test_fuzz_mavlink_10k_frames_into_the_service_link(no_errors):
 
 
 def _pins_components() -> bool:
-    from service.link import LinkStats
-
+    try:
+        from service.linkstats import LinkStats      # issue 10 build 4 moves it here
+    except ImportError:
+        from service.link import LinkStats
     return hasattr(LinkStats(), "foreign_component")
 
 
