@@ -43,15 +43,16 @@ def _damage(line: str, rng: np.random.Generator) -> str:
 
 
 class Traffic:
-    """The phantom: head-on from 500 m at 5 m/s, as the plant's own ship would meet it."""
+    """The phantom: head-on, 500 m ahead of the own ship when the blast starts, at 5 m/s."""
 
-    def __init__(self, frame) -> None:
-        self.frame = frame
+    def __init__(self, frame, t0_s: float, own_north_m: float) -> None:
+        self.frame, self.t0, self.n0 = frame, t0_s, own_north_m + 500.0
         self.state = SimpleNamespace(mmsi=257800001, ais_class="A", nav_status=0, turn_rate_rps=0.0,
-                                     course_rad=math.pi, heading_rad=math.pi, speed_mps=5.0, north_m=500.0, east_m=0.0)
+                                     course_rad=math.pi, heading_rad=math.pi, speed_mps=5.0, north_m=self.n0,
+                                     east_m=0.0)
 
     def at(self, t_s: float) -> SimpleNamespace:
-        self.state.north_m = 500.0 - 5.0 * t_s
+        self.state.north_m = self.n0 - 5.0 * (t_s - self.t0)
         return self.state
 
     def nmea(self, t_s: float) -> list[str]:
@@ -61,14 +62,15 @@ class Traffic:
 
 
 async def _blast(ctx, *, valid: bool, seed: int, counts: dict, zenoh_ep: str | None) -> None:
-    """Until 110 s of plant time: every 2 s a burst on each port (bounded by plant time and wall)."""
+    """Until 110 s of plant time: every 2 s a burst on each port (bounded by plant time and wall);
+    the volumes are reached with 30 bursts, so a slow start on a loaded machine still gets there."""
     from protocols.mavlink import mav
     from protocols.mavlink.codec import MavCodec
 
     rng = np.random.default_rng(seed)
     svc, plant = ctx.svc, ctx.plant
     assert await wait_until(lambda: svc.ownship.frame is not None and svc.link.alive, 20)
-    traffic = Traffic(svc.ownship.frame)
+    traffic = Traffic(svc.ownship.frame, plant.t_s, plant.plant.own.north_m)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     session = pub = None
     ap, spoof = MavCodec(1, 1), {}
@@ -87,9 +89,9 @@ async def _blast(ctx, *, valid: bool, seed: int, counts: dict, zenoh_ep: str | N
             t = plant.t_s
             t_next = t + 2.0
             st = traffic.at(t)
-            # NMEA: the phantom's report (valid in the control run), then rejects: 240 lines, 20 a datagram
+            # NMEA: the phantom's report (valid in the control run), then rejects: 360 lines, 20 a datagram
             lines = traffic.nmea(t) if valid else []
-            while len(lines) < 240:
+            while len(lines) < 360:
                 r = rng.random()
                 if r < 0.6:
                     lines.append(_damage(traffic.nmea(t)[0], rng))
@@ -101,13 +103,14 @@ async def _blast(ctx, *, valid: bool, seed: int, counts: dict, zenoh_ep: str | N
             for k in range(0, len(lines), 20):
                 sock.sendto(("\r\n".join(lines[k:k + 20]) + "\r\n").encode(), ("127.0.0.1", ctx.nmea_port))
                 counts["datagrams"] += 1
+                await asyncio.sleep(0)     # the service reads one datagram per loop turn (same loop here)
             counts["lines"] += len(lines)
             counts["nmea_rejects"] += len(lines) - (1 if valid else 0)
             if valid:
                 continue       # the control run: only the phantom, believed
             # MAVLink, through the telemetry radio: junk, spoofed systems, the phantom at 40 m/s
             lat, lon = traffic.frame.to_geodetic(st.north_m, st.east_m)
-            for _ in range(60):
+            for _ in range(70):
                 r = rng.random()
                 if r < 0.3:
                     ctx.tap.inject(rng.integers(0, 256, int(rng.integers(1, 120)), dtype=np.uint8).tobytes())
@@ -125,7 +128,7 @@ async def _blast(ctx, *, valid: bool, seed: int, counts: dict, zenoh_ep: str | N
             # Zenoh: the phantom with a future stamp, far tracks, malformed payloads
             if pub is not None:
                 batch = []
-                for i in range(50):
+                for i in range(75):
                     r = rng.random()
                     n = counts["zenoh"] + i
                     if r < 0.4:
@@ -177,12 +180,11 @@ async def test_closed_loop_rejected_input_on_every_port_no_setpoint(tmp_path):
     assert run.summary["mission_complete"] and run.summary["final_mode"] == "AUTO"
     assert not any(d["commanded"] for d in run.decisions)
     assert not any(t["id"] in ("mmsi:257800001", "ext:ph0") for d in run.decisions for t in d["targets"])
-    # the counters equal what went in: UDP may drop a datagram when the service's socket buffer is full
-    # (a loaded machine stalls the loop): every datagram that arrived, 20 lines, every line refused
-    got = svc.stats.nmea_datagrams
-    assert 0.8 * counts["datagrams"] <= got <= counts["datagrams"]
-    assert nmea["lines"] == 20 * got
-    assert nmea["bad_checksum"] + nmea["malformed"] + nmea["missing_checksum"] == nmea["lines"]
+    # the counters equal what went in (the sender yields after each datagram, so the service's socket
+    # buffer never overflows): every datagram, its 20 lines, every line refused
+    assert svc.stats.nmea_datagrams == counts["datagrams"]
+    assert nmea["lines"] == counts["lines"] == 20 * counts["datagrams"]
+    assert nmea["bad_checksum"] + nmea["malformed"] + nmea["missing_checksum"] == counts["nmea_rejects"]
     assert nmea["positions"] == 0 and ts["positions"] == 0
     assert ps.received_in == counts["zenoh"] and ps.accepted_in + ps.rejected_in == ps.received_in
     assert ps.rejected_by_reason.get("rate_limited", 0) > 0
@@ -208,4 +210,4 @@ async def test_control_the_same_phantom_believed_makes_the_service_avoid(tmp_pat
     assert svc.tracks.stats["positions"] >= 10
     assert svc.stats.setpoints > 0 and svc.guidance.stats.engagements >= 1
     assert any(m == ROVER_GUIDED for _, m in run.modes)
-    assert svc.stats.nmea_datagrams >= 0.8 * counts["datagrams"]
+    assert svc.stats.nmea_datagrams == counts["datagrams"]
