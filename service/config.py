@@ -38,7 +38,7 @@ ENV_CONFIG_FILE = "USV_COLAV_CONFIG"   # path of the TOML file when --config is 
 
 DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
     "GLOBAL_POSITION_INT": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0, "SYSTEM_TIME": 2.0,
-    "HEARTBEAT": 1.0, "AIS_VESSEL": 1.0, "HOME_POSITION": 0.2,
+    "HEARTBEAT": 1.0, "AIS_VESSEL": 1.0, "HOME_POSITION": 0.2, "NAV_CONTROLLER_OUTPUT": 1.0,
 }
 
 
@@ -74,6 +74,23 @@ class VesselConfig(_Section):
         return self
 
 
+class SigningConfig(_Section):
+    key_file: str = Field("", description="MAVLink 2 signing: a file holding the passphrase (key = SHA-256, "
+                          "as MAVProxy 'signing setup'); empty = no signing (docs/signing.md)")
+    link_id: int = Field(0, ge=0, le=255, description="link id in the signatures we send")
+    allow_unsigned: bool = Field(False, description="with a key: still accept unsigned / badly signed input "
+                                 "(counted; for a migration only)")
+
+    @field_validator("key_file")
+    @classmethod
+    def _key_loads(cls, v: str) -> str:
+        if v:
+            from protocols.mavlink.signing import load_key_file
+
+            load_key_file(v)  # ValueError names the problem
+        return v
+
+
 class MavlinkConfig(_Section):
     url: str = Field("tcp:127.0.0.1:5760", description="pymavlink-style connection string")
     system_id: int = Field(1, ge=1, le=255, description="our sysid (same as the autopilot's on a companion)")
@@ -91,6 +108,7 @@ class MavlinkConfig(_Section):
         description="MAV_CMD_SET_MESSAGE_INTERVAL requests sent on every (re)connect; merged over "
                     "the defaults; 0 = do not request")
     request_wp_speed: bool = Field(True, description="read WP_SPEED (guided speed clamp)")
+    signing: SigningConfig = Field(default_factory=SigningConfig)
 
     @field_validator("url")
     @classmethod
@@ -336,6 +354,9 @@ class GuidanceConfig(_Section):
     mode_timeout_s: float = Field(1.5, gt=0, description="wait for ACK + heartbeat of a mode change (wall)")
     mode_retries: int = Field(3, ge=0)
     engage_backoff_s: float = Field(5.0, ge=0, description="after a refused takeover, wait this long")
+    mode_confirm_s: float = Field(1.5, ge=0, description="a mode change the service did not ask for is "
+                                  "believed when no heartbeat contradicts it for this long (autopilot "
+                                  "time; > the autopilot's heartbeat period; 0 = believe every heartbeat)")
     shutdown_timeout_s: float = Field(5.0, gt=0, description="bounded hand-back on SIGINT/SIGTERM (wall)")
     replan_reference: Literal["mission", "current"] = Field(
         "mission", description="while avoiding, decide() alters the mission velocity (course/speed when "

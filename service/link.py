@@ -29,75 +29,28 @@ import asyncio
 import logging
 import math
 import time
-import unicodedata
-from dataclasses import dataclass, field
 from typing import Callable
 
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from protocols.mavlink.endpoints import Endpoint, open_endpoint, parse_url
+from protocols.mavlink.signing import signer_from_config
 from protocols.netutil import cancel_and_wait
+from service.linkstats import (  # noqa: F401
+    LinkStats, ascii_text, set_mode_confirmed, silence_reason, statustext_chunks, velocity_ned, warn_silent,
+)
 
 log = logging.getLogger("usv_colav.link")
 
 VELOCITY_ONLY_TYPE_MASK = 3527   # ignore position (1|2|4), accel (64|128|256), yaw (1024), yaw rate (2048)
 AUTOPILOT_TYPES = frozenset({mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_TYPE_GROUND_ROVER})
-STATUSTEXT_CHUNK = 50
+# what only the pinned autopilot (sysid *and* compid) may tell us (issue 10, build 4)
+AUTOPILOT_ONLY = frozenset({"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SYSTEM_TIME",
+                            "HOME_POSITION", "COMMAND_ACK", "PARAM_VALUE", "AIS_VESSEL"})
 NO_AUTOPILOT_REPEAT_S = 30.0    # the "no autopilot" WARNING repeats this often while it lasts
 
 OnMessage = Callable[[object, float], None]
 OnLinkEvent = Callable[[str], None]
-
-
-@dataclass
-class LinkStats:
-    messages_in: int = 0
-    by_type: dict[str, int] = field(default_factory=dict)
-    foreign_messages: int = 0        # from systems other than the autopilot (GCS, other vehicles)
-    own_echoes: int = 0              # our own frames routed back to us
-    autopilot_heartbeats: int = 0
-    heartbeats_out: int = 0
-    link_up: int = 0                 # autopilot heartbeat (re)gained
-    link_lost: int = 0
-    reopens: int = 0
-    commands_sent: int = 0
-    command_retries: int = 0
-    command_timeouts: int = 0
-    acks_in: int = 0
-    acks_unmatched: int = 0
-    stream_requests: int = 0
-    stream_requests_ok: int = 0
-    param_reads: int = 0
-    statustexts_out: int = 0
-    setpoints_out: int = 0
-    mode_requests: int = 0
-    handler_errors: int = 0
-    bad_bytes: int = 0               # sum of the codecs' bad_data (updated on read)
-    params_rejected: int = 0         # PARAM_VALUE not requested, or not from the autopilot component
-
-    def as_dict(self) -> dict:
-        d = dict(self.__dict__)
-        d["by_type"] = dict(self.by_type)
-        return d
-
-
-def velocity_ned(course_rad: float, speed_mps: float) -> tuple[float, float]:
-    """Compass course χ (clockwise from north) and speed v -> NED ``(vx, vy) = (v cos χ, v sin χ)`` in m/s
-    (the frame of SET_POSITION_TARGET_GLOBAL_INT vx/vy; Rover steers to ``atan2(vy, vx)``)."""
-    return speed_mps * math.cos(course_rad), speed_mps * math.sin(course_rad)
-
-
-def ascii_text(text: str) -> str:
-    """STATUSTEXT is ASCII on the wire (pymavlink decodes it as ASCII): ° -> 'deg', accents dropped."""
-    text = text.replace("°", "deg")
-    return unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode("ascii")
-
-
-def statustext_chunks(text: str, size: int = STATUSTEXT_CHUNK) -> list[str]:
-    t = ascii_text(text)
-    if not t:
-        return [""]
-    return [t[i:i + size] for i in range(0, len(t), size)]
 
 
 class AutopilotLink:
@@ -117,7 +70,10 @@ class AutopilotLink:
         self._on_event = on_event
         self.wall = wall
         self.stats = LinkStats()
-        self._tx = MavCodec(self.system_id, self.component_id)
+        # MAVLink 2 signing (mavlink.signing.key_file): everything we send is signed, unsigned or badly
+        # signed input is dropped and counted by reason (protocols.mavlink.signing)
+        self.signer = signer_from_config(getattr(cfg, "signing", None))
+        self._tx = MavCodec(self.system_id, self.component_id, self.signer)
         self._rx: dict[str, MavCodec] = {}
         self._retired_bad = 0
         self.endpoint: Endpoint | None = None
@@ -162,7 +118,9 @@ class AutopilotLink:
                        loop.create_task(self._watchdog_loop(), name="link watchdog")]
         self._started = True
         self._started_wall = self.wall()
-        log.info("event=link_open url=%s sysid=%d compid=%d", self.url, self.system_id, self.component_id)
+        log.info("event=link_open url=%s sysid=%d compid=%d signing=%s", self.url, self.system_id,
+                 self.component_id, "off" if self.signer is None else
+                 f"on link_id={self.signer.state.link_id} allow_unsigned={self.signer.allow_unsigned}")
 
     async def close(self) -> None:
         self._closed = True
@@ -204,7 +162,7 @@ class AutopilotLink:
             if len(self._rx) > 64:  # udpin peers come and go; do not grow without bound
                 for k in list(self._rx)[:32]:
                     self._retired_bad += self._rx.pop(k).stats.bad_data
-            codec = self._rx[peer] = MavCodec(self.system_id, self.component_id)
+            codec = self._rx[peer] = MavCodec(self.system_id, self.component_id, self.signer)
         msgs = codec.feed(data)
         self.stats.bad_bytes = self._retired_bad + sum(c.stats.bad_data for c in self._rx.values())
         now = self.wall()
@@ -226,6 +184,11 @@ class AutopilotLink:
         if self.target_system == 0 or src_sys != self.target_system:
             self.stats.foreign_messages += 1
             return
+        if mtype in AUTOPILOT_ONLY and src_comp != self.target_component:
+            # another component of the autopilot's system (a camera, a second companion, a forger)
+            # never speaks for the own ship, its mode, our ACKs or parameters
+            self.stats.foreign_component += 1
+            return
         self.stats.messages_in += 1
         self.stats.by_type[mtype] = self.stats.by_type.get(mtype, 0) + 1
         if mtype == "COMMAND_ACK":
@@ -243,11 +206,15 @@ class AutopilotLink:
         return msg.autopilot != mav.MAV_AUTOPILOT_INVALID and msg.type in AUTOPILOT_TYPES
 
     def _on_autopilot_heartbeat(self, msg, now: float) -> None:
-        if self.target_system == 0 or (not self._pinned and not self.alive):
+        # pinned once: configured, or learned from the first autopilot heartbeat and kept for the
+        # life of the process (a link loss does not let another "autopilot" take its place)
+        if self.target_system == 0:
             self.target_system = msg.get_srcSystem()
-        if self.target_component == 0 or (not self._pinned and not self.alive):
+        if self.target_component == 0:
             self.target_component = msg.get_srcComponent()
+            log.info("event=autopilot_pinned sysid=%d compid=%d", self.target_system, self.target_component)
         if msg.get_srcSystem() != self.target_system or msg.get_srcComponent() != self.target_component:
+            self.stats.other_autopilot += 1
             return
         self.stats.autopilot_heartbeats += 1
         self.last_heartbeat_wall = now
@@ -343,35 +310,11 @@ class AutopilotLink:
                 since_reopen = self.wall()
 
     def _warn_silent(self, now: float) -> None:
-        """WARNING with the reason when no autopilot heartbeat for ``heartbeat_timeout_s`` (since start
-        or since it was lost), then again every ``NO_AUTOPILOT_REPEAT_S``."""
-        since = self.last_heartbeat_wall if self.last_heartbeat_wall is not None else self._started_wall
-        if since is None or now - since < self.cfg.heartbeat_timeout_s:
-            return
-        if self._warned_wall is not None and now - self._warned_wall < NO_AUTOPILOT_REPEAT_S:
-            return
-        self._warned_wall = now
-        log.warning("event=no_autopilot url=%s silent_s=%.0f reason=%r", self.url, now - since,
-                    self.silence_reason())
+        warn_silent(self, now, NO_AUTOPILOT_REPEAT_S)
 
     def silence_reason(self) -> str:
-        """Why no autopilot is heard, as far as this side can tell."""
-        ep = self.endpoint
-        if ep is None:
-            return "the link could not be opened (retrying)"
-        if ep.last_error:
-            return f"{ep.last_error} (retrying)"
-        if ep.peer_count == 0:
-            return {"udpin": "no datagram received yet", "tcpin": "no client connected"}.get(
-                ep.spec.kind, "not connected")
-        if ep.stats.bytes_in == 0:
-            return "connected, but nothing received"
-        if sum(c.stats.messages_in for c in self._rx.values()) == 0:
-            return "bytes received, but no valid MAVLink 2 (wrong baud rate or protocol?)"
-        if self._pinned:
-            return (f"MAVLink received, but no HEARTBEAT from the configured autopilot "
-                    f"{self.target_system}:{self.target_component}")
-        return "MAVLink received, but no autopilot HEARTBEAT (only GCS / companion ones)"
+        """Why no autopilot is heard, as far as this side can tell (``service.linkstats``)."""
+        return silence_reason(self)
 
     async def _reopen(self) -> None:
         self.stats.reopens += 1
@@ -486,31 +429,7 @@ class AutopilotLink:
     async def set_mode(self, custom_mode: int, *, timeout_s: float | None = None,
                        retries: int | None = None) -> bool:
         """Change mode; True once COMMAND_ACK accepted *and* a heartbeat shows ``custom_mode``."""
-        timeout_s = self.cfg.command_timeout_s if timeout_s is None else timeout_s
-        retries = self.cfg.command_retries if retries is None else retries
-        loop = asyncio.get_running_loop()
-        for attempt in range(retries + 1):
-            hb = loop.create_future()
-            entry = (custom_mode, hb)
-            self._mode_waiters.append(entry)
-            try:
-                result = await self.command(
-                    mav.MAV_CMD_DO_SET_MODE, (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode),
-                    timeout_s=timeout_s, retries=0)
-                if result == mav.MAV_RESULT_ACCEPTED:
-                    if self.custom_mode == custom_mode:
-                        return True
-                    try:
-                        await asyncio.wait_for(hb, max(timeout_s, 2.5 * self.cfg.heartbeat_period_s))
-                        return True
-                    except asyncio.TimeoutError:
-                        pass
-            finally:
-                if entry in self._mode_waiters:
-                    self._mode_waiters.remove(entry)
-            if attempt < retries:
-                self.stats.command_retries += 1
-        return False
+        return await set_mode_confirmed(self, custom_mode, timeout_s, retries)
 
     async def request_streams(self) -> dict[str, int | None]:
         """MAV_CMD_SET_MESSAGE_INTERVAL(msg id, interval us) for every configured stream."""
