@@ -22,10 +22,8 @@ import pytest
 
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
-from protocols.nmea import AisPosition, AisStatic
 from service.app import ColavService
 from service.config import load_config
-from service.guidance import State
 from service.tracks import REJECT_KEYS
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "ais"
@@ -277,7 +275,6 @@ def test_fuzz_mavlink_10k_frames_into_the_service_link(no_errors):
     ap = started(svc)
     classes = _classes()
     mode0, state0 = svc.guidance.mode, svc.guidance.state
-    fix0 = svc.ownship.fix
     link = svc.link
     l0 = link.stats.as_dict()
     peer = f"{PEER[0]}:{PEER[1]}"
@@ -357,22 +354,10 @@ def test_fuzz_mavlink_10k_frames_into_the_service_link(no_errors):
           f"{l1['bad_bytes'] - l0['bad_bytes']}")
 
 
-def _pins_components() -> bool:
-    try:
-        from service.linkstats import LinkStats      # issue 10 build 4 moves it here
-    except ImportError:
-        from service.link import LinkStats
-    return hasattr(LinkStats(), "foreign_component")
-
-
-@pytest.mark.xfail(not _pins_components(), strict=True,
-                   reason="needs issue 10 build 4 (branch issue-10a: own-ship, clock, mode, ACK, PARAM and "
-                          "AIS messages only from the autopilot's component); found by this test: a stamped "
-                          "message with time_boot_ms going back from another component resets the own ship "
-                          "as an autopilot reboot")
 def test_spoofed_components_never_speak_for_the_autopilot(no_errors):
     """2,000 frames with garbage fields from the autopilot's system id but other component ids:
-    no reboot, no own-ship change, no track, no mode change."""
+    no reboot, no own-ship change, no track, no mode change (issue 10 build 4; before it, a stamped
+    message with time_boot_ms going back from another component reset the own ship as a reboot)."""
     rng = np.random.default_rng(99)
     svc = make_service()
     ap = started(svc)

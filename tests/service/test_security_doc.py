@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from protocols.mavlink.signing import REASONS as SIGNING_REASONS
 from protocols.nmea import STAT_KEYS
 from protocols.schemas import PARSE_REASONS
 from service.plausibility import NMEA_ACCEPTED
@@ -26,8 +27,9 @@ def test_security_doc_lists_every_refusal_counter():
     assert _listed("nmea") == {k for k in STAT_KEYS if k not in NMEA_ACCEPTED}
     assert _listed("zenoh") == set(PARSE_REASONS) | set(GATE_REASONS)
     assert _listed("tracks") == set(REJECT_KEYS)
-    for name in ("tracks_in_received", "tracks_in_rejected", "rejected_total", "rej.mavlink.bad_bytes",
-                 "rej.mavlink.param_value", "rej.clock.jump", "rej.clock.invalid", "rej.own_ship.invalid",
+    assert _listed("mavlink") == {"bad_bytes", "param_value", "foreign_component"} | set(SIGNING_REASONS)
+    for name in ("tracks_in_received", "tracks_in_rejected", "rejected_total", "rej.clock.jump",
+                 "rej.clock.invalid", "rej.own_ship.invalid",
                  "rej.own_ship.speed", "rej.own_ship.innovation"):
         assert f"`{name}`" in DOC, name
 
