@@ -50,8 +50,14 @@ def test_shipped_scenarios_present_and_load():
     assert set(CANONICAL) <= names
     for p in list_scenarios():
         sc = load_scenario(p)
-        assert sc.scenario.duration_s <= 300.0
+        assert sc.scenario.duration_s <= 600.0          # a bounded run (e2e at 25x: <= 24 s)
         assert sc.targets
+        if p.stem in CANONICAL:
+            # room to avoid and get back: the straight mission takes at most 75 % of the scenario
+            o = sc.own_ship
+            pts = [(o.north_m, o.east_m)] + [(w.north_m, w.east_m) for w in o.waypoints]
+            path = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts, pts[1:]))
+            assert path / o.cruise_speed_mps <= 0.75 * sc.scenario.duration_s, p.stem
 
 
 @pytest.mark.parametrize("name", CANONICAL)
