@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+from service.ratelimit import TokenBucket  # noqa: F401  (re-exported)
 from protocols.schemas import MAX_EXTERNAL_PAYLOAD_BYTES, MAX_EXTERNAL_TRACKS, ParseResult, parse_external_tracks
 
 log = logging.getLogger("usv_colav.publish")
@@ -73,26 +74,6 @@ class PublishStats:
             d[reason] += 1
         else:
             self.rejected_by_reason = {**d, reason: 1}
-
-
-class TokenBucket:
-    """``rate_hz`` tokens per second, at most ``burst`` (time injected, seconds)."""
-
-    __slots__ = ("rate", "burst", "tokens", "t")
-
-    def __init__(self, rate_hz: float, burst: float) -> None:
-        self.rate, self.burst = float(rate_hz), float(burst)
-        self.tokens, self.t = float(burst), None
-
-    def take(self, t_s: float) -> bool:
-        if self.t is not None and t_s > self.t:
-            self.tokens = min(self.burst, self.tokens + (t_s - self.t) * self.rate)
-        if self.t is None or t_s > self.t:
-            self.t = t_s
-        if self.tokens >= 1.0:
-            self.tokens -= 1.0
-            return True
-        return False
 
 
 class RejectLog:

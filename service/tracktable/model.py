@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from service.decision.types import Target
+from service.ratelimit import TokenBucket
 
 TWO_PI = 2.0 * math.pi
 
@@ -141,23 +142,7 @@ class TrackView:
         return Target(self.target_id, self.north_m, self.east_m, self.course_rad, self.speed_mps)
 
 
-class _Bucket:
-    """Token bucket: ``rate`` per second, ``burst`` tokens (time injected)."""
-
-    __slots__ = ("rate", "burst", "tokens", "t")
-
-    def __init__(self, rate: float, burst: float) -> None:
-        self.rate, self.burst, self.tokens, self.t = float(rate), float(burst), float(burst), None
-
-    def take(self, t_s: float) -> bool:
-        if self.t is not None and t_s > self.t:
-            self.tokens = min(self.burst, self.tokens + (t_s - self.t) * self.rate)
-        if self.t is None or t_s > self.t:
-            self.t = t_s
-        if self.tokens >= 1.0:
-            self.tokens -= 1.0
-            return True
-        return False
+_Bucket = TokenBucket   # (service.ratelimit)
 
 
 def _check_sources(m: Mapping[str, Any], what: str) -> None:
