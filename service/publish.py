@@ -36,8 +36,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-from service.ratelimit import TokenBucket  # noqa: F401  (re-exported)
 from protocols.schemas import MAX_EXTERNAL_PAYLOAD_BYTES, MAX_EXTERNAL_TRACKS, ParseResult, parse_external_tracks
+from service.ratelimit import TokenBucket  # noqa: F401  (re-exported)
 
 log = logging.getLogger("usv_colav.publish")
 
