@@ -23,7 +23,7 @@ from e2e_harness import ROVER_GUIDED, open_zenoh_peer, run_closed_loop, wait_unt
 
 pytestmark = pytest.mark.e2e
 
-SPEEDUP = 25.0
+SPEEDUP = 10.0   # a burst every 2 s of plant time is 200 ms of wall: room for it on a loaded machine
 
 
 def _scenario():
