@@ -440,7 +440,6 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
         memory=EncounterMemory(p.now_s, p.memory_targets, man))
 
 
-_ENLARGE_MIN_COURSE_RAD, _ENLARGE_MIN_SPEED_MPS = ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS
 
 
 def _snap_rule8(xc: np.ndarray, p: Problem) -> np.ndarray:
@@ -510,8 +509,8 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
         if float(p.fitness.violation(xc[None, :])[0]) <= 0.0 and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD):
             return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held")
-        step_c = settings.rule8_min_course_change_rad or _ENLARGE_MIN_COURSE_RAD
-        step_v = max(settings.rule8_min_speed_change_frac * v0, _ENLARGE_MIN_SPEED_MPS)
+        step_c = settings.rule8_min_course_change_rad or ENLARGE_MIN_COURSE_RAD
+        step_v = max(settings.rule8_min_speed_change_frac * v0, ENLARGE_MIN_SPEED_MPS)
         for Bx in _enlarge_boxes(B, xc, step_c, step_v):
             q = build_problem(own_ship, targets, settings, memory, now_s)
             q.bounds = Bx

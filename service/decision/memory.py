@@ -26,7 +26,7 @@ changes side or kind only when that is infeasible (see ``decide``, "commitment")
 the course it would return to the track on): passed, or passing clear of the risk gate (widened by
 ``clear_margin_frac``: hysteresis) on the side its encounter requires, or too slow to matter.  A
 CPA still ahead on the wrong side is never "clear", however large the DCPA.  A target that stays
-alongside inside the gate is not clear, and ``decide`` resolves that deliberately (see ``alongside``).  A remembered target missing from the input for more than ``FORGET_S`` is forgotten
+alongside inside the gate is not clear, and ``decide`` resolves that deliberately (``resolve``).  A remembered target missing from the input for more than ``FORGET_S`` is forgotten
 (the track table holds lost tracks itself, with a growing uncertainty: see docs/tracks.md).
 """
 
@@ -40,13 +40,11 @@ import numpy as np
 from . import colregs as _col
 from .types import DecisionSettings, Encounter, Role
 
-__all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "alongside", "recall",
+__all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
            "FORGET_S"]
 
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
 FORGET_S = 10.0
-#: relative speed below which a target keeps station with the own ship (TCPA is meaningless)
-ALONGSIDE_REL_SPEED_MPS = 0.75
 
 _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}
@@ -150,13 +148,6 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
     passing = (tcpa >= 0.0) & (dcpa >= wide) & ((sd == 0) | (np.sign(stb) == sd)) & np.asarray(passing, bool)
     slow = (tcpa > s.tcpa_threshold_s) & postponed
     return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | slow)
-
-
-def alongside(rel_speed_mps, range_m, s: DecisionSettings) -> np.ndarray:
-    """Per target: keeping station with the own ship inside the risk gate (relative speed below
-    ``ALONGSIDE_REL_SPEED_MPS``): a course alteration alone will not make it pass."""
-    return (np.asarray(rel_speed_mps, float) < ALONGSIDE_REL_SPEED_MPS) & \
-        (np.asarray(range_m, float) < s.dcpa_threshold_m * (1.0 + s.clear_margin_frac))
 
 
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
