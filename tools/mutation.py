@@ -1,10 +1,12 @@
 """``make mutation``: mutmut over the safety core (docs/testing.md), scoped, optionally sampled.
 
 Scope (issue 12): all of service/guidance.py, the track table (service/tracktable/*.py, composed
-by service/tracks.py), service/ownship.py and
-service/decision/colregs.py; the emergency search and the side/turn constraints of
-service/decision/decide.py and service/decision/fitness.py (``SCOPE`` below, mutmut mutant-name
-patterns: mutmut 3 mutates per function).  The test selection is pyproject's
+by service/tracks.py), service/ownship.py, service/decision/colregs.py, the encounter memory,
+seamanship and resolution (service/decision/memory.py, seamanship.py, resolve.py), the return leg
+(service/returnleg.py) and the MAVLink-trust modules of issue 10 (service/modewatch.py,
+service/operator.py); ``decide()`` and its emergency search (service/decision/decide.py, solve.py)
+and the side/turn constraints and safety score of service/decision/fitness.py (``SCOPE`` below,
+mutmut mutant-name patterns: mutmut 3 mutates per function).  The test selection is pyproject's
 ``[tool.mutmut] pytest_add_cli_args_test_selection`` (mutmut runs, per mutant, only the selected
 tests that cover the mutated function, stopping at the first failure).
 
@@ -55,6 +57,8 @@ SCOPE = {
     "service/decision/seamanship.py": ["service.decision.seamanship.*"],  # commitment, course alone, Rule 17(c)
     "service/decision/resolve.py": ["service.decision.resolve.*"],        # time to clear
     "service/returnleg.py": ["service.returnleg.*"],
+    "service/modewatch.py": ["service.modewatch.*"],                      # mode changes believed from heartbeats
+    "service/operator.py": ["service.operator.*"],                        # rate-limited operator texts
     "service/decision/fitness.py": [         # side (pass port/starboard) and turn/Rule 8 constraints, safety score
         "service.decision.fitness.x?Fitness?target_violations__mutmut_*",
         "service.decision.fitness.x?Fitness?global_violations__mutmut_*",
