@@ -108,6 +108,8 @@ def test_memory_round_trips_through_json():
                         Manoeuvre(D(35.0), 4.5, 1, 8.0))
     back = EncounterMemory.from_dict(json.loads(json.dumps(m.to_dict())))
     assert back.to_dict() == m.to_dict()
+    assert back.t_s == 12.5 and back.targets[0].first_seen_s == 3.0 and back.manoeuvre.since_s == 8.0
+    assert back.manoeuvre.speed_mps == 4.5
     assert back.targets == m.targets and back.manoeuvre.turn == 1
     assert back.manoeuvre.course_rad == pytest.approx(D(35.0), abs=1e-6)
 
@@ -195,3 +197,131 @@ def test_a_vessel_converging_alongside_is_resolved_not_postponed():
     # the stateless call (no memory: the paper's per-cycle optimum) only turns away: it does not end it
     d0 = decide(OWN, [tgt], S)
     assert _ends_within(OWN, d0.course_rad, d0.speed_mps, tgt, 240.0) is None
+
+
+# -- issue 12: resolve.time_to_clear against an independent propagation ------------------------------
+
+from service.decision import Side  # noqa: E402
+from service.decision.decide import build_problem  # noqa: E402
+from service.decision.resolve import SPAN_S, STEP_S, time_to_clear  # noqa: E402
+
+_SIGN = {Side.PORT: -1, Side.STARBOARD: 1, Side.ANY: 0}
+
+
+def _clear_time_oracle(own: OwnShip, tgts, assessments, dv: float, dc: float, s: DecisionSettings) -> float:
+    """Both vessels held at constant velocity (own on the candidate), sampled every STEP_S up to
+    SPAN_S (north/east, no code of the decision core): the first instant at which every target is
+    past and clear *at the mission velocity* - passed (CPA behind, range >= the widened gate), or
+    for a give-way encounter passing at least that far off on the side its encounter requires; a
+    vessel keeping station must be that far off."""
+    wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
+    c0, v0 = own.course_rad, own.speed_mps
+    un, ue = (v0 + dv) * math.cos(c0 + dc), (v0 + dv) * math.sin(c0 + dc)     # own, on the candidate
+    mn, me = v0 * math.cos(c0), v0 * math.sin(c0)                               # own, on the mission
+    k = 0
+    while k * STEP_S <= SPAN_S + 1e-9:
+        t = k * STEP_S
+        ok = True
+        for tg, a in zip(tgts, assessments):
+            vn, ve = tg.speed_mps * math.cos(tg.course_rad), tg.speed_mps * math.sin(tg.course_rad)
+            ln, le = tg.north_m - own.north_m + (vn - un) * t, tg.east_m - own.east_m + (ve - ue) * t
+            wn, we = mn - vn, me - ve
+            w2 = wn * wn + we * we
+            rng = math.hypot(ln, le)
+            if math.sqrt(w2) < 0.05:
+                ok &= rng >= wide
+                continue
+            tc = (ln * wn + le * we) / w2
+            pn, pe = ln - wn * max(tc, 0.0), le - we * max(tc, 0.0)
+            dcpa = math.hypot(ln - wn * tc, le - we * tc)
+            stb = -pn * math.sin(c0) + pe * math.cos(c0)          # + = to starboard of the mission course
+            side = _SIGN[a.required_side]
+            passed = tc < 0.0 and rng >= wide
+            passing = (a.role is Role.GIVE_WAY and tc >= 0.0 and dcpa >= wide
+                       and (side == 0 or math.copysign(1.0, stb) == side))
+            ok &= passed or passing
+        if ok:
+            return t
+        k += 1
+    return math.inf
+
+
+@pytest.mark.parametrize("tgt, encounter", [
+    (Target("h", 1000.0, 0.0, D(180), 5.0), Encounter.HEAD_ON),
+    (Target("x", 400.0, 400.0, D(270), 5.0), Encounter.CROSSING_GIVE_WAY),
+    (Target("p", 300.0, -300.0, D(90), 5.0), Encounter.CROSSING_STAND_ON),     # in extremis: must have passed
+    (Target("o", 150.0, 10.0, D(0), 2.0), Encounter.OVERTAKING),
+    # converging from starboard at nearly our speed (test_a_vessel_converging_alongside, mirrored)
+    (Target("a", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, 4.86 * math.sin(D(15.0)) * 55, D(345), 4.86), None),
+])
+def test_time_to_clear_is_when_both_vessels_held_would_be_past_and_clear(tgt, encounter):
+    first = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+    a = enc(first, tgt.target_id)
+    if encounter is not None:
+        assert a.encounter is encounter
+    assert first.memory.get(tgt.target_id) is not None
+    p = build_problem(OWN, [tgt], S, first.memory, 1.0)
+    idx = np.flatnonzero(p.active)
+    assert idx.tolist() == [0]
+    cands = [(dv, D(dc)) for dv in (0.0, -2.0, -4.0, 1.0) for dc in range(-60, 61, 10)]
+    got = time_to_clear(p, np.array(cands), idx)
+    want = [_clear_time_oracle(OWN, [tgt], [a], dv, dc, S) for dv, dc in cands]
+    assert got.tolist() == want
+    assert any(math.isfinite(w) and w > 0.0 for w in want) and len(set(want)) > 2   # not a trivial case
+    # nothing remembered: nothing to clear, whatever the candidate
+    assert time_to_clear(p, np.array(cands[:3]), np.array([], dtype=int)).tolist() == [0.0, 0.0, 0.0]
+
+
+# -- issue 12: the commitment box and its enlargements (seamanship), from their docstrings ------------
+
+from service.decision.seamanship import (  # noqa: E402
+    ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, committed_box, enlarge_boxes)
+
+BOX = np.array([[-4.0, 1.0], [-D(90.0), D(90.0)]])      # speed change [m/s], course change [rad]
+
+
+@pytest.mark.parametrize("xc, want", [
+    ((0.0, D(20.0)), [[-4.0, 1.0], [D(20.0), D(90.0)]]),       # starboard stays starboard, >= 20 deg
+    ((0.0, -D(20.0)), [[-4.0, 1.0], [-D(90.0), -D(20.0)]]),    # port stays port, >= 20 deg
+    ((-1.5, 0.0), [[-4.0, -1.5], [-D(90.0), D(90.0)]]),        # a speed reduction stays >= 1.5 m/s
+    ((0.5, 0.0), [[0.5, 1.0], [-D(90.0), D(90.0)]]),           # a speed increase stays one
+    ((-1.0, D(30.0)), [[-4.0, -1.0], [D(30.0), D(90.0)]]),     # both
+    ((0.0, 0.0), BOX.tolist()),                                # nothing committed: the whole box
+])
+def test_the_committed_manoeuvre_may_only_grow_on_its_own_side(xc, want):
+    B = committed_box(BOX, np.array(xc))
+    assert B == pytest.approx(np.array(want), abs=1e-12)
+    assert BOX.tolist() == [[-4.0, 1.0], [-D(90.0), D(90.0)]]   # the full box is not modified
+
+
+def test_a_manoeuvre_committed_at_the_edge_of_the_box_is_a_sliver_not_empty():
+    B = committed_box(BOX, np.array([-4.0, D(90.0)]))          # the hardest turn and the largest reduction
+    assert D(90.0) - 1e-5 <= B[1, 0] < B[1, 1] == D(90.0)
+    assert B[0, 0] == -4.0 and -4.0 < B[0, 1] <= -4.0 + 1e-5
+    B = committed_box(BOX, np.array([0.0, -D(90.0)]))
+    assert B[1, 0] == -D(90.0) < B[1, 1] <= -D(90.0) + 1e-5
+
+
+def test_enlargements_are_substantial_on_the_same_side_course_then_speed():
+    """Rule 8(b): the course alteration grown by at least the step on its own side, or the speed
+    reduction grown by at least the step; then the same with the smaller ENLARGE_MIN_* steps."""
+    boxes = enlarge_boxes(BOX, np.array([0.0, D(20.0)]), D(33.0), 1.0)
+    assert len(boxes) == 4
+    course, speed, course_min, speed_min = boxes
+    assert course[1].tolist() == pytest.approx([D(53.0), D(90.0)]) and course[0].tolist() == [-4.0, 1.0]
+    assert speed[0].tolist() == [-4.0, -1.0] and speed[1].tolist() == pytest.approx([D(20.0), D(90.0)])
+    assert course_min[1, 0] == pytest.approx(D(20.0) + ENLARGE_MIN_COURSE_RAD)
+    assert speed_min[0, 1] == pytest.approx(-ENLARGE_MIN_SPEED_MPS)
+    port = enlarge_boxes(BOX, np.array([-1.0, -D(20.0)]), D(33.0), 1.0)
+    assert port[0][1].tolist() == pytest.approx([-D(90.0), -D(53.0)])
+    assert port[1][0].tolist() == [-4.0, -2.0]               # the committed 1 m/s reduction, 1 m/s more
+
+
+def test_enlargements_beyond_the_box_are_left_out():
+    """A 70 deg starboard alteration cannot grow by 33 deg inside +-90 deg: only the speed box, then
+    the 10 deg and 0.5 m/s ones; a speed reduction already at the limit cannot grow at all."""
+    boxes = enlarge_boxes(BOX, np.array([0.0, D(70.0)]), D(33.0), 1.0)
+    assert all(b[1, 0] < b[1, 1] and b[0, 0] < b[0, 1] for b in boxes)
+    assert [b[1, 0] for b in boxes] == pytest.approx([D(70.0), D(80.0), D(70.0)])
+    assert enlarge_boxes(BOX, np.array([-3.9, D(85.0)]), D(33.0), 1.0) == []
+    assert enlarge_boxes(BOX, np.array([0.5, 0.0]), D(33.0), 1.0) == []   # a speed-up: nothing to grow

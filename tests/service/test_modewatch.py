@@ -164,6 +164,7 @@ def test_a_reboot_believes_only_the_next_heartbeat_at_once():
 
 def test_the_same_state_again_changes_nothing_and_tick_without_candidate_is_quiet():
     w = ModeWatch(1.5)
+    assert not w.suspect                                                   # nothing pending before any heartbeat
     assert w.tick(0.0) is None and w.believed is None                      # nothing heard yet
     assert w.heartbeat(0.0, GUIDED, True) == (GUIDED, True)
     for t in range(1, 6):
@@ -186,3 +187,5 @@ def test_the_counters_say_what_happened():
     w.heartbeat(5.0, AUTO, False)                       # after the reboot
     st = w.stats
     assert (st.heartbeats, st.contradicted, st.confirmed, st.expected, st.changes) == (6, 1, 1, 1, 3)
+    w.heartbeat(6.0, GUIDED, False, expected_mode=GUIDED)   # the service asked again (armed unchanged)
+    assert (w.stats.expected, w.stats.changes) == (2, 4)

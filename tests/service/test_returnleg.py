@@ -78,3 +78,41 @@ def test_return_never_runs_past_the_legs_waypoint():
             break
         n, e = n + math.cos(c), e + math.sin(c)
     assert on and n <= 500.0 and math.hypot(n - 500.0, e) <= 30.0
+
+
+# -- issue 12: the edges of the return (mutation testing of service/returnleg.py) -------------------------
+
+def test_on_the_track_the_course_is_the_legs_whatever_its_direction():
+    for course_deg in (10.0, 95.0, 200.0, 359.0):
+        leg = Leg(0.0, 0.0, D(course_deg))
+        c, xte, on = return_course(leg, 100.0 * math.cos(D(course_deg)), 100.0 * math.sin(D(course_deg)),
+                                   D(30.0), 15.0)
+        assert on and abs(xte) < 1e-9 and math.degrees(c) == pytest.approx(course_deg)
+    # abreast of the waypoint, off the leg: the leg's course too (the autopilot takes over from there)
+    leg = Leg(0.0, 0.0, D(200.0), -500.0 * math.cos(D(20.0)), -500.0 * math.sin(D(20.0)))
+    n, e = -490.0 * math.cos(D(20.0)) + 100.0 * math.sin(D(20.0)), -490.0 * math.sin(D(20.0)) - 100.0 * math.cos(D(20.0))
+    c, xte, on = return_course(leg, n, e, D(30.0), 15.0)
+    assert on and abs(xte) == pytest.approx(100.0) and math.degrees(c) == pytest.approx(200.0)
+
+
+def test_exactly_abreast_of_the_waypoint_counts_as_back():
+    """'counts as back on the track once abreast of it' - within the capture distance, inclusive."""
+    leg = Leg(0.0, 0.0, 0.0, 500.0, 0.0)
+    assert return_course(leg, 485.0, 200.0, D(30.0), 15.0)[2]           # 15 m to go: abreast
+    assert not return_course(leg, 484.0, 200.0, D(30.0), 15.0)[2]
+
+
+def test_rejoin_exactly_at_the_capture_distance_is_now():
+    leg = Leg(0.0, 0.0, 0.0)
+    assert rejoin(leg, 50.0, 15.0, D(330.0), 5.0, 15.0) == (0.0, 50.0, 15.0)
+    assert rejoin(leg, 50.0, 15.0, D(30.0), 5.0, 15.0) == (0.0, 50.0, 15.0)          # on it, even heading away
+    assert rejoin(leg, 50.0, 15.5, D(330.0), 5.0, 15.0)[0] == pytest.approx(0.5 / (5.0 * math.sin(D(30.0))))
+
+
+def test_rejoin_slow_boats_and_courses_barely_away_from_the_leg():
+    leg = Leg(0.0, 0.0, 0.0)                              # 100 m to starboard of a leg due north
+    t, n, e = rejoin(leg, 0.0, 100.0, D(330.0), 1.0, 15.0)  # 1 m/s: 0.5 m/s towards the leg
+    assert t == pytest.approx(170.0) and e == pytest.approx(15.0) and n == pytest.approx(170.0 * math.cos(D(30.0)))
+    assert rejoin(leg, 0.0, 100.0, D(0.5), 1.0, 15.0) == (math.inf, 0.0, 100.0)    # slowly away: never
+    assert rejoin(leg, 0.0, 100.0, 0.0, 5.0, 15.0) == (math.inf, 0.0, 100.0)       # parallel: never
+    assert rejoin(leg, 0.0, -100.0, D(0.5), 2.0, 15.0)[0] == pytest.approx(85.0 / (2.0 * math.sin(D(0.5))))

@@ -194,3 +194,57 @@ def test_implausible_ais_vessel_changes_no_static_data():
     assert tt.stats["implausible_speed"] == 1
     (v,) = tt.tracks(11.0)
     assert (v.length_m, v.beam_m, v.name) == (190.0, 30.0, "SHIP ONE")
+
+
+# -- issue 12, mutation survivors (sample of the split track table) -----------------------------------
+
+def test_an_own_mmsi_configured_later_drops_the_track_that_is_the_own_ship():
+    """The own transponder was heard (and tracked) before its MMSI was known: once the MMSI is added,
+    that track - where the own ship is - is no target any more; a vessel elsewhere with that MMSI
+    (moving independently: someone else's transponder) is kept."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    tt.update_position(pos(mmsi=OWN, north_m=2.0, east_m=0.0, sog_mps=5.0, cog_deg=0.0, t=0.0))
+    tt.update_position(pos(mmsi=OTHER, north_m=800.0, east_m=0.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    assert ids(tt, 0.0) == [f"mmsi:{OWN}", f"mmsi:{OTHER}"]
+    tt.add_own_mmsi(OWN)
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"] and len(tt) == 1
+    tt.add_own_mmsi(OTHER)                      # 800 m off, on an opposite course: not the own ship
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
+
+
+def test_maybe_prune_drops_stale_tracks_at_most_once_per_period():
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=600.0, sog_mps=0.0, t=0.0))
+    assert tt.maybe_prune(1.0) == 0 and len(tt) == 2
+    tt.update_position(pos(mmsi=2, north_m=600.0, sog_mps=0.0, t=100.0))
+    gone = tt.maybe_prune(100.0 + tt.static_keep_s)        # 1 silent far beyond stale and static keep
+    assert gone >= 1 and "mmsi:1" not in tt._entries
+    tt.update_position(pos(mmsi=3, north_m=700.0, sog_mps=0.0, t=0.0))
+    assert tt.maybe_prune(100.5 + tt.static_keep_s) == 0     # within every_s of the last prune
+
+
+def test_a_lost_ellipse_grows_in_length_and_beam_by_its_uncertainty():
+    """A long hull whose reports stopped while it is a threat: the decision core sees the hull grown
+    by twice the uncertainty both ways (never narrower than the reported beam)."""
+    from test_tracks import _Assess, static
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=10.0,
+                    ellipse_min_ratio=3.0)
+    tt.update_static(static(mmsi=7, bow=80.0, stern=20.0, port=10.0, stbd=10.0, t=0.0))
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    (v,) = tt.tracks(30.0)
+    (t,) = tt.targets(30.0)
+    assert v.lost and v.shape == "ellipse" and v.uncertainty_m == pytest.approx(20.0)
+    assert (t.length_m, t.beam_m) == pytest.approx((100.0 + 40.0, 20.0 + 40.0))
+
+
+def test_the_published_track_carries_the_hull_dimensions():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, ellipse_min_ratio=3.0)
+    tt.update_static(static(mmsi=7, bow=80.0, stern=20.0, port=4.0, stbd=6.0, name="LONG", t=0.0))
+    tt.update_position(pos(mmsi=7, north_m=500.0, t=0.0))
+    (tr,) = tt.to_msg(1.0, vessel="alpha", utc_iso="2026-12-17T18:00:00Z").tracks
+    assert (tr.length_m, tr.beam_m) == (100.0, 10.0)
