@@ -496,3 +496,30 @@ def test_setpoint_rate_of_2_hz_is_allowed_and_slower_is_not():
     assert GuidanceSettings(setpoint_period_s=0.5).setpoint_period_s == 0.5
     with pytest.raises(ValueError, match="setpoint_period_s must be <= 0.5"):
         GuidanceSettings(setpoint_period_s=0.51)
+
+
+# -- issue 12: the clear streak and the return (mutation testing) ---------------------------------------
+
+def test_a_threat_between_clear_cycles_restarts_the_clear_count():
+    """clear_cycles consecutive clear decisions are needed: a threat in between starts the count afresh."""
+    h = avoiding(clear_cycles=3, clear_time_s=0.0)
+    for d in (keep_past(), keep_past(), dec(), keep_past(), keep_past()):
+        assert not of(h.decide(d), SetMode)
+        assert h.g.state is State.AVOID
+    out = h.decide(keep_past())
+    assert h.g.state is State.RESUMING and of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+
+
+def test_clear_but_off_the_leg_returns_to_the_track_first_and_says_so():
+    from service.guidance import DecisionMade
+    h = avoiding(clear_cycles=1, clear_time_s=0.0)
+    h.t += 0.2
+    out = h.ev(DecisionMade(h.t, h.wall, keep_past(), on_track=False))
+    assert h.g.state is State.AVOID and not of(out, SetMode)
+    assert [s.text for s in of(out, StatusText)] == ["COLAV: clear, returning to track"]
+    assert h.g.status()["reason"] == "clear, returning to track"
+    h.t += 0.2
+    out = h.ev(DecisionMade(h.t, h.wall, keep_past(), on_track=False))
+    assert not of(out, StatusText)                                     # said once
+    out = h.decide(keep_past())                                        # back on the leg: hand back
+    assert h.g.state is State.RESUMING and of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]

@@ -154,3 +154,38 @@ async def test_service_stops_commanding_when_own_position_is_implausible(tmp_pat
         svc.request_stop()
         await asyncio.wait_for(r.task, 10)
         await ap.close()
+
+
+# -- issue 12: the innovation gate's formula, term by term (mutation testing of service/ownship.py) -------
+
+def test_own_ship_gate_position_allows_the_hulls_acceleration_over_the_gap():
+    """|p - (p0 + v0 dt)| <= noise_m + 0.5 max_accel dt^2 + vel_noise dt: after a 4 s gap (15 + 16 + 4
+    = 35 m) a fix 30 m off the prediction is a boat that accelerated; 40 m off is not."""
+    for off, ok in ((30.0, True), (40.0, False)):
+        o = OwnShipEstimator(origin=ORIGIN, max_dr_s=5.0)
+        assert o.on_global_position(0.0, *_e7(0.0, 0.0), 500, 0)
+        assert o.on_global_position(4.0, *_e7(20.0 + off, 0.0), 500, 0) is ok, off
+
+
+def test_own_ship_gate_velocity_jump_north_or_east():
+    """|v - v0| <= max_accel dt + vel_noise: 5 m/s north becoming 9 m/s north (or 5 m/s north + 4 m/s
+    east) in 1 s is rejected, whichever component jumps."""
+    for vn2, ve2 in ((900, 0), (500, 400), (100, 0)):
+        o = OwnShipEstimator(origin=ORIGIN)
+        assert o.on_global_position(0.0, *_e7(0.0, 0.0), 500, 0)
+        assert not o.on_global_position(1.0, *_e7(5.0, 0.0), vn2, ve2), (vn2, ve2)
+        assert o.stats.rejected_innovation == 1
+    o = OwnShipEstimator(origin=ORIGIN)
+    assert o.on_global_position(0.0, *_e7(0.0, 0.0), 500, 0)
+    assert o.on_global_position(1.0, *_e7(5.0, 0.0), 750, 0)      # 2.5 m/s in 1 s: within 2 + 1
+
+
+def test_own_ship_every_reacquisition_is_counted():
+    o = OwnShipEstimator(origin=ORIGIN, reacquire_fixes=3)
+    assert o.on_global_position(0.0, *_e7(0.0, 0.0), 500, 0)
+    t = 0.0
+    for jump in (300.0, 600.0):
+        for i in range(3):
+            t += 0.1
+            o.on_global_position(t, *_e7(jump + 0.5 * i, 0.0), 500, 0)
+    assert o.stats.reacquired == 2 and o.state_at(t).north_m == pytest.approx(601.0, abs=0.05)
