@@ -222,7 +222,9 @@ def test_maybe_prune_drops_stale_tracks_at_most_once_per_period():
     gone = tt.maybe_prune(100.0 + tt.static_keep_s)        # 1 silent far beyond stale and static keep
     assert gone >= 1 and "mmsi:1" not in tt._entries
     tt.update_position(pos(mmsi=3, north_m=700.0, sog_mps=0.0, t=0.0))
-    assert tt.maybe_prune(100.5 + tt.static_keep_s) == 0     # within every_s of the last prune
+    assert tt.maybe_prune(100.5 + tt.static_keep_s) == 0     # within every_s (1 s) of the last prune
+    assert "mmsi:3" in tt._entries
+    assert tt.maybe_prune(101.0 + tt.static_keep_s) == 1     # 1 s later: pruned
 
 
 def test_a_lost_ellipse_grows_in_length_and_beam_by_its_uncertainty():
@@ -248,3 +250,91 @@ def test_the_published_track_carries_the_hull_dimensions():
     tt.update_position(pos(mmsi=7, north_m=500.0, t=0.0))
     (tr,) = tt.to_msg(1.0, vessel="alpha", utc_iso="2026-12-17T18:00:00Z").tracks
     assert (tr.length_m, tr.beam_m) == (100.0, 10.0)
+
+
+def test_a_vessel_with_the_own_mmsi_moving_otherwise_is_a_target():
+    """Where the own ship is, but on another course: not the own transponder (someone else's with
+    our MMSI, or a spoof) - a target, counted, whether heard by AIS or tagged on a Zenoh track."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)                      # 5 m/s north
+    assert tt.update_position(pos(mmsi=OWN, north_m=3.0, sog_mps=5.0, cog_deg=180.0, t=0.0))   # 5 m/s south
+    assert ids(tt, 0.0) == [f"mmsi:{OWN}"] and tt.stats["own_mmsi_elsewhere"] == 1
+    tt2 = TrackTable(ORIGIN, own_mmsi=[OWN])
+    tt2.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    far = ExternalTrack(id="radar-9", stamp_unix_s=1.0, north_m=800.0, east_m=0.0, vn_mps=-5.0, ve_mps=0.0,
+                        mmsi=OWN)
+    assert tt2.update_external(far, report_s=0.0)
+    assert ids(tt2, 0.0) == [f"mmsi:{OWN}"] and tt2.stats["own_mmsi_elsewhere"] == 1
+
+
+def test_an_external_track_beyond_the_range_or_unreadable_is_refused_and_counted():
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt.update_external(ExternalTrack(id="far", stamp_unix_s=1.0, north_m=5000.0, east_m=0.0,
+                                                vn_mps=0.0, ve_mps=0.0), report_s=0.0)
+    assert tt.stats["out_of_range"] == 1
+
+    class Broken:
+        id, mmsi, lat_deg, north_m, east_m = "b", None, None, 100.0, 0.0
+
+        def course_speed(self):
+            return float("nan"), 1.0
+
+    assert not tt.update_external(Broken(), report_s=0.0)
+    assert ids(tt, 0.0) == [] and tt.rejections() == {"out_of_range": 1, "invalid": 1}
+
+
+def test_a_lost_threat_is_released_only_beyond_the_gate_plus_its_uncertainty():
+    """Rule 8(d), 'finally past and clear': past its CPA, and farther than clear_range_m plus how far
+    it may have gone since its reports stopped."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+    (v,) = tt.tracks(30.0)
+    assert v.uncertainty_m == pytest.approx(20.0)
+    tt.note_assessments([_Assess("mmsi:7", tcpa_s=-10.0, range_m=115.0)], 100.0, 30.0)   # 115 < 100 + 20
+    assert tt.threat_ids == {"mmsi:7"} and tt.pop_notices() == []
+    tt.note_assessments([_Assess("mmsi:7", tcpa_s=-10.0, range_m=125.0)], 100.0, 30.0)
+    assert tt.threat_ids == frozenset() and tt.pop_notices() == [("released", "mmsi:7")]
+    assert tt.stats["lost_released"] == 1
+
+
+def test_a_live_threat_that_passes_clear_is_no_threat_but_stays_tracked():
+    """Not lost (its reports go on): no 'released' notice and its track stays."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=8, north_m=500.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:8", risk=True)], 100.0, 0.0)
+    assert tt.threat_ids == {"mmsi:8"}
+    tt.note_assessments([_Assess("mmsi:8", tcpa_s=-10.0, range_m=500.0)], 100.0, 1.0)
+    assert tt.threat_ids == frozenset() and tt.pop_notices() == []
+    assert ids(tt, 1.0) == ["mmsi:8"] and tt.stats.get("lost_released", 0) == 0
+
+
+def test_a_threat_named_by_its_disagreeing_sources_view_is_the_vessel():
+    """decide() sees '<id>:<source>' for a source that disagrees with the fused one: it is still that
+    vessel (kept as a threat); an id that only looks like one is not."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=8, north_m=500.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    assert tt.base_id("mmsi:8:zenoh") == "mmsi:8" and tt.base_id("mmsi:8") == "mmsi:8"
+    assert tt.base_id("mmsi:9:zenoh") == "mmsi:9:zenoh" and tt.base_id("mmsi:8:bogus") == "mmsi:8:bogus"
+    assert tt.base_id("ext:r") == "ext:r"
+    tt.note_assessments([_Assess("mmsi:8:zenoh", risk=True)], 100.0, 0.0)
+    assert tt.threat_ids == {"mmsi:8"}
+
+
+def test_an_ais_name_is_cut_at_the_first_nul_and_padding_removed():
+    from service.tracktable.model import _text
+    assert _text(b"NORDIC STAR\0\0\0junk") == "NORDIC STAR"
+    assert _text(b"AB@@@@@@") == "AB" and _text("SEA@WOLF\0x") == "SEA WOLF"
+    assert _text(b"\xffABC") == "\ufffdABC"                  # not ASCII: replaced, not an exception
+    assert _text(b"\0") is None and _text("  ") is None and _text(None) is None
+
+
+def test_unknown_track_sources_are_a_configuration_error_naming_them():
+    with pytest.raises(ValueError, match=r"unknown track sources in stale_after_s: \['sonar'\]"):
+        TrackTable(ORIGIN, stale_after_s={"sonar": 1.0})
