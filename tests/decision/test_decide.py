@@ -201,7 +201,7 @@ def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
         assert d.extra["safety_score"] >= p.fitness.safety_score(G).max() - 1e-3
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", list(range(12)) + [14, 29])   # 14, 29: the Eq 23 optimum is a speed change alone
 def test_course_alone_is_the_smallest_clearing_course_alteration(seed):
     """Rule 8(b): with the default settings a manoeuvre at ordinary speed is a course alteration alone
     whenever one of <= 60 deg clears every constraint, and it is the smallest such (oracle: every
@@ -227,6 +227,9 @@ def test_course_alone_is_the_smallest_clearing_course_alteration(seed):
         return
     if ok:
         assert d.delta_speed_mps == 0.0
+        if "eq23_x" in d.extra:     # the Eq 23 optimum it replaced is logged: the paper's answer
+            d0 = decide(own, ts, DecisionSettings(course_alone_max_rad=0.0))
+            assert d.extra["eq23_x"] == pytest.approx((d0.delta_speed_mps, d0.delta_course_rad), abs=1e-9)
         best = min(abs(a) for a in ok)
         assert abs(math.degrees(d.delta_course_rad)) <= best + 1e-6
         assert float(p.fitness.violation(np.array([[0.0, d.delta_course_rad]]))[0]) <= 0.0

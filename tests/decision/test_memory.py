@@ -33,6 +33,11 @@ def test_rule13d_overtaking_stays_overtaking_when_the_bearing_changes():
     assert enc(decide(OWN, later, S), "t").encounter is Encounter.CROSSING_GIVE_WAY
     d2 = decide(OWN, later, S, memory=d1.memory, now_s=10.0)
     assert enc(d2, "t").encounter is Encounter.OVERTAKING and enc(d2, "t").risk
+    # and it stays latched in the memory carried on (and in the log), cycle after cycle
+    assert d2.memory.get("t").encounter is Encounter.OVERTAKING and d2.memory.get("t").first_seen_s == 0.0
+    m3 = EncounterMemory.from_dict(json.loads(json.dumps(d2.memory.to_dict())))
+    d3 = decide(OWN, later, S, memory=m3, now_s=11.0)
+    assert enc(d3, "t").encounter is Encounter.OVERTAKING
 
 
 def test_give_way_crossing_stays_give_way_when_the_target_draws_onto_the_port_bow():
@@ -61,6 +66,27 @@ def test_stand_on_vessel_that_acted_keeps_acting_until_past_and_clear():
     assert d2.delta_course_rad >= 0.0
 
 
+def test_a_stand_on_vessel_becomes_in_extremis_when_the_gate_closes_and_a_give_way_one_does_not():
+    """Rule 17(a)(ii)/(b): remembered as stand-on while far; once the in-extremis gate closes she acts
+    (and never to port for a vessel on her port side, Rule 17(c)).  A give-way vessel that close stays
+    give-way: Rule 17 is the stand-on vessel's rule."""
+    far = [Target("p", 600.0, -600.0, D(90), 5.0)]
+    d1 = decide(OWN, far, S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(d1, "p").encounter is Encounter.CROSSING_STAND_ON and enc(d1, "p").role is Role.STAND_ON
+    assert d1.action is Action.STAND_ON and d1.memory.get("p").role is Role.STAND_ON
+    near = [Target("p", 300.0, -300.0, D(90), 5.0)]
+    d2 = decide(OWN, near, S, memory=d1.memory, now_s=60.0)
+    assert enc(d2, "p").role is Role.IN_EXTREMIS and d2.memory.get("p").role is Role.IN_EXTREMIS
+    assert d2.action is Action.AVOID and d2.delta_course_rad >= 0.0 and d2.memory.get("p").turn == 1
+    g1 = decide(OWN, HEAD_ON_FAR, S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(g1, "h").role is Role.GIVE_WAY
+    g2 = decide(OWN, [Target("h", 300.0, 0.0, D(180), 5.0)], S, memory=g1.memory, now_s=70.0)
+    assert enc(g2, "h").role is Role.GIVE_WAY and g2.memory.get("h").role is Role.GIVE_WAY
+
+
+HEAD_ON_FAR = [Target("h", 1000.0, 0.0, D(180), 5.0)]
+
+
 @pytest.mark.parametrize("case, expect", [
     # (dcpa, tcpa, range, rel_speed, starboard offset at CPA, required side) -> past and clear?
     ((30.0, -5.0, 90.0, 6.0, -30.0, -1), False),      # just passed, still close
@@ -72,6 +98,8 @@ def test_stand_on_vessel_that_acted_keeps_acting_until_past_and_clear():
     ((60.0, 0.0, 60.0, 0.0, -60.0, 0), False),        # keeping station 60 m off
     ((120.0, 0.0, 120.0, 0.0, -120.0, 0), True),      # ... 120 m off
     ((20.0, 400.0, 2000.0, 5.0, 0.0, 0), True),       # CPA beyond the 300 s gate (postponed)
+    ((150.0, 0.5, 150.0, 6.0, 150.0, -1), False),     # CPA half a second ahead, on the wrong side: not clear
+    ((150.0, 0.5, 150.0, 6.0, -150.0, -1), True),     # ... on the agreed side: passing clear
 ])
 def test_past_and_clear_rules(case, expect):
     dcpa, tcpa, rng, w, stb, side = case
@@ -129,6 +157,20 @@ def test_commitment_holds_the_chosen_alteration_while_it_clears():
     assert d2.memory.manoeuvre.since_s == 0.0
 
 
+@pytest.mark.parametrize("course_deg", [90.0, 230.0])
+def test_commitment_holds_on_any_own_course(course_deg):
+    """The same head-on encounter on another own course: the committed alteration (an absolute course)
+    is held, re-expressed against the mission course."""
+    c = D(course_deg)
+    own = OwnShip(0.0, 0.0, c, 5.0)
+    tgt = lambda r: [Target("h", r * math.cos(c), r * math.sin(c), (c + math.pi) % (2 * math.pi), 5.0)]  # noqa: E731
+    d1 = decide(own, tgt(1000.0), S, memory=EncounterMemory(), now_s=0.0)
+    assert d1.action is Action.AVOID and d1.delta_course_rad >= D(33.0) - 1e-9
+    d2 = decide(own, tgt(800.0), S, memory=d1.memory, now_s=20.0)
+    assert d2.extra["commitment"] == "held"
+    assert d2.course_rad == pytest.approx(d1.course_rad, abs=1e-9) and d2.delta_course_rad == pytest.approx(d1.delta_course_rad)
+
+
 def test_commitment_holds_an_alteration_at_exactly_the_rule8_minimum():
     """The committed 33 deg, re-expressed against the reference (or read back from the log's 4
     decimals), is a hair under the minimum: it is still the same alteration and is held, not enlarged."""
@@ -159,6 +201,7 @@ def test_no_takeover_when_doing_nothing_already_clears():
     d = decide(OWN, [Target("h", 2000.0, -80.0, D(180), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
     assert enc(d, "h").risk and d.action is Action.KEEP
     assert d.delta_course_rad == 0.0 and d.delta_speed_mps == 0.0 and d.memory.manoeuvre is None
+    assert d.extra["commitment"] == "none"           # logged: no manoeuvre was committed
 
 
 def _ends_within(own: OwnShip, cmd_course: float, cmd_speed: float, t: Target, limit_s: float) -> float | None:
@@ -325,3 +368,23 @@ def test_enlargements_beyond_the_box_are_left_out():
     assert [b[1, 0] for b in boxes] == pytest.approx([D(70.0), D(80.0), D(70.0)])
     assert enlarge_boxes(BOX, np.array([-3.9, D(85.0)]), D(33.0), 1.0) == []
     assert enlarge_boxes(BOX, np.array([0.5, 0.0]), D(33.0), 1.0) == []   # a speed-up: nothing to grow
+
+
+def test_the_side_altered_to_is_recorded_with_the_manoeuvre():
+    """Manoeuvre.turn: +1 starboard, -1 port, 0 course held (a hair of floating point is no turn)."""
+    from service.decision.seamanship import turn_of
+    assert [turn_of(D(x)) for x in (35.0, -35.0, 0.0, 0.001, -0.001)] == [1, -1, 0, 0, 0]
+    d = decide(OWN, [Target("o", 150.0, 10.0, D(0), 2.0)], S, memory=EncounterMemory(), now_s=0.0)
+    assert d.action is Action.AVOID
+    assert d.memory.manoeuvre.turn == (1 if d.delta_course_rad > 1e-4 else -1 if d.delta_course_rad < -1e-4 else 0)
+
+
+def test_no_course_alone_preference_below_the_minimum_speed():
+    """Below COURSE_ALONE_MIN_SPEED_MPS a course alteration does little: Rule 8(b)'s course alone is not
+    preferred (None), at ordinary speed it is found."""
+    from service.decision.seamanship import COURSE_ALONE_MIN_SPEED_MPS, course_alone
+    tgt = [Target("h", 400.0, 0.0, D(180), 3.0)]
+    slow = OwnShip(0.0, 0.0, 0.0, COURSE_ALONE_MIN_SPEED_MPS - 0.2)
+    assert course_alone(build_problem(slow, tgt, S)) is None
+    x = course_alone(build_problem(OWN, tgt, S))
+    assert x is not None and x[0] == 0.0 and x[1] > 0.0
