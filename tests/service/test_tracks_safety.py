@@ -338,3 +338,73 @@ def test_an_ais_name_is_cut_at_the_first_nul_and_padding_removed():
 def test_unknown_track_sources_are_a_configuration_error_naming_them():
     with pytest.raises(ValueError, match=r"unknown track sources in stale_after_s: \['sonar'\]"):
         TrackTable(ORIGIN, stale_after_s={"sonar": 1.0})
+
+
+def test_a_lost_threat_expires_after_lost_hold_max_s_and_is_told():
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, lost_hold_max_s=100.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")] and tt.threat_ids == {"mmsi:7"}
+    tt.prune(90.0)
+    assert tt.pop_notices() == [] and [v.target_id for v in tt.tracks(90.0)] == ["mmsi:7"]
+    tt.prune(101.0)                                       # 101 s after its last report
+    assert tt.pop_notices() == [("expired", "mmsi:7")] and tt.threat_ids == frozenset()
+    assert tt.stats["lost_expired"] == 1 and tt.tracks(101.0) == []
+
+
+def test_a_lost_threat_heard_from_two_sources_is_held_from_the_preferred_one():
+    """AIS and a Zenoh track of the same vessel both stop: one lost view, dead-reckoned from the
+    higher-priority source's last report."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r7", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=-5.0,
+                                     ve_mps=0.0, mmsi=7), report_s=0.0)
+    (v,) = tt.tracks(0.0)
+    assert v.sources == ("nmea", "zenoh") and tt.stats["external"] == 1 and tt.stats["positions"] == 1
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    (v,) = tt.tracks(30.0)
+    assert v.lost and v.source == "nmea" and v.sources == () and v.north_m == pytest.approx(850.0, abs=0.01)
+
+
+def test_one_source_track_names_its_source_and_keeps_the_ship_type():
+    from protocols.nmea import AisStatic
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=9, north_m=300.0, t=0.0))
+    tt.update_static(AisStatic(mmsi=9, name="TUG", callsign=None, ship_type=52, to_bow_m=None, to_stern_m=None,
+                               to_port_m=None, to_starboard_m=None, ais_class="A", msg_type=5, received_s=0.0))
+    (v,) = tt.tracks(0.0)
+    assert v.sources == ("nmea",) and v.source == "nmea" and v.ship_type == 52 and v.name == "TUG"
+
+
+def test_a_report_with_speed_but_no_course_is_held_and_its_region_grows_from_the_report():
+    """SOG known but neither COG nor heading: not extrapolated (course unknown), counted, and its
+    uncertainty grows from the report time (no grace)."""
+    tt = TrackTable(ORIGIN, uncertainty_growth_mps=2.0, uncertainty_grace_s=10.0)
+    tt.update_position(pos(mmsi=4, north_m=300.0, sog_mps=5.0, cog_deg=None, hdg_deg=None, t=0.0))
+    (t,) = tt.targets(5.0)
+    (v,) = tt.tracks(5.0)
+    assert t.speed_mps == 0.0 and t.north_m == pytest.approx(300.0, abs=0.01)
+    assert v.uncertainty_m == pytest.approx(10.0) and tt.stats["uncertain_motion"] == 1
+
+
+def test_sources_agree_on_velocity_component_by_component():
+    """A Zenoh track where the AIS one is, at the same velocity (5 m/s on 045): one track; 3.5 m/s
+    more to the east: a disagreeing source, shown as its own view."""
+    tt = TrackTable(ORIGIN)
+    v45 = 5.0 * math.sqrt(0.5)
+    for m, dve in ((5, 0.0), (6, 3.5)):
+        tt.update_position(pos(mmsi=m, north_m=400.0 * m, sog_mps=5.0, cog_deg=45.0, t=0.0))
+        tt.update_external(ExternalTrack(id=f"r{m}", stamp_unix_s=1.0, north_m=400.0 * m, east_m=0.0,
+                                         vn_mps=v45, ve_mps=v45 + dve, mmsi=m), report_s=0.0)
+    assert [v.target_id for v in tt.tracks(0.0)] == ["mmsi:5", "mmsi:6", "mmsi:6:zenoh"]
+    assert tt.stats["disagreements"] == 1
+
+
+def test_a_short_stale_time_is_a_valid_setting():
+    tt = TrackTable(ORIGIN, stale_after_s=0.5)
+    tt.update_position(pos(mmsi=1, north_m=100.0, sog_mps=0.0, t=0.0))
+    assert ids(tt, 0.4) == ["mmsi:1"] and ids(tt, 0.6) == []
