@@ -388,3 +388,19 @@ def test_no_course_alone_preference_below_the_minimum_speed():
     assert course_alone(build_problem(slow, tgt, S)) is None
     x = course_alone(build_problem(OWN, tgt, S))
     assert x is not None and x[0] == 0.0 and x[1] > 0.0
+
+
+def test_the_decision_logs_the_time_to_clear_and_the_mission_time_lost_of_its_manoeuvre():
+    """decisions.jsonl: ``time_to_clear_s`` of the chosen manoeuvre (the independent propagation above)
+    and ``time_lost_s`` (along-track distance not made good plus the 30 deg return's extra path,
+    tan(15 deg) per metre of cross-track error, over the mission speed)."""
+    T = 55.0
+    c, v = D(15.0), 4.86
+    tgt = Target("c", 5.0 * T - v * math.cos(c) * T, -v * math.sin(c) * T, c, v)
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+    assert d.action is Action.AVOID
+    t_clear = _clear_time_oracle(OWN, [tgt], [enc(d, "c")], d.delta_speed_mps, d.delta_course_rad, S)
+    assert math.isfinite(t_clear) and d.extra["time_to_clear_s"] == t_clear
+    vv, v0, dc = d.speed_mps, OWN.speed_mps, d.delta_course_rad
+    lost = t_clear * (1.0 - min(vv, v0) * math.cos(dc) / v0) + math.tan(D(15.0)) * abs(vv * math.sin(dc)) * t_clear / v0
+    assert d.extra["time_lost_s"] == pytest.approx(lost, rel=1e-9)

@@ -300,6 +300,9 @@ def test_a_lost_threat_is_released_only_beyond_the_gate_plus_its_uncertainty():
     tt.note_assessments([_Assess("mmsi:7", tcpa_s=-10.0, range_m=125.0)], 100.0, 30.0)
     assert tt.threat_ids == frozenset() and tt.pop_notices() == [("released", "mmsi:7")]
     assert tt.stats["lost_released"] == 1
+    # heard again after the release: an ordinary track again, not a lost one "found"
+    tt.update_position(pos(mmsi=7, north_m=-130.0, sog_mps=5.0, cog_deg=180.0, t=31.0))
+    assert tt.pop_notices() == [] and not tt.tracks(31.0)[0].lost
 
 
 def test_a_live_threat_that_passes_clear_is_no_threat_but_stays_tracked():
@@ -408,3 +411,17 @@ def test_a_short_stale_time_is_a_valid_setting():
     tt = TrackTable(ORIGIN, stale_after_s=0.5)
     tt.update_position(pos(mmsi=1, north_m=100.0, sog_mps=0.0, t=0.0))
     assert ids(tt, 0.4) == ["mmsi:1"] and ids(tt, 0.6) == []
+
+
+def test_a_threat_whose_reports_went_stale_between_prunes_is_still_a_target():
+    """decide() must not lose a threat because the periodic prune has not run yet: stale but
+    holdable, it is shown as lost (dead-reckoned) at once."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_position(pos(mmsi=8, north_m=-1000.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True), _Assess("mmsi:8")], 100.0, 0.0)
+    views = tt.tracks(30.0)                         # no prune since t = 0
+    assert [v.target_id for v in views] == ["mmsi:7"] and views[0].lost
+    assert ids(tt, 30.0) == ["mmsi:7"] and views[0].north_m == pytest.approx(850.0, abs=0.01)
+    assert tt.tracks(30.0 + tt.lost_hold_max_s + 1.0) == []     # not beyond the hold
