@@ -297,18 +297,25 @@ def _clear_time_oracle(own: OwnShip, tgts, assessments, dv: float, dc: float, s:
     # converging from starboard at nearly our speed (test_a_vessel_converging_alongside, mirrored)
     (Target("a", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, 4.86 * math.sin(D(15.0)) * 55, D(345), 4.86), None),
 ])
-def test_time_to_clear_is_when_both_vessels_held_would_be_past_and_clear(tgt, encounter):
-    first = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+@pytest.mark.parametrize("own_course_deg", [0.0, 70.0])
+def test_time_to_clear_is_when_both_vessels_held_would_be_past_and_clear(tgt, encounter, own_course_deg):
+    """The same encounters seen from an own ship on 000 and (rotated) on 070."""
+    c = D(own_course_deg)
+    own = OwnShip(0.0, 0.0, c, OWN.speed_mps)
+    tgt = Target(tgt.target_id, tgt.north_m * math.cos(c) - tgt.east_m * math.sin(c),
+                 tgt.north_m * math.sin(c) + tgt.east_m * math.cos(c), (tgt.course_rad + c) % (2 * math.pi),
+                 tgt.speed_mps)
+    first = decide(own, [tgt], S, memory=EncounterMemory(), now_s=0.0)
     a = enc(first, tgt.target_id)
     if encounter is not None:
         assert a.encounter is encounter
     assert first.memory.get(tgt.target_id) is not None
-    p = build_problem(OWN, [tgt], S, first.memory, 1.0)
+    p = build_problem(own, [tgt], S, first.memory, 1.0)
     idx = np.flatnonzero(p.active)
     assert idx.tolist() == [0]
     cands = [(dv, D(dc)) for dv in (0.0, -2.0, -4.0, 1.0) for dc in range(-60, 61, 10)]
     got = time_to_clear(p, np.array(cands), idx)
-    want = [_clear_time_oracle(OWN, [tgt], [a], dv, dc, S) for dv, dc in cands]
+    want = [_clear_time_oracle(own, [tgt], [a], dv, dc, S) for dv, dc in cands]
     assert got.tolist() == want
     assert any(math.isfinite(w) and w > 0.0 for w in want) and len(set(want)) > 2   # not a trivial case
     # nothing remembered: nothing to clear, whatever the candidate

@@ -281,7 +281,9 @@ def test_an_external_track_beyond_the_range_or_unreadable_is_refused_and_counted
             return float("nan"), 1.0
 
     assert not tt.update_external(Broken(), report_s=0.0)
-    assert ids(tt, 0.0) == [] and tt.rejections() == {"out_of_range": 1, "invalid": 1}
+    assert not tt.update_external(ExternalTrack(id="fast", stamp_unix_s=1.0, north_m=500.0, east_m=0.0,
+                                                vn_mps=60.0, ve_mps=0.0), report_s=0.0)
+    assert ids(tt, 0.0) == [] and tt.rejections() == {"out_of_range": 1, "invalid": 1, "implausible_speed": 1}
 
 
 def test_a_lost_threat_is_released_only_beyond_the_gate_plus_its_uncertainty():
@@ -352,7 +354,10 @@ def test_a_lost_threat_expires_after_lost_hold_max_s_and_is_told():
     assert tt.pop_notices() == [("lost", "mmsi:7")] and tt.threat_ids == {"mmsi:7"}
     tt.prune(90.0)
     assert tt.pop_notices() == [] and [v.target_id for v in tt.tracks(90.0)] == ["mmsi:7"]
+    from test_tracks import static
+    tt.update_static(static(mmsi=7, name="QUIET", t=95.0))    # its static data is fresh: the entry stays
     tt.prune(101.0)                                       # 101 s after its last report
+    assert len(tt) == 1
     assert tt.pop_notices() == [("expired", "mmsi:7")] and tt.threat_ids == frozenset()
     assert tt.stats["lost_expired"] == 1 and tt.tracks(101.0) == []
 
