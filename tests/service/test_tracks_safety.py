@@ -430,3 +430,20 @@ def test_a_threat_whose_reports_went_stale_between_prunes_is_still_a_target():
     assert [v.target_id for v in views] == ["mmsi:7"] and views[0].lost
     assert ids(tt, 30.0) == ["mmsi:7"] and views[0].north_m == pytest.approx(850.0, abs=0.01)
     assert tt.tracks(30.0 + tt.lost_hold_max_s + 1.0) == []     # not beyond the hold
+
+
+def test_a_second_report_with_the_same_stamp_is_not_an_older_one():
+    """'stale_report' is for a report older than the one held; one with the same stamp is only too
+    soon (rate limit), and with no interval configured it is taken."""
+    tt = TrackTable(ORIGIN)
+    assert tt.update_external(ExternalTrack(id="r", stamp_unix_s=1.0, north_m=300.0, east_m=0.0, vn_mps=0.0,
+                                            ve_mps=0.0), report_s=5.0)
+    assert not tt.update_external(ExternalTrack(id="r", stamp_unix_s=1.0, north_m=310.0, east_m=0.0, vn_mps=0.0,
+                                                ve_mps=0.0), report_s=5.0)
+    assert tt.stats.get("stale_report", 0) == 0 and tt.stats["rate_limited"] == 1
+    tt0 = TrackTable(ORIGIN, min_report_interval_s={"zenoh": 0.0})
+    tt0.update_external(ExternalTrack(id="r", stamp_unix_s=1.0, north_m=300.0, east_m=0.0, vn_mps=0.0,
+                                      ve_mps=0.0), report_s=5.0)
+    assert tt0.update_external(ExternalTrack(id="r", stamp_unix_s=1.0, north_m=310.0, east_m=0.0, vn_mps=0.0,
+                                             ve_mps=0.0), report_s=5.0)
+    assert tt0.targets(5.0)[0].north_m == pytest.approx(310.0)
