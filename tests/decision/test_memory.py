@@ -397,16 +397,18 @@ def test_no_course_alone_preference_below_the_minimum_speed():
     assert x is not None and x[0] == 0.0 and x[1] > 0.0
 
 
-def test_the_decision_logs_the_time_to_clear_and_the_mission_time_lost_of_its_manoeuvre():
+@pytest.mark.parametrize("tgt, resolved", [
+    (Target("c", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, -4.86 * math.sin(D(15.0)) * 55, D(15.0), 4.86), True),
+    (Target("h", 1000.0, 0.0, D(180), 5.0), False),          # head-on: the Rule 8(b) alteration is kept
+])
+def test_the_decision_logs_the_time_to_clear_and_the_mission_time_lost_of_its_manoeuvre(tgt, resolved):
     """decisions.jsonl: ``time_to_clear_s`` of the chosen manoeuvre (the independent propagation above)
     and ``time_lost_s`` (along-track distance not made good plus the 30 deg return's extra path,
-    tan(15 deg) per metre of cross-track error, over the mission speed)."""
-    T = 55.0
-    c, v = D(15.0), 4.86
-    tgt = Target("c", 5.0 * T - v * math.cos(c) * T, -v * math.sin(c) * T, c, v)
+    tan(15 deg) per metre of cross-track error, over the mission speed), whether the manoeuvre was
+    replaced by a resolving one (converging alongside) or kept."""
     d = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
-    assert d.action is Action.AVOID
-    t_clear = _clear_time_oracle(OWN, [tgt], [enc(d, "c")], d.delta_speed_mps, d.delta_course_rad, S)
+    assert d.action is Action.AVOID and ("resolved_from_x" in d.extra) is resolved
+    t_clear = _clear_time_oracle(OWN, [tgt], [enc(d, tgt.target_id)], d.delta_speed_mps, d.delta_course_rad, S)
     assert math.isfinite(t_clear) and d.extra["time_to_clear_s"] == t_clear
     vv, v0, dc = d.speed_mps, OWN.speed_mps, d.delta_course_rad
     lost = t_clear * (1.0 - min(vv, v0) * math.cos(dc) / v0) + math.tan(D(15.0)) * abs(vv * math.sin(dc)) * t_clear / v0
