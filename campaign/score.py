@@ -12,7 +12,7 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   Woerner 2016, "Multi-contact protocol-constrained collision avoidance for autonomous marine
   vehicles", MIT).
 * **Encounter class at first detection** (COLREGS Rules 13-15 sectors, from the own ship): at the
-  *onset*, the first sample within ``detect_range_m`` where the target is a *risk* of collision by
+  *onset*, the first sample within ``detect_range_m`` (5 km: what the service sees) where the target is a *risk* of collision by
   constant-velocity CPA (``DCPA < risk_dcpa_factor x R_min`` and ``0 < TCPA < risk_tcpa_s``; a
   target that turns towards the own ship becomes one when it does).  Classes, in this order:
   *head-on* (Rule 14: each sees the other within ``head_on_deg`` of ahead - 13 deg as the NTNU tool),
@@ -32,11 +32,15 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   delta_chi_apparent) or a speed reduction >= ``apparent_speed_frac`` (25 %).
 * **Give-way** (head-on, crossing give-way, overtaking): first alteration side and size, range and
   TCPA when it started; for a crossing give-way target, whether the own ship crossed *ahead* of it
-  (at the CPA the own ship is ahead of the target's beam).
+  (at the CPA the own ship is ahead of the target's beam) at close quarters (closest approach below
+  ``close_quarters_factor x R_min``, 4 R: farther off no risk of collision is left for Rule 15's
+  "avoid crossing ahead" to be about) - and, as a figure, at any range.
 * **Stand-on** (crossing stand-on, being overtaken): *held* when no alteration and no speed action
   started before *in extremis* - TCPA <= ``in_extremis_tcpa_s`` (70 s: a 60 s window for Rule
   17(a)(ii)/(b) plus 10 s for a turn to reach 5 deg) or range <= ``in_extremis_range_factor x R_min``
-  (Rule 17 gives no figure; these are ours); a **Rule 17(c) port turn** is ``delta`` below
+  (Rule 17 gives no figure; these are ours); a stand-on vessel that acts when *another* stand-on
+  vessel is in extremis has held for this one too (one manoeuvre answers the vessel that forces
+  it); a **Rule 17(c) port turn** is ``delta`` below
   ``-alter_detect_deg`` between detection and CPA for a vessel crossing from port.
 * **Excursion**: a stretch with ``|xte| > excursion_xte_m``, gaps shorter than ``merge_gap_s`` merged.
   **Weaving**: three alternating swings of the course (``|delta| > weave_deg``, 15 deg, starboard <->
@@ -72,7 +76,7 @@ class ScoreSettings:
     near_miss_factor: float = 0.8          # x R_min (NTNU tool: r_nm / r_min = 800 / 1000)
     collision_factor: float = 0.2          # x R_min (NTNU tool: r_col / r_min = 200 / 1000)
     margin_factor: float = 1.2             # the campaign's "separation >= 1.2 R" figure
-    detect_range_m: float = 2000.0
+    detect_range_m: float = 5000.0         # = the service's tracks.max_range_m: what it can see
     risk_dcpa_factor: float = 2.0          # x R_min
     risk_tcpa_s: float = 600.0
     head_on_deg: float = 13.0              # NTNU tool alpha_critical_14
@@ -92,6 +96,8 @@ class ScoreSettings:
     regain_xte_m: float = 10.0
     reachable_frac: float = 0.9
     separate_encounter_s: float = 60.0     # risk CPAs closer in time than this are one encounter
+    close_quarters_factor: float = 4.0     # x R_min: crossing a give-way target's bow farther off is no
+                                           # breach of Rule 15 (no risk of collision is left to avoid)
 
 
 @dataclass
@@ -117,7 +123,8 @@ class TargetScore:
     t_action_s: float | None = None
     range_at_action_m: float | None = None
     tcpa_at_action_s: float | None = None
-    crossed_ahead: bool | None = None
+    crossed_ahead: bool | None = None       # ahead at close quarters (< close_quarters_factor x R)
+    crossed_ahead_any: bool | None = None   # ahead at any range
     held_until_extremis: bool | None = None
     port_turn: bool | None = None
 
@@ -300,8 +307,10 @@ def score_run(gt: GroundTruth, s: ScoreSettings = ScoreSettings()) -> RunScore:
     R = gt.safety_radius_m
     leg, xte, dev = leg_geometry(gt, s)
     targets: list[TargetScore] = []
+    series = []
     for tg in gt.targets:
         rng, tcpa, dcpa = cpa_series(gt, tg)
+        series.append((rng, tcpa))
         i_min = int(np.argmin(rng))
         dmin = float(rng[i_min])
         ts = TargetScore(tg.name, tg.mmsi, dmin, float(t[i_min]), dmin < R, dmin < s.near_miss_factor * R,
@@ -321,6 +330,7 @@ def score_run(gt: GroundTruth, s: ScoreSettings = ScoreSettings()) -> RunScore:
             if ts.risk:
                 _judge(gt, s, tg, ts, dev, rng, tcpa, i0, i_min)
         targets.append(ts)
+    _held_for_another(gt, s, targets, series)
     dmin_all = min((x.min_separation_m for x in targets), default=math.inf)
     exc = _intervals(np.abs(xte) > s.excursion_xte_m, t, s.merge_gap_s)
     cpas = sorted(x.t_cpa_s for x in targets if x.risk)
@@ -374,7 +384,8 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
     if ts.encounter == CROSSING_GIVE_WAY:
         ahead = (gt.north_m[i_cpa] - tg.north_m[i_cpa]) * math.cos(tg.course_rad[i_cpa]) + \
                 (gt.east_m[i_cpa] - tg.east_m[i_cpa]) * math.sin(tg.course_rad[i_cpa])
-        ts.crossed_ahead = bool(ahead > 0.0)
+        ts.crossed_ahead_any = bool(ahead > 0.0)
+        ts.crossed_ahead = bool(ahead > 0.0 and ts.min_separation_m < s.close_quarters_factor * R)
     if ts.encounter in STAND_ON_CLASSES:
         if k is None:
             ts.held_until_extremis = True
@@ -384,6 +395,28 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
     if ts.encounter == CROSSING_STAND_ON:
         seg = dev[i0:i1 + 1]
         ts.port_turn = bool(np.any(np.isfinite(seg) & (np.nan_to_num(seg) < -math.radians(s.alter_detect_deg))))
+
+
+def _in_extremis(s: ScoreSettings, R: float, rng: np.ndarray, tcpa: np.ndarray) -> np.ndarray:
+    return ((tcpa > 0.0) & (tcpa <= s.in_extremis_tcpa_s)) | (rng <= s.in_extremis_range_factor * R)
+
+
+def _held_for_another(gt, s: ScoreSettings, targets: list[TargetScore], series: list) -> None:
+    """A stand-on vessel that acts because *another* stand-on vessel is in extremis (Rule 17(a)(ii)/(b))
+    has held on for this one too: one manoeuvre answers the vessel that forces it.  A stand-on
+    target whose first action found some other risk stand-on target in extremis counts as held."""
+    R = gt.safety_radius_m
+    for ts in targets:
+        if ts.held_until_extremis is not False or ts.t_action_s is None:
+            continue
+        k = int(np.searchsorted(gt.t_s, ts.t_action_s))
+        for other, (rng, tcpa) in zip(targets, series):
+            if other is ts or not other.risk or other.encounter not in STAND_ON_CLASSES:
+                continue
+            if other.t_detect_s is not None and other.t_detect_s <= ts.t_action_s \
+                    and bool(_in_extremis(s, R, rng[k:k + 1], tcpa[k:k + 1])[0]):
+                ts.held_until_extremis = True
+                break
 
 
 def run_flags(rs: RunScore) -> list[str]:

@@ -105,7 +105,7 @@ def test_crossing_give_way_astern_versus_ahead():
     astern = run(45.0).targets[0]
     assert astern.encounter == CROSSING_GIVE_WAY and astern.crossed_ahead is False
     assert astern.first_side == "starboard" and astern.apparent
-    ahead = run(-45.0)
+    ahead = run(-20.0)                      # crosses the bow ~135 m off: close quarters (< 4 R)
     assert ahead.targets[0].crossed_ahead is True
     assert {"crossed_ahead", "give_way_port_turn"} <= set(ahead.flags)
 
@@ -153,3 +153,42 @@ def test_separation_thresholds_follow_the_radius():
 ])
 def test_classify_sectors(rel_deg, tg_course_deg, tg_speed, expected):
     assert classify(0.0, 5.0, math.radians(rel_deg), math.radians(tg_course_deg), tg_speed) == expected
+
+
+def test_a_stand_on_vessel_acting_for_another_in_extremis_has_held_for_both():
+    """Two vessels overtaking from astern (both stand-on encounters for us): the own ship holds until
+    the nearer is in extremis, then turns; the farther one (TCPA still > 70 s) is held too."""
+    from campaign.score import _held_for_another, TargetScore, ScoreSettings, BEING_OVERTAKEN
+    import numpy as np
+
+    class GT:
+        safety_radius_m = 50.0
+        t_s = np.arange(0.0, 200.0, 1.0)
+
+    n = GT.t_s.size
+    near = (np.full(n, 140.0), np.full(n, 50.0))       # in extremis (TCPA 50 s)
+    far = (np.full(n, 400.0), np.full(n, 90.0))        # not yet (TCPA 90 s, range 8 R)
+    mk = lambda held: TargetScore("t", 1, 100.0, 0.0, False, False, False, BEING_OVERTAKEN, True,  # noqa: E731
+                                  0.0, 1.0, 100.0, 150.0, held_until_extremis=held, t_action_s=104.0)
+    a, b = mk(True), mk(False)
+    _held_for_another(GT, ScoreSettings(), [a, b], [near, far])
+    assert b.held_until_extremis is True
+    # the same action with no other vessel in extremis is not held
+    c, d = mk(False), mk(False)
+    _held_for_another(GT, ScoreSettings(), [c, d], [far, far])
+    assert c.held_until_extremis is False and d.held_until_extremis is False
+    # nor does a vessel that is not a risk excuse it
+    e, f = mk(False), mk(True)
+    f.risk = False
+    _held_for_another(GT, ScoreSettings(), [e, f], [far, near])
+    assert e.held_until_extremis is False
+
+
+def test_crossing_ahead_far_off_is_counted_only_as_a_figure():
+    # the same crossing, but the own ship turns 45 deg to port and crosses the bow ~205 m off
+    t, n, e, c, v = own_track(lambda x: -45.0 if 10 <= x < 150 else 0.0)
+    rs = score_run(truth(t, n, e, c, v, [straight_target(t, 600.0, 600.0, 270.0, 5.0)]))
+    tg = rs.targets[0]
+    assert tg.encounter == CROSSING_GIVE_WAY and tg.crossed_ahead_any is True
+    assert tg.min_separation_m > 4 * rs.safety_radius_m and tg.crossed_ahead is False
+    assert "crossed_ahead" not in rs.flags
