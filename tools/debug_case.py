@@ -37,7 +37,9 @@ def main(argv: list[str]) -> int:
                   f"v={d['speed_mps']:.2f} own={r['own']['course_deg']:5.1f} {d.get('reason', '')[:60]!r} "
                   f"risk={risky} mem={act}")
             last = key
-    print(json.dumps({k: v for k, v in s.to_dict().items() if k != "targets"}, indent=None)[:800])
+    keys = ("min_separation_m", "weaving", "excursions", "separate_encounters", "guided_s", "engagements",
+            "never_handed_back", "mission_completed", "mission_reachable", "path_ratio", "flags")
+    print({k: v for k, v in s.to_dict().items() if k in keys})
     for t in s.targets:
         print(t)
     return 0

@@ -67,7 +67,8 @@ from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_a
 from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
-                         ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of)
+                         ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
+                         _with_margin, never_clears)
 from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _budget, _emergency,  # noqa: F401
                     _emergency_numpy, _emergency_offsets, _lattice, _local, _local_axes, _mesh, _mesh_point,
                     _mesh_screen, _offsets, _solve, _sorted_lattice, coarse_grid, fine_grid)
@@ -429,6 +430,8 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
     reason = _describe(action, dc, dv, p)
     if commitment == "changed":
         reason += " (committed manoeuvre no longer clears: changed)"
+    elif commitment == "unending":
+        reason += " (committed manoeuvre would never end the encounter: changed)"
     if not feasible and info["rules_broken"]:
         reason += " breaking " + ", ".join(info["rules_broken"])
     opt = None if res is None else OptimizerReport(method=res.method, nit=int(res.nit), nfev=int(res.nfev),
@@ -507,18 +510,21 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         xc = _snap_rule8(np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
                                    min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])]), p)
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
-        if float(p.fitness.violation(xc[None, :])[0]) <= 0.0 and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD):
+        holds = float(p.fitness.violation(xc[None, :])[0]) <= 0.0 and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
+        stuck = holds and never_clears(p, xc, lambda: build_problem(own_ship, targets, settings, memory, now_s))
+        if holds and not stuck:
             return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held")
-        step_c = settings.rule8_min_course_change_rad or ENLARGE_MIN_COURSE_RAD
-        step_v = max(settings.rule8_min_speed_change_frac * v0, ENLARGE_MIN_SPEED_MPS)
-        for Bx in _enlarge_boxes(B, xc, step_c, step_v):
-            q = build_problem(own_ship, targets, settings, memory, now_s)
-            q.bounds = Bx
-            x, feasible, res, G, info = _solve_feasible(q)
-            if feasible:
-                return _result(q, Action.AVOID, x, True, res, info, t_start, "enlarged")
+        if not holds:
+            step_c = settings.rule8_min_course_change_rad or ENLARGE_MIN_COURSE_RAD
+            step_v = max(settings.rule8_min_speed_change_frac * v0, ENLARGE_MIN_SPEED_MPS)
+            for Bx in _enlarge_boxes(B, xc, step_c, step_v):
+                q = build_problem(own_ship, targets, settings, memory, now_s)
+                q.bounds = Bx
+                x, feasible, res, G, info = _solve_feasible(q)
+                if feasible:
+                    return _result(q, Action.AVOID, _with_margin(q, x), True, res, info, t_start, "enlarged")
         p = build_problem(own_ship, targets, settings, memory, now_s)   # the full box, afresh
-        commitment = "changed"
+        commitment = "unending" if stuck else "changed"
     else:
         commitment = "new"
     x, feasible, res, G, info = _solve_feasible(p)
@@ -533,8 +539,8 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
             if xa is not None:
                 info["eq23_x"] = (float(x[0]), float(x[1]))
                 x = xa
-        if memory is not None:
-            x = _resolving(p, x, info)
+        if memory is not None:     # a manoeuvre to commit to: one that ends the encounter, off the edge
+            x = _with_margin(p, _resolving(p, x, info))
         return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
     x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)

@@ -17,7 +17,7 @@ from .solve import _axis, _mesh
 if TYPE_CHECKING:   # pragma: no cover
     from .decide import Problem
 
-__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "rules_broken", "turn_of"]
+__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin", "rules_broken", "turn_of"]
 
 _DEG = math.pi / 180.0
 _EPS_DC_RAD = 1e-4
@@ -105,6 +105,29 @@ def _course_alone(p: Problem) -> np.ndarray | None:
     return X[ok[0]].copy() if ok.size else None
 
 
+#: a new manoeuvre found at the edge of its feasible set is pushed this far inside it (course / speed), so
+#: that the next cycle's drift (the own ship still turning, a target's report) does not make it infeasible
+#: by a hair and force an enlargement by a whole Rule 8 step a fraction of a second later
+COMMIT_MARGIN_COURSE_RAD = math.radians(3.0)
+COMMIT_MARGIN_SPEED_MPS = 0.25
+
+
+def _with_margin(p: Problem, x: np.ndarray) -> np.ndarray:
+    """``x`` moved ``COMMIT_MARGIN_*`` further on its own side (course alteration larger, speed reduction
+    larger) when that is inside the box and still clears every constraint; else ``x``.  A course
+    alteration exactly at the Rule 8 minimum was not chosen at a constraint's edge and is left alone."""
+    dv, dc = float(x[0]), float(x[1])
+    B, r8 = p.bounds, p.settings.rule8_min_course_change_rad
+    y = x.copy()
+    if abs(dc) > _EPS_DC_RAD and abs(abs(dc) - r8) > 1e-6:
+        y[1] = min(max(dc + math.copysign(COMMIT_MARGIN_COURSE_RAD, dc), B[1, 0]), B[1, 1])
+    elif abs(dc) <= _EPS_DC_RAD and dv < -_EPS_DV_MPS:
+        y[0] = min(max(dv - COMMIT_MARGIN_SPEED_MPS, B[0, 0]), B[0, 1])
+    else:
+        return x
+    return y if float(p.fitness.violation(y[None, :])[0]) <= 0.0 else x
+
+
 #: extra path per metre of cross-track error of a 30 deg return to the leg (tan(15 deg); service.returnleg)
 RETURN_PATH_PER_M = math.tan(math.radians(15.0))
 #: a manoeuvre that loses this much more time than the best resolving one is replaced by it
@@ -123,49 +146,84 @@ def time_lost_s(p: Problem, X: np.ndarray, ttc: np.ndarray) -> np.ndarray:
     return t * (1.0 - along / v0) + RETURN_PATH_PER_M * np.abs(v * np.sin(X[:, 1])) * t / v0
 
 
-def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:
-    """``x``, or a manoeuvre that ends the remembered encounters sooner and cheaper in mission time.
+#: a time lost within this much of the best resolving manoeuvre's counts as no worse (s): the grid's
+#: 10 deg x 0.5 m/s steps make small differences noise, and a course alteration is not to be traded
+#: for a speed cut to save seconds (Rule 8(b): "alteration of course alone may be the most effective")
+RESOLVE_SLACK_S = 15.0
 
-    ``x`` (the Rule 8(b) / Eq 23 choice) is replaced by the feasible manoeuvre of a 10 deg x 0.5 m/s
-    grid (plus the Rule 8 minimum alteration; speed reductions only) that loses the least mission time (``time_lost_s``)
-    among those ending every encounter within ``RESOLVE_S`` (``resolve.time_to_clear``), when ``x``
-    does not end them within ``RESOLVE_S`` or loses more than ``RESOLVE_FACTOR`` times as much
-    time: a vessel alongside is let past with speed rather than escorted for minutes on a parallel
-    course.  If no grid manoeuvre ends them in time, the quickest one replaces ``x`` only if quicker."""
-    idx = np.flatnonzero(p.active)
-    if idx.size == 0:
-        return x
-    s, B, fit = p.settings, p.bounds, p.fitness
-    t_x = float(_res.time_to_clear(p, x, idx)[0])
-    info["time_to_clear_s"] = t_x
+
+def _resolution_grid(p: Problem) -> np.ndarray:
+    """The feasible manoeuvres of the 10 deg x 0.5 m/s grid over ``p.bounds`` (plus the Rule 8
+    minimum alteration; speed reductions only: a speed-up is no way to give way and Rover clamps
+    guided speed to WP_SPEED)."""
+    s, B = p.settings, p.bounds
     gc = _axis(float(B[1, 0]), float(B[1, 1]), 10.0 * _DEG)
     r8 = s.rule8_min_course_change_rad
     if r8 > 0.0:
         gc = np.unique(np.concatenate([gc, [c for c in (r8, -r8) if B[1, 0] <= c <= B[1, 1]]]))
-    # speed-ups are no candidates: they are no way to give way and Rover clamps guided speed to WP_SPEED
     G = _mesh(_axis(float(B[0, 0]), min(0.0, float(B[0, 1])), 0.5), gc)
-    G = G[fit.violation(G) <= 0.0]
+    return G[p.fitness.violation(G) <= 0.0]
+
+
+def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:
+    """``x``, or a manoeuvre that ends the remembered encounters at less cost in mission time.
+
+    Among the feasible manoeuvres of a 10 deg x 0.5 m/s grid (``_resolution_grid``) that end every
+    encounter within ``SPAN_S`` (``resolve.time_to_clear``), the measure is the mission time lost
+    (``time_lost_s``: holding the manoeuvre until clear, then returning to the leg).  ``x`` (the Rule
+    8(b) / Eq 23 choice) is kept when it ends the encounters too and loses no more than
+    ``RESOLVE_FACTOR`` times the least loss (plus ``RESOLVE_SLACK_S``); otherwise the least-loss grid
+    manoeuvre ending them within ``H = max(RESOLVE_S, RESOLVE_FACTOR x`` the quickest time to clear``)``
+    replaces it (then Eq 23 on a tie): a vessel alongside is let past with speed rather than escorted
+    for minutes on a parallel course.  An encounter with a distant vessel simply takes time to end
+    whatever the own ship does; there the quickest manoeuvre is no better than any other, and only the
+    time lost counts.  If no grid manoeuvre ends the encounters, ``x`` stands."""
+    idx = np.flatnonzero(p.active)
+    if idx.size == 0:
+        return x
+    t_x = float(_res.time_to_clear(p, x, idx)[0])
+    info["time_to_clear_s"] = t_x
+    G = _resolution_grid(p)
     if G.shape[0] == 0:
         return x
     ttc = _res.time_to_clear(p, G, idx)
+    ends = np.isfinite(ttc)
+    if not ends.any():
+        return x
     lost = time_lost_s(p, G, ttc)
-    ok = ttc <= _res.RESOLVE_S
     lost_x = float(time_lost_s(p, x[None, :], np.array([t_x]))[0])
     info["time_lost_s"] = lost_x
-    cost = fit.cost(G)
-    if ok.any():
-        cand = np.flatnonzero(ok)
-        k = int(cand[np.lexsort((cost[cand], np.round(lost[cand], 0)))[0]])   # least time lost, then Eq 23
-        if t_x <= _res.RESOLVE_S and lost_x <= RESOLVE_FACTOR * float(lost[k]):
-            return x
-    else:
-        k = int(np.lexsort((cost, lost, ttc))[0])
-        if ttc[k] >= t_x:
-            return x
+    if math.isfinite(t_x) and lost_x <= RESOLVE_FACTOR * float(np.min(lost[ends])) + RESOLVE_SLACK_S:
+        return x
+    horizon = max(_res.RESOLVE_S, RESOLVE_FACTOR * float(np.min(ttc)))
+    cand = np.flatnonzero(ttc <= horizon)
+    cost = p.fitness.cost(G)
+    k = int(cand[np.lexsort((cost[cand], np.round(lost[cand], 0)))[0]])   # least time lost, then Eq 23
     info["resolved_from_x"] = (float(x[0]), float(x[1]))
     info["time_to_clear_s"] = float(ttc[k])
     info["time_lost_s"] = float(lost[k])
     return G[k].copy()
+
+
+def never_clears(p: Problem, x: np.ndarray, full=None) -> bool:
+    """True when holding the committed ``x`` is no way to end the remembered encounters: it never ends
+    them (``resolve.time_to_clear`` beyond its span: a stop in front of a vessel that has stopped
+    too), or ``x`` is a speed change alone that does not end them within ``RESOLVE_S`` while some
+    feasible course alteration would (following a slower vessel for minutes instead of overtaking
+    it).  Replacing a speed change by a course alteration is no change of side: no weave.  ``full``
+    (a callable) gives the problem over the whole manoeuvre box for that search (default ``p``)."""
+    idx = np.flatnonzero(p.active)
+    if idx.size == 0:
+        return False
+    t_x = float(_res.time_to_clear(p, x, idx)[0])
+    if not np.isfinite(t_x):
+        return True
+    if abs(float(x[1])) > _EPS_DC_RAD or t_x <= _res.RESOLVE_S:
+        return False
+    q = p if full is None else full()
+    G = _resolution_grid(q)
+    G = G[np.abs(G[:, 1]) > _EPS_DC_RAD]
+    return bool(G.shape[0]) and bool(np.any(_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S))
 
 
 def _rules_broken(p: Problem, dc: float) -> list[str]:

@@ -6,6 +6,7 @@ encounter ends - and, for resolution, by an independent step-by-step simulation 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -195,3 +196,63 @@ def test_a_vessel_converging_alongside_is_resolved_not_postponed():
     # the stateless call (no memory: the paper's per-cycle optimum) only turns away: it does not end it
     d0 = decide(OWN, [tgt], S)
     assert _ends_within(OWN, d0.course_rad, d0.speed_mps, tgt, 240.0) is None
+
+
+def test_a_committed_stop_in_front_of_a_stopped_vessel_is_replaced_by_an_alteration():
+    """A stop is 'feasible' for ever in front of a vessel that has stopped on the track, and ends
+    nothing: the own ship would lie there until the scenario ends (campaign random-0-0002).  The
+    committed stop is replaced by a manoeuvre that passes her (checked by simulation), and it says so."""
+    tgt = Target("s", 600.0, 0.0, D(180), 0.0)
+    assert _ends_within(OWN, 0.0, 0.0, tgt, 600.0) is None           # the premise: a stop ends nothing
+    stop = EncounterMemory(0.0, (), Manoeuvre(0.0, 0.0, 0, 0.0))
+    d = decide(OWN, [tgt], S, memory=stop, now_s=1.0)
+    assert d.extra["commitment"] == "unending" and "never end" in d.reason
+    assert d.action is Action.AVOID and d.speed_mps > 0.0
+    assert _ends_within(OWN, d.course_rad, d.speed_mps, tgt, 600.0) is not None
+
+
+def test_a_committed_speed_cut_behind_a_slower_vessel_gives_way_to_a_course_alteration():
+    """Overtaking (Rule 13) by slowing down behind a slower vessel keeps clear but never ends the
+    encounter (campaign trafficgen 44: 400 s astern of her).  A speed change alone that does not end
+    it within the resolution time is replaced by a course alteration that does - no side reversal."""
+    tgt = Target("o", 300.0, 0.0, 0.0, 2.5)
+    follow = EncounterMemory(0.0, (), Manoeuvre(0.0, 2.5, 0, 0.0))
+    d = decide(OWN, [tgt], S, memory=follow, now_s=1.0)
+    assert d.extra["commitment"] == "unending"
+    assert abs(d.delta_course_rad) >= D(30.0)
+    assert _ends_within(OWN, d.course_rad, d.speed_mps, tgt, 150.0) is not None
+    # a speed cut that does end it soon enough (a crossing vessel let pass ahead) is held
+    cross = [Target("x", 500.0, 500.0, D(270), 5.0)]
+    d1 = decide(OWN, cross, S, memory=EncounterMemory(0.0, (), Manoeuvre(0.0, 2.0, 0, 0.0)), now_s=1.0)
+    assert _ends_within(OWN, 0.0, 2.0, cross[0], 150.0) is not None
+    assert d1.extra["commitment"] == "held" and d1.speed_mps == pytest.approx(2.0)
+
+
+def test_a_new_manoeuvre_is_chosen_off_the_edge_so_the_next_cycle_holds_it():
+    """The smallest clearing alteration lies on a constraint's edge (the paper's Eq 23 optimum); held
+    as it is, it is infeasible by a hair a fifth of a second later and was enlarged by a whole Rule 8
+    step (campaign random-0-0064: 38 -> 71 deg in 0.2 s).  Committed with a margin, it is held."""
+    tgt = [Target("h", 200.0, 20.0, D(180), 4.0)]
+    d0 = decide(OWN, tgt, S)                                       # stateless: on the edge
+    d1 = decide(OWN, tgt, S, memory=EncounterMemory(), now_s=0.0)
+    assert D(33.0) < d0.delta_course_rad < d1.delta_course_rad <= d0.delta_course_rad + D(3.0) + 1e-9
+    edge = dataclasses.replace(d1.memory, manoeuvre=Manoeuvre(d0.course_rad, d0.speed_mps, 1, 0.0))
+    later = [Target("h", 199.2, 20.0, D(180), 4.0)]
+    own = OwnShip(1.0, 0.0, 0.0, 5.0)                              # both 0.2 s on
+    d2 = decide(own, later, S, memory=d1.memory, now_s=0.2)
+    assert d2.extra["commitment"] == "held" and d2.course_rad == pytest.approx(d1.course_rad, abs=1e-9)
+    assert decide(own, later, S, memory=edge, now_s=0.2).extra["commitment"] == "enlarged"
+
+
+def test_a_far_head_on_ship_gets_a_course_alteration_not_a_speed_cut():
+    """Head-on at 1.6 km (TCPA 184 s) with a crossing stand-on vessel at 335 m on the port bow (campaign
+    random-0-0002, t = 0): neither encounter can end much sooner whatever the own ship does, and 'the
+    quickest to end them' was an 80 % speed cut.  Rule 8(b) and Rule 14: a course alteration to
+    starboard, at (nearly) the present speed."""
+    own = OwnShip(0.0, 0.0, D(144.8), 5.0)
+    tg = [Target("c", 38.1, 335.4, D(187.48), 4.38, 9.8, 3.3),
+          Target("h", -1344.8, 964.2, D(322.52), 3.98, 52.8, 8.8)]
+    d = decide(own, tg, S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(d, "c").encounter is Encounter.CROSSING_STAND_ON and enc(d, "h").encounter is Encounter.HEAD_ON
+    assert d.action is Action.AVOID and d.delta_course_rad >= D(30.0), d.reason
+    assert d.speed_mps >= 0.75 * own.speed_mps, d.reason
