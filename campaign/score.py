@@ -41,7 +41,8 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   (Rule 17 gives no figure; these are ours); a stand-on vessel that acts when *another* stand-on
   vessel is in extremis has held for this one too (one manoeuvre answers the vessel that forces
   it); a **Rule 17(c) port turn** is ``delta`` below
-  ``-alter_detect_deg`` between detection and CPA for a vessel crossing from port.
+  ``-alter_detect_deg`` between detection and CPA for a vessel crossing from port, begun after the
+  onset (one already under way then was made for something else; counted apart as a figure).
 * **Excursion**: a stretch with ``|xte| > excursion_xte_m``, gaps shorter than ``merge_gap_s`` merged.
   **Weaving**: three alternating swings of the course (``|delta| > weave_deg``, 15 deg, starboard <->
   port) within ``weave_window_s`` (an alteration and its return to the leg are two swings, not a weave).
@@ -126,7 +127,8 @@ class TargetScore:
     crossed_ahead: bool | None = None       # ahead at close quarters (< close_quarters_factor x R)
     crossed_ahead_any: bool | None = None   # ahead at any range
     held_until_extremis: bool | None = None
-    port_turn: bool | None = None
+    port_turn: bool | None = None           # a port alteration begun after the onset
+    port_turn_any: bool | None = None       # ... or one already under way at the onset
 
 
 @dataclass
@@ -394,7 +396,13 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
                                           or rng[k] <= s.in_extremis_range_factor * R)
     if ts.encounter == CROSSING_STAND_ON:
         seg = dev[i0:i1 + 1]
-        ts.port_turn = bool(np.any(np.isfinite(seg) & (np.nan_to_num(seg) < -math.radians(s.alter_detect_deg))))
+        port = np.isfinite(seg) & (np.nan_to_num(seg) < -math.radians(s.alter_detect_deg))
+        ts.port_turn_any = bool(np.any(port))
+        # a port alteration already under way at the onset was made for something else (the onset is
+        # often that alteration bringing this vessel into a risk): only one that starts after it counts
+        if port.size and port[0]:
+            port = port[int(np.argmax(~port)):] if (~port).any() else port[:0]
+        ts.port_turn = bool(np.any(port))
 
 
 def _in_extremis(s: ScoreSettings, R: float, rng: np.ndarray, tcpa: np.ndarray) -> np.ndarray:

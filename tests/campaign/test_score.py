@@ -192,3 +192,19 @@ def test_crossing_ahead_far_off_is_counted_only_as_a_figure():
     assert tg.encounter == CROSSING_GIVE_WAY and tg.crossed_ahead_any is True
     assert tg.min_separation_m > 4 * rs.safety_radius_m and tg.crossed_ahead is False
     assert "crossed_ahead" not in rs.flags
+
+
+def test_a_port_alteration_under_way_at_the_onset_is_not_a_rule17c_turn_for_that_vessel():
+    # the own ship turns 40 deg to port at t = 10 (for something else); the turn itself makes a vessel
+    # on its port side a risk (collision at t = 100 on the 320 deg course); it holds that course: not a
+    # port turn *for* her (a figure counts it apart) ...
+    t, n, e, c, v = own_track(lambda x: -40.0 if 10 <= x < 100 else 0.0)
+    port = straight_target(t, 145.0, -722.0, 60.0, 5.0)
+    rs = score_run(truth(t, n, e, c, v, [port]))
+    ts = rs.targets[0]
+    assert ts.encounter == CROSSING_STAND_ON and 10.0 <= ts.t_detect_s <= 20.0
+    assert ts.port_turn_any is True and ts.port_turn is False and "rule17c_port_turn" not in rs.flags
+    # ... but turning to port again after coming back towards the leg is one
+    t, n, e, c, v = own_track(lambda x: -40.0 if 10 <= x < 40 or 60 <= x < 100 else 0.0)
+    ts = score_run(truth(t, n, e, c, v, [port])).targets[0]
+    assert ts.t_detect_s < 40.0 and ts.port_turn is True
