@@ -68,7 +68,7 @@ from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
-                         _with_margin, never_clears)
+                         _starboard_on_a_tie, _with_margin, never_clears)
 from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _budget, _emergency,  # noqa: F401
                     _emergency_numpy, _emergency_offsets, _lattice, _local, _local_axes, _mesh, _mesh_point,
                     _mesh_screen, _offsets, _solve, _sorted_lattice, coarse_grid, fine_grid)
@@ -445,6 +445,13 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
 
 
 
+#: a committed manoeuvre is held while its violation stays within this (a clearance within 1 % of the safety
+#: region: ``1 - |q|^2 <= 0.02``; a wrong-side pass only at >= 98 % of the risk gate).  The model turns the
+#: own ship at once; the boat takes 10-20 s to turn, and an overtaking vessel closing from astern eats a
+#: hair of the clearance meanwhile - enough, without the band, to enlarge or change side mid-turn (a weave)
+HOLD_TOLERANCE = 0.02
+
+
 def _snap_rule8(xc: np.ndarray, p: Problem) -> np.ndarray:
     """The committed manoeuvre re-expressed against the reference can land a hair under the Rule 8
     minimum it was chosen at (floating point; the 4-decimal log when replayed): snap it back onto
@@ -510,7 +517,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         xc = _snap_rule8(np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
                                    min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])]), p)
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
-        holds = float(p.fitness.violation(xc[None, :])[0]) <= 0.0 and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
+        holds = float(p.fitness.violation(xc[None, :])[0]) <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
         stuck = holds and never_clears(p, xc, lambda: build_problem(own_ship, targets, settings, memory, now_s))
         if holds and not stuck:
             return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held")
@@ -540,7 +547,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
                 info["eq23_x"] = (float(x[0]), float(x[1]))
                 x = xa
         if memory is not None:     # a manoeuvre to commit to: one that ends the encounter, off the edge
-            x = _with_margin(p, _resolving(p, x, info))
+            x = _with_margin(p, _resolving(p, _starboard_on_a_tie(p, x), info))
         return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
     x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)

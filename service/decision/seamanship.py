@@ -17,7 +17,7 @@ from .solve import _axis, _mesh
 if TYPE_CHECKING:   # pragma: no cover
     from .decide import Problem
 
-__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin", "rules_broken", "turn_of"]
+__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin", "starboard_on_a_tie", "rules_broken", "turn_of"]
 
 _DEG = math.pi / 180.0
 _EPS_DC_RAD = 1e-4
@@ -126,6 +126,18 @@ def _with_margin(p: Problem, x: np.ndarray) -> np.ndarray:
     else:
         return x
     return y if float(p.fitness.violation(y[None, :])[0]) <= 0.0 else x
+
+
+def _starboard_on_a_tie(p: Problem, x: np.ndarray) -> np.ndarray:
+    """A course alteration alone to port is replaced by the same alteration to starboard when that
+    clears every constraint too: the two cost the same under Eq 23 and the seaman's default is
+    starboard (the spirit of Rules 14, 15 and 17(c)); a tie broken by the solver's search order is no
+    reason to go to port (campaign random-0-0014: port, the port side closing mid-turn, then a change
+    of side - a weave)."""
+    if abs(float(x[0])) > _EPS_DV_MPS or float(x[1]) >= -_EPS_DC_RAD or -float(x[1]) > float(p.bounds[1, 1]):
+        return x
+    m = np.array([float(x[0]), -float(x[1])])
+    return m if float(p.fitness.violation(m[None, :])[0]) <= 0.0 else x
 
 
 #: extra path per metre of cross-track error of a 30 deg return to the leg (tan(15 deg); service.returnleg)

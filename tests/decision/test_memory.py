@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from service.decision import Action, DecisionSettings, Encounter, OwnShip, Role, Target, decide
+from service.decision.decide import HOLD_TOLERANCE, build_problem
 from service.decision.memory import FORGET_S, EncounterMemory, Manoeuvre, TargetMemory, past_and_clear
 
 D = math.radians
@@ -244,6 +245,22 @@ def test_a_new_manoeuvre_is_chosen_off_the_edge_so_the_next_cycle_holds_it():
     assert decide(own, later, S, memory=edge, now_s=0.2).extra["commitment"] == "enlarged"
 
 
+def test_a_committed_manoeuvre_is_held_within_the_band_and_enlarged_beyond_it():
+    """Hysteresis: a held alteration that the next cycle finds a hair short (the boat is still turning)
+    is held; one that is clearly short is enlarged on the same side by a substantial step."""
+    tgt = [Target("h", 200.0, 20.0, D(180), 4.0)]
+    d0 = decide(OWN, tgt, S)
+    q = build_problem(OWN, tgt, S, EncounterMemory(), 0.0)
+    for dc, expect in ((d0.delta_course_rad - D(0.2), "held"), (d0.delta_course_rad - D(6.0), "enlarged")):
+        v = float(q.fitness.violation(np.array([[0.0, dc]]))[0])
+        assert (0.0 < v <= HOLD_TOLERANCE) == (expect == "held"), v
+        m = EncounterMemory(0.0, (), Manoeuvre(dc, 5.0, 1, 0.0))
+        d = decide(OWN, tgt, S, memory=m, now_s=0.0)
+        assert d.extra["commitment"] == expect
+        if expect == "enlarged":
+            assert d.delta_course_rad >= dc + D(10.0) - 1e-9
+
+
 def test_a_far_head_on_ship_gets_a_course_alteration_not_a_speed_cut():
     """Head-on at 1.6 km (TCPA 184 s) with a crossing stand-on vessel at 335 m on the port bow (campaign
     random-0-0002, t = 0): neither encounter can end much sooner whatever the own ship does, and 'the
@@ -256,3 +273,25 @@ def test_a_far_head_on_ship_gets_a_course_alteration_not_a_speed_cut():
     assert enc(d, "c").encounter is Encounter.CROSSING_STAND_ON and enc(d, "h").encounter is Encounter.HEAD_ON
     assert d.action is Action.AVOID and d.delta_course_rad >= D(30.0), d.reason
     assert d.speed_mps >= 0.75 * own.speed_mps, d.reason
+
+
+def test_a_tie_between_port_and_starboard_goes_to_starboard():
+    """Being overtaken, in extremis, by a vessel close astern (campaign random-0-0014, t = 140 s): 33 deg
+    to port and 33 deg to starboard both clear and cost the same under Eq 23; the solver's search order
+    picked port, the port side closed mid-turn and the service changed side - a weave.  The tie goes to
+    starboard; a port alteration is kept only when starboard does not clear."""
+    own = OwnShip(374.863, 593.829, 1.00775, 5.0022, 8.0, 3.0)
+    tg = [Target("o", 345.041, 370.777, 1.16902, 8.6, 20.8, 14.8), Target("c", 567.247, 368.709, 0.70686, 8.24, 12.8, 12.8)]
+    q = build_problem(own, tg, S, EncounterMemory(), 140.45)
+    both = np.array([[0.0, D(33.0)], [0.0, -D(33.0)]])
+    assert np.all(q.fitness.violation(both) <= 0.0)                  # the premise: a tie
+    d = decide(own, tg, S, memory=EncounterMemory(), now_s=140.45)
+    assert enc(d, "o").encounter is Encounter.BEING_OVERTAKEN and enc(d, "o").role is Role.IN_EXTREMIS
+    assert d.action is Action.AVOID and d.delta_course_rad >= D(33.0) - 1e-9
+    # with a vessel close on the starboard bow as well, starboard no longer clears: port it is
+    tg2 = tg + [Target("s", own.north_m + 60.0 * math.cos(own.course_rad + D(60)),
+                       own.east_m + 60.0 * math.sin(own.course_rad + D(60)), own.course_rad, 5.0)]
+    q2 = build_problem(own, tg2, S, EncounterMemory(), 140.45)
+    assert float(q2.fitness.violation(both[:1])[0]) > 0.0
+    d2 = decide(own, tg2, S, memory=EncounterMemory(), now_s=140.45)
+    assert d2.action is Action.AVOID and d2.delta_course_rad <= -D(33.0) + 1e-9
