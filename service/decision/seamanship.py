@@ -115,11 +115,17 @@ COMMIT_MARGIN_SPEED_MPS = 0.25
 def _with_margin(p: Problem, x: np.ndarray) -> np.ndarray:
     """``x`` moved ``COMMIT_MARGIN_*`` further on its own side (course alteration larger, speed reduction
     larger) when that is inside the box and still clears every constraint; else ``x``.  A course
-    alteration exactly at the Rule 8 minimum was not chosen at a constraint's edge and is left alone."""
+    alteration at the Rule 8 minimum is left alone unless the minimum is also (nearly) a target's edge:
+    the same alteration ``COMMIT_MARGIN_COURSE_RAD`` smaller would not clear every target."""
     dv, dc = float(x[0]), float(x[1])
     B, r8 = p.bounds, p.settings.rule8_min_course_change_rad
     y = x.copy()
-    if abs(dc) > _EPS_DC_RAD and abs(abs(dc) - r8) > 1e-6:
+    if abs(dc) > _EPS_DC_RAD:
+        if abs(abs(dc) - r8) <= 1e-6:
+            smaller = np.array([dv, dc - math.copysign(COMMIT_MARGIN_COURSE_RAD, dc)])
+            pt = p.fitness.per_target(smaller)
+            if not (pt.size and float(np.max(pt)) > 0.0):
+                return x
         y[1] = min(max(dc + math.copysign(COMMIT_MARGIN_COURSE_RAD, dc), B[1, 0]), B[1, 1])
     elif abs(dc) <= _EPS_DC_RAD and dv < -_EPS_DV_MPS:
         y[0] = min(max(dv - COMMIT_MARGIN_SPEED_MPS, B[0, 0]), B[0, 1])
