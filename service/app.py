@@ -26,6 +26,10 @@ every cycle as in Fig 7)::
   ``usv-colav report``.  The file rotates by size (``records.max_file_mb``, ``records.backups``;
   ``service.records``).
 
+The class is split along its responsibilities: this module (start-up, the main loop, the decision
+cycle, the return-to-leg probe, bounded shutdown), ``service.app_inputs`` (the MAVLink / NMEA / Zenoh
+input handlers) and ``service.app_outputs`` (command execution, decisions.jsonl, Zenoh messages).
+
 For tests and the lead's end-to-end runs the service is constructible with injected parts::
 
     svc = ColavService(cfg, decide_fn=fake_decide)      # or link=/publisher= fakes
@@ -40,8 +44,6 @@ import concurrent.futures
 import dataclasses
 import functools
 import inspect
-import datetime as _dt
-import json
 import logging
 import math
 import signal
@@ -53,13 +55,12 @@ from typing import Any, Callable
 from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
-from service.cyclelog import decide_inputs, decision_record
+from service.cyclelog import decide_inputs
 from service.returnleg import Leg, rejoin, return_course
 from service.config import ROVER_MODE_NAMES, ColavConfig
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
-    AutopilotReboot, CommandAck, DecisionMade, Guidance, Heartbeat, SetMode, ShutdownRequested, State,
-    StatusText, Tick, VelocitySetpoint, settings_from_config,
+    DecisionMade, Guidance, ShutdownRequested, State, Tick, VelocitySetpoint, settings_from_config,
 )
 from service.link import AutopilotLink
 from service.modewatch import ModeWatch
@@ -67,34 +68,21 @@ from service.operator import Notices
 from service.ownship import OwnShipEstimator
 from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
-from service.plausibility import OwnShipGate, rejections, status_counters, write_rejections
-from service.trackpolicy import notice_texts, rejection_counters, table_from_config
+from service.plausibility import OwnShipGate, rejections, write_rejections
+from service.trackpolicy import notice_texts, table_from_config
 from service.tracks import TrackTable
+from service.app_inputs import InputHandlers, NmeaProtocol
+from service.app_outputs import Outputs, utc_iso as _utc_iso, version as _version
 
 log = logging.getLogger("usv_colav.app")
 
-STAMPED = frozenset({"GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME"})
 DecideFn = Callable[[OwnShip, list, DecisionSettings], Decision]
-
-
-@functools.cache
-def _version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("usv-colav")
-    except Exception:
-        return "0+unknown"
 
 
 def _clear(d: Decision) -> bool:
     """KEEP with no encounter remembered as not yet past and clear."""
     mem = getattr(d, "memory", None)
     return d.action is Action.KEEP and (mem is None or not mem.active)
-
-
-def _utc_iso(t: float) -> str:
-    return _dt.datetime.fromtimestamp(t, _dt.timezone.utc).isoformat(timespec="milliseconds")
 
 
 @dataclass
@@ -124,15 +112,6 @@ class ServiceStats:
     decide_time_ms_sum: float = 0.0
 
 
-class _NmeaProtocol(asyncio.DatagramProtocol):
-    def __init__(self, svc: "ColavService") -> None:
-        self.svc = svc
-
-    def datagram_received(self, data: bytes, addr) -> None:
-        self.svc._on_nmea(data, addr)
-
-    def error_received(self, exc) -> None:  # pragma: no cover - ICMP noise
-        log.debug("event=nmea_socket_error error=%r", exc)
 
 
 WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 40-120 s
@@ -141,7 +120,7 @@ COMPILING_NOTE = ("still warming up: compiling the decision kernels once for thi
                   "do it ahead)")
 
 
-class ColavService:
+class ColavService(InputHandlers, Outputs):
     """The daemon.  ``await run()`` until :meth:`request_stop` (or a signal, if installed)."""
 
     def __init__(self, config: ColavConfig, *, decide_fn: DecideFn | None = None,
@@ -287,7 +266,7 @@ class ColavService:
         await self.link.start()
         hp = self.cfg.ais.nmea_host_port
         if hp is not None:
-            tr, _ = await self._loop.create_datagram_endpoint(lambda: _NmeaProtocol(self), local_addr=hp)
+            tr, _ = await self._loop.create_datagram_endpoint(lambda: NmeaProtocol(self), local_addr=hp)
             self._nmea_transport = tr
             self.nmea_port = tr.get_extra_info("sockname")[1]
 
@@ -380,53 +359,6 @@ class ColavService:
             if self.notices.check_due(self.now_s()):      # bursts of rejected input, once a minute
                 self._execute(self.notices.rejections(rejections(self), self.now_s()))
 
-    async def _publish_task(self) -> None:
-        """Track table at tracks_rate_hz, status at status_rate_hz (wall time: for consumers)."""
-        zc = self.cfg.zenoh
-        next_tracks = next_status = self.wall()
-        while True:
-            await asyncio.sleep(0.05)
-            now = self.wall()
-            try:
-                if now >= next_tracks:
-                    next_tracks = now + 1.0 / zc.tracks_rate_hz
-                    if self.tracks.frame is not None:
-                        self.publisher.put_tracks(self.tracks.to_msg(self.now_s(), self.cfg.vessel.name,
-                                                                     _utc_iso(self.utc())))
-                if now >= next_status or self._status_dirty:
-                    next_status = now + 1.0 / zc.status_rate_hz
-                    self._publish_status()
-            except Exception:
-                self.stats.publish_errors += 1
-                log.exception("event=publish_failed")
-
-    def _publish_status(self, force: bool = False) -> None:
-        from protocols.schemas import StatusMsg
-
-        self._status_dirty = False
-        g = self.guidance
-        counters = {
-            "cycles": self.stats.cycles, "decide_errors": self.stats.decide_errors,
-            "link_bad_bytes": self.link.stats.bad_bytes, "link_lost": self.link.stats.link_lost,
-            "setpoints": self.stats.setpoints, "mode_commands": self.stats.mode_commands,
-            "nmea_datagrams": self.stats.nmea_datagrams, "tracks_in_rejected": self.publisher.stats.rejected_in,
-            "tracks_in_received": self.publisher.stats.received_in,
-            "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
-            **rejection_counters(self.tracks), **status_counters(self),
-        }
-        try:
-            msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
-                            utc_iso=_utc_iso(self.utc()), state=g.state.value, link_up=bool(self.link.alive),
-                            autopilot_mode=None if g.mode is None else g.s.name(g.mode),
-                            armed=g.armed if g.mode is not None else None, engaged=g.commanding,
-                            zenoh_up=self.publisher.session_up, n_tracks=len(self.tracks),
-                            counters={k: int(v) for k, v in counters.items()}, message=g.reason[:512],
-                            version=_version()[:32])
-            self.publisher.put_status(msg)
-        except Exception:
-            self.stats.publish_errors += 1
-            log.exception("event=status_build_failed")
-
     # -- the decision cycle ----------------------------------------------------------------------------
     def _effective_settings(self) -> DecisionSettings:
         wp = getattr(self.link, "guided_speed_limit_mps", None)
@@ -505,17 +437,6 @@ class ColavService:
                   seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
                   self.guidance.state.value, len(targets), ms)
 
-    def _publish_decision(self, decision, own, seq, t_s, utc_iso, latlon) -> None:
-        try:
-            from protocols.schemas import decision_msg_from
-
-            self.publisher.put_decision(decision_msg_from(
-                decision, own, vessel=self.cfg.vessel.name, seq=seq, autopilot_time_s=t_s,
-                state=self.guidance.state.value, utc_iso=utc_iso, own_lat_deg=latlon[0], own_lon_deg=latlon[1]))
-        except Exception as exc:
-            self.stats.publish_errors += 1
-            log.warning("event=decision_msg_failed error=%r", exc)
-
     async def _call_decide(self, own: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> Decision:
         fn = self.decide_fn
         if self._decide_has_memory:
@@ -568,177 +489,6 @@ class ColavService:
         if g.replan_reference != "mission":
             return own, back
         return dataclasses.replace(own, course_rad=course, speed_mps=speed), back
-
-    def _record(self, seq, t_s, own, latlon, views, decision: Decision, utc_iso: str) -> None:
-        if self._records is None:
-            return
-        frame = self.ownship.frame
-        rec = decision_record(
-            seq=seq, t_s=t_s, boot_ms=self.clock.boot_ms_at(t_s), utc_iso=utc_iso, state=self.guidance.state.value,
-            mode=self.guidance.s.name(self.guidance.mode), own=own, latlon=latlon, views=views, decision=decision,
-            commanded=self.guidance.setpoint if self.guidance.commanding else None,
-            safety_radius_m=self.settings.safety_radius_m, reference=self.reference,
-            origin=None if frame is None else [frame.origin_lat_deg, frame.origin_lon_deg], inputs=self._inputs)
-        try:
-            self._records.write(json.dumps(rec, separators=(",", ":")) + "\n")
-            self.stats.records_written += 1
-        except Exception as exc:
-            self.stats.record_errors += 1
-            log.warning("event=record_failed error=%r", exc)
-        finally:
-            self.stats.record_rotations = self._records.rotations
-            self.stats.record_rotate_errors = self._records.rotate_errors
-
-    # -- commands ---------------------------------------------------------------------------------------
-    def _execute(self, cmds) -> None:
-        for c in cmds:
-            try:
-                if isinstance(c, VelocitySetpoint) and (self._own_gate.blocked or
-                                                        self.ownship.state_at(self.now_s()) is None):
-                    self._own_gate.withheld += 1       # no plausible own ship: not commanding
-                    continue
-                if isinstance(c, VelocitySetpoint):
-                    self.link.send_velocity_setpoint(c.course_rad, c.speed_mps, self.clock.boot_ms_at(self.now_s()))
-                    self.last_setpoint = c
-                    self.stats.setpoints += 1
-                elif isinstance(c, SetMode) and self.modewatch.suspect:
-                    self.modewatch.stats.commands_withheld += 1   # never fight an unconfirmed mode
-                    log.info("event=set_mode_withheld mode=%s reason=unconfirmed_heartbeat", c.name)
-                elif isinstance(c, SetMode):
-                    self.link.send_set_mode(c.custom_mode, confirmation=min(c.attempt - 1, 255))
-                    self.stats.mode_commands += 1
-                    log.info("event=set_mode mode=%s attempt=%d", c.name, c.attempt)
-                elif isinstance(c, StatusText):
-                    if not self.notices.allow(c.text, self.now_s()):
-                        continue                       # rate-limited (service.operator)
-                    self.link.send_statustext(c.text, c.severity)
-                    self.stats.statustexts += 1
-                    log.info("event=statustext severity=%d text=%r", c.severity, c.text)
-            except Exception:
-                log.exception("event=command_failed command=%r", c)
-
-    def _track_state(self) -> None:
-        st = self.guidance.state
-        if self.guidance.reason != self._last_reason:
-            self._last_reason = self.guidance.reason
-            self._status_dirty = True
-        if st is not self._last_state:
-            log.info("event=state_change from=%s to=%s reason=%r", self._last_state.value, st.value,
-                     self.guidance.reason)
-            self._last_state = st
-            self._status_dirty = True
-
-    # -- inputs -----------------------------------------------------------------------------------------
-    def _on_link_event(self, event: str) -> None:
-        self._status_dirty = True
-        self._execute(self.notices.link_event(event, self.wall()))
-        if event == "lost":
-            log.warning("event=autopilot_lost state=%s", self.guidance.state.value)
-
-    def _on_mavlink(self, msg, wall_s: float) -> None:
-        mtype = msg.get_type()
-        if mtype in STAMPED:
-            if self.clock.observe_boot_ms(msg.time_boot_ms, wall_s):
-                self.stats.reboots += 1
-                self.ownship.reset()
-                self.tracks.clear_own_ship()
-                self.scheduler.reset()
-                log.warning("event=autopilot_reboot epoch=%d state=%s", self.clock.epoch,
-                            self.guidance.state.value)
-                self._on_reboot(wall_s)
-            t_s = self.now_s()
-            self._believe(self.modewatch.tick(t_s), t_s, wall_s)
-            self._feed_ownship(msg, t_s)
-            if self.scheduler.due(t_s):
-                if self._deciding or self._cycle_due.is_set():   # previous cycle still running / pending
-                    self.stats.busy_skips += 1
-                    if self._cycle_due.is_set():
-                        self.stats.lost_cycles += 1
-                    else:
-                        self.stats.late_cycles += 1
-                self._cycle_due.set()
-            self._execute(self.guidance.handle(Tick(t_s, wall_s)))
-            return
-        if mtype == "HEARTBEAT":
-            if msg.get_srcComponent() == self.link.target_component:
-                from protocols.mavlink import mav
-
-                armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
-                t_s = self.now_s()
-                self.modewatch.heartbeat(t_s, int(msg.custom_mode), armed, self.guidance.pending_mode)
-                self._believe(self.modewatch.believed, t_s, wall_s)
-        elif mtype == "COMMAND_ACK":
-            self._execute(self.guidance.handle(CommandAck(self.now_s(), wall_s, int(msg.command), int(msg.result))))
-            self._track_state()
-        elif mtype == "AIS_VESSEL":
-            if self.cfg.ais.mavlink_ais:
-                self.stats.ais_vessel += 1
-                self.tracks.update_ais_vessel_msg(msg, self.now_s())
-        elif mtype in ("VFR_HUD", "HOME_POSITION"):
-            self._feed_ownship(msg, self.now_s())
-        elif mtype == "NAV_CONTROLLER_OUTPUT":
-            # the waypoint the autopilot steers for (AUTO): where the leg ends (service.returnleg)
-            if msg.get_srcComponent() == self.link.target_component and self.guidance.state is State.TRANSIT:
-                self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)))
-        elif mtype == "STATUSTEXT":
-            log.info("event=autopilot_statustext severity=%d text=%r", msg.severity, msg.text)
-
-    def _believe(self, state, t_s: float, wall_s: float) -> None:
-        """Hand the believed (mode, armed) to guidance (every heartbeat, and when time confirms one)."""
-        if state is not None:
-            self._execute(self.guidance.handle(Heartbeat(t_s, wall_s, state[0], state[1])))
-            self._track_state()
-            g = self.guidance
-            self._execute(self.notices.unsteered(g.state is State.OVERRIDE, g.mode == g.s.guided_mode))
-
-    def _on_reboot(self, wall_s: float) -> None:
-        """A reboot, not an operator action: stand down saying so; the rebooted state counts at once."""
-        self._execute(self.guidance.handle(AutopilotReboot(self.now_s(), wall_s)))
-        self._believe(self.modewatch.reboot(), self.now_s(), wall_s)
-
-    def _feed_ownship(self, msg, t_s: float) -> None:
-        """Own-ship message; when it fixes the local frame (first GLOBAL_POSITION_INT or
-        HOME_POSITION), hand the frame to the track table and log its origin."""
-        had_frame = self.ownship.frame is not None
-        fix = self.ownship.fix
-        self.ownship.handle(msg, t_s)
-        if self.ownship.fix is not fix and self.ownship.fix is not None:   # an accepted fix
-            f = self.ownship.fix
-            self.tracks.set_own_ship(f.t_s, f.north_m, f.east_m, f.v_north_mps, f.v_east_mps)
-        if not had_frame and self.ownship.frame is not None:
-            self.tracks.set_frame(self.ownship.frame)
-            log.info("event=frame_origin source=%s lat=%.7f lon=%.7f", self.ownship.origin_source,
-                     self.ownship.frame.origin_lat_deg, self.ownship.frame.origin_lon_deg)
-
-    def _on_nmea(self, data: bytes, addr) -> None:
-        self.stats.nmea_datagrams += 1
-        key = (addr[0], addr[1]) if isinstance(addr, tuple) else addr
-        ingest = self._ais.get(key)
-        if ingest is None:
-            if len(self._ais) >= 32:
-                self._ais.pop(next(iter(self._ais)))
-            ingest = self._ais[key] = AisIngest()
-        try:
-            events = ingest.feed(data, self.now_s())
-            self.stats.nmea_events += len(events)
-            self.tracks.feed(events, "nmea")
-        except Exception:
-            log.exception("event=nmea_failed")
-
-    def _on_external(self, tracks, wall_s: float) -> None:
-        now_s = self.now_s()
-        utc = self.utc()
-        for tr in tracks:
-            if self.tracks.update_external_stamped(tr, now_s, utc):
-                self.stats.external_tracks += 1
-
-    def nmea_stats(self) -> dict:
-        out: dict[str, int] = {}
-        for ing in self._ais.values():
-            for k, v in ing.stats.items():
-                out[k] = out.get(k, 0) + v
-        return out
-
 
 def _finite(x):
     if x is None:

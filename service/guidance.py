@@ -31,19 +31,27 @@ It decides *when* the service takes the helm and gives it back; *what* to steer 
 * Every state change emits a STATUSTEXT (e.g. ``COLAV: give-way head-on MMSI 123, alter 035``): ASCII,
   at most 50 characters, naming only a target that is a threat in that cycle (README: "STATUSTEXT").
 
+Its vocabulary (states, events, commands, settings) is in ``service.guidance_events`` and its words
+(STATUSTEXT) in ``service.guidance_text``; both are re-exported here.
+
 Times: ``t_s`` is continuous autopilot time (service.clock) for cadence and hysteresis; ``wall_s``
 is wall time for command timeouts.  Nothing here reads a clock or does I/O.
 """
 
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass, field
-from typing import Union
 
 from protocols.ardupilot import ROVER_MODE_NAMES
-from service.decision.types import Action, Decision, Encounter, Role, TargetAssessment
+from service.decision.types import Action, Decision, Role
+from service.guidance_events import (  # noqa: F401  (re-exported: the state machine's vocabulary)
+    ACTIVE_STATES, ROVER_GUIDED, SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_NOTICE, SEVERITY_WARNING,
+    AutopilotReboot, Command, CommandAck, DecisionMade, Event, GuidanceSettings, GuidanceStats, Heartbeat,
+    SetMode, ShutdownRequested, State, StatusText, Tick, VelocitySetpoint, _Pending,
+)
+from service.guidance_text import (  # noqa: F401  (re-exported: the operator's words)
+    STATUSTEXT_MAX, _ENC_TEXT, _ROLE_TEXT, _action_words, _clip, _primary, _primary_key, _target_label, describe,
+)
 
 # MAVLink constants (common.xml), repeated here so the state machine needs no pymavlink import.
 MAV_CMD_DO_SET_MODE = 176
@@ -53,145 +61,6 @@ MAV_RESULT_DENIED = 2
 MAV_RESULT_UNSUPPORTED = 3
 MAV_RESULT_FAILED = 4
 MAV_RESULT_IN_PROGRESS = 5
-SEVERITY_CRITICAL = 2
-SEVERITY_WARNING = 4
-SEVERITY_NOTICE = 5
-SEVERITY_INFO = 6
-
-ROVER_GUIDED = 15
-
-
-class State(str, enum.Enum):
-    STANDBY = "standby"      # not eligible: no heartbeat yet, disarmed, or not in an engage mode
-    TRANSIT = "transit"      # autopilot flies its mission; watching
-    ENGAGING = "engaging"    # GUIDED requested, awaiting confirmation
-    AVOID = "avoid"          # GUIDED confirmed; streaming velocity setpoints
-    RESUMING = "resuming"    # prior mode requested, awaiting confirmation
-    OVERRIDE = "override"    # operator took control; latched until an engage mode returns
-
-
-ACTIVE_STATES = frozenset({State.ENGAGING, State.AVOID, State.RESUMING})
-
-
-# -- events -------------------------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class Heartbeat:
-    t_s: float
-    wall_s: float
-    custom_mode: int
-    armed: bool
-
-
-@dataclass(frozen=True, slots=True)
-class DecisionMade:
-    t_s: float
-    wall_s: float
-    decision: Decision
-    on_track: bool = True     # the own ship is back on its mission leg (service.returnleg)
-
-
-@dataclass(frozen=True, slots=True)
-class CommandAck:
-    t_s: float
-    wall_s: float
-    command: int
-    result: int
-
-
-@dataclass(frozen=True, slots=True)
-class Tick:
-    t_s: float
-    wall_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class ShutdownRequested:
-    t_s: float
-    wall_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class AutopilotReboot:
-    """The autopilot's clock went back to a fresh boot (service.clock): not an operator action."""
-    t_s: float
-    wall_s: float
-
-
-Event = Union[Heartbeat, DecisionMade, CommandAck, Tick, ShutdownRequested, AutopilotReboot]
-
-
-# -- commands -----------------------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class SetMode:
-    custom_mode: int
-    name: str
-    attempt: int            # 1 = first try
-
-
-@dataclass(frozen=True, slots=True)
-class VelocitySetpoint:
-    course_rad: float       # compass
-    speed_mps: float
-
-
-@dataclass(frozen=True, slots=True)
-class StatusText:
-    text: str
-    severity: int = SEVERITY_INFO
-
-
-Command = Union[SetMode, VelocitySetpoint, StatusText]
-
-
-@dataclass(frozen=True, slots=True)
-class GuidanceSettings:
-    engage_modes: frozenset[int] = frozenset({10})   # AUTO
-    guided_mode: int = ROVER_GUIDED
-    require_armed: bool = True
-    engage_cycles: int = 1
-    reengage_cycles: int = 2
-    clear_cycles: int = 10
-    clear_time_s: float = 5.0
-    mode_timeout_s: float = 1.5
-    mode_retries: int = 3
-    engage_backoff_s: float = 5.0
-    setpoint_period_s: float = 0.25
-    mode_names: dict = field(default_factory=lambda: dict(ROVER_MODE_NAMES))
-
-    def __post_init__(self) -> None:
-        if self.setpoint_period_s > 0.5:
-            raise ValueError("setpoint_period_s must be <= 0.5 (>= 2 Hz while avoiding)")
-        if self.guided_mode in self.engage_modes:
-            raise ValueError("the guided mode cannot be an engage mode")
-
-    def name(self, mode: int | None) -> str:
-        if mode is None:
-            return "?"
-        return self.mode_names.get(mode, f"MODE{mode}")
-
-
-@dataclass
-class GuidanceStats:
-    transitions: int = 0
-    engagements: int = 0
-    resumes: int = 0
-    overrides: int = 0
-    mode_requests: int = 0
-    mode_retries: int = 0
-    mode_failures: int = 0
-    acks_missing: int = 0       # confirmed by heartbeat after the ACK never came
-    setpoints: int = 0
-    decisions: int = 0
-    stand_on_cycles: int = 0
-    emergency_cycles: int = 0
-
-
-@dataclass
-class _Pending:
-    mode: int
-    attempt: int
-    sent_wall_s: float
-    acked: bool = False
 
 
 class Guidance:
@@ -551,75 +420,6 @@ class Guidance:
             if a is not None and not (a.tcpa_s < 0.0):
                 return False
         return True
-
-
-# -- status text ------------------------------------------------------------------------------------
-_ENC_TEXT = {
-    Encounter.HEAD_ON: "head-on", Encounter.CROSSING_GIVE_WAY: "crossing",
-    Encounter.CROSSING_STAND_ON: "crossing", Encounter.OVERTAKING: "overtaking",
-    Encounter.BEING_OVERTAKEN: "overtaken", Encounter.NO_RISK: "",
-}
-_ROLE_TEXT = {Role.GIVE_WAY: "give-way", Role.STAND_ON: "stand-on", Role.IN_EXTREMIS: "in-extremis",
-              Role.NONE: ""}
-STATUSTEXT_MAX = 50
-
-
-def _clip(text: str, n: int = STATUSTEXT_MAX) -> str:
-    return text if len(text) <= n else text[: n - 1] + "~"
-
-
-def _target_label(target_id: str) -> str:
-    kind, sep, rest = target_id.partition(":")
-    if sep and kind.lower() == "mmsi":
-        return f"MMSI {rest}"
-    return target_id[:14]
-
-
-def _primary(d: Decision, among: frozenset | None = None) -> TargetAssessment | None:
-    """The threat that drives the manoeuvre: the most urgent binding threat, else the most urgent
-    threat (``among``: only those ids); None when nothing is at risk in this cycle (a binding target
-    that is not a threat is never named)."""
-    risky = [a for a in d.assessments if a.risk and (among is None or a.target_id in among)]
-    pool = [a for a in risky if a.binding] or risky
-    if not pool:
-        return None
-    return min(pool, key=lambda a: (a.tcpa_s if a.tcpa_s >= 0 else math.inf, a.range_m))
-
-
-def _primary_key(d: Decision) -> tuple:
-    a = _primary(d)
-    return (d.action, a.target_id if a is not None else None)
-
-
-def _action_words(d: Decision) -> str:
-    """``alter CCC`` (the new course) or, when only the speed changes, ``speed S.S m/s``."""
-    course_deg = int(round(math.degrees(d.course_rad))) % 360
-    if abs(d.delta_course_rad) >= math.radians(0.5) or abs(d.delta_speed_mps) < 0.05:
-        return f"alter {course_deg:03d}"
-    return f"speed {d.speed_mps:.1f} m/s"
-
-
-def describe(d: Decision) -> str:
-    """One STATUSTEXT (ASCII, <= 50 chars): ``COLAV: [EMERGENCY|role] [encounter] [target,] alter CCC``
-    (or ``speed S.S m/s`` when only the speed changes), e.g. ``COLAV: give-way head-on MMSI 123,
-    alter 035``; the encounter word is left out when the text would be longer than 50."""
-    a = _primary(d)
-    parts = ["COLAV:"]
-    if d.action is Action.EMERGENCY:
-        parts.append("EMERGENCY")
-    if a is not None:
-        role = _ROLE_TEXT.get(a.role, "")
-        enc = _ENC_TEXT.get(a.encounter, "")
-        if role and d.action is not Action.EMERGENCY:
-            parts.append(role)
-        if enc:
-            parts.append(enc)
-        parts.append(_target_label(a.target_id) + ",")
-    action = _action_words(d)
-    text = " ".join(parts) + " " + action
-    if len(text) > STATUSTEXT_MAX:   # drop the encounter word first
-        text = " ".join(p for p in parts if p not in _ENC_TEXT.values()) + " " + action
-    return _clip(text.replace(" ,", ","))
 
 
 def settings_from_config(g, mavlink=None, mode_names: dict | None = None) -> GuidanceSettings:

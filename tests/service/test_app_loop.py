@@ -128,7 +128,7 @@ async def test_avoid_and_resume_cycle(rig, tmp_path):
     # threat passes: resume AUTO after the hysteresis (3 cycles and 1 s of autopilot time)
     fake.threat = False
     assert await until(lambda: ap.mode == AUTO and svc.guidance.state is State.TRANSIT)
-    assert any(t == "COLAV: resumed AUTO" for t in ap.statustexts)
+    assert await until(lambda: any(t == "COLAV: resumed AUTO" for t in ap.statustexts))   # sent on confirmation: in flight
     n = len(ap.setpoints)
     await asyncio.sleep(0.2)
     assert len(ap.setpoints) == n            # no setpoints once handed back
@@ -244,6 +244,9 @@ async def test_real_decide_head_on_over_ais(tmp_path):
 async def test_cycle_follows_autopilot_time(rig):
     svc = rig.svc
     assert await until(lambda: svc.now_s() > 20.0, 5.0)     # 10x SITL: 20 s of autopilot time in ~2 s
+    # the clock measures its rate over 2 wall seconds: a loaded host's plant catching up after a stall
+    # can bring 20 s of autopilot time sooner than that
+    assert await until(lambda: math.isfinite(svc.clock.rate), 5.0)
     rate = svc.stats.cycles / svc.now_s()
     assert 4.0 <= rate <= 5.3, rate                         # 5 Hz of autopilot time, not of wall time
     assert svc.clock.rate == pytest.approx(10.0, rel=0.15)
