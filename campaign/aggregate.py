@@ -34,7 +34,8 @@ GOALS = (
          "(head-on / crossing, course altered)", ">=", 95.0),
     Goal("crossed_ahead", "crossing give-way targets crossed ahead of at close quarters (< 4 R)", "==", 0, "targets"),
     Goal("stand_on_held_pct", "stand-on held until in extremis (pure stand-on runs)", ">=", 95.0),
-    Goal("rule17c_port_turns", "Rule 17(c) port turns for a vessel crossing from port", "==", 0, "targets"),
+    Goal("rule17c_port_turns", "Rule 17(c) port turns for a vessel crossing from port (close quarters, < 4 R)", "==", 0,
+         "targets"),
 )
 
 
@@ -89,6 +90,7 @@ def figures(results: list[dict]) -> dict:
         "crossed_ahead_any_range": sum(bool(t.get("crossed_ahead_any", t.get("crossed_ahead"))) for t in risk),
         "pure_stand_on_runs": len(pure), "stand_on_held_pct": _pct(len(held), len(pure_t)),
         "rule17c_port_turns": sum(bool(t.get("port_turn")) for t in risk),
+        "port_turns_at_any_range": sum(bool(t.get("port_turn_after_onset", t.get("port_turn"))) for t in risk),
         "port_turns_incl_under_way_at_onset": sum(bool(t.get("port_turn_any", t.get("port_turn"))) for t in risk),
         "guided_s_mean": sum(s["guided_s"] for s in runs) / n if n else None,
         "regain_s_mean": _mean([s["regain_s"] for s in runs if s.get("regain_s") is not None]),

@@ -42,7 +42,8 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   vessel is in extremis has held for this one too (one manoeuvre answers the vessel that forces
   it); a **Rule 17(c) port turn** is ``delta`` below
   ``-alter_detect_deg`` between detection and CPA for a vessel crossing from port, begun after the
-  onset (one already under way then was made for something else; counted apart as a figure).
+  onset (one already under way then was made for something else) and for a vessel that comes to
+  close quarters (as crossing ahead; both wider counts are figures).
 * **Excursion**: a stretch with ``|xte| > excursion_xte_m``, gaps shorter than ``merge_gap_s`` merged.
   **Weaving**: three alternating swings of the course (``|delta| > weave_deg``, 15 deg, starboard <->
   port) within ``weave_window_s`` (an alteration and its return to the leg are two swings, not a weave).
@@ -127,7 +128,8 @@ class TargetScore:
     crossed_ahead: bool | None = None       # ahead at close quarters (< close_quarters_factor x R)
     crossed_ahead_any: bool | None = None   # ahead at any range
     held_until_extremis: bool | None = None
-    port_turn: bool | None = None           # a port alteration begun after the onset
+    port_turn: bool | None = None           # a port alteration begun after the onset, close quarters
+    port_turn_after_onset: bool | None = None   # ... at any range
     port_turn_any: bool | None = None       # ... or one already under way at the onset
 
 
@@ -402,7 +404,10 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
         # often that alteration bringing this vessel into a risk): only one that starts after it counts
         if port.size and port[0]:
             port = port[int(np.argmax(~port)):] if (~port).any() else port[:0]
-        ts.port_turn = bool(np.any(port))
+        ts.port_turn_after_onset = bool(np.any(port))
+        # ... and, as Rule 15's crossing ahead, at close quarters: a return to the leg (a port swing
+        # after a starboard alteration) with the vessel 2.7 km off is no port turn *for* her
+        ts.port_turn = ts.port_turn_after_onset and ts.min_separation_m < s.close_quarters_factor * R
 
 
 def _in_extremis(s: ScoreSettings, R: float, rng: np.ndarray, tcpa: np.ndarray) -> np.ndarray:

@@ -208,3 +208,13 @@ def test_a_port_alteration_under_way_at_the_onset_is_not_a_rule17c_turn_for_that
     t, n, e, c, v = own_track(lambda x: -40.0 if 10 <= x < 40 or 60 <= x < 100 else 0.0)
     ts = score_run(truth(t, n, e, c, v, [port])).targets[0]
     assert ts.t_detect_s < 40.0 and ts.port_turn is True
+
+
+def test_a_port_turn_that_keeps_the_vessel_far_off_is_only_a_figure():
+    # the early port turn of test_stand_on_held_and_port_turn_for_a_port_side_vessel, but 45 deg:
+    # the vessel never comes within 4 R (271 m) - a port turn at any range, not at close quarters
+    t, n, e, c, v = own_track(lambda x: -45.0 if 20 <= x < 100 else 0.0)
+    rs = score_run(truth(t, n, e, c, v, [straight_target(t, 600.0, -600.0, 90.0, 5.0)]))
+    ts = rs.targets[0]
+    assert ts.encounter == CROSSING_STAND_ON and ts.min_separation_m > 4 * rs.safety_radius_m
+    assert ts.port_turn_after_onset is True and ts.port_turn is False and "rule17c_port_turn" not in rs.flags
