@@ -1,6 +1,6 @@
 """``make mutation``: mutmut over the safety core (docs/testing.md), scoped, optionally sampled.
 
-Scope (issue 12): all of service/guidance.py, the track table (service/tracktable/*.py, composed
+Scope (issue 12): all of service/guidance.py (with guidance_events.py and guidance_text.py), the track table (service/tracktable/*.py, composed
 by service/tracks.py), service/ownship.py, service/decision/colregs.py, the encounter memory,
 seamanship and resolution (service/decision/memory.py, seamanship.py, resolve.py), the return leg
 (service/returnleg.py) and the MAVLink-trust modules of issue 10 (service/modewatch.py,
@@ -37,6 +37,8 @@ BIN = Path(sys.executable).parent
 # mutmut 3 names: <module>.x_<function>__mutmut_<n>, <module>.xǁ<Class>ǁ<method>__mutmut_<n> ('?' = ǁ)
 SCOPE = {
     "service/guidance.py": ["service.guidance.*"],
+    "service/guidance_events.py": ["service.guidance_events.*"],   # settings, stats (split from guidance.py)
+    "service/guidance_text.py": ["service.guidance_text.*"],       # the operator's words
     "service/tracktable/model.py": ["service.tracktable.model.*"],
     "service/tracktable/store.py": ["service.tracktable.store.*"],
     "service/tracktable/ais.py": ["service.tracktable.ais.*"],
