@@ -88,8 +88,10 @@ def selection(sample: int, seeds: str) -> list[str]:
     """Up to ``sample`` mutants per module for each seed (union over the seeds), sorted."""
     out: set[str] = set()
     for seed in (int(x) for x in str(seeds).split(",")):
-        rng = random.Random(seed)
         for path in SCOPE:
+            # one stream per module: adding a module to SCOPE, or a change in another module's
+            # mutants, does not redraw this module's sample (a shared stream did, until issue 12)
+            rng = random.Random(f"{seed}/{path}")
             names = names_in_scope(path)
             out.update(rng.sample(names, min(sample, len(names))))
     return sorted(out)

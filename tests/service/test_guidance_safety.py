@@ -523,3 +523,20 @@ def test_clear_but_off_the_leg_returns_to_the_track_first_and_says_so():
     assert not of(out, StatusText)                                     # said once
     out = h.decide(keep_past())                                        # back on the leg: hand back
     assert h.g.state is State.RESUMING and of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+
+
+# -- issue 12: the settings the operator configures (service/guidance_events.py) --------------------------
+
+def test_guidance_settings_refuse_a_slow_setpoint_rate_or_guided_as_an_engage_mode_saying_why():
+    from service.guidance import GuidanceSettings
+    with pytest.raises(ValueError, match=r"^setpoint_period_s must be <= 0\.5 \(>= 2 Hz while avoiding\)$"):
+        GuidanceSettings(setpoint_period_s=1.0)
+    with pytest.raises(ValueError, match=r"^the guided mode cannot be an engage mode$"):
+        GuidanceSettings(engage_modes=frozenset({10, 15}), guided_mode=15)
+    GuidanceSettings(setpoint_period_s=0.5)                    # exactly 2 Hz is allowed
+
+
+def test_a_mode_without_a_name_is_shown_by_its_number():
+    from service.guidance import GuidanceSettings
+    s = GuidanceSettings()
+    assert s.name(10) == "AUTO" and s.name(99) == "MODE99" and s.name(None) == "?"
