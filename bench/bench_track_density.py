@@ -1,15 +1,30 @@
-"""Per-cycle track work at national-feed density (issue 10, finding 8): prints a table.
+"""Per-cycle track work at national-feed density (issue 10, finding 8): prints figures.
 
-A synthetic national AIS feed: ``--vessels`` MMSIs (default 2,000) each reporting every ``--interval``
-seconds (default 13.3 s: ~150 reports/s in all), ``--near`` of them (default 150) within the 5 km
-admission range of an own ship in a busy strait, the rest 5-150 km away.  For ``--seconds`` of feed
-(default 60) at the 5 Hz decision rate, each cycle's reports go into the table
-(``TrackTable.update_position``) and then the service's per-cycle pass runs, timed: ``prune``, the
-dead-reckoned ``tracks`` and the range filter, ``to_target`` (what ``ColavService._cycle`` does
-before ``decide()``).  Also checked: every vessel within range with a fresh report is in the decision
-set (the finding: only 40-51 % were).
+The feed is :mod:`bench.national_feed` (seeded: 2,000 MMSIs, class A/B at their ITU-R M.1371
+intervals, statics, anchored/moored vessels with SOG noise, SOG/COG not available, ~150 reports/s),
+its NMEA lines going through the service's own path: ``protocols.nmea.AisIngest`` and the track table
+built from the default configuration (``service.trackpolicy.table_from_config``), each line at its
+time, the own ship's fix given to the table every cycle.  Every decision cycle (``decision.rate_hz``,
+5 Hz) it times
 
-Run: ``python -m bench.bench_track_density`` (figures depend on load: the load average is printed).
+* **ingest**: decoding the cycle's lines and updating the table (in the service this is spread over
+  the datagrams' arrivals, between cycles);
+* **views**: what ``ColavService._cycle`` does before ``decide()`` - ``maybe_prune``, ``pop_notices``,
+  ``tracks()`` dead-reckoned, the range filter from the own ship, ``to_target``;
+
+and checks against the truth which vessels should be in ``decide()``'s input:
+
+* **fresh**: the vessel is within ``tracks.max_range_m`` of the own ship and its latest position
+  report is at most ``tracks.max_age_s`` old (goal: 100 % of those vessel-cycles reach ``decide()``);
+* **on air**: as fresh, but the age limit is the IEC 62388 "lost target" time of its class and
+  status (class A 30-60 s by speed, at anchor / moored 18 min; class B 3 min, 18 min below 2 kn):
+  what a chart plotter still shows.
+
+A miss is classified: *not in table* (never admitted, refused, or dropped), *stale* (in the table, its
+report too old to be used), *outside* (in the table, dead-reckoned beyond the range).
+
+Run: ``python -m bench.bench_track_density [--seconds 300] [--seed 1] [--max-tracks N]``.  The figures
+depend on the host's load: ``uptime`` is printed.
 """
 
 from __future__ import annotations
@@ -17,99 +32,153 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import statistics
 import time
 
 import numpy as np
 
-from protocols.geo import LocalFrame
-from protocols.nmea import AisPosition
-from service.tracks import TrackTable
-
-FRAME = LocalFrame(57.6, 11.7)       # Kattegat-ish
-RANGE_M = 5000.0
+from bench.national_feed import KN, Feed, generate
+from protocols.nmea import AisIngest
+from service.config import load_config
+from service.trackpolicy import notice_texts, table_from_config
 
 
-def _feed(args, rng):
-    n = args.vessels
-    near = np.zeros(n, bool)
-    near[: args.near] = True
-    r = np.where(near, rng.uniform(200.0, RANGE_M * 0.95, n), rng.uniform(RANGE_M * 1.05, 150_000.0, n))
-    b = rng.uniform(0, 2 * math.pi, n)
-    north, east = r * np.cos(b), r * np.sin(b)
-    sog = np.where(rng.random(n) < 0.15, 0.0, rng.uniform(1.0, 9.0, n))    # 15 % at anchor / moored
-    cog = rng.uniform(0, 2 * math.pi, n)
-    phase = rng.uniform(0, args.interval, n)
-    return north, east, sog, cog, phase, near
+def lost_target_s(feed: Feed) -> np.ndarray:
+    """IEC 62388 lost-target time of each vessel (by class, status and speed)."""
+    sog_kn = np.hypot(feed.v_north_mps, feed.v_east_mps) / KN
+    a = np.select([feed.stationary | ((np.isin(feed.nav_status, (1, 5))) & (sog_kn <= 3.0)), sog_kn <= 14.0,
+                   sog_kn <= 23.0], [1080.0, 60.0, 36.0], 30.0)
+    b = np.where(sog_kn <= 2.0, 1080.0, 180.0)
+    return np.where(feed.ais_class == "A", a, b)
 
 
-def run(args, *, admit: bool, max_tracks: int) -> dict:
-    rng = np.random.default_rng(args.seed)
-    north, east, sog, cog, phase, near = _feed(args, rng)
-    tt = TrackTable(FRAME, max_range_m=None, max_tracks=max_tracks, admit_range_m=RANGE_M if admit else None)
-    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 0.0)
-    dt = 0.2
-    next_s = phase.copy()
-    cycle_ms, ingest_us, shortfall, n_set = [], [], [], []
-    n_reports = 0
-    last_report = np.full(args.vessels, -np.inf)
-    for c in range(int(args.seconds / dt)):
+def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = None, gate: bool = True) -> dict:
+    over = {} if max_tracks is None else {"tracks": {"max_tracks": max_tracks}}
+    cfg = load_config(None, **over)
+    table = table_from_config(cfg, feed.frame)
+    ingest = AisIngest(position_gate=table.admits if gate else None)
+    dt = 1.0 / (rate_hz or cfg.decision.rate_hz)
+    rng_m, max_age = cfg.tracks.max_range_m, cfg.tracks.max_age_s
+    lost_s = lost_target_s(feed)
+    ids = np.array([f"mmsi:{m}" for m in feed.mmsi])
+    last_pos = np.full(len(feed.mmsi), -np.inf)
+    rep_i = 0
+    line_i = 0
+    own_vn = feed.own_speed_mps * math.cos(feed.own_course_rad)
+    own_ve = feed.own_speed_mps * math.sin(feed.own_course_rad)
+    ingest_ms, views_ms, sizes, in_set = [], [], [], []
+    fresh = fresh_hit = air = air_hit = 0
+    misses = {"not_in_table": 0, "stale": 0, "outside": 0}
+    air_misses = dict(misses)
+    t = 0.0
+    n_cycles = int(feed.seconds / dt)
+    for c in range(1, n_cycles + 1):
         t = c * dt
-        due = np.nonzero(next_s <= t)[0]
+        on, oe = feed.own_at(t)
+        table.set_own_ship(t, on, oe, own_vn, own_ve)
         t0 = time.perf_counter()
-        for i in due:
-            age = t - phase[i]
-            n_i = north[i] + sog[i] * math.cos(cog[i]) * age
-            e_i = east[i] + sog[i] * math.sin(cog[i]) * age
-            lat, lon = FRAME.to_geodetic(n_i, e_i)
-            tt.update_position(AisPosition(mmsi=200_000_000 + int(i), lat_deg=lat, lon_deg=lon,
-                                           sog_mps=float(sog[i]), cog_rad=float(cog[i]), heading_rad=None,
-                                           ais_class="A", msg_type=1, received_s=t,
-                                           nav_status=1 if sog[i] == 0.0 else 0))
-            last_report[i] = t
-        if len(due):
-            ingest_us.append((time.perf_counter() - t0) / len(due) * 1e6)
-        n_reports += len(due)
-        next_s[due] += args.interval
-        t0 = time.perf_counter()
-        tt.maybe_prune(t)
-        views = [v for v in tt.tracks(t, geodetic=False)
-                 if math.hypot(v.north_m, v.east_m) <= RANGE_M]
+        while line_i < len(feed.lines) and feed.lines[line_i][0] <= t:
+            tl, text = feed.lines[line_i]
+            table.feed(ingest.feed(text + "\r\n", tl), "nmea")
+            line_i += 1
+        t1 = time.perf_counter()
+        table.maybe_prune(t)
+        notice_texts(table.pop_notices())
+        views = [v for v in table.tracks(t, geodetic=False)
+                 if math.hypot(v.north_m - on, v.east_m - oe) <= rng_m and v.speed_mps >= cfg.tracks.min_speed_mps]
         targets = [v.to_target() for v in views]
-        cycle_ms.append((time.perf_counter() - t0) * 1e3)
-        n_set.append(len(targets))
-        if t >= args.interval:   # every near vessel has reported by now
-            want = {f"mmsi:{200_000_000 + i}" for i in np.nonzero(near & (t - last_report <= 60.0))[0]}
-            have = {x.target_id for x in targets}
-            shortfall.append(len(want - have) / max(1, len(want)))
-    cycle_ms.sort()
-    return {"admit": admit, "max_tracks": max_tracks, "entries": len(tt), "reports_per_s": n_reports / args.seconds,
-            "cycle_median_ms": statistics.median(cycle_ms), "cycle_p99_ms": cycle_ms[int(0.99 * (len(cycle_ms) - 1))],
-            "cycle_max_ms": cycle_ms[-1], "ingest_us": statistics.median(ingest_us),
-            "in_set": statistics.median(n_set), "missing_frac_max": max(shortfall) if shortfall else 0.0,
-            "out_of_range": tt.stats["out_of_range"], "evicted": tt.stats["evicted"],
-            "table_full": tt.stats["table_full"]}
+        t2 = time.perf_counter()
+        ingest_ms.append((t1 - t0) * 1e3)
+        views_ms.append((t2 - t1) * 1e3)
+        sizes.append(len(table))
+        in_set.append(len(targets))
+        while rep_i < len(feed.reports) and feed.reports[rep_i][0] <= t:
+            tr, i, kind = feed.reports[rep_i]
+            if kind == "position":
+                last_pos[i] = tr
+            rep_i += 1
+        n, e = feed.positions(t)
+        near = np.hypot(n - on, e - oe) <= rng_m
+        age = t - last_pos
+        have = {x.target_id.split(":")[0] + ":" + x.target_id.split(":")[1] for x in targets}
+        for want_mask, hits_name in ((near & (age <= max_age), "fresh"), (near & (age <= lost_s), "air")):
+            want = np.nonzero(want_mask)[0]
+            got = sum(1 for i in want if ids[i] in have)
+            if hits_name == "fresh":
+                fresh += len(want)
+                fresh_hit += got
+                box = misses
+            else:
+                air += len(want)
+                air_hit += got
+                box = air_misses
+            for i in want:
+                if ids[i] in have:
+                    continue
+                entry = table._entries.get(ids[i])
+                if entry is None or not entry.kin:
+                    box["not_in_table"] += 1
+                elif not any(table._live(k, t) for k in entry.kin.values()):
+                    box["stale"] += 1
+                else:
+                    box["outside"] += 1
+    work = np.add(ingest_ms, views_ms)
+    pct = lambda a, q: float(np.percentile(a, q))   # noqa: E731
+    st = table.stats
+    return {
+        "cycles": n_cycles, "lines": line_i, "reports_per_s": len(feed.reports) / feed.seconds,
+        "max_tracks": cfg.tracks.max_tracks,
+        "work_p50_ms": pct(work, 50), "work_p99_ms": pct(work, 99), "work_max_ms": float(work.max()),
+        "ingest_p50_ms": pct(ingest_ms, 50), "ingest_p99_ms": pct(ingest_ms, 99),
+        "views_p50_ms": pct(views_ms, 50), "views_p99_ms": pct(views_ms, 99),
+        "table_median": float(np.median(sizes)), "table_max": int(max(sizes)),
+        "in_set_median": float(np.median(in_set)), "in_set_max": int(max(in_set)),
+        "fresh_cycles": fresh, "fresh_in_decide": fresh_hit / max(1, fresh), "fresh_misses": misses,
+        "air_cycles": air, "air_in_decide": air_hit / max(1, air), "air_misses": air_misses,
+        "evicted": st.get("evicted", 0), "evicted_dead": st.get("evicted_dead", 0),
+        "evicted_far": st.get("evicted_far", 0), "table_full": st.get("table_full", 0),
+        "out_of_range": st.get("out_of_range", 0), "pruned": st.get("pruned", 0),
+        "status_stationary": st.get("status_stationary", 0),
+        "status_contradicted": st.get("status_contradicted", 0), "uncertain_motion": st.get("uncertain_motion", 0),
+        "rejections": table.rejections(), "nmea": {k: v for k, v in ingest.stats.items() if v},
+    }
+
+
+def format_run(name: str, r: dict) -> str:
+    return "\n".join([
+        f"{name}: {r['cycles']} cycles, {r['lines']} lines ({r['reports_per_s']:.0f} reports/s), cap {r['max_tracks']}",
+        f"  track work per cycle (ingest + views): p50 {r['work_p50_ms']:.2f} ms, p99 {r['work_p99_ms']:.2f} ms, "
+        f"max {r['work_max_ms']:.2f} ms (ingest p50/p99 {r['ingest_p50_ms']:.2f}/{r['ingest_p99_ms']:.2f}, "
+        f"views {r['views_p50_ms']:.2f}/{r['views_p99_ms']:.2f})",
+        f"  table entries median {r['table_median']:.0f}, max {r['table_max']}; decision set median "
+        f"{r['in_set_median']:.0f}, max {r['in_set_max']}",
+        f"  fresh in-range vessel-cycles in decide(): {100 * r['fresh_in_decide']:.2f} % of {r['fresh_cycles']} "
+        f"(misses {r['fresh_misses']})",
+        f"  on-air (IEC 62388 lost-target time) in decide(): {100 * r['air_in_decide']:.2f} % of {r['air_cycles']} "
+        f"(misses {r['air_misses']})",
+        f"  evicted {r['evicted']} (no live report {r['evicted_dead']}, farthest {r['evicted_far']}), table_full "
+        f"{r['table_full']}, out_of_range {r['out_of_range']}, pruned {r['pruned']}; status_stationary "
+        f"{r['status_stationary']}, status_contradicted {r['status_contradicted']}, uncertain_motion "
+        f"{r['uncertain_motion']}",
+        f"  refusals {r['rejections']}",
+    ])
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--vessels", type=int, default=2000)
-    ap.add_argument("--near", type=int, default=150)
-    ap.add_argument("--interval", type=float, default=13.3)
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--seconds", type=float, default=300.0)
     ap.add_argument("--seed", type=int, default=1)
-    args = ap.parse_args(argv)
-    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}; {args.vessels} MMSIs, "
-          f"{args.near} within {RANGE_M:.0f} m, one report each per {args.interval} s, {args.seconds:.0f} s at 5 Hz")
-    print("| policy | entries | reports/s | per-cycle pass median / p99 / max (ms) | ingest per report (us) "
-          "| in decision set | near vessels missing (worst cycle) | out_of_range | evicted | table_full |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for admit, cap in ((True, 1024), (False, 512), (False, 4096)):
-        r = run(args, admit=admit, max_tracks=cap)
-        name = f"admission {RANGE_M:.0f} m, cap {cap}" if admit else f"no admission, cap {cap}"
-        print(f"| {name} | {r['entries']} | {r['reports_per_s']:.0f} | {r['cycle_median_ms']:.2f} / "
-              f"{r['cycle_p99_ms']:.2f} / {r['cycle_max_ms']:.2f} | {r['ingest_us']:.1f} | {r['in_set']:.0f} | "
-              f"{100 * r['missing_frac_max']:.1f} % | {r['out_of_range']} | {r['evicted']} | {r['table_full']} |")
+    ap.add_argument("--vessels", type=int, default=2000)
+    ap.add_argument("--max-tracks", type=int, action="append",
+                    help="table capacity to run with (repeatable; default: the configuration's and 48)")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    feed = generate(seed=a.seed, vessels=a.vessels, seconds=a.seconds)
+    print(f"uptime: {os.popen('uptime').read().strip()}; {os.cpu_count()} CPUs")
+    print(f"feed: seed {a.seed}, {a.vessels} MMSIs, {len(feed.lines)} lines, {feed.reports_per_s:.0f} reports/s "
+          f"over {a.seconds:.0f} s (generated in {time.perf_counter() - t0:.1f} s)")
+    for cap in a.max_tracks or [None, 48]:
+        print(format_run("default configuration" if cap is None else f"max_tracks {cap}", run(feed, max_tracks=cap)))
+    print(f"uptime: {os.popen('uptime').read().strip()}")
 
 
 if __name__ == "__main__":

@@ -28,7 +28,11 @@ What this layer does (ITU-R M.1371-5 message layouts; IEC 61162-1 / NMEA 0183 fr
   27 (long-range position).  Other valid types are counted (``unsupported_type``) and dropped;
 * "not available" values become ``None``: heading 511, SOG 102.3 kn (raw 1023; type 27: 63),
   COG 360 (type 27: 511), latitude 91 / longitude 181, dimension 0, ship type 0, empty names;
-* units are SI at this edge: SOG knots -> m/s, COG/heading degrees -> compass radians.
+* units are SI at this edge: SOG knots -> m/s, COG/heading degrees -> compass radians;
+* an optional ``position_gate(mmsi, lat_deg, lon_deg, now_s) -> bool`` (the track table's range
+  admission, ``TrackTable.admits``) is asked, for a type 1/2/3/18 target report with a valid
+  position, before the full decode: ``False`` drops it there (counted ``positions``; the
+  gate counts its refusal), so a national feed's far traffic costs a few bit shifts, not a pyais decode.
 
 Every rejection is counted by reason in :attr:`AisIngest.stats` (keys in :data:`STAT_KEYS`);
 ``feed`` never raises on input.
@@ -40,7 +44,9 @@ import math
 import re
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Union
+from functools import reduce
+from operator import xor
+from typing import Callable, Union
 
 import pyais
 
@@ -146,6 +152,7 @@ STAT_KEYS = (
 _MIN_BITS = {1: 168, 2: 168, 3: 168, 5: 420, 18: 168, 19: 312, 27: 96}
 _MIN_BITS_24 = {0: 160, 1: 168}
 _SUPPORTED = frozenset({1, 2, 3, 5, 18, 19, 24, 27})
+_GATED = frozenset({1, 2, 3, 18})
 _DEFINED_MAX_TYPE = 27
 
 _HEX = "0123456789abcdefABCDEF"
@@ -157,16 +164,17 @@ _COMPLETE_RE = re.compile(r"\*[0-9A-Fa-f]{2}\s*$")
 
 def nmea_checksum(body: str) -> int:
     """XOR of the characters of ``body`` (between the start delimiter and ``*``; NMEA 0183)."""
-    c = 0
-    for ch in body.encode("ascii", "replace"):
-        c ^= ch
-    return c
+    return reduce(xor, body.encode("ascii", "replace"), 0)
 
 
 def _armor_value(ch: str) -> int:
     """6-bit value of one payload character (ITU-R M.1371 / IEC 61162 armouring)."""
     v = ord(ch) - 48
     return v - 8 if v > 40 else v
+
+
+_ARMOR_BITS = {c: format(_armor_value(chr(c)), "06b") for c in range(48, 120)}
+"""str.translate table: payload character -> its six bits as '0'/'1' text."""
 
 
 @dataclass(slots=True)
@@ -194,10 +202,15 @@ class AisIngest:
         Bound on one line and on the carried-over partial line (``line_too_long``).
     eager:
         Process a trailing piece without newline at once if it ends with ``*hh``.
+    position_gate:
+        ``(mmsi, lat_deg, lon_deg, now_s) -> bool`` asked before decoding a type 1/2/3/18
+        position report (not VDO) with a valid position; ``False`` drops it (the gate counts why).
     """
 
     def __init__(self, fragment_timeout_s: float = 5.0, max_partials: int = 64,
-                 max_line_chars: int = 1024, eager: bool = True) -> None:
+                 max_line_chars: int = 1024, eager: bool = True,
+                 position_gate: Callable[[int, float, float, float], bool] | None = None) -> None:
+        self.position_gate = position_gate
         self.fragment_timeout_s = float(fragment_timeout_s)
         self.max_partials = int(max_partials)
         self.max_line_chars = int(max_line_chars)
@@ -419,6 +432,8 @@ class AisIngest:
         if nbits < need:
             self._count("short_payload")
             return
+        if self.position_gate is not None and not own and msg_type in _GATED and self._gated(payload, msg_type, now_s):
+            return
         sentence = f"AIVDM,1,1,,A,{payload},{fill}"
         try:
             msg = pyais.decode(f"!{sentence}*{nmea_checksum(sentence):02X}")
@@ -433,6 +448,23 @@ class AisIngest:
                 self._count("positions" if isinstance(ev, AisPosition) else "statics")
         except Exception:  # noqa: BLE001
             self._count("decode_error")
+
+    def _gated(self, payload: str, msg_type: int, now_s: float) -> bool:
+        """True: the position gate refused this report (MMSI and position read from the bits)."""
+        v = int(payload[:20].translate(_ARMOR_BITS), 2)   # bits 0-119: type, MMSI, lon, lat
+        lon_at, lat_at = (61, 89) if msg_type != 18 else (57, 85)
+        mmsi = (v >> (120 - 38)) & 0x3FFFFFFF
+        lon = (v >> (120 - lon_at - 28)) & 0xFFFFFFF
+        lat = (v >> (120 - lat_at - 27)) & 0x7FFFFFF
+        lon = round((lon - (1 << 28) if lon & (1 << 27) else lon) / 600_000.0, 6)   # as pyais
+        lat = round((lat - (1 << 27) if lat & (1 << 26) else lat) / 600_000.0, 6)
+        if not (0 < mmsi <= 999_999_999 and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            return False                     # decoded and counted as usual
+        if self.position_gate(mmsi, lat, lon, now_s):
+            return False
+        self._count("messages")
+        self._count("positions")     # a position, refused by the gate (it counts why)
+        return True
 
     def _convert(self, m, msg_type: int, talker: str, own: bool, chan: str, now_s: float,
                  events: list[AisEvent]) -> None:

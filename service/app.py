@@ -717,7 +717,7 @@ class ColavService:
         if ingest is None:
             if len(self._ais) >= 32:
                 self._ais.pop(next(iter(self._ais)))
-            ingest = self._ais[key] = AisIngest()
+            ingest = self._ais[key] = AisIngest(position_gate=self.tracks.admits)   # far: not decoded
         try:
             events = ingest.feed(data, self.now_s())
             self.stats.nmea_events += len(events)

@@ -53,6 +53,7 @@ STAT_KEYS = (
     "disagreements", "future_stamp", "implausible_speed", "out_of_range", "table_full",
     "rate_limited", "new_rate_limited", "status_stationary", "status_contradicted",
     "uncertain_motion", "lost", "lost_released", "lost_expired", "duplicate",
+    "evicted_dead", "evicted_far",
 )
 
 REJECT_KEYS = ("position_not_available", "invalid", "stale_report", "own_ship_mismatch",

@@ -180,6 +180,20 @@ class TableStore:
             return math.hypot(ne[0], ne[1])     # the frame origin (first fix / home)
         return math.hypot(ne[0] - own[0], ne[1] - own[1])
 
+    def admits(self, mmsi: int, lat_deg: float, lon_deg: float, now_s: float) -> bool:
+        """Position gate of :class:`protocols.nmea.AisIngest` (``position_gate=table.admits``):
+        ``False`` only for an AIS report of a vessel not in the table that range admission would
+        refuse (counted ``out_of_range`` here, as :meth:`update_position` would), so the ingest
+        need not decode it.  Own MMSIs and vessels in the table always go through."""
+        if self.admit_range_m is None or self._frame is None or mmsi in self.own_mmsi \
+                or f"mmsi:{mmsi}" in self._entries:
+            return True
+        rng = self._range_from_own(self._frame.to_ned(lat_deg, lon_deg), now_s)
+        if rng is None or rng <= self.admit_range_m:
+            return True
+        self._count("out_of_range")
+        return False
+
     def _entry(self, target_id: str, mmsi: int | None, now_s: float, source: str,
                range_m: float | None) -> _Entry | None:
         e = self._entries.get(target_id)
@@ -220,6 +234,7 @@ class TableStore:
             return False
         self._drop(victim.target_id)
         self._count("evicted")
+        self._count("evicted_dead" if victim is dead else "evicted_far")
         return True
 
     # -- own ship ---------------------------------------------------------------------------
