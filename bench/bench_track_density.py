@@ -40,6 +40,7 @@ from bench.national_feed import KN, Feed, generate
 from protocols.nmea import AisIngest
 from service.config import load_config
 from service.trackpolicy import notice_texts, table_from_config
+from service.tracks import within_range
 
 
 def lost_target_s(feed: Feed) -> np.ndarray:
@@ -84,7 +85,8 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         table.maybe_prune(t)
         notice_texts(table.pop_notices())
         views = [v for v in table.tracks(t, geodetic=False)
-                 if math.hypot(v.north_m - on, v.east_m - oe) <= rng_m and v.speed_mps >= cfg.tracks.min_speed_mps]
+                 if within_range(v, on, oe, rng_m, cfg.decision.safety_radius_m)
+                 and v.speed_mps >= cfg.tracks.min_speed_mps]      # as ColavService._cycle
         targets = [v.to_target() for v in views]
         t2 = time.perf_counter()
         ingest_ms.append((t1 - t0) * 1e3)

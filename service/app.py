@@ -69,7 +69,7 @@ from service.publish import NullPublisher, ZenohPublisher
 from service.records import RotatingJsonl
 from service.plausibility import OwnShipGate, rejections, status_counters, write_rejections
 from service.trackpolicy import notice_texts, rejection_counters, table_from_config
-from service.tracks import TrackTable
+from service.tracks import TrackTable, within_range
 
 log = logging.getLogger("usv_colav.app")
 
@@ -447,7 +447,7 @@ class ColavService:
         self.tracks.maybe_prune(t_s)     # at 1 Hz: tracks() skips stale reports by itself
         self._execute(notice_texts(self.tracks.pop_notices()))
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
-                 if math.hypot(v.north_m - own.north_m, v.east_m - own.east_m) <= self.cfg.tracks.max_range_m
+                 if within_range(v, own.north_m, own.east_m, self.cfg.tracks.max_range_m, self.settings.safety_radius_m)
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
         targets = [v.to_target() for v in views]
         settings = self._effective_settings()

@@ -395,6 +395,9 @@ class TracksConfig(_Section):
                                                      "(external Zenoh tracks: 10 s, service.tracks)")
     max_range_m: float = Field(5000.0, gt=0, description="ignore targets further than this; a report "
                                                          "beyond it is not admitted to the table")
+    admit_margin_m: float = Field(1000.0, ge=0, description="reports up to max_range_m + this are admitted "
+                                                            "(in the table, not yet decided on): a vessel "
+                                                            "closing in is there before its next report")
     min_speed_mps: float = Field(0.0, ge=0)
     max_tracks: int = Field(1024, ge=1, description="table capacity; eviction far and stale first, "
                                                     "never a threat or a nearer track for a farther one")
@@ -422,6 +425,9 @@ class TracksConfig(_Section):
     uncertainty_grace_s: float = Field(12.0, ge=0)
     uncertainty_max_m: float = Field(500.0, ge=0)
     lost_hold_max_s: float = Field(600.0, gt=0, description="a lost threat is held at most this long")
+    stale_by_class: bool = Field(True, description="an AIS vessel that reports every 30 s or 3 min (class B, "
+                                                   "at anchor / moored) is kept to its IEC 62388 lost-target "
+                                                   "time (3 / 18 min) instead of max_age_s")
 
     @field_validator("source_priority")
     @classmethod

@@ -16,7 +16,7 @@ def table_from_config(cfg, frame) -> TrackTable:
     return TrackTable(
         frame, stale_after_s={"ais_vessel": age, "nmea": age},
         own_mmsi=[cfg.vessel.mmsi] if cfg.vessel.mmsi else (), max_range_m=None,
-        max_tracks=t.max_tracks, admit_range_m=t.max_range_m, source_priority=tuple(t.source_priority),
+        max_tracks=t.max_tracks, admit_range_m=t.max_range_m + t.admit_margin_m, source_priority=tuple(t.source_priority),
         fusion_gate_m=t.fusion_gate_m, fusion_gate_mps=t.fusion_gate_mps,
         own_ship_gate_m=t.own_ship_gate_m, own_ship_gate_mps=t.own_ship_gate_mps,
         future_tolerance_s=t.future_tolerance_s, max_target_speed_mps=t.max_target_speed_mps,
@@ -24,7 +24,7 @@ def table_from_config(cfg, frame) -> TrackTable:
         min_report_interval_s=t.min_report_interval_s, rate_burst_s=t.rate_burst_s,
         anchor_swing_m=t.anchor_swing_m, uncertainty_growth_mps=t.uncertainty_growth_mps,
         uncertainty_grace_s=t.uncertainty_grace_s, uncertainty_max_m=t.uncertainty_max_m,
-        lost_hold_max_s=t.lost_hold_max_s)
+        lost_hold_max_s=t.lost_hold_max_s, stale_by_class=t.stale_by_class)
 
 
 _NOTICE = {

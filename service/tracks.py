@@ -87,7 +87,7 @@ from service.tracktable.model import (  # noqa: F401  (public names and helpers 
     TrackView, _Bucket, _deg360, _Entry, _fill_velocity, _Kin, _text,
 )
 from service.tracktable.store import TableStore
-from service.tracktable.views import ViewsMixin
+from service.tracktable.views import ViewsMixin, within_range
 
 
 class TrackTable(AisIngestMixin, ExternalIngestMixin, ThreatsMixin, ViewsMixin, TableStore):
@@ -141,4 +141,4 @@ class TrackTable(AisIngestMixin, ExternalIngestMixin, ThreatsMixin, ViewsMixin, 
     """
 
 
-__all__ = ["TrackTable", "TrackView", "DEFAULT_STALE_AFTER_S", "SOURCES", "KNOT_MPS", "REJECT_KEYS"]
+__all__ = ["TrackTable", "TrackView", "within_range", "DEFAULT_STALE_AFTER_S", "SOURCES", "KNOT_MPS", "REJECT_KEYS"]

@@ -13,7 +13,8 @@ from protocols.geo import e7_to_deg
 from protocols.nmea import AisPosition, AisStatic
 from service.tracktable.model import (
     _F_VALID_CALLSIGN, _F_VALID_COG, _F_VALID_DIMENSIONS, _F_VALID_NAME, _F_VALID_VELOCITY,
-    _STATIONARY_STATUS, NAV_AT_ANCHOR, STATUS_DRIFT_M, TWO_PI, _fill_velocity, _Kin, _text,
+    _STATIONARY_STATUS, KNOT_MPS, NAV_AT_ANCHOR, STATUS_DRIFT_M, TWO_PI, _fill_velocity, _Kin, _text,
+    ais_timing,
 )
 
 
@@ -164,6 +165,7 @@ class AisIngestMixin:
     def _ais_kin_obj(self, source, report_s, lat, lon, sog, cog, hdg, nav_status, ne, key) -> _Kin:
         speed, course, known = _fill_velocity(sog, cog, hdg)
         extra = 0.0
+        stationary = False
         e = self._entries[key]
         if nav_status in _STATIONARY_STATUS and ne is not None:
             swing = self.anchor_swing_m if nav_status == NAV_AT_ANCHOR else 0.0
@@ -173,6 +175,7 @@ class AisIngestMixin:
             if moved <= swing + STATUS_DRIFT_M:
                 self._count("status_stationary")
                 speed, extra = 0.0, swing        # a stationary obstacle with its swing circle
+                stationary = sog is None or sog <= 3.0 * KNOT_MPS
             else:
                 self._count("status_contradicted")   # it left its swing circle: it is moving
                 e.anchor = ne
@@ -182,5 +185,11 @@ class AisIngestMixin:
         if uncertain:
             self._count("uncertain_motion")
             speed = 0.0      # not extrapolated from a stale value: held, uncertainty growing
+        stale_s = grace_s = None
+        if self.stale_by_class and not uncertain:
+            # a vessel that reports every 30 s / 3 min (class B, at anchor) is not lost after 60 s
+            lost_s, interval_s = ais_timing(e.ais_class, stationary, sog)
+            if lost_s > self.stale_after_s[source]:
+                stale_s, grace_s = lost_s, max(self.uncertainty_grace_s, interval_s)
         return _Kin(source, float(report_s), float(lat), float(lon), None, None, course, speed, hdg,
-                    True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status))
+                    True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status), stale_s, grace_s)

@@ -28,6 +28,28 @@ DEFAULT_MIN_REPORT_INTERVAL_S: Mapping[str, float] = {"ais_vessel": 0.5, "nmea":
 """AIS reports at most every 2 s (ITU-R M.1371 Table 1); two receivers may relay one twice."""
 
 KNOTS_50_MPS = 50.0 * 1852.0 / 3600.0
+KNOT_MPS = 1852.0 / 3600.0
+
+LOST_CLASS_B_S = 180.0
+"""IEC 62388 "lost target" time of a class B vessel above 2 kn (it reports every 30 s)."""
+LOST_STATIONARY_S = 1080.0
+"""IEC 62388 "lost target" time of a class A vessel at anchor / moored at <= 3 kn and of a class B
+vessel at <= 2 kn (both report every 3 min, ITU-R M.1371 Table 1)."""
+SLOW_INTERVAL_S = 180.0
+CLASS_B_INTERVAL_S = 30.0
+
+
+def ais_timing(ais_class: str | None, stationary: bool, sog_mps: float | None) -> tuple[float, float]:
+    """(lost-target time, nominal reporting interval) of an AIS report (ITU-R M.1371 Table 1, IEC
+    62388); (0, 0) for a class A vessel under way or when the class is not known (the configured
+    ages apply)."""
+    if stationary:
+        return LOST_STATIONARY_S, SLOW_INTERVAL_S
+    if ais_class == "B" and sog_mps is not None:
+        if sog_mps <= 2.0 * KNOT_MPS:
+            return LOST_STATIONARY_S, SLOW_INTERVAL_S
+        return LOST_CLASS_B_S, CLASS_B_INTERVAL_S
+    return 0.0, 0.0
 
 # AIS navigational status (ITU-R M.1371 Table 45)
 NAV_AT_ANCHOR, NAV_MOORED, NAV_AGROUND = 1, 5, 6
@@ -82,6 +104,8 @@ class _Kin:
     extra_m: float = 0.0            # fixed growth of the safety region (anchor swing circle)
     uncertain: bool = False         # motion unknown: uncertainty grows from the report time
     raw: tuple | None = None        # the AIS fields as received (duplicate detection)
+    stale_s: float | None = None    # not used beyond this age (None: the source's stale_after_s)
+    grace_s: float | None = None    # uncertainty grows beyond this age (None: uncertainty_grace_s)
 
 
 @dataclass(slots=True)

@@ -38,7 +38,8 @@ class TableStore:
                  min_report_interval_s: Mapping[str, float] | None = None, rate_burst_s: float = 5.0,
                  max_target_speed_mps: float = KNOTS_50_MPS, anchor_swing_m: float = 50.0,
                  uncertainty_growth_mps: float = 1.0, uncertainty_grace_s: float = 12.0,
-                 uncertainty_max_m: float = 500.0, lost_hold_max_s: float = 600.0) -> None:
+                 uncertainty_max_m: float = 500.0, lost_hold_max_s: float = 600.0,
+                 stale_by_class: bool = True) -> None:
         self._frame = frame
         stale = dict(DEFAULT_STALE_AFTER_S)
         if isinstance(stale_after_s, Mapping):
@@ -84,6 +85,7 @@ class TableStore:
         self.uncertainty_grace_s = float(uncertainty_grace_s)
         self.uncertainty_max_m = float(uncertainty_max_m)
         self.lost_hold_max_s = float(lost_hold_max_s)
+        self.stale_by_class = bool(stale_by_class)
         self.stats: dict[str, int] = dict.fromkeys(STAT_KEYS, 0)
         self._entries: dict[str, _Entry] = {}
         self._statics: OrderedDict[int, dict] = OrderedDict()
@@ -310,7 +312,7 @@ class TableStore:
         return True
     def _live(self, k: _Kin, now_s: float) -> bool:
         age = now_s - k.report_s
-        return -self.future_tolerance_s <= age <= self.stale_after_s[k.source]
+        return -self.future_tolerance_s <= age <= (k.stale_s or self.stale_after_s[k.source])
 
     def _holdable(self, k: _Kin, now_s: float) -> bool:
         """A stale report of a threat that :meth:`prune` will hold as lost."""

@@ -14,6 +14,14 @@ from service.decision.types import Target
 from service.tracktable.model import TrackView, _deg360, _Entry, _Kin
 
 
+def within_range(v: TrackView, north_m: float, east_m: float, range_m: float, margin_m: float = 0.0) -> bool:
+    """The decision set's range test: ``v``'s region (half its length, its uncertainty and
+    ``margin_m``, e.g. the safety radius) reaches within ``range_m`` of ``(north_m, east_m)``,
+    so a vessel at the edge is not lost to its report's resolution."""
+    return math.hypot(v.north_m - north_m, v.east_m - east_m) - v.length_m / 2.0 - v.uncertainty_m - margin_m \
+        <= range_m
+
+
 class ViewsMixin:
     """Output side of :class:`service.tracks.TrackTable`."""
 
@@ -117,7 +125,7 @@ class ViewsMixin:
     def _grow(self, k: _Kin, now_s: float, age_s: float) -> float:
         """Growth of the safety region: the fixed part (swing circle) plus the age beyond the
         grace (from the report time when the motion is uncertain), capped."""
-        grace = 0.0 if k.uncertain else self.uncertainty_grace_s
+        grace = 0.0 if k.uncertain else (k.grace_s or self.uncertainty_grace_s)
         return min(self.uncertainty_max_m,
                    k.extra_m + self.uncertainty_growth_mps * max(0.0, age_s - grace))
 
@@ -142,5 +150,5 @@ class ViewsMixin:
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
             north_m=n, east_m=ea, course_rad=k.course_rad, speed_mps=k.speed_mps,
             length_m=length, beam_m=beam, shape="ellipse" if ellipse else "circle", age_s=dt,
-            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= self.uncertainty_grace_s)
+            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= (k.grace_s or self.uncertainty_grace_s))
                            else self._grow(k, now_s, dt)), lost=lost, sources=sources)
