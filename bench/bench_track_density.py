@@ -61,6 +61,10 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
     rng_m, max_age = cfg.tracks.max_range_m, cfg.tracks.max_age_s
     lost_s = lost_target_s(feed)
     ids = np.array([f"mmsi:{m}" for m in feed.mmsi])
+    index = {x: i for i, x in enumerate(ids)}
+    swing_m = cfg.tracks.anchor_swing_m
+    quirks = {"stationary_views": 0, "stationary_moving": 0, "anchored_without_swing": 0,
+              "sog_na_views": 0, "sog_na_extrapolated": 0}
     last_pos = np.full(len(feed.mmsi), -np.inf)
     rep_i = 0
     line_i = 0
@@ -89,6 +93,15 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
                  and v.speed_mps >= cfg.tracks.min_speed_mps]      # as ColavService._cycle
         targets = [v.to_target() for v in views]
         t2 = time.perf_counter()
+        for v in views:      # at anchor / moored: stationary with its swing circle; SOG n/a: not extrapolated
+            i = index.get(v.target_id)
+            if i is not None and feed.stationary[i]:
+                quirks["stationary_views"] += 1
+                quirks["stationary_moving"] += v.speed_mps > 0.0
+                quirks["anchored_without_swing"] += feed.nav_status[i] == 1 and v.uncertainty_m < swing_m
+            elif i is not None and feed.sog_na[i]:
+                quirks["sog_na_views"] += 1
+                quirks["sog_na_extrapolated"] += v.speed_mps > 0.0
         ingest_ms.append((t1 - t0) * 1e3)
         views_ms.append((t2 - t1) * 1e3)
         sizes.append(len(table))
@@ -141,7 +154,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         "out_of_range": st.get("out_of_range", 0), "pruned": st.get("pruned", 0),
         "status_stationary": st.get("status_stationary", 0),
         "status_contradicted": st.get("status_contradicted", 0), "uncertain_motion": st.get("uncertain_motion", 0),
-        "rejections": table.rejections(), "nmea": {k: v for k, v in ingest.stats.items() if v},
+        **quirks, "rejections": table.rejections(), "nmea": {k: v for k, v in ingest.stats.items() if v},
     }
 
 
@@ -161,6 +174,9 @@ def format_run(name: str, r: dict) -> str:
         f"{r['table_full']}, out_of_range {r['out_of_range']}, pruned {r['pruned']}; status_stationary "
         f"{r['status_stationary']}, status_contradicted {r['status_contradicted']}, uncertain_motion "
         f"{r['uncertain_motion']}",
+        f"  at anchor / moored: {r['stationary_views']} vessel-cycles, {r['stationary_moving']} moving, "
+        f"{r['anchored_without_swing']} at anchor without the swing circle; SOG not available: "
+        f"{r['sog_na_views']} vessel-cycles, {r['sog_na_extrapolated']} extrapolated",
         f"  refusals {r['rejections']}",
     ])
 

@@ -32,7 +32,7 @@ What this layer does (ITU-R M.1371-5 message layouts; IEC 61162-1 / NMEA 0183 fr
 * an optional ``position_gate(mmsi, lat_deg, lon_deg, now_s) -> bool`` (the track table's range
   admission, ``TrackTable.admits``) is asked, for a type 1/2/3/18 target report with a valid
   position, before the full decode: ``False`` drops it there (counted ``positions``; the
-  gate counts its refusal), so a national feed's far traffic costs a few bit shifts, not a pyais decode.
+  gate counts its refusal; its not-available fields are not read, so not counted), so a national feed's far traffic costs a few bit shifts, not a pyais decode.
 
 Every rejection is counted by reason in :attr:`AisIngest.stats` (keys in :data:`STAT_KEYS`);
 ``feed`` never raises on input.
