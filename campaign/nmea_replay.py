@@ -275,7 +275,7 @@ def _summary(spec, lstats: LogStats, items, pacer: Pacer | None, svc, origin, t_
         "span_s": items[-1][0], "lines_sent": ps.lines, "datagrams": ps.datagrams, "bytes": ps.bytes,
         "send_errors": ps.send_errors,
         "lag_s_median": lag[len(lag) // 2] if lag else None, "lag_s_max": lag[-1] if lag else None,
-        "sim_s": t_sim, "wall_s": wall_s,
+        "sim_s": t_sim, "wall_s": wall_s, "t_start_s": pacer.t_start if pacer else None,
         "service": {"nmea_datagrams": svc.stats.nmea_datagrams, "nmea": svc.nmea_stats(),
                     "tracks": dict(svc.tracks.stats), "rejections": rejections(svc),
                     "decisions": svc.stats.decisions, "setpoints": svc.stats.setpoints,
