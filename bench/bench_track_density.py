@@ -12,7 +12,8 @@ time, the own ship's fix given to the table every cycle.  Every decision cycle (
 * **views**: what ``ColavService._cycle`` does before ``decide()`` - ``maybe_prune``, ``pop_notices``,
   ``tracks()`` dead-reckoned, the range filter from the own ship, ``to_target``;
 
-and checks against the truth which vessels should be in ``decide()``'s input:
+(wall time, and the thread's CPU time, which a loaded host does not inflate by descheduling), and
+checks against the truth which vessels should be in ``decide()``'s input:
 
 * **fresh**: the vessel is within ``tracks.max_range_m`` of the own ship and its latest position
   report is at most ``tracks.max_age_s`` old (goal: 100 % of those vessel-cycles reach ``decide()``);
@@ -23,7 +24,7 @@ and checks against the truth which vessels should be in ``decide()``'s input:
 A miss is classified: *not in table* (never admitted, refused, or dropped), *stale* (in the table, its
 report too old to be used), *outside* (in the table, dead-reckoned beyond the range).
 
-Run: ``python -m bench.bench_track_density [--seconds 300] [--seed 1] [--max-tracks N]``.  The figures
+Run: ``python -m bench.bench_track_density [--seconds 300] [--seed 1] [--max-tracks N] [--before]``.  The figures
 depend on the host's load: ``uptime`` is printed.
 """
 
@@ -52,11 +53,15 @@ def lost_target_s(feed: Feed) -> np.ndarray:
     return np.where(feed.ais_class == "A", a, b)
 
 
-def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = None, gate: bool = True) -> dict:
-    over = {} if max_tracks is None else {"tracks": {"max_tracks": max_tracks}}
+def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = None, before: bool = False) -> dict:
+    """One pass over ``feed``; ``before=True``: as before the national-density work (every report
+    decoded, 60 s for every AIS vessel, admission at max_range_m, the range filter on the point)."""
+    over: dict = {"tracks": {} if max_tracks is None else {"max_tracks": max_tracks}}
+    if before:
+        over["tracks"].update(stale_by_class=False, admit_margin_m=0.0)
     cfg = load_config(None, **over)
     table = table_from_config(cfg, feed.frame)
-    ingest = AisIngest(position_gate=table.admits if gate else None)
+    ingest = AisIngest(position_gate=None if before else table.admits)
     dt = 1.0 / (rate_hz or cfg.decision.rate_hz)
     rng_m, max_age = cfg.tracks.max_range_m, cfg.tracks.max_age_s
     lost_s = lost_target_s(feed)
@@ -70,7 +75,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
     line_i = 0
     own_vn = feed.own_speed_mps * math.cos(feed.own_course_rad)
     own_ve = feed.own_speed_mps * math.sin(feed.own_course_rad)
-    ingest_ms, views_ms, sizes, in_set = [], [], [], []
+    ingest_ms, views_ms, cpu_ms, sizes, in_set = [], [], [], [], []
     fresh = fresh_hit = air = air_hit = 0
     misses = {"not_in_table": 0, "stale": 0, "outside": 0}
     air_misses = dict(misses)
@@ -80,19 +85,21 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         t = c * dt
         on, oe = feed.own_at(t)
         table.set_own_ship(t, on, oe, own_vn, own_ve)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         while line_i < len(feed.lines) and feed.lines[line_i][0] <= t:
             tl, text = feed.lines[line_i]
             table.feed(ingest.feed(text + "\r\n", tl), "nmea")
             line_i += 1
-        t1 = time.perf_counter()
+        c1, t1 = time.thread_time(), time.perf_counter()
         table.maybe_prune(t)
         notice_texts(table.pop_notices())
         views = [v for v in table.tracks(t, geodetic=False)
-                 if within_range(v, on, oe, rng_m, cfg.decision.safety_radius_m)
+                 if (within_range(v, on, oe, rng_m, cfg.decision.safety_radius_m) if not before
+                     else math.hypot(v.north_m - on, v.east_m - oe) <= rng_m)
                  and v.speed_mps >= cfg.tracks.min_speed_mps]      # as ColavService._cycle
         targets = [v.to_target() for v in views]
-        t2 = time.perf_counter()
+        c2, t2 = time.thread_time(), time.perf_counter()
+        cpu_ms.append((c2 - c0) * 1e3)
         for v in views:      # at anchor / moored: stationary with its swing circle; SOG n/a: not extrapolated
             i = index.get(v.target_id)
             if i is not None and feed.stationary[i]:
@@ -142,6 +149,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
     return {
         "cycles": n_cycles, "lines": line_i, "reports_per_s": len(feed.reports) / feed.seconds,
         "max_tracks": cfg.tracks.max_tracks,
+        "cpu_p50_ms": pct(cpu_ms, 50), "cpu_p99_ms": pct(cpu_ms, 99), "cpu_max_ms": float(max(cpu_ms)),
         "work_p50_ms": pct(work, 50), "work_p99_ms": pct(work, 99), "work_max_ms": float(work.max()),
         "ingest_p50_ms": pct(ingest_ms, 50), "ingest_p99_ms": pct(ingest_ms, 99),
         "views_p50_ms": pct(views_ms, 50), "views_p99_ms": pct(views_ms, 99),
@@ -163,7 +171,8 @@ def format_run(name: str, r: dict) -> str:
         f"{name}: {r['cycles']} cycles, {r['lines']} lines ({r['reports_per_s']:.0f} reports/s), cap {r['max_tracks']}",
         f"  track work per cycle (ingest + views): p50 {r['work_p50_ms']:.2f} ms, p99 {r['work_p99_ms']:.2f} ms, "
         f"max {r['work_max_ms']:.2f} ms (ingest p50/p99 {r['ingest_p50_ms']:.2f}/{r['ingest_p99_ms']:.2f}, "
-        f"views {r['views_p50_ms']:.2f}/{r['views_p99_ms']:.2f})",
+        f"views {r['views_p50_ms']:.2f}/{r['views_p99_ms']:.2f}); CPU time p50 {r['cpu_p50_ms']:.2f} ms, "
+        f"p99 {r['cpu_p99_ms']:.2f} ms, max {r['cpu_max_ms']:.2f} ms",
         f"  table entries median {r['table_median']:.0f}, max {r['table_max']}; decision set median "
         f"{r['in_set_median']:.0f}, max {r['in_set_max']}",
         f"  fresh in-range vessel-cycles in decide(): {100 * r['fresh_in_decide']:.2f} % of {r['fresh_cycles']} "
@@ -188,12 +197,15 @@ def main(argv=None) -> None:
     ap.add_argument("--vessels", type=int, default=2000)
     ap.add_argument("--max-tracks", type=int, action="append",
                     help="table capacity to run with (repeatable; default: the configuration's and 48)")
+    ap.add_argument("--before", action="store_true", help="also run as before the national-density work")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     feed = generate(seed=a.seed, vessels=a.vessels, seconds=a.seconds)
     print(f"uptime: {os.popen('uptime').read().strip()}; {os.cpu_count()} CPUs")
     print(f"feed: seed {a.seed}, {a.vessels} MMSIs, {len(feed.lines)} lines, {feed.reports_per_s:.0f} reports/s "
           f"over {a.seconds:.0f} s (generated in {time.perf_counter() - t0:.1f} s)")
+    if a.before:
+        print(format_run("before (decode all, 60 s for all, admission at 5 km, point range)", run(feed, before=True)))
     for cap in a.max_tracks or [None, 48]:
         print(format_run("default configuration" if cap is None else f"max_tracks {cap}", run(feed, max_tracks=cap)))
     print(f"uptime: {os.popen('uptime').read().strip()}")
