@@ -79,6 +79,21 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
     fresh = fresh_hit = air = air_hit = 0
     misses = {"not_in_table": 0, "stale": 0, "outside": 0}
     air_misses = dict(misses)
+    evicted_in_range = []
+    make_room = table._make_room
+
+    def watched_make_room(now_s, range_m):      # which entry goes, and where its vessel truly is
+        before_keys = set(table._entries)
+        ok = make_room(now_s, range_m)
+        for key in before_keys - set(table._entries):
+            i = index.get(key)
+            if i is not None:
+                n_i, e_i = feed.positions(now_s)
+                o_n, o_e = feed.own_at(now_s)
+                evicted_in_range.append(math.hypot(n_i[i] - o_n, e_i[i] - o_e) <= rng_m)
+        return ok
+
+    table._make_room = watched_make_room
     t = 0.0
     n_cycles = int(feed.seconds / dt)
     for c in range(1, n_cycles + 1):
@@ -158,7 +173,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         "fresh_cycles": fresh, "fresh_in_decide": fresh_hit / max(1, fresh), "fresh_misses": misses,
         "air_cycles": air, "air_in_decide": air_hit / max(1, air), "air_misses": air_misses,
         "evicted": st.get("evicted", 0), "evicted_dead": st.get("evicted_dead", 0),
-        "evicted_far": st.get("evicted_far", 0), "table_full": st.get("table_full", 0),
+        "evicted_far": st.get("evicted_far", 0), "evicted_in_range": int(sum(evicted_in_range)), "table_full": st.get("table_full", 0),
         "out_of_range": st.get("out_of_range", 0), "pruned": st.get("pruned", 0),
         "status_stationary": st.get("status_stationary", 0),
         "status_contradicted": st.get("status_contradicted", 0), "uncertain_motion": st.get("uncertain_motion", 0),
@@ -179,7 +194,8 @@ def format_run(name: str, r: dict) -> str:
         f"(misses {r['fresh_misses']})",
         f"  on-air (IEC 62388 lost-target time) in decide(): {100 * r['air_in_decide']:.2f} % of {r['air_cycles']} "
         f"(misses {r['air_misses']})",
-        f"  evicted {r['evicted']} (no live report {r['evicted_dead']}, farthest {r['evicted_far']}), table_full "
+        f"  evicted {r['evicted']} (no live report {r['evicted_dead']}, farthest {r['evicted_far']}; within range "
+        f"{r['evicted_in_range']}), table_full "
         f"{r['table_full']}, out_of_range {r['out_of_range']}, pruned {r['pruned']}; status_stationary "
         f"{r['status_stationary']}, status_contradicted {r['status_contradicted']}, uncertain_motion "
         f"{r['uncertain_motion']}",

@@ -127,7 +127,8 @@ class TrackTable(AisIngestMixin, ExternalIngestMixin, ThreatsMixin, ViewsMixin, 
         Agreement gates of an own-ship report with the autopilot's own-ship state.
     admit_range_m:
         Reports farther than this from the own ship (else the frame origin) are not admitted;
-        ``None`` = no limit.
+        ``None`` = no limit.  :meth:`admits` is the same test as a position gate for
+        :class:`protocols.nmea.AisIngest` (a far report is then not even decoded).
     new_tracks_per_s, min_report_interval_s, rate_burst_s:
         Per-source rate limits (mappings per source, defaults in this module).
     max_target_speed_mps:
@@ -138,6 +139,11 @@ class TrackTable(AisIngestMixin, ExternalIngestMixin, ThreatsMixin, ViewsMixin, 
         Growth of a track's safety region with its age.
     lost_hold_max_s:
         A lost threat is held at most this long after its last report.
+    stale_by_class:
+        An AIS report of a class B vessel (every 30 s) is used up to 3 min, one at anchor /
+        moored at <= 3 kn or of a class B vessel at <= 2 kn (every 3 min) up to 18 min (IEC 62388
+        lost-target times) when that is longer than ``stale_after_s``; its uncertainty grows
+        after its reporting interval instead of ``uncertainty_grace_s``.
     """
 
 

@@ -48,7 +48,7 @@ def test_every_in_range_vessel_reaches_decide_and_no_near_track_is_evicted(feed)
     assert r["sog_na_views"] > 0 and r["sog_na_extrapolated"] == 0
     # a table too small for the admission ring: the ring goes (farthest first), never an in-range vessel
     small = run(feed, max_tracks=45)
-    assert small["evicted_far"] > 0 and small["table_max"] == 45
+    assert small["evicted_far"] > 0 and small["evicted_in_range"] == 0 and small["table_max"] == 45
     assert small["fresh_in_decide"] == 1.0 and small["air_in_decide"] == 1.0
 
 
