@@ -50,6 +50,8 @@ from typing import Callable, Union
 
 import pyais
 
+from protocols.ais_bits import POSITION_TYPES, mmsi_lat_lon
+
 KNOT_MPS = 1852.0 / 3600.0
 """1 international knot in m/s."""
 
@@ -152,7 +154,6 @@ STAT_KEYS = (
 _MIN_BITS = {1: 168, 2: 168, 3: 168, 5: 420, 18: 168, 19: 312, 27: 96}
 _MIN_BITS_24 = {0: 160, 1: 168}
 _SUPPORTED = frozenset({1, 2, 3, 5, 18, 19, 24, 27})
-_GATED = frozenset({1, 2, 3, 18})
 _DEFINED_MAX_TYPE = 27
 
 _HEX = "0123456789abcdefABCDEF"
@@ -171,10 +172,6 @@ def _armor_value(ch: str) -> int:
     """6-bit value of one payload character (ITU-R M.1371 / IEC 61162 armouring)."""
     v = ord(ch) - 48
     return v - 8 if v > 40 else v
-
-
-_ARMOR_BITS = {c: format(_armor_value(chr(c)), "06b") for c in range(48, 120)}
-"""str.translate table: payload character -> its six bits as '0'/'1' text."""
 
 
 @dataclass(slots=True)
@@ -432,7 +429,7 @@ class AisIngest:
         if nbits < need:
             self._count("short_payload")
             return
-        if self.position_gate is not None and not own and msg_type in _GATED and self._gated(payload, msg_type, now_s):
+        if self.position_gate is not None and not own and msg_type in POSITION_TYPES and self._gated(payload, msg_type, now_s):
             return
         sentence = f"AIVDM,1,1,,A,{payload},{fill}"
         try:
@@ -451,17 +448,9 @@ class AisIngest:
 
     def _gated(self, payload: str, msg_type: int, now_s: float) -> bool:
         """True: the position gate refused this report (MMSI and position read from the bits)."""
-        v = int(payload[:20].translate(_ARMOR_BITS), 2)   # bits 0-119: type, MMSI, lon, lat
-        lon_at, lat_at = (61, 89) if msg_type != 18 else (57, 85)
-        mmsi = (v >> (120 - 38)) & 0x3FFFFFFF
-        lon = (v >> (120 - lon_at - 28)) & 0xFFFFFFF
-        lat = (v >> (120 - lat_at - 27)) & 0x7FFFFFF
-        lon = round((lon - (1 << 28) if lon & (1 << 27) else lon) / 600_000.0, 6)   # as pyais
-        lat = round((lat - (1 << 27) if lat & (1 << 26) else lat) / 600_000.0, 6)
-        if not (0 < mmsi <= 999_999_999 and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        pos = mmsi_lat_lon(payload, msg_type)
+        if pos is None or self.position_gate(*pos, now_s):
             return False                     # decoded and counted as usual
-        if self.position_gate(mmsi, lat, lon, now_s):
-            return False
         self._count("messages")
         self._count("positions")     # a position, refused by the gate (it counts why)
         return True
