@@ -216,21 +216,39 @@ class TableStore:
             e.range_m = range_m
         return e
 
+    def _range_now(self, e: _Entry, now_s: float) -> float:
+        """Range of ``e`` from the own ship now: its live reports dead-reckoned (the nearest), so a
+        vessel that reports every 3 min is not judged by where the own ship was then."""
+        own = self._own_at(now_s)
+        best = math.inf
+        for k in e.kin.values():
+            ne = self._ned(k.lat_deg, k.lon_deg, k.north_m, k.east_m)
+            if ne is None or not self._live(k, now_s):
+                continue
+            dt = max(0.0, now_s - k.report_s)
+            n = ne[0] + k.speed_mps * math.cos(k.course_rad) * dt - (own[0] if own else 0.0)
+            ea = ne[1] + k.speed_mps * math.sin(k.course_rad) * dt - (own[1] if own else 0.0)
+            best = min(best, math.hypot(n, ea))
+        return best if best < math.inf else e.range_m
+
     def _make_room(self, now_s: float, range_m: float | None) -> bool:
         """Evict one entry for a newcomer at ``range_m``: one without live kinematics first
-        (least recently touched), else the farthest non-threat entry farther than the newcomer."""
+        (least recently touched), else the farthest non-threat entry (range now) farther than the
+        newcomer."""
         dead = None
-        far = None
+        far, far_m = None, -math.inf
         for e in self._entries.values():
             if e.target_id in self._threats:
                 continue
             if not any(self._live(k, now_s) for k in e.kin.values()):
                 if dead is None or e.touched_s < dead.touched_s:
                     dead = e
-            elif far is None or e.range_m > far.range_m:
-                far = e
+            else:
+                r = self._range_now(e, now_s)
+                if r > far_m:
+                    far, far_m = e, r
         victim = dead
-        if victim is None and far is not None and range_m is not None and far.range_m > range_m:
+        if victim is None and far is not None and range_m is not None and far_m > range_m:
             victim = far
         if victim is None:
             return False

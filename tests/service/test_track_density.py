@@ -148,3 +148,26 @@ def test_within_range_takes_the_region_of_the_vessel():
                         0.0, 0.0, 5000.0)
     assert not within_range(SimpleNamespace(north_m=0.0, east_m=-5100.0, length_m=0.0, uncertainty_m=60.0),
                             0.0, 0.0, 5000.0, margin_m=30.0)
+
+
+def test_eviction_judges_a_slow_reporter_by_where_it_is_now():
+    """An anchored vessel reported 5.8 km off 3 min ago; the own ship has since closed to 4.9 km.  A
+    newcomer at 5.5 km into the full table must not evict it (by its old range it was the farthest)."""
+    frame = LocalFrame(57.7, 11.6)
+    tt = TrackTable(frame, stale_after_s=60.0, max_range_m=None, max_tracks=2, admit_range_m=6000.0)
+
+    def rep(mmsi, north, east, t, status=0, sog=0.0):
+        lat, lon = frame.to_geodetic(north, east)
+        return tt.update_position(AisPosition(mmsi=mmsi, lat_deg=lat, lon_deg=lon, sog_mps=sog, cog_rad=0.0,
+                                              heading_rad=None, ais_class="A", msg_type=1, received_s=t,
+                                              nav_status=status))
+
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert rep(1, 5800.0, 0.0, 0.0, status=1)                 # at anchor, 5.8 km ahead
+    tt.set_own_ship(180.0, 900.0, 0.0, 5.0, 0.0)              # 3 min later, 900 m on: it is 4.9 km off
+    assert rep(2, 900.0, 5300.0, 180.0, sog=3.0)              # 5.3 km abeam, under way
+    assert not rep(3, 900.0, -5500.0, 180.0, sog=3.0)         # 5.5 km: nothing farther to evict
+    assert tt.stats["table_full"] == 1 and tt.stats["evicted"] == 0
+    assert rep(4, 900.0, -5200.0, 181.0, sog=3.0)             # 5.2 km: the one at 5.3 km goes
+    assert {v.target_id for v in tt.tracks(181.0)} == {"mmsi:1", "mmsi:4"}
+    assert tt.stats["evicted_far"] == 1
