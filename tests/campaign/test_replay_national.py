@@ -11,7 +11,7 @@ import numpy as np
 
 from bench.national_feed import generate
 
-SPEED = 5.0
+SPEED = 2.0   # ~310 datagrams/s: at 5x (775/s) a loaded host's stalled loop overflowed the UDP receive buffer (393 of 457)
 LATENCY_S = 2.0         # a report counts once it is this old (pacing and the UDP path)
 
 
