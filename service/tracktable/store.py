@@ -38,7 +38,8 @@ class TableStore:
                  min_report_interval_s: Mapping[str, float] | None = None, rate_burst_s: float = 5.0,
                  max_target_speed_mps: float = KNOTS_50_MPS, anchor_swing_m: float = 50.0,
                  uncertainty_growth_mps: float = 1.0, uncertainty_grace_s: float = 12.0,
-                 uncertainty_max_m: float = 500.0, lost_hold_max_s: float = 600.0) -> None:
+                 uncertainty_max_m: float = 500.0, lost_hold_max_s: float = 600.0,
+                 stale_by_class: bool = True) -> None:
         self._frame = frame
         stale = dict(DEFAULT_STALE_AFTER_S)
         if isinstance(stale_after_s, Mapping):
@@ -84,6 +85,7 @@ class TableStore:
         self.uncertainty_grace_s = float(uncertainty_grace_s)
         self.uncertainty_max_m = float(uncertainty_max_m)
         self.lost_hold_max_s = float(lost_hold_max_s)
+        self.stale_by_class = bool(stale_by_class)
         self.stats: dict[str, int] = dict.fromkeys(STAT_KEYS, 0)
         self._entries: dict[str, _Entry] = {}
         self._statics: OrderedDict[int, dict] = OrderedDict()
@@ -180,6 +182,20 @@ class TableStore:
             return math.hypot(ne[0], ne[1])     # the frame origin (first fix / home)
         return math.hypot(ne[0] - own[0], ne[1] - own[1])
 
+    def admits(self, mmsi: int, lat_deg: float, lon_deg: float, now_s: float) -> bool:
+        """Position gate of :class:`protocols.nmea.AisIngest` (``position_gate=table.admits``):
+        ``False`` only for an AIS report of a vessel not in the table that range admission would
+        refuse (counted ``out_of_range`` here, as :meth:`update_position` would), so the ingest
+        need not decode it.  Own MMSIs and vessels in the table always go through."""
+        if self.admit_range_m is None or self._frame is None or mmsi in self.own_mmsi \
+                or f"mmsi:{mmsi}" in self._entries:
+            return True
+        rng = self._range_from_own(self._frame.to_ned(lat_deg, lon_deg), now_s)
+        if rng is None or rng <= self.admit_range_m:
+            return True
+        self._count("out_of_range")
+        return False
+
     def _entry(self, target_id: str, mmsi: int | None, now_s: float, source: str,
                range_m: float | None) -> _Entry | None:
         e = self._entries.get(target_id)
@@ -200,26 +216,45 @@ class TableStore:
             e.range_m = range_m
         return e
 
+    def _range_now(self, e: _Entry, now_s: float) -> float:
+        """Range of ``e`` from the own ship now: its live reports dead-reckoned (the nearest), so a
+        vessel that reports every 3 min is not judged by where the own ship was then."""
+        own = self._own_at(now_s)
+        best = math.inf
+        for k in e.kin.values():
+            ne = self._ned(k.lat_deg, k.lon_deg, k.north_m, k.east_m)
+            if ne is None or not self._live(k, now_s):
+                continue
+            dt = max(0.0, now_s - k.report_s)
+            n = ne[0] + k.speed_mps * math.cos(k.course_rad) * dt - (own[0] if own else 0.0)
+            ea = ne[1] + k.speed_mps * math.sin(k.course_rad) * dt - (own[1] if own else 0.0)
+            best = min(best, math.hypot(n, ea))
+        return best if best < math.inf else e.range_m
+
     def _make_room(self, now_s: float, range_m: float | None) -> bool:
         """Evict one entry for a newcomer at ``range_m``: one without live kinematics first
-        (least recently touched), else the farthest non-threat entry farther than the newcomer."""
+        (least recently touched), else the farthest non-threat entry (range now) farther than the
+        newcomer."""
         dead = None
-        far = None
+        far, far_m = None, -math.inf
         for e in self._entries.values():
             if e.target_id in self._threats:
                 continue
             if not any(self._live(k, now_s) for k in e.kin.values()):
                 if dead is None or e.touched_s < dead.touched_s:
                     dead = e
-            elif far is None or e.range_m > far.range_m:
-                far = e
+            else:
+                r = self._range_now(e, now_s)
+                if r > far_m:
+                    far, far_m = e, r
         victim = dead
-        if victim is None and far is not None and range_m is not None and far.range_m > range_m:
+        if victim is None and far is not None and range_m is not None and far_m > range_m:
             victim = far
         if victim is None:
             return False
         self._drop(victim.target_id)
         self._count("evicted")
+        self._count("evicted_dead" if victim is dead else "evicted_far")
         return True
 
     # -- own ship ---------------------------------------------------------------------------
@@ -295,7 +330,7 @@ class TableStore:
         return True
     def _live(self, k: _Kin, now_s: float) -> bool:
         age = now_s - k.report_s
-        return -self.future_tolerance_s <= age <= self.stale_after_s[k.source]
+        return -self.future_tolerance_s <= age <= (k.stale_s or self.stale_after_s[k.source])
 
     def _holdable(self, k: _Kin, now_s: float) -> bool:
         """A stale report of a threat that :meth:`prune` will hold as lost."""
