@@ -68,7 +68,7 @@ from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
-                         _starboard_on_a_tie, _with_margin, never_clears)
+                         _starboard_on_a_tie, _with_margin, log_resolution, never_clears)
 from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _budget, _emergency,  # noqa: F401
                     _emergency_numpy, _emergency_offsets, _lattice, _local, _local_axes, _mesh, _mesh_point,
                     _mesh_screen, _offsets, _solve, _sorted_lattice, coarse_grid, fine_grid)
@@ -547,7 +547,9 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
                 info["eq23_x"] = (float(x[0]), float(x[1]))
                 x = xa
         if memory is not None:     # a manoeuvre to commit to: one that ends the encounter, off the edge
-            x = _with_margin(p, _resolving(p, _starboard_on_a_tie(p, x), info))
+            xr = _resolving(p, _starboard_on_a_tie(p, x), info)
+            x = _with_margin(p, xr)
+            log_resolution(p, x, xr, info)
         return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
     x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)

@@ -17,7 +17,7 @@ from .solve import _axis, _mesh
 if TYPE_CHECKING:   # pragma: no cover
     from .decide import Problem
 
-__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin", "starboard_on_a_tie", "rules_broken", "turn_of"]
+__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin", "starboard_on_a_tie", "log_resolution", "rules_broken", "turn_of"]
 
 _DEG = math.pi / 180.0
 _EPS_DC_RAD = 1e-4
@@ -221,6 +221,17 @@ def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:
     info["time_to_clear_s"] = float(ttc[k])
     info["time_lost_s"] = float(lost[k])
     return G[k].copy()
+
+
+def log_resolution(p: Problem, x: np.ndarray, x_resolved: np.ndarray, info: dict) -> None:
+    """``info``'s time to clear and time lost describe the manoeuvre decided (``x``, after the commitment
+    margin), not the one ``_resolving`` chose (``x_resolved``) when the margin moved it."""
+    if "time_to_clear_s" not in info or np.array_equal(x, x_resolved):
+        return
+    idx = np.flatnonzero(p.active)
+    ttc = _res.time_to_clear(p, x, idx)
+    info["time_to_clear_s"] = float(ttc[0])
+    info["time_lost_s"] = float(time_lost_s(p, np.atleast_2d(x), ttc)[0])
 
 
 def never_clears(p: Problem, x: np.ndarray, full=None) -> bool:

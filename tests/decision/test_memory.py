@@ -413,14 +413,9 @@ def test_the_decision_logs_the_time_to_clear_and_the_mission_time_lost_of_its_ma
     vv, v0, dc = d.speed_mps, OWN.speed_mps, d.delta_course_rad
     lost = t_clear * (1.0 - min(vv, v0) * math.cos(dc) / v0) + math.tan(D(15.0)) * abs(vv * math.sin(dc)) * t_clear / v0
     assert math.isfinite(t_clear)
-    if not resolved:
-        assert d.extra["time_to_clear_s"] == t_clear
-        assert d.extra["time_lost_s"] == pytest.approx(lost, rel=1e-9)
-    else:
-        # the figures are those of the resolving grid manoeuvre before the commitment margin
-        # (seamanship._with_margin, a few degrees more) was added: within one propagation step
-        assert abs(d.extra["time_to_clear_s"] - t_clear) <= STEP_S
-        assert d.extra["time_lost_s"] == pytest.approx(lost, rel=0.2)
+    # the figures of the manoeuvre decided - after the commitment margin, whether resolved or kept
+    assert d.extra["time_to_clear_s"] == t_clear
+    assert d.extra["time_lost_s"] == pytest.approx(lost, rel=1e-9)
 
 
 def test_a_committed_stop_in_front_of_a_stopped_vessel_is_replaced_by_an_alteration():
