@@ -17,7 +17,8 @@ from .solve import _axis, _mesh
 if TYPE_CHECKING:   # pragma: no cover
     from .decide import Problem
 
-__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin", "starboard_on_a_tie", "log_resolution", "rules_broken", "turn_of"]
+__all__ = ["committed_box", "enlarge_boxes", "course_alone", "resolving", "never_clears", "with_margin",
+           "starboard_on_a_tie", "log_resolution", "rules_broken", "turn_of"]
 
 _DEG = math.pi / 180.0
 _EPS_DC_RAD = 1e-4
@@ -270,5 +271,5 @@ def _rules_broken(p: Problem, dc: float) -> list[str]:
     return out
 
 
-committed_box, enlarge_boxes, course_alone, resolving, rules_broken, turn_of = (
-    _committed_box, _enlarge_boxes, _course_alone, _resolving, _rules_broken, _turn_of)
+committed_box, enlarge_boxes, course_alone, resolving, rules_broken, turn_of, with_margin, starboard_on_a_tie = (
+    _committed_box, _enlarge_boxes, _course_alone, _resolving, _rules_broken, _turn_of, _with_margin, _starboard_on_a_tie)
