@@ -514,3 +514,43 @@ def test_a_tie_between_port_and_starboard_goes_to_starboard():
     assert float(q2.fitness.violation(both[:1])[0]) > 0.0
     d2 = decide(own, tg2, S, memory=EncounterMemory(), now_s=140.45)
     assert d2.action is Action.AVOID and d2.delta_course_rad <= -D(33.0) + 1e-9
+
+
+def test_the_seamanship_helpers_leave_what_they_are_not_for_alone():
+    """The three rules of this kind each touch one thing: ``_starboard_on_a_tie`` only a port course
+    alteration alone (not one with a speed change, not a starboard one); ``_with_margin`` pushes a
+    speed reduction alone 0.25 m/s further and a course alteration 3 deg, only inside the box and only
+    if it still clears; ``never_clears`` never releases a course alteration that ends the encounter,
+    however long it takes."""
+    from service.decision.seamanship import (COMMIT_MARGIN_COURSE_RAD, COMMIT_MARGIN_SPEED_MPS,
+                                             _starboard_on_a_tie, _with_margin, never_clears)
+    tgt = [Target("h", 1000.0, 0.0, D(180), 5.0)]                  # head-on, far: both sides clear
+    q = build_problem(OWN, tgt, S, EncounterMemory(), 0.0)
+    port = np.array([0.0, -D(40.0)])
+    stbd = np.array([0.0, D(40.0)])
+    assert np.array_equal(_starboard_on_a_tie(q, stbd), stbd)
+    mixed = np.array([-1.0, -D(40.0)])
+    assert np.array_equal(_starboard_on_a_tie(q, mixed), mixed)      # speed and course: Eq 23's own pick
+    assert float(q.fitness.violation(stbd[None, :])[0]) <= 0.0
+    assert np.array_equal(_starboard_on_a_tie(q, port), stbd)
+    # margins
+    y = _with_margin(q, np.array([0.0, D(40.0)]))
+    assert y[1] == pytest.approx(D(40.0) + COMMIT_MARGIN_COURSE_RAD) and y[0] == 0.0
+    cross = [Target("x", 500.0, 500.0, D(270), 5.0)]               # let pass ahead with speed
+    qc = build_problem(OWN, cross, S, EncounterMemory(), 0.0)
+    cut = np.array([-3.0, 0.0])
+    assert float(qc.fitness.violation(cut[None, :])[0]) <= 0.0
+    y = _with_margin(qc, cut)
+    assert y[0] == pytest.approx(-3.0 - COMMIT_MARGIN_SPEED_MPS) and y[1] == 0.0
+    short = np.array([-0.25, 0.0])                                  # neither it nor 0.25 m/s more clears
+    assert float(qc.fitness.violation(short[None, :])[0]) > 0.0
+    assert np.array_equal(_with_margin(qc, short), short)
+    edge = np.array([0.0, float(q.bounds[1, 1])])                  # at the box edge: no room
+    assert _with_margin(q, edge)[1] == pytest.approx(float(q.bounds[1, 1]))
+    assert np.array_equal(_with_margin(q, np.zeros(2)), np.zeros(2))   # nothing to push
+    # a course alteration that ends the encounter is never released as 'unending'
+    assert never_clears(q, stbd) is False
+    slow = [Target("o", 300.0, 0.0, 0.0, 2.5)]
+    q2 = build_problem(OWN, slow, S, EncounterMemory(), 0.0)
+    assert never_clears(q2, np.array([-2.5, 0.0])) is True           # following her: released
+    assert never_clears(q2, np.array([0.0, D(40.0)])) is False       # overtaking her: held
