@@ -8,6 +8,8 @@ import math
 import re
 from pathlib import Path
 
+import pytest
+
 from service.decision.types import Action, Decision, Encounter, Role, Side, TargetAssessment
 from service.guidance import (
     MAV_RESULT_ACCEPTED, CommandAck, DecisionMade, Guidance, GuidanceSettings, Heartbeat, ShutdownRequested,
@@ -116,3 +118,22 @@ def test_only_threats_of_the_cycle_are_named():
     # nothing at risk: no target named
     d = dec(assessments=(assess("mmsi:412000004", risk=False),))
     assert "MMSI" not in describe(d)
+
+
+@pytest.mark.parametrize("commitment, said", [("changed", True), ("unending", True), ("held", False),
+                                              ("enlarged", False)])
+def test_plan_changed_is_said_when_the_committed_manoeuvre_is_replaced(commitment, said):
+    """The GCS hears 'plan changed' when the service replaces its committed manoeuvre - because it no
+    longer clears, or because it would never end the encounter - and not when it holds or enlarges it
+    on the same side (that is the same plan)."""
+    g = Guidance(GuidanceSettings())
+    g.handle(Heartbeat(0.0, 100.0, AUTO, True))
+    for k in range(3):
+        g.handle(DecisionMade(0.2 * (k + 1), 100.2 + 0.2 * k, dec(assessments=(assess("mmsi:257100001"),))))
+    g.handle(CommandAck(1.0, 101.0, 176, MAV_RESULT_ACCEPTED))
+    g.handle(Heartbeat(1.2, 101.2, GUIDED, True))
+    assert g.state.value == "avoid"
+    d = dataclasses.replace(dec(course_deg=120.0, dcourse_deg=120.0, assessments=(assess("mmsi:257100001"),)),
+                            extra={"commitment": commitment})
+    texts = [c.text for c in g.handle(DecisionMade(1.4, 101.4, d)) if isinstance(c, StatusText)]
+    assert any(t.startswith("COLAV: plan changed") for t in texts) is said, texts
