@@ -36,6 +36,10 @@ TRAFFICGEN_DIR = ROOT / "config" / "trafficgen" / "baseline"     # DNV's 55 base
 
 OWN_SPEED_MPS = 5.0
 RADIUS_M = 50.0
+#: a generated run lasts this many times the planned mission time: a mission that is completed late is
+#: completed (its detour shows in the path ratio), and "never handed back" means it, not "out of time"
+#: (with 1.25 x, runs in GUIDED at the end were mostly still on a long return leg)
+TIME_SLACK = 2.0
 KINDS = ("head_on", "crossing_give_way", "crossing_stand_on", "overtaking", "being_overtaken",
          "converging", "mixed")
 SINGLE_KINDS = KINDS[:-1]
@@ -185,7 +189,7 @@ def random_scenario(seed: int, index: int, kind: str | None = None) -> tuple[str
                 c["name"] = f"CLEAR {k + 2}"
                 targets.append(c)
     leg_m = OWN_SPEED_MPS * (latest + 120.0)       # the mission goes on 2 min past the last CPA
-    duration = round(leg_m / OWN_SPEED_MPS / 0.8, 1)
+    duration = round(leg_m / OWN_SPEED_MPS * TIME_SLACK, 1)
     wp = (leg_m * math.cos(own_course), leg_m * math.sin(own_course))
     data = {
         "scenario": {"name": f"random-{seed}-{index:04d}", "description": f"random {kind} (seed {seed}, case {index})",
@@ -254,7 +258,7 @@ def trafficgen_scenario(path: str | Path, *, radius_m: float = RADIUS_M) -> dict
     name = Path(path).stem
     return {
         "scenario": {"name": f"trafficgen-{name}", "description": str(d.get("title", ""))[:200],
-                     "duration_s": round(leg / OWN_SPEED_MPS / 0.8, 1), "safety_radius_m": radius_m,
+                     "duration_s": round(leg / OWN_SPEED_MPS * TIME_SLACK, 1), "safety_radius_m": radius_m,
                      "origin_lat_deg": lat0, "origin_lon_deg": lon0},
         "own_ship": {"mmsi": own_mmsi, "north_m": 0.0, "east_m": 0.0, "course_deg": round(course0, 3),
                      "speed_mps": OWN_SPEED_MPS, "cruise_speed_mps": OWN_SPEED_MPS, "armed": True, "mode": "AUTO",
