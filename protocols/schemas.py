@@ -66,6 +66,7 @@ class EncounterName(str, enum.Enum):
     CROSSING_STAND_ON = "crossing_stand_on"
     OVERTAKING = "overtaking"
     BEING_OVERTAKEN = "being_overtaken"
+    NOT_UNDER_WAY = "not_under_way"
 
 
 class RoleName(str, enum.Enum):

@@ -11,7 +11,7 @@ from service.decision.types import Action, Decision, Encounter, Role, TargetAsse
 _ENC_TEXT = {
     Encounter.HEAD_ON: "head-on", Encounter.CROSSING_GIVE_WAY: "crossing",
     Encounter.CROSSING_STAND_ON: "crossing", Encounter.OVERTAKING: "overtaking",
-    Encounter.BEING_OVERTAKEN: "overtaken", Encounter.NO_RISK: "",
+    Encounter.BEING_OVERTAKEN: "overtaken", Encounter.NOT_UNDER_WAY: "not under way", Encounter.NO_RISK: "",
 }
 _ROLE_TEXT = {Role.GIVE_WAY: "give-way", Role.STAND_ON: "stand-on", Role.IN_EXTREMIS: "in-extremis",
               Role.NONE: ""}

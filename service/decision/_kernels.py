@@ -21,6 +21,8 @@ import os
 
 import numpy as np  # noqa: F401  (the compiled kernels take numpy arrays)
 
+from .colregs import NOT_UNDER_WAY_SPEED_MPS as _NOT_UNDER_WAY_MPS   # a compile-time constant in _classify
+
 __all__ = ["HAVE_NUMBA", "exact_penalised", "penalised_early", "per_target", "assess", "classify", "safety",
            "mesh_screen", "scan_first_feasible", "scan_bands", "refine", "emergency", "cuckoo_block"]
 
@@ -846,7 +848,9 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
                                 overtaking, overtaken = True, False
                             elif hint[j] == 5:
                                 overtaking, overtaken = False, True
-                        if overtaking:
+                        if A[j, 3] < _NOT_UNDER_WAY_MPS:   # Rule 3(i): not under way, keep clear
+                            enc, role = 6, 1
+                        elif overtaking:
                             enc, role = 4, 1
                         elif overtaken:
                             enc, role = 5, 2

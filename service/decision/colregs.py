@@ -61,12 +61,20 @@ __all__ = ["ENCOUNTERS", "ROLES", "SIDES", "classify"]
 
 #: integer codes used in the vectorised arrays -> enums
 ENCOUNTERS = (Encounter.NO_RISK, Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY,
-              Encounter.CROSSING_STAND_ON, Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN)
+              Encounter.CROSSING_STAND_ON, Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN,
+              Encounter.NOT_UNDER_WAY)
 ROLES = (Role.NONE, Role.GIVE_WAY, Role.STAND_ON, Role.IN_EXTREMIS)
 # side sign: -1 = Side.PORT (target kept on own port side), +1 = Side.STARBOARD, 0 = Side.ANY
 SIDES = {0: Side.ANY, -1: Side.PORT, 1: Side.STARBOARD}
 
-E_NO, E_HEAD, E_GIVE, E_STAND, E_OVT, E_OVTN = range(6)
+E_NO, E_HEAD, E_GIVE, E_STAND, E_OVT, E_OVTN, E_NUW = range(7)
+
+#: below this speed over ground a target is *not under way* (COLREGS Rule 3(i): at anchor, made fast
+#: to the shore, aground - or simply stopped): the crossing, head-on and overtaking rules (13-15) and
+#: the stand-on duty (17) are rules between vessels under way, so she has no give-way or stand-on
+#: role towards us; we keep out of her way on either side (Rule 2(a), good seamanship), as from any
+#: obstacle.  0.25 m/s = 0.5 kn: an anchored vessel swinging on her chain, an AIS SOG of 0.1-0.4 kn.
+NOT_UNDER_WAY_SPEED_MPS = 0.25
 R_NONE, R_GIVE, R_STAND, R_EXT = range(4)
 
 _DEG = math.pi / 180.0
@@ -87,6 +95,10 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
     course, in ``[0, 2 pi)``; ``aspect_rad``: bearing of the own ship from the target minus the
     target's course, in ``[0, 2 pi)``; ``risk``: the DCPA/TCPA risk gate (bool); ``dcpa_m``/``tcpa_s``
     at the current velocities (for the Rule 17 in-extremis gate).
+
+    A target slower than ``NOT_UNDER_WAY_SPEED_MPS`` is ``E_NUW`` (not under way, Rule 3(i)): give-way
+    role on either side, whatever her bearing or heading (``colregs`` profile; the paper's Fig 5 has
+    no such class).
 
     ``hint`` (optional int array of ``ENCOUNTERS`` codes, -1 = none): the caller's memory of an
     overtaking situation, COLREGS Rule 13(d) -- a target remembered as ``E_OVT`` (own ship
@@ -132,13 +144,14 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
             h = np.asarray(hint)
             overtaking = np.where(h == E_OVT, True, np.where(h == E_OVTN, False, overtaking))
             overtaken = np.where(h == E_OVTN, True, np.where(h == E_OVT, False, overtaken))
-        conds = [overtaking, overtaken, head, stbd]
+        still = np.asarray(target_speed_mps, dtype=float) < NOT_UNDER_WAY_SPEED_MPS   # Rule 3(i)
+        conds = [still, overtaking, overtaken, head, stbd]
         enc[:] = E_STAND
         role[:] = R_STAND
-        _assign(enc, conds, [E_OVT, E_OVTN, E_HEAD, E_GIVE])
-        _assign(role, conds, [R_GIVE, R_STAND, R_GIVE, R_GIVE])
-        _assign(side, conds, [0, 0, -1, -1])
-        _assign(turn, conds, [0, 0, 1, 1])
+        _assign(enc, conds, [E_NUW, E_OVT, E_OVTN, E_HEAD, E_GIVE])
+        _assign(role, conds, [R_GIVE, R_GIVE, R_STAND, R_GIVE, R_GIVE])
+        _assign(side, conds, [0, 0, 0, -1, -1])
+        _assign(turn, conds, [0, 0, 0, 1, 1])
         # Rule 17(a)(ii)/(b): the stand-on vessel acts in extremis
         tcpa = np.asarray(tcpa_s, dtype=float)
         extremis = (role == R_STAND) & (np.asarray(dcpa_m, dtype=float) < settings.in_extremis_dcpa_m) & \

@@ -29,6 +29,7 @@ class Encounter(str, enum.Enum):
     CROSSING_STAND_ON = "crossing_stand_on"  # Rule 15/17: target on own port side
     OVERTAKING = "overtaking"                # Rule 13: own ship is overtaking
     BEING_OVERTAKEN = "being_overtaken"      # Rule 13/17: own ship is being overtaken
+    NOT_UNDER_WAY = "not_under_way"          # Rule 3(i): at anchor, moored, aground, stopped - keep clear
 
 
 class Role(str, enum.Enum):

@@ -31,6 +31,7 @@ needs_numba = pytest.mark.skipif(not _kernels.HAVE_NUMBA, reason="numba kernel n
 
 HO, GW, SO, OVT, OVN, NO = (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY, Encounter.CROSSING_STAND_ON,
                             Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN, Encounter.NO_RISK)
+NUW = Encounter.NOT_UNDER_WAY
 
 # The rules' numbers (degrees).  Rule 13(b): "more than 22.5 degrees abaft her beam" -> 90 + 22.5.
 ABAFT_BEAM_DEG = 112.5
@@ -40,9 +41,13 @@ HEAD_ON_COURSE_DEG = 15.0
 # Rule 17(a)(ii)/(b) gate of the project: DCPA < 60 m and 0 <= TCPA <= 60 s
 EXTREMIS_DCPA_M = 60.0
 EXTREMIS_TCPA_S = 60.0
+# Rule 3(i) "under way" = not at anchor, made fast to the shore or aground; the project reads a target
+# slower than 0.5 kn (0.25 m/s) as not under way
+NOT_UNDER_WAY_MPS = 0.25
 
 
-def oracle(rb_deg: float, cd_deg: float, *, risk: bool = True, dcpa_m: float = 500.0, tcpa_s: float = 200.0):
+def oracle(rb_deg: float, cd_deg: float, *, risk: bool = True, dcpa_m: float = 500.0, tcpa_s: float = 200.0,
+           speed_mps: float = 4.0):
     """(encounter, role, side, turn) for the own ship, from the rules.
 
     side: Side.PORT = the target passes on the own port side (port to port / astern of a crossing
@@ -50,6 +55,10 @@ def oracle(rb_deg: float, cd_deg: float, *, risk: bool = True, dcpa_m: float = 5
     """
     if not risk:
         return NO, Role.NONE, Side.ANY, 0
+    # Rules 13-17 are rules between vessels under way: one at anchor, aground or stopped has neither
+    # a give-way nor a stand-on role towards us, whatever her heading; we keep clear of her, either side
+    if speed_mps < NOT_UNDER_WAY_MPS:
+        return NUW, Role.GIVE_WAY, Side.ANY, 0
     rb = rb_deg % 360.0
     asp = (rb_deg + 180.0 - cd_deg) % 360.0
     # Rule 13(b),(c): own ship comes up with the target from more than 22.5 deg abaft the target's
@@ -113,7 +122,7 @@ TABLE = [
 ]
 
 
-def _classify_numpy(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None):
+def _classify_numpy(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, speed=4.0):
     rb, cd = np.radians(np.asarray(rb, float)), np.radians(np.asarray(cd, float))
     n = rb.size
     asp = np.mod(rb + math.pi - cd, 2 * math.pi)
@@ -121,10 +130,11 @@ def _classify_numpy(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None):
     risk = np.ones(n, bool) if risk is None else np.asarray(risk, bool)
     dcpa = np.full(n, 500.0) if dcpa is None else np.asarray(dcpa, float)
     tcpa = np.full(n, 200.0) if tcpa is None else np.asarray(tcpa, float)
-    return col.classify(s, c0, v0, tc, np.full(n, 4.0), rb, asp, risk, dcpa, tcpa)
+    return col.classify(s, c0, v0, tc, np.broadcast_to(np.asarray(speed, float), (n,)).copy(), rb, asp, risk,
+                        dcpa, tcpa)
 
 
-def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None):
+def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, speed=4.0):
     rb, cd = np.radians(np.asarray(rb, float)), np.radians(np.asarray(cd, float))
     n = rb.size
     M = np.zeros((len(D.ROWS), n))
@@ -134,7 +144,7 @@ def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None)
     M[D.ROWS["tcpa"]] = 200.0 if tcpa is None else tcpa
     M[D.ROWS["risk"]] = 1.0 if risk is None else np.asarray(risk, float)
     A = np.zeros((n, 6))
-    A[:, 2], A[:, 3] = np.mod(c0 + cd, 2 * math.pi), 4.0
+    A[:, 2], A[:, 3] = np.mod(c0 + cd, 2 * math.pi), speed
     out = np.empty((4, n), dtype=np.int8)
     prm = np.array([float(s.profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
                     s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0])
@@ -199,6 +209,42 @@ def test_risk_gate_and_in_extremis_edges(impl):
     res = impl(s, cols[0], cols[1], risk=cols[2], dcpa=np.array(cols[3]), tcpa=np.array(cols[4]))
     for k, (rb, cd, risk, dcpa, tcpa) in enumerate(rows):
         assert decoded(res, k) == oracle(rb, cd, risk=risk, dcpa_m=dcpa, tcpa_s=tcpa), rows[k]
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_a_vessel_not_under_way_has_no_colregs_role(impl):
+    """At anchor / stopped (both sides of 0.25 m/s), on every bearing and heading: not under way,
+    give-way on either side (never stand-on - never "hold course towards her until in extremis"),
+    even inside the in-extremis gate; just above the threshold the sector rules apply again."""
+    s = DecisionSettings()
+    rows = []   # rb, cd, speed, dcpa, tcpa
+    for rb, cd in ((270.0, 90.0), (300.0, 60.0), (180.0, 0.0), (0.0, 180.0), (45.0, 270.0), (10.0, 5.0)):
+        for speed in (0.0, NOT_UNDER_WAY_MPS - 1e-3, NOT_UNDER_WAY_MPS, NOT_UNDER_WAY_MPS + 1e-3, 1.0):
+            for dcpa, tcpa in ((500.0, 200.0), (10.0, 30.0)):
+                rows.append((rb, cd, speed, dcpa, tcpa))
+    cols = list(zip(*rows))
+    res = impl(s, cols[0], cols[1], dcpa=np.array(cols[3]), tcpa=np.array(cols[4]), speed=np.array(cols[2]))
+    n_still = 0
+    for k, (rb, cd, speed, dcpa, tcpa) in enumerate(rows):
+        want = oracle(rb, cd, dcpa_m=dcpa, tcpa_s=tcpa, speed_mps=speed)
+        assert decoded(res, k) == want, rows[k]
+        n_still += want[0] is NUW
+    assert n_still == 6 * 2 * 2
+
+
+def test_an_anchored_vessel_dead_ahead_is_kept_clear_of_not_stood_on_for():
+    """The full path (positions in): an anchored ship (SOG 0) fine on the port bow, lying across our
+    course, would be "crossing from port" by her heading; she is not under way, and decide() keeps
+    clear of her at once instead of standing on."""
+    from service.decision import decide
+    from service.decision.types import Action
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    anchored = Target("mmsi:257000001", 500.0, -10.0, math.radians(90.0), 0.0, 60.0, 12.0)
+    p = build_problem(own, [anchored], DecisionSettings())
+    assert col.ENCOUNTERS[p.enc[0]] is NUW and col.ROLES[p.role[0]] is Role.GIVE_WAY
+    d = decide(own, [anchored], DecisionSettings())
+    assert d.action is Action.AVOID
+    assert d.assessments[0].encounter is NUW
 
 
 _EDGES_RB = (ABAFT_BEAM_DEG, 360.0 - ABAFT_BEAM_DEG, HEAD_ON_BEARING_DEG, 360.0 - HEAD_ON_BEARING_DEG, 0.0, 360.0)
