@@ -56,7 +56,7 @@ from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
 from service.cyclelog import decide_inputs
-from service.returnleg import Leg, rejoin, return_course
+from service.returnleg import Leg, rejoin, return_plan
 from service.config import ROVER_MODE_NAMES, ColavConfig
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
@@ -184,6 +184,7 @@ class ColavService(InputHandlers, Outputs):
         self.leg: Leg | None = None          # the mission leg at takeover (service.returnleg)
         self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO: (t_s, wp_dist_m, bearing_rad)
         self._on_track = True
+        self._to_waypoint = False            # the return course is straight for the leg's waypoint
         self._inputs: dict | None = None     # the decide() call whose decision was taken (service.cyclelog)
         try:
             self._decide_has_memory = "memory" in inspect.signature(self.decide_fn).parameters
@@ -391,9 +392,11 @@ class ColavService(InputHandlers, Outputs):
             if back is not None and _clear(decision):
                 # clear at the mission course: return to the leg when the return course is clear too
                 # (service.returnleg), else sail the mission course (a parallel leg) until it is
+                # straight for the waypoint: AUTO flies that course itself, so hand back once it is clear
                 ret = await self._call_decide(back, targets, settings, t_s)
-                if _clear(ret) and await self._rejoin_clear(back, targets, settings, t_s):
+                if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
                     decision, used = ret, back
+                    self._on_track = self._on_track or self._to_waypoint
             self._inputs = decide_inputs(used, targets, settings) if self._records is not None else None
         except Exception as exc:
             self.stats.decide_errors += 1
@@ -473,7 +476,7 @@ class ColavService(InputHandlers, Outputs):
         Off the leg (service.returnleg) the second value is the own ship on the intercept course back
         to it: once the mission course is clear, that is asked about too, and flown when it is clear.
         """
-        self._on_track = True
+        self._on_track, self._to_waypoint = True, False
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
             if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
                 self.reference, self.leg = None, None
@@ -482,8 +485,8 @@ class ColavService(InputHandlers, Outputs):
         course, speed = self.reference
         back = None
         if self.leg is not None and g.return_intercept_deg > 0.0:
-            rc, _, self._on_track = return_course(self.leg, own.north_m, own.east_m,
-                                                  math.radians(g.return_intercept_deg), g.return_capture_m)
+            rc, _, self._on_track, self._to_waypoint = return_plan(
+                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
             if not self._on_track:
                 back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
         if g.replan_reference != "mission":

@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-__all__ = ["Leg", "along_track_m", "cross_track_m", "return_course", "rejoin"]
+__all__ = ["Leg", "ReturnPlan", "along_track_m", "cross_track_m", "return_plan", "return_course", "rejoin"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,24 +50,42 @@ def cross_track_m(leg: Leg, north_m: float, east_m: float) -> float:
     return -dn * math.sin(leg.course_rad) + de * math.cos(leg.course_rad)
 
 
-def return_course(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float
-                  ) -> tuple[float, float, bool]:
-    """``(course_rad, xte_m, on_track)``: the leg's course when within ``capture_m`` of it (or, with a
-    known waypoint, once abreast of it: the autopilot then goes on to the next leg), else the
-    intercept course ``intercept_rad`` towards it - or straight for the waypoint when the intercept
-    would only meet the leg beyond it."""
+class ReturnPlan(NamedTuple):
+    course_rad: float         # the course to fly back (the leg's own when on it)
+    xte_m: float              # cross-track error, + = to starboard of the leg
+    on_track: bool            # within ``capture_m`` of the leg, or abreast of its waypoint
+    to_waypoint: bool         # ``course_rad`` is straight for the leg's waypoint
+
+
+def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float) -> ReturnPlan:
+    """The leg's course when within ``capture_m`` of it (or, with a known waypoint, once abreast of
+    it), else the intercept course ``intercept_rad`` towards it - or straight for the waypoint when
+    the intercept would only meet the leg beyond it (``to_waypoint``).
+
+    Straight for the waypoint is also what the autopilot flies once it has the helm again: AUTO
+    (Rover's AR_WPNav, the plant) restarts the leg from where the boat is, and a waypoint counts as
+    reached within its radius or past the finish line through it, square to *that* leg.  So the
+    service hands back as soon as that course is clear (``service.app``): steering it on in GUIDED
+    until abreast, and handing back off the leg and past the line the autopilot will then draw, is
+    what made AUTO turn back towards a waypoint it had passed abeam (trafficgen 43, 53)."""
     xte = cross_track_m(leg, north_m, east_m)
     if abs(xte) <= capture_m:
-        return leg.course_rad % (2.0 * math.pi), xte, True
+        return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)
     if leg.end_north_m is not None and leg.end_east_m is not None:
         to_go = along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, north_m, east_m)
         if to_go <= capture_m:
-            return leg.course_rad % (2.0 * math.pi), xte, True     # abreast of the waypoint: AUTO moves on
+            return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # abreast of the waypoint
         if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9):
             # the intercept would meet the leg beyond its waypoint: steer for the waypoint itself
             brg = math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
-            return brg, xte, False
-    return (leg.course_rad - math.copysign(intercept_rad, xte)) % (2.0 * math.pi), xte, False
+            return ReturnPlan(brg, xte, False, True)
+    return ReturnPlan((leg.course_rad - math.copysign(intercept_rad, xte)) % (2.0 * math.pi), xte, False, False)
+
+
+def return_course(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float
+                  ) -> tuple[float, float, bool]:
+    """``(course_rad, xte_m, on_track)`` of :func:`return_plan`."""
+    return return_plan(leg, north_m, east_m, intercept_rad, capture_m)[:3]
 
 
 def rejoin(leg: Leg, north_m: float, east_m: float, course_rad: float, speed_mps: float, capture_m: float

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from service.returnleg import Leg, cross_track_m, rejoin, return_course
+from service.returnleg import Leg, cross_track_m, rejoin, return_course, return_plan
 
 D = math.radians
 
@@ -78,6 +78,22 @@ def test_return_never_runs_past_the_legs_waypoint():
             break
         n, e = n + math.cos(c), e + math.sin(c)
     assert on and n <= 500.0 and math.hypot(n - 500.0, e) <= 30.0
+
+
+def test_the_plan_says_when_the_return_is_straight_for_the_waypoint():
+    """``to_waypoint`` exactly when the course is the bearing to the waypoint (what AUTO itself would
+    fly from here: the service may hand back then), never on the track or on the intercept."""
+    leg = Leg(0.0, 0.0, 0.0, 500.0, 0.0)
+    p = return_plan(leg, 300.0, 200.0, D(30.0), 15.0)              # the intercept would overshoot
+    assert p.to_waypoint and not p.on_track
+    assert math.degrees(p.course_rad) == pytest.approx(315.0) and p.xte_m == pytest.approx(200.0)
+    edge = 500.0 - (200.0 - 15.0) / math.tan(D(30.0))             # where the intercept meets the leg at it
+    assert not return_plan(leg, edge - 0.5, 200.0, D(30.0), 15.0).to_waypoint
+    assert return_plan(leg, edge + 0.5, 200.0, D(30.0), 15.0).to_waypoint
+    assert not return_plan(leg, 100.0, 200.0, D(30.0), 15.0).to_waypoint       # intercept
+    assert not return_plan(leg, 300.0, 10.0, D(30.0), 15.0).to_waypoint        # on the track
+    assert not return_plan(Leg(0.0, 0.0, 0.0), 300.0, 200.0, D(30.0), 15.0).to_waypoint   # no waypoint known
+    assert return_course(leg, 300.0, 200.0, D(30.0), 15.0) == tuple(p[:3])
 
 
 # -- issue 12: the edges of the return (mutation testing of service/returnleg.py) -------------------------
