@@ -69,6 +69,9 @@ TWO_PI = 2.0 * math.pi
 HEAD_ON, OVERTAKING, BEING_OVERTAKEN = "head_on", "overtaking", "being_overtaken"
 CROSSING_GIVE_WAY, CROSSING_STAND_ON, NO_RISK, NOT_DETECTED = (
     "crossing_give_way", "crossing_stand_on", "no_risk", "not_detected")
+NOT_UNDER_WAY = "not_under_way"        # Rule 3(i): no give-way / stand-on test, separation only
+#: the evaluator's own reading of "not under way" (SOG < 0.5 kn), written from Rule 3(i), not imported
+NOT_UNDER_WAY_MPS = 0.25
 GIVE_WAY_CLASSES = (HEAD_ON, CROSSING_GIVE_WAY, OVERTAKING)
 STAND_ON_CLASSES = (CROSSING_STAND_ON, BEING_OVERTAKEN)
 
@@ -238,6 +241,8 @@ def cpa_series(gt: GroundTruth, tg) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 def classify(own_course: float, own_speed: float, tg_bearing: float, tg_course: float, tg_speed: float,
              s: ScoreSettings = ScoreSettings()) -> str:
     """COLREGS encounter class of a target, from the own ship (Rules 13-15 sectors; radians)."""
+    if tg_speed < NOT_UNDER_WAY_MPS:
+        return NOT_UNDER_WAY                                                  # Rule 3(i)
     rel = float(np.degrees((tg_bearing - own_course) % TWO_PI))            # target seen from own
     back = float(np.degrees((tg_bearing + math.pi - tg_course) % TWO_PI))    # own seen from target
     ahead = lambda x: min(x, 360.0 - x)                                      # noqa: E731

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from campaign.score import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, HEAD_ON, OVERTAKING, BEING_OVERTAKEN,
-                            ScoreSettings, classify, score_run)
+from campaign.score import (CROSSING_GIVE_WAY, CROSSING_STAND_ON, HEAD_ON, NOT_UNDER_WAY, OVERTAKING,
+                            BEING_OVERTAKEN, ScoreSettings, classify, score_run)
 from campaign.truth import GroundTruth, TargetTruth
 
 DT = 0.5
@@ -150,6 +150,9 @@ def test_separation_thresholds_follow_the_radius():
     (113.0, 0.0, 8.0, BEING_OVERTAKEN),          # abaft it and faster: overtaking us
     (300.0, 90.0, 5.0, CROSSING_STAND_ON),
     (0.0, 0.0, 2.0, OVERTAKING),                 # we are abaft her beam and faster
+    (300.0, 90.0, 0.0, NOT_UNDER_WAY),           # at anchor on the port bow: no stand-on test (Rule 3(i))
+    (0.0, 180.0, 0.2, NOT_UNDER_WAY),
+    (300.0, 90.0, 0.3, CROSSING_STAND_ON),       # under way again above 0.5 kn
 ])
 def test_classify_sectors(rel_deg, tg_course_deg, tg_speed, expected):
     assert classify(0.0, 5.0, math.radians(rel_deg), math.radians(tg_course_deg), tg_speed) == expected
