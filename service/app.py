@@ -108,6 +108,7 @@ class ServiceStats:
     mode_commands: int = 0
     statustexts: int = 0
     speed_clamped: int = 0           # decisions above WP_SPEED (the autopilot would clamp)
+    mission_advances: int = 0        # hand-backs past the leg's waypoint: next item made current
     decide_time_ms_max: float = 0.0
     decide_time_ms_sum: float = 0.0
 
@@ -183,6 +184,9 @@ class ColavService(InputHandlers, Outputs):
         self.memory = None
         self.leg: Leg | None = None          # the mission leg at takeover (service.returnleg)
         self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO: (t_s, wp_dist_m, bearing_rad)
+        self._mission_item: tuple | None = None   # last MISSION_CURRENT in AUTO: (t_s, seq, total)
+        self._leg_item: tuple | None = None       # (seq, total) of the leg's waypoint at takeover
+        self._advanced_from: int | None = None    # the item last advanced past (once per item)
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
         self._inputs: dict | None = None     # the decide() call whose decision was taken (service.cyclelog)
@@ -426,6 +430,8 @@ class ColavService(InputHandlers, Outputs):
                 _, dist, brg = self._nav
                 end = (actual_own.north_m + dist * math.cos(brg), actual_own.east_m + dist * math.sin(brg))
             self.leg = Leg(actual_own.north_m, actual_own.east_m, actual_own.course_rad, *end)
+            mi = self._mission_item
+            self._leg_item = mi[1:] if end[0] is not None and mi is not None and t_s - mi[0] <= 5.0 else None
             log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(actual_own.course_rad),
                      actual_own.speed_mps)
         self._track_state()

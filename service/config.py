@@ -39,6 +39,7 @@ ENV_CONFIG_FILE = "USV_COLAV_CONFIG"   # path of the TOML file when --config is 
 DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
     "GLOBAL_POSITION_INT": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0, "SYSTEM_TIME": 2.0,
     "HEARTBEAT": 1.0, "AIS_VESSEL": 1.0, "HOME_POSITION": 0.2, "NAV_CONTROLLER_OUTPUT": 1.0,
+    "MISSION_CURRENT": 1.0,
 }
 
 

@@ -92,19 +92,23 @@ def test_multi_ship_and_overtaking_encounters_do_not_weave(name):
 
 def test_mixed_traffic_keeps_the_rules():
     """Five vessels, two legs: no weaving, starboard for head-on / crossing give-way, no port turn towards
-    a vessel on the port side that comes close.  (The mission is not completed within the scenario:
-    after the second leg's in-extremis action the slow vessel stays within the gate - see
-    test_mixed_traffic_completes_the_mission, a known shortfall.)"""
+    a vessel on the port side that comes close."""
     res, s = run(CANON / "mixed_traffic.toml")
     assert s.min_separation_m >= 1.2 * s.safety_radius_m and not s.weaving
     _rules_kept(s)
 
 
-@pytest.mark.xfail(strict=True, reason="known shortfall (issue 9): the in-extremis action on the second "
-                                       "leg is held to the end of the scenario")
-def test_mixed_traffic_completes_the_mission():
+def test_mixed_traffic_completes_the_mission_without_turning_back_for_a_passed_waypoint():
+    """The avoidance carries the boat past the first leg's waypoint, well off the leg.  Handing back
+    there, the service first makes the next item current (as Rover's finish-line rule would have):
+    one engagement, no second encounter, the mission completed (was: AUTO turned back ~100 deg for
+    the passed waypoint, into the traffic, and never finished).  The anchored vessel is kept clear of,
+    never stood on for (was: crossing stand-on, latched in extremis)."""
     res, s = run(CANON / "mixed_traffic.toml")
     assert s.mission_completed and not s.never_handed_back
+    assert s.engagements == 1 and res.service["mission_advances"] == 1
+    anchored = next(t for t in s.targets if t.name == "AT ANCHOR")
+    assert anchored.encounter == "not_under_way" and anchored.held_until_extremis is None
 
 
 def _rules_kept(s):
