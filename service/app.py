@@ -56,9 +56,8 @@ from protocols.netutil import cancel_and_wait
 from protocols.nmea import AisIngest
 from service.clock import AutopilotClock, CycleScheduler
 from service.cyclelog import decide_inputs
-from service.returnleg import Leg, rejoin, return_plan
 from service.config import ROVER_MODE_NAMES, ColavConfig
-from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
+from service.decision.types import Decision, DecisionSettings, OwnShip, Target
 from service.guidance import (
     DecisionMade, Guidance, ShutdownRequested, State, Tick, VelocitySetpoint, settings_from_config,
 )
@@ -73,16 +72,11 @@ from service.trackpolicy import notice_texts, table_from_config
 from service.tracks import TrackTable, within_range
 from service.app_inputs import InputHandlers, NmeaProtocol
 from service.app_outputs import Outputs, utc_iso as _utc_iso, version as _version
+from service.app_return import ReturnToLeg
 
 log = logging.getLogger("usv_colav.app")
 
 DecideFn = Callable[[OwnShip, list, DecisionSettings], Decision]
-
-
-def _clear(d: Decision) -> bool:
-    """KEEP with no encounter remembered as not yet past and clear."""
-    mem = getattr(d, "memory", None)
-    return d.action is Action.KEEP and (mem is None or not mem.active)
 
 
 @dataclass
@@ -121,7 +115,7 @@ COMPILING_NOTE = ("still warming up: compiling the decision kernels once for thi
                   "do it ahead)")
 
 
-class ColavService(InputHandlers, Outputs):
+class ColavService(InputHandlers, Outputs, ReturnToLeg):
     """The daemon.  ``await run()`` until :meth:`request_stop` (or a signal, if installed)."""
 
     def __init__(self, config: ColavConfig, *, decide_fn: DecideFn | None = None,
@@ -182,7 +176,7 @@ class ColavService(InputHandlers, Outputs):
         # encounter memory between decisions (service.decision.memory): passed to decide() and taken
         # back from Decision.memory every cycle; a decide_fn without a ``memory`` parameter is stateless
         self.memory = None
-        self.leg: Leg | None = None          # the mission leg at takeover (service.returnleg)
+        self.leg = None                      # the mission leg at takeover (service.returnleg)
         self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO: (t_s, wp_dist_m, bearing_rad)
         self._mission_item: tuple | None = None   # last MISSION_CURRENT in AUTO: (t_s, seq, total)
         self._leg_item: tuple | None = None       # (seq, total) of the leg's waypoint at takeover
@@ -391,16 +385,7 @@ class ColavService(InputHandlers, Outputs):
         own, back = self._reference_own(own)
         self._deciding = True
         try:
-            decision = await self._call_decide(own, targets, settings, t_s)
-            used = own
-            if back is not None and _clear(decision):
-                # clear at the mission course: return to the leg when the return course is clear too
-                # (service.returnleg), else sail the mission course (a parallel leg) until it is
-                # straight for the waypoint: AUTO flies that course itself, so hand back once it is clear
-                ret = await self._call_decide(back, targets, settings, t_s)
-                if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
-                    decision, used = ret, back
-                    self._on_track = self._on_track or self._to_waypoint
+            decision, used = await self._decide_with_return(own, back, targets, settings, t_s)
             self._inputs = decide_inputs(used, targets, settings) if self._records is not None else None
         except Exception as exc:
             self.stats.decide_errors += 1
@@ -424,16 +409,7 @@ class ColavService(InputHandlers, Outputs):
         self._execute(self.guidance.handle(DecisionMade(t_now, self.wall(), decision, on_track=self._on_track)))
         after = self.guidance.state
         if before is State.TRANSIT and after is State.ENGAGING:
-            self.reference = (actual_own.course_rad, actual_own.speed_mps)
-            end = (None, None)
-            if self._nav is not None and t_s - self._nav[0] <= 3.0 and self._nav[1] > 0.0:
-                _, dist, brg = self._nav
-                end = (actual_own.north_m + dist * math.cos(brg), actual_own.east_m + dist * math.sin(brg))
-            self.leg = Leg(actual_own.north_m, actual_own.east_m, actual_own.course_rad, *end)
-            mi = self._mission_item
-            self._leg_item = mi[1:] if end[0] is not None and mi is not None and t_s - mi[0] <= 5.0 else None
-            log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(actual_own.course_rad),
-                     actual_own.speed_mps)
+            self._take_leg(actual_own, t_s)
         self._track_state()
         seq = self.seq
         self.seq += 1
@@ -453,51 +429,6 @@ class ColavService(InputHandlers, Outputs):
         if self.cfg.decision.run_in_thread:
             return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
         return fn(own, targets, settings)   # ~1-5 ms: inline is cheaper than a GIL hand-off (switch interval 5 ms)
-
-    async def _rejoin_clear(self, back: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
-        """Where the return course meets the leg, is the mission course clear (targets moved on at
-        their present velocities)?  (service.returnleg.rejoin)"""
-        course, speed = self.reference
-        t, n, e = rejoin(self.leg, back.north_m, back.east_m, back.course_rad, back.speed_mps,
-                         self.cfg.guidance.return_capture_m)
-        if not math.isfinite(t) or t <= 0.0:
-            return math.isfinite(t)
-        ahead = [dataclasses.replace(x, north_m=x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
-                                     east_m=x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
-        on_leg = dataclasses.replace(back, north_m=n, east_m=e, course_rad=course, speed_mps=speed)
-        return _clear(await self._call_decide(on_leg, ahead, settings, t_s))
-
-    def _reference_own(self, own: OwnShip) -> tuple[OwnShip, OwnShip | None]:
-        """The own ship decide() is asked about, and (when off the leg) the return-course one.
-
-        While engaged, decide() alters the mission velocity, not the already altered one.  The paper
-        re-plans every cycle from the actual state (Fig 7); its Eq 23 cost counts the change of course
-        and speed.  Counting it from the *present* velocity lets the manoeuvre drift (each cycle's
-        small change becomes the next cycle's reference) and makes "clear" mean "clear at the altered
-        velocity" - resuming then brings the threat back (chatter).  With
-        ``guidance.replan_reference = "mission"`` the position is the actual one and the velocity is
-        the one the autopilot was flying when the service took over, so the decision is the smallest
-        departure from the mission that clears every threat, and KEEP means the mission is clear.
-
-        Off the leg (service.returnleg) the second value is the own ship on the intercept course back
-        to it: once the mission course is clear, that is asked about too, and flown when it is clear.
-        """
-        self._on_track, self._to_waypoint = True, False
-        if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
-            if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
-                self.reference, self.leg = None, None
-            return own, None
-        g = self.cfg.guidance
-        course, speed = self.reference
-        back = None
-        if self.leg is not None and g.return_intercept_deg > 0.0:
-            rc, _, self._on_track, self._to_waypoint = return_plan(
-                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
-            if not self._on_track:
-                back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
-        if g.replan_reference != "mission":
-            return own, back
-        return dataclasses.replace(own, course_rad=course, speed_mps=speed), back
 
 def _finite(x):
     if x is None:

@@ -1,5 +1,6 @@
 """The service's outputs (a mixin of :class:`service.app.ColavService`): executing guidance commands on
-the link (setpoints, SET_MODE, rate-limited STATUSTEXT), the decisions.jsonl record, the Zenoh
+the link (setpoints, SET_MODE - first advancing the mission past a passed waypoint, service.app_return -,
+rate-limited STATUSTEXT), the decisions.jsonl record, the Zenoh
 decision / tracks / status messages, and state-change logging."""
 
 from __future__ import annotations
@@ -11,15 +12,12 @@ import json
 import logging
 
 from service.cyclelog import decision_record
-from service.returnleg import along_track_m, cross_track_m
 from service.decision.types import Decision
 from service.guidance import SetMode, StatusText, VelocitySetpoint
 from service.plausibility import status_counters
 from service.trackpolicy import rejection_counters
 
 log = logging.getLogger("usv_colav.app")
-
-MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
 
 
 @functools.cache
@@ -145,31 +143,6 @@ class Outputs:
                     log.info("event=statustext severity=%d text=%r", c.severity, c.text)
             except Exception:
                 log.exception("event=command_failed command=%r", c)
-
-    def _advance_past_waypoint(self, c: SetMode) -> None:
-        """Handing back to AUTO abreast of or past the leg's waypoint (an avoidance carried the boat by it
-        off the leg): first make the next mission item current (MAV_CMD_DO_SET_MISSION_CURRENT), as
-        AUTO would have done itself - Rover's AR_WPNav counts a waypoint reached within WP_RADIUS *or
-        past the finish line through it*, square to the leg.  Resumed on the old item, AUTO restarts the
-        leg from where the boat is and turns back for a waypoint it has passed abeam (mixed_traffic: a
-        100 deg turn back across the traffic just avoided).  Not for the mission's last item (its end:
-        AUTO goes to it), nor when the item or the mission length is unknown."""
-        leg, item = self.leg, self._leg_item
-        if c.name != "AUTO" or leg is None or leg.end_north_m is None or item is None:
-            return
-        seq, total = item
-        own = self.ownship.state_at(self.now_s())
-        if own is None or not (0 < seq < total < 65535) or self._advanced_from == seq:
-            return
-        capture = self.cfg.guidance.return_capture_m
-        to_go = along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, own.north_m, own.east_m)
-        if to_go > capture or abs(cross_track_m(leg, own.north_m, own.east_m)) <= capture and to_go > 0.0:
-            return
-        self.link.send_command_long(MAV_CMD_DO_SET_MISSION_CURRENT, (seq + 1,))
-        self._advanced_from = seq
-        self.stats.mission_advances += 1
-        log.info("event=mission_advance from_seq=%d to_seq=%d to_go_m=%.0f", seq, seq + 1, to_go)
-        self._execute([StatusText(f"COLAV: WP {seq} passed abeam, on to WP {seq + 1}")])
 
     def _track_state(self) -> None:
         st = self.guidance.state

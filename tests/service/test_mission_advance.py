@@ -1,4 +1,4 @@
-"""Handing back past the leg's waypoint: the next mission item is made current first (service.app_outputs).
+"""Handing back past the leg's waypoint: the next mission item is made current first (service.app_return).
 
 Rover's AR_WPNav counts a waypoint reached within WP_RADIUS or once past the finish line through it,
 square to the leg; resumed on a waypoint the avoidance carried the boat past, AUTO restarts the leg
@@ -14,7 +14,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from service.app_outputs import MAV_CMD_DO_SET_MISSION_CURRENT, Outputs
+from service.app_return import MAV_CMD_DO_SET_MISSION_CURRENT, ReturnToLeg
 from service.guidance import SetMode, StatusText
 from service.returnleg import Leg
 
@@ -30,7 +30,7 @@ class _Link:
         self.commands.append((command, tuple(params)))
 
 
-class _Svc(Outputs):
+class _Svc(ReturnToLeg):
     """Just the state ``_advance_past_waypoint`` reads (the service's attributes)."""
 
     def __init__(self, north_m, east_m, item=(1, 2), leg=Leg(0.0, 0.0, 0.0, 800.0, 0.0)):

@@ -1,0 +1,126 @@
+"""The return to the mission (a mixin of :class:`service.app.ColavService`): the leg taken at takeover,
+the own ship decide() is asked about while engaged (the mission velocity; off the leg also the
+course back to it), the probe of that return course and of where it meets the leg, and advancing
+the mission past a waypoint the avoidance carried the boat by (``service.returnleg`` has the pure
+geometry; docs/decision.md, "return to the leg")."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+from service.decision.types import Action, Decision, DecisionSettings, OwnShip
+from service.guidance import SetMode, State, StatusText
+from service.returnleg import Leg, along_track_m, cross_track_m, rejoin, return_plan
+
+log = logging.getLogger("usv_colav.app")
+
+MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
+
+
+def _clear(d: Decision) -> bool:
+    """KEEP with no encounter remembered as not yet past and clear."""
+    mem = getattr(d, "memory", None)
+    return d.action is Action.KEEP and (mem is None or not mem.active)
+
+
+class ReturnToLeg:
+    """Return-to-leg logic of the service (state lives on the service)."""
+
+    def _take_leg(self, own: OwnShip, t_s: float) -> None:
+        """At takeover: the mission velocity, the leg (ending at the waypoint of the last
+        NAV_CONTROLLER_OUTPUT, when fresh) and the mission item it ends at (MISSION_CURRENT)."""
+        self.reference = (own.course_rad, own.speed_mps)
+        end = (None, None)
+        if self._nav is not None and t_s - self._nav[0] <= 3.0 and self._nav[1] > 0.0:
+            _, dist, brg = self._nav
+            end = (own.north_m + dist * math.cos(brg), own.east_m + dist * math.sin(brg))
+        self.leg = Leg(own.north_m, own.east_m, own.course_rad, *end)
+        mi = self._mission_item
+        self._leg_item = mi[1:] if end[0] is not None and mi is not None and t_s - mi[0] <= 5.0 else None
+        log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(own.course_rad), own.speed_mps)
+
+    async def _decide_with_return(self, own: OwnShip, back: OwnShip | None, targets: list,
+                                  settings: DecisionSettings, t_s: float) -> tuple[Decision, OwnShip]:
+        """The decision at the mission velocity; when that is clear and the boat is off the leg, the
+        return course instead if it is clear too and (on an intercept) the mission course is clear
+        where it meets the leg - else the mission course (a parallel leg) until it is.  Straight for
+        the waypoint, AUTO flies that course itself: the helm goes back once it is clear."""
+        decision = await self._call_decide(own, targets, settings, t_s)
+        if back is not None and _clear(decision):
+            ret = await self._call_decide(back, targets, settings, t_s)
+            if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
+                self._on_track = self._on_track or self._to_waypoint
+                return ret, back
+        return decision, own
+
+    async def _rejoin_clear(self, back: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
+        """Where the return course meets the leg, is the mission course clear (targets moved on at
+        their present velocities)?  (service.returnleg.rejoin)"""
+        course, speed = self.reference
+        t, n, e = rejoin(self.leg, back.north_m, back.east_m, back.course_rad, back.speed_mps,
+                         self.cfg.guidance.return_capture_m)
+        if not math.isfinite(t) or t <= 0.0:
+            return math.isfinite(t)
+        ahead = [dataclasses.replace(x, north_m=x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
+                                     east_m=x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
+        on_leg = dataclasses.replace(back, north_m=n, east_m=e, course_rad=course, speed_mps=speed)
+        return _clear(await self._call_decide(on_leg, ahead, settings, t_s))
+
+    def _reference_own(self, own: OwnShip) -> tuple[OwnShip, OwnShip | None]:
+        """The own ship decide() is asked about, and (when off the leg) the return-course one.
+
+        While engaged, decide() alters the mission velocity, not the already altered one.  The paper
+        re-plans every cycle from the actual state (Fig 7); its Eq 23 cost counts the change of course
+        and speed.  Counting it from the *present* velocity lets the manoeuvre drift (each cycle's
+        small change becomes the next cycle's reference) and makes "clear" mean "clear at the altered
+        velocity" - resuming then brings the threat back (chatter).  With
+        ``guidance.replan_reference = "mission"`` the position is the actual one and the velocity is
+        the one the autopilot was flying when the service took over, so the decision is the smallest
+        departure from the mission that clears every threat, and KEEP means the mission is clear.
+
+        Off the leg (service.returnleg) the second value is the own ship on the intercept course back
+        to it: once the mission course is clear, that is asked about too, and flown when it is clear.
+        """
+        self._on_track, self._to_waypoint = True, False
+        if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
+            if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
+                self.reference, self.leg = None, None
+            return own, None
+        g = self.cfg.guidance
+        course, speed = self.reference
+        back = None
+        if self.leg is not None and g.return_intercept_deg > 0.0:
+            rc, _, self._on_track, self._to_waypoint = return_plan(
+                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
+            if not self._on_track:
+                back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
+        if g.replan_reference != "mission":
+            return own, back
+        return dataclasses.replace(own, course_rad=course, speed_mps=speed), back
+
+    def _advance_past_waypoint(self, c: SetMode) -> None:
+        """Handing back to AUTO abreast of or past the leg's waypoint (an avoidance carried the boat by it
+        off the leg): first make the next mission item current (MAV_CMD_DO_SET_MISSION_CURRENT), as
+        AUTO would have done itself - Rover's AR_WPNav counts a waypoint reached within WP_RADIUS *or
+        past the finish line through it*, square to the leg.  Resumed on the old item, AUTO restarts the
+        leg from where the boat is and turns back for a waypoint it has passed abeam (mixed_traffic: a
+        100 deg turn back across the traffic just avoided).  Not for the mission's last item (its end:
+        AUTO goes to it), nor when the item or the mission length is unknown."""
+        leg, item = self.leg, self._leg_item
+        if c.name != "AUTO" or leg is None or leg.end_north_m is None or item is None:
+            return
+        seq, total = item
+        own = self.ownship.state_at(self.now_s())
+        if own is None or not (0 < seq < total < 65535) or self._advanced_from == seq:
+            return
+        capture = self.cfg.guidance.return_capture_m
+        to_go = along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, own.north_m, own.east_m)
+        if to_go > capture or abs(cross_track_m(leg, own.north_m, own.east_m)) <= capture and to_go > 0.0:
+            return
+        self.link.send_command_long(MAV_CMD_DO_SET_MISSION_CURRENT, (seq + 1,))
+        self._advanced_from = seq
+        self.stats.mission_advances += 1
+        log.info("event=mission_advance from_seq=%d to_seq=%d to_go_m=%.0f", seq, seq + 1, to_go)
+        self._execute([StatusText(f"COLAV: WP {seq} passed abeam, on to WP {seq + 1}")])
