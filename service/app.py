@@ -183,6 +183,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self._advanced_from: int | None = None    # the item last advanced past (once per item)
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
+        self._steady = False                 # ... and the boat's course is on it (app_return.STEADY_RAD)
         self._inputs: dict | None = None     # the decide() call whose decision was taken (service.cyclelog)
         try:
             self._decide_has_memory = "memory" in inspect.signature(self.decide_fn).parameters

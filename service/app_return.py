@@ -17,6 +17,8 @@ from service.returnleg import Leg, along_track_m, cross_track_m, rejoin, return_
 log = logging.getLogger("usv_colav.app")
 
 MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
+#: the boat's course within this of the course straight for the waypoint: steady on it, AUTO can take over
+STEADY_RAD = math.radians(10.0)
 
 
 def _clear(d: Decision) -> bool:
@@ -46,12 +48,14 @@ class ReturnToLeg:
         """The decision at the mission velocity; when that is clear and the boat is off the leg, the
         return course instead if it is clear too and (on an intercept) the mission course is clear
         where it meets the leg - else the mission course (a parallel leg) until it is.  Straight for
-        the waypoint, AUTO flies that course itself: the helm goes back once it is clear."""
+        the waypoint, AUTO flies that course itself: the helm goes back once it is clear and the boat
+        is steady on it (``STEADY_RAD``; handed back mid-turn, the decisions in TRANSIT are made at the
+        swinging course and saw a threat that the course being turned to clears: random-0-0034)."""
         decision = await self._call_decide(own, targets, settings, t_s)
         if back is not None and _clear(decision):
             ret = await self._call_decide(back, targets, settings, t_s)
             if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
-                self._on_track = self._on_track or self._to_waypoint
+                self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
         return decision, own
 
@@ -83,7 +87,7 @@ class ReturnToLeg:
         Off the leg (service.returnleg) the second value is the own ship on the intercept course back
         to it: once the mission course is clear, that is asked about too, and flown when it is clear.
         """
-        self._on_track, self._to_waypoint = True, False
+        self._on_track, self._to_waypoint, self._steady = True, False, False
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
             if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
                 self.reference, self.leg = None, None
@@ -94,6 +98,7 @@ class ReturnToLeg:
         if self.leg is not None and g.return_intercept_deg > 0.0:
             rc, _, self._on_track, self._to_waypoint = return_plan(
                 self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
+            self._steady = abs((own.course_rad - rc + math.pi) % (2.0 * math.pi) - math.pi) <= STEADY_RAD
             if not self._on_track:
                 back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
         if g.replan_reference != "mission":
