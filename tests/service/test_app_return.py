@@ -103,3 +103,52 @@ def test_a_leg_in_any_direction():
     before._advance_past_waypoint(AUTO)
     after._advance_past_waypoint(AUTO)
     assert before.link.commands == [] and after.link.commands == [(MAV_CMD_DO_SET_MISSION_CURRENT, (2,))]
+
+
+# -- the return straight for the waypoint: the helm goes back only when clear and steady on it ---------
+
+class _Engaged(ReturnToLeg):
+    """An engaged service 250 m off a northbound leg whose waypoint is 150 m ahead (so the return is
+    straight for the waypoint), with a decide() that says KEEP (clear) or AVOID for every velocity."""
+
+    def __init__(self, own_course_deg, clear=True):
+        from service.guidance import State
+        self.guidance = SimpleNamespace(state=State.AVOID)
+        self.reference = (0.0, 5.0)
+        self.leg = Leg(0.0, 0.0, 0.0, 800.0, 0.0)
+        self.cfg = SimpleNamespace(guidance=SimpleNamespace(return_intercept_deg=30.0, return_capture_m=CAPTURE_M,
+                                                            replan_reference="mission"))
+        self.own = SimpleNamespace(north_m=650.0, east_m=250.0, course_rad=math.radians(own_course_deg),
+                                   speed_mps=5.0)
+        self.clear, self.asked = clear, []
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        from service.decision.types import Action
+        self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
+        return SimpleNamespace(action=Action.KEEP if self.clear else Action.AVOID, memory=None)
+
+    async def _rejoin_clear(self, *a):
+        raise AssertionError("straight for the waypoint: no rejoin probe (the next leg is AUTO's)")
+
+
+@pytest.mark.parametrize("own_course_deg, clear, handed_back", [
+    (301.0, True, True),        # steady on the waypoint course (bearing 301 deg)
+    (292.0, True, True), (310.0, True, True),       # within 10 deg of it
+    (289.0, True, False), (313.0, True, False),     # still turning onto it: the service keeps the helm
+    (30.0, True, False),
+    (301.0, False, False),      # not clear: never
+])
+def test_hand_back_on_the_waypoint_course_only_when_clear_and_steady(own_course_deg, clear, handed_back):
+    import asyncio
+    import dataclasses
+
+    svc = _Engaged(own_course_deg, clear)
+    own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
+        svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
+    ref, back = svc._reference_own(own)
+    brg = math.degrees(math.atan2(-250.0, 150.0)) % 360.0
+    assert svc._to_waypoint and math.degrees(back.course_rad) == pytest.approx(brg)
+    assert math.degrees(ref.course_rad) == pytest.approx(0.0)          # decided at the mission velocity
+    decision, used = asyncio.run(svc._decide_with_return(ref, back, [], None, 0.0))
+    assert svc._on_track is handed_back
+    assert (used is back) is clear and svc.asked == ([0.0, round(brg, 1)] if clear else [0.0])
