@@ -31,6 +31,7 @@ from campaign.vclock import VirtualTimeLoop
 from protocols.mavlink.endpoints import Endpoint, parse_url
 from service.app import ColavService
 from service.config import ColavConfig
+from service.guidance import State
 from service.link import AutopilotLink
 from service.publish import NullPublisher
 from sim.mavlink_vehicle import MavlinkVehicle
@@ -80,6 +81,11 @@ class LockstepResult:
         return self.sim_s / self.wall_s if self.wall_s > 0 else math.inf
 
 
+#: a service still steering when the mission is complete has this long to hand back before the run stops
+HELM_GRACE_S = 120.0
+_HELM = (State.ENGAGING, State.AVOID, State.RESUMING)
+
+
 class LockstepRun:
     """One scenario, plant + service, on a virtual clock.  ``LockstepRun(sc, cfg).run()``."""
 
@@ -95,7 +101,9 @@ class LockstepRun:
         self.duration_s = float(duration_s if duration_s is not None else info.duration_s)
         self.sample_every = max(1, int(round(sample_s / self.step_s)))
         # the run ends this long after the mission is complete (nothing is left to score: the boat
-        # holds at the last waypoint); None = run the scenario's whole duration
+        # holds at the last waypoint) - if the service has handed back by then, else up to
+        # HELM_GRACE_S after it ("never handed back" means it, not "the run stopped first");
+        # None = run the scenario's whole duration
         self.stop_after_mission_s = stop_after_mission_s
         self.plant: Plant | None = None
         self.vehicle: MavlinkVehicle | None = None
@@ -152,7 +160,8 @@ class LockstepRun:
                     sampler.sample()
                     done = sampler.t_mission_complete_s
                     if (done is not None and self.stop_after_mission_s is not None
-                            and plant.t_s >= done + self.stop_after_mission_s):
+                            and plant.t_s >= done + self.stop_after_mission_s
+                            and (svc.guidance.state not in _HELM or plant.t_s >= done + HELM_GRACE_S)):
                         break
                 delay = t0 + steps * self.step_s - loop.time()
                 await asyncio.sleep(delay if delay > 0 else 0)
