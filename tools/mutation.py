@@ -15,6 +15,8 @@ tests that cover the mutated function, stopping at the first failure).
     python tools/mutation.py --sample 40 --seed 12,13 --rerun-unkilled
                                               # union of two samples; only mutants not yet killed run
     python tools/mutation.py --report         # only print the table of the last run
+    python tools/mutation.py --only service/returnleg.py,service/app_return.py
+                                              # only these modules of the scope
 
 Runs mutmut at ``nice -n 10`` with ``--max-children`` workers, then prints mutmut's own result
 per module (tools/mutation_score.py: score = (killed + timeout) / (total - skipped)).
@@ -59,6 +61,9 @@ SCOPE = {
     "service/decision/seamanship.py": ["service.decision.seamanship.*"],  # commitment, course alone, Rule 17(c)
     "service/decision/resolve.py": ["service.decision.resolve.*"],        # time to clear
     "service/returnleg.py": ["service.returnleg.*"],
+    "service/app_return.py": [               # the return to the mission: handing back, advancing past a waypoint
+        "service.app_return.x__clear__mutmut_*", "service.app_return.x?ReturnToLeg?*",
+    ],
     "service/modewatch.py": ["service.modewatch.*"],                      # mode changes believed from heartbeats
     "service/operator.py": ["service.operator.*"],                        # rate-limited operator texts
     "service/decision/fitness.py": [         # side (pass port/starboard) and turn/Rule 8 constraints, safety score
@@ -121,7 +126,16 @@ def main(argv: list[str]) -> int:
                     help="run only mutants not already killed (results of killed ones stand: tests only grow)")
     ap.add_argument("--max-children", type=int, default=2)
     ap.add_argument("--report", action="store_true", help="print the last results only")
+    ap.add_argument("--only", default="", help="comma-separated module paths of the scope to run and report")
     a = ap.parse_args(argv)
+    global SCOPE, PATTERNS
+    if a.only:
+        keep = [x.strip() for x in a.only.split(",") if x.strip()]
+        unknown = sorted(set(keep) - set(SCOPE))
+        if unknown:
+            ap.error(f"--only: not in the mutation scope: {', '.join(unknown)} (scope: {', '.join(SCOPE)})")
+        SCOPE = {k: v for k, v in SCOPE.items() if k in keep}
+        PATTERNS = [p for ps in SCOPE.values() for p in ps]
     env = dict(os.environ)
     env.setdefault("USV_COLAV_MODEL_EXAMPLES", "40")   # the guidance model test, per mutant
     if not a.report:

@@ -77,6 +77,13 @@ def test_converging_alongside_is_resolved_and_the_helm_handed_back():
     assert s.engagements == 1 and s.guided_s <= 150.0    # one action that ends it (was: never handed back)
 
 
+def test_the_return_straight_for_the_waypoint_hands_back_once_steady_on_it():
+    res, s = run(DATA / "return_to_waypoint.toml")
+    assert_seamanlike(res, s)
+    assert s.engagements == 1 and s.mission_completed and not s.never_handed_back
+    assert s.path_ratio <= 1.25 and s.guided_s <= 200.0     # was 1.32 and 318 s (steered to the waypoint)
+
+
 def test_no_takeover_for_a_ship_passing_clear_inside_the_risk_gate():
     res, s = run(DATA / "head_on_inside_gate.toml")
     assert s.engagements == 0 and res.service["setpoints"] == 0          # the mission is left alone
