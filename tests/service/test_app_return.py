@@ -124,6 +124,7 @@ class _Engaged(ReturnToLeg):
 
     async def _call_decide(self, own, targets, settings, t_s):
         from service.decision.types import Action
+        assert targets == ["the targets"] and settings == "the settings" and t_s == 12.5   # passed through
         self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
         return SimpleNamespace(action=Action.KEEP if self.clear else Action.AVOID, memory=None)
 
@@ -149,6 +150,102 @@ def test_hand_back_on_the_waypoint_course_only_when_clear_and_steady(own_course_
     brg = math.degrees(math.atan2(-250.0, 150.0)) % 360.0
     assert svc._to_waypoint and math.degrees(back.course_rad) == pytest.approx(brg)
     assert math.degrees(ref.course_rad) == pytest.approx(0.0)          # decided at the mission velocity
-    decision, used = asyncio.run(svc._decide_with_return(ref, back, [], None, 0.0))
+    assert ref.speed_mps == 5.0 and back.speed_mps == 5.0                  # the mission speed, both
+    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5))
     assert svc._on_track is handed_back
     assert (used is back) is clear and svc.asked == ([0.0, round(brg, 1)] if clear else [0.0])
+
+
+# -- the leg taken at takeover, the rejoin probe, "clear" (mutation testing: written from the docstrings) --
+
+def _decision(action, active=None):
+    from service.decision.types import Action
+    mem = None if active is None else SimpleNamespace(active=active)
+    return SimpleNamespace(action=getattr(Action, action), memory=mem)
+
+
+def test_clear_is_keep_with_nothing_remembered():
+    from service.app_return import _clear
+    assert _clear(_decision("KEEP")) and _clear(_decision("KEEP", active=False))
+    assert not _clear(_decision("KEEP", active=True))
+    for a in ("AVOID", "STAND_ON", "EMERGENCY"):
+        assert not _clear(_decision(a)) and not _clear(_decision(a, active=False))
+
+
+class _Taking(ReturnToLeg):
+    def __init__(self, nav=None, item=None):
+        self._nav, self._mission_item = nav, item
+        self.reference = self.leg = self._leg_item = None
+
+
+def test_take_leg_ends_at_the_fresh_waypoint_and_remembers_its_item():
+    own = SimpleNamespace(north_m=100.0, east_m=-50.0, course_rad=math.radians(30.0), speed_mps=4.5)
+    t = 500.0
+    svc = _Taking(nav=(t - 2.9, 400.0, math.radians(40.0)), item=(t - 4.9, 3, 5))
+    svc._take_leg(own, t)
+    assert svc.reference == (own.course_rad, 4.5)
+    leg = svc.leg
+    assert (leg.north_m, leg.east_m, leg.course_rad) == (100.0, -50.0, own.course_rad)
+    assert leg.end_north_m == pytest.approx(100.0 + 400.0 * math.cos(math.radians(40.0)))
+    assert leg.end_east_m == pytest.approx(-50.0 + 400.0 * math.sin(math.radians(40.0)))
+    assert svc._leg_item == (3, 5)
+    for nav, item in (((t - 3.1, 400.0, 0.7), (t, 3, 5)),       # stale NAV_CONTROLLER_OUTPUT: no end
+                      ((t, 0.0, 0.7), (t, 3, 5)),               # no distance: no end
+                      (None, (t, 3, 5))):
+        svc = _Taking(nav=nav, item=item)
+        svc._take_leg(own, t)
+        assert svc.leg.end_north_m is None and svc.leg.end_east_m is None and svc._leg_item is None
+    svc = _Taking(nav=(t, 400.0, 0.7), item=(t - 5.0, 3, 5))    # 5 s old: still fresh
+    svc._take_leg(own, t)
+    assert svc._leg_item == (3, 5)
+    svc = _Taking(nav=(t, 400.0, 0.7), item=(t - 5.1, 3, 5))    # stale MISSION_CURRENT: no item
+    svc._take_leg(own, t)
+    assert svc.leg.end_north_m is not None and svc._leg_item is None
+
+
+class _Rejoining(ReturnToLeg):
+    def __init__(self, clear=True):
+        self.reference = (0.0, 5.0)                               # the mission: north at 5 m/s
+        self.leg = Leg(0.0, 0.0, 0.0)
+        self.cfg = SimpleNamespace(guidance=SimpleNamespace(return_capture_m=CAPTURE_M))
+        self.clear, self.asked = clear, []
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        self.asked.append((own, targets))
+        return _decision("KEEP" if self.clear else "AVOID")
+
+
+def _rejoin(svc, back):
+    """``_rejoin_clear`` for the return velocity ``back`` and one target 1 km north going 060 at 2 m/s."""
+    import asyncio
+    import dataclasses
+    V = dataclasses.make_dataclass("V", ["north_m", "east_m", "course_rad", "speed_mps"])
+    return asyncio.run(svc._rejoin_clear(V(*back), [V(1000.0, 0.0, math.radians(60.0), 2.0)], None, 0.0))
+
+
+def test_rejoin_probe_asks_about_the_mission_course_where_the_return_meets_the_leg():
+    svc = _Rejoining()
+    c = math.radians(-30.0)
+    assert _rejoin(svc, (200.0, 115.0, c, 5.0)) is True            # 100 m to close at 2.5 m/s: 40 s
+    (own, (tgt,)), = svc.asked
+    assert own.course_rad == 0.0 and own.speed_mps == 5.0           # the mission velocity ...
+    assert own.east_m == pytest.approx(CAPTURE_M) and own.north_m == pytest.approx(200.0 + 5.0 * math.cos(c) * 40.0)
+    assert tgt.east_m == pytest.approx(2.0 * math.sin(math.radians(60.0)) * 40.0)            # ... targets moved on
+    assert tgt.north_m == pytest.approx(1000.0 + 2.0 * math.cos(math.radians(60.0)) * 40.0)
+    assert _rejoin(_Rejoining(clear=False), (200.0, 115.0, c, 5.0)) is False
+
+
+def test_rejoin_probe_on_the_leg_or_never_meeting_it():
+    svc = _Rejoining()
+    assert _rejoin(svc, (200.0, 10.0, math.radians(-30.0), 5.0)) is True and svc.asked == []   # already on it
+    assert _rejoin(svc, (200.0, 115.0, math.radians(30.0), 5.0)) is False and svc.asked == []  # heading away
+
+
+def test_no_return_course_when_the_intercept_is_off():
+    """``guidance.return_intercept_deg = 0`` turns the return off: no return course is asked about."""
+    import dataclasses
+    svc = _Engaged(301.0)
+    svc.cfg.guidance.return_intercept_deg = 0.0
+    own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(650.0, 250.0, 1.0, 5.0)
+    ref, back = svc._reference_own(own)
+    assert back is None and svc._on_track and not svc._to_waypoint

@@ -132,3 +132,18 @@ def test_rejoin_slow_boats_and_courses_barely_away_from_the_leg():
     assert rejoin(leg, 0.0, 100.0, D(0.5), 1.0, 15.0) == (math.inf, 0.0, 100.0)    # slowly away: never
     assert rejoin(leg, 0.0, 100.0, 0.0, 5.0, 15.0) == (math.inf, 0.0, 100.0)       # parallel: never
     assert rejoin(leg, 0.0, -100.0, D(0.5), 2.0, 15.0)[0] == pytest.approx(85.0 / (2.0 * math.sin(D(0.5))))
+
+
+def test_a_leg_anywhere_and_its_course_given_outside_one_turn():
+    """The leg's point is not the origin, and its course may come as -10 deg or 370 deg: the same leg."""
+    for course_deg in (-10.0, 350.0, 710.0):
+        leg = Leg(1000.0, -2000.0, D(course_deg), 1000.0 + 500.0 * math.cos(D(350.0)),
+                  -2000.0 + 500.0 * math.sin(D(350.0)))
+        n = 1000.0 + 100.0 * math.cos(D(350.0)) + 50.0 * math.cos(D(80.0))   # 100 m along, 50 m to starboard
+        e = -2000.0 + 100.0 * math.sin(D(350.0)) + 50.0 * math.sin(D(80.0))
+        assert cross_track_m(leg, n, e) == pytest.approx(50.0)
+        p = return_plan(leg, n, e, D(30.0), 15.0)
+        assert not p.on_track and math.degrees(p.course_rad) == pytest.approx(320.0)
+        on = return_plan(leg, 1000.0 + 490.0 * math.cos(D(350.0)) + 40.0 * math.cos(D(80.0)),
+                         -2000.0 + 490.0 * math.sin(D(350.0)) + 40.0 * math.sin(D(80.0)), D(30.0), 15.0)
+        assert on.on_track and math.degrees(on.course_rad) == pytest.approx(350.0)     # abreast: the leg's course
