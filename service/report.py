@@ -26,11 +26,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import sys
+import threading
+import traceback
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from service.records import parts
 
@@ -281,7 +285,54 @@ def _truth_time_offset(run: RunData) -> float:
     return r0["t_s"] - r0["boot_ms"] / 1000.0
 
 
-def make_report(run_dir: str | Path, out_dir: str | Path | None = None) -> tuple[dict, str, list[Path]]:
+def preload_plotting() -> None:
+    """Import the plotting stack (matplotlib, Agg; ~1-2 s) ahead, e.g. while the run is still going."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+
+    import service.plots  # noqa: F401
+
+
+def _render_plots(run: RunData, out: Path, parallel: bool) -> list[Path]:
+    """Both plots; with ``parallel`` (POSIX) the course/speed plot in a forked child while this process
+    draws the trajectories (each takes ~1-3 s of one core; the child inherits the imported matplotlib).
+    Whatever the child does not deliver is drawn here after all, so the result is the same either way.
+    Only a single-threaded process forks (a lock held by another thread would stay held in the child)."""
+    cs = out / "course_speed.png"
+    if not parallel or not hasattr(os, "fork") or threading.active_count() > 1:
+        return [plot_trajectories(run, out / "trajectories.png"), plot_course_speed(run, cs)]
+    preload_plotting()
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    tmp = cs.with_name(f".{cs.name}.{os.getpid()}.png")
+    pid = os.fork()
+    if pid == 0:                          # the child: one plot, then leave without running any cleanup
+        code = 1
+        try:
+            plot_course_speed(run, tmp)
+            code = 0
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            os._exit(code)
+    try:
+        traj = plot_trajectories(run, out / "trajectories.png")
+    finally:
+        _, status = os.waitpid(pid, 0)
+    if os.waitstatus_to_exitcode(status) == 0 and tmp.is_file():
+        tmp.replace(cs)
+    else:
+        tmp.unlink(missing_ok=True)
+        plot_course_speed(run, cs)
+    return [traj, cs]
+
+
+def make_report(run_dir: str | Path, out_dir: str | Path | None = None, *, parallel: bool = False,
+                on_table: Callable[[str], None] | None = None) -> tuple[dict, str, list[Path]]:
+    """Summary table, report.md/.json and the plots.  ``on_table`` gets the table before the plots are
+    drawn (the CLI prints it at once); ``parallel`` draws the two plots at the same time."""
     run = load_run(run_dir)
     out = Path(out_dir) if out_dir else run.run_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -289,8 +340,10 @@ def make_report(run_dir: str | Path, out_dir: str | Path | None = None) -> tuple
     table = format_table(s)
     (out / "report.md").write_text(table, encoding="utf-8")
     (out / "report.json").write_text(json.dumps(s, indent=2), encoding="utf-8")
-    plots = [plot_trajectories(run, out / "trajectories.png"), plot_course_speed(run, out / "course_speed.png")]
+    if on_table is not None:
+        on_table(table)
+    plots = _render_plots(run, out, parallel)
     return s, table, [out / "report.md", out / "report.json", *plots]
 
 
-__all__ = ["make_report", "load_run", "summarise", "format_table", "ReportError"]
+__all__ = ["make_report", "preload_plotting", "load_run", "summarise", "format_table", "ReportError"]
