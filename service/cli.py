@@ -4,7 +4,7 @@
 
     usv-colav run [--config FILE] [--records DIR] [--log-level LEVEL] [--log-format kv|json]
     usv-colav check-config [FILE]       # prints the effective config (TOML), or the error; exit 2
-    usv-colav report RUN_DIR [--out DIR]
+    usv-colav report RUN_DIR [--out DIR] [--wait]
     usv-colav campaign run|report|replay ...   # scenario campaigns (campaign/, an entry-point plugin)
     usv-colav replay NMEA_LOG [--speed X] ...  # a recorded AIS log paced into the service against the plant
 
@@ -97,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="summary table and plots of a run directory")
     rep.add_argument("run_dir")
     rep.add_argument("--out", help="where to write report.md and the plots (default RUN_DIR)")
+    rep.add_argument("--wait", action="store_true", help="import the plotting stack first, then wait for a "
+                     "line (or end of file) on stdin before reading RUN_DIR: for a caller that starts the "
+                     "report while the run is still going (make demo)")
     return p
 
 
@@ -155,15 +158,59 @@ def _cmd_warm_up() -> int:
     return 0
 
 
+def _preload_until_told(preload) -> None:
+    """``report --wait``: ``preload()`` on this thread at the lowest priority (it uses only idle CPU while
+    the run goes on), until stdin gives a line or ends; then back to the normal priority at once, even
+    mid-import.  Without a way back (not root, RLIMIT_NICE) the priority is left alone."""
+    import os
+    import threading
+
+    main_tid = threading.get_native_id()
+    old = None
+    try:
+        import resource
+
+        old = os.getpriority(os.PRIO_PROCESS, main_tid)
+        soft = resource.getrlimit(resource.RLIMIT_NICE)[0]     # the floor is 20 - soft
+        may_restore = os.geteuid() == 0 or soft == resource.RLIM_INFINITY or 20 - soft <= old
+        if sys.platform.startswith("linux") and may_restore:
+            os.setpriority(os.PRIO_PROCESS, main_tid, 19)      # Linux: this thread only
+        else:
+            old = None
+    except (ImportError, AttributeError, OSError):
+        old = None
+
+    def wait_and_restore() -> None:
+        sys.stdin.readline()
+        if old is not None:
+            try:
+                os.setpriority(os.PRIO_PROCESS, main_tid, old)
+            except OSError:
+                pass
+
+    waiter = threading.Thread(target=wait_and_restore, name="report-wait", daemon=True)
+    waiter.start()
+    try:
+        preload()
+    finally:
+        waiter.join()
+
+
 def _cmd_report(args) -> int:
-    from service.report import ReportError, make_report
+    from service.report import ReportError, make_report, preload_plotting
+
+    if args.wait:
+        _preload_until_told(preload_plotting)
+
+    def table_first(table: str) -> None:     # the summary at once; the plots follow (drawn in parallel)
+        sys.stdout.write(table)
+        sys.stdout.flush()
 
     try:
-        _, table, files = make_report(args.run_dir, args.out)
+        _, _, files = make_report(args.run_dir, args.out, parallel=True, on_table=table_first)
     except ReportError as exc:
         print(f"usv-colav report: {exc}", file=sys.stderr)
         return 2
-    sys.stdout.write(table)
     sys.stdout.write("\nwritten:\n" + "".join(f"  {f}\n" for f in files))
     return 0
 

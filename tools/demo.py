@@ -124,6 +124,13 @@ async def _echo_compiling(log_path: Path, t0: float) -> None:
             return
 
 
+async def _start_report(run_dir: Path):
+    """``usv-colav report RUN_DIR --wait``: it imports matplotlib (1-2 s) now and reads the run when its
+    stdin closes (the demo closes it once the service has stopped)."""
+    return await asyncio.create_subprocess_exec(str(BIN / "usv-colav"), "report", str(run_dir), "--wait",
+                                                stdin=asyncio.subprocess.PIPE, cwd=ROOT)
+
+
 def _port_open(host: str, port: int) -> bool:
     try:
         with socket.create_connection((host, port), timeout=0.2):
@@ -190,6 +197,8 @@ async def main(argv: list[str] | None = None) -> int:
 
     watcher = None
     plant = None
+    report = None
+    t_run = t_end = 0.0
     rc = 0
     t0 = time.monotonic()
     echo = asyncio.create_task(_echo_compiling(run_dir / "service.log", t0))
@@ -226,6 +235,9 @@ async def main(argv: list[str] | None = None) -> int:
             print(f"demo: Zenoh subscriber joined ({time.monotonic() - t0:.1f} s after start)")
         else:
             print("demo: the Zenoh subscriber received nothing in 60 s", file=sys.stderr)
+        # the report imports its plotting stack while the scenario runs, and reads the run once told to
+        report = await _start_report(run_dir)
+        t_run = time.monotonic()
         try:
             await asyncio.wait_for(plant.wait(), timeout=args.timeout_s)
         except asyncio.TimeoutError:
@@ -236,6 +248,7 @@ async def main(argv: list[str] | None = None) -> int:
             print(f"demo: the plant exited with {plant.returncode} (see {run_dir/'plant.log'})", file=sys.stderr)
             rc = 1
     finally:
+        t_end = time.monotonic()
         if service.returncode is None:
             service.send_signal(signal.SIGINT)
             try:
@@ -247,8 +260,6 @@ async def main(argv: list[str] | None = None) -> int:
         if plant is not None and plant.returncode is None:
             plant.kill()
             await plant.wait()
-        if watcher is not None:
-            watcher.close()
         plant_log.close()
         service_log.close()
     wall_s = time.monotonic() - t0
@@ -257,7 +268,9 @@ async def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         rc = 1
 
-    print(f"demo: finished in {wall_s:.1f} s wall at {args.speedup:g}x")
+    t_run = t_run or t_end
+    print(f"demo: finished in {wall_s:.1f} s wall at {args.speedup:g}x (start-up {t_run - t0:.1f} s, "
+          f"scenario {t_end - t_run:.1f} s, service stop {t0 + wall_s - t_end:.1f} s)")
     if watcher is not None:
         total = sum(watcher.counts.values())
         bad = sum(watcher.invalid.values())
@@ -277,9 +290,19 @@ async def main(argv: list[str] | None = None) -> int:
     else:
         print("demo: could not subscribe over Zenoh", file=sys.stderr)
         rc = 1
-    report = await asyncio.create_subprocess_exec(str(BIN / "usv-colav"), "report", str(run_dir), cwd=ROOT)
+    t_report = time.monotonic()
+    if report is None:
+        report = await _start_report(run_dir)
+    try:                    # go: the service has closed its decision log
+        report.stdin.close()
+    except (BrokenPipeError, ConnectionResetError):
+        pass
+    if watcher is not None:     # closing the Zenoh session takes a moment: meanwhile the report runs
+        await asyncio.to_thread(watcher.close)
     if await report.wait() != 0:
         rc = 1
+    now = time.monotonic()
+    print(f"demo: report and plots {now - t_report:.1f} s; {now - t0:.1f} s in all")
     return rc
 
 
