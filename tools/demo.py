@@ -131,6 +131,45 @@ async def _start_report(run_dir: Path):
                                                 stdin=asyncio.subprocess.PIPE, cwd=ROOT)
 
 
+PLANT_DONE = "plant stopped at t="     # usv-colav-sim's last line, after the summary is written
+SERVICE_DONE = "event=stopped "        # usv-colav run's last line, after decisions.jsonl is closed
+
+
+async def _until_logged(proc, log_path: Path, needle: str, timeout_s: float) -> bool:
+    """Until ``proc`` writes ``needle`` to its log (polled every 50 ms) or exits; False on timeout."""
+    deadline = time.monotonic() + timeout_s
+    pos, seen = 0, ""
+    while proc.returncode is None:
+        try:
+            with open(log_path, "rb") as fh:
+                fh.seek(pos)
+                chunk = fh.read()
+        except OSError:
+            chunk = b""
+        pos += len(chunk)
+        seen = seen[-len(needle):] + chunk.decode(errors="replace")
+        if needle in seen:
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        try:
+            await asyncio.wait_for(proc.wait(), 0.05)
+        except asyncio.TimeoutError:
+            pass
+    return True
+
+
+async def _reap(proc, timeout_s: float) -> None:
+    """Wait up to ``timeout_s`` for ``proc`` to exit, then kill it."""
+    if proc is None or proc.returncode is not None:
+        return
+    try:
+        await asyncio.wait_for(proc.wait(), timeout_s)
+    except asyncio.TimeoutError:
+        proc.kill()
+        await proc.wait()
+
+
 def _port_open(host: str, port: int) -> bool:
     try:
         with socket.create_connection((host, port), timeout=0.2):
@@ -238,36 +277,27 @@ async def main(argv: list[str] | None = None) -> int:
         # the report imports its plotting stack while the scenario runs, and reads the run once told to
         report = await _start_report(run_dir)
         t_run = time.monotonic()
-        try:
-            await asyncio.wait_for(plant.wait(), timeout=args.timeout_s)
-        except asyncio.TimeoutError:
+        # the plant's last log line comes once its ground truth and summary are on disk; its
+        # interpreter's exit can take a second more on a busy machine, the service need not wait for it
+        if not await _until_logged(plant, run_dir / "plant.log", PLANT_DONE, args.timeout_s):
             print("demo: the plant did not finish in time; stopping", file=sys.stderr)
             plant.terminate()
             rc = 1
-        if plant.returncode not in (0, None) and rc == 0:
-            print(f"demo: the plant exited with {plant.returncode} (see {run_dir/'plant.log'})", file=sys.stderr)
-            rc = 1
     finally:
         t_end = time.monotonic()
-        if service.returncode is None:
-            service.send_signal(signal.SIGINT)
-            try:
-                await asyncio.wait_for(service.wait(), timeout=15.0)
-            except asyncio.TimeoutError:
-                service.kill()
-                await service.wait()
-        echo.cancel()
-        if plant is not None and plant.returncode is None:
-            plant.kill()
-            await plant.wait()
-        plant_log.close()
-        service_log.close()
+        try:
+            if service.returncode is None:   # SIGINT: bounded hand-back; its decision log is closed once
+                service.send_signal(signal.SIGINT)               # it logs event=stopped
+                if not await _until_logged(service, run_dir / "service.log", SERVICE_DONE, 15.0):
+                    service.kill()
+        finally:
+            echo.cancel()
+            if sys.exc_info()[0] is not None:     # interrupted: leave nothing behind
+                await _reap(service, 0.0)
+                await _reap(plant, 0.0)
+                if report is not None:
+                    await _reap(report, 0.0)
     wall_s = time.monotonic() - t0
-    if service.returncode not in (0, None):
-        print(f"demo: the service exited with {service.returncode} (see {run_dir/'service.log'})",
-              file=sys.stderr)
-        rc = 1
-
     t_run = t_run or t_end
     print(f"demo: finished in {wall_s:.1f} s wall at {args.speedup:g}x (start-up {t_run - t0:.1f} s, "
           f"scenario {t_end - t_run:.1f} s, service stop {t0 + wall_s - t_end:.1f} s)")
@@ -299,12 +329,19 @@ async def main(argv: list[str] | None = None) -> int:
         pass
     if watcher is not None:     # closing the Zenoh session takes a moment: meanwhile the report runs
         await asyncio.to_thread(watcher.close)
+    for proc, name in ((plant, "plant"), (service, "service")):     # both are done: their exits
+        await _reap(proc, 15.0)
+        if proc.returncode != 0:
+            print(f"demo: the {name} exited with {proc.returncode} (see {run_dir / (name + '.log')})",
+                  file=sys.stderr)
+            rc = 1
+    plant_log.close()
+    service_log.close()
     if await report.wait() != 0:
         rc = 1
     now = time.monotonic()
     print(f"demo: report and plots {now - t_report:.1f} s; {now - t0:.1f} s in all")
     return rc
-
 
 if __name__ == "__main__":
     sys.exit(asyncio.run(main()))
