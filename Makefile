@@ -17,6 +17,9 @@ $(STAMP): pyproject.toml
 	# (vtk, opencv-python: ~0.9 GB that its console mode never imports)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps $(MAVPROXY_PINS)
 	$(BIN)/usv-colav warm-up
+	# matplotlib's font list (built once per user on its first import, a few seconds), so that the first
+	# 'make demo' does not build it while it draws the plots
+	$(BIN)/python -c "import matplotlib.font_manager"
 	touch $(STAMP)
 
 venv: $(STAMP)
