@@ -114,6 +114,28 @@ def test_report(tmp_path, capsys):
     assert s["min_range_by_target_m"]["mmsi:1"]["t_s"] == pytest.approx(111.8)   # boot time, as the plant
 
 
+def test_report_wait_draws_the_same_plots_in_parallel(tmp_path):
+    """`report --wait` (make demo starts it early): it reads the run only once stdin ends, prints the
+    table before the plots, and its two plots drawn at once (a forked child: this is a single-threaded
+    process) are byte for byte those drawn one after the other."""
+    import subprocess
+
+    from service.report import make_report
+
+    _synthetic_run(tmp_path)
+    seq, par = tmp_path / "seq", tmp_path / "par"
+    make_report(tmp_path, seq, parallel=False)
+    proc = subprocess.Popen([sys.executable, "-m", "service", "report", str(tmp_path), "--out", str(par), "--wait"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=REPO)
+    out, _ = proc.communicate("\n", timeout=120)
+    assert proc.returncode == 0, out
+    assert out.index("| decisions | 60 over") < out.index("written:")
+    for f in ("trajectories.png", "course_speed.png", "report.md"):
+        assert (par / f).read_bytes() == (seq / f).read_bytes(), f
+    assert sorted(p.name for p in par.iterdir()) == ["course_speed.png", "report.json", "report.md",
+                                                     "trajectories.png"]     # no temporary file left
+
+
 def test_report_missing_dir_exit_2(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nope")]) == 2
     assert main(["report", str(tmp_path)]) == 2
