@@ -1,5 +1,6 @@
 """The service's outputs (a mixin of :class:`service.app.ColavService`): executing guidance commands on
-the link (setpoints, SET_MODE, rate-limited STATUSTEXT), the decisions.jsonl record, the Zenoh
+the link (setpoints, SET_MODE - first advancing the mission past a passed waypoint, service.app_return -,
+rate-limited STATUSTEXT), the decisions.jsonl record, the Zenoh
 decision / tracks / status messages, and state-change logging."""
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ class Outputs:
                     self.modewatch.stats.commands_withheld += 1   # never fight an unconfirmed mode
                     log.info("event=set_mode_withheld mode=%s reason=unconfirmed_heartbeat", c.name)
                 elif isinstance(c, SetMode):
+                    self._advance_past_waypoint(c)
                     self.link.send_set_mode(c.custom_mode, confirmation=min(c.attempt - 1, 255))
                     self.stats.mode_commands += 1
                     log.info("event=set_mode mode=%s attempt=%d", c.name, c.attempt)
