@@ -25,8 +25,6 @@ import logging
 import sys
 from typing import Sequence
 
-from service.config import ConfigError, dump_toml, load_config
-
 _RESERVED = set(logging.LogRecord("", 0, "", 0, "", (), None).__dict__) | {"message", "asctime"}
 
 
@@ -104,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args) -> int:
+    from service.config import ConfigError, load_config   # here: 'report' needs none of it (~1 s)
+
     overrides = {}
     try:
         cfg = load_config(args.config)
@@ -130,6 +130,8 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_check(args) -> int:
+    from service.config import ConfigError, dump_toml, load_config
+
     try:
         cfg = load_config(args.config)
     except ConfigError as exc:
@@ -197,10 +199,14 @@ def _preload_until_told(preload) -> None:
 
 
 def _cmd_report(args) -> int:
-    from service.report import ReportError, make_report, preload_plotting
-
     if args.wait:
-        _preload_until_told(preload_plotting)
+        def preload() -> None:
+            from service.report import preload_plotting
+
+            preload_plotting()
+
+        _preload_until_told(preload)
+    from service.report import ReportError, make_report
 
     def table_first(table: str) -> None:     # the summary at once; the plots follow (drawn in parallel)
         sys.stdout.write(table)
