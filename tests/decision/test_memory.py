@@ -6,6 +6,8 @@ encounter ends - and, for resolution, by an independent step-by-step simulation 
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import dataclasses
 import json
 import math
@@ -321,6 +323,23 @@ def test_time_to_clear_is_when_both_vessels_held_would_be_past_and_clear(tgt, en
     assert any(math.isfinite(w) and w > 0.0 for w in want) and len(set(want)) > 2   # not a trivial case
     # nothing remembered: nothing to clear, whatever the candidate
     assert time_to_clear(p, np.array(cands[:3]), np.array([], dtype=int)).tolist() == [0.0, 0.0, 0.0]
+
+
+def test_time_to_clear_of_a_vessel_keeping_station_at_the_mission_velocity():
+    """A vessel on our mission course and speed, 100 m on the beam (inside the widened gate, 110 m):
+    at the mission velocity she keeps station, so she is clear once the range held from here has opened
+    to that gate - never by a CPA (there is none).  The oracle's station rule, every candidate."""
+    own = OwnShip(0.0, 0.0, D(40.0), 5.0)
+    tgt = Target("s", 100.0 * math.cos(D(130.0)), 100.0 * math.sin(D(130.0)), D(40.0), 5.0)
+    p = build_problem(own, [tgt], S)
+    a = SimpleNamespace(role=Role.NONE, required_side=Side.ANY)
+    cands = [(dv, D(dc)) for dv in (0.0, -2.0, 1.0) for dc in range(-60, 61, 20)]
+    got = time_to_clear(p, np.array(cands), np.array([0]))
+    want = [_clear_time_oracle(own, [tgt], [a], dv, dc, S) for dv, dc in cands]
+    assert got.tolist() == want
+    held = cands.index((0.0, 0.0))
+    assert math.isinf(want[held])                            # holding the mission velocity never opens it
+    assert all(math.isfinite(w) and w > 0.0 for k, w in enumerate(want) if k != held) and len(set(want)) > 3
 
 
 # -- issue 12: the commitment box and its enlargements (seamanship), from their docstrings ------------

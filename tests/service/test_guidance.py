@@ -413,3 +413,27 @@ def test_settings_validation():
         GuidanceSettings(setpoint_period_s=1.0)
     with pytest.raises(ValueError):
         GuidanceSettings(engage_modes=frozenset({15}))
+
+
+def test_an_encounter_the_decision_still_remembers_is_not_clear():
+    """With the decision core's memory, "past and clear" is its judgement (Rule 8(d)): a KEEP whose
+    memory still holds an encounter does not hand back, even with every assessed target past its CPA
+    and opening (as the stateless rule would have it); once the memory lets go, it does."""
+    import dataclasses
+
+    from service.decision.memory import EncounterMemory, TargetMemory
+
+    h = transit()
+    h.engage()
+    held = EncounterMemory(10.0, (TargetMemory("mmsi:123", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 10.0),))
+    remembered = dataclasses.replace(keep_past(), memory=held)
+    for _ in range(30):
+        assert of(h.decide(remembered, dt=0.5), SetMode) == []
+    assert h.g.state is State.AVOID
+    released = dataclasses.replace(keep_past(), memory=EncounterMemory(20.0))
+    out = []
+    for _ in range(30):
+        out = h.decide(released, dt=0.5)
+        if of(out, SetMode):
+            break
+    assert of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]

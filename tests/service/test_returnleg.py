@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from service.returnleg import Leg, cross_track_m, rejoin, return_course, return_plan
+from service.returnleg import Leg, along_track_m, cross_track_m, rejoin, return_course, return_plan
 
 D = math.radians
 
@@ -142,6 +142,8 @@ def test_a_leg_anywhere_and_its_course_given_outside_one_turn():
         n = 1000.0 + 100.0 * math.cos(D(350.0)) + 50.0 * math.cos(D(80.0))   # 100 m along, 50 m to starboard
         e = -2000.0 + 100.0 * math.sin(D(350.0)) + 50.0 * math.sin(D(80.0))
         assert cross_track_m(leg, n, e) == pytest.approx(50.0)
+        assert along_track_m(leg, n, e) == pytest.approx(100.0)          # from the leg's point, not the origin
+        assert along_track_m(leg, leg.north_m, leg.east_m) == pytest.approx(0.0, abs=1e-9)
         p = return_plan(leg, n, e, D(30.0), 15.0)
         assert not p.on_track and math.degrees(p.course_rad) == pytest.approx(320.0)
         on = return_plan(leg, 1000.0 + 490.0 * math.cos(D(350.0)) + 40.0 * math.cos(D(80.0)),

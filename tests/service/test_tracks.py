@@ -524,3 +524,17 @@ def test_lost_threat_is_held_with_growing_uncertainty_until_past_and_clear():
     assert tt.pop_notices() == [("released", "mmsi:7")]
     tt.prune(251.0)
     assert tt.tracks(251.0) == [] and len(tt) == 0
+
+
+def test_a_zenoh_track_with_an_mmsi_alone_is_that_vessel():
+    """An external track that carries an MMSI, before any AIS report of that vessel: its entry is the
+    vessel's (target id and the MMSI on the track table's view, as published), so AIS joins it later."""
+    tt = TrackTable(ORIGIN)
+    c = ExternalTrack(id="radar-9", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=0.0, ve_mps=5.0,
+                      mmsi=244660000)
+    assert tt.update_external(c, report_s=1.0)
+    (v,) = tt.tracks(1.0)
+    assert v.target_id == "mmsi:244660000" and v.mmsi == 244660000 and v.source == "zenoh"
+    tt.update_position(pos(mmsi=244660000, north_m=1000.0, t=1.5))
+    (v,) = tt.tracks(1.5)
+    assert v.mmsi == 244660000 and set(v.sources) == {"nmea", "zenoh"}
