@@ -31,7 +31,7 @@ from campaign.vclock import VirtualTimeLoop
 from protocols.mavlink.endpoints import Endpoint, parse_url
 from service.app import ColavService
 from service.config import ColavConfig
-from service.guidance import State
+from service.guidance_events import ACTIVE_STATES
 from service.link import AutopilotLink
 from service.publish import NullPublisher
 from sim.mavlink_vehicle import MavlinkVehicle
@@ -83,7 +83,6 @@ class LockstepResult:
 
 #: a service still steering when the mission is complete has this long to hand back before the run stops
 HELM_GRACE_S = 120.0
-_HELM = (State.ENGAGING, State.AVOID, State.RESUMING)
 
 
 class LockstepRun:
@@ -161,7 +160,7 @@ class LockstepRun:
                     done = sampler.t_mission_complete_s
                     if (done is not None and self.stop_after_mission_s is not None
                             and plant.t_s >= done + self.stop_after_mission_s
-                            and (svc.guidance.state not in _HELM or plant.t_s >= done + HELM_GRACE_S)):
+                            and (svc.guidance.state not in ACTIVE_STATES or plant.t_s >= done + HELM_GRACE_S)):
                         break
                 delay = t0 + steps * self.step_s - loop.time()
                 await asyncio.sleep(delay if delay > 0 else 0)

@@ -83,7 +83,7 @@ class InputHandlers:
                 self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)))
         elif mtype == "MISSION_CURRENT":
             # the item AUTO is on and the mission's length (MAVLink: "on the last item seq == total"; 0 =
-            # not supported): what the hand-back may advance past (Outputs._advance_past_waypoint)
+            # not supported): what the hand-back may advance past (service.app_return)
             if msg.get_srcComponent() == self.link.target_component and self.guidance.state is State.TRANSIT:
                 self._mission_item = (self.now_s(), int(msg.seq), int(getattr(msg, "total", 0) or 0))
         elif mtype == "STATUSTEXT":

@@ -11,8 +11,10 @@ import logging
 import math
 
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip
+from service.decision.frames import wrap_pi
 from service.guidance import SetMode, State, StatusText
-from service.returnleg import Leg, along_track_m, cross_track_m, rejoin, return_plan
+from service.guidance_events import ACTIVE_STATES
+from service.returnleg import Leg, cross_track_m, rejoin, return_plan, to_go_m
 
 log = logging.getLogger("usv_colav.app")
 
@@ -89,7 +91,7 @@ class ReturnToLeg:
         """
         self._on_track, self._to_waypoint, self._steady = True, False, False
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
-            if self.guidance.state not in (State.ENGAGING, State.AVOID, State.RESUMING):
+            if self.guidance.state not in ACTIVE_STATES:
                 self.reference, self.leg = None, None
             return own, None
         g = self.cfg.guidance
@@ -98,7 +100,7 @@ class ReturnToLeg:
         if self.leg is not None and g.return_intercept_deg > 0.0:
             rc, _, self._on_track, self._to_waypoint = return_plan(
                 self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
-            self._steady = abs((own.course_rad - rc + math.pi) % (2.0 * math.pi) - math.pi) <= STEADY_RAD
+            self._steady = abs(wrap_pi(own.course_rad - rc)) <= STEADY_RAD
             if not self._on_track:
                 back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
         if g.replan_reference != "mission":
@@ -114,15 +116,17 @@ class ReturnToLeg:
         100 deg turn back across the traffic just avoided).  Not for the mission's last item (its end:
         AUTO goes to it), nor when the item or the mission length is unknown."""
         leg, item = self.leg, self._leg_item
-        if c.name != "AUTO" or leg is None or leg.end_north_m is None or item is None:
+        if c.name != "AUTO" or leg is None or item is None:
             return
         seq, total = item
         own = self.ownship.state_at(self.now_s())
         if own is None or not (0 < seq < total < 65535) or self._advanced_from == seq:
             return
         capture = self.cfg.guidance.return_capture_m
-        to_go = along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, own.north_m, own.east_m)
-        if to_go > capture or abs(cross_track_m(leg, own.north_m, own.east_m)) <= capture and to_go > 0.0:
+        to_go = to_go_m(leg, own.north_m, own.east_m)
+        if to_go is None or to_go > capture:
+            return
+        if abs(cross_track_m(leg, own.north_m, own.east_m)) <= capture and to_go > 0.0:
             return
         self.link.send_command_long(MAV_CMD_DO_SET_MISSION_CURRENT, (seq + 1,))
         self._advanced_from = seq

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-__all__ = ["Leg", "ReturnPlan", "along_track_m", "cross_track_m", "return_plan", "return_course", "rejoin"]
+__all__ = ["Leg", "ReturnPlan", "along_track_m", "cross_track_m", "to_go_m", "return_plan", "return_course", "rejoin"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,6 +50,14 @@ def cross_track_m(leg: Leg, north_m: float, east_m: float) -> float:
     return -dn * math.sin(leg.course_rad) + de * math.cos(leg.course_rad)
 
 
+def to_go_m(leg: Leg, north_m: float, east_m: float) -> float | None:
+    """Along-track distance still to go to the leg's waypoint (<= 0: abreast of it or past its finish
+    line); None when the waypoint is not known."""
+    if leg.end_north_m is None or leg.end_east_m is None:
+        return None
+    return along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, north_m, east_m)
+
+
 class ReturnPlan(NamedTuple):
     course_rad: float         # the course to fly back (the leg's own when on it)
     xte_m: float              # cross-track error, + = to starboard of the leg
@@ -65,14 +73,14 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
     Straight for the waypoint is also what the autopilot flies once it has the helm again: AUTO
     (Rover's AR_WPNav, the plant) restarts the leg from where the boat is, and a waypoint counts as
     reached within its radius or past the finish line through it, square to *that* leg.  So the
-    service hands back as soon as that course is clear (``service.app``): steering it on in GUIDED
+    service hands back as soon as that course is clear (``service.app_return``): steering it on in GUIDED
     until abreast, and handing back off the leg and past the line the autopilot will then draw, is
     what made AUTO turn back towards a waypoint it had passed abeam (trafficgen 43, 53)."""
     xte = cross_track_m(leg, north_m, east_m)
     if abs(xte) <= capture_m:
         return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)
-    if leg.end_north_m is not None and leg.end_east_m is not None:
-        to_go = along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, north_m, east_m)
+    to_go = to_go_m(leg, north_m, east_m)
+    if to_go is not None:
         if to_go <= capture_m:
             return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # abreast of the waypoint
         if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9):
