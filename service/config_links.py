@@ -15,10 +15,19 @@ from protocols.schemas import MAX_EXTERNAL_PAYLOAD_BYTES, MAX_EXTERNAL_TRACKS
 from protocols.zenoh_cfg import key_expr, validate_endpoint, validate_vessel
 
 
+#: rate (Hz) -> MAV_CMD_SET_MESSAGE_INTERVAL: > 0 request that rate, 0 = leave the autopilot's default,
+#: STREAM_OFF (-1) = stop it (MAVLink's interval -1).  The streams an autopilot sends by default that
+#: the service never reads (SYS_STATUS, GPS_RAW_INT, LOCAL_POSITION_NED, POSITION_TARGET_GLOBAL_INT:
+#: ArduPilot's EXT_STAT / POSITION groups) are stopped on our link: a quarter of its frames, parsed
+#: for nothing (docs/campaign.md "Speed").  Only our link's schedule changes (ArduPilot keeps one per
+#: channel), so a GCS on another link still gets them.
+STREAM_OFF = -1.0
 DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
     "GLOBAL_POSITION_INT": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0, "SYSTEM_TIME": 2.0,
     "HEARTBEAT": 1.0, "AIS_VESSEL": 1.0, "HOME_POSITION": 0.2, "NAV_CONTROLLER_OUTPUT": 1.0,
     "MISSION_CURRENT": 1.0,
+    "SYS_STATUS": STREAM_OFF, "GPS_RAW_INT": STREAM_OFF, "LOCAL_POSITION_NED": STREAM_OFF,
+    "POSITION_TARGET_GLOBAL_INT": STREAM_OFF,
 }
 
 
@@ -86,7 +95,7 @@ class MavlinkConfig(_Section):
     stream_rates_hz: dict[str, float] = Field(
         default_factory=lambda: dict(DEFAULT_STREAM_RATES_HZ),
         description="MAV_CMD_SET_MESSAGE_INTERVAL requests sent on every (re)connect; merged over "
-                    "the defaults; 0 = do not request")
+                    "the defaults; 0 = do not request, -1 = stop the stream")
     request_wp_speed: bool = Field(True, description="read WP_SPEED (guided speed clamp)")
     signing: SigningConfig = Field(default_factory=SigningConfig)
 
@@ -115,8 +124,8 @@ class MavlinkConfig(_Section):
         for name, rate in v.items():
             if not hasattr(mav, f"MAVLINK_MSG_ID_{name.upper()}"):
                 raise ValueError(f"unknown MAVLink message {name!r}")
-            if not (rate >= 0 and math.isfinite(rate)):
-                raise ValueError(f"rate of {name} must be >= 0 Hz (0 = leave as is)")
+            if not ((rate >= 0 or rate == STREAM_OFF) and math.isfinite(rate)):
+                raise ValueError(f"rate of {name} must be >= 0 Hz (0 = leave as is) or -1 (stop it)")
         return {k.upper(): float(r) for k, r in v.items()}
 
 

@@ -432,16 +432,17 @@ class AutopilotLink:
         return await set_mode_confirmed(self, custom_mode, timeout_s, retries)
 
     async def request_streams(self) -> dict[str, int | None]:
-        """MAV_CMD_SET_MESSAGE_INTERVAL(msg id, interval us) for every configured stream."""
+        """MAV_CMD_SET_MESSAGE_INTERVAL(msg id, interval us) for every configured stream (-1 us: stop it)."""
         async def one(name: str, rate_hz: float) -> tuple[str, int | None]:
             msg_id = getattr(mav, f"MAVLINK_MSG_ID_{name}")
             self.stats.stream_requests += 1
-            res = await self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / rate_hz, 0, 0, 0, 0, 0))
+            interval_us = -1 if rate_hz < 0 else 1e6 / rate_hz          # -1: MAVLink's "stop sending"
+            res = await self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us, 0, 0, 0, 0, 0))
             if res == mav.MAV_RESULT_ACCEPTED:
                 self.stats.stream_requests_ok += 1
             return name, res
 
-        pairs = [(n, r) for n, r in self.cfg.stream_rates_hz.items() if r > 0]
+        pairs = [(n, r) for n, r in self.cfg.stream_rates_hz.items() if r != 0]
         results = await asyncio.gather(*(one(n, r) for n, r in pairs))
         self.stream_results = dict(results)
         log.info("event=streams_requested %s", " ".join(f"{n}={r}" for n, r in results))
