@@ -132,6 +132,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self.warm_up = warm_up
         self.stats = ServiceStats()
         self.settings = config.decision.to_settings()
+        self._clamped_settings: tuple | None = None   # ((settings, WP_SPEED), clamped settings)
         self.clock = AutopilotClock()
         self.scheduler = CycleScheduler(1.0 / config.decision.rate_hz)
         v = config.vessel
@@ -364,7 +365,12 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         wp = getattr(self.link, "guided_speed_limit_mps", None)
         s = self.settings
         if wp is not None and wp > s.min_speed_mps and wp < s.max_speed_mps:
-            return dataclasses.replace(s, max_speed_mps=float(wp))   # Rover clamps guided speed to WP_SPEED
+            # Rover clamps guided speed to WP_SPEED; the same (frozen) object while neither changes, so
+            # decide() validates it once (validate_settings remembers settings by identity)
+            key = (s, float(wp))
+            if self._clamped_settings is None or self._clamped_settings[0] != key:
+                self._clamped_settings = (key, dataclasses.replace(s, max_speed_mps=float(wp)))
+            return self._clamped_settings[1]
         return s
 
     async def _cycle(self) -> None:
@@ -414,11 +420,13 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self._track_state()
         seq = self.seq
         self.seq += 1
-        latlon = self.ownship.frame.to_geodetic(own.north_m, own.east_m) if self.ownship.frame else (None, None)
-        utc_iso = _utc_iso(self.utc())
-        self._record(seq, t_s, actual_own, latlon, views, decision, utc_iso)
-        if not isinstance(self.publisher, NullPublisher):
-            self._publish_decision(decision, actual_own, seq, t_s, utc_iso, latlon)
+        publish = not isinstance(self.publisher, NullPublisher)
+        if self._records is not None or publish:       # (lockstep campaigns: neither, nothing to format)
+            latlon = self.ownship.frame.to_geodetic(own.north_m, own.east_m) if self.ownship.frame else (None, None)
+            utc_iso = _utc_iso(self.utc())
+            self._record(seq, t_s, actual_own, latlon, views, decision, utc_iso)
+            if publish:
+                self._publish_decision(decision, actual_own, seq, t_s, utc_iso, latlon)
         log.debug("event=decision seq=%d t_s=%.2f action=%s course_deg=%.1f speed_mps=%.2f state=%s targets=%d ms=%.1f",
                   seq, t_s, decision.action.value, math.degrees(decision.course_rad), decision.speed_mps,
                   self.guidance.state.value, len(targets), ms)
