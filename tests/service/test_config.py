@@ -44,7 +44,7 @@ def test_file_and_env_overrides(tmp_path, monkeypatch):
     f = tmp_path / "c.toml"
     f.write_text('[vessel]\nname = "boaty"\nmmsi = 257000001\n'
                  '[decision]\nsafety_radius_m = 80.0\nmax_course_change_deg = 60\n'
-                 '[mavlink.stream_rates_hz]\nATTITUDE = 5.0\n'
+                 '[mavlink.stream_rates_hz]\nATTITUDE = 8.0\n'
                  '[zenoh]\nconnect = ["tcp/127.0.0.1:7447"]\n')
     monkeypatch.setenv("USV_COLAV__DECISION__K2", "3.5")
     monkeypatch.setenv("USV_COLAV__DECISION__SAFETY_RADIUS_M", "90")      # env beats file
@@ -55,8 +55,8 @@ def test_file_and_env_overrides(tmp_path, monkeypatch):
     assert c.decision.to_settings().max_course_change_rad == pytest.approx(math.radians(60))
     assert c.guidance.engage_modes == ["AUTO", "RTL"]
     # a partial stream table is merged over the defaults
-    assert c.mavlink.stream_rates_hz["ATTITUDE"] == 5.0
-    assert c.mavlink.stream_rates_hz["GLOBAL_POSITION_INT"] == 10.0
+    assert c.mavlink.stream_rates_hz["ATTITUDE"] == 8.0
+    assert c.mavlink.stream_rates_hz["GLOBAL_POSITION_INT"] == 5.0
     assert c.key("status") == "usv/boaty/colav/status"
     # the config file from the environment
     monkeypatch.setenv("USV_COLAV_CONFIG", str(f))

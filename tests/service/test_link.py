@@ -55,12 +55,17 @@ async def test_learns_autopilot_and_requests_streams(pair):
     assert events[0] == "up"
     assert link.custom_mode == AUTO and link.armed
     # stream requests, incl. AIS_VESSEL which ArduPilot only sends when asked
-    want = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 1e5, mav.MAVLINK_MSG_ID_ATTITUDE: 1e5,
+    want = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2e5, mav.MAVLINK_MSG_ID_ATTITUDE: 2e5,
             mav.MAVLINK_MSG_ID_VFR_HUD: 2.5e5, mav.MAVLINK_MSG_ID_SYSTEM_TIME: 5e5,
             mav.MAVLINK_MSG_ID_HEARTBEAT: 1e6, mav.MAVLINK_MSG_ID_AIS_VESSEL: 1e6}
     assert await until(lambda: all(k in ap.intervals_us for k in want))
     for k, us in want.items():
         assert ap.intervals_us[k] == pytest.approx(us)
+    # the default streams the service never reads are stopped (MAVLink's interval -1)
+    off = (mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAVLINK_MSG_ID_GPS_RAW_INT, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+           mav.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT)
+    assert await until(lambda: all(k in ap.intervals_us for k in off))
+    assert all(ap.intervals_us[k] == -1 for k in off)
     assert await until(lambda: link.wp_speed_mps == pytest.approx(2.5))
     assert await until(lambda: link.stats.stream_requests_ok >= 6)
     # our heartbeat: companion computer, sysid/compid 1/191
@@ -93,16 +98,17 @@ async def test_ignores_gcs_heartbeats_and_foreign_systems():
 async def test_command_ack_retry_and_timeout(pair):
     ap, link, msgs, events = pair
     assert await link.wait_connected(3.0)
-    await until(lambda: link.stats.stream_requests_ok >= 6)
+    # every stream request answered first (65 = RC_CHANNELS: not one of them)
+    await until(lambda: link.stats.stream_requests_ok >= sum(r != 0 for r in link.cfg.stream_rates_hz.values()))
     ap.drop_acks[mav.MAV_CMD_SET_MESSAGE_INTERVAL] = 1
     n0 = link.stats.command_retries
-    res = await link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, (24, 2e5))
+    res = await link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, (65, 2e5))
     assert res == mav.MAV_RESULT_ACCEPTED
     assert link.stats.command_retries == n0 + 1
-    conf = [c.confirmation for c in ap.commands if c.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL and c.param1 == 24]
+    conf = [c.confirmation for c in ap.commands if c.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL and c.param1 == 65]
     assert conf == [0, 1]
     ap.drop_acks[mav.MAV_CMD_SET_MESSAGE_INTERVAL] = 10
-    assert await link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, (24, 2e5), retries=1) is None
+    assert await link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, (65, 2e5), retries=1) is None
     assert link.stats.command_timeouts >= 3
     # unsupported is an answer, not a timeout
     assert await link.command(mav.MAV_CMD_DO_REPOSITION, ()) == mav.MAV_RESULT_UNSUPPORTED
