@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from . import _resolve_kernel as _rk
 from . import colregs as _col
 from . import memory as _mem
 from .frames import velocity_xy
@@ -35,10 +36,34 @@ SPAN_S = 600.0
 def time_to_clear(p, X: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Per candidate row ``(dv, dc)`` of ``X`` (relative to ``p``'s reference velocity): the first time
     (s, on a ``STEP_S`` grid up to ``SPAN_S``; ``inf`` beyond) at which every target in ``idx`` would be
-    past and clear at the reference velocity if the candidate were held from now."""
+    past and clear at the reference velocity if the candidate were held from now.  Compiled
+    (``_resolve_kernel``, the same answer) when numba is there, else ``_time_to_clear_numpy``."""
     X = np.atleast_2d(np.asarray(X, dtype=float))
     if idx.size == 0:
         return np.zeros(X.shape[0])
+    if _rk.ttc is None:
+        return _time_to_clear_numpy(p, X, idx)
+    s = p.settings
+    A = p.arrays
+    Lx, Ly, vx, vy = A.Lx[idx], A.Ly[idx], A.vx[idx], A.vy[idx]
+    mx, my = velocity_xy(p.c0, p.v0)
+    wmx, wmy = mx - vx, my - vy
+    w2 = wmx * wmx + wmy * wmy
+    inv = np.where(w2 > 1e-12, 1.0 / np.where(w2 > 1e-12, w2, 1.0), 0.0)
+    tm = np.stack((Lx, Ly, vx, vy, wmx, wmy, inv, np.sqrt(w2), p.side[idx].astype(float),
+                   (p.role[idx] == _col.R_GIVE).astype(float)))
+    ux, uy = velocity_xy(p.c0 + X[:, 1], np.maximum(0.0, p.v0 + X[:, 0]))
+    prm = np.array([s.dcpa_threshold_m * (1.0 + s.clear_margin_frac), math.cos(p.c0), math.sin(p.c0)])
+    out = np.empty(X.shape[0])
+    _rk.ttc(np.ascontiguousarray(ux, dtype=float), np.ascontiguousarray(uy, dtype=float), tm, _T, prm, out)
+    return out
+
+
+_T = np.arange(0.0, SPAN_S + 1e-9, STEP_S)
+
+
+def _time_to_clear_numpy(p, X: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The numpy reference of ``time_to_clear`` (``X`` 2-D, ``idx`` not empty)."""
     s = p.settings
     t = np.arange(0.0, SPAN_S + 1e-9, STEP_S)                      # (S,)
     A = p.arrays

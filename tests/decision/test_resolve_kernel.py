@@ -1,0 +1,49 @@
+"""The compiled ``resolve.time_to_clear`` gives exactly the numpy reference's answer (the grid time
+or inf, bit for bit) on random multi-target encounters, for the candidates the decision core asks
+about (the held manoeuvre and the resolution grid) and a dense candidate set."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from service.decision import DecisionSettings, OwnShip, Target, decide
+from service.decision import _resolve_kernel as rk
+from service.decision.decide import build_problem
+from service.decision.memory import EncounterMemory
+from service.decision.resolve import _time_to_clear_numpy, time_to_clear
+
+pytestmark = pytest.mark.skipif(rk.ttc is None, reason="numba not available: time_to_clear is the numpy path")
+
+S = DecisionSettings(rule8_min_course_change_rad=math.radians(30.0))
+
+
+def _random_case(rng: np.random.Generator):
+    own = OwnShip(0.0, 0.0, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.0, 6.0)))
+    tgts = []
+    for k in range(int(rng.integers(1, 6))):
+        r, b = float(rng.uniform(60.0, 1500.0)), float(rng.uniform(0, 2 * math.pi))
+        speed = 0.0 if rng.random() < 0.1 else float(rng.uniform(0.5, 8.0))
+        tgts.append(Target(f"t{k}", r * math.cos(b), r * math.sin(b), float(rng.uniform(0, 2 * math.pi)), speed))
+    return own, tgts
+
+
+def test_compiled_time_to_clear_is_the_numpy_reference():
+    rng = np.random.default_rng(20261223)
+    dense = np.array([(dv, math.radians(dc)) for dv in np.arange(-5.0, 2.01, 0.5) for dc in range(-90, 91, 5)])
+    checked = finite = 0
+    for _ in range(300):
+        own, tgts = _random_case(rng)
+        first = decide(own, tgts, S, memory=EncounterMemory(), now_s=0.0)
+        p = build_problem(own, tgts, S, first.memory, 1.0)
+        idx = np.flatnonzero(p.active)
+        if idx.size == 0:
+            continue
+        for X in (dense, np.array([[first.delta_speed_mps, first.delta_course_rad]])):
+            got, want = time_to_clear(p, X, idx), _time_to_clear_numpy(p, X, idx)
+            assert np.array_equal(got, want)
+            checked += 1
+            finite += int(np.isfinite(want).sum())
+    assert checked >= 100 and finite > 1000          # not trivial: many encounters end on the grid
