@@ -60,6 +60,7 @@ import numpy as np
 from . import _kernels
 from . import colregs as _col
 from . import memory as _mem
+from . import resolve as _res
 from .fitness import Fitness, TargetArrays
 from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi, wrap_pi
 from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_axes,
@@ -566,5 +567,7 @@ def warmup(settings: DecisionSettings | None = None) -> float:
                    k * math.pi / 6 + math.pi, 6.0) for k in range(12)]
     for s in {id(x): x for x in (settings, _DEFAULT_SETTINGS) if x is not None}.values():
         decide(own, [Target("warmup", 1000.0, 0.0, math.pi, 5.0)], s)
-        decide(own, ring, s)
+        d = decide(own, ring, s, memory=EncounterMemory(), now_s=0.0)
+        p = build_problem(own, ring, s, d.memory, 0.2)       # a remembered encounter: resolve's kernel
+        _res.time_to_clear(p, np.zeros((1, 2)), np.arange(p.n))
     return time.perf_counter() - t0
