@@ -1,7 +1,7 @@
 """Sans-I/O MAVLink 2 codec: bytes in -> messages out, messages in -> bytes out.
 
 A thin wrapper over the dialect's ``MAVLink`` class (``parse_buffer`` / ``pack``), never
-``mavutil``.  It never raises on input: garbage, CRC errors, bad lengths and unknown message ids are
+``mavutil``; whole fixed-layout frames are decoded by ``fastparse`` into the same message objects.  It never raises on input: garbage, CRC errors, bad lengths and unknown message ids are
 counted in :class:`CodecStats` and dropped.  One codec per peer stream (the parser is stateful).
 """
 
@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 
+from . import fastparse as _fast
 from . import mav
 
 log = logging.getLogger(__name__)
@@ -85,7 +86,7 @@ class MavCodec:
             return []
         self.stats.bytes_in += len(data)
         try:
-            parsed = self.mav.parse_buffer(data) or []
+            parsed = _fast.parse_buffer(self.mav, data)      # pymavlink's parse_buffer, faster
         except Exception as exc:  # pymavlink can still raise on pathological input
             self.stats.parser_resets += 1
             self.stats.bad_data += 1

@@ -1,0 +1,86 @@
+"""A precompiled fast path in front of pymavlink's parser, for whole unsigned MAVLink 2 frames of
+fixed-layout messages (no arrays, no strings: GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, HEARTBEAT, ...).
+
+pymavlink parses a buffer one frame per ``parse_char`` call through its byte-buffer state machine
+and a generic ``decode``: ~20 us per frame, most of a companion link's parsing cost.  For a buffer
+that starts on a frame boundary (nothing pending in the parser), :func:`parse_buffer` splits off the
+leading frames it can decode itself - complete, unsigned, a known fixed-layout message id, a good
+CRC - and builds for each exactly the message object pymavlink's ``decode`` builds (same class,
+fields, ``_header``, ``_msgbuf``, ``_payload``, ``_crc``, ``_signed``; its CRC routine).  The first
+frame it cannot take (signed, partial, garbage, a bad CRC, an unknown id, an array or string
+message) and everything after it go to pymavlink's ``parse_buffer`` unchanged, so rejections,
+``BAD_DATA`` reasons and signing are pymavlink's own.  Tested against pymavlink on random frames.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from . import mav
+
+__all__ = ["parse_buffer", "FAST_IDS"]
+
+_MAGIC_V2 = 0xFD
+_HDR = struct.Struct("<BBBBBBBHB")            # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
+_HEADER_LEN = 10
+
+
+def _specs() -> dict[int, tuple]:
+    out = {}
+    for msgid, cls in mav.mavlink_map.items():
+        if sum(cls.lengths) != len(cls.lengths) or any(t == "char" for t in cls.fieldtypes):
+            continue          # arrays or strings: pymavlink's generic path
+        order = tuple(cls.orders)
+        out[msgid] = (cls, cls.unpacker, cls.unpacker.size, None if order == tuple(range(len(order))) else order,
+                      bytes([cls.crc_extra]))
+    return out
+
+
+_SPECS = _specs()
+FAST_IDS = frozenset(_SPECS)
+
+
+def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
+    """``m.parse_buffer(data) or []``, with the leading fixed-layout frames decoded here."""
+    if (m.buf_len() != 0 or m.callback is not None or mav.MAVLINK_IGNORE_CRC
+            or m.signing.secret_key is not None):
+        return m.parse_buffer(data) or []
+    out = []
+    i, n = 0, len(data)
+    x25 = mav.x25crc
+    header = mav.MAVLink_header
+    while n - i >= _HEADER_LEN + 2 and data[i] == _MAGIC_V2:
+        magic, mlen, incompat, compat, seq, sys_id, comp_id, id_lo, id_hi = _HDR.unpack_from(data, i)
+        end = i + _HEADER_LEN + mlen + 2
+        if incompat != 0 or end > n:
+            break
+        msgid = id_lo | (id_hi << 16)
+        spec = _SPECS.get(msgid)
+        if spec is None:
+            break
+        cls, unpacker, size, order, crc_extra = spec
+        msgbuf = bytearray(data[i:end])
+        crc = msgbuf[-2] | (msgbuf[-1] << 8)
+        if x25(msgbuf[1:-2] + crc_extra).crc != crc:
+            break
+        payload = msgbuf[_HEADER_LEN:-2]
+        if len(payload) < size:
+            payload.extend(bytes(size - len(payload)))
+        try:
+            t = unpacker.unpack(payload[:size])
+            msg = cls(*t) if order is None else cls(*[t[k] for k in order])
+        except Exception:  # pymavlink's decode turns this into BAD_DATA: let it
+            break
+        msg._signed = False
+        msg._msgbuf = msgbuf
+        msg._payload = msgbuf[6:-2]           # (pymavlink's own offset, for MAVLink 1 and 2 alike)
+        msg._crc = crc
+        msg._header = header(msgid, incompat, compat, mlen, seq, sys_id, comp_id)
+        out.append(msg)
+        i = end
+    if i:
+        m.total_bytes_received += i
+        m.total_packets_received += len(out)
+    if i < n:
+        out.extend(m.parse_buffer(data[i:] if i else data) or [])
+    return out

@@ -1,0 +1,120 @@
+"""protocols.mavlink.fastparse decodes exactly what pymavlink's parser decodes: the same message
+objects (class, fields, header, frame bytes, payload, CRC, signed flag), the same rejections and the
+same parser counters, on random frames of every fixed-layout message mixed with array/string
+messages, garbage, bad CRCs, truncated and split frames."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from protocols.mavlink import fastparse, mav
+from protocols.mavlink.codec import MavCodec
+
+_INT = {"uint8_t": (0, 2**8), "int8_t": (-2**7, 2**7), "uint16_t": (0, 2**16), "int16_t": (-2**15, 2**15),
+        "uint32_t": (0, 2**32), "int32_t": (-2**31, 2**31), "uint64_t": (0, 2**64), "int64_t": (-2**63, 2**63)}
+
+
+def _value(rng, ftype):
+    base = ftype.split("[")[0]
+    if base in _INT:
+        lo, hi = _INT[base]
+        if rng.random() < 0.3:
+            return 0                                   # trailing zeros: MAVLink 2 payload truncation
+        return int(rng.integers(lo, hi, dtype=np.int64)) if hi <= 2**63 else int(rng.integers(0, 2**63)) * 2
+    if rng.random() < 0.3:
+        return 0.0
+    if rng.random() < 0.05:
+        return float("nan")
+    return float(rng.normal(0.0, 1e3))
+
+
+def _random_message(rng, cls):
+    args = []
+    for name, ftype, n in zip(cls.fieldnames, cls.fieldtypes, [cls.array_lengths[cls.ordered_fieldnames.index(f)]
+                                                                 for f in cls.fieldnames]):
+        if ftype == "char":
+            args.append(bytes(rng.integers(97, 123, size=int(rng.integers(0, max(n, 1) + 1))).tolist()))
+        elif n:
+            args.append([_value(rng, ftype) for _ in range(n)])
+        else:
+            args.append(_value(rng, ftype))
+    return cls(*args)
+
+
+def _stream(rng, n_frames=60):
+    fast = sorted(fastparse.FAST_IDS)
+    slow = sorted(set(mav.mavlink_map) - fastparse.FAST_IDS)
+    tx = mav.MAVLink(None, srcSystem=int(rng.integers(1, 256)), srcComponent=int(rng.integers(0, 256)))
+    out = bytearray()
+    for _ in range(n_frames):
+        ids = fast if rng.random() < 0.8 else slow
+        msg = _random_message(rng, mav.mavlink_map[ids[int(rng.integers(len(ids)))]])
+        frame = bytearray(msg.pack(tx))
+        tx.seq = (tx.seq + 1) % 256
+        u = rng.random()
+        if u < 0.04:
+            frame[int(rng.integers(10, len(frame)))] ^= 0x5A        # corrupted: CRC error
+        elif u < 0.07:
+            out += bytes(rng.integers(0, 256, size=int(rng.integers(1, 8))).tolist())   # garbage before it
+        elif u < 0.09:
+            frame = frame[:int(rng.integers(1, len(frame)))]        # truncated (the rest never comes)
+        out += frame
+    return bytes(out)
+
+
+def _key(m):
+    if m.get_type() in ("BAD_DATA",) or m.get_type().startswith("UNKNOWN"):
+        return (m.get_type(), bytes(m.get_msgbuf()), str(getattr(m, "reason", "")))
+    h = m.get_header()
+    return (type(m), repr([getattr(m, f) for f in m.get_fieldnames()]), bytes(m.get_msgbuf()), bytes(m.get_payload()),
+            m.get_crc(), m.get_signed(), type(m.get_msgbuf()), type(m.get_payload()),
+            (h.msgId, h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem, h.srcComponent))
+
+
+def _counters(p):
+    return (p.total_bytes_received, p.total_packets_received, p.total_receive_errors, p.buf_len())
+
+
+def _parser():
+    p = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    p.robust_parsing = True
+    return p
+
+
+def test_fast_path_decodes_what_pymavlink_decodes():
+    rng = np.random.default_rng(8)
+    n_fast = 0
+    for _ in range(200):
+        data = _stream(rng)
+        ref, new = _parser(), _parser()
+        cuts = sorted(set(int(c) for c in rng.integers(0, len(data), size=int(rng.integers(0, 4)))))
+        want, got = [], []
+        for a, b in zip([0] + cuts, cuts + [len(data)]):          # the same bytes, fed in pieces
+            want += ref.parse_buffer(data[a:b]) or []
+            got += fastparse.parse_buffer(new, data[a:b])
+        assert [_key(m) for m in got] == [_key(m) for m in want]
+        assert _counters(new) == _counters(ref)
+        n_fast += sum(m.get_msgId() in fastparse.FAST_IDS for m in want if m.get_type() != "BAD_DATA")
+    assert n_fast > 5000                      # the fast path really ran
+
+
+def test_codec_stats_unchanged_by_the_fast_path(monkeypatch):
+    rng = np.random.default_rng(9)
+    data = b"".join(_stream(rng) for _ in range(20))
+    a, b = MavCodec(1, 1), MavCodec(1, 1)
+    got = [_key(m) for m in a.feed(data)]
+    monkeypatch.setattr(fastparse, "parse_buffer", lambda m, d: m.parse_buffer(d) or [])
+    want = [_key(m) for m in b.feed(data)]
+    assert got == want and a.stats == b.stats
+    assert a.stats.crc_errors > 0 and a.stats.bad_data > 0 and a.stats.messages_in > 500
+
+
+def test_frames_it_leaves_to_pymavlink():
+    assert mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT in fastparse.FAST_IDS
+    assert mav.MAVLINK_MSG_ID_HEARTBEAT in fastparse.FAST_IDS
+    assert mav.MAVLINK_MSG_ID_STATUSTEXT not in fastparse.FAST_IDS        # a string
+    assert mav.MAVLINK_MSG_ID_AIS_VESSEL not in fastparse.FAST_IDS        # strings
+    assert mav.MAVLINK_MSG_ID_HOME_POSITION not in fastparse.FAST_IDS     # an array (q)
+    assert struct.calcsize("<BBBBBBBHB") == 10
