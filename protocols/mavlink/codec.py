@@ -1,7 +1,8 @@
 """Sans-I/O MAVLink 2 codec: bytes in -> messages out, messages in -> bytes out.
 
 A thin wrapper over the dialect's ``MAVLink`` class (``parse_buffer`` / ``pack``), never
-``mavutil``; whole fixed-layout frames are decoded by ``fastparse`` into the same message objects.  It never raises on input: garbage, CRC errors, bad lengths and unknown message ids are
+``mavutil``; fixed-layout frames are packed and decoded by ``fastpath`` (the same bytes and message
+objects, faster).  It never raises on input: garbage, CRC errors, bad lengths and unknown message ids are
 counted in :class:`CodecStats` and dropped.  One codec per peer stream (the parser is stateful).
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 
-from . import fastparse as _fast
+from . import fastpath as _fast
 from . import mav
 
 log = logging.getLogger(__name__)
@@ -129,7 +130,7 @@ class MavCodec:
         the codec has a signer)."""
         if self.signer is not None:
             self.signer.before_send()
-        buf = msg.pack(self.mav)
+        buf = _fast.pack(msg, self.mav)                     # msg.pack(self.mav), faster
         self.mav.seq = (self.mav.seq + 1) % 256
         self.mav.total_packets_sent += 1
         self.mav.total_bytes_sent += len(buf)

@@ -1,5 +1,5 @@
-"""A precompiled fast path in front of pymavlink's parser, for whole unsigned MAVLink 2 frames of
-fixed-layout messages (no arrays, no strings: GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, HEARTBEAT, ...).
+"""A precompiled fast path around pymavlink's codec, for unsigned MAVLink 2 frames of fixed-layout
+messages (no arrays, no strings: GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, HEARTBEAT, ...).
 
 pymavlink parses a buffer one frame per ``parse_char`` call through its byte-buffer state machine
 and a generic ``decode``: ~20 us per frame, most of a companion link's parsing cost.  For a buffer
@@ -9,16 +9,21 @@ CRC - and builds for each exactly the message object pymavlink's ``decode`` buil
 fields, ``_header``, ``_msgbuf``, ``_payload``, ``_crc``, ``_signed``; its CRC routine).  The first
 frame it cannot take (signed, partial, garbage, a bad CRC, an unknown id, an array or string
 message) and everything after it go to pymavlink's ``parse_buffer`` unchanged, so rejections,
-``BAD_DATA`` reasons and signing are pymavlink's own.  Tested against pymavlink on random frames.
+``BAD_DATA`` reasons and signing are pymavlink's own.
+
+:func:`pack` is ``msg.pack(mav)`` for those messages, unsigned: the same frame bytes and the same
+``_payload`` / ``_header`` / ``_msgbuf`` / ``_crc`` left on the message, without pymavlink's per-call
+generic packing.  Both are tested against pymavlink on random messages of every such type.
 """
 
 from __future__ import annotations
 
+import operator
 import struct
 
 from . import mav
 
-__all__ = ["parse_buffer", "FAST_IDS"]
+__all__ = ["parse_buffer", "pack", "FAST_IDS"]
 
 _MAGIC_V2 = 0xFD
 _HDR = struct.Struct("<BBBBBBBHB")            # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
@@ -38,6 +43,40 @@ def _specs() -> dict[int, tuple]:
 
 _SPECS = _specs()
 FAST_IDS = frozenset(_SPECS)
+_CRC = struct.Struct("<H")
+
+
+def _pack_specs() -> dict[type, tuple]:
+    out = {}
+    for msgid, (cls, unpacker, _size, _order, crc_extra) in _SPECS.items():
+        names = cls.ordered_fieldnames
+        out[cls] = (operator.attrgetter(*names), len(names) == 1, unpacker, crc_extra, msgid)
+    return out
+
+
+_PACK = _pack_specs()
+
+
+def pack(msg, m: "mav.MAVLink") -> bytes:
+    """``msg.pack(m)`` (MAVLink 2, ``m``'s sequence number and ids); unsigned fixed-layout messages here."""
+    spec = _PACK.get(type(msg))
+    if spec is None or m.signing.sign_outgoing or float(mav.WIRE_PROTOCOL_VERSION) != 2.0:
+        return msg.pack(m)
+    getter, single, packer, crc_extra, msgid = spec
+    payload = packer.pack(getter(msg)) if single else packer.pack(*getter(msg))
+    p = payload.rstrip(b"\x00") or payload[:1]       # MAVLink 2 drops trailing zeros (at least one byte stays)
+    seq, sys_id, comp_id = m.seq, m.srcSystem, m.srcComponent
+    msg._payload = p
+    msg._header = mav.MAVLink_header(msgid, incompat_flags=0, compat_flags=0, mlen=len(p), seq=seq,
+                                     srcSystem=sys_id, srcComponent=comp_id)
+    buf = bytearray(_HDR.pack(_MAGIC_V2, len(p), 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16))
+    buf += p
+    crc = mav.x25crc(buf[1:])
+    crc.accumulate(crc_extra)
+    msg._crc = crc.crc
+    buf += _CRC.pack(crc.crc)
+    msg._msgbuf = buf
+    return bytes(buf)
 
 
 def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:

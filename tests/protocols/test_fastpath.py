@@ -1,4 +1,4 @@
-"""protocols.mavlink.fastparse decodes exactly what pymavlink's parser decodes: the same message
+"""protocols.mavlink.fastpath decodes exactly what pymavlink's parser decodes: the same message
 objects (class, fields, header, frame bytes, payload, CRC, signed flag), the same rejections and the
 same parser counters, on random frames of every fixed-layout message mixed with array/string
 messages, garbage, bad CRCs, truncated and split frames."""
@@ -9,7 +9,7 @@ import struct
 
 import numpy as np
 
-from protocols.mavlink import fastparse, mav
+from protocols.mavlink import fastpath, mav
 from protocols.mavlink.codec import MavCodec
 
 _INT = {"uint8_t": (0, 2**8), "int8_t": (-2**7, 2**7), "uint16_t": (0, 2**16), "int16_t": (-2**15, 2**15),
@@ -31,6 +31,10 @@ def _value(rng, ftype):
 
 
 def _random_message(rng, cls):
+    return cls(*_random_args(rng, cls))
+
+
+def _random_args(rng, cls):
     args = []
     for name, ftype, n in zip(cls.fieldnames, cls.fieldtypes, [cls.array_lengths[cls.ordered_fieldnames.index(f)]
                                                                  for f in cls.fieldnames]):
@@ -40,12 +44,12 @@ def _random_message(rng, cls):
             args.append([_value(rng, ftype) for _ in range(n)])
         else:
             args.append(_value(rng, ftype))
-    return cls(*args)
+    return args
 
 
 def _stream(rng, n_frames=60):
-    fast = sorted(fastparse.FAST_IDS)
-    slow = sorted(set(mav.mavlink_map) - fastparse.FAST_IDS)
+    fast = sorted(fastpath.FAST_IDS)
+    slow = sorted(set(mav.mavlink_map) - fastpath.FAST_IDS)
     tx = mav.MAVLink(None, srcSystem=int(rng.integers(1, 256)), srcComponent=int(rng.integers(0, 256)))
     out = bytearray()
     for _ in range(n_frames):
@@ -93,10 +97,10 @@ def test_fast_path_decodes_what_pymavlink_decodes():
         want, got = [], []
         for a, b in zip([0] + cuts, cuts + [len(data)]):          # the same bytes, fed in pieces
             want += ref.parse_buffer(data[a:b]) or []
-            got += fastparse.parse_buffer(new, data[a:b])
+            got += fastpath.parse_buffer(new, data[a:b])
         assert [_key(m) for m in got] == [_key(m) for m in want]
         assert _counters(new) == _counters(ref)
-        n_fast += sum(m.get_msgId() in fastparse.FAST_IDS for m in want if m.get_type() != "BAD_DATA")
+        n_fast += sum(m.get_msgId() in fastpath.FAST_IDS for m in want if m.get_type() != "BAD_DATA")
     assert n_fast > 5000                      # the fast path really ran
 
 
@@ -105,16 +109,57 @@ def test_codec_stats_unchanged_by_the_fast_path(monkeypatch):
     data = b"".join(_stream(rng) for _ in range(20))
     a, b = MavCodec(1, 1), MavCodec(1, 1)
     got = [_key(m) for m in a.feed(data)]
-    monkeypatch.setattr(fastparse, "parse_buffer", lambda m, d: m.parse_buffer(d) or [])
+    monkeypatch.setattr(fastpath, "parse_buffer", lambda m, d: m.parse_buffer(d) or [])
     want = [_key(m) for m in b.feed(data)]
     assert got == want and a.stats == b.stats
     assert a.stats.crc_errors > 0 and a.stats.bad_data > 0 and a.stats.messages_in > 500
 
 
 def test_frames_it_leaves_to_pymavlink():
-    assert mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT in fastparse.FAST_IDS
-    assert mav.MAVLINK_MSG_ID_HEARTBEAT in fastparse.FAST_IDS
-    assert mav.MAVLINK_MSG_ID_STATUSTEXT not in fastparse.FAST_IDS        # a string
-    assert mav.MAVLINK_MSG_ID_AIS_VESSEL not in fastparse.FAST_IDS        # strings
-    assert mav.MAVLINK_MSG_ID_HOME_POSITION not in fastparse.FAST_IDS     # an array (q)
+    assert mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT in fastpath.FAST_IDS
+    assert mav.MAVLINK_MSG_ID_HEARTBEAT in fastpath.FAST_IDS
+    assert mav.MAVLINK_MSG_ID_STATUSTEXT not in fastpath.FAST_IDS        # a string
+    assert mav.MAVLINK_MSG_ID_AIS_VESSEL not in fastpath.FAST_IDS        # strings
+    assert mav.MAVLINK_MSG_ID_HOME_POSITION not in fastpath.FAST_IDS     # an array (q)
     assert struct.calcsize("<BBBBBBBHB") == 10
+
+
+def _packed(m):
+    h = m._header
+    return (bytes(m._msgbuf), type(m._msgbuf), bytes(m._payload), type(m._payload), m._crc,
+            (h.msgId, h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem, h.srcComponent))
+
+
+def test_fast_pack_is_pymavlinks_pack():
+    rng = np.random.default_rng(10)
+    n = 0
+    for msgid in sorted(mav.mavlink_map):
+        cls = mav.mavlink_map[msgid]
+        for _ in range(20):
+            args = _random_args(rng, cls)
+            msg, twin = cls(*args), cls(*args)
+            src = (int(rng.integers(1, 256)), int(rng.integers(0, 256)))
+            a, b = mav.MAVLink(None, *src), mav.MAVLink(None, *src)
+            a.seq = b.seq = int(rng.integers(0, 256))
+            try:
+                want = twin.pack(b)
+            except Exception as exc:                   # a value it cannot pack: the fast path refuses it alike
+                try:
+                    fastpath.pack(msg, a)
+                except type(exc):
+                    continue
+                raise AssertionError(f"{cls.msgname}: the fast path packed what pymavlink refused")
+            assert fastpath.pack(msg, a) == want
+            assert _packed(msg) == _packed(twin)
+            n += msgid in fastpath.FAST_IDS
+    assert n > 2000
+
+
+def test_codec_encode_signed_still_signs():
+    tx = MavCodec(1, 1)                                  # signing: pymavlink's own pack, signature and all
+    tx.mav.signing.sign_outgoing = True
+    tx.mav.signing.secret_key = bytes(32)
+    frame = tx.encode(tx.mav.attitude_encode(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
+    assert frame[2] & mav.MAVLINK_IFLAG_SIGNED and len(frame) == 10 + frame[1] + 2 + 13
+    got = MavCodec(2, 1).feed(frame)        # no key here: pymavlink accepts it unchecked, the fast path stays out
+    assert [m.get_type() for m in got] == ["ATTITUDE"] and got[0].get_signed() is False
