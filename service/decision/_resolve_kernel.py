@@ -16,8 +16,6 @@ from __future__ import annotations
 import math
 import os
 
-import numpy as np  # noqa: F401  (the compiled kernel takes numpy arrays)
-
 __all__ = ["ttc"]
 
 ttc = None

@@ -49,24 +49,20 @@ Compute time is measured with ``time.perf_counter`` (measurement only, never log
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import operator
 import time
 from typing import Sequence
 
 import numpy as np
 
-from . import _kernels
 from . import colregs as _col
-from . import memory as _mem
 from . import resolve as _res
-from .fitness import Fitness, TargetArrays
-from .frames import compass_of_xy, compass_to_paper, velocity_xy, wrap_2pi, wrap_pi
-from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_axes,
-                       exact_min_clearance, gamma_angle, in_cone, phi_angle, relative_cpa)
+from .frames import wrap_2pi, wrap_pi
+from .geometry import relative_cpa
 from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
+from .problem import (_HINT_CODES, _NO_HINT, _TFIELDS, _TGET, COLOCATED_M, ROWS, Problem,  # noqa: F401
+                      _assess_numpy, _finite, _target_matrix)
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
                          _starboard_on_a_tie, _with_margin, log_resolution, never_clears)
@@ -78,20 +74,12 @@ from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip
 
 __all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup"]
 
-COLOCATED_M = 1e-3
 _DEG = math.pi / 180.0
 
 
 # --------------------------------------------------------------------------- validation
 
 
-def _finite(name: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return v
 
 
 #: settings objects already validated, by identity (frozen dataclasses: their values cannot change);
@@ -157,196 +145,6 @@ def _validate_own(o: OwnShip) -> None:
             raise ValueError(f"own_ship.{f} must be >= 0, got {v!r}")
     if o.heading_rad is not None:
         _finite("own_ship.heading_rad", o.heading_rad)
-
-
-_TFIELDS = ("north_m", "east_m", "course_rad", "speed_mps", "length_m", "beam_m")
-_TGET = operator.attrgetter(*_TFIELDS)
-
-
-def _target_matrix(targets: Sequence[Target]) -> np.ndarray:
-    for i, t in enumerate(targets):
-        if type(t) is not Target and not isinstance(t, Target):
-            raise ValueError(f"targets[{i}] must be a Target, got {type(t).__name__}")
-    rows = list(map(_TGET, targets))
-    if not rows:
-        return np.zeros((0, len(_TFIELDS)))
-    try:
-        A = np.array(rows, dtype=float)
-    except (TypeError, ValueError):
-        for i, r in enumerate(rows):
-            for f, v in zip(_TFIELDS, r):
-                _finite(f"targets[{i}].{f}", v)
-        raise
-    bad = ~np.isfinite(A)
-    bad[:, 3:] |= A[:, 3:] < 0.0
-    if bad.any():
-        i, j = map(int, np.argwhere(bad)[0])
-        v = A[i, j]
-        what = "finite" if not math.isfinite(v) else ">= 0"
-        raise ValueError(f"targets[{i}].{_TFIELDS[j]} must be {what}, got {v!r}")
-    return A
-
-
-# --------------------------------------------------------------------------- problem
-
-_HINT_CODES = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
-_NO_HINT = np.zeros(0, dtype=np.int8)   # (writeable: a read-only array is another numba type)
-
-
-#: rows of the per-target matrix (rows 0-12 are the fitness kernel's layout, see ``_kernels``)
-ROWS = {k: i for i, k in enumerate(
-    ("Lx", "Ly", "vx", "vy", "m00", "m01", "m10", "m11", "q0x", "q0y", "q0n2", "inside", "side", "range",
-     "bearing", "rel_bearing", "aspect", "dcpa", "tcpa", "in_cone", "risk", "clear", "wx", "wy", "a", "b"))}
-
-
-def _assess_numpy(A: np.ndarray, own: OwnShip, s: DecisionSettings) -> np.ndarray:
-    """Per-target geometry at the current velocities (numpy reference of ``_kernels.assess``):
-    relative position/velocity, DCPA/TCPA (``relative_cpa``), bearings, ellipse map (Eqs 13-14),
-    exact cone over the horizon, risk gate, reachability prune."""
-    n = A.shape[0]
-    M = np.zeros((len(ROWS), n))
-    if n == 0:
-        return M
-    r = ROWS
-    tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
-    c0, v0 = float(own.course_rad), float(own.speed_mps)
-    Lx, Ly = te - own.east_m, tn - own.north_m
-    rng = np.hypot(Lx, Ly)
-    co = rng < COLOCATED_M
-    if co.any():   # co-located: put the target 1 mm dead ahead (documented)
-        Lx = np.where(co, COLOCATED_M * math.sin(c0), Lx)
-        Ly = np.where(co, COLOCATED_M * math.cos(c0), Ly)
-    vtx, vty = velocity_xy(tc, ts)
-    ux, uy = velocity_xy(c0, v0)
-    wx, wy = ux - vtx, uy - vty
-    dcpa, tcpa = relative_cpa(Lx, Ly, wx, wy)
-    bearing = compass_of_xy(Lx, Ly)
-    a, b = ellipse_semi_axes(tl, tb, s.safety_radius_m)
-    m00, m01, m10, m11 = ellipse_scale_matrix(compass_to_paper(tc), a, b)
-    q0x, q0y = -(m00 * Lx + m01 * Ly), -(m10 * Lx + m11 * Ly)
-    q0n = np.hypot(q0x, q0y)
-    inside = q0n <= 1.0
-    qwx, qwy = m00 * wx + m01 * wy, m10 * wx + m11 * wy
-    dmin0, _ = exact_min_clearance(q0x, q0y, qwx, qwy, s.horizon_s)
-    in_cone = np.where(inside, q0x * qwx + q0y * qwy <= 0.0, dmin0 < 1.0)
-    risk = in_cone | ((dcpa < s.dcpa_threshold_m) & (tcpa >= 0.0) & (tcpa <= s.tcpa_threshold_s))
-    reach = (s.max_speed_mps + ts) * s.horizon_s / np.minimum(a, b)
-    vals = dict(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=m00, m01=m01, m10=m10, m11=m11, q0x=q0x, q0y=q0y,
-                q0n2=q0x * q0x + q0y * q0y, inside=inside, side=0.0, range=rng, bearing=bearing,
-                rel_bearing=wrap_2pi(bearing - c0), aspect=wrap_2pi(bearing + math.pi - tc), dcpa=dcpa, tcpa=tcpa,
-                in_cone=in_cone, risk=risk, clear=q0n - reach <= 1.0, wx=wx, wy=wy, a=a, b=b)
-    for k, v in vals.items():
-        M[r[k]] = v
-    return M
-
-
-class Problem:
-    """Everything ``decide`` derives from the inputs before solving (also used by bench/)."""
-
-    def __init__(self, own: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
-                 memory: EncounterMemory | None = None, now_s: float = 0.0):
-        s = settings
-        self.settings = s
-        self.own = own
-        self.targets = tuple(targets)
-        A = _target_matrix(self.targets)
-        n = A.shape[0]
-        self.n = n
-        tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
-        c0, v0 = float(own.course_rad), float(own.speed_mps)
-        self.c0, self.v0 = c0, v0
-        if _kernels.HAVE_NUMBA and n:
-            M = np.empty((len(ROWS), n))
-            _kernels.assess(A, np.array([own.north_m, own.east_m, c0, v0], dtype=float),
-                            np.array([s.safety_radius_m, s.dcpa_threshold_m, s.tcpa_threshold_s, s.horizon_s,
-                                      s.max_speed_mps, COLOCATED_M]), M)
-        else:
-            M = _assess_numpy(A, own, s)
-        self.matrix = M
-        r = ROWS
-        Lx, Ly, vtx, vty = M[r["Lx"]], M[r["Ly"]], M[r["vx"]], M[r["vy"]]
-        wx, wy = M[r["wx"]], M[r["wy"]]
-        a, b = M[r["a"]], M[r["b"]]
-        inside = M[r["inside"]] > 0.0
-        self.range, self.bearing, self.rel_bearing = M[r["range"]], M[r["bearing"]], M[r["rel_bearing"]]
-        aspect = M[r["aspect"]]
-        self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
-        self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
-        hint = None
-        if any(t.encounter_hint is not None for t in self.targets):
-            hint = np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
-                             for t in self.targets], dtype=np.int8)
-        if _kernels.HAVE_NUMBA and n:
-            C = np.empty((4, n), dtype=np.int8)
-            _kernels.classify(M, A, _NO_HINT if hint is None else hint,
-                              np.array([float(s.profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
-                                        s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s,
-                                        c0, v0]), C)
-            self.enc, self.role, self.side, self.turn = C
-        else:
-            self.enc, self.role, self.side, self.turn = _col.classify(
-                s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
-        # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
-        self.now_s = float(now_s)
-        self.memory_in = memory
-        extremis = (self.dcpa < s.in_extremis_dcpa_m) & (self.tcpa >= 0.0) & (self.tcpa <= s.in_extremis_tcpa_s)
-        self.risk = self.risk.copy()
-        # the target's offset to starboard of the own course at the CPA (for "passing on the agreed side")
-        tc_pos = np.maximum(self.tcpa, 0.0)
-        px, py = Lx - wx * tc_pos, Ly - wy * tc_pos
-        cpa_stbd = px * math.cos(c0) - py * math.sin(c0)
-        rel_speed = np.hypot(wx, wy)
-
-        def clear_of(side, role):
-            return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
-                                       passing=role == _col.R_GIVE)
-
-        self.active, self.memory_targets = _mem.recall(
-            memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
-            clear_of, extremis, s.profile == "colregs")
-        self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
-        self.standon = self.risk & (self.role == _col.R_STAND)
-        # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
-        if s.constraint_model == "linearised" and n:
-            alpha_t = compass_to_paper(tc)
-            ux, uy = velocity_xy(c0, v0)
-            _, mu1, mu2, _ = cone_angles_ellipse(Lx, Ly, alpha_t, a, b)
-            gamma = gamma_angle(Lx, Ly, wx, wy)
-            phi = phi_angle(ux, uy, wx, wy)
-            lin_cone = in_cone(gamma, mu1, mu2) | inside
-        else:
-            mu1 = mu2 = gamma = phi = np.zeros(n)
-            lin_cone = np.zeros(n, dtype=bool)
-        # bounds of the decision space: speed row, course row
-        # (the present speed is always admissible: an own ship a little above max_speed_mps - e.g. Rover
-        # overshooting WP_SPEED after a turn - must not be forced into a "speed alteration" by the box)
-        self.bounds = np.array([[min(s.min_speed_mps - v0, 0.0), max(s.max_speed_mps - v0, 0.0)],
-                                [-s.max_course_change_rad, s.max_course_change_rad]])
-        # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
-        clear = M[r["clear"]] > 0.0
-        side_used = np.where(self.actor, self.side, 0).astype(np.int8)
-        M[r["side"]] = side_used
-        self.arrays = TargetArrays(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=M[r["m00"]], m01=M[r["m01"]], m10=M[r["m10"]],
-                                   m11=M[r["m11"]], q0x=M[r["q0x"]], q0y=M[r["q0y"]], inside=inside, side=side_used,
-                                   clear=clear,
-                                   lin=self.actor & lin_cone, gamma=gamma, mu1=mu1, mu2=mu2, phi=phi,
-                                   rel_speed=np.hypot(wx, wy))
-        # Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
-        # (for it or for any other vessel) alters course to port towards it
-        self.turn_min = bool(np.any(self.actor & (self.turn > 0))) or (
-            s.profile == "colregs" and bool(np.any(self.risk & (self.enc == _col.E_STAND))))
-        self.turn_max = bool(np.any(self.actor & (self.turn < 0)))
-
-    @functools.cached_property
-    def fitness(self) -> Fitness:
-        """The Eq 23 objective under the constraints; built on first use (a KEEP / STAND_ON decision,
-        most cycles, needs none)."""
-        return Fitness(self.settings, self.c0, self.v0, self.arrays, self.bounds, self.turn_min, self.turn_max,
-                       matrix=self.matrix)
-
-    @property
-    def needs_action(self) -> bool:
-        return bool(np.any(self.actor))
 
 
 def build_problem(own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
