@@ -46,6 +46,17 @@ FAST_IDS = frozenset(_SPECS)
 _CRC = struct.Struct("<H")
 
 
+def _x25(data: bytes) -> int:
+    """pymavlink's frame CRC (CRC-16/MCRF4XX from 0xFFFF), by its own routine."""
+    return mav.x25crc(data).crc
+
+
+_mcrf4xx = getattr(mav, "mcrf4xx", None)      # the compiled routine pymavlink's x25crc calls, when present
+if _mcrf4xx is not None:
+    def _x25(data: bytes) -> int:  # noqa: F811
+        return _mcrf4xx(data, 0xFFFF)
+
+
 def _pack_specs() -> dict[type, tuple]:
     out = {}
     for msgid, (cls, unpacker, _size, _order, crc_extra) in _SPECS.items():
@@ -71,10 +82,9 @@ def pack(msg, m: "mav.MAVLink") -> bytes:
                                      srcSystem=sys_id, srcComponent=comp_id)
     buf = bytearray(_HDR.pack(_MAGIC_V2, len(p), 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16))
     buf += p
-    crc = mav.x25crc(buf[1:])
-    crc.accumulate(crc_extra)
-    msg._crc = crc.crc
-    buf += _CRC.pack(crc.crc)
+    crc = _x25(bytes(buf[1:]) + crc_extra)
+    msg._crc = crc
+    buf += _CRC.pack(crc)
     msg._msgbuf = buf
     return bytes(buf)
 
@@ -86,7 +96,6 @@ def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
         return m.parse_buffer(data) or []
     out = []
     i, n = 0, len(data)
-    x25 = mav.x25crc
     header = mav.MAVLink_header
     while n - i >= _HEADER_LEN + 2 and data[i] == _MAGIC_V2:
         magic, mlen, incompat, compat, seq, sys_id, comp_id, id_lo, id_hi = _HDR.unpack_from(data, i)
@@ -100,7 +109,7 @@ def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
         cls, unpacker, size, order, crc_extra = spec
         msgbuf = bytearray(data[i:end])
         crc = msgbuf[-2] | (msgbuf[-1] << 8)
-        if x25(msgbuf[1:-2] + crc_extra).crc != crc:
+        if _x25(bytes(msgbuf[1:-2]) + crc_extra) != crc:
             break
         payload = msgbuf[_HEADER_LEN:-2]
         if len(payload) < size:

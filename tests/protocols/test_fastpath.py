@@ -163,3 +163,10 @@ def test_codec_encode_signed_still_signs():
     assert frame[2] & mav.MAVLINK_IFLAG_SIGNED and len(frame) == 10 + frame[1] + 2 + 13
     got = MavCodec(2, 1).feed(frame)        # no key here: pymavlink accepts it unchecked, the fast path stays out
     assert [m.get_type() for m in got] == ["ATTITUDE"] and got[0].get_signed() is False
+
+
+def test_frame_crc_is_pymavlinks_reference_crc():
+    rng = np.random.default_rng(11)
+    for n in (0, 1, 2, 9, 40, 280):
+        data = bytes(rng.integers(0, 256, size=n).tolist())
+        assert fastpath._x25(data) == mav._x25crc_slow(data).crc       # pymavlink's pure-Python X.25
