@@ -177,7 +177,8 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         # back from Decision.memory every cycle; a decide_fn without a ``memory`` parameter is stateless
         self.memory = None
         self.leg = None                      # the mission leg at takeover (service.returnleg)
-        self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO: (t_s, wp_dist_m, bearing_rad)
+        self._nav: tuple | None = None       # last NAV_CONTROLLER_OUTPUT in AUTO:
+        #                                      (t_s, wp_dist_m, target_bearing_rad, nav_bearing_rad)
         self._mission_item: tuple | None = None   # last MISSION_CURRENT in AUTO: (t_s, seq, total)
         self._leg_item: tuple | None = None       # (seq, total) of the leg's waypoint at takeover
         self._advanced_from: int | None = None    # the item last advanced past (once per item)
@@ -383,7 +384,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
                  and v.speed_mps >= self.cfg.tracks.min_speed_mps]
         targets = [v.to_target() for v in views]
         settings = self._effective_settings()
-        own, back = self._reference_own(own)
+        own, back = self._reference_own(own, targets)
         self._deciding = True
         try:
             decision, used = await self._decide_with_return(own, back, targets, settings, t_s)
@@ -410,7 +411,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self._execute(self.guidance.handle(DecisionMade(t_now, self.wall(), decision, on_track=self._on_track)))
         after = self.guidance.state
         if before is State.TRANSIT and after is State.ENGAGING:
-            self._take_leg(actual_own, t_s)
+            self._take_leg(own, t_s)          # the course decided about: mid-turn, the one AUTO turns to
         self._track_state()
         seq = self.seq
         self.seq += 1

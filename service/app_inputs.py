@@ -80,7 +80,8 @@ class InputHandlers:
         elif mtype == "NAV_CONTROLLER_OUTPUT":
             # the waypoint the autopilot steers for (AUTO): where the leg ends (service.returnleg)
             if msg.get_srcComponent() == self.link.target_component and self.guidance.state is State.TRANSIT:
-                self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)))
+                self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)),
+                             math.radians(float(msg.nav_bearing)))
         elif mtype == "MISSION_CURRENT":
             # the item AUTO is on and the mission's length (MAVLink: "on the last item seq == total"; 0 =
             # not supported): what the hand-back may advance past (service.app_return)

@@ -21,6 +21,10 @@ log = logging.getLogger("usv_colav.app")
 MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
 #: the boat's course within this of the course straight for the waypoint: steady on it, AUTO can take over
 STEADY_RAD = math.radians(10.0)
+#: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
+NAV_FRESH_S = 2.5
+#: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
+INTENDED_MIN_RANGE_R = 3.0
 
 
 def _clear(d: Decision) -> bool:
@@ -38,7 +42,7 @@ class ReturnToLeg:
         self.reference = (own.course_rad, own.speed_mps)
         end = (None, None)
         if self._nav is not None and t_s - self._nav[0] <= 3.0 and self._nav[1] > 0.0:
-            _, dist, brg = self._nav
+            _, dist, brg, _ = self._nav
             end = (own.north_m + dist * math.cos(brg), own.east_m + dist * math.sin(brg))
         self.leg = Leg(own.north_m, own.east_m, own.course_rad, *end)
         mi = self._mission_item
@@ -74,7 +78,25 @@ class ReturnToLeg:
         on_leg = dataclasses.replace(back, north_m=n, east_m=e, course_rad=course, speed_mps=speed)
         return _clear(await self._call_decide(on_leg, ahead, settings, t_s))
 
-    def _reference_own(self, own: OwnShip) -> tuple[OwnShip, OwnShip | None]:
+    def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
+        """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more
+        than ``STEADY_RAD`` from the course over ground), the own ship on the course it is turning to:
+        the velocity obstacle of the swinging course is one the boat is leaving.  Decided at it, a
+        U-turn back to a waypoint saw a stopped vessel on every heading it swung through and took the
+        helm three times (random-0-0002); a takeover mid-turn altered the swinging course, not the
+        mission's.  Not when a target is within ``INTENDED_MIN_RANGE_R`` safety radii: the boat is
+        still on its way along the present course for the seconds the turn takes."""
+        nav = self._nav
+        if self.guidance.state is not State.TRANSIT or nav is None or self.now_s() - nav[0] > NAV_FRESH_S:
+            return own
+        if abs(wrap_pi(own.course_rad - nav[3])) <= STEADY_RAD:
+            return own
+        near = INTENDED_MIN_RANGE_R * self.settings.safety_radius_m
+        if any(math.hypot(t.north_m - own.north_m, t.east_m - own.east_m) < near for t in targets):
+            return own
+        return dataclasses.replace(own, course_rad=nav[3] % (2.0 * math.pi))
+
+    def _reference_own(self, own: OwnShip, targets: list = ()) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.
 
         While engaged, decide() alters the mission velocity, not the already altered one.  The paper
@@ -93,7 +115,7 @@ class ReturnToLeg:
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
             if self.guidance.state not in ACTIVE_STATES:
                 self.reference, self.leg = None, None
-            return own, None
+            return self._intended_own(own, targets), None
         g = self.cfg.guidance
         course, speed = self.reference
         back = None

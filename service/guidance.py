@@ -375,18 +375,20 @@ class Guidance:
                 self._primary = key
             self._emit_setpoint(ev.t_s, out)     # re-planned every cycle (paper Fig 7)
             clear = self._is_clear(d)
-            if clear and not ev.on_track:
-                # past and clear, steering back onto the leg before handing back (service.returnleg)
-                if not self._returning:
-                    self._returning = True
-                    self.reason = "clear, returning to track"
-                    out.append(StatusText("COLAV: clear, returning to track", SEVERITY_INFO))
-                clear = False
             if clear:
                 self._clear_streak += 1
                 if self._clear_since_s is None:
                     self._clear_since_s = ev.t_s
-                if (self._clear_streak >= self.s.clear_cycles
+                if not ev.on_track:
+                    # past and clear, steering back onto the leg before handing back (service.returnleg);
+                    # the clear count runs on: on the leg (or abreast of its waypoint) the helm goes back
+                    # at once if it has been clear long enough - not ``clear_time_s`` later, by when the
+                    # boat has run 25 m past the waypoint it was making for (random-0-0002)
+                    if not self._returning:
+                        self._returning = True
+                        self.reason = "clear, returning to track"
+                        out.append(StatusText("COLAV: clear, returning to track", SEVERITY_INFO))
+                elif (self._clear_streak >= self.s.clear_cycles
                         and ev.t_s - self._clear_since_s >= self.s.clear_time_s
                         and self.prior_mode is not None):
                     name = self.s.name(self.prior_mode)

@@ -181,7 +181,7 @@ class _Taking(ReturnToLeg):
 def test_take_leg_ends_at_the_fresh_waypoint_and_remembers_its_item():
     own = SimpleNamespace(north_m=100.0, east_m=-50.0, course_rad=math.radians(30.0), speed_mps=4.5)
     t = 500.0
-    svc = _Taking(nav=(t - 2.9, 400.0, math.radians(40.0)), item=(t - 4.9, 3, 5))
+    svc = _Taking(nav=(t - 2.9, 400.0, math.radians(40.0), 0.5), item=(t - 4.9, 3, 5))
     svc._take_leg(own, t)
     assert svc.reference == (own.course_rad, 4.5)
     leg = svc.leg
@@ -189,16 +189,16 @@ def test_take_leg_ends_at_the_fresh_waypoint_and_remembers_its_item():
     assert leg.end_north_m == pytest.approx(100.0 + 400.0 * math.cos(math.radians(40.0)))
     assert leg.end_east_m == pytest.approx(-50.0 + 400.0 * math.sin(math.radians(40.0)))
     assert svc._leg_item == (3, 5)
-    for nav, item in (((t - 3.1, 400.0, 0.7), (t, 3, 5)),       # stale NAV_CONTROLLER_OUTPUT: no end
-                      ((t, 0.0, 0.7), (t, 3, 5)),               # no distance: no end
+    for nav, item in (((t - 3.1, 400.0, 0.7, 0.7), (t, 3, 5)),       # stale NAV_CONTROLLER_OUTPUT: no end
+                      ((t, 0.0, 0.7, 0.7), (t, 3, 5)),               # no distance: no end
                       (None, (t, 3, 5))):
         svc = _Taking(nav=nav, item=item)
         svc._take_leg(own, t)
         assert svc.leg.end_north_m is None and svc.leg.end_east_m is None and svc._leg_item is None
-    svc = _Taking(nav=(t, 400.0, 0.7), item=(t - 5.0, 3, 5))    # 5 s old: still fresh
+    svc = _Taking(nav=(t, 400.0, 0.7, 0.7), item=(t - 5.0, 3, 5))    # 5 s old: still fresh
     svc._take_leg(own, t)
     assert svc._leg_item == (3, 5)
-    svc = _Taking(nav=(t, 400.0, 0.7), item=(t - 5.1, 3, 5))    # stale MISSION_CURRENT: no item
+    svc = _Taking(nav=(t, 400.0, 0.7, 0.7), item=(t - 5.1, 3, 5))    # stale MISSION_CURRENT: no item
     svc._take_leg(own, t)
     assert svc.leg.end_north_m is not None and svc._leg_item is None
 
@@ -249,3 +249,61 @@ def test_no_return_course_when_the_intercept_is_off():
     own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(650.0, 250.0, 1.0, 5.0)
     ref, back = svc._reference_own(own)
     assert back is None and svc._on_track and not svc._to_waypoint
+
+
+# -- TRANSIT: decided at the course AUTO is turning to ----------------------------------------------------
+
+class _Transit(ReturnToLeg):
+    def __init__(self, nav, state=None):
+        from service.guidance import State
+        self._nav, self.t = nav, 100.0
+        self.guidance = SimpleNamespace(state=state or State.TRANSIT)
+        self.settings = SimpleNamespace(safety_radius_m=50.0)
+        self.reference = self.leg = None
+
+    def now_s(self):
+        return self.t
+
+
+def _own(course_deg):
+    from service.decision.types import OwnShip
+    return OwnShip(north_m=0.0, east_m=0.0, course_rad=math.radians(course_deg), speed_mps=4.0)
+
+
+def _tgt(north_m, east_m):
+    return SimpleNamespace(north_m=north_m, east_m=east_m)
+
+
+def test_transit_mid_turn_decides_at_the_autopilots_desired_course():
+    """AUTO turning back to its waypoint (desired course 180, boat swinging through 090): decide() is
+    asked about 180 at the present speed and position; steady (within 10 deg), about the course over ground."""
+    svc = _Transit(nav=(99.0, 60.0, math.radians(185.0), math.radians(180.0)))
+    ref, back = svc._reference_own(_own(90.0), [_tgt(300.0, 300.0)])
+    assert back is None and math.degrees(ref.course_rad) == pytest.approx(180.0)
+    assert (ref.north_m, ref.east_m, ref.speed_mps) == (0.0, 0.0, 4.0)
+    for course in (171.0, 189.0):                       # steady on it: the actual course
+        ref, _ = svc._reference_own(_own(course), [_tgt(300.0, 300.0)])
+        assert math.degrees(ref.course_rad) == pytest.approx(course)
+    ref, _ = svc._reference_own(_own(168.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+
+
+def test_transit_mid_turn_keeps_the_actual_course_near_a_target_stale_output_or_engaged():
+    from service.guidance import State
+    nav = (99.0, 60.0, math.radians(185.0), math.radians(180.0))
+    svc = _Transit(nav)
+    ref, _ = svc._reference_own(_own(90.0), [_tgt(100.0, 100.0)])          # 141 m < 3 R: the actual course
+    assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+    ref, _ = svc._reference_own(_own(90.0), [_tgt(120.0, 100.0)])          # 156 m: the desired one
+    assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+    svc.t = 99.0 + 2.6                                                       # NAV_CONTROLLER_OUTPUT 2.6 s old
+    ref, _ = svc._reference_own(_own(90.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+    svc.t = 99.0 + 2.4
+    ref, _ = svc._reference_own(_own(90.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+    for st in (State.STANDBY, State.RESUMING, State.OVERRIDE):               # only while AUTO has the helm
+        ref, _ = _Transit(nav, st)._reference_own(_own(90.0), [])
+        assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+    ref, _ = _Transit(None)._reference_own(_own(90.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(90.0)

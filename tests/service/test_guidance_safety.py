@@ -525,6 +525,33 @@ def test_clear_but_off_the_leg_returns_to_the_track_first_and_says_so():
     assert h.g.state is State.RESUMING and of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
 
 
+def test_clear_long_enough_while_returning_hands_back_as_soon_as_the_boat_is_on_the_leg():
+    """The clear count runs on while the boat steers back: it was clear for clear_cycles and clear_time_s
+    before it reached the leg, so the helm goes back on the first cycle on it (it used to wait
+    clear_time_s more, and a boat making for its last waypoint ran 25 m past it: random-0-0002)."""
+    from service.guidance import DecisionMade
+    h = avoiding(clear_cycles=3, clear_time_s=2.0)
+    for _ in range(15):                       # 3 s clear, off the leg: steering back, never handing back
+        h.t += 0.2
+        out = h.ev(DecisionMade(h.t, h.wall, keep_past(), on_track=False))
+        assert h.g.state is State.AVOID and not of(out, SetMode)
+    h.t += 0.2
+    out = h.ev(DecisionMade(h.t, h.wall, keep_past(), on_track=True))
+    assert h.g.state is State.RESUMING and of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+
+
+def test_a_threat_while_returning_restarts_the_clear_count():
+    from service.guidance import DecisionMade
+    h = avoiding(clear_cycles=3, clear_time_s=2.0)
+    for i in range(15):
+        h.t += 0.2
+        h.ev(DecisionMade(h.t, h.wall, dec() if i == 10 else keep_past(), on_track=False))
+    for _ in range(4):                        # 0.8 s since the threat: not clear long enough yet
+        h.t += 0.2
+        out = h.ev(DecisionMade(h.t, h.wall, keep_past(), on_track=True))
+        assert h.g.state is State.AVOID and not of(out, SetMode)
+
+
 # -- issue 12: the settings the operator configures (service/guidance_events.py) --------------------------
 
 def test_guidance_settings_refuse_a_slow_setpoint_rate_or_guided_as_an_engage_mode_saying_why():
