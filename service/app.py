@@ -103,6 +103,7 @@ class ServiceStats:
     statustexts: int = 0
     speed_clamped: int = 0           # decisions above WP_SPEED (the autopilot would clamp)
     mission_advances: int = 0        # hand-backs past the leg's waypoint: next item made current
+    slow_approach_cycles: int = 0    # cycles on a slowed course for the last waypoint (way not yet clear)
     decide_time_ms_max: float = 0.0
     decide_time_ms_sum: float = 0.0
 
@@ -182,6 +183,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self._mission_item: tuple | None = None   # last MISSION_CURRENT in AUTO: (t_s, seq, total)
         self._leg_item: tuple | None = None       # (seq, total) of the leg's waypoint at takeover
         self._advanced_from: int | None = None    # the item last advanced past (once per item)
+        self._slowing = False                # the last cycle flew a slowed approach to the last waypoint
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
         self._steady = False                 # ... and the boat's course is on it (app_return.STEADY_RAD)

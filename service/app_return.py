@@ -21,6 +21,8 @@ log = logging.getLogger("usv_colav.app")
 MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
 #: the boat's course within this of the course straight for the waypoint: steady on it, AUTO can take over
 STEADY_RAD = math.radians(10.0)
+#: the fractions of the mission speed tried for the last waypoint when the way to it is not yet clear
+SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
 #: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
@@ -63,7 +65,49 @@ class ReturnToLeg:
             if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
+        slowing, self._slowing = self._slowing, False
+        if (back is not None and self._to_waypoint and self._final_leg()
+                and (decision.action is Action.KEEP or slowing)):
+            # once slowed, the mission velocity's own decision no longer describes the boat: a vessel
+            # it is letting draw ahead is a risk at the mission speed, not at the slowed one
+            slow = await self._slow_approach(own, back, targets, settings, t_s)
+            if slow is not None:
+                self._slowing = True
+                return slow
         return decision, own
+
+    def _final_leg(self) -> bool:
+        """The leg ends at the mission's last item (MISSION_CURRENT: "on the last item, seq == total"),
+        or the item is not known."""
+        item = self._leg_item
+        return item is None or item[0] >= item[1]
+
+    async def _slow_approach(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings,
+                             t_s: float) -> tuple[Decision, OwnShip] | None:
+        """Near the mission's last waypoint with the way to it not yet clear (a vessel the avoidance
+        sailed beside is still between the boat and the waypoint, not yet past): slacken speed (Rule
+        8(e): "slacken her speed ... to allow more time to assess the situation"), and let it draw ahead
+        instead of sailing the parallel leg on past the waypoint, to be turned back to it by AUTO after
+        the hand-back (trafficgen 43, 49, 53).  First the course straight for the waypoint at
+        ``SLOW_APPROACH_FRACTIONS`` of the mission speed, if one is clear (crossing astern of it); else
+        the parallel leg at the slowest of them that needs no avoidance.  The helm is not handed back
+        on either (AUTO would make for the waypoint at full speed): only when the full-speed return is
+        clear, or abreast of the waypoint."""
+        def at(x: OwnShip, frac: float) -> OwnShip:
+            return dataclasses.replace(x, speed_mps=max(settings.min_speed_mps, frac * x.speed_mps))
+        for frac in SLOW_APPROACH_FRACTIONS:
+            slow = at(back, frac)
+            d = await self._call_decide(slow, targets, settings, t_s)
+            if _clear(d):
+                self.stats.slow_approach_cycles += 1
+                return d, slow
+        for frac in sorted(SLOW_APPROACH_FRACTIONS):
+            wait = at(own, frac)
+            d = await self._call_decide(wait, targets, settings, t_s)
+            if d.action is Action.KEEP:
+                self.stats.slow_approach_cycles += 1
+                return d, wait
+        return None
 
     async def _rejoin_clear(self, back: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
         """Where the return course meets the leg, is the mission course clear (targets moved on at

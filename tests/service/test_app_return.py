@@ -121,6 +121,7 @@ class _Engaged(ReturnToLeg):
         self.own = SimpleNamespace(north_m=650.0, east_m=250.0, course_rad=math.radians(own_course_deg),
                                    speed_mps=5.0)
         self.clear, self.asked = clear, []
+        self._leg_item, self._slowing = (3, 5), False          # not the mission's last item
 
     async def _call_decide(self, own, targets, settings, t_s):
         from service.decision.types import Action
@@ -307,3 +308,81 @@ def test_transit_mid_turn_keeps_the_actual_course_near_a_target_stale_output_or_
         assert math.degrees(ref.course_rad) == pytest.approx(90.0)
     ref, _ = _Transit(None)._reference_own(_own(90.0), [])
     assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+
+
+# -- the last waypoint with the way to it not yet clear: slacken speed (Rule 8(e)) --------------------------
+
+class _Final(_Engaged):
+    """``_Engaged`` on the mission's last item, with decide() scripted per (course, speed):
+    ``verdicts`` maps (course_deg, speed_mps) to "clear", "keep" (KEEP, an encounter still remembered)
+    or "avoid"; anything else is "keep"."""
+
+    def __init__(self, verdicts, item=(1, 1)):
+        super().__init__(0.0)
+        self._leg_item, self.verdicts = item, verdicts
+        self.stats = SimpleNamespace(slow_approach_cycles=0)
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        from service.decision.types import Action
+        key = (round(math.degrees(own.course_rad) % 360.0), round(own.speed_mps, 2))
+        self.asked.append(key)
+        v = self.verdicts.get(key, "keep")
+        return SimpleNamespace(action=Action.AVOID if v == "avoid" else Action.KEEP,
+                               memory=SimpleNamespace(active=v != "clear"), name=v, key=key)
+
+
+def _final_cycle(svc):
+    import asyncio
+    from service.decision.types import OwnShip
+    own = OwnShip(north_m=svc.own.north_m, east_m=svc.own.east_m, course_rad=svc.own.course_rad, speed_mps=5.0)
+    ref, back = svc._reference_own(own)
+    settings = SimpleNamespace(min_speed_mps=0.0)
+    d, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], settings, 12.5))
+    return d, used
+
+
+WP_DEG = round(math.degrees(math.atan2(-250.0, 150.0)) % 360.0)      # the course straight for the waypoint
+
+
+def test_last_waypoint_not_clear_at_full_speed_slows_on_the_course_for_it():
+    svc = _Final({(WP_DEG, 2.5): "clear"})
+    d, used = _final_cycle(svc)
+    assert d.key == (WP_DEG, 2.5) and used.speed_mps == 2.5 and not svc._on_track      # helm kept
+    assert svc.asked == [(0, 5.0), (WP_DEG, 2.5)] and svc._slowing and svc.stats.slow_approach_cycles == 1
+    svc = _Final({(WP_DEG, 1.25): "clear"})
+    d, _ = _final_cycle(svc)
+    assert d.key == (WP_DEG, 1.25) and svc.asked == [(0, 5.0), (WP_DEG, 2.5), (WP_DEG, 1.25)]
+
+
+def test_last_waypoint_blocked_waits_on_the_parallel_leg_at_the_slowest_speed_that_needs_no_avoidance():
+    svc = _Final({(0, 1.25): "avoid"})
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 2.5) and used.course_rad == 0.0 and not svc._on_track
+    svc = _Final({})
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 1.25) and svc._slowing
+    svc = _Final({(0, 1.25): "avoid", (0, 2.5): "avoid"})              # nothing slower needs no avoidance
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 5.0) and used.speed_mps == 5.0 and not svc._slowing
+
+
+def test_full_speed_return_clear_hands_back_without_slowing():
+    svc = _Final({(0, 5.0): "clear", (WP_DEG, 5.0): "clear"})
+    svc.own.course_rad = math.radians(WP_DEG)                        # steady on it
+    d, used = _final_cycle(svc)
+    assert d.key == (WP_DEG, 5.0) and svc._on_track and not svc._slowing and svc.stats.slow_approach_cycles == 0
+
+
+def test_no_slowing_for_an_intermediate_waypoint_or_a_threat_at_the_mission_velocity():
+    svc = _Final({}, item=(3, 5))                                      # AUTO goes on past it: not the last
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 5.0) and svc.asked == [(0, 5.0)]
+    svc = _Final({(0, 5.0): "avoid", (WP_DEG, 2.5): "clear"})        # a threat: the avoidance, not a slow-down
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 5.0) and svc.asked == [(0, 5.0)]
+    svc._slowing = True                                               # ... unless already slowed for it
+    d, _ = _final_cycle(svc)
+    assert d.key == (WP_DEG, 2.5)
+    svc = _Final({}, item=None)                                       # the item not known: as the last
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 1.25)
