@@ -183,6 +183,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self._mission_item: tuple | None = None   # last MISSION_CURRENT in AUTO: (t_s, seq, total)
         self._leg_item: tuple | None = None       # (seq, total) of the leg's waypoint at takeover
         self._advanced_from: int | None = None    # the item last advanced past (once per item)
+        self._intent: tuple | None = None    # (t_s, course_rad) AUTO is making good or turning to
         self._slowing = False                # the last cycle flew a slowed approach to the last waypoint
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
@@ -414,6 +415,8 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         after = self.guidance.state
         if before is State.TRANSIT and after is State.ENGAGING:
             self._take_leg(own, t_s)          # the course decided about: mid-turn, the one AUTO turns to
+        elif before is State.AVOID and after is State.RESUMING:
+            self._note_hand_back(actual_own, t_s)
         self._track_state()
         seq = self.seq
         self.seq += 1

@@ -82,6 +82,7 @@ class InputHandlers:
             if msg.get_srcComponent() == self.link.target_component and self.guidance.state is State.TRANSIT:
                 self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)),
                              math.radians(float(msg.nav_bearing)))
+                self._intent = (self.now_s(), self._nav[3])
         elif mtype == "MISSION_CURRENT":
             # the item AUTO is on and the mission's length (MAVLink: "on the last item seq == total"; 0 =
             # not supported): what the hand-back may advance past (service.app_return)

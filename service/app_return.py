@@ -25,6 +25,8 @@ STEADY_RAD = math.radians(10.0)
 SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
+#: within this of the course over ground, AUTO's desired course is the one being made good
+INTENT_SAME_RAD = math.radians(3.0)
 #: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
 INTENDED_MIN_RANGE_R = 3.0
 
@@ -124,21 +126,35 @@ class ReturnToLeg:
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more
-        than ``STEADY_RAD`` from the course over ground), the own ship on the course it is turning to:
+        than ``INTENT_SAME_RAD`` from the course over ground), the own ship on the course it is turning to:
         the velocity obstacle of the swinging course is one the boat is leaving.  Decided at it, a
         U-turn back to a waypoint saw a stopped vessel on every heading it swung through and took the
         helm three times (random-0-0002); a takeover mid-turn altered the swinging course, not the
         mission's.  Not when a target is within ``INTENDED_MIN_RANGE_R`` safety radii: the boat is
         still on its way along the present course for the seconds the turn takes."""
-        nav = self._nav
-        if self.guidance.state is not State.TRANSIT or nav is None or self.now_s() - nav[0] > NAV_FRESH_S:
+        intent = self._intent
+        if self.guidance.state is not State.TRANSIT or intent is None or self.now_s() - intent[0] > NAV_FRESH_S:
             return own
-        if abs(wrap_pi(own.course_rad - nav[3])) <= STEADY_RAD:
+        if abs(wrap_pi(own.course_rad - intent[1])) <= INTENT_SAME_RAD:
             return own
         near = INTENDED_MIN_RANGE_R * self.settings.safety_radius_m
         if any(math.hypot(t.north_m - own.north_m, t.east_m - own.east_m) < near for t in targets):
             return own
-        return dataclasses.replace(own, course_rad=nav[3] % (2.0 * math.pi))
+        return dataclasses.replace(own, course_rad=intent[1] % (2.0 * math.pi))
+
+    def _note_hand_back(self, own: OwnShip, t_s: float) -> None:
+        """At the hand-back, what AUTO will steer until its first NAV_CONTROLLER_OUTPUT (1 Hz) says:
+        straight for the leg's waypoint (Rover restarts the leg from where the boat is), else the leg's
+        course.  Decided at the boat's course in that second, a hand-back 8 deg off the course for the
+        waypoint saw the vessel just avoided as a risk again and took the helm back (random-0-0034)."""
+        leg = self.leg
+        if leg is None:
+            return
+        if leg.end_north_m is not None and leg.end_east_m is not None:
+            course = math.atan2(leg.end_east_m - own.east_m, leg.end_north_m - own.north_m)
+        else:
+            course = leg.course_rad
+        self._intent = (t_s, course % (2.0 * math.pi))
 
     def _reference_own(self, own: OwnShip, targets: list = ()) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.

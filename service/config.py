@@ -127,7 +127,7 @@ class GuidanceConfig(_Section):
                                "the service took over) - 'current' alters the present velocity instead")
     return_intercept_deg: float = Field(30.0, ge=0, le=90, description="when clear, steer back onto the leg at "
                                         "this angle before handing back (0 = hand back where the boat is)")
-    return_capture_m: float = Field(15.0, gt=0, description="... and hand back within this cross-track error")
+    return_capture_m: float = Field(5.0, gt=0, description="... and hand back within this cross-track error")
 
     @field_validator("engage_modes")
     @classmethod

@@ -19,7 +19,7 @@ def main(argv: list[str]) -> int:
     out = Path(argv[1]) if len(argv) > 1 and not argv[1].startswith("--") else Path("/tmp/debug_case")
     every = int(argv[argv.index("--every") + 1]) if "--every" in argv else 5
     sc = load_scenario(path)
-    cfg = lockstep_config(load_config(Path("config/usv-colav.toml")), sc, records_dir=out)
+    cfg = lockstep_config(load_config(Path(__import__("os").environ.get("DBG_CFG", "config/usv-colav.toml"))), sc, records_dir=out)
     res = LockstepRun(sc, cfg).run()
     s = score_run(res.truth)
     last = None

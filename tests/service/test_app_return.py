@@ -257,7 +257,7 @@ def test_no_return_course_when_the_intercept_is_off():
 class _Transit(ReturnToLeg):
     def __init__(self, nav, state=None):
         from service.guidance import State
-        self._nav, self.t = nav, 100.0
+        self._intent, self.t = (None if nav is None else (nav[0], nav[3])), 100.0
         self.guidance = SimpleNamespace(state=state or State.TRANSIT)
         self.settings = SimpleNamespace(safety_radius_m=50.0)
         self.reference = self.leg = None
@@ -277,16 +277,18 @@ def _tgt(north_m, east_m):
 
 def test_transit_mid_turn_decides_at_the_autopilots_desired_course():
     """AUTO turning back to its waypoint (desired course 180, boat swinging through 090): decide() is
-    asked about 180 at the present speed and position; steady (within 10 deg), about the course over ground."""
+    asked about 180 at the present speed and position; making it good (within 3 deg), about the course
+    over ground."""
     svc = _Transit(nav=(99.0, 60.0, math.radians(185.0), math.radians(180.0)))
     ref, back = svc._reference_own(_own(90.0), [_tgt(300.0, 300.0)])
     assert back is None and math.degrees(ref.course_rad) == pytest.approx(180.0)
     assert (ref.north_m, ref.east_m, ref.speed_mps) == (0.0, 0.0, 4.0)
-    for course in (171.0, 189.0):                       # steady on it: the actual course
+    for course in (177.5, 182.5):                       # making it good: the actual course
         ref, _ = svc._reference_own(_own(course), [_tgt(300.0, 300.0)])
         assert math.degrees(ref.course_rad) == pytest.approx(course)
-    ref, _ = svc._reference_own(_own(168.0), [])
-    assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+    for course in (176.0, 184.0):
+        ref, _ = svc._reference_own(_own(course), [])
+        assert math.degrees(ref.course_rad) == pytest.approx(180.0)
 
 
 def test_transit_mid_turn_keeps_the_actual_course_near_a_target_stale_output_or_engaged():
@@ -386,3 +388,26 @@ def test_no_slowing_for_an_intermediate_waypoint_or_a_threat_at_the_mission_velo
     svc = _Final({}, item=None)                                       # the item not known: as the last
     d, _ = _final_cycle(svc)
     assert d.key == (0, 1.25)
+
+
+def test_hand_back_notes_the_course_for_the_waypoint_as_autos_intent():
+    """Until AUTO's first NAV_CONTROLLER_OUTPUT, TRANSIT decides at the course straight for the leg's
+    waypoint from where the boat was handed back (Rover restarts the leg from there); the leg's course
+    when the waypoint is not known."""
+    from service.guidance import State
+    from service.decision.types import OwnShip
+    svc = _Transit(None)
+    svc.leg = Leg(0.0, 0.0, 0.0, 400.0, 100.0)
+    own = OwnShip(north_m=100.0, east_m=200.0, course_rad=math.radians(300.0), speed_mps=5.0)
+    svc._note_hand_back(own, 100.0)
+    assert svc._intent[0] == 100.0
+    assert math.degrees(svc._intent[1]) == pytest.approx(math.degrees(math.atan2(-100.0, 300.0)) % 360.0)
+    svc.guidance.state = State.TRANSIT
+    ref, _ = svc._reference_own(own, [])
+    assert math.degrees(ref.course_rad) == pytest.approx(math.degrees(math.atan2(-100.0, 300.0)) % 360.0)
+    svc.leg = Leg(0.0, 0.0, math.radians(20.0))
+    svc._note_hand_back(own, 101.0)
+    assert svc._intent == (101.0, pytest.approx(math.radians(20.0)))
+    svc.leg = None
+    svc._note_hand_back(own, 102.0)
+    assert svc._intent[0] == 101.0                       # no leg: nothing noted
