@@ -121,6 +121,7 @@ class _Engaged(ReturnToLeg):
         self.own = SimpleNamespace(north_m=650.0, east_m=250.0, course_rad=math.radians(own_course_deg),
                                    speed_mps=5.0)
         self.clear, self.asked = clear, []
+        self._leg_item, self._slowing = (3, 5), False          # not the mission's last item
 
     async def _call_decide(self, own, targets, settings, t_s):
         from service.decision.types import Action
@@ -181,7 +182,7 @@ class _Taking(ReturnToLeg):
 def test_take_leg_ends_at_the_fresh_waypoint_and_remembers_its_item():
     own = SimpleNamespace(north_m=100.0, east_m=-50.0, course_rad=math.radians(30.0), speed_mps=4.5)
     t = 500.0
-    svc = _Taking(nav=(t - 2.9, 400.0, math.radians(40.0)), item=(t - 4.9, 3, 5))
+    svc = _Taking(nav=(t - 2.9, 400.0, math.radians(40.0), 0.5), item=(t - 4.9, 3, 5))
     svc._take_leg(own, t)
     assert svc.reference == (own.course_rad, 4.5)
     leg = svc.leg
@@ -189,16 +190,16 @@ def test_take_leg_ends_at_the_fresh_waypoint_and_remembers_its_item():
     assert leg.end_north_m == pytest.approx(100.0 + 400.0 * math.cos(math.radians(40.0)))
     assert leg.end_east_m == pytest.approx(-50.0 + 400.0 * math.sin(math.radians(40.0)))
     assert svc._leg_item == (3, 5)
-    for nav, item in (((t - 3.1, 400.0, 0.7), (t, 3, 5)),       # stale NAV_CONTROLLER_OUTPUT: no end
-                      ((t, 0.0, 0.7), (t, 3, 5)),               # no distance: no end
+    for nav, item in (((t - 3.1, 400.0, 0.7, 0.7), (t, 3, 5)),       # stale NAV_CONTROLLER_OUTPUT: no end
+                      ((t, 0.0, 0.7, 0.7), (t, 3, 5)),               # no distance: no end
                       (None, (t, 3, 5))):
         svc = _Taking(nav=nav, item=item)
         svc._take_leg(own, t)
         assert svc.leg.end_north_m is None and svc.leg.end_east_m is None and svc._leg_item is None
-    svc = _Taking(nav=(t, 400.0, 0.7), item=(t - 5.0, 3, 5))    # 5 s old: still fresh
+    svc = _Taking(nav=(t, 400.0, 0.7, 0.7), item=(t - 5.0, 3, 5))    # 5 s old: still fresh
     svc._take_leg(own, t)
     assert svc._leg_item == (3, 5)
-    svc = _Taking(nav=(t, 400.0, 0.7), item=(t - 5.1, 3, 5))    # stale MISSION_CURRENT: no item
+    svc = _Taking(nav=(t, 400.0, 0.7, 0.7), item=(t - 5.1, 3, 5))    # stale MISSION_CURRENT: no item
     svc._take_leg(own, t)
     assert svc.leg.end_north_m is not None and svc._leg_item is None
 
@@ -249,3 +250,164 @@ def test_no_return_course_when_the_intercept_is_off():
     own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(650.0, 250.0, 1.0, 5.0)
     ref, back = svc._reference_own(own)
     assert back is None and svc._on_track and not svc._to_waypoint
+
+
+# -- TRANSIT: decided at the course AUTO is turning to ----------------------------------------------------
+
+class _Transit(ReturnToLeg):
+    def __init__(self, nav, state=None):
+        from service.guidance import State
+        self._intent, self.t = (None if nav is None else (nav[0], nav[3])), 100.0
+        self.guidance = SimpleNamespace(state=state or State.TRANSIT)
+        self.settings = SimpleNamespace(safety_radius_m=50.0)
+        self.reference = self.leg = None
+
+    def now_s(self):
+        return self.t
+
+
+def _own(course_deg):
+    from service.decision.types import OwnShip
+    return OwnShip(north_m=0.0, east_m=0.0, course_rad=math.radians(course_deg), speed_mps=4.0)
+
+
+def _tgt(north_m, east_m):
+    return SimpleNamespace(north_m=north_m, east_m=east_m)
+
+
+def test_transit_mid_turn_decides_at_the_autopilots_desired_course():
+    """AUTO turning back to its waypoint (desired course 180, boat swinging through 090): decide() is
+    asked about 180 at the present speed and position; making it good (within 3 deg), about the course
+    over ground."""
+    svc = _Transit(nav=(99.0, 60.0, math.radians(185.0), math.radians(180.0)))
+    ref, back = svc._reference_own(_own(90.0), [_tgt(300.0, 300.0)])
+    assert back is None and math.degrees(ref.course_rad) == pytest.approx(180.0)
+    assert (ref.north_m, ref.east_m, ref.speed_mps) == (0.0, 0.0, 4.0)
+    for course in (177.5, 182.5):                       # making it good: the actual course
+        ref, _ = svc._reference_own(_own(course), [_tgt(300.0, 300.0)])
+        assert math.degrees(ref.course_rad) == pytest.approx(course)
+    for course in (176.0, 184.0):
+        ref, _ = svc._reference_own(_own(course), [])
+        assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+
+
+def test_transit_mid_turn_keeps_the_actual_course_near_a_target_stale_output_or_engaged():
+    from service.guidance import State
+    nav = (99.0, 60.0, math.radians(185.0), math.radians(180.0))
+    svc = _Transit(nav)
+    ref, _ = svc._reference_own(_own(90.0), [_tgt(100.0, 100.0)])          # 141 m < 3 R: the actual course
+    assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+    ref, _ = svc._reference_own(_own(90.0), [_tgt(120.0, 100.0)])          # 156 m: the desired one
+    assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+    svc.t = 99.0 + 2.6                                                       # NAV_CONTROLLER_OUTPUT 2.6 s old
+    ref, _ = svc._reference_own(_own(90.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+    svc.t = 99.0 + 2.4
+    ref, _ = svc._reference_own(_own(90.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(180.0)
+    for st in (State.STANDBY, State.RESUMING, State.OVERRIDE):               # only while AUTO has the helm
+        ref, _ = _Transit(nav, st)._reference_own(_own(90.0), [])
+        assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+    ref, _ = _Transit(None)._reference_own(_own(90.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+
+
+# -- the last waypoint with the way to it not yet clear: slacken speed (Rule 8(e)) --------------------------
+
+class _Final(_Engaged):
+    """``_Engaged`` on the mission's last item, with decide() scripted per (course, speed):
+    ``verdicts`` maps (course_deg, speed_mps) to "clear", "keep" (KEEP, an encounter still remembered)
+    or "avoid"; anything else is "keep"."""
+
+    def __init__(self, verdicts, item=(1, 1)):
+        super().__init__(0.0)
+        self._leg_item, self.verdicts = item, verdicts
+        self.stats = SimpleNamespace(slow_approach_cycles=0)
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        from service.decision.types import Action
+        key = (round(math.degrees(own.course_rad) % 360.0), round(own.speed_mps, 2))
+        self.asked.append(key)
+        v = self.verdicts.get(key, "keep")
+        return SimpleNamespace(action=Action.AVOID if v == "avoid" else Action.KEEP,
+                               memory=SimpleNamespace(active=v != "clear"), name=v, key=key)
+
+
+def _final_cycle(svc):
+    import asyncio
+    from service.decision.types import OwnShip
+    own = OwnShip(north_m=svc.own.north_m, east_m=svc.own.east_m, course_rad=svc.own.course_rad, speed_mps=5.0)
+    ref, back = svc._reference_own(own)
+    settings = SimpleNamespace(min_speed_mps=0.0)
+    d, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], settings, 12.5))
+    return d, used
+
+
+WP_DEG = round(math.degrees(math.atan2(-250.0, 150.0)) % 360.0)      # the course straight for the waypoint
+
+
+def test_last_waypoint_not_clear_at_full_speed_slows_on_the_course_for_it():
+    svc = _Final({(WP_DEG, 2.5): "clear"})
+    d, used = _final_cycle(svc)
+    assert d.key == (WP_DEG, 2.5) and used.speed_mps == 2.5 and not svc._on_track      # helm kept
+    assert svc.asked == [(0, 5.0), (WP_DEG, 2.5)] and svc._slowing and svc.stats.slow_approach_cycles == 1
+    svc = _Final({(WP_DEG, 1.25): "clear"})
+    d, _ = _final_cycle(svc)
+    assert d.key == (WP_DEG, 1.25) and svc.asked == [(0, 5.0), (WP_DEG, 2.5), (WP_DEG, 1.25)]
+
+
+def test_last_waypoint_blocked_waits_on_the_parallel_leg_at_the_slowest_speed_that_needs_no_avoidance():
+    svc = _Final({(0, 1.25): "avoid"})
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 2.5) and used.course_rad == 0.0 and not svc._on_track
+    svc = _Final({})
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 1.25) and svc._slowing
+    svc = _Final({(0, 1.25): "avoid", (0, 2.5): "avoid"})              # nothing slower needs no avoidance
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 5.0) and used.speed_mps == 5.0 and not svc._slowing
+
+
+def test_full_speed_return_clear_hands_back_without_slowing():
+    svc = _Final({(0, 5.0): "clear", (WP_DEG, 5.0): "clear"})
+    svc.own.course_rad = math.radians(WP_DEG)                        # steady on it
+    d, used = _final_cycle(svc)
+    assert d.key == (WP_DEG, 5.0) and svc._on_track and not svc._slowing and svc.stats.slow_approach_cycles == 0
+
+
+def test_no_slowing_for_an_intermediate_waypoint_or_a_threat_at_the_mission_velocity():
+    svc = _Final({}, item=(3, 5))                                      # AUTO goes on past it: not the last
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 5.0) and svc.asked == [(0, 5.0)]
+    svc = _Final({(0, 5.0): "avoid", (WP_DEG, 2.5): "clear"})        # a threat: the avoidance, not a slow-down
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 5.0) and svc.asked == [(0, 5.0)]
+    svc._slowing = True                                               # ... unless already slowed for it
+    d, _ = _final_cycle(svc)
+    assert d.key == (WP_DEG, 2.5)
+    svc = _Final({}, item=None)                                       # the item not known: as the last
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 1.25)
+
+
+def test_hand_back_notes_the_course_for_the_waypoint_as_autos_intent():
+    """Until AUTO's first NAV_CONTROLLER_OUTPUT, TRANSIT decides at the course straight for the leg's
+    waypoint from where the boat was handed back (Rover restarts the leg from there); the leg's course
+    when the waypoint is not known."""
+    from service.guidance import State
+    from service.decision.types import OwnShip
+    svc = _Transit(None)
+    svc.leg = Leg(0.0, 0.0, 0.0, 400.0, 100.0)
+    own = OwnShip(north_m=100.0, east_m=200.0, course_rad=math.radians(300.0), speed_mps=5.0)
+    svc._note_hand_back(own, 100.0)
+    assert svc._intent[0] == 100.0
+    assert math.degrees(svc._intent[1]) == pytest.approx(math.degrees(math.atan2(-100.0, 300.0)) % 360.0)
+    svc.guidance.state = State.TRANSIT
+    ref, _ = svc._reference_own(own, [])
+    assert math.degrees(ref.course_rad) == pytest.approx(math.degrees(math.atan2(-100.0, 300.0)) % 360.0)
+    svc.leg = Leg(0.0, 0.0, math.radians(20.0))
+    svc._note_hand_back(own, 101.0)
+    assert svc._intent == (101.0, pytest.approx(math.radians(20.0)))
+    svc.leg = None
+    svc._note_hand_back(own, 102.0)
+    assert svc._intent[0] == 101.0                       # no leg: nothing noted
