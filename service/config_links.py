@@ -23,7 +23,7 @@ from protocols.zenoh_cfg import key_expr, validate_endpoint, validate_vessel
 #: channel), so a GCS on another link still gets them.
 STREAM_OFF = -1.0
 DEFAULT_STREAM_RATES_HZ: dict[str, float] = {
-    "GLOBAL_POSITION_INT": 5.0, "ATTITUDE": 5.0, "VFR_HUD": 4.0, "SYSTEM_TIME": 2.0,
+    "GLOBAL_POSITION_INT": 10.0, "ATTITUDE": 10.0, "VFR_HUD": 4.0, "SYSTEM_TIME": 2.0,
     "HEARTBEAT": 1.0, "AIS_VESSEL": 1.0, "HOME_POSITION": 0.2, "NAV_CONTROLLER_OUTPUT": 1.0,
     "MISSION_CURRENT": 1.0,
     "SYS_STATUS": STREAM_OFF, "GPS_RAW_INT": STREAM_OFF, "LOCAL_POSITION_NED": STREAM_OFF,

@@ -97,11 +97,11 @@ def test_lockstep_run_is_deterministic_and_closes_the_loop():
     assert "GUIDED" in a.truth.mode and a.truth.mode[-1] == "AUTO" and a.truth.t_mission_complete_s
     # ended 10 s after the mission (or at the scenario's end, whichever is first)
     assert a.sim_s <= min(sc.scenario.duration_s, a.truth.t_mission_complete_s + 10.0) + 0.1
-    # the telemetry the service asked for, and only that (docs/campaign.md "Speed"): own ship at the
-    # 5 Hz of the decision, the default streams it never reads stopped on its link (a few frames of
-    # them go out before the request is acknowledged)
+    # the telemetry the service asked for, and only that (docs/campaign.md "Speed"): own ship at
+    # 10 Hz, the default streams it never reads stopped on its link (a few frames of them go out
+    # before the request is acknowledged)
     seen = run_a.svc.link.stats.by_type
     for name in ("GLOBAL_POSITION_INT", "ATTITUDE"):
-        assert abs(seen[name] - 5.0 * a.sim_s) <= 3, (name, seen[name], a.sim_s)
+        assert abs(seen[name] - 10.0 * a.sim_s) <= 3, (name, seen[name], a.sim_s)
     for name in ("SYS_STATUS", "GPS_RAW_INT", "LOCAL_POSITION_NED", "POSITION_TARGET_GLOBAL_INT"):
         assert seen.get(name, 0) <= 2, (name, seen.get(name))

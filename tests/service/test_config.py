@@ -56,7 +56,7 @@ def test_file_and_env_overrides(tmp_path, monkeypatch):
     assert c.guidance.engage_modes == ["AUTO", "RTL"]
     # a partial stream table is merged over the defaults
     assert c.mavlink.stream_rates_hz["ATTITUDE"] == 8.0
-    assert c.mavlink.stream_rates_hz["GLOBAL_POSITION_INT"] == 5.0
+    assert c.mavlink.stream_rates_hz["GLOBAL_POSITION_INT"] == 10.0
     assert c.key("status") == "usv/boaty/colav/status"
     # the config file from the environment
     monkeypatch.setenv("USV_COLAV_CONFIG", str(f))

@@ -55,7 +55,7 @@ async def test_learns_autopilot_and_requests_streams(pair):
     assert events[0] == "up"
     assert link.custom_mode == AUTO and link.armed
     # stream requests, incl. AIS_VESSEL which ArduPilot only sends when asked
-    want = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2e5, mav.MAVLINK_MSG_ID_ATTITUDE: 2e5,
+    want = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 1e5, mav.MAVLINK_MSG_ID_ATTITUDE: 1e5,
             mav.MAVLINK_MSG_ID_VFR_HUD: 2.5e5, mav.MAVLINK_MSG_ID_SYSTEM_TIME: 5e5,
             mav.MAVLINK_MSG_ID_HEARTBEAT: 1e6, mav.MAVLINK_MSG_ID_AIS_VESSEL: 1e6}
     assert await until(lambda: all(k in ap.intervals_us for k in want))
