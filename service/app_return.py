@@ -23,6 +23,8 @@ MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission
 STEADY_RAD = math.radians(10.0)
 #: the fractions of the mission speed tried for the last waypoint when the way to it is not yet clear
 SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
+#: ... only within this many seconds at the mission speed of it
+SLOW_APPROACH_WITHIN_S = 60.0
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
 #: within this of the course over ground, AUTO's desired course is the one being made good
@@ -68,7 +70,7 @@ class ReturnToLeg:
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
         slowing, self._slowing = self._slowing, False
-        if (back is not None and self._to_waypoint and self._final_leg()
+        if (back is not None and self._to_waypoint and self._final_leg() and self._near_waypoint(back)
                 and (decision.action is Action.KEEP or slowing)):
             # once slowed, the mission velocity's own decision no longer describes the boat: a vessel
             # it is letting draw ahead is a risk at the mission speed, not at the slowed one
@@ -77,6 +79,16 @@ class ReturnToLeg:
                 self._slowing = True
                 return slow
         return decision, own
+
+    def _near_waypoint(self, own: OwnShip) -> bool:
+        """Within ``SLOW_APPROACH_WITHIN_S`` at the mission speed of the leg's waypoint: farther off, a
+        slow approach is following a slower vessel for kilometres (random-0-0004: 350 s at 1/4 speed
+        behind the vessel it was overtaking, and the mission not completed)."""
+        leg = self.leg
+        if leg is None or leg.end_north_m is None or leg.end_east_m is None:
+            return False
+        dist = math.hypot(leg.end_north_m - own.north_m, leg.end_east_m - own.east_m)
+        return dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps
 
     def _final_leg(self) -> bool:
         """The leg ends at the mission's last item (MISSION_CURRENT: "on the last item, seq == total"),

@@ -411,3 +411,15 @@ def test_hand_back_notes_the_course_for_the_waypoint_as_autos_intent():
     svc.leg = None
     svc._note_hand_back(own, 102.0)
     assert svc._intent[0] == 101.0                       # no leg: nothing noted
+
+
+def test_no_slowing_farther_than_a_minute_from_the_last_waypoint():
+    """800 m short of the waypoint and 600 m off the leg the return is straight for it, but a slow
+    approach from there is following a slower vessel for a kilometre (random-0-0004)."""
+    svc = _Final({})
+    svc.own.north_m, svc.own.east_m = 0.0, 600.0
+    d, _ = _final_cycle(svc)
+    assert svc._to_waypoint and d.key[1] == 5.0 and len(svc.asked) == 1
+    svc.own.north_m, svc.own.east_m = 560.0, 180.0               # 300 m (60 s at 5 m/s): slows
+    d, _ = _final_cycle(svc)
+    assert svc._to_waypoint and d.key[1] < 5.0
