@@ -149,3 +149,16 @@ def test_every_cycle_replays_from_the_decision_log(tmp_path):
         assert (d.memory.to_dict() if d.memory else None) == rec["memory"]
         acting += d.action.value in ("avoid", "emergency")
     assert len(recs) > 1000 and acting > 50
+
+
+def test_a_vessel_between_the_boat_and_its_last_waypoint_is_let_draw_ahead_not_sailed_past():
+    res, s = run(DATA / "blocked_last_waypoint.toml")
+    assert_seamanlike(res, s)
+    assert s.engagements == 1 and s.path_ratio <= 1.10          # was 3 engagements, a weave, 1.40
+    assert res.service["slow_approach_cycles"] > 0               # it slackened speed to get there
+
+
+def test_a_ship_stopped_short_of_the_last_waypoint_costs_one_takeover():
+    res, s = run(DATA / "stopped_near_last_waypoint.toml")
+    assert_seamanlike(res, s)
+    assert s.engagements == 1 and s.path_ratio <= 1.10          # was 6 takeovers, never handed back
