@@ -74,7 +74,7 @@ class ReturnToLeg:
                 and (decision.action is Action.KEEP or slowing)):
             # once slowed, the mission velocity's own decision no longer describes the boat: a vessel
             # it is letting draw ahead is a risk at the mission speed, not at the slowed one
-            slow = await self._slow_approach(own, back, targets, settings, t_s)
+            slow = await self._slow_approach(own, back, targets, settings, t_s, slowing)
             if slow is not None:
                 self._slowing = True
                 return slow
@@ -97,14 +97,15 @@ class ReturnToLeg:
         return item is None or item[0] >= item[1]
 
     async def _slow_approach(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings,
-                             t_s: float) -> tuple[Decision, OwnShip] | None:
+                             t_s: float, slowing: bool = False) -> tuple[Decision, OwnShip] | None:
         """Near the mission's last waypoint with the way to it not yet clear (a vessel the avoidance
         sailed beside is still between the boat and the waypoint, not yet past): slacken speed (Rule
         8(e): "slacken her speed ... to allow more time to assess the situation"), and let it draw ahead
         instead of sailing the parallel leg on past the waypoint, to be turned back to it by AUTO after
         the hand-back (trafficgen 43, 49, 53).  First the course straight for the waypoint at
         ``SLOW_APPROACH_FRACTIONS`` of the mission speed, if one is clear (crossing astern of it); else
-        the parallel leg at the slowest of them that needs no avoidance.  The helm is not handed back
+        the slowest of them that needs no avoidance, on that course, else on the parallel leg; else,
+        once slowed on the approach, stopped (Rule 8(e): "take all way off").  The helm is not handed back
         on either (AUTO would make for the waypoint at full speed): only when the full-speed return is
         clear, or abreast of the waypoint."""
         def at(x: OwnShip, frac: float) -> OwnShip:
@@ -115,8 +116,10 @@ class ReturnToLeg:
             if _clear(d):
                 self.stats.slow_approach_cycles += 1
                 return d, slow
-        for frac in sorted(SLOW_APPROACH_FRACTIONS):
-            wait = at(own, frac)
+        waits = [at(back, f) for f in sorted(SLOW_APPROACH_FRACTIONS)] + [at(own, f) for f in sorted(SLOW_APPROACH_FRACTIONS)]
+        if slowing:     # already slowed on the approach: take all way off rather than swing back out to the
+            waits.append(at(back, 0.0))     # mission course's avoidance (trafficgen 53: a 79 deg swing)
+        for wait in waits:
             d = await self._call_decide(wait, targets, settings, t_s)
             if d.action is Action.KEEP:
                 self.stats.slow_approach_cycles += 1
@@ -193,7 +196,8 @@ class ReturnToLeg:
         back = None
         if self.leg is not None and g.return_intercept_deg > 0.0:
             rc, _, self._on_track, self._to_waypoint = return_plan(
-                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
+                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m,
+                final=self._final_leg())
             self._steady = abs(wrap_pi(own.course_rad - rc)) <= STEADY_RAD
             if not self._on_track:
                 back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)

@@ -65,7 +65,8 @@ class ReturnPlan(NamedTuple):
     to_waypoint: bool         # ``course_rad`` is straight for the leg's waypoint
 
 
-def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float) -> ReturnPlan:
+def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float,
+                final: bool = False) -> ReturnPlan:
     """The leg's course when within ``capture_m`` of it (or, with a known waypoint, once abreast of
     it), else the intercept course ``intercept_rad`` towards it - or straight for the waypoint when
     the intercept would only meet the leg beyond it (``to_waypoint``).
@@ -75,12 +76,23 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
     reached within its radius or past the finish line through it, square to *that* leg.  So the
     service hands back as soon as that course is clear (``service.app_return``): steering it on in GUIDED
     until abreast, and handing back off the leg and past the line the autopilot will then draw, is
-    what made AUTO turn back towards a waypoint it had passed abeam (trafficgen 43, 53)."""
+    what made AUTO turn back towards a waypoint it had passed abeam (trafficgen 43, 53).
+
+    ``final``: the waypoint is the mission's last (AUTO goes to it, not on past it): abreast of it or
+    past it off the leg, the return is still the course straight for it, until within ``capture_m``
+    of the waypoint itself - not the leg's course, which from 60 m off leads past it (trafficgen 53:
+    decided at the leg's course there, a vessel it had slowed to let draw ahead was a risk again)."""
     xte = cross_track_m(leg, north_m, east_m)
     if abs(xte) <= capture_m:
         return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)
     to_go = to_go_m(leg, north_m, east_m)
     if to_go is not None:
+        if final and to_go <= capture_m:
+            dist = math.hypot(leg.end_north_m - north_m, leg.end_east_m - east_m)
+            if dist <= capture_m:
+                return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # at the waypoint
+            brg = math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
+            return ReturnPlan(brg, xte, False, True)
         if to_go <= capture_m:
             return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # abreast of the waypoint
         if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9):

@@ -356,16 +356,31 @@ def test_last_waypoint_not_clear_at_full_speed_slows_on_the_course_for_it():
     assert d.key == (WP_DEG, 1.25) and svc.asked == [(0, 5.0), (WP_DEG, 2.5), (WP_DEG, 1.25)]
 
 
-def test_last_waypoint_blocked_waits_on_the_parallel_leg_at_the_slowest_speed_that_needs_no_avoidance():
-    svc = _Final({(0, 1.25): "avoid"})
-    d, used = _final_cycle(svc)
-    assert d.key == (0, 2.5) and used.course_rad == 0.0 and not svc._on_track
+def test_last_waypoint_blocked_waits_at_the_slowest_speed_that_needs_no_avoidance():
+    """Nothing slow is clear: on the course for the waypoint at the slowest speed needing no avoidance,
+    else on the parallel leg; once slowed, else stopped; else the mission velocity's decision."""
     svc = _Final({})
-    d, _ = _final_cycle(svc)
-    assert d.key == (0, 1.25) and svc._slowing
-    svc = _Final({(0, 1.25): "avoid", (0, 2.5): "avoid"})              # nothing slower needs no avoidance
     d, used = _final_cycle(svc)
-    assert d.key == (0, 5.0) and used.speed_mps == 5.0 and not svc._slowing
+    assert d.key == (WP_DEG, 1.25) and not svc._on_track and svc._slowing
+    svc = _Final({(WP_DEG, 1.25): "avoid"})
+    d, _ = _final_cycle(svc)
+    assert d.key == (WP_DEG, 2.5)
+    svc = _Final({(WP_DEG, 1.25): "avoid", (WP_DEG, 2.5): "avoid", (0, 1.25): "avoid"})
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 2.5) and used.course_rad == 0.0
+    blocked = {(WP_DEG, 1.25): "avoid", (WP_DEG, 2.5): "avoid", (0, 1.25): "avoid", (0, 2.5): "avoid"}
+    svc = _Final(blocked)
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 5.0) and used.speed_mps == 5.0 and not svc._slowing      # never slowed: no stop
+    assert (WP_DEG, 0.0) not in svc.asked
+    svc = _Final(blocked)
+    svc._slowing = True                                              # slowed already: all way off
+    d, used = _final_cycle(svc)
+    assert d.key == (WP_DEG, 0.0) and used.speed_mps == 0.0 and svc._slowing
+    svc = _Final({**blocked, (WP_DEG, 0.0): "avoid"})
+    svc._slowing = True
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 5.0) and not svc._slowing
 
 
 def test_full_speed_return_clear_hands_back_without_slowing():
@@ -387,7 +402,7 @@ def test_no_slowing_for_an_intermediate_waypoint_or_a_threat_at_the_mission_velo
     assert d.key == (WP_DEG, 2.5)
     svc = _Final({}, item=None)                                       # the item not known: as the last
     d, _ = _final_cycle(svc)
-    assert d.key == (0, 1.25)
+    assert d.key == (WP_DEG, 1.25)
 
 
 def test_hand_back_notes_the_course_for_the_waypoint_as_autos_intent():

@@ -149,3 +149,22 @@ def test_a_leg_anywhere_and_its_course_given_outside_one_turn():
         on = return_plan(leg, 1000.0 + 490.0 * math.cos(D(350.0)) + 40.0 * math.cos(D(80.0)),
                          -2000.0 + 490.0 * math.sin(D(350.0)) + 40.0 * math.sin(D(80.0)), D(30.0), 15.0)
         assert on.on_track and math.degrees(on.course_rad) == pytest.approx(350.0)     # abreast: the leg's course
+
+
+@pytest.mark.parametrize("north, east, course_deg", [
+    (800.0, 60.0, 270.0),            # abreast, 60 m to starboard: straight for it, west
+    (840.0, -60.0, 180.0 - math.degrees(math.atan2(60.0, 40.0))),   # past it, to port: back for it
+    (797.0, 3.0, None),              # within 5 m of the waypoint itself: there
+])
+def test_the_last_waypoint_abreast_or_past_off_the_leg_is_still_made_for(north, east, course_deg):
+    """For the mission's last waypoint AUTO goes to the waypoint, not on past it: abreast of it off the
+    leg the return is the course for it (an intermediate one is 'back' abreast: AUTO goes on)."""
+    leg = Leg(0.0, 0.0, 0.0, 800.0, 0.0)
+    p = return_plan(leg, north, east, math.radians(30.0), 5.0, final=True)
+    if course_deg is None:
+        assert p.on_track and not p.to_waypoint and p.course_rad == pytest.approx(0.0)
+    else:
+        assert p.to_waypoint and not p.on_track
+        assert math.degrees(p.course_rad) == pytest.approx(course_deg % 360.0)
+    q = return_plan(leg, north, east, math.radians(30.0), 5.0)
+    assert q.on_track and not q.to_waypoint                  # not final: abreast is back
