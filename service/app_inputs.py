@@ -9,6 +9,7 @@ import logging
 import math
 
 from protocols.nmea import AisIngest
+from service.app_return import INTENT_TURNING_RAD, NAV_FRESH_S
 from service.guidance import AutopilotReboot, CommandAck, Heartbeat, State, Tick
 
 log = logging.getLogger("usv_colav.app")
@@ -82,7 +83,9 @@ class InputHandlers:
             if msg.get_srcComponent() == self.link.target_component and self.guidance.state is State.TRANSIT:
                 self._nav = (self.now_s(), float(msg.wp_dist), math.radians(float(msg.target_bearing)),
                              math.radians(float(msg.nav_bearing)))
-                self._intent = (self.now_s(), self._nav[3])
+                it = self._intent       # the course handed back on holds for its NAV_FRESH_S (turning onto it)
+                if it is None or it[2] > 0.0 or self.now_s() - it[0] > NAV_FRESH_S:
+                    self._intent = (self.now_s(), self._nav[3], INTENT_TURNING_RAD)
         elif mtype == "MISSION_CURRENT":
             # the item AUTO is on and the mission's length (MAVLink: "on the last item seq == total"; 0 =
             # not supported): what the hand-back may advance past (service.app_return)

@@ -27,8 +27,9 @@ SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
 SLOW_APPROACH_WITHIN_S = 60.0
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
-#: within this of the course over ground, AUTO's desired course is the one being made good
-INTENT_SAME_RAD = math.radians(3.0)
+#: AUTO's desired course (NAV_CONTROLLER_OUTPUT) more than this from the course over ground: it is
+#: turning (less is its line-of-sight convergence onto the leg; the course made good is the measure)
+INTENT_TURNING_RAD = STEADY_RAD
 #: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
 INTENDED_MIN_RANGE_R = 3.0
 
@@ -141,7 +142,8 @@ class ReturnToLeg:
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more
-        than ``INTENT_SAME_RAD`` from the course over ground), the own ship on the course it is turning to:
+        than ``INTENT_TURNING_RAD`` from the course over ground; just after a hand-back, the course it
+        was handed back on, whatever the difference), the own ship on the course it is turning to:
         the velocity obstacle of the swinging course is one the boat is leaving.  Decided at it, a
         U-turn back to a waypoint saw a stopped vessel on every heading it swung through and took the
         helm three times (random-0-0002); a takeover mid-turn altered the swinging course, not the
@@ -150,7 +152,7 @@ class ReturnToLeg:
         intent = self._intent
         if self.guidance.state is not State.TRANSIT or intent is None or self.now_s() - intent[0] > NAV_FRESH_S:
             return own
-        if abs(wrap_pi(own.course_rad - intent[1])) <= INTENT_SAME_RAD:
+        if abs(wrap_pi(own.course_rad - intent[1])) <= intent[2]:
             return own
         near = INTENDED_MIN_RANGE_R * self.settings.safety_radius_m
         if any(math.hypot(t.north_m - own.north_m, t.east_m - own.east_m) < near for t in targets):
@@ -169,7 +171,7 @@ class ReturnToLeg:
             course = math.atan2(leg.end_east_m - own.east_m, leg.end_north_m - own.north_m)
         else:
             course = leg.course_rad
-        self._intent = (t_s, course % (2.0 * math.pi))
+        self._intent = (t_s, course % (2.0 * math.pi), 0.0)
 
     def _reference_own(self, own: OwnShip, targets: list = ()) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.

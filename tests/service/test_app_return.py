@@ -257,7 +257,7 @@ def test_no_return_course_when_the_intercept_is_off():
 class _Transit(ReturnToLeg):
     def __init__(self, nav, state=None):
         from service.guidance import State
-        self._intent, self.t = (None if nav is None else (nav[0], nav[3])), 100.0
+        self._intent, self.t = (None if nav is None else (nav[0], nav[3], math.radians(10.0))), 100.0
         self.guidance = SimpleNamespace(state=state or State.TRANSIT)
         self.settings = SimpleNamespace(safety_radius_m=50.0)
         self.reference = self.leg = None
@@ -277,16 +277,16 @@ def _tgt(north_m, east_m):
 
 def test_transit_mid_turn_decides_at_the_autopilots_desired_course():
     """AUTO turning back to its waypoint (desired course 180, boat swinging through 090): decide() is
-    asked about 180 at the present speed and position; making it good (within 3 deg), about the course
-    over ground."""
+    asked about 180 at the present speed and position; within 10 deg of it (steady, or converging onto
+    its line), about the course over ground."""
     svc = _Transit(nav=(99.0, 60.0, math.radians(185.0), math.radians(180.0)))
     ref, back = svc._reference_own(_own(90.0), [_tgt(300.0, 300.0)])
     assert back is None and math.degrees(ref.course_rad) == pytest.approx(180.0)
     assert (ref.north_m, ref.east_m, ref.speed_mps) == (0.0, 0.0, 4.0)
-    for course in (177.5, 182.5):                       # making it good: the actual course
+    for course in (171.0, 189.0):                       # steady on it: the actual course
         ref, _ = svc._reference_own(_own(course), [_tgt(300.0, 300.0)])
         assert math.degrees(ref.course_rad) == pytest.approx(course)
-    for course in (176.0, 184.0):
+    for course in (168.0, 192.0):
         ref, _ = svc._reference_own(_own(course), [])
         assert math.degrees(ref.course_rad) == pytest.approx(180.0)
 
@@ -409,6 +409,7 @@ def test_hand_back_notes_the_course_for_the_waypoint_as_autos_intent():
     """Until AUTO's first NAV_CONTROLLER_OUTPUT, TRANSIT decides at the course straight for the leg's
     waypoint from where the boat was handed back (Rover restarts the leg from there); the leg's course
     when the waypoint is not known."""
+    import dataclasses
     from service.guidance import State
     from service.decision.types import OwnShip
     svc = _Transit(None)
@@ -422,7 +423,9 @@ def test_hand_back_notes_the_course_for_the_waypoint_as_autos_intent():
     assert math.degrees(ref.course_rad) == pytest.approx(math.degrees(math.atan2(-100.0, 300.0)) % 360.0)
     svc.leg = Leg(0.0, 0.0, math.radians(20.0))
     svc._note_hand_back(own, 101.0)
-    assert svc._intent == (101.0, pytest.approx(math.radians(20.0)))
+    assert svc._intent == (101.0, pytest.approx(math.radians(20.0)), 0.0)
+    ref, _ = svc._reference_own(dataclasses.replace(own, course_rad=math.radians(22.0)), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(20.0)        # after a hand-back: even 2 deg off
     svc.leg = None
     svc._note_hand_back(own, 102.0)
     assert svc._intent[0] == 101.0                       # no leg: nothing noted
@@ -438,3 +441,50 @@ def test_no_slowing_farther_than_a_minute_from_the_last_waypoint():
     svc.own.north_m, svc.own.east_m = 560.0, 180.0               # 300 m (60 s at 5 m/s): slows
     d, _ = _final_cycle(svc)
     assert svc._to_waypoint and d.key[1] < 5.0
+
+
+class _Inputs:
+    """The NAV_CONTROLLER_OUTPUT handling of ``service.app_inputs.InputHandlers`` on a stub service."""
+
+    def __init__(self, state):
+        from service.app_inputs import InputHandlers
+        self.h = InputHandlers
+        self.guidance = SimpleNamespace(state=state)
+        self.link = SimpleNamespace(target_component=1)
+        self._nav = self._intent = None
+        self.t = 50.0
+
+    def now_s(self):
+        return self.t
+
+    def nav(self, nav_bearing_deg, comp=1):
+        from protocols.mavlink import mav
+        m = mav.MAVLink_nav_controller_output_message(0.0, 0.0, int(nav_bearing_deg), 90, 120, 0.0, 0.0, 0.0)
+        m.get_srcComponent = lambda: comp
+        self.h._on_mavlink(self, m, 0.0)
+
+
+def test_nav_controller_output_is_autos_intent_in_transit_from_the_autopilot_only():
+    from service.guidance import State
+    svc = _Inputs(State.TRANSIT)
+    svc.nav(200.0, comp=2)                                    # another component: not the autopilot's
+    assert svc._nav is None and svc._intent is None
+    svc.nav(200.0)
+    assert svc._nav == (50.0, 120.0, pytest.approx(math.radians(90.0)), pytest.approx(math.radians(200.0)))
+    assert svc._intent == (50.0, pytest.approx(math.radians(200.0)), pytest.approx(math.radians(10.0)))
+    svc = _Inputs(State.AVOID)                                # engaged: AUTO is not steering
+    svc.nav(200.0)
+    assert svc._nav is None and svc._intent is None
+
+
+def test_a_fresh_hand_back_intent_is_not_replaced_by_autos_first_report():
+    """The course handed back on holds for NAV_FRESH_S (the boat is turning onto it, though within
+    10 deg of AUTO's desired course: random-0-0034); after that AUTO's report replaces it."""
+    from service.guidance import State
+    svc = _Inputs(State.TRANSIT)
+    svc._intent = (49.0, math.radians(98.0), 0.0)
+    svc.nav(100.0)
+    assert svc._intent == (49.0, math.radians(98.0), 0.0)
+    svc.t = 49.0 + 2.6
+    svc.nav(100.0)
+    assert svc._intent == (51.6, pytest.approx(math.radians(100.0)), pytest.approx(math.radians(10.0)))
