@@ -23,10 +23,13 @@ MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission
 STEADY_RAD = math.radians(10.0)
 #: the fractions of the mission speed tried for the last waypoint when the way to it is not yet clear
 SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
+#: ... only within this many seconds at the mission speed of it
+SLOW_APPROACH_WITHIN_S = 60.0
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
-#: within this of the course over ground, AUTO's desired course is the one being made good
-INTENT_SAME_RAD = math.radians(3.0)
+#: AUTO's desired course (NAV_CONTROLLER_OUTPUT) more than this from the course over ground: it is
+#: turning (less is its line-of-sight convergence onto the leg; the course made good is the measure)
+INTENT_TURNING_RAD = STEADY_RAD
 #: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
 INTENDED_MIN_RANGE_R = 3.0
 
@@ -68,15 +71,25 @@ class ReturnToLeg:
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
         slowing, self._slowing = self._slowing, False
-        if (back is not None and self._to_waypoint and self._final_leg()
+        if (back is not None and self._to_waypoint and self._final_leg() and self._near_waypoint(back)
                 and (decision.action is Action.KEEP or slowing)):
             # once slowed, the mission velocity's own decision no longer describes the boat: a vessel
             # it is letting draw ahead is a risk at the mission speed, not at the slowed one
-            slow = await self._slow_approach(own, back, targets, settings, t_s)
+            slow = await self._slow_approach(own, back, targets, settings, t_s, slowing)
             if slow is not None:
                 self._slowing = True
                 return slow
         return decision, own
+
+    def _near_waypoint(self, own: OwnShip) -> bool:
+        """Within ``SLOW_APPROACH_WITHIN_S`` at the mission speed of the leg's waypoint: farther off, a
+        slow approach is following a slower vessel for kilometres (random-0-0004: 350 s at 1/4 speed
+        behind the vessel it was overtaking, and the mission not completed)."""
+        leg = self.leg
+        if leg is None or leg.end_north_m is None or leg.end_east_m is None:
+            return False
+        dist = math.hypot(leg.end_north_m - own.north_m, leg.end_east_m - own.east_m)
+        return dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps
 
     def _final_leg(self) -> bool:
         """The leg ends at the mission's last item (MISSION_CURRENT: "on the last item, seq == total"),
@@ -85,14 +98,15 @@ class ReturnToLeg:
         return item is None or item[0] >= item[1]
 
     async def _slow_approach(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings,
-                             t_s: float) -> tuple[Decision, OwnShip] | None:
+                             t_s: float, slowing: bool = False) -> tuple[Decision, OwnShip] | None:
         """Near the mission's last waypoint with the way to it not yet clear (a vessel the avoidance
         sailed beside is still between the boat and the waypoint, not yet past): slacken speed (Rule
         8(e): "slacken her speed ... to allow more time to assess the situation"), and let it draw ahead
         instead of sailing the parallel leg on past the waypoint, to be turned back to it by AUTO after
         the hand-back (trafficgen 43, 49, 53).  First the course straight for the waypoint at
         ``SLOW_APPROACH_FRACTIONS`` of the mission speed, if one is clear (crossing astern of it); else
-        the parallel leg at the slowest of them that needs no avoidance.  The helm is not handed back
+        the slowest of them that needs no avoidance, on that course, else on the parallel leg; else,
+        once slowed on the approach, stopped (Rule 8(e): "take all way off").  The helm is not handed back
         on either (AUTO would make for the waypoint at full speed): only when the full-speed return is
         clear, or abreast of the waypoint."""
         def at(x: OwnShip, frac: float) -> OwnShip:
@@ -103,8 +117,10 @@ class ReturnToLeg:
             if _clear(d):
                 self.stats.slow_approach_cycles += 1
                 return d, slow
-        for frac in sorted(SLOW_APPROACH_FRACTIONS):
-            wait = at(own, frac)
+        waits = [at(back, f) for f in sorted(SLOW_APPROACH_FRACTIONS)] + [at(own, f) for f in sorted(SLOW_APPROACH_FRACTIONS)]
+        if slowing:     # already slowed on the approach: take all way off rather than swing back out to the
+            waits.append(at(back, 0.0))     # mission course's avoidance (trafficgen 53: a 79 deg swing)
+        for wait in waits:
             d = await self._call_decide(wait, targets, settings, t_s)
             if d.action is Action.KEEP:
                 self.stats.slow_approach_cycles += 1
@@ -126,7 +142,8 @@ class ReturnToLeg:
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more
-        than ``INTENT_SAME_RAD`` from the course over ground), the own ship on the course it is turning to:
+        than ``INTENT_TURNING_RAD`` from the course over ground; just after a hand-back, the course it
+        was handed back on, whatever the difference), the own ship on the course it is turning to:
         the velocity obstacle of the swinging course is one the boat is leaving.  Decided at it, a
         U-turn back to a waypoint saw a stopped vessel on every heading it swung through and took the
         helm three times (random-0-0002); a takeover mid-turn altered the swinging course, not the
@@ -135,7 +152,7 @@ class ReturnToLeg:
         intent = self._intent
         if self.guidance.state is not State.TRANSIT or intent is None or self.now_s() - intent[0] > NAV_FRESH_S:
             return own
-        if abs(wrap_pi(own.course_rad - intent[1])) <= INTENT_SAME_RAD:
+        if abs(wrap_pi(own.course_rad - intent[1])) <= intent[2]:
             return own
         near = INTENDED_MIN_RANGE_R * self.settings.safety_radius_m
         if any(math.hypot(t.north_m - own.north_m, t.east_m - own.east_m) < near for t in targets):
@@ -154,7 +171,7 @@ class ReturnToLeg:
             course = math.atan2(leg.end_east_m - own.east_m, leg.end_north_m - own.north_m)
         else:
             course = leg.course_rad
-        self._intent = (t_s, course % (2.0 * math.pi))
+        self._intent = (t_s, course % (2.0 * math.pi), 0.0)
 
     def _reference_own(self, own: OwnShip, targets: list = ()) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.
@@ -181,7 +198,8 @@ class ReturnToLeg:
         back = None
         if self.leg is not None and g.return_intercept_deg > 0.0:
             rc, _, self._on_track, self._to_waypoint = return_plan(
-                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m)
+                self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m,
+                final=self._final_leg())
             self._steady = abs(wrap_pi(own.course_rad - rc)) <= STEADY_RAD
             if not self._on_track:
                 back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
