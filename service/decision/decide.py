@@ -530,11 +530,16 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
                 x, feasible, res, G, info = _solve_feasible(q)
                 if feasible:
                     return _result(q, Action.AVOID, _with_margin(q, x), True, res, info, t_start, "enlarged")
+        held = p
         p = build_problem(own_ship, targets, settings, memory, now_s)   # the full box, afresh
         commitment = "unending" if stuck else "changed"
     else:
         commitment = "new"
     x, feasible, res, G, info = _solve_feasible(p)
+    if commitment == "unending" and feasible and never_clears(p, x):
+        # the replacement never ends the encounter either: re-solving every cycle was a succession of
+        # 1 deg changes (Rule 8(b); random-0-0010, 43 -> 42 -> 41 deg): the committed one is held
+        return _result(held, Action.AVOID, xc, True, None, {}, t_start, "held")
     if feasible:
         if abs(x[0]) <= _EPS_DV_MPS and abs(x[1]) <= _EPS_DC_RAD:
             # nothing to do: every constraint holds at the present velocity (risk gate, not safety region)

@@ -573,3 +573,28 @@ def test_the_seamanship_helpers_leave_what_they_are_not_for_alone():
     q2 = build_problem(OWN, slow, S, EncounterMemory(), 0.0)
     assert never_clears(q2, np.array([-2.5, 0.0])) is True           # following her: released
     assert never_clears(q2, np.array([0.0, D(40.0)])) is False       # overtaking her: held
+
+
+def test_an_unending_commitment_is_replaced_only_by_a_manoeuvre_that_ends_the_encounter(monkeypatch):
+    """'Unending' releases a commitment that never ends the encounter - for one that does.  When the
+    replacement never ends it either, re-solving every cycle gave a new alteration each time, a degree
+    apart (random-0-0010: 43 -> 42 -> 41 deg, a succession of small alterations, Rule 8(b)): the
+    committed manoeuvre is held instead."""
+    import importlib
+    dmod = importlib.import_module("service.decision.decide")
+    tgt = Target("x", 500.0, 500.0, D(270), 5.0)
+    committed = EncounterMemory(0.0, (), Manoeuvre(D(40.0), OWN.speed_mps, 1, 0.0))
+    calls = []
+
+    def never(p, x, full=None):            # the committed one never clears; the replacement per `ends`
+        calls.append(np.asarray(x, float).copy())
+        return len(calls) == 1 or not ends
+    monkeypatch.setattr(dmod, "never_clears", never)
+    ends = False
+    d = decide(OWN, [tgt], S, memory=committed, now_s=1.0)
+    assert len(calls) == 2 and d.extra["commitment"] == "held"
+    assert math.degrees(d.course_rad) == pytest.approx(40.0) and d.memory.manoeuvre.since_s == 0.0
+    calls.clear()
+    ends = True
+    d = decide(OWN, [tgt], S, memory=committed, now_s=1.0)
+    assert len(calls) == 2 and d.extra["commitment"] == "unending" and d.memory.manoeuvre.since_s == 1.0
