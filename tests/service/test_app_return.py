@@ -60,7 +60,8 @@ def oracle(north_m, east_m, seq, total, leg_end_n=800.0):
 
 @pytest.mark.parametrize("north_m, east_m", [
     (700.0, 150.0), (784.0, 150.0), (785.0, 150.0), (786.0, 150.0), (800.0, 150.0), (900.0, -150.0),
-    (790.0, 10.0), (800.0, 10.0), (801.0, 0.0), (799.0, 0.0), (500.0, 0.0)])
+    (790.0, 10.0), (800.0, 10.0), (801.0, 0.0), (799.0, 0.0), (500.0, 0.0),
+    (790.0, CAPTURE_M), (790.0, -CAPTURE_M), (790.0, CAPTURE_M + 0.01)])       # the capture edge
 @pytest.mark.parametrize("seq, total", [(1, 2), (2, 2), (1, 0), (3, 7), (0, 2)])
 def test_advances_exactly_when_the_rule_says(north_m, east_m, seq, total):
     svc = _Svc(north_m, east_m, item=(seq, total))
@@ -488,3 +489,31 @@ def test_a_fresh_hand_back_intent_is_not_replaced_by_autos_first_report():
     svc.t = 49.0 + 2.6
     svc.nav(100.0)
     assert svc._intent == (51.6, pytest.approx(math.radians(100.0)), pytest.approx(math.radians(10.0)))
+
+
+def test_each_advance_is_counted():
+    svc = _Svc(850.0, 150.0, item=(1, 3))
+    svc._advance_past_waypoint(AUTO)
+    svc._leg_item = (2, 3)                                     # the next leg, its waypoint passed too
+    svc._advance_past_waypoint(AUTO)
+    assert svc.stats.mission_advances == 2
+    assert svc.link.commands == [(MAV_CMD_DO_SET_MISSION_CURRENT, (2,)), (MAV_CMD_DO_SET_MISSION_CURRENT, (3,))]
+
+
+def test_a_stale_reference_outside_an_avoidance_is_dropped_and_not_flown():
+    """Back in TRANSIT (or STANDBY, OVERRIDE) the reference and leg of the last avoidance are forgotten
+    and decide() is asked about the boat as it is: no return course."""
+    from service.guidance import State
+    for st in (State.TRANSIT, State.STANDBY, State.OVERRIDE):
+        svc = _Engaged(301.0)
+        svc.guidance.state = st
+        svc._intent = None
+        svc.settings = SimpleNamespace(safety_radius_m=50.0)
+        svc.now_s = lambda: 12.5
+        own = _own(301.0)
+        ref, back = svc._reference_own(own, [])
+        assert ref is own and back is None and svc.reference is None and svc.leg is None
+    svc = _Engaged(301.0)
+    svc.guidance.state, svc._intent = State.RESUMING, None     # handing back: kept until AUTO confirms
+    ref, back = svc._reference_own(_own(301.0), [])
+    assert back is None and svc.reference == (0.0, 5.0) and svc.leg is not None

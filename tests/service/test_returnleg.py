@@ -168,3 +168,15 @@ def test_the_last_waypoint_abreast_or_past_off_the_leg_is_still_made_for(north, 
         assert math.degrees(p.course_rad) == pytest.approx(course_deg % 360.0)
     q = return_plan(leg, north, east, math.radians(30.0), 5.0)
     assert q.on_track and not q.to_waypoint                  # not final: abreast is back
+
+
+def test_the_last_waypoint_plan_flags_are_exact_and_the_course_within_one_turn():
+    leg = Leg(0.0, 0.0, 2.0 * math.pi + 0.3, 800.0 * math.cos(0.3), 800.0 * math.sin(0.3))
+    end_n, end_e = leg.end_north_m, leg.end_east_m
+    at = return_plan(leg, end_n - 3.0, end_e, math.radians(30.0), 5.0, final=True)
+    assert at.on_track is True and at.to_waypoint is False and at.course_rad == pytest.approx(0.3)
+    side = (-60.0 * math.sin(0.3), 60.0 * math.cos(0.3))                   # abreast, 60 m to starboard
+    p = return_plan(leg, end_n + side[0], end_e + side[1], math.radians(30.0), 5.0, final=True)
+    assert p.on_track is False and p.to_waypoint is True
+    q = return_plan(leg, end_n + side[0], end_e + side[1], math.radians(30.0), 5.0)
+    assert q.on_track is True and q.to_waypoint is False and q.course_rad == pytest.approx(0.3)
