@@ -69,7 +69,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
     index = {x: i for i, x in enumerate(ids)}
     swing_m = cfg.tracks.anchor_swing_m
     quirks = {"stationary_views": 0, "stationary_moving": 0, "anchored_without_swing": 0,
-              "sog_na_views": 0, "sog_na_extrapolated": 0}
+              "sog_na_views": 0, "sog_na_outside": 0}
     last_pos = np.full(len(feed.mmsi), -np.inf)
     rep_i = 0
     line_i = 0
@@ -115,7 +115,8 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         targets = [v.to_target() for v in views]
         c2, t2 = time.thread_time(), time.perf_counter()
         cpu_ms.append((c2 - c0) * 1e3)
-        for v in views:      # at anchor / moored: stationary with its swing circle; SOG n/a: not extrapolated
+        tn, te = feed.positions(t)
+        for v in views:      # at anchor / moored: stationary with its swing circle; SOG n/a: the truth in its region
             i = index.get(v.target_id)
             if i is not None and feed.stationary[i]:
                 quirks["stationary_views"] += 1
@@ -123,7 +124,8 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
                 quirks["anchored_without_swing"] += feed.nav_status[i] == 1 and v.uncertainty_m < swing_m
             elif i is not None and feed.sog_na[i]:
                 quirks["sog_na_views"] += 1
-                quirks["sog_na_extrapolated"] += v.speed_mps > 0.0
+                quirks["sog_na_outside"] += math.hypot(v.north_m - tn[i], v.east_m - te[i]) > \
+                    v.uncertainty_m + v.length_m / 2.0 + 1.0
         ingest_ms.append((t1 - t0) * 1e3)
         views_ms.append((t2 - t1) * 1e3)
         sizes.append(len(table))
@@ -201,7 +203,7 @@ def format_run(name: str, r: dict) -> str:
         f"{r['uncertain_motion']}",
         f"  at anchor / moored: {r['stationary_views']} vessel-cycles, {r['stationary_moving']} moving, "
         f"{r['anchored_without_swing']} at anchor without the swing circle; SOG not available: "
-        f"{r['sog_na_views']} vessel-cycles, {r['sog_na_extrapolated']} extrapolated",
+        f"{r['sog_na_views']} vessel-cycles, {r['sog_na_outside']} with the truth outside the region",
         f"  refusals {r['rejections']}",
     ])
 

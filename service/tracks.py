@@ -55,8 +55,10 @@ Policy (see docs/tracks.md):
   circle (``anchor_swing_m`` added to its region), moored (5) / aground (6) stationary; a vessel
   that leaves its swing circle is taken as moving (``status_contradicted``);
 * not-available AIS values: no position -> the report is dropped (counted); no SOG, or no COG
-  and no heading -> not extrapolated from an older value: the vessel is held where it was
-  reported with its uncertainty growing from the report time (uncertain motion);
+  and no heading -> uncertain motion, never extrapolated from an older value: the velocity between
+  its last two positions (2-60 s apart, ``motion_from_positions``), else held where it was reported
+  with its region growing at its SOG or the speed ceiling; either way the uncertainty grows from the
+  report time;
 * shape (paper §3.1-3.2: circles, or ellipses for obstacles "with a large aspect ratio"; the
   paper gives no threshold, ours is ``ellipse_min_ratio``, default 3): ellipse (``length_m`` /
   ``beam_m`` passed to the decision core, which orients it along the target's course as the

@@ -21,6 +21,11 @@ from service.tracktable.model import (
 class AisIngestMixin:
     """AIS (NMEA and AIS_VESSEL) reports into :class:`service.tracks.TrackTable`."""
 
+    MOTION_DT_S = (2.0, 60.0)
+    """Two positions this far apart (s) give the motion of a vessel that reports no SOG/COG: at
+    least the shortest AIS reporting interval (ITU-R M.1371 Table 1, 2 s), at most the AIS
+    ``max_age_s`` default (60 s)."""
+
     def feed(self, events: Iterable[Any], source: str = "nmea") -> int:
         """Apply ``protocols.nmea`` events; returns how many were accepted."""
         n = 0
@@ -164,8 +169,8 @@ class AisIngestMixin:
 
     def _ais_kin_obj(self, source, report_s, lat, lon, sog, cog, hdg, nav_status, ne, key) -> _Kin:
         speed, course, known = _fill_velocity(sog, cog, hdg)
-        extra = 0.0
-        stationary = False
+        extra = growth = 0.0
+        stationary = at_rest = False
         e = self._entries[key]
         if nav_status in _STATIONARY_STATUS and ne is not None:
             swing = self.anchor_swing_m if nav_status == NAV_AT_ANCHOR else 0.0
@@ -174,7 +179,7 @@ class AisIngestMixin:
             moved = math.hypot(ne[0] - e.anchor[0], ne[1] - e.anchor[1])
             if moved <= swing + STATUS_DRIFT_M:
                 self._count("status_stationary")
-                speed, extra = 0.0, swing        # a stationary obstacle with its swing circle
+                speed, extra, at_rest = 0.0, swing, True     # a stationary obstacle with its swing circle
                 stationary = sog is None or sog <= 3.0 * KNOT_MPS
             else:
                 self._count("status_contradicted")   # it left its swing circle: it is moving
@@ -184,7 +189,15 @@ class AisIngestMixin:
         uncertain = not known or sog is None
         if uncertain:
             self._count("uncertain_motion")
-            speed = 0.0      # not extrapolated from a stale value: held, uncertainty growing
+            # not extrapolated from a stale value: moving as its last two positions say, else held;
+            # either way its region grows from the report time
+            speed = 0.0
+            if not at_rest:
+                est = self._motion_from_positions(e.kin.get(source), ne, report_s)
+                if est is not None:
+                    speed, course, known = est[0], est[1], True
+                else:   # held: it may be anywhere it can reach, at its SOG or else the speed ceiling
+                    growth = self.max_target_speed_mps if sog is None else sog
         stale_s = grace_s = None
         if self.stale_by_class and not uncertain:
             # a vessel that reports every 30 s / 3 min (class B, at anchor) is not lost after 60 s
@@ -192,4 +205,25 @@ class AisIngestMixin:
             if lost_s > self.stale_after_s[source]:
                 stale_s, grace_s = lost_s, max(self.uncertainty_grace_s, interval_s)
         return _Kin(source, float(report_s), float(lat), float(lon), None, None, course, speed, hdg,
-                    True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status), stale_s, grace_s)
+                    True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status), stale_s, grace_s,
+                    growth)
+
+    def _motion_from_positions(self, prev: _Kin | None, ne, report_s: float) -> tuple[float, float] | None:
+        """(speed, course) of a vessel whose report gives no usable SOG/COG, from its previous
+        report of the same source (``MOTION_DT_S`` apart): the mean velocity between the two
+        positions (antenna to antenna), as a radar or chart plotter tracks a target from its
+        plots.  ``None`` (held where reported) without such a report, or when that speed is above
+        ``max_target_speed_mps`` (counted ``motion_implausible``)."""
+        if prev is None or ne is None or prev.lat_deg is None or prev.lon_deg is None:
+            return None
+        dt = report_s - prev.report_s
+        if not (self.MOTION_DT_S[0] <= dt <= self.MOTION_DT_S[1]):
+            return None
+        n0, e0 = self._frame.to_ned(prev.lat_deg, prev.lon_deg)
+        vn, ve = (ne[0] - n0) / dt, (ne[1] - e0) / dt
+        speed = math.hypot(vn, ve)
+        if speed > self.max_target_speed_mps:
+            self._count("motion_implausible")
+            return None
+        self._count("motion_from_positions")
+        return speed, math.atan2(ve, vn) % TWO_PI

@@ -75,7 +75,7 @@ STAT_KEYS = (
     "disagreements", "future_stamp", "implausible_speed", "out_of_range", "table_full",
     "rate_limited", "new_rate_limited", "status_stationary", "status_contradicted",
     "uncertain_motion", "lost", "lost_released", "lost_expired", "duplicate",
-    "evicted_dead", "evicted_far",
+    "evicted_dead", "evicted_far", "motion_from_positions", "motion_implausible",
 )
 
 REJECT_KEYS = ("position_not_available", "invalid", "stale_report", "own_ship_mismatch",
@@ -106,6 +106,7 @@ class _Kin:
     raw: tuple | None = None        # the AIS fields as received (duplicate detection)
     stale_s: float | None = None    # not used beyond this age (None: the source's stale_after_s)
     grace_s: float | None = None    # uncertainty grows beyond this age (None: uncertainty_grace_s)
+    growth_mps: float = 0.0         # the region grows at least this fast (motion unknown: how far it may go)
 
 
 @dataclass(slots=True)

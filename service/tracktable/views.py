@@ -124,10 +124,11 @@ class ViewsMixin:
 
     def _grow(self, k: _Kin, now_s: float, age_s: float) -> float:
         """Growth of the safety region: the fixed part (swing circle) plus the age beyond the
-        grace (from the report time when the motion is uncertain), capped."""
+        grace (from the report time when the motion is uncertain; at least as fast as the vessel
+        may move when it is held for want of a course or speed), capped."""
         grace = 0.0 if k.uncertain else (k.grace_s or self.uncertainty_grace_s)
         return min(self.uncertainty_max_m,
-                   k.extra_m + self.uncertainty_growth_mps * max(0.0, age_s - grace))
+                   k.extra_m + max(self.uncertainty_growth_mps, k.growth_mps) * max(0.0, age_s - grace))
 
     def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool,
               sources: tuple[str, ...], lost: bool = False) -> TrackView:

@@ -45,7 +45,7 @@ def test_every_in_range_vessel_reaches_decide_and_no_near_track_is_evicted(feed)
     assert r["table_full"] == 0 and r["evicted"] == 0 and r["out_of_range"] > 4000
     assert r["table_max"] < 100                              # the far traffic is not in the table
     assert r["stationary_views"] > 0 and r["stationary_moving"] == 0 and r["anchored_without_swing"] == 0
-    assert r["sog_na_views"] > 0 and r["sog_na_extrapolated"] == 0
+    assert r["sog_na_views"] > 0 and r["sog_na_outside"] == 0
     # a table too small for the admission ring: the ring goes (farthest first), never an in-range vessel
     small = run(feed, max_tracks=45)
     assert small["evicted_far"] > 0 and small["evicted_in_range"] == 0 and small["table_max"] == 45

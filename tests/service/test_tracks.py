@@ -167,22 +167,27 @@ def test_not_available_values():
     na = AisPosition(mmsi=4, lat_deg=None, lon_deg=None, sog_mps=None, cog_rad=None, heading_rad=None,
                      ais_class="A", msg_type=1, received_s=0.0)
     assert not tt.update_position(na) and len(tt) == 0 and tt.stats["position_not_available"] == 1
-    # no SOG and no COG, no history: stationary
+    # no SOG and no COG, no history: held where reported, its region growing from the report time
+    # at the speed ceiling (it may be going anywhere it can reach)
     tt.update_position(pos(mmsi=4, sog_mps=None, cog_deg=None, t=0.0))
     t = only(tt, 10.0)
     assert t.speed_mps == 0.0 and t.north_m == pytest.approx(0.0, abs=1e-6)
-    # a full report, then one without SOG/COG: not extrapolated from the older value (it was
-    # 3 kn south, it may have stopped or turned) - held where reported, its region growing
+    (v,) = tt.tracks(10.0)
+    assert v.uncertainty_m == pytest.approx(10.0 * tt.max_target_speed_mps)
+    # a full report (3 m/s south), then one without SOG/COG 10 s later and 50 m further south: not
+    # extrapolated from the older value (it was 3 m/s) but moving as its two positions say, 5 m/s
+    # south; its region grows from the report time
     tt.update_position(pos(mmsi=4, sog_mps=3.0, cog_deg=180.0, t=10.0))
-    tt.update_position(pos(mmsi=4, north_m=-30.0, sog_mps=None, cog_deg=None, t=20.0))
+    tt.update_position(pos(mmsi=4, north_m=-50.0, sog_mps=None, cog_deg=None, t=20.0))
     t = only(tt, 30.0)
-    assert t.speed_mps == 0.0 and t.north_m == pytest.approx(-30.0, abs=0.01)
+    assert t.speed_mps == pytest.approx(5.0, abs=0.01) and t.north_m == pytest.approx(-100.0, abs=0.1)
+    assert math.degrees(t.course_rad) == pytest.approx(180.0, abs=0.01)
     (v,) = tt.tracks(30.0)
     assert v.uncertainty_m == pytest.approx(10.0 * tt.uncertainty_growth_mps)
     assert (t.length_m, t.beam_m) == (2 * v.uncertainty_m, 2 * v.uncertainty_m)   # a grown circle
-    # SOG n/a but COG known: uncertain too (speed unknown)
-    tt.update_position(pos(mmsi=4, north_m=-30.0, sog_mps=None, cog_deg=180.0, t=31.0))
-    assert only(tt, 41.0).north_m == pytest.approx(-30.0, abs=0.01)
+    # SOG n/a but COG known: uncertain too (speed unknown); it did not move in 11 s: speed 0
+    tt.update_position(pos(mmsi=4, north_m=-50.0, sog_mps=None, cog_deg=180.0, t=31.0))
+    assert only(tt, 41.0).north_m == pytest.approx(-50.0, abs=0.01)
     # COG n/a but heading known: heading used as the course
     tt.update_position(pos(mmsi=6, sog_mps=2.0, cog_deg=None, hdg_deg=270.0, t=0.0))
     t6 = next(t for t in tt.targets(10.0) if t.target_id == "mmsi:6")

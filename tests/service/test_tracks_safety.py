@@ -390,13 +390,13 @@ def test_one_source_track_names_its_source_and_keeps_the_ship_type():
 
 def test_a_report_with_speed_but_no_course_is_held_and_its_region_grows_from_the_report():
     """SOG known but neither COG nor heading: not extrapolated (course unknown), counted, and its
-    uncertainty grows from the report time (no grace)."""
+    uncertainty grows from the report time (no grace), as fast as the vessel moves (5 m/s, any way)."""
     tt = TrackTable(ORIGIN, uncertainty_growth_mps=2.0, uncertainty_grace_s=10.0)
     tt.update_position(pos(mmsi=4, north_m=300.0, sog_mps=5.0, cog_deg=None, hdg_deg=None, t=0.0))
     (t,) = tt.targets(5.0)
     (v,) = tt.tracks(5.0)
     assert t.speed_mps == 0.0 and t.north_m == pytest.approx(300.0, abs=0.01)
-    assert v.uncertainty_m == pytest.approx(10.0) and tt.stats["uncertain_motion"] == 1
+    assert v.uncertainty_m == pytest.approx(25.0) and tt.stats["uncertain_motion"] == 1
 
 
 def test_sources_agree_on_velocity_component_by_component():
