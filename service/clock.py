@@ -7,9 +7,13 @@ terms (or as often as it can; missed cycles are counted, not queued).  Wall time
 watchdogs and command timeouts (an unanswered link is a wall-time fact).
 
 :class:`AutopilotClock` turns ``time_boot_ms`` into a *continuous* time ``now_s``: a reboot
-(``time_boot_ms`` going backwards by more than a tolerance) starts a new epoch whose time continues
-from the last one, so every consumer (guidance, own-ship) sees a non-decreasing clock and gets a
-``reboot`` flag to reset its state.  Small backward steps (messages stamped out of order) are ignored.
+(``time_boot_ms`` going backwards by more than a tolerance, to a fresh boot time, and continued by
+``confirm_stamps`` stamps) starts a new epoch whose time continues from the last one, so every
+consumer (guidance, own-ship) sees a non-decreasing clock and gets a ``reboot`` flag to reset its
+state.  One stamp alone is never a reboot (issue 10, build 4: a single forged frame in the autopilot's
+name stood the service down as "autopilot rebooted"): the stamps meanwhile are held
+(``stats.reboot_stamps_held``), and a "reboot" the old stream then contradicts is counted
+(``stats.reboots_refused``).  Small backward steps (messages stamped out of order) are ignored.
 
 Monotonic and plausible (issue 10, finding 6): a stamp that jumps *forward* by more than the wall time
 since the last stamp allows (``max_rate`` autopilot seconds per wall second, at least
@@ -35,6 +39,8 @@ class ClockStats:
     invalid: int = 0           # negative / non-integer stamps
     jumps_rejected: int = 0    # implausible jumps (forward, or backward to a non-boot time)
     jumps_accepted: int = 0    # ... confirmed by the stamps that followed: a new epoch
+    reboot_stamps_held: int = 0   # stamps of a reboot not yet confirmed (not used meanwhile)
+    reboots_refused: int = 0      # a "reboot" the old stream contradicted (a forged or stray stamp)
     last_rejected_boot_s: float | None = None   # the last rejected stamp (for the logs)
 
 
@@ -46,8 +52,10 @@ class AutopilotClock:
     (False, 0.0)
     >>> c.observe_boot_ms(3000, wall_s=0.1), c.now_s
     (False, 2.0)
-    >>> c.observe_boot_ms(200, wall_s=0.2), c.now_s     # reboot: new epoch, time continues
-    (True, 2.0)
+    >>> [c.observe_boot_ms(200 + 100 * i, wall_s=0.2 + 0.1 * i) for i in range(5)]   # reboot, confirmed
+    [False, False, False, False, True]
+    >>> c.now_s                                           # new epoch, time continues
+    2.0
     """
 
     def __init__(self, reboot_tolerance_s: float = 1.0, rate_window_s: float = 2.0, *,
@@ -58,7 +66,7 @@ class AutopilotClock:
         self.max_jump_s = float(max_jump_s)
         self.reboot_max_boot_s = float(reboot_max_boot_s)
         self.confirm_stamps = int(confirm_stamps)
-        self._cand: tuple[float, float, int] | None = None   # (boot_s, wall_s, count) of a jump
+        self._cand: tuple[float, float, int, bool] | None = None   # (boot_s, wall_s, count, reboot?)
         self.rate_window_s = float(rate_window_s)
         self.stats = ClockStats()
         self.epoch = 0                    # increments on every reboot
@@ -118,12 +126,14 @@ class AutopilotClock:
                 self.stats.out_of_order += 1
                 return False
             if boot_s <= min(self.reboot_max_boot_s, 0.5 * self._last_boot_s):
-                return self._new_epoch(boot_s, wall_s, reboot=True)   # looks like a fresh boot
+                return self._jump(boot_s, wall_s, reboot=True)   # looks like a fresh boot: confirm it
             return self._jump(boot_s, wall_s)
         allowed = max(self.max_jump_s, (wall_s - last_wall) * self.max_rate) if last_wall is not None \
             else self.max_jump_s
         if boot_s - self._last_boot_s > allowed:
             return self._jump(boot_s, wall_s)
+        if self._cand is not None and self._cand[3]:
+            self.stats.reboots_refused += 1   # the old stream carries on: that "reboot" was not one
         self._cand = None
         self._wall_of_last = wall_s
         self._last_boot_s = boot_s
@@ -144,16 +154,25 @@ class AutopilotClock:
         self._wall_of_last = wall_s
         return True
 
-    def _jump(self, boot_s: float, wall_s: float) -> bool:
-        """An implausible stamp: rejected, unless the stamps after it continue it."""
+    def _jump(self, boot_s: float, wall_s: float, reboot: bool = False) -> bool:
+        """An implausible stamp (or the first stamp of what looks like a reboot): not used, unless the
+        ``confirm_stamps`` stamps from it on continue it (rising, at a plausible rate) - then a new
+        epoch (a reboot, or a confirmed jump).  A single forged stamp cannot stand the service down."""
         c = self._cand
-        if c is not None and 0.0 <= boot_s - c[0] <= max(self.max_jump_s, (wall_s - c[1]) * self.max_rate):
+        if c is not None and c[3] == reboot and \
+                0.0 <= boot_s - c[0] <= max(self.max_jump_s, (wall_s - c[1]) * self.max_rate):
             if c[2] + 1 >= self.confirm_stamps:
-                self.stats.jumps_accepted += 1
-                return self._new_epoch(boot_s, wall_s, reboot=False)
-            self._cand = (boot_s, wall_s, c[2] + 1)
+                if not reboot:
+                    self.stats.jumps_accepted += 1
+                return self._new_epoch(boot_s, wall_s, reboot=reboot)
+            self._cand = (boot_s, wall_s, c[2] + 1, reboot)
         else:
-            self._cand = (boot_s, wall_s, 1)
+            if c is not None and c[3]:
+                self.stats.reboots_refused += 1
+            self._cand = (boot_s, wall_s, 1, reboot)
+        if reboot:
+            self.stats.reboot_stamps_held += 1
+            return False
         self.stats.jumps_rejected += 1
         self.stats.last_rejected_boot_s = boot_s
         return False

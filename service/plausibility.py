@@ -49,6 +49,7 @@ def rejections(svc) -> dict[str, int]:
     cs = svc.clock.stats
     put("clock.jump", cs.jumps_rejected)
     put("clock.invalid", cs.invalid)
+    put("clock.reboot_unconfirmed", cs.reboots_refused)
     for k, v in svc.ownship.stats.rejections().items():
         put(f"own_ship.{k}", v)
     for k, v in svc.nmea_stats().items():

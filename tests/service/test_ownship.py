@@ -106,7 +106,8 @@ def test_clock_reboot_and_out_of_order():
     c.observe_boot_ms(101_000, 1.0)
     assert c.observe_boot_ms(100_900, 1.1) is False      # out-of-order stamp: ignored
     assert c.now_s == pytest.approx(1.0) and c.stats.out_of_order == 1
-    assert c.observe_boot_ms(500, 2.0) is True           # reboot
+    # reboot: confirmed by the 5th stamp of the new boot time (clock.py: one stamp is never a reboot)
+    assert [c.observe_boot_ms(100 + 100 * i, 2.0 + 0.1 * i) for i in range(5)] == [False] * 4 + [True]
     assert c.epoch == 1 and c.stats.reboots == 1
     assert c.now_s == pytest.approx(1.0)                  # continuous time does not go back
     c.observe_boot_ms(2500, 4.0)

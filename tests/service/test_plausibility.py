@@ -37,8 +37,29 @@ def test_clock_rejects_a_forward_jump_and_a_stale_stamp():
     assert c.now_s == t and c.stats.jumps_rejected == 2 and c.stats.reboots == 0
     _stream(c, 105_000, 10, w)
     assert c.now_s == pytest.approx(t + 0.1 + 0.9)
-    # a real reboot: time_boot_ms restarts near 0
-    assert c.observe_boot_ms(1500, w + 1.0) and c.stats.reboots == 1
+    # a real reboot: time_boot_ms restarts near 0 and goes on from there: believed at the 5th stamp
+    flags = [c.observe_boot_ms(1500 + 100 * i, w + 1.0 + 0.1 * i) for i in range(5)]
+    assert flags == [False] * 4 + [True] and c.stats.reboots == 1 and c.stats.reboot_stamps_held == 4
+    assert c.stats.jumps_rejected == 2 and c.stats.reboots_refused == 0
+
+
+def test_one_stamp_like_a_fresh_boot_is_not_a_reboot():
+    """A single frame stamped 1 s after boot amid a 100 s stream (a forger with the autopilot's ids,
+    or a stray frame): held, then refused when the stream carries on; the clock never moved."""
+    c = AutopilotClock()
+    w = _stream(c, 100_000, 50, 0.0)
+    t = c.now_s
+    for forged in range(3):          # three separate forgeries, each followed by the real stream
+        assert not c.observe_boot_ms(1_000, w)
+        assert c.now_s == t
+        w = _stream(c, 105_000 + forged * 1_000, 5, w)
+        t = c.now_s
+    assert c.stats.reboots == 0 and c.epoch == 0 and c.stats.reboots_refused == 3
+    # four stamps of a "reboot", then the old stream again: still not one
+    for i in range(4):
+        assert not c.observe_boot_ms(1_000 + 100 * i, w + 0.01 * i)
+    _stream(c, 110_000, 2, w + 0.1)
+    assert c.stats.reboots == 0 and c.stats.reboots_refused == 4
 
 
 def test_clock_accepts_a_confirmed_jump_and_a_long_gap():

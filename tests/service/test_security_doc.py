@@ -29,7 +29,7 @@ def test_security_doc_lists_every_refusal_counter():
     assert _listed("tracks") == set(REJECT_KEYS)
     assert _listed("mavlink") == {"bad_bytes", "param_value", "foreign_component"} | set(SIGNING_REASONS)
     for name in ("tracks_in_received", "tracks_in_rejected", "rejected_total", "rej.clock.jump",
-                 "rej.clock.invalid", "rej.own_ship.invalid",
+                 "rej.clock.invalid", "rej.clock.reboot_unconfirmed", "rej.own_ship.invalid",
                  "rej.own_ship.speed", "rej.own_ship.innovation"):
         assert f"`{name}`" in DOC, name
 
