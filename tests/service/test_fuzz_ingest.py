@@ -335,17 +335,29 @@ def test_fuzz_mavlink_10k_frames_into_the_service_link(no_errors):
     assert l1["own_echoes"] - l0["own_echoes"] == on_wire["echo"]
     assert (l1["messages_in"] - l0["messages_in"]) + (l1.get("foreign_component", 0) - l0.get("foreign_component", 0)) \
         == on_wire["from_ap_sys"]
-    # no parameter was requested: every PARAM_VALUE from the autopilot system is refused
-    params = sum(m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == 1 and not echo(m) for m in decoded)
-    assert l1["params_rejected"] - l0["params_rejected"] + l1.get("foreign_component", 0) \
-        - l0.get("foreign_component", 0) >= params and not link.params
+    # ... exactly: the AUTOPILOT_ONLY types from another component refused, counted by reason
+    from service.link import AUTOPILOT_ONLY
+    ap_sys = [m for m in decoded if m.get_srcSystem() == 1 and not echo(m)]
+    spoofed = sum(m.get_srcComponent() != 1 and m.get_type() in AUTOPILOT_ONLY for m in ap_sys)
+    assert l1.get("foreign_component", 0) - l0.get("foreign_component", 0) == spoofed > 500
+    assert l1["messages_in"] - l0["messages_in"] == len(ap_sys) - spoofed
+    # no parameter was requested: every PARAM_VALUE from the autopilot itself is refused
+    params = sum(m.get_type() == "PARAM_VALUE" and m.get_srcComponent() == 1 for m in ap_sys)
+    assert l1["params_rejected"] - l0["params_rejected"] == params > 50 and not link.params
+    from service.plausibility import status_counters
+    sc = status_counters(svc)
+    assert sc.get("rej.mavlink.foreign_component", 0) == l1.get("foreign_component", 0)
+    assert sc.get("rej.mavlink.param_value", 0) == l1["params_rejected"]
     # the mode the guidance believes did not move (heartbeats from others are not the autopilot's)
     assert svc.guidance.mode == mode0 and svc.guidance.state == state0
     # every AIS_VESSEL that got into the table is plausible
     for v in svc.tracks.tracks(svc.now_s(), geodetic=False):
         assert v.speed_mps <= svc.cfg.tracks.max_target_speed_mps and math.isfinite(v.north_m)
-    assert svc.stats.ais_vessel == svc.tracks.stats["ais_vessel"] <= sum(
-        m.get_type() == "AIS_VESSEL" and m.get_srcSystem() == 1 for m in decoded)
+    # every AIS_VESSEL of the autopilot was handled once and ended in exactly one table outcome
+    ais = sum(m.get_type() == "AIS_VESSEL" and m.get_srcComponent() == 1 for m in ap_sys)
+    assert svc.stats.ais_vessel == ais > 100
+    ts = svc.tracks.stats
+    assert sum(ts[k] for k in TERMINAL if k != "statics") == ais, {k: ts[k] for k in TERMINAL if ts[k]}
     # the link still works: the autopilot's own heartbeat and fix go through
     hb0 = link.stats.autopilot_heartbeats
     ap.heartbeat()
