@@ -16,7 +16,8 @@ Public API
     SOG x STOP_RUNOUT ahead along the COG, where the Telemetron comes to rest when braking).
 ``mode`` -> "MANUAL" | "HOLD" | "LOITER" | "AUTO" | "RTL" | "GUIDED";  ``custom_mode`` -> Rover number
     (``MODE_NUMBERS``: MANUAL 0, HOLD 4, LOITER 5, AUTO 10, RTL 11, GUIDED 15; ``MODE_NAMES`` inverse).
-``armed``; ``arm(armed) -> (ok, reason)``;  ``set_mode(name_or_number) -> (ok, reason)``.
+``armed``; ``arm(armed) -> (ok, reason)``;  ``set_mode(name_or_number) -> (ok, reason)``;
+``reboot()`` (disarmed, HOLD, mission and parameters kept).
 ``set_mission(items)``, ``mission`` (list copy, exactly what was uploaded), ``clear_mission()``,
 ``set_current(seq) -> bool``, ``current_seq``, ``mission_complete``.
     Seq 0 is HOME (as ArduPilot); AUTO starts at 1.  Commands: 16 NAV_WAYPOINT and 82
@@ -177,6 +178,20 @@ class Autopilot(MissionMixin):
         else:
             self._emit(StatusText(MAV_SEVERITY_INFO, "Disarming motors"))
         return True, "armed" if armed else "disarmed"
+
+    def reboot(self) -> None:
+        """A power cycle, as Rover's: the parameters and the mission survive (they are in storage);
+        it comes up disarmed in its initial mode (HOLD here), with no GUIDED target, no DO_CHANGE_SPEED
+        override and the mission back at its first item."""
+        self._armed = False
+        self._mode = "HOLD"
+        self._guided = _Guided()
+        self._auto_speed_mps = None
+        self._current_seq = 0
+        self._leg_origin = None
+        self._hold_point = None
+        self._holding_inside = False
+        self._events.clear()      # what was pending died with the old boot
 
     def set_mode(self, name_or_number: str | int) -> tuple[bool, str]:
         if isinstance(name_or_number, bool):

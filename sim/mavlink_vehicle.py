@@ -68,6 +68,7 @@ class VehicleStats:
     commands: int = 0
     other_target: int = 0          # addressed to another system / component: not acted on
     handler_errors: int = 0        # a bug in a handler: message dropped, vehicle keeps running
+    reboots: int = 0
     unhandled: dict[str, int] = field(default_factory=dict)   # valid messages we do not act on
     rejected: dict[str, int] = field(default_factory=dict)    # bad fields, wrong mode, bad mask...
 
@@ -97,6 +98,7 @@ class MavlinkVehicle:
                  banner: bool = True, links: Iterable[Hashable] = (DEFAULT_LINK,),
                  signing_key: bytes | None = None, signing_allow_unsigned: bool = False) -> None:
         self.plant = plant
+        self._boot_at_s = 0.0              # plant time of the last (re)boot: time_boot_ms counts from it
         self.system_id = int(system_id)
         self.component_id = int(component_id)
         self.ais_vessel_always = bool(ais_vessel_always)
@@ -139,7 +141,20 @@ class MavlinkVehicle:
 
     @property
     def time_boot_ms(self) -> int:
-        return int(round(self.now_s * 1000.0)) & 0xFFFFFFFF
+        return int(round((self.now_s - self._boot_at_s) * 1000.0)) & 0xFFFFFFFF
+
+    def reboot(self) -> None:
+        """The autopilot restarts, as ArduPilot does after a power glitch or a watchdog: its boot
+        time starts again from 0, it comes up disarmed in its initial mode (``Autopilot.reboot``) and
+        says so; mission, parameters, the signing key and the links' stream rates survive (stored;
+        ArduPilot saves the SRx rates that REQUEST_DATA_STREAM sets).  The boat keeps drifting."""
+        self._boot_at_s = self.now_s
+        self.ap.reboot()
+        self.mission.upload = None
+        self.stats.reboots += 1
+        self.send_statustext(mav.MAV_SEVERITY_INFO, "ArduRover V4.5.7 (usv-colav SITL plant)")
+        self.send_statustext(mav.MAV_SEVERITY_INFO, "Frame: BOAT")
+        self.send(mav_telemetry.build(self, ID_HEARTBEAT))
 
     def latlon(self, north_m: float, east_m: float) -> tuple[float, float]:
         return self.plant.frame.to_geodetic(north_m, east_m)

@@ -86,14 +86,18 @@ async def run_closed_loop(scenario_path: str | Path, tmp_path: Path, *, speedup:
                           nmea: bool = True, mavlink_ais: bool = True, zenoh_listen: list[str] | None = None,
                           extra: dict | None = None, tap: bool = False,
                           during: Callable[[Any], Awaitable[None]] | None = None,
-                          wall_timeout_s: float | None = None, plant_kw: dict | None = None) -> Run:
+                          wall_timeout_s: float | None = None, plant_kw: dict | None = None,
+                          gcs_link: bool = False) -> Run:
     """Run the scenario to its end with the service in the loop; ``during(ctx)`` (ctx.plant, ctx.svc,
-    ctx.tap, ctx.nmea_port) runs concurrently for tests that interfere (operator, garbage, ...)."""
+    ctx.tap, ctx.nmea_port) runs concurrently for tests that interfere (operator, garbage, ...).
+    ``gcs_link``: the plant has a second MAVLink endpoint (``ctx.plant.ports[1]``) for a GCS, which
+    the plant routes to and from the service's link as ArduPilot does."""
     scenario = load_scenario(scenario_path) if not hasattr(scenario_path, "scenario") else scenario_path
     nmea_port = free_port(socket.SOCK_DGRAM) if nmea else None
     wall_timeout_s = wall_timeout_s or (scenario.scenario.duration_s / speedup) * 5 + 30
     modes: list[tuple[float, int]] = []
-    async with start_plant(scenario, speedup=speedup, mavlink=("tcpin:127.0.0.1:0",), wait_for_client_s=30.0,
+    links = ("tcpin:127.0.0.1:0",) * (2 if gcs_link else 1)
+    async with start_plant(scenario, speedup=speedup, mavlink=links, wait_for_client_s=30.0,
                            ais_udp=(f"127.0.0.1:{nmea_port}" if nmea_port else None),
                            log_path=tmp_path / "truth.jsonl", **(plant_kw or {})) as plant:
         relay = await TcpTap(plant.ports[0]).start() if tap else None
@@ -159,7 +163,15 @@ class Gcs:
             if g.ep.connected:
                 break
             await asyncio.sleep(0.01)
+        if g.ep.connected:
+            g.heartbeat()
         return g
+
+    def heartbeat(self) -> None:
+        from protocols.mavlink import mav
+
+        self.send(self.codec.mav.heartbeat_encode(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                  mav.MAV_STATE_ACTIVE))
 
     def send(self, msg) -> None:
         self.ep.send(self.codec.encode(msg))
@@ -177,7 +189,7 @@ class Gcs:
 
 class TcpTap:
     """A TCP relay between the service (client) and the plant (server) that can inject bytes towards
-    the service, as a noisy telemetry radio would."""
+    the service, as a noisy telemetry radio would, or drop everything while ``paused``."""
 
     def __init__(self, upstream_port: int) -> None:
         self.upstream_port = upstream_port
@@ -185,6 +197,7 @@ class TcpTap:
         self.port = 0
         self._to_client: list[asyncio.StreamWriter] = []
         self._tasks: set[asyncio.Task] = set()
+        self.paused = False      # True: everything is dropped both ways (a radio out of range)
 
     async def start(self) -> "TcpTap":
         self.server = await asyncio.start_server(self._client, "127.0.0.1", 0)
@@ -198,6 +211,8 @@ class TcpTap:
         async def pipe(r, w):
             try:
                 while data := await r.read(65536):
+                    if self.paused:
+                        continue
                     w.write(data)
                     await w.drain()
             except (ConnectionError, asyncio.CancelledError):

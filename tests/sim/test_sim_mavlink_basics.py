@@ -368,3 +368,33 @@ def test_long_statustext_is_chunked(mk_scenario):
     assert [m.chunk_seq for m in msgs] == [0, 1]
     assert len({m.id for m in msgs}) == 1 and msgs[0].id != 0
     assert "".join(m.text for m in msgs) == text
+
+
+async def test_reboot_restarts_boot_time_disarmed_in_hold_keeping_mission_and_params(mk_scenario, connect):
+    """vehicle.reboot(), as ArduPilot after a power glitch: time_boot_ms starts again from 0, the
+    vehicle comes up disarmed in HOLD and says its banner; the mission and parameters survive."""
+    sc = mk_scenario(mode="AUTO", armed=True, speed_mps=3.0)
+    async with start_plant(sc, speedup=20) as h:
+        c = await connect(h.client_urls[0])
+        assert await h.wait_sim_time(20.0, timeout_s=5.0)
+        ap = h.plant.autopilot
+        ap.set_param("WP_SPEED", 2.5)
+        mission = ap.mission
+        assert ap.armed and ap.mode == "AUTO" and ap.current_seq >= 1
+        before = (await c.wait_msg("GLOBAL_POSITION_INT", since=len(c.received))).time_boot_ms
+        assert before > 15_000
+        n = len(c.received)
+        h.vehicle.reboot()
+        hb = await c.wait_msg("HEARTBEAT", since=n)
+        gp = await c.wait_msg("GLOBAL_POSITION_INT", since=n)
+        assert hb.custom_mode == 4 and not hb.base_mode & HB_ARMED
+        assert gp.time_boot_ms < 1_000
+        texts = [m.text for m in c.received[n:] if m.get_type() == "STATUSTEXT"]
+        assert any(t.startswith("ArduRover") for t in texts), texts
+        assert ap.mission == mission and ap.current_seq == 0 and ap.params["WP_SPEED"] == 2.5
+        assert h.vehicle.stats.reboots == 1
+        # the boot time goes on from the reboot, with the plant's clock
+        t0 = h.plant.t_s
+        assert await h.wait_sim_time(t0 + 5.0, timeout_s=5.0)
+        gp2 = await c.wait_msg("GLOBAL_POSITION_INT", since=len(c.received))
+        assert 4_000 <= gp2.time_boot_ms <= 7_000
