@@ -60,6 +60,9 @@ class SigningConfig(_Section):
     link_id: int = Field(0, ge=0, le=255, description="link id in the signatures we send")
     allow_unsigned: bool = Field(False, description="with a key: still accept unsigned / badly signed input "
                                  "(counted; for a migration only)")
+    timestamp_file: str = Field("", description="with a key: a file (writable by the service) that keeps our "
+                                "outgoing signing timestamp across restarts, as ArduPilot keeps its own; "
+                                "empty = the clock alone (docs/signing.md)")
 
     @field_validator("key_file")
     @classmethod
@@ -69,6 +72,12 @@ class SigningConfig(_Section):
 
             load_key_file(v)  # ValueError names the problem
         return v
+
+    @model_validator(mode="after")
+    def _timestamp_needs_key(self) -> "SigningConfig":
+        if self.timestamp_file and not self.key_file:
+            raise ValueError("timestamp_file is for signing: set key_file too")
+        return self
 
 
 class MavlinkConfig(_Section):

@@ -14,7 +14,9 @@ with a far-future timestamp would make every genuine frame of that stream a "rep
 Timestamp rules (per stream = ``(link_id, sysid, compid)``): a known stream's timestamp must go up
 (else ``replay``); a new stream's may be at most one minute behind our own timestamp (else ``stale``).
 Our timestamp is ``max(clock, last sent + 1, newest valid received)``; the clock is the UTC wall clock
-(the plant passes its simulated GPS time, as ArduPilot takes GPS time).
+(the plant passes its simulated GPS time, as ArduPilot takes GPS time).  With a
+:class:`TimestampFile` it also survives a restart (as ArduPilot's), so a slow or unset clock after a
+restart does not make the autopilot drop our frames as replays.
 
 Keys: 32 bytes.  :func:`load_key_file` reads a *passphrase* file and hashes it with SHA-256, exactly as
 MAVProxy's ``signing setup PASSPHRASE`` / ``signing key PASSPHRASE`` (and Mission Planner's and
@@ -110,6 +112,67 @@ class SigningStats:
         return sum(self.rejected.values())
 
 
+SAVE_AHEAD = 30 * UNITS_PER_S
+"""The timestamp file holds a bound this far ahead of the timestamp when it was written (ArduPilot
+saves its timestamp every 30 s): no frame is sent at or beyond it without writing a new one first."""
+
+
+class TimestampFile:
+    """Our outgoing signing timestamp across restarts, as ArduPilot keeps its own.
+
+    The file holds one integer, a *bound*: every timestamp sent so far is below it.  On start
+    (:meth:`load`) the signer begins at ``max(clock, bound)``, so a service restarted with a clock
+    that is behind (no real-time clock, no GPS/NTP yet) still signs above every frame it sent before
+    - the autopilot remembers our stream and would otherwise drop our frames as replays, or as stale
+    once it has forgotten it.  :meth:`reserve` writes ``timestamp + SAVE_AHEAD`` (atomically: a
+    temporary file, then rename) when the timestamp reaches the bound, so about once per
+    ``SAVE_AHEAD`` of signing time.  A file that cannot be read or written is logged once and
+    counted; signing goes on."""
+
+    def __init__(self, path: str | os.PathLike, ahead: int = SAVE_AHEAD) -> None:
+        self.path = Path(path)
+        self.ahead = int(ahead)
+        self.bound = 0
+        self.writes = 0
+        self.errors = 0
+
+    def load(self) -> int:
+        """The bound stored by the last run (0 if none or unreadable)."""
+        try:
+            text = self.path.read_text(encoding="ascii").strip()
+            value = int(text)
+            if not 0 <= value < 2 ** 48:
+                raise ValueError(f"{value} is not a 48-bit timestamp")
+        except FileNotFoundError:
+            return 0
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            self._error("read", exc)
+            return 0
+        self.bound = value
+        return value
+
+    def reserve(self, timestamp: int) -> None:
+        """Called before a frame with ``timestamp`` goes out: move the bound on if it is reached."""
+        if timestamp + 1 < self.bound:
+            return
+        bound = int(timestamp) + self.ahead
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        try:
+            tmp.write_text(f"{bound}\n", encoding="ascii")
+            os.replace(tmp, self.path)
+        except OSError as exc:
+            self._error("write", exc)
+            self.bound = bound        # do not retry on every frame; the next bound retries
+            return
+        self.bound = bound
+        self.writes += 1
+
+    def _error(self, what: str, exc: BaseException) -> None:
+        self.errors += 1
+        if self.errors == 1:
+            log.warning("event=signing_timestamp_file_%s_failed path=%s error=%r", what, self.path, exc)
+
+
 class Signer:
     """One signing identity: key, link id, outgoing timestamp, the signed-stream table and counters.
 
@@ -119,7 +182,8 @@ class Signer:
 
     def __init__(self, key: bytes, *, link_id: int = 0, allow_unsigned: bool = False,
                  accept_ids: frozenset[int] = ACCEPT_UNSIGNED_IDS, clock: Callable[[], float] = time.time,
-                 streams: dict | None = None, stats: SigningStats | None = None) -> None:
+                 streams: dict | None = None, stats: SigningStats | None = None,
+                 timestamp_file: TimestampFile | None = None) -> None:
         if not isinstance(key, (bytes, bytearray)) or len(key) != 32:
             raise ValueError("a MAVLink signing key is 32 bytes")
         if not 0 <= int(link_id) <= 255:
@@ -134,7 +198,9 @@ class Signer:
         self.accept_ids = frozenset(accept_ids)
         self.clock = clock
         self.stats = stats if stats is not None else SigningStats()
-        self.state.timestamp = signing_timestamp(clock())
+        self.timestamp_file = timestamp_file
+        floor = timestamp_file.load() if timestamp_file is not None else 0
+        self.state.timestamp = max(signing_timestamp(clock()), floor)
         self._why: str | None = None          # the reason the last signature check failed
 
     @property
@@ -159,6 +225,8 @@ class Signer:
         now = signing_timestamp(self.clock())
         if now > self.state.timestamp:
             self.state.timestamp = now
+        if self.timestamp_file is not None:
+            self.timestamp_file.reserve(self.state.timestamp)
         self.stats.sent += 1
 
     # -- receive ----------------------------------------------------------------------------------
@@ -202,9 +270,10 @@ def signer_from_config(cfg, *, clock: Callable[[], float] = time.time) -> Signer
     """A :class:`Signer` for ``mavlink.signing`` (``service.config.SigningConfig``), None when off."""
     if cfg is None or not cfg.key_file:
         return None
+    ts_file = getattr(cfg, "timestamp_file", "")
     return Signer(load_key_file(cfg.key_file), link_id=cfg.link_id, allow_unsigned=cfg.allow_unsigned,
-                  clock=clock)
+                  clock=clock, timestamp_file=TimestampFile(ts_file) if ts_file else None)
 
 
-__all__ = ["Signer", "SigningStats", "load_key_file", "passphrase_to_key", "signing_timestamp",
+__all__ = ["Signer", "SigningStats", "TimestampFile", "load_key_file", "passphrase_to_key", "signing_timestamp",
            "signer_from_config", "EPOCH_2015_UNIX_S", "NEW_STREAM_WINDOW", "REASONS"]

@@ -162,3 +162,17 @@ async def test_an_autopilot_with_another_key_is_never_believed(tmp_path, key_fil
         assert ap.signed_in == 0 and not ap.received     # ... and it ignores us too (bad signature)
     finally:
         await _stop(ap, svc, task)
+
+
+def test_signing_timestamp_file_is_configured_with_a_key_only(key_file, tmp_path):
+    from protocols.mavlink.signing import signer_from_config
+    from service.config import load_config
+
+    ts = tmp_path / "signing.timestamp"
+    cfg = load_config(None, mavlink={"signing": {"key_file": str(key_file), "timestamp_file": str(ts)}})
+    signer = signer_from_config(cfg.mavlink.signing, clock=lambda: 1_800_000_000.0)
+    assert signer.timestamp_file is not None and signer.timestamp_file.path == ts
+    signer.before_send()
+    assert int(ts.read_text()) == signer.timestamp_file.bound > signer.timestamp
+    with pytest.raises(Exception, match="set key_file too"):
+        load_config(None, mavlink={"signing": {"timestamp_file": str(ts)}})
