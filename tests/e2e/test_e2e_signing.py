@@ -22,8 +22,15 @@ def _key_file(tmp_path):
     return p
 
 
-@pytest.mark.parametrize("scenario", ["head_on", "crossing_starboard", "overtaking", "table3"])
+GIVE_WAY = ("head_on", "crossing_starboard", "overtaking", "table3", "mixed_traffic")
+STAND_ON_OR_CLUTTER = ("crossing_port", "being_overtaken", "clutter_20", "clutter_50")
+
+
+@pytest.mark.parametrize("scenario", GIVE_WAY + STAND_ON_OR_CLUTTER)
 async def test_signed_loop_passes_the_canonical_scenarios(tmp_path, scenario):
+    """Every canonical scenario (config/scenarios) through the signed loop: safe, mission completed
+    (the two clutter benchmarks: safe), no frame refused either way; the give-way ones with a
+    takeover and a hand-back."""
     key_file = _key_file(tmp_path)
     seen: dict = {}
 
@@ -38,8 +45,14 @@ async def test_signed_loop_passes_the_canonical_scenarios(tmp_path, scenario):
     assert plant_sig.enabled and plant_sig.stats.good > 100, plant_sig.stats
     assert plant_sig.stats.rejected_total == 0, plant_sig.stats.rejected      # all we sent was signed
     assert svc.link.signer.stats.good > 500 and svc.link.signer.stats.rejected_total == 0
-    assert svc.guidance.stats.engagements >= 1 and svc.guidance.stats.resumes >= 1
-    assert_safe_and_completed(run)
+    if scenario in GIVE_WAY:
+        assert svc.guidance.stats.engagements >= 1 and svc.guidance.stats.resumes >= 1
+    if scenario.startswith("clutter"):
+        # the decision-load benchmarks: an 8 km leg in 120 s, never meant to be completed - safe only
+        s = run.summary
+        assert s["collisions"] == 0 and run.min_separation_m >= s["safety_radius_m"], s["targets"]
+    else:
+        assert_safe_and_completed(run)
     print(f"signed {scenario}: min separation {run.min_separation_m:.1f} m, service verified "
           f"{svc.link.signer.stats.good} frames, plant {plant_sig.stats.good}")
 
