@@ -208,7 +208,8 @@ async def test_finding5_track_silent_mid_encounter_is_not_clear(tmp_path):
 
 async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
     """Finding 6: forged frames in the autopilot's name (sysid 1, compid 1) on the link, mid-avoidance:
-    an AIS_VESSEL at 600 m/s, SYSTEM_TIME time_boot_ms = 4e9 (+46 days), PARAM_VALUE WP_SPEED = 0.5
+    an AIS_VESSEL at 600 m/s, SYSTEM_TIME time_boot_ms = 4e9 (+46 days), an ATTITUDE stamped like the
+    first frame after a reboot (it stood the service down before session 7), PARAM_VALUE WP_SPEED = 0.5
     unrequested (from the autopilot's component and from another one), own-ship GLOBAL_POSITION_INT
     teleported 11,771 km and at 463 m/s.  Each is rejected and counted by reason; no decision uses it."""
     from protocols.mavlink.codec import MavCodec
@@ -230,6 +231,8 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
             lambda: ap.encode(ap.mav.ais_vessel_encode(244999999, lat7 + 3000, lon7, 18000, 18000, 60000, 0, 0, 70,
                                                20, 10, 4, 4, b"FAST", b"FAST ONE", 0, 2 | 4 | 64)),
             lambda: ap.encode(ap.mav.system_time_encode(int(time.time() * 1e6), 4_000_000_000)),
+            # stamped 1 s after boot, like the first frame after a reboot (one frame: not a reboot)
+            lambda: ap.encode(ap.mav.attitude_encode(1_000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
             lambda: ap.encode(ap.mav.param_value_encode(b"WP_SPEED", 0.5, 4, 1000, 0)),
             lambda: other.encode(other.mav.param_value_encode(b"WP_SPEED", 0.5, 4, 1000, 0)),
             # 11,771 km away (59.9 N -> 46 S); 46 m from its DR position (463 m/s over 0.1 s); 300 m/s
@@ -252,6 +255,7 @@ async def test_finding6_implausible_mavlink_input_mid_avoidance(tmp_path):
     rej = rejections(svc)
     assert rej.get("tracks.implausible_speed", 0) >= 1, rej
     assert rej.get("clock.jump", 0) >= 1, rej
+    assert rej.get("clock.reboot_unconfirmed", 0) == 1, rej
     # the unrequested one from the autopilot's component, and the one from component 2 (dropped at the
     # link: nothing but the pinned autopilot component speaks for parameters, issue 10 build 4)
     assert rej.get("mavlink.param_value", 0) >= 1 and rej.get("mavlink.foreign_component", 0) >= 1, rej
