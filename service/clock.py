@@ -11,7 +11,9 @@ watchdogs and command timeouts (an unanswered link is a wall-time fact).
 ``confirm_stamps`` stamps) starts a new epoch whose time continues from the last one, so every
 consumer (guidance, own-ship) sees a non-decreasing clock and gets a ``reboot`` flag to reset its
 state.  One stamp alone is never a reboot (issue 10, build 4: a single forged frame in the autopilot's
-name stood the service down as "autopilot rebooted"): the stamps meanwhile are held
+name stood the service down as "autopilot rebooted"), nor a burst of them while the old stream goes
+on: the old stream must also have been silent ``confirm_wall_s`` (0.5 s of wall time, a reboot
+takes seconds); the stamps meanwhile are held
 (``stats.reboot_stamps_held``), and a "reboot" the old stream then contradicts is counted
 (``stats.reboots_refused``).  Small backward steps (messages stamped out of order) are ignored.
 
@@ -20,7 +22,8 @@ since the last stamp allows (``max_rate`` autopilot seconds per wall second, at 
 ``max_jump_s``), or backward to a boot time that does not look like a fresh boot (over
 ``reboot_max_boot_s`` or over half the last one), is rejected (``stats.jumps_rejected``) - one spoofed SYSTEM_TIME with
 ``time_boot_ms = 4e9`` no longer moves the clock 46 days.  If ``confirm_stamps`` consecutive stamps
-continue the new time consistently, it is real: a new epoch starts (reported like a reboot).
+continue the new time consistently while the old stream is silent ``confirm_wall_s``, it is real: a
+new epoch starts (reported like a reboot).
 
 Pure: no I/O, no sleeping; wall time is passed in.
 """
@@ -52,7 +55,7 @@ class AutopilotClock:
     (False, 0.0)
     >>> c.observe_boot_ms(3000, wall_s=0.1), c.now_s
     (False, 2.0)
-    >>> [c.observe_boot_ms(200 + 100 * i, wall_s=0.2 + 0.1 * i) for i in range(5)]   # reboot, confirmed
+    >>> [c.observe_boot_ms(200 + 100 * i, wall_s=0.5 + 0.1 * i) for i in range(5)]   # reboot, confirmed
     [False, False, False, False, True]
     >>> c.now_s                                           # new epoch, time continues
     2.0
@@ -60,12 +63,13 @@ class AutopilotClock:
 
     def __init__(self, reboot_tolerance_s: float = 1.0, rate_window_s: float = 2.0, *,
                  max_rate: float = 200.0, max_jump_s: float = 30.0, reboot_max_boot_s: float = 300.0,
-                 confirm_stamps: int = 5) -> None:
+                 confirm_stamps: int = 5, confirm_wall_s: float = 0.5) -> None:
         self.reboot_tolerance_s = float(reboot_tolerance_s)
         self.max_rate = float(max_rate)
         self.max_jump_s = float(max_jump_s)
         self.reboot_max_boot_s = float(reboot_max_boot_s)
         self.confirm_stamps = int(confirm_stamps)
+        self.confirm_wall_s = float(confirm_wall_s)
         self._cand: tuple[float, float, int, bool] | None = None   # (boot_s, wall_s, count, reboot?)
         self.rate_window_s = float(rate_window_s)
         self.stats = ClockStats()
@@ -156,12 +160,17 @@ class AutopilotClock:
 
     def _jump(self, boot_s: float, wall_s: float, reboot: bool = False) -> bool:
         """An implausible stamp (or the first stamp of what looks like a reboot): not used, unless the
-        ``confirm_stamps`` stamps from it on continue it (rising, at a plausible rate) - then a new
-        epoch (a reboot, or a confirmed jump).  A single forged stamp cannot stand the service down."""
+        ``confirm_stamps`` stamps from it on continue it (rising, at a plausible rate) while the old
+        stream stays silent for ``confirm_wall_s`` of wall time - then a new epoch (a reboot, or a
+        confirmed jump; both stand the service down).  Forged stamps, one or a burst, amid the real
+        autopilot's stream cannot."""
         c = self._cand
         if c is not None and c[3] == reboot and \
                 0.0 <= boot_s - c[0] <= max(self.max_jump_s, (wall_s - c[1]) * self.max_rate):
-            if c[2] + 1 >= self.confirm_stamps:
+            # enough stamps, and the old stream silent for confirm_wall_s of wall time (a burst of
+            # forged stamps between the real autopilot's is never enough: each real one resets it)
+            quiet = self._wall_of_last is None or wall_s - self._wall_of_last >= self.confirm_wall_s
+            if c[2] + 1 >= self.confirm_stamps and quiet:
                 if not reboot:
                     self.stats.jumps_accepted += 1
                 return self._new_epoch(boot_s, wall_s, reboot=reboot)

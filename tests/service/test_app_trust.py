@@ -117,7 +117,8 @@ async def test_a_reboot_is_reported_as_a_reboot(tmp_path):
 
 async def test_one_frame_stamped_like_a_fresh_boot_does_not_stand_the_service_down(tmp_path):
     """Mid-avoidance, single ATTITUDE / SYSTEM_TIME frames in the autopilot's name stamped 1 s after
-    boot (what a reboot looks like): no reboot, no stand-down, still steering; each refused and counted."""
+    boot (what a reboot looks like), then a burst of 20 rising ones: no reboot, no stand-down, still
+    steering; each "reboot" refused and counted."""
     rig = await _avoiding(tmp_path)
     ap, svc = rig.ap, rig.svc
     try:
@@ -129,11 +130,16 @@ async def test_one_frame_stamped_like_a_fresh_boot_does_not_stand_the_service_do
             else:
                 ap.send_raw(forger.encode(forger.mav.attitude_encode(1_000 + k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
             assert await until(lambda: len(ap.setpoints) >= n_sp + 10, 3.0)     # still steering
-        assert svc.stats.reboots == 0 and svc.clock.stats.reboots_refused == 3
+        # a burst of 20 rising ones (ATTITUDE, as the autopilot streams them) between its real frames
+        n_sp = len(ap.setpoints)
+        for i in range(20):
+            ap.send_raw(forger.encode(forger.mav.attitude_encode(2_000 + 20 * i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+        assert await until(lambda: len(ap.setpoints) >= n_sp + 10, 3.0)
+        assert svc.stats.reboots == 0 and svc.clock.stats.reboots_refused == 4
         assert svc.guidance.state is State.AVOID and ap.mode == GUIDED
         assert not any("rebooted" in t or "standing down" in t for t in ap.statustexts), ap.statustexts
         from service.plausibility import status_counters
-        assert status_counters(svc)["rej.clock.reboot_unconfirmed"] == 3
+        assert status_counters(svc)["rej.clock.reboot_unconfirmed"] == 4
     finally:
         await _stop(rig)
 

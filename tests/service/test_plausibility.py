@@ -67,11 +67,28 @@ def test_clock_accepts_a_confirmed_jump_and_a_long_gap():
     w = _stream(c, 100_000, 10, 0.0)
     # 100 s later after 1 s of wall time (a sped-up autopilot, link silent): plausible
     assert not c.observe_boot_ms(201_000, w + 1.0) and c.stats.jumps_rejected == 0
-    # a jump the stamps after it continue: a new epoch, reported like a reboot
+    # a jump the stamps after it continue, the old stream silent 0.5 s of wall time meanwhile: a new
+    # epoch, reported like a reboot
     t = c.now_s
-    flags = [c.observe_boot_ms(10_000_000 + i * 100, w + 1.0 + i * 0.004) for i in range(3)]
+    w += 1.0
+    flags = [c.observe_boot_ms(10_000_000 + i * 100, w + 0.3 * i) for i in range(3)]
     assert flags == [False, False, True] and c.stats.jumps_accepted == 1
     assert c.now_s == pytest.approx(t)                 # continuous time carries on
+
+
+def test_a_burst_of_forged_stamps_amid_the_real_stream_is_never_a_new_epoch():
+    """Ten rising stamps (a jump +46 days, or a fresh boot) within 10 ms, then the real stream again,
+    five times over: the candidate has its stamps but the old stream never fell silent 0.5 s."""
+    c = AutopilotClock()
+    w = _stream(c, 100_000, 20, 0.0, dt_ms=50, dw=0.05)
+    t_ms = 101_000
+    for k in range(5):
+        base = 4_000_000_000 if k % 2 else 1_000
+        assert not any(c.observe_boot_ms(base + 10 * i, w + 0.001 * i) for i in range(10))
+        w = _stream(c, t_ms, 4, w + 0.02, dt_ms=50, dw=0.05)
+        t_ms += 200
+    assert c.epoch == 0 and c.stats.reboots == 0 and c.stats.jumps_accepted == 0
+    assert c.stats.reboots_refused == 3 and c.now_s == pytest.approx((t_ms - 50 - 100_000) / 1000.0)
 
 
 def _e7(north, east):
