@@ -12,8 +12,8 @@ watchdogs and command timeouts (an unanswered link is a wall-time fact).
 consumer (guidance, own-ship) sees a non-decreasing clock and gets a ``reboot`` flag to reset its
 state.  One stamp alone is never a reboot (issue 10, build 4: a single forged frame in the autopilot's
 name stood the service down as "autopilot rebooted"), nor a burst of them while the old stream goes
-on: the old stream must also have been silent ``confirm_wall_s`` (0.5 s of wall time, a reboot
-takes seconds); the stamps meanwhile are held
+on: the old stream must also have been silent ``confirm_wall_s`` (0.25 s of wall time; a reboot
+takes seconds, and the autopilot streams stamps at 10-20 Hz); the stamps meanwhile are held
 (``stats.reboot_stamps_held``), and a "reboot" the old stream then contradicts is counted
 (``stats.reboots_refused``).  Small backward steps (messages stamped out of order) are ignored.
 
@@ -55,7 +55,7 @@ class AutopilotClock:
     (False, 0.0)
     >>> c.observe_boot_ms(3000, wall_s=0.1), c.now_s
     (False, 2.0)
-    >>> [c.observe_boot_ms(200 + 100 * i, wall_s=0.5 + 0.1 * i) for i in range(5)]   # reboot, confirmed
+    >>> [c.observe_boot_ms(200 + 100 * i, wall_s=0.2 + 0.1 * i) for i in range(5)]   # reboot, confirmed
     [False, False, False, False, True]
     >>> c.now_s                                           # new epoch, time continues
     2.0
@@ -63,7 +63,7 @@ class AutopilotClock:
 
     def __init__(self, reboot_tolerance_s: float = 1.0, rate_window_s: float = 2.0, *,
                  max_rate: float = 200.0, max_jump_s: float = 30.0, reboot_max_boot_s: float = 300.0,
-                 confirm_stamps: int = 5, confirm_wall_s: float = 0.5) -> None:
+                 confirm_stamps: int = 5, confirm_wall_s: float = 0.25) -> None:
         self.reboot_tolerance_s = float(reboot_tolerance_s)
         self.max_rate = float(max_rate)
         self.max_jump_s = float(max_jump_s)
@@ -125,25 +125,28 @@ class AutopilotClock:
             return False
         assert self._last_boot_s is not None and self._now_s is not None
         last_wall = self._wall_of_last
-        if boot_s < self._last_boot_s:
-            if self._last_boot_s - boot_s <= self.reboot_tolerance_s:
-                self.stats.out_of_order += 1
-                return False
-            if boot_s <= min(self.reboot_max_boot_s, 0.5 * self._last_boot_s):
-                return self._jump(boot_s, wall_s, reboot=True)   # looks like a fresh boot: confirm it
-            return self._jump(boot_s, wall_s)
         allowed = max(self.max_jump_s, (wall_s - last_wall) * self.max_rate) if last_wall is not None \
             else self.max_jump_s
-        if boot_s - self._last_boot_s > allowed:
-            return self._jump(boot_s, wall_s)
-        if self._cand is not None and self._cand[3]:
-            self.stats.reboots_refused += 1   # the old stream carries on: that "reboot" was not one
-        self._cand = None
-        self._wall_of_last = wall_s
-        self._last_boot_s = boot_s
-        self._now_s = self._offset_s + (boot_s - self._boot0_s)
-        self._update_rate(wall_s)
-        return False
+        # 1. the stream of the current epoch (its stamps come first: a forger cannot take them over)
+        if boot_s < self._last_boot_s and self._last_boot_s - boot_s <= self.reboot_tolerance_s:
+            self.stats.out_of_order += 1
+            return False
+        if self._last_boot_s <= boot_s <= self._last_boot_s + allowed:
+            if self._cand is not None and self._cand[3]:
+                self.stats.reboots_refused += 1   # the old stream carries on: that "reboot" was not one
+            self._cand = None
+            self._wall_of_last = wall_s
+            self._last_boot_s = boot_s
+            self._now_s = self._offset_s + (boot_s - self._boot0_s)
+            self._update_rate(wall_s)
+            return False
+        # 2. the stream of a candidate epoch (a reboot whose boot time has since passed half the
+        #    old one is still that reboot), 3. else a new candidate
+        c = self._cand
+        if c is not None and 0.0 <= boot_s - c[0] <= max(self.max_jump_s, (wall_s - c[1]) * self.max_rate):
+            return self._jump(boot_s, wall_s, reboot=c[3])
+        fresh = boot_s < self._last_boot_s and boot_s <= min(self.reboot_max_boot_s, 0.5 * self._last_boot_s)
+        return self._jump(boot_s, wall_s, reboot=fresh)   # a fresh boot, or a jump: confirm it
 
     def _new_epoch(self, boot_s: float, wall_s: float, reboot: bool) -> bool:
         """A new epoch continuing from the current continuous time (a reboot or a confirmed jump)."""

@@ -31,8 +31,10 @@ async def test_finding7_plant_reboot_mid_avoidance_is_told_as_a_reboot(tmp_path)
         gcs = await Gcs.connect(f"tcp:127.0.0.1:{plant.ports[1]}")
         seen["gcs"] = gcs
         try:
-            assert await wait_until(lambda: svc.guidance.state.value == "avoid", 30)
-            assert await wait_until(lambda: svc.stats.setpoints > 10, 10)
+            # well into the avoidance (a reboot is believed once the old stream has been silent
+            # 0.25 s of wall time, 6 s of plant time at 25x: the boot time must not catch up first)
+            assert await wait_until(lambda: svc.guidance.state.value == "avoid" and plant.t_s > 30.0, 30)
+            assert svc.stats.setpoints > 10
             plant.vehicle.reboot()
             seen["t_reboot"] = plant.t_s
             assert await wait_until(lambda: svc.stats.reboots == 1, 10), svc.clock.stats

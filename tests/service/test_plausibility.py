@@ -227,3 +227,19 @@ def test_own_ship_every_reacquisition_is_counted():
             t += 0.1
             o.on_global_position(t, *_e7(jump + 0.5 * i, 0.0), 500, 0)
     assert o.stats.reacquired == 2 and o.state_at(t).north_m == pytest.approx(601.0, abs=0.05)
+
+
+def test_a_sped_up_reboot_is_believed_though_its_boot_time_passes_half_the_old_one_first():
+    """At 25x the rebooted autopilot's boot time runs past half its old one (10 s -> 5 s) before the
+    0.25 s of wall time have passed: it is still that reboot (the candidate's stream), believed once."""
+    c = AutopilotClock()
+    w = _stream(c, 0, 101, 0.0, dt_ms=100, dw=0.004)      # 10 s of boot time at 25x
+    t = c.now_s
+    flags = []
+    for i in range(200):                                   # 50 ms of boot time per 2 ms of wall
+        flags.append(c.observe_boot_ms(50 * i, w + 0.002 * i))
+    assert flags.count(True) == 1 and c.stats.reboots == 1 and c.stats.reboots_refused == 0
+    k = flags.index(True)
+    # believed 0.25 s of wall time after the last old stamp (at w - 0.004), past 5 s of boot time
+    assert 0.25 <= 0.002 * k + 0.004 < 0.252 and 50 * k > 5_000
+    assert c.now_s == pytest.approx(t + (50 * 199 - 50 * k) / 1000.0)   # continuous from there
