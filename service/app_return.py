@@ -21,8 +21,14 @@ log = logging.getLogger("usv_colav.app")
 MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
 #: the boat's course within this of the course straight for the waypoint: steady on it, AUTO can take over
 STEADY_RAD = math.radians(10.0)
+#: the fractions of the mission speed tried for the last waypoint when the way to it is not yet clear
+SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
+#: ... only within this many seconds at the mission speed of it
+SLOW_APPROACH_WITHIN_S = 60.0
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
+#: within this of the course over ground, AUTO's desired course is the one being made good
+INTENT_SAME_RAD = math.radians(3.0)
 #: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
 INTENDED_MIN_RANGE_R = 3.0
 
@@ -63,7 +69,59 @@ class ReturnToLeg:
             if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
+        slowing, self._slowing = self._slowing, False
+        if (back is not None and self._to_waypoint and self._final_leg() and self._near_waypoint(back)
+                and (decision.action is Action.KEEP or slowing)):
+            # once slowed, the mission velocity's own decision no longer describes the boat: a vessel
+            # it is letting draw ahead is a risk at the mission speed, not at the slowed one
+            slow = await self._slow_approach(own, back, targets, settings, t_s)
+            if slow is not None:
+                self._slowing = True
+                return slow
         return decision, own
+
+    def _near_waypoint(self, own: OwnShip) -> bool:
+        """Within ``SLOW_APPROACH_WITHIN_S`` at the mission speed of the leg's waypoint: farther off, a
+        slow approach is following a slower vessel for kilometres (random-0-0004: 350 s at 1/4 speed
+        behind the vessel it was overtaking, and the mission not completed)."""
+        leg = self.leg
+        if leg is None or leg.end_north_m is None or leg.end_east_m is None:
+            return False
+        dist = math.hypot(leg.end_north_m - own.north_m, leg.end_east_m - own.east_m)
+        return dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps
+
+    def _final_leg(self) -> bool:
+        """The leg ends at the mission's last item (MISSION_CURRENT: "on the last item, seq == total"),
+        or the item is not known."""
+        item = self._leg_item
+        return item is None or item[0] >= item[1]
+
+    async def _slow_approach(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings,
+                             t_s: float) -> tuple[Decision, OwnShip] | None:
+        """Near the mission's last waypoint with the way to it not yet clear (a vessel the avoidance
+        sailed beside is still between the boat and the waypoint, not yet past): slacken speed (Rule
+        8(e): "slacken her speed ... to allow more time to assess the situation"), and let it draw ahead
+        instead of sailing the parallel leg on past the waypoint, to be turned back to it by AUTO after
+        the hand-back (trafficgen 43, 49, 53).  First the course straight for the waypoint at
+        ``SLOW_APPROACH_FRACTIONS`` of the mission speed, if one is clear (crossing astern of it); else
+        the parallel leg at the slowest of them that needs no avoidance.  The helm is not handed back
+        on either (AUTO would make for the waypoint at full speed): only when the full-speed return is
+        clear, or abreast of the waypoint."""
+        def at(x: OwnShip, frac: float) -> OwnShip:
+            return dataclasses.replace(x, speed_mps=max(settings.min_speed_mps, frac * x.speed_mps))
+        for frac in SLOW_APPROACH_FRACTIONS:
+            slow = at(back, frac)
+            d = await self._call_decide(slow, targets, settings, t_s)
+            if _clear(d):
+                self.stats.slow_approach_cycles += 1
+                return d, slow
+        for frac in sorted(SLOW_APPROACH_FRACTIONS):
+            wait = at(own, frac)
+            d = await self._call_decide(wait, targets, settings, t_s)
+            if d.action is Action.KEEP:
+                self.stats.slow_approach_cycles += 1
+                return d, wait
+        return None
 
     async def _rejoin_clear(self, back: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
         """Where the return course meets the leg, is the mission course clear (targets moved on at
@@ -80,21 +138,35 @@ class ReturnToLeg:
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more
-        than ``STEADY_RAD`` from the course over ground), the own ship on the course it is turning to:
+        than ``INTENT_SAME_RAD`` from the course over ground), the own ship on the course it is turning to:
         the velocity obstacle of the swinging course is one the boat is leaving.  Decided at it, a
         U-turn back to a waypoint saw a stopped vessel on every heading it swung through and took the
         helm three times (random-0-0002); a takeover mid-turn altered the swinging course, not the
         mission's.  Not when a target is within ``INTENDED_MIN_RANGE_R`` safety radii: the boat is
         still on its way along the present course for the seconds the turn takes."""
-        nav = self._nav
-        if self.guidance.state is not State.TRANSIT or nav is None or self.now_s() - nav[0] > NAV_FRESH_S:
+        intent = self._intent
+        if self.guidance.state is not State.TRANSIT or intent is None or self.now_s() - intent[0] > NAV_FRESH_S:
             return own
-        if abs(wrap_pi(own.course_rad - nav[3])) <= STEADY_RAD:
+        if abs(wrap_pi(own.course_rad - intent[1])) <= INTENT_SAME_RAD:
             return own
         near = INTENDED_MIN_RANGE_R * self.settings.safety_radius_m
         if any(math.hypot(t.north_m - own.north_m, t.east_m - own.east_m) < near for t in targets):
             return own
-        return dataclasses.replace(own, course_rad=nav[3] % (2.0 * math.pi))
+        return dataclasses.replace(own, course_rad=intent[1] % (2.0 * math.pi))
+
+    def _note_hand_back(self, own: OwnShip, t_s: float) -> None:
+        """At the hand-back, what AUTO will steer until its first NAV_CONTROLLER_OUTPUT (1 Hz) says:
+        straight for the leg's waypoint (Rover restarts the leg from where the boat is), else the leg's
+        course.  Decided at the boat's course in that second, a hand-back 8 deg off the course for the
+        waypoint saw the vessel just avoided as a risk again and took the helm back (random-0-0034)."""
+        leg = self.leg
+        if leg is None:
+            return
+        if leg.end_north_m is not None and leg.end_east_m is not None:
+            course = math.atan2(leg.end_east_m - own.east_m, leg.end_north_m - own.north_m)
+        else:
+            course = leg.course_rad
+        self._intent = (t_s, course % (2.0 * math.pi))
 
     def _reference_own(self, own: OwnShip, targets: list = ()) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.
