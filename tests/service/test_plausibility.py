@@ -37,8 +37,29 @@ def test_clock_rejects_a_forward_jump_and_a_stale_stamp():
     assert c.now_s == t and c.stats.jumps_rejected == 2 and c.stats.reboots == 0
     _stream(c, 105_000, 10, w)
     assert c.now_s == pytest.approx(t + 0.1 + 0.9)
-    # a real reboot: time_boot_ms restarts near 0
-    assert c.observe_boot_ms(1500, w + 1.0) and c.stats.reboots == 1
+    # a real reboot: time_boot_ms restarts near 0 and goes on from there: believed at the 5th stamp
+    flags = [c.observe_boot_ms(1500 + 100 * i, w + 1.0 + 0.1 * i) for i in range(5)]
+    assert flags == [False] * 4 + [True] and c.stats.reboots == 1 and c.stats.reboot_stamps_held == 4
+    assert c.stats.jumps_rejected == 2 and c.stats.reboots_refused == 0
+
+
+def test_one_stamp_like_a_fresh_boot_is_not_a_reboot():
+    """A single frame stamped 1 s after boot amid a 100 s stream (a forger with the autopilot's ids,
+    or a stray frame): held, then refused when the stream carries on; the clock never moved."""
+    c = AutopilotClock()
+    w = _stream(c, 100_000, 50, 0.0)
+    t = c.now_s
+    for forged in range(3):          # three separate forgeries, each followed by the real stream
+        assert not c.observe_boot_ms(1_000, w)
+        assert c.now_s == t
+        w = _stream(c, 105_000 + forged * 1_000, 5, w)
+        t = c.now_s
+    assert c.stats.reboots == 0 and c.epoch == 0 and c.stats.reboots_refused == 3
+    # four stamps of a "reboot", then the old stream again: still not one
+    for i in range(4):
+        assert not c.observe_boot_ms(1_000 + 100 * i, w + 0.01 * i)
+    _stream(c, 110_000, 2, w + 0.1)
+    assert c.stats.reboots == 0 and c.stats.reboots_refused == 4
 
 
 def test_clock_accepts_a_confirmed_jump_and_a_long_gap():
@@ -46,11 +67,28 @@ def test_clock_accepts_a_confirmed_jump_and_a_long_gap():
     w = _stream(c, 100_000, 10, 0.0)
     # 100 s later after 1 s of wall time (a sped-up autopilot, link silent): plausible
     assert not c.observe_boot_ms(201_000, w + 1.0) and c.stats.jumps_rejected == 0
-    # a jump the stamps after it continue: a new epoch, reported like a reboot
+    # a jump the stamps after it continue, the old stream silent 0.5 s of wall time meanwhile: a new
+    # epoch, reported like a reboot
     t = c.now_s
-    flags = [c.observe_boot_ms(10_000_000 + i * 100, w + 1.0 + i * 0.004) for i in range(3)]
+    w += 1.0
+    flags = [c.observe_boot_ms(10_000_000 + i * 100, w + 0.3 * i) for i in range(3)]
     assert flags == [False, False, True] and c.stats.jumps_accepted == 1
     assert c.now_s == pytest.approx(t)                 # continuous time carries on
+
+
+def test_a_burst_of_forged_stamps_amid_the_real_stream_is_never_a_new_epoch():
+    """Ten rising stamps (a jump +46 days, or a fresh boot) within 10 ms, then the real stream again,
+    five times over: the candidate has its stamps but the old stream never fell silent 0.5 s."""
+    c = AutopilotClock()
+    w = _stream(c, 100_000, 20, 0.0, dt_ms=50, dw=0.05)
+    t_ms = 101_000
+    for k in range(5):
+        base = 4_000_000_000 if k % 2 else 1_000
+        assert not any(c.observe_boot_ms(base + 10 * i, w + 0.001 * i) for i in range(10))
+        w = _stream(c, t_ms, 4, w + 0.02, dt_ms=50, dw=0.05)
+        t_ms += 200
+    assert c.epoch == 0 and c.stats.reboots == 0 and c.stats.jumps_accepted == 0
+    assert c.stats.reboots_refused == 3 and c.now_s == pytest.approx((t_ms - 50 - 100_000) / 1000.0)
 
 
 def _e7(north, east):
@@ -189,3 +227,19 @@ def test_own_ship_every_reacquisition_is_counted():
             t += 0.1
             o.on_global_position(t, *_e7(jump + 0.5 * i, 0.0), 500, 0)
     assert o.stats.reacquired == 2 and o.state_at(t).north_m == pytest.approx(601.0, abs=0.05)
+
+
+def test_a_sped_up_reboot_is_believed_though_its_boot_time_passes_half_the_old_one_first():
+    """At 25x the rebooted autopilot's boot time runs past half its old one (10 s -> 5 s) before the
+    0.25 s of wall time have passed: it is still that reboot (the candidate's stream), believed once."""
+    c = AutopilotClock()
+    w = _stream(c, 0, 101, 0.0, dt_ms=100, dw=0.004)      # 10 s of boot time at 25x
+    t = c.now_s
+    flags = []
+    for i in range(200):                                   # 50 ms of boot time per 2 ms of wall
+        flags.append(c.observe_boot_ms(50 * i, w + 0.002 * i))
+    assert flags.count(True) == 1 and c.stats.reboots == 1 and c.stats.reboots_refused == 0
+    k = flags.index(True)
+    # believed 0.25 s of wall time after the last old stamp (at w - 0.004), past 5 s of boot time
+    assert 0.25 <= 0.002 * k + 0.004 < 0.252 and 50 * k > 5_000
+    assert c.now_s == pytest.approx(t + (50 * 199 - 50 * k) / 1000.0)   # continuous from there
