@@ -80,17 +80,14 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
 
     ``final``: the waypoint is the mission's last (AUTO goes to it, not on past it): abreast of it or
     past it off the leg, the return is still the course straight for it, until within ``capture_m``
-    of the waypoint itself - not the leg's course, which from 60 m off leads past it (trafficgen 53:
+    of the leg (near the waypoint: of the waypoint) - not the leg's course, which from 60 m off leads past it (trafficgen 53:
     decided at the leg's course there, a vessel it had slowed to let draw ahead was a risk again)."""
     xte = cross_track_m(leg, north_m, east_m)
     if abs(xte) <= capture_m:
         return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)
     to_go = to_go_m(leg, north_m, east_m)
     if to_go is not None:
-        if final and to_go <= capture_m:
-            dist = math.hypot(leg.end_north_m - north_m, leg.end_east_m - east_m)
-            if dist <= capture_m:
-                return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # at the waypoint
+        if final and to_go <= capture_m:      # off the leg (|xte| > capture_m), so not at the waypoint either
             brg = math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
             return ReturnPlan(brg, xte, False, True)
         if to_go <= capture_m:

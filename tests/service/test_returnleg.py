@@ -154,7 +154,7 @@ def test_a_leg_anywhere_and_its_course_given_outside_one_turn():
 @pytest.mark.parametrize("north, east, course_deg", [
     (800.0, 60.0, 270.0),            # abreast, 60 m to starboard: straight for it, west
     (840.0, -60.0, 180.0 - math.degrees(math.atan2(60.0, 40.0))),   # past it, to port: back for it
-    (797.0, 3.0, None),              # within 5 m of the waypoint itself: there
+    (797.0, 3.0, None),              # within 5 m of the leg (so of the waypoint): there
 ])
 def test_the_last_waypoint_abreast_or_past_off_the_leg_is_still_made_for(north, east, course_deg):
     """For the mission's last waypoint AUTO goes to the waypoint, not on past it: abreast of it off the
@@ -173,7 +173,7 @@ def test_the_last_waypoint_abreast_or_past_off_the_leg_is_still_made_for(north, 
 def test_the_last_waypoint_plan_flags_are_exact_and_the_course_within_one_turn():
     leg = Leg(0.0, 0.0, 2.0 * math.pi + 0.3, 800.0 * math.cos(0.3), 800.0 * math.sin(0.3))
     end_n, end_e = leg.end_north_m, leg.end_east_m
-    at = return_plan(leg, end_n - 3.0, end_e, math.radians(30.0), 5.0, final=True)
+    at = return_plan(leg, end_n - 3.0, end_e, math.radians(30.0), 5.0, final=True)    # 0.9 m off the leg
     assert at.on_track is True and at.to_waypoint is False and at.course_rad == pytest.approx(0.3)
     side = (-60.0 * math.sin(0.3), 60.0 * math.cos(0.3))                   # abreast, 60 m to starboard
     p = return_plan(leg, end_n + side[0], end_e + side[1], math.radians(30.0), 5.0, final=True)
