@@ -330,6 +330,14 @@ class Problem:
                                    clear=clear,
                                    lin=self.actor & lin_cone, gamma=gamma, mu1=mu1, mu2=mu2, phi=phi,
                                    rel_speed=np.hypot(wx, wy))
+        # Rule 17(a)(ii)/(b) for a vessel overtaking the own ship (Rule 17(c) is for crossings): acting
+        # in extremis, the own ship turns away from the side she passes on, not across her track
+        # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
+        # starboard - a weave)
+        ovt = self.actor & (self.role == _col.R_EXT) & (self.enc == _col.E_OVTN)
+        if np.any(ovt):
+            self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
+                                 ).astype(np.int8)
         # Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
         # (for it or for any other vessel) alters course to port towards it
         self.turn_min = bool(np.any(self.actor & (self.turn > 0))) or (

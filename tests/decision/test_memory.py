@@ -598,3 +598,20 @@ def test_an_unending_commitment_is_replaced_only_by_a_manoeuvre_that_ends_the_en
     ends = True
     d = decide(OWN, [tgt], S, memory=committed, now_s=1.0)
     assert len(calls) == 2 and d.extra["commitment"] == "unending" and d.memory.manoeuvre.since_s == 1.0
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_in_extremis_for_a_vessel_overtaking_the_own_ship_turns_away_from_her_passing_side(side):
+    """Being overtaken is no crossing (Rule 17(c) does not apply), but acting in extremis (Rule
+    17(a)(ii)/(b)) the own ship turns away from the side the overtaking vessel passes on, not across
+    her track: random-0-0013 turned 36 deg to port for a vessel passing 15 m to port, found it
+    infeasible 4 s later while turning and went to starboard - a weave.  side -1: she passes to port."""
+    w = (8.05 * math.cos(D(3.5 * side)) - 5.0, 8.05 * math.sin(D(3.5 * side)))     # relative velocity
+    t_cpa, cpa = 55.0, (0.0, 15.0 * side)                                           # abeam at the CPA
+    tgt = Target("o", cpa[0] - w[0] * t_cpa, cpa[1] - w[1] * t_cpa, D(3.5 * side) % (2 * math.pi), 8.05)
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+    a = enc(d, "o")
+    assert a.encounter is Encounter.BEING_OVERTAKEN and a.role is Role.IN_EXTREMIS
+    assert d.action in (Action.AVOID, Action.EMERGENCY)
+    if abs(d.delta_course_rad) > 1e-4:
+        assert math.copysign(1.0, d.delta_course_rad) == -side                     # away from her
