@@ -29,7 +29,9 @@ A stand-on vessel (crossing or being overtaken) becomes ``Role.IN_EXTREMIS`` (Ru
 the give-way vessel is then evidently not taking appropriate action (a pure function has no track
 history, so "evidently not acting" is judged by the geometry having closed to the in-extremis gate).
 It then acts; in a crossing it does not alter course to port for a vessel on its own port side
-(Rule 17(c): ``turn = +1``).
+(Rule 17(c): ``turn = +1``).  Being overtaken, it turns away from the side the overtaking vessel
+passes on (set in ``decide.Problem`` from the CPA side, after the encounter memory: not a rule of
+the text, seamanship - not across her track).
 
 ``"paper"`` -- Fan et al. 2021 Fig 5 exactly, on the course difference alone.  The paper measures
 angles anticlockwise, so its course difference "starting from the USV course" is

@@ -95,12 +95,16 @@ def test_in_extremis_stand_on():
     assert p.turn[0] == 1 and p.actor[0]
 
 
-def test_being_overtaken_in_extremis_acts_without_turn_restriction():
+@pytest.mark.parametrize("east_m, turn", [(5.0, -1), (-5.0, 1), (0.0, 0)])
+def test_being_overtaken_in_extremis_turns_away_from_her_passing_side(east_m, turn):
+    """No Rule 17(c) for a vessel overtaking the own ship, but acting in extremis the own ship does not
+    turn across her track: she passes 5 m to starboard -> no starboard turn (-1); to port -> no port
+    turn (+1); dead astern -> no restriction."""
     own = OwnShip(0.0, 0.0, 0.0, 5.0)
-    tgt = Target("t", -60.0, 5.0, 0.0, 8.0)       # 20 s astern, closing at 3 m/s
+    tgt = Target("t", -60.0, east_m, 0.0, 8.0)       # 20 s astern, closing at 3 m/s
     p = build_problem(own, [tgt], DecisionSettings())
     assert ENCOUNTERS[p.enc[0]] is Encounter.BEING_OVERTAKEN
-    assert ROLES[p.role[0]] is Role.IN_EXTREMIS and p.turn[0] == 0
+    assert ROLES[p.role[0]] is Role.IN_EXTREMIS and p.turn[0] == turn
 
 
 def test_risk_gate_thresholds():

@@ -522,17 +522,22 @@ def test_a_tie_between_port_and_starboard_goes_to_starboard():
     tg = [Target("o", 345.041, 370.777, 1.16902, 8.6, 20.8, 14.8), Target("c", 567.247, 368.709, 0.70686, 8.24, 12.8, 12.8)]
     q = build_problem(own, tg, S, EncounterMemory(), 140.45)
     both = np.array([[0.0, D(33.0)], [0.0, -D(33.0)]])
-    assert np.all(q.fitness.violation(both) <= 0.0)                  # the premise: a tie
+    assert float(q.fitness.violation(both[:1])[0]) <= 0.0            # starboard clears
+    # (port clears the geometry too, but she passes on the port side: since session 7 a port turn is
+    # excluded outright for her - turning across an overtaking vessel's track)
+    assert q.turn[0] == 1 and q.turn_min
     d = decide(own, tg, S, memory=EncounterMemory(), now_s=140.45)
     assert enc(d, "o").encounter is Encounter.BEING_OVERTAKEN and enc(d, "o").role is Role.IN_EXTREMIS
     assert d.action is Action.AVOID and d.delta_course_rad >= D(33.0) - 1e-9
-    # with a vessel close on the starboard bow as well, starboard no longer clears: port it is
+    # with a vessel close on the starboard bow as well, 33 deg to starboard no longer clears: a larger
+    # starboard alteration, or an EMERGENCY that names the rule it breaks - never a compliant-looking
+    # turn to port across the overtaking vessel's track
     tg2 = tg + [Target("s", own.north_m + 60.0 * math.cos(own.course_rad + D(60)),
                        own.east_m + 60.0 * math.sin(own.course_rad + D(60)), own.course_rad, 5.0)]
     q2 = build_problem(own, tg2, S, EncounterMemory(), 140.45)
     assert float(q2.fitness.violation(both[:1])[0]) > 0.0
     d2 = decide(own, tg2, S, memory=EncounterMemory(), now_s=140.45)
-    assert d2.action is Action.AVOID and d2.delta_course_rad <= -D(33.0) + 1e-9
+    assert (d2.action is Action.AVOID and d2.delta_course_rad > D(33.0)) or d2.action is Action.EMERGENCY
 
 
 def test_the_seamanship_helpers_leave_what_they_are_not_for_alone():
