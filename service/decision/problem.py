@@ -186,6 +186,14 @@ class Problem:
             clear_of, extremis, s.profile == "colregs")
         self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
         self.standon = self.risk & (self.role == _col.R_STAND)
+        # Rule 17(a)(ii)/(b) for a vessel overtaking the own ship (Rule 17(c) is for crossings): acting
+        # in extremis, the own ship turns away from the side she passes on, not across her track
+        # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
+        # starboard - a weave)
+        ovt = self.actor & (self.role == _col.R_EXT) & (self.enc == _col.E_OVTN)
+        if np.any(ovt):
+            self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
+                                 ).astype(np.int8)
         self._geom = (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty)
         # the rest (solver inputs) is built on first use: a KEEP / STAND_ON cycle needs none of it
 
