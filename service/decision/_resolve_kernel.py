@@ -14,58 +14,55 @@ is the same grid time (tested bit for bit against the reference on random encoun
 from __future__ import annotations
 
 import math
-import os
+
+from ._kernels import HAVE_NUMBA
 
 __all__ = ["ttc"]
 
 ttc = None
 
-if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is optional
-        njit = None
-    if njit is not None:
-        @njit(cache=True, nogil=True)
-        def _ttc(ux, uy, tm, t, prm, out):  # pragma: no cover - compiled
-            """``out[c]``: the first ``t[k]`` at which every target (columns of ``tm``: Lx, Ly, vx, vy,
-            wmx, wmy, inv, wn, side, give) is past and clear with candidate velocity ``(ux[c], uy[c])``
-            held (``memory.past_and_clear`` with ``postponed=False``, no cone), else inf.
-            ``prm``: the widened gate ``wide``, ``cos``/``sin`` of the reference course."""
-            wide, cc, sc = prm[0], prm[1], prm[2]
-            n_t = tm.shape[1]
-            for c in range(ux.shape[0]):
-                out[c] = math.inf
-                for k in range(t.shape[0]):
-                    tk = t[k]
-                    allok = True
-                    for j in range(n_t):
-                        px = tm[0, j] + (tm[2, j] - ux[c]) * tk
-                        py = tm[1, j] + (tm[3, j] - uy[c]) * tk
-                        wmx, wmy = tm[4, j], tm[5, j]
-                        rng = math.hypot(px, py)
-                        if tm[7, j] < 0.05:                      # keeps station: far enough off
+if HAVE_NUMBA:     # numba present and not switched off (service.decision._kernels decides that once)
+    from numba import njit
+    @njit(cache=True, nogil=True)
+    def _ttc(ux, uy, tm, t, prm, out):  # pragma: no cover - compiled
+        """``out[c]``: the first ``t[k]`` at which every target (columns of ``tm``: Lx, Ly, vx, vy,
+        wmx, wmy, inv, wn, side, give) is past and clear with candidate velocity ``(ux[c], uy[c])``
+        held (``memory.past_and_clear`` with ``postponed=False``, no cone), else inf.
+        ``prm``: the widened gate ``wide``, ``cos``/``sin`` of the reference course."""
+        wide, cc, sc = prm[0], prm[1], prm[2]
+        n_t = tm.shape[1]
+        for c in range(ux.shape[0]):
+            out[c] = math.inf
+            for k in range(t.shape[0]):
+                tk = t[k]
+                allok = True
+                for j in range(n_t):
+                    px = tm[0, j] + (tm[2, j] - ux[c]) * tk
+                    py = tm[1, j] + (tm[3, j] - uy[c]) * tk
+                    wmx, wmy = tm[4, j], tm[5, j]
+                    rng = math.hypot(px, py)
+                    if tm[7, j] < 0.05:                      # keeps station: far enough off
+                        ok = rng >= wide
+                    else:
+                        tcpa = (px * wmx + py * wmy) * tm[6, j]
+                        if tcpa < 0.0:                       # passed
                             ok = rng >= wide
+                        elif tcpa >= 0.0 and tm[9, j] > 0.0:  # passing clear on the agreed side
+                            dcpa = math.hypot(px - wmx * tcpa, py - wmy * tcpa)
+                            ok = dcpa >= wide
+                            sd = tm[8, j]
+                            if ok and sd != 0.0:
+                                tp = tcpa if tcpa > 0.0 else 0.0
+                                stb = (px - wmx * tp) * cc - (py - wmy * tp) * sc
+                                sg = 1.0 if stb > 0.0 else (-1.0 if stb < 0.0 else (0.0 if stb == 0.0 else stb))
+                                ok = sg == sd
                         else:
-                            tcpa = (px * wmx + py * wmy) * tm[6, j]
-                            if tcpa < 0.0:                       # passed
-                                ok = rng >= wide
-                            elif tcpa >= 0.0 and tm[9, j] > 0.0:  # passing clear on the agreed side
-                                dcpa = math.hypot(px - wmx * tcpa, py - wmy * tcpa)
-                                ok = dcpa >= wide
-                                sd = tm[8, j]
-                                if ok and sd != 0.0:
-                                    tp = tcpa if tcpa > 0.0 else 0.0
-                                    stb = (px - wmx * tp) * cc - (py - wmy * tp) * sc
-                                    sg = 1.0 if stb > 0.0 else (-1.0 if stb < 0.0 else (0.0 if stb == 0.0 else stb))
-                                    ok = sg == sd
-                            else:
-                                ok = False
-                        if not ok:
-                            allok = False
-                            break
-                    if allok:
-                        out[c] = tk
+                            ok = False
+                    if not ok:
+                        allok = False
                         break
+                if allok:
+                    out[c] = tk
+                    break
 
-        ttc = _ttc
+    ttc = _ttc
