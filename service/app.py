@@ -389,8 +389,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self.tracks.maybe_prune(t_s)     # at 1 Hz: tracks() skips stale reports by itself
         self._execute(notice_texts(self.tracks.pop_notices()))
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
-                 if within_range(v, own.north_m, own.east_m, self.cfg.tracks.max_range_m, self.settings.safety_radius_m)
-                 and v.speed_mps >= self.cfg.tracks.min_speed_mps]
+                 if within_range(v, own.north_m, own.east_m, self.cfg.tracks.max_range_m, self.settings.safety_radius_m)]
         targets = [v.to_target() for v in views]
         settings = self._effective_settings()
         own, back = self._reference_own(own, targets)

@@ -162,7 +162,6 @@ class TracksConfig(_Section):
     admit_margin_m: float = Field(1000.0, ge=0, description="reports up to max_range_m + this are admitted "
                                                             "(in the table, not yet decided on): a vessel "
                                                             "closing in is there before its next report")
-    min_speed_mps: float = Field(0.0, ge=0)
     max_tracks: int = Field(1024, ge=1, description="table capacity; eviction far and stale first, "
                                                     "never a threat or a nearer track for a farther one")
     source_priority: list[str] = Field(default_factory=lambda: list(_TRACK_SOURCES),

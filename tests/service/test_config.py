@@ -77,6 +77,8 @@ def test_file_and_env_overrides(tmp_path, monkeypatch):
     ("[ais]\nnmea_udp = \"nowhere\"\n", "ais.nmea_udp"),
     ("[vesel]\nname = \"x\"\n", "vesel"),
     ("[decision]\nsafety_radius = 5\n", "decision.safety_radius"),
+    # removed in session 7: "ignore targets slower than this" dropped anchored, moored and lost vessels
+    ("[tracks]\nmin_speed_mps = 0.5\n", "tracks.min_speed_mps"),
 ])
 def test_bad_field_named(tmp_path, toml, field):
     f = tmp_path / "bad.toml"
