@@ -110,8 +110,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         notice_texts(table.pop_notices())
         views = [v for v in table.tracks(t, geodetic=False)
                  if (within_range(v, on, oe, rng_m, cfg.decision.safety_radius_m) if not before
-                     else math.hypot(v.north_m - on, v.east_m - oe) <= rng_m)
-                 and v.speed_mps >= cfg.tracks.min_speed_mps]      # as ColavService._cycle
+                     else math.hypot(v.north_m - on, v.east_m - oe) <= rng_m)]      # as ColavService._cycle
         targets = [v.to_target() for v in views]
         c2, t2 = time.thread_time(), time.perf_counter()
         cpu_ms.append((c2 - c0) * 1e3)
