@@ -184,7 +184,9 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self._mission_item: tuple | None = None   # last MISSION_CURRENT in AUTO: (t_s, seq, total)
         self._leg_item: tuple | None = None       # (seq, total) of the leg's waypoint at takeover
         self._advanced_from: int | None = None    # the item last advanced past (once per item)
-        self._intent: tuple | None = None    # (t_s, course_rad) AUTO is making good or turning to
+        self._intent: tuple | None = None    # (t_s, course_rad, turning_rad): the course AUTO is turning to,
+        #                                      used while the course over ground is more than turning_rad off
+        #                                      (INTENT_TURNING_RAD from NAV_CONTROLLER_OUTPUT; 0 after a hand-back)
         self._slowing = False                # the last cycle flew a slowed approach to the last waypoint
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
@@ -389,7 +391,8 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self.tracks.maybe_prune(t_s)     # at 1 Hz: tracks() skips stale reports by itself
         self._execute(notice_texts(self.tracks.pop_notices()))
         views = [v for v in self.tracks.tracks(t_s, geodetic=False)     # lat/lon: not used here
-                 if within_range(v, own.north_m, own.east_m, self.cfg.tracks.max_range_m, self.settings.safety_radius_m)]
+                 if within_range(v, own.north_m, own.east_m, self.cfg.tracks.max_range_m,
+                                 self.settings.safety_radius_m)]
         targets = [v.to_target() for v in views]
         settings = self._effective_settings()
         own, back = self._reference_own(own, targets)

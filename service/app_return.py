@@ -14,7 +14,7 @@ from service.decision.types import Action, Decision, DecisionSettings, OwnShip
 from service.decision.frames import wrap_pi
 from service.guidance import SetMode, State, StatusText
 from service.guidance_events import ACTIVE_STATES
-from service.returnleg import Leg, cross_track_m, rejoin, return_plan, to_go_m
+from service.returnleg import Leg, cross_track_m, rejoin, return_plan, to_go_m, waypoint_bearing_rad
 
 log = logging.getLogger("usv_colav.app")
 
@@ -117,7 +117,8 @@ class ReturnToLeg:
             if _clear(d):
                 self.stats.slow_approach_cycles += 1
                 return d, slow
-        waits = [at(back, f) for f in sorted(SLOW_APPROACH_FRACTIONS)] + [at(own, f) for f in sorted(SLOW_APPROACH_FRACTIONS)]
+        slowest_first = sorted(SLOW_APPROACH_FRACTIONS)
+        waits = [at(back, f) for f in slowest_first] + [at(own, f) for f in slowest_first]
         if slowing:     # already slowed on the approach: take all way off rather than swing back out to the
             waits.append(at(back, 0.0))     # mission course's avoidance (trafficgen 53: a 79 deg swing)
         for wait in waits:
@@ -168,10 +169,10 @@ class ReturnToLeg:
         if leg is None:
             return
         if leg.end_north_m is not None and leg.end_east_m is not None:
-            course = math.atan2(leg.end_east_m - own.east_m, leg.end_north_m - own.north_m)
+            course = waypoint_bearing_rad(leg, own.north_m, own.east_m)
         else:
-            course = leg.course_rad
-        self._intent = (t_s, course % (2.0 * math.pi), 0.0)
+            course = leg.course_rad % (2.0 * math.pi)
+        self._intent = (t_s, course, 0.0)
 
     def _reference_own(self, own: OwnShip, targets: list = ()) -> tuple[OwnShip, OwnShip | None]:
         """The own ship decide() is asked about, and (when off the leg) the return-course one.

@@ -27,7 +27,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-__all__ = ["Leg", "ReturnPlan", "along_track_m", "cross_track_m", "to_go_m", "return_plan", "return_course", "rejoin"]
+__all__ = ["Leg", "ReturnPlan", "along_track_m", "cross_track_m", "to_go_m", "waypoint_bearing_rad", "return_plan",
+           "return_course", "rejoin"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +59,11 @@ def to_go_m(leg: Leg, north_m: float, east_m: float) -> float | None:
     return along_track_m(leg, leg.end_north_m, leg.end_east_m) - along_track_m(leg, north_m, east_m)
 
 
+def waypoint_bearing_rad(leg: Leg, north_m: float, east_m: float) -> float:
+    """Compass bearing [0, 2 pi) from the point to the leg's waypoint (which must be known)."""
+    return math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
+
+
 class ReturnPlan(NamedTuple):
     course_rad: float         # the course to fly back (the leg's own when on it)
     xte_m: float              # cross-track error, + = to starboard of the leg
@@ -80,22 +86,21 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
 
     ``final``: the waypoint is the mission's last (AUTO goes to it, not on past it): abreast of it or
     past it off the leg, the return is still the course straight for it, until within ``capture_m``
-    of the leg (near the waypoint: of the waypoint) - not the leg's course, which from 60 m off leads past it (trafficgen 53:
-    decided at the leg's course there, a vessel it had slowed to let draw ahead was a risk again)."""
+    of the leg (near the waypoint: of the waypoint) - not the leg's course, which from 60 m off leads
+    past it (trafficgen 53: decided at the leg's course there, a vessel it had slowed to let draw
+    ahead was a risk again)."""
     xte = cross_track_m(leg, north_m, east_m)
     if abs(xte) <= capture_m:
         return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)
     to_go = to_go_m(leg, north_m, east_m)
     if to_go is not None:
         if final and to_go <= capture_m:      # off the leg (|xte| > capture_m), so not at the waypoint either
-            brg = math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
-            return ReturnPlan(brg, xte, False, True)
+            return ReturnPlan(waypoint_bearing_rad(leg, north_m, east_m), xte, False, True)
         if to_go <= capture_m:
             return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # abreast of the waypoint
         if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9):
             # the intercept would meet the leg beyond its waypoint: steer for the waypoint itself
-            brg = math.atan2(leg.end_east_m - east_m, leg.end_north_m - north_m) % (2.0 * math.pi)
-            return ReturnPlan(brg, xte, False, True)
+            return ReturnPlan(waypoint_bearing_rad(leg, north_m, east_m), xte, False, True)
     return ReturnPlan((leg.course_rad - math.copysign(intercept_rad, xte)) % (2.0 * math.pi), xte, False, False)
 
 
