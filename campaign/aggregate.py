@@ -32,7 +32,7 @@ GOALS = (
     Goal("path_ratio_max", "path ratio, max", "<=", 1.25, ""),
     Goal("give_way_stbd_apparent_pct", "give-way first alterations to starboard and >= 30 deg observed "
          "(head-on / crossing, course altered)", ">=", 95.0),
-    Goal("crossed_ahead", "crossing give-way targets crossed ahead of at close quarters (< 4 R)", "==", 0, "targets"),
+    Goal("crossed_ahead", "crossing give-way targets whose bow was crossed, close quarters (< 4 R)", "==", 0, "targets"),
     Goal("stand_on_held_pct", "stand-on held until in extremis (pure stand-on runs)", ">=", 95.0),
     Goal("rule17c_port_turns", "Rule 17(c) port turns for a vessel crossing from port (close quarters, < 4 R)", "==", 0,
          "targets"),
@@ -88,6 +88,7 @@ def figures(results: list[dict]) -> dict:
         "give_way_no_action": sum(t["action"] == "none" for t in gw_all),
         "crossed_ahead": sum(bool(t.get("crossed_ahead")) for t in risk),
         "crossed_ahead_any_range": sum(bool(t.get("crossed_ahead_any", t.get("crossed_ahead"))) for t in risk),
+        "ahead_of_beam_at_cpa": sum(bool(t.get("ahead_of_beam_at_cpa")) for t in risk),
         "pure_stand_on_runs": len(pure), "stand_on_held_pct": _pct(len(held), len(pure_t)),
         "rule17c_port_turns": sum(bool(t.get("port_turn")) for t in risk),
         "port_turns_at_any_range": sum(bool(t.get("port_turn_after_onset", t.get("port_turn"))) for t in risk),

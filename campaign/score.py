@@ -32,9 +32,11 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   delta_chi_apparent) or a speed reduction >= ``apparent_speed_frac`` (25 %).
 * **Give-way** (head-on, crossing give-way, overtaking): first alteration side and size, range and
   TCPA when it started; for a crossing give-way target, whether the own ship crossed *ahead* of it
-  (at the CPA the own ship is ahead of the target's beam) at close quarters (closest approach below
-  ``close_quarters_factor x R_min``, 4 R: farther off no risk of collision is left for Rule 15's
-  "avoid crossing ahead" to be about) - and, as a figure, at any range.
+  (crossed her course line ahead of her: ``bow_crossing_range_m``) in an encounter that came to close
+  quarters (closest approach below ``close_quarters_factor x R_min``, 4 R: farther off no risk of
+  collision is left for Rule 15's "avoid crossing ahead" to be about) - and, as figures, at any
+  range and the earlier measure "ahead of her beam at the CPA" (``ahead_of_beam_at_cpa``), which
+  also counted port-to-port passes of vessels crossing at a broad angle that never crossed her bow.
 * **Stand-on** (crossing stand-on, being overtaken): *held* when no alteration and no speed action
   started before *in extremis* - TCPA <= ``in_extremis_tcpa_s`` (70 s: a 60 s window for Rule
   17(a)(ii)/(b) plus 10 s for a turn to reach 5 deg) or range <= ``in_extremis_range_factor x R_min``
@@ -128,8 +130,10 @@ class TargetScore:
     t_action_s: float | None = None
     range_at_action_m: float | None = None
     tcpa_at_action_s: float | None = None
-    crossed_ahead: bool | None = None       # ahead at close quarters (< close_quarters_factor x R)
-    crossed_ahead_any: bool | None = None   # ahead at any range
+    crossed_ahead: bool | None = None       # her bow crossed, close quarters (< close_quarters_factor x R)
+    crossed_ahead_any: bool | None = None   # her bow crossed, at any range
+    bow_crossing_range_m: float | None = None   # the range when the own ship crossed her bow
+    ahead_of_beam_at_cpa: bool | None = None    # the earlier measure: ahead of her beam at the CPA, close
     held_until_extremis: bool | None = None
     port_turn: bool | None = None           # a port alteration begun after the onset, close quarters
     port_turn_after_onset: bool | None = None   # ... at any range
@@ -393,8 +397,12 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
     if ts.encounter == CROSSING_GIVE_WAY:
         ahead = (gt.north_m[i_cpa] - tg.north_m[i_cpa]) * math.cos(tg.course_rad[i_cpa]) + \
                 (gt.east_m[i_cpa] - tg.east_m[i_cpa]) * math.sin(tg.course_rad[i_cpa])
-        ts.crossed_ahead_any = bool(ahead > 0.0)
-        ts.crossed_ahead = bool(ahead > 0.0 and ts.min_separation_m < s.close_quarters_factor * R)
+        close = ts.min_separation_m < s.close_quarters_factor * R
+        ts.ahead_of_beam_at_cpa = bool(ahead > 0.0 and close)
+        bcr = bow_crossing_range_m(gt, tg, i0)
+        ts.bow_crossing_range_m = bcr
+        ts.crossed_ahead_any = bcr is not None
+        ts.crossed_ahead = bool(bcr is not None and close)
     if ts.encounter in STAND_ON_CLASSES:
         if k is None:
             ts.held_until_extremis = True
@@ -413,6 +421,24 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
         # ... and, as Rule 15's crossing ahead, at close quarters: a return to the leg (a port swing
         # after a starboard alteration) with the vessel 2.7 km off is no port turn *for* her
         ts.port_turn = ts.port_turn_after_onset and ts.min_separation_m < s.close_quarters_factor * R
+
+
+def bow_crossing_range_m(gt, tg, i0: int = 0) -> float | None:
+    """Rule 15's "crossing ahead": the own ship crossing the target's course line *ahead* of her
+    (between two samples, with her course of the first; from sample ``i0`` on).  The range when it
+    did (the bow crossing range; the least of several), or None if it never did.  A port-to-port
+    pass of a vessel crossing at a broad angle ends with the own ship a little ahead of her beam at
+    the CPA without ever crossing her bow; that is not crossing ahead."""
+    dn = gt.north_m[i0:] - tg.north_m[i0:]
+    de = gt.east_m[i0:] - tg.east_m[i0:]
+    if dn.size < 2:
+        return None
+    sc, cc = np.sin(tg.course_rad[i0:-1]), np.cos(tg.course_rad[i0:-1])
+    lat0 = -dn[:-1] * sc + de[:-1] * cc          # + = on her starboard side
+    lat1 = -dn[1:] * sc + de[1:] * cc            # the next sample, same course line
+    lon = dn[1:] * cc + de[1:] * sc              # + = ahead of her
+    k = np.flatnonzero((np.sign(lat0) != np.sign(lat1)) & (lon > 0.0))
+    return float(np.min(np.hypot(dn[1:][k], de[1:][k]))) if k.size else None
 
 
 def _in_extremis(s: ScoreSettings, R: float, rng: np.ndarray, tcpa: np.ndarray) -> np.ndarray:

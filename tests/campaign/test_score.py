@@ -187,6 +187,42 @@ def test_a_stand_on_vessel_acting_for_another_in_extremis_has_held_for_both():
     assert e.held_until_extremis is False
 
 
+def test_a_port_to_port_pass_at_a_broad_crossing_angle_does_not_cross_her_bow():
+    # she comes from fine on the starboard bow, 27 deg off the reciprocal (a crossing, not head-on);
+    # the own ship alters 30 deg to starboard 60 s before the CPA and passes port to port ~150 m off.
+    # At the CPA the own ship is a little ahead of her beam (the earlier measure counted that as
+    # crossing ahead), but it never crosses her course line ahead of her: her bow is not crossed.
+    tc, vt, tcpa = 207.0, 5.0, 150.0
+    meet = np.array([5.0 * tcpa, 0.0])             # held, both would meet here at t = 150 s
+    n0, e0 = meet - vt * tcpa * np.array([math.cos(math.radians(tc)), math.sin(math.radians(tc))])
+    t, n, e, c, v = own_track(lambda x: 30.0 if x >= 90 else 0.0, T=400.0)
+    tg = straight_target(t, n0, e0, tc, vt)
+    rs = score_run(truth(t, n, e, c, v, [tg]))
+    ts = rs.targets[0]
+    assert ts.encounter == CROSSING_GIVE_WAY and ts.min_separation_m < 4 * rs.safety_radius_m
+    assert ts.ahead_of_beam_at_cpa is True
+    assert ts.bow_crossing_range_m is None and ts.crossed_ahead is False and ts.crossed_ahead_any is False
+    assert "crossed_ahead" not in rs.flags
+    # the independent check: the two course lines meet where she has already been when the own ship
+    # gets there (own crosses astern of her) or not at all ahead of the own ship
+    k = int(np.argmin(np.hypot(n - tg.north_m, e - tg.east_m)))
+    lat = -(n - tg.north_m) * math.sin(math.radians(tc)) + (e - tg.east_m) * math.cos(math.radians(tc))
+    assert np.all(lat[k:] > 0) or np.all(lat[k:] < 0)     # one side of her course line after the CPA
+
+
+def test_the_bow_crossing_range_is_the_range_when_her_course_line_is_crossed_ahead_of_her():
+    # target from starboard heading west at 5 m/s from (600, 600); the own ship holds 000 at 5 m/s
+    # until 10 s, then 20 deg to port: it crosses the line north = 600 (her course line) ahead of her
+    t, n, e, c, v = own_track(lambda x: -20.0 if 10 <= x < 150 else 0.0)
+    tg = straight_target(t, 600.0, 600.0, 270.0, 5.0)
+    rs = score_run(truth(t, n, e, c, v, [tg]))
+    ts = rs.targets[0]
+    i = int(np.flatnonzero(n >= 600.0)[0])          # first sample north of her course line
+    assert e[i] < tg.east_m[i]                      # she has not got there yet: ahead of her
+    assert ts.bow_crossing_range_m == pytest.approx(math.hypot(n[i] - 600.0, e[i] - tg.east_m[i]), abs=1e-6)
+    assert ts.crossed_ahead is True
+
+
 def test_crossing_ahead_far_off_is_counted_only_as_a_figure():
     # the same crossing, but the own ship turns 45 deg to port and crosses the bow ~205 m off
     t, n, e, c, v = own_track(lambda x: -45.0 if 10 <= x < 150 else 0.0)
