@@ -201,7 +201,8 @@ def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
         assert d.extra["safety_score"] >= p.fitness.safety_score(G).max() - 1e-3
 
 
-@pytest.mark.parametrize("seed", list(range(12)) + [14, 29])   # 14, 29: the Eq 23 optimum is a speed change alone
+@pytest.mark.parametrize("seed", list(range(12)) + [14, 29, 128, 171])   # 14, 29: the Eq 23 optimum is a speed
+#   change alone; 128, 171: no course alteration alone clears
 def test_course_alone_is_the_smallest_clearing_course_alteration(seed):
     """Rule 8(b): with the default settings a manoeuvre at ordinary speed is a course alteration alone
     whenever one of <= 60 deg clears every constraint, and it is the smallest such (oracle: every
@@ -223,18 +224,25 @@ def test_course_alone_is_the_smallest_clearing_course_alteration(seed):
         for sgn in (1, -1):
             viol[sgn * a] = float(p.fitness.violation(np.array([[0.0, D(sgn * a)]]))[0])
     ok = [a for a, v in viol.items() if v <= 0.0]
-    if d.action is not Action.AVOID:
+    if not p.needs_action:     # seeds 2, 6, 8: only stand-on vessels: course and speed held, no manoeuvre
+        assert d.action is Action.STAND_ON and np.any(p.standon)
+        assert (d.delta_course_rad, d.delta_speed_mps) == (0.0, 0.0)
         return
-    if ok:
-        assert d.delta_speed_mps == 0.0
-        if "eq23_x" in d.extra:     # the Eq 23 optimum it replaced is logged: the paper's answer
-            d0 = decide(own, ts, DecisionSettings(course_alone_max_rad=0.0))
-            assert d.extra["eq23_x"] == pytest.approx((d0.delta_speed_mps, d0.delta_course_rad), abs=1e-9)
-        best = min(abs(a) for a in ok)
-        assert abs(math.degrees(d.delta_course_rad)) <= best + 1e-6
-        assert float(p.fitness.violation(np.array([[0.0, d.delta_course_rad]]))[0]) <= 0.0
-    else:
+    if d.action is Action.KEEP:     # seed 1: holding course and speed already clears every constraint
+        assert p.fitness(np.zeros((1, 2)))[0] == 0.0 and (d.delta_course_rad, d.delta_speed_mps) == (0.0, 0.0)
+        return
+    assert d.action is Action.AVOID
+    if not ok:      # seeds 128, 171: no course alteration alone of <= 60 deg clears: the speed changes too
         assert d.delta_speed_mps != 0.0 or abs(math.degrees(d.delta_course_rad)) > 60.0
+        assert "eq23_x" not in d.extra
+        return
+    assert d.delta_speed_mps == 0.0
+    if "eq23_x" in d.extra:     # the Eq 23 optimum it replaced is logged: the paper's answer
+        d0 = decide(own, ts, DecisionSettings(course_alone_max_rad=0.0))
+        assert d.extra["eq23_x"] == pytest.approx((d0.delta_speed_mps, d0.delta_course_rad), abs=1e-9)
+    best = min(abs(a) for a in ok)
+    assert abs(math.degrees(d.delta_course_rad)) <= best + 1e-6
+    assert float(p.fitness.violation(np.array([[0.0, d.delta_course_rad]]))[0]) <= 0.0
 
 
 def test_numpy_fallback_gives_the_same_decision(monkeypatch):
