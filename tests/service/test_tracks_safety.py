@@ -447,3 +447,234 @@ def test_a_second_report_with_the_same_stamp_is_not_an_older_one():
     assert tt0.update_external(ExternalTrack(id="r", stamp_unix_s=1.0, north_m=310.0, east_m=0.0, vn_mps=0.0,
                                              ve_mps=0.0), report_s=5.0)
     assert tt0.targets(5.0)[0].north_m == pytest.approx(310.0)
+
+
+# -- issue 12, session 8: survivors of the seed-23 sample ---------------------------------------
+
+def test_a_vessel_reporting_sog_zero_is_not_moving():
+    """SOG 0 with a course: moored or stopped - it stays where it reported, at 0 m/s."""
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, cog_deg=90.0, t=0.0))
+    (t,) = tt.targets(30.0)
+    assert t.speed_mps == 0.0 and (t.north_m, t.east_m) == pytest.approx((500.0, 0.0), abs=0.01)
+
+
+def test_class_b_reporting_and_lost_times_switch_at_2_knots():
+    """ITU-R M.1371 Table 1 / IEC 62388: a class B vessel at <= 2 kn reports every 3 min (lost after
+    18 min), above 2 kn every 30 s (lost after 3 min)."""
+    from service.tracktable.model import KNOT_MPS, ais_timing
+    assert ais_timing("B", False, 2.0 * KNOT_MPS) == (1080.0, 180.0)
+    assert ais_timing("B", False, 2.01 * KNOT_MPS) == (180.0, 30.0)
+    assert ais_timing("B", False, 2.5 * KNOT_MPS) == (180.0, 30.0)
+    assert ais_timing("B", False, 1.0 * KNOT_MPS) == (1080.0, 180.0)
+
+
+def test_a_circle_grows_by_any_uncertainty_however_small():
+    """A report 0.3 s beyond the grace: 0.3 m of uncertainty, a circle 0.6 m across for decide()."""
+    tt = TrackTable(ORIGIN, uncertainty_growth_mps=1.0, uncertainty_grace_s=12.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, t=0.0))
+    (t,) = tt.targets(12.3)
+    assert (t.length_m, t.beam_m) == pytest.approx((0.6, 0.6))
+
+
+def test_a_lost_threat_at_its_cpa_or_exactly_at_the_gate_is_not_released():
+    """Released only once *past* the CPA (TCPA < 0, not = 0) and *farther* than the gate plus its
+    uncertainty (100 + 20 m: 120 m is not farther)."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+    tt.note_assessments([_Assess("mmsi:7", tcpa_s=0.0, range_m=500.0)], 100.0, 30.0)
+    assert tt.threat_ids == {"mmsi:7"}
+    tt.note_assessments([_Assess("mmsi:7", tcpa_s=-10.0, range_m=120.0)], 100.0, 30.0)
+    assert tt.threat_ids == {"mmsi:7"} and tt.pop_notices() == []
+
+
+def test_a_lost_threat_is_held_for_lost_hold_max_s_from_its_last_report_whatever_the_clock():
+    """At autopilot time 1000 s (not 0): held up to and including lost_hold_max_s after its last
+    report, expired just after."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, lost_hold_max_s=100.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=1000.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 1000.0)
+    tt.prune(1030.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+    tt.prune(1100.0)                                   # exactly lost_hold_max_s after
+    assert tt.pop_notices() == [] and tt.threat_ids == {"mmsi:7"}
+    tt.prune(1100.5)
+    assert tt.pop_notices() == [("expired", "mmsi:7")] and tt.threat_ids == frozenset()
+
+
+def test_static_data_is_kept_for_static_keep_s_inclusive():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, stale_after_s=10.0, static_keep_s=100.0)
+    tt.update_position(pos(mmsi=3, north_m=300.0, t=0.0))
+    tt.update_static(static(mmsi=3, name="THREE", t=0.0))
+    assert tt.prune(100.0) == 0 and len(tt) == 1       # 100 s: not more than static_keep_s
+    assert tt.prune(100.5) == 1 and len(tt) == 0
+
+
+def test_an_own_mmsi_report_without_a_position_is_own_data_not_a_missing_position():
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    assert not tt.update_ais_vessel(mmsi=OWN, lat_deg=None, lon_deg=None, cog_rad=0.0, sog_mps=5.0,
+                                    heading_rad=None, report_s=1.0)
+    assert tt.stats["own_ship_ignored"] == 1 and tt.stats.get("position_not_available", 0) == 0
+    assert not tt.update_ais_vessel(mmsi=OTHER, lat_deg=None, lon_deg=None, cog_rad=0.0, sog_mps=5.0,
+                                    heading_rad=None, report_s=1.0)
+    assert tt.stats["own_ship_ignored"] == 1 and tt.stats["position_not_available"] == 1
+
+
+def test_a_report_with_a_non_finite_value_is_refused():
+    tt = TrackTable(ORIGIN)
+    assert tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=float("nan"), t=0.0)) is False
+    assert tt.update_position(pos(mmsi=2, north_m=300.0, cog_deg=float("inf"), t=0.0)) is False
+    assert len(tt) == 0 and tt.stats["invalid"] == 2
+
+
+def test_static_reports_before_the_first_position_are_merged():
+    """Class B static data comes in two parts (24A name, 24B call sign and dimensions), maybe before
+    any position: the track gets both."""
+    from protocols.nmea import AisStatic
+    tt = TrackTable(ORIGIN)
+    tt.update_static(AisStatic(mmsi=9, name="SKIFF", callsign=None, ship_type=None, to_bow_m=None, to_stern_m=None,
+                               to_port_m=None, to_starboard_m=None, ais_class="B", msg_type=24, received_s=0.0))
+    tt.update_static(AisStatic(mmsi=9, name=None, callsign="CS9", ship_type=37, to_bow_m=4.0, to_stern_m=2.0,
+                               to_port_m=1.0, to_starboard_m=1.0, ais_class="B", msg_type=24, received_s=1.0))
+    tt.update_position(pos(mmsi=9, north_m=300.0, t=2.0))
+    (v,) = tt.tracks(2.0)
+    assert (v.name, v.callsign, v.ship_type, v.length_m, v.beam_m) == ("SKIFF", "CS9", 37, 6.0, 2.0)
+
+
+def test_an_ais_vessel_report_without_a_position_still_gives_the_vessels_name():
+    """AIS_VESSEL without a valid position: no track yet, but its static data is kept for the track
+    its next position makes (not so for an own MMSI: test_implausible...)."""
+    tt = TrackTable(ORIGIN, antenna_offset=False)
+    assert not tt.update_ais_vessel_msg(_ais_vessel(OTHER, 0.0, 0.0), now_s=0.0)     # 0/0: not available
+    assert tt.stats["position_not_available"] == 1
+    tt.update_position(pos(mmsi=OTHER, north_m=300.0, t=1.0))
+    (v,) = tt.tracks(1.0)
+    assert v.name == "SHIP ONE" and v.callsign == "CALL1"
+
+
+def test_an_ais_vessel_report_just_heard_is_dated_now():
+    """tslc 0: the report is of now (age 0), not a second old."""
+    tt = TrackTable(ORIGIN, antenna_offset=False)
+    lat, lon = ORIGIN.to_geodetic(300.0, 0.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon, tslc=0), now_s=10.0)
+    (v,) = tt.tracks(10.0)
+    assert v.age_s == 0.0
+
+
+def _zenoh(id_, n, e, t, mmsi=None, vn=0.0, ve=0.0):
+    return ExternalTrack(id=id_, stamp_unix_s=1.0, north_m=n, east_m=e, vn_mps=vn, ve_mps=ve, mmsi=mmsi), t
+
+
+def test_sources_agree_within_the_fusion_gate_widened_by_each_ones_uncertainty():
+    """Same vessel by AIS and Zenoh, 160 m apart (gate 150 m): one track when either report is old
+    enough to be 18 m uncertain (150 + 18 > 160), a disagreeing view when 200 m apart; anywhere in
+    the frame (here 1 km east)."""
+    tt = TrackTable(ORIGIN, stale_after_s=60.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=12.0)
+    # vessel 5: the AIS report is the old one; vessel 6: the Zenoh one; vessel 7: too far apart
+    for m, t_ais, t_zen, gap in ((5, 0.0, 30.0, 160.0), (6, 30.0, 0.0, 160.0), (7, 0.0, 30.0, 200.0)):
+        tt.update_position(pos(mmsi=m, north_m=1000.0 * m, east_m=1000.0, sog_mps=0.0, t=t_ais))
+        tt.update_external(*_zenoh(f"r{m}", 1000.0 * m, 1000.0 + gap, t_zen, mmsi=m))
+    views = tt.tracks(30.0)
+    assert [v.target_id for v in views] == ["mmsi:5", "mmsi:6", "mmsi:7", "mmsi:7:zenoh"]
+    assert tt.stats["disagreements"] == 1
+    # the disagreeing view is a full track: placed on the chart too
+    dis = views[-1]
+    assert (dis.lat_deg, dis.lon_deg) == pytest.approx(ORIGIN.to_geodetic(7000.0, 1200.0), abs=1e-9)
+
+
+def test_the_decision_range_limit_counts_east_as_well_as_north():
+    tt = TrackTable(ORIGIN, max_range_m=1000.0)
+    tt.update_position(pos(mmsi=1, north_m=0.0, east_m=999.0, sog_mps=0.0))
+    tt.update_position(pos(mmsi=2, north_m=0.0, east_m=1001.0, sog_mps=0.0))
+    tt.update_position(pos(mmsi=3, north_m=800.0, east_m=800.0, sog_mps=0.0))
+    assert ids(tt, 0.0) == ["mmsi:1"]
+
+
+def test_the_published_track_has_its_latitude_and_longitude():
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, north_m=300.0, east_m=-200.0, sog_mps=0.0))
+    (m,) = tt.to_msg(0.0, "boat").tracks
+    assert (m.lat_deg, m.lon_deg) == pytest.approx(ORIGIN.to_geodetic(300.0, -200.0), abs=1e-9)
+
+
+def test_the_staleness_error_says_what_is_wrong():
+    with pytest.raises(ValueError, match=r"^stale_after_s must be > 0$"):
+        TrackTable(ORIGIN, stale_after_s=-1.0)
+
+
+def test_the_own_ship_is_not_extrapolated_more_than_10_s():
+    """Own-ship agreement of a report 20 s older than the own fix: the own ship is taken back 10 s
+    only (50 m at 5 m/s), so an own-MMSI report 50 m behind, on the same course, is the own ship."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN], own_ship_gate_m=3.0)
+    tt.set_own_ship(100.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt.update_position(pos(mmsi=OWN, north_m=-50.0, sog_mps=5.0, cog_deg=0.0, t=80.0))
+    assert tt.stats["own_ship_ignored"] == 1 and ids(tt, 100.0) == []
+
+
+def test_a_full_table_evicts_the_vessel_farthest_now_dead_reckoned():
+    """Table of 2: A reported at the own ship at t=0 moving 10 m/s on 030 (1000 m off at t=100),
+    B 2000 m north, stopped.  A newcomer at 1500 m at t=100: B, the farthest now, makes room."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=300.0)
+    tt.update_position(pos(mmsi=1, north_m=0.0, east_m=0.0, sog_mps=10.0, cog_deg=30.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=2000.0, east_m=0.0, sog_mps=0.0, cog_deg=90.0, t=0.0))
+    assert tt.update_position(pos(mmsi=3, north_m=-1500.0, sog_mps=0.0, t=100.0))
+    assert sorted(tt._entries) == ["mmsi:1", "mmsi:3"] and tt.stats["evicted_far"] == 1
+
+
+def test_range_admission_gate_for_the_nmea_ingest():
+    """``admits``: a new vessel beyond admit_range_m of the own ship is refused before decoding
+    (counted), one within it, an own MMSI or a vessel already tracked always pass."""
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0, own_mmsi=[OWN])
+    tt.set_own_ship(0.0, 3000.0, 0.0, 0.0, 0.0)
+    near, far = ORIGIN.to_geodetic(3500.0, 0.0), ORIGIN.to_geodetic(0.0, 0.0)
+    assert tt.admits(1, *near, 0.0) is True
+    assert tt.admits(2, *far, 0.0) is False and tt.stats["out_of_range"] == 1
+    assert tt.admits(OWN, *far, 0.0) is True
+    tt.update_position(pos(mmsi=1, north_m=3500.0, sog_mps=0.0, t=0.0))
+    tt.set_own_ship(1.0, 0.0, 0.0, 0.0, 0.0)
+    assert tt.admits(1, *near, 1.0) is True               # in the table: always
+    # no own-ship fix: range from the frame origin
+    tt.clear_own_ship()
+    assert tt.admits(3, *near, 2.0) is False and tt.admits(4, *far, 2.0) is True
+    assert not tt.update_position(pos(mmsi=5, north_m=3500.0, sog_mps=0.0, t=2.0))
+
+
+def test_an_external_track_in_latitude_and_longitude_beyond_the_range_is_refused():
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    lat, lon = ORIGIN.to_geodetic(5000.0, 0.0)
+    far = ExternalTrack(id="far", stamp_unix_s=1.0, lat_deg=lat, lon_deg=lon, vn_mps=0.0, ve_mps=0.0, mmsi=OTHER)
+    assert not tt.update_external(far, report_s=0.0)
+    assert tt.stats["out_of_range"] == 1 and len(tt) == 0
+
+
+def test_a_zenoh_track_with_the_own_mmsi_where_the_own_ship_is_but_moving_otherwise_is_a_target():
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)                      # 5 m/s north
+    other = ExternalTrack(id="radar-9", stamp_unix_s=1.0, north_m=5.0, east_m=0.0, vn_mps=-5.0, ve_mps=0.0,
+                          mmsi=OWN)
+    assert tt.update_external(other, report_s=0.0)
+    assert ids(tt, 0.0) == [f"mmsi:{OWN}"] and tt.stats["own_mmsi_elsewhere"] == 1
+    me = ExternalTrack(id="radar-1", stamp_unix_s=1.0, north_m=5.0, east_m=0.0, vn_mps=5.0, ve_mps=0.0, mmsi=OWN)
+    tt2 = TrackTable(ORIGIN, own_mmsi=[OWN])
+    tt2.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt2.update_external(me, report_s=0.0) and tt2.stats["own_ship_ignored"] == 1
+
+
+def test_external_stamps_up_to_the_future_tolerance_are_taken_and_a_bad_one_is_refused():
+    from types import SimpleNamespace
+    tt = TrackTable(ORIGIN, future_tolerance_s=2.0)
+    ok = ExternalTrack(id="r", stamp_unix_s=1002.0, north_m=300.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0)
+    assert tt.update_external_stamped(ok, now_s=10.0, wall_now_unix_s=1000.0) is True    # 2.0 s ahead
+    late = ExternalTrack(id="s", stamp_unix_s=1002.5, north_m=300.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0)
+    assert tt.update_external_stamped(late, now_s=10.0, wall_now_unix_s=1000.0) is False
+    bad = SimpleNamespace(id="b", stamp_unix_s="soon", lat_deg=None, north_m=1.0, east_m=1.0,
+                          course_speed=lambda: (0.0, 0.0))
+    assert tt.update_external_stamped(bad, now_s=10.0, wall_now_unix_s=1000.0) is False
+    assert tt.rejections() == {"future_stamp": 1, "invalid": 1} and ids(tt, 10.0) == ["ext:r"]
