@@ -124,3 +124,25 @@ def test_scheduler_skips_when_behind():
     assert not s.due(1.1)
     assert s.due(1.25)
     assert not s.due(None)
+
+
+def test_course_over_ground_is_used_from_0_3_m_s_up():
+    """The GNSS course is believed from ``cog_min_speed_mps`` (0.3 m/s by default) inclusive; the
+    heading stands in only below it."""
+    fr = LocalFrame(*ORIGIN)
+    lat, lon = e7(fr, 0, 0)
+    for vy_cms, want_deg in ((30, 90.0), (50, 90.0), (29, 200.0)):
+        o = OwnShipEstimator(origin=ORIGIN)
+        o.on_vfr_hud(0.3, 200.0)
+        o.on_global_position(0.0, lat, lon, 0, vy_cms, 65535)      # east at vy_cms cm/s, hull on 200
+        assert o.speed_course()[1] == pytest.approx(math.radians(want_deg)), vy_cms
+        assert o.state_at(0.0).course_rad == pytest.approx(math.radians(want_deg)), vy_cms
+
+
+def test_a_vfr_hud_without_a_usable_heading_keeps_the_last_one_and_every_one_is_counted():
+    o = OwnShipEstimator(origin=ORIGIN)
+    o.on_vfr_hud(1.0, 200.0)
+    o.on_vfr_hud(1.0, float("nan"))
+    o.on_vfr_hud(1.0, None)
+    assert o.heading_rad == pytest.approx(math.radians(200.0))
+    assert o.stats.vfr_huds == 3
