@@ -165,3 +165,25 @@ def test_compiled_safety_score_matches_numpy_reference(seed):
     p = random_problem(seed, 12)
     X = random_x(p, 500, seed)
     assert np.allclose(p.fitness.safety_score(X), p.fitness.safety_score_numpy(X), rtol=1e-9, atol=1e-12)
+
+
+def test_rule8_minimum_course_alteration_alone_binds_on_either_side():
+    """Overtaking (either side allowed: no turn restriction) with only Rule 8's readily apparent
+    course alteration on: 10 deg either way is too small, 35 deg and no alteration at all are fine
+    (the numpy path and the compiled one alike)."""
+    s = DecisionSettings(rule8_min_course_change_rad=D(30), rule8_min_speed_change_frac=0.0)
+    p = build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("o", 300.0, 0.0, 0.0, 2.5)], s)
+    f = p.fitness
+    assert not (f.turn_min or f.turn_max)                       # the premise: no side of turn imposed
+    X = np.array([[0.0, D(10)], [0.0, -D(10)], [0.0, D(35)], [0.0, -D(35)], [-1.0, 0.0]])
+    g = f.global_violations(X)
+    assert list(g[:2] > 0.0) == [True, True] and list(g[2:]) == [0.0, 0.0, 0.0]
+    assert g[0] == pytest.approx(1e-3 + D(20))
+    assert np.array_equal(f.violation_numpy(X) > 0.0, f.violation(X) > 0.0)
+
+
+def test_with_no_vessel_around_every_manoeuvre_is_infinitely_safe():
+    p = build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), [], DecisionSettings())
+    X = np.array([[0.0, 0.0], [-1.0, D(30)]])
+    assert list(p.fitness.safety_score(X)) == [np.inf, np.inf]
+    assert list(p.fitness.safety_score_numpy(X)) == [np.inf, np.inf]

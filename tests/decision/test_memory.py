@@ -193,6 +193,7 @@ def test_commitment_enlarges_on_the_same_side_and_changes_side_only_when_it_must
     d = decide(OWN, HEAD_ON, S, memory=too_small, now_s=1.0)
     # Rule 8(b): not a succession of small alterations - the further alteration is itself substantial
     assert d.extra["commitment"] == "enlarged" and d.delta_course_rad >= D(5.0 + 33.0) - 1e-9
+    assert d.action is Action.AVOID and d.feasible and d.memory.manoeuvre.since_s == 0.0   # same side since 0
     to_port = EncounterMemory(0.0, (), Manoeuvre(D(-40.0), 5.0, -1, 0.0))   # Rule 14 forbids it
     d = decide(OWN, HEAD_ON, S, memory=to_port, now_s=1.0)
     assert d.extra["commitment"] == "changed" and d.delta_course_rad > 0.0 and "changed" in d.reason
@@ -206,6 +207,12 @@ def test_no_takeover_when_doing_nothing_already_clears():
     assert enc(d, "h").risk and d.action is Action.KEEP
     assert d.delta_course_rad == 0.0 and d.delta_speed_mps == 0.0 and d.memory.manoeuvre is None
     assert d.extra["commitment"] == "none"           # logged: no manoeuvre was committed
+    assert d.feasible                                  # every constraint holds as she goes
+    assert d.optimizer is not None and d.optimizer.nfev > 0   # the search that found it is logged
+    assert 0.0 < d.compute_time_s < 30.0
+    # without memory or a time, this cycle is at t = 0 (the memory it returns is of then)
+    assert decide(OWN, [Target("h", 2000.0, -80.0, D(180), 5.0)], S).memory.t_s == 0.0
+    assert decide(OWN, [], S).memory.t_s == 0.0 and 0.0 < decide(OWN, [], S).compute_time_s < 30.0
 
 
 def _ends_within(own: OwnShip, cmd_course: float, cmd_speed: float, t: Target, limit_s: float) -> float | None:
@@ -465,6 +472,19 @@ def test_a_committed_speed_cut_behind_a_slower_vessel_gives_way_to_a_course_alte
     d1 = decide(OWN, cross, S, memory=EncounterMemory(0.0, (), Manoeuvre(0.0, 2.0, 0, 0.0)), now_s=1.0)
     assert _ends_within(OWN, 0.0, 2.0, cross[0], 150.0) is not None
     assert d1.extra["commitment"] == "held" and d1.speed_mps == pytest.approx(2.0)
+
+
+def test_a_committed_speed_cut_that_ends_the_crossing_only_after_minutes_gives_way_to_a_course_alteration():
+    """Letting a slow crossing vessel (2 m/s, from 030) pass ahead by slowing to 2 m/s does end the
+    encounter, but only after the resolution time; a course alteration (searched over the whole
+    manoeuvre box, not the speed-only box of the commitment) ends it within it: it replaces the cut."""
+    tgt = Target("x", 500.0 * math.cos(D(30.0)), 500.0 * math.sin(D(30.0)), D(270), 2.0)
+    slow = _ends_within(OWN, 0.0, 2.0, tgt, 600.0)
+    assert slow is not None and slow > 150.0                        # the premise: it ends, slowly
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(0.0, (), Manoeuvre(0.0, 2.0, 0, 0.0)), now_s=1.0)
+    assert d.extra["commitment"] == "unending" and d.action is Action.AVOID
+    assert abs(d.delta_course_rad) >= D(33.0)
+    assert _ends_within(OWN, d.course_rad, d.speed_mps, tgt, 150.0) is not None
 
 
 def test_a_new_manoeuvre_is_chosen_off_the_edge_so_the_next_cycle_holds_it():
