@@ -567,3 +567,45 @@ def test_a_mode_without_a_name_is_shown_by_its_number():
     from service.guidance import GuidanceSettings
     s = GuidanceSettings()
     assert s.name(10) == "AUTO" and s.name(99) == "MODE99" and s.name(None) == "?"
+
+
+# -- issue 12, session 8: survivors of the seed-23 sample -----------------------------------------
+
+def test_a_changed_plan_is_told_with_its_new_course_or_speed():
+    """The decision replaced its committed manoeuvre (side or kind changed, or it would never end):
+    the GCS hears 'plan changed' and the new order, a warning (critical in an emergency)."""
+    import dataclasses
+    h = avoiding()
+    changed = dataclasses.replace(dec(course_deg=70.0, dcourse_deg=70.0), extra={"commitment": "changed"})
+    assert texts(h.decide(changed)) == [("COLAV: plan changed, alter 070", 4)]
+    slower = dataclasses.replace(dec(course_deg=70.0, speed=2.0, dcourse_deg=0.0), delta_speed_mps=-3.0,
+                                 extra={"commitment": "unending"})
+    assert texts(h.decide(slower)) == [("COLAV: plan changed, speed 2.0 m/s", 4)]
+    worse = dataclasses.replace(dec(Action.EMERGENCY, course_deg=120.0, dcourse_deg=120.0),
+                                extra={"commitment": "changed"})
+    assert texts(h.decide(worse)) == [("COLAV: plan changed, alter 120", 2)]
+    held = dataclasses.replace(dec(course_deg=120.0, dcourse_deg=120.0), extra={"commitment": "held"})
+    # the plan held again, out of the emergency: said once (a new primary), then nothing new to say
+    assert texts(h.decide(held)) == [("COLAV: give-way head-on MMSI 123, alter 120", 4)]
+    assert texts(h.decide(held)) == []
+
+
+def test_the_emergency_text_names_no_role_and_an_unknown_role_leaves_no_gap():
+    """'COLAV: EMERGENCY head-on MMSI 123, alter 120' - in an emergency the rules' roles are off;
+    a threat with no role (Role.NONE) is named without an empty word."""
+    from service.decision.types import Encounter, Role
+    from service.guidance_text import describe
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_guidance import assess
+    em = dec(Action.EMERGENCY, course_deg=120.0, dcourse_deg=120.0)
+    assert describe(em) == "COLAV: EMERGENCY head-on MMSI 123, alter 120"
+    none = dec(assessments=(assess(role=Role.NONE, enc=Encounter.CROSSING_GIVE_WAY),))
+    assert describe(none) == "COLAV: crossing MMSI 123, alter 035"
+
+
+def test_a_long_track_id_is_named_by_its_first_14_characters():
+    """A non-AIS id (a radar or camera track) is cut to 14 characters so the text keeps the order."""
+    from service.guidance_text import describe
+    from test_guidance import assess
+    d = dec(assessments=(assess("ext:radar-track-000017"),))
+    assert describe(d) == "COLAV: give-way head-on ext:radar-trac, alter 035"
