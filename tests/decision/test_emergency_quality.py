@@ -154,3 +154,27 @@ def test_linearised_model_marks_the_binding_target():
                DecisionSettings(constraint_model="linearised"))
     assert d.action is Action.AVOID
     assert [a.binding for a in d.assessments] == [True, False]
+
+
+def test_a_candidate_whose_safety_score_is_not_a_number_is_never_the_least_bad(monkeypatch):
+    """Fault injection (the scores are finite for valid inputs; ``solve._emergency_numpy`` keeps a
+    fallback for NaN): with every speed reduction scored NaN, the boxed-in ring's least-bad
+    manoeuvre is still one manoeuvre, of a finite score, no speed reduction, safer than holding on."""
+    from service.decision.fitness import Fitness
+    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    real = Fitness.safety_score
+
+    def faulty(self, X):
+        out = np.array(real(self, X), dtype=float)
+        out[np.asarray(X)[:, 0] < 0.0] = np.nan
+        return out
+
+    monkeypatch.setattr(Fitness, "safety_score", faulty)
+    ts = [Target(f"b{k}", 120.0 * math.cos(D(a)), 120.0 * math.sin(D(a)), D(a + 180), 6.0)
+          for k, a in enumerate(range(0, 360, 30))]
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    d = decide(own, ts)
+    assert d.action is Action.EMERGENCY and d.delta_speed_mps >= 0.0
+    assert np.isfinite(d.extra["safety_score"])
+    p = build_problem(own, ts, DecisionSettings())
+    assert d.extra["safety_score"] > float(real(p.fitness, np.zeros((1, 2)))[0])
