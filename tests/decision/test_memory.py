@@ -640,3 +640,35 @@ def test_in_extremis_for_a_vessel_overtaking_the_own_ship_turns_away_from_her_pa
     assert d.action in (Action.AVOID, Action.EMERGENCY)
     if abs(d.delta_course_rad) > 1e-4:
         assert math.copysign(1.0, d.delta_course_rad) == -side                     # away from her
+
+
+# -- issue 12, session 8: survivors of the seed-23 sample (rest of the scope) ---------------------
+
+def test_course_alone_stays_within_its_limit_and_the_box():
+    """Head-on at 1 km: the smallest course alteration alone that clears is 6 deg.  With a 5.5 deg
+    limit there is none (not 6 deg, one step beyond); a box of speed reductions only (a committed
+    speed cut) holds no course alteration alone at all."""
+    from service.decision.seamanship import course_alone
+    tgt = [Target("h", 1000.0, 0.0, D(180), 5.0)]
+    x = course_alone(build_problem(OWN, tgt, DecisionSettings()))
+    assert x is not None and x[0] == 0.0 and math.degrees(x[1]) == pytest.approx(6.0)
+    assert course_alone(build_problem(OWN, tgt, DecisionSettings(course_alone_max_rad=D(5.5)))) is None
+    assert course_alone(build_problem(OWN, tgt, DecisionSettings(course_alone_max_rad=D(6.0)))) is not None
+    q = build_problem(OWN, tgt, DecisionSettings())
+    q.bounds = q.bounds.copy()
+    q.bounds[0] = [-3.0, -1.0]
+    assert course_alone(q) is None
+
+
+def test_an_emergency_port_turn_names_the_rules_it_breaks():
+    from service.decision.seamanship import rules_broken
+    crossing = build_problem(OWN, [Target("x", 500.0, 500.0, D(270), 5.0)], DecisionSettings())
+    head_on = build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], DecisionSettings())
+    assert rules_broken(crossing, -D(30)) == ["Rule 15 (port turn, crossing)"]
+    assert rules_broken(head_on, -D(30)) == ["Rule 14 (port turn head-on)"]
+    assert rules_broken(crossing, D(30)) == []
+
+
+def test_a_logged_memory_without_targets_reads_back_empty():
+    m = EncounterMemory.from_dict({"t_s": 3.0})
+    assert m.t_s == 3.0 and m.targets == () and m.manoeuvre is None

@@ -47,3 +47,21 @@ def test_compiled_time_to_clear_is_the_numpy_reference():
             checked += 1
             finite += int(np.isfinite(want).sum())
     assert checked >= 100 and finite > 1000          # not trivial: many encounters end on the grid
+
+
+def test_without_the_compiled_kernel_time_to_clear_is_the_numpy_reference(monkeypatch):
+    """No numba: ``time_to_clear`` falls back to the numpy reference, same answers."""
+    import importlib
+    res = importlib.import_module("service.decision.resolve")
+    rng = np.random.default_rng(7)
+    for _ in range(50):                  # the first case with a remembered encounter
+        own, tgts = _random_case(rng)
+        p = build_problem(own, tgts, S, decide(own, tgts, S, memory=EncounterMemory(), now_s=0.0).memory, 1.0)
+        if p.active.any():
+            break
+    idx = np.flatnonzero(p.active)
+    assert idx.size
+    X = np.array([(dv, math.radians(dc)) for dv in (-2.0, 0.0) for dc in range(-60, 61, 15)])
+    want = time_to_clear(p, X, idx)
+    monkeypatch.setattr(res._rk, "ttc", None)
+    assert np.array_equal(res.time_to_clear(p, X, idx), want)

@@ -237,6 +237,48 @@ def test_rejoin_probe_asks_about_the_mission_course_where_the_return_meets_the_l
     assert _rejoin(_Rejoining(clear=False), (200.0, 115.0, c, 5.0)) is False
 
 
+def test_rejoin_probe_passes_the_settings_and_the_time_through():
+    import asyncio
+    import dataclasses
+    V = dataclasses.make_dataclass("V", ["north_m", "east_m", "course_rad", "speed_mps"])
+    seen = []
+
+    class _Seeing(_Rejoining):
+        async def _call_decide(self, own, targets, settings, t_s):
+            seen.append((settings, t_s))
+            return _decision("KEEP")
+
+    svc = _Seeing()
+    back = V(200.0, 115.0, math.radians(-30.0), 5.0)
+    assert asyncio.run(svc._rejoin_clear(back, [], "the settings", 12.5)) is True
+    assert seen == [("the settings", 12.5)]
+
+
+def test_an_intercept_is_flown_only_when_the_mission_course_is_clear_where_it_meets_the_leg():
+    """Off the leg on an intercept (not straight for the waypoint): the return course is used when
+    it is clear and the rejoin probe says the mission course is clear there too - three decisions,
+    the last at the mission velocity on the leg; with the probe not clear, the mission velocity."""
+    import asyncio
+    import dataclasses
+    V = dataclasses.make_dataclass("V", ["north_m", "east_m", "course_rad", "speed_mps"])
+    for probe_clear in (True, False):
+        asked = []
+
+        class _Intercepting(_Rejoining):
+            async def _call_decide(self, own, targets, settings, t_s):
+                asked.append((own.course_rad, settings, t_s))
+                return _decision("KEEP" if (probe_clear or len(asked) < 3) else "AVOID")
+
+        svc = _Intercepting()
+        svc._to_waypoint, svc._on_track, svc._slowing, svc._leg_item = False, False, False, (3, 5)
+        ref, back = V(200.0, 115.0, 0.0, 5.0), V(200.0, 115.0, math.radians(-30.0), 5.0)
+        d, used = asyncio.run(svc._decide_with_return(ref, back, [], "the settings", 12.5))
+        assert (used is back) is probe_clear and (used is ref) is not probe_clear
+        assert [a[0] for a in asked] == [0.0, math.radians(-30.0), 0.0]
+        assert {a[1:] for a in asked} == {("the settings", 12.5)}
+        assert svc._on_track is False
+
+
 def test_rejoin_probe_on_the_leg_or_never_meeting_it():
     svc = _Rejoining()
     assert _rejoin(svc, (200.0, 10.0, math.radians(-30.0), 5.0)) is True and svc.asked == []   # already on it

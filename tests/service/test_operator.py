@@ -173,3 +173,11 @@ def test_the_rejection_totals_are_gathered_at_most_once_a_second():
     assert CHECK_PERIOD_S == 1.0
     got = [t / 10 for t in range(0, 35) if n.check_due(t / 10)]
     assert got == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_one_rejection_summary_per_period_at_any_clock():
+    """At autopilot time 1000 s as at 0: a burst told, the next within the minute not."""
+    n = Notices()
+    assert len(n.rejections({"nmea.checksum": 20}, 1000.0)) == 1
+    assert n.rejections({"nmea.checksum": 400}, 1030.0) == []
+    assert len(n.rejections({"nmea.checksum": 400}, 1000.0 + n.burst_period_s)) == 1
