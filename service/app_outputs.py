@@ -73,7 +73,8 @@ class Outputs:
         }
         try:
             msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
-                            utc_iso=utc_iso(self.utc()), state=g.state.value, link_up=bool(self.link.alive),
+                            utc_iso=utc_iso(self.utc()), state=g.state.value, state_since_s=g.last_change_s,
+                            link_up=bool(self.link.alive),
                             autopilot_mode=None if g.mode is None else g.s.name(g.mode),
                             armed=g.armed if g.mode is not None else None, engaged=g.commanding,
                             zenoh_up=self.publisher.session_up, n_tracks=len(self.tracks),

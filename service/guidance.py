@@ -116,6 +116,7 @@ class Guidance:
             "setpoint_speed_mps": None if self.setpoint is None else round(self.setpoint.speed_mps, 3),
             "last_action": None if d is None else d.action.value,
             "pending_mode": None if self._pending is None else self.s.name(self._pending.mode),
+            "state_since_s": self.last_change_s,
         }
 
     # -- event dispatch -------------------------------------------------------------------------

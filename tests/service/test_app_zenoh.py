@@ -58,6 +58,14 @@ async def test_publishes_and_ingests_over_zenoh(tmp_path):
             tt = TrackTableMsg.model_validate_json(got["tracks"][-1])
         assert d.vessel == "t1" and d.action == "keep"
         assert st.state in ("transit", "standby") and st.link_up
+        # since when: the autopilot time the guidance entered its state (none before the first change)
+        assert await until(lambda: any(StatusMsg.model_validate_json(x).state == "transit" for x in list(got["status"])),
+                           8.0)
+        with lock:
+            sts = [StatusMsg.model_validate_json(x) for x in got["status"]]
+        assert all((s.state_since_s is None) == (s.state == "standby") for s in sts)
+        tr = [s for s in sts if s.state == "transit"][-1]
+        assert tr.state_since_s <= tr.autopilot_time_s
         assert tt.origin_lat_deg == pytest.approx(59.9, abs=0.01)
         # liveliness token
         alive = await asyncio.to_thread(lambda: [r.ok for r in session.liveliness().get("usv/t1/colav/alive")])

@@ -284,7 +284,7 @@ def test_refused_takeover_is_reported_critically_and_backs_off():
         t_fail = h.t
     assert texts(out) == [("COLAV: GUIDED refused, avoid manually!", 2)]
     assert h.g.state is State.TRANSIT and h.g.reason == "GUIDED refused"
-    assert h.g.last_change_s == t_fail
+    assert h.g.status()["state_since_s"] == t_fail
     st = h.g.status()
     assert st["state"] == "transit" and st["setpoint_course_deg"] is None and st["pending_mode"] is None
     assert (h.g.stats.mode_failures, h.g.stats.mode_requests, h.g.stats.mode_retries, h.g.stats.overrides) == (1, 3, 2, 0)
@@ -301,7 +301,7 @@ def test_failed_hand_back_tells_the_operator_to_take_control():
         out = h.ack(MAV_RESULT_DENIED)
     assert texts(out) == [("COLAV: resume AUTO failed, take control", 2)]
     assert h.g.state is State.OVERRIDE and h.g.reason == "resume AUTO failed"
-    assert h.g.last_change_s == h.t
+    assert h.g.status()["state_since_s"] == h.t
     assert (h.g.stats.mode_failures, h.g.stats.overrides, h.g.stats.resumes) == (1, 1, 0)
     st = h.g.status()
     assert st["setpoint_course_deg"] is None and st["setpoint_speed_mps"] is None and st["pending_mode"] is None
@@ -312,7 +312,7 @@ def test_shutdown_texts_and_reasons():
     h = avoiding()
     out = h.ev(ShutdownRequested(h.t, h.wall))
     assert texts(out) == [("COLAV: shutting down, back to AUTO", 5)]
-    assert h.g.reason == "shutdown, back to AUTO" and h.g.last_change_s == h.t
+    assert h.g.reason == "shutdown, back to AUTO" and h.g.status()["state_since_s"] == h.t
     st = h.g.status()
     assert st["state"] == "resuming" and st["pending_mode"] == "AUTO" and st["setpoint_course_deg"] is None
     h2 = transit()
@@ -326,7 +326,7 @@ def test_status_while_avoiding_tells_everything():
     st = h.g.status()
     assert st == {"state": "avoid", "reason": "avoiding", "mode": "GUIDED", "armed": True, "prior_mode": "AUTO",
                   "stand_on": [], "setpoint_course_deg": 35.0, "setpoint_speed_mps": 5.0, "last_action": "avoid",
-                  "pending_mode": None}
+                  "pending_mode": None, "state_since_s": h.t}
     assert (h.g.stats.engagements, h.g.stats.transitions, h.g.stats.decisions) == (1, 3, 1)
     assert h.g.commanding and not h.g.handback_done
 
@@ -336,7 +336,8 @@ def test_status_before_any_heartbeat():
     g = Guidance()
     assert g.status() == {"state": "standby", "reason": "no heartbeat yet", "mode": "?", "armed": False,
                           "prior_mode": None, "stand_on": [], "setpoint_course_deg": None,
-                          "setpoint_speed_mps": None, "last_action": None, "pending_mode": None}
+                          "setpoint_speed_mps": None, "last_action": None, "pending_mode": None,
+                          "state_since_s": None}
 
 
 def test_settings_from_config_maps_every_field():
@@ -434,7 +435,7 @@ def test_override_time_is_recorded(where):
         h.hb(HOLD)
         if h.g.state is State.OVERRIDE:
             break
-    assert h.g.state is State.OVERRIDE and h.g.last_change_s == h.t
+    assert h.g.state is State.OVERRIDE and h.g.status()["state_since_s"] == h.t
     assert h.g.reason == "operator took HOLD"
 
 
@@ -609,3 +610,20 @@ def test_a_long_track_id_is_named_by_its_first_14_characters():
     from test_guidance import assess
     d = dec(assessments=(assess("ext:radar-track-000017"),))
     assert describe(d) == "COLAV: give-way head-on ext:radar-trac, alter 035"
+
+
+def test_the_status_says_since_when_the_service_is_in_its_state():
+    """``state_since_s`` (autopilot time of the last state change; the Zenoh status carries it):
+    unchanged while the state is, moved on at the next change."""
+    h = transit()
+    t_transit = h.g.status()["state_since_s"]
+    assert t_transit is not None
+    h.tick(5.0)
+    h.hb(AUTO)
+    assert h.g.status()["state_since_s"] == t_transit            # still watching in AUTO
+    h.engage()
+    t_avoid = h.t
+    assert t_avoid > t_transit and h.g.status()["state_since_s"] == t_avoid
+    for _ in range(3):
+        h.decide(dec(), dt=1.0)                                    # re-planned, still avoiding
+    assert h.g.state is State.AVOID and h.g.status()["state_since_s"] == t_avoid
