@@ -181,13 +181,12 @@ def test_close_to_brute_force_grid_and_never_worse_than_sweep(seed):
     eq23 = DecisionSettings(course_alone_max_rad=0.0)     # the paper's Eq 23 alone (no Rule 8(b) preference)
     d = decide(own, ts, eq23)
     p = build_problem(own, ts, eq23)
-    if d.action is Action.KEEP and p.needs_action:    # doing nothing already clears: the grid agrees
-        assert d.feasible and p.fitness(np.zeros((1, 2)))[0] == 0.0
-        return
     if not p.needs_action:   # nothing to give way to: course and speed unchanged, at no cost
         assert d.action is (Action.STAND_ON if np.any(p.standon) else Action.KEEP)
         assert (d.delta_course_rad, d.delta_speed_mps, d.cost) == (0.0, 0.0, 0.0)
         return
+    # (no seed here is one where holding course already clears: KEEP would fail this; that case is
+    # test_memory's test_no_takeover_when_doing_nothing_already_clears)
     assert d.action is (Action.AVOID if d.feasible else Action.EMERGENCY)
     G = fine_grid(p.bounds)
     f = p.fitness(G)

@@ -350,9 +350,9 @@ def test_fuzz_mavlink_10k_frames_into_the_service_link(no_errors):
     assert sc.get("rej.mavlink.param_value", 0) == l1["params_rejected"]
     # the mode the guidance believes did not move (heartbeats from others are not the autopilot's)
     assert svc.guidance.mode == mode0 and svc.guidance.state == state0
-    # every AIS_VESSEL that got into the table is plausible
-    for v in svc.tracks.tracks(svc.now_s(), geodetic=False):
-        assert v.speed_mps <= svc.cfg.tracks.max_target_speed_mps and math.isfinite(v.north_m)
+    # no AIS_VESSEL of garbage fields got into the table (a loop over its tracks here checked nothing:
+    # there are none - random positions are tens of km off, or invalid, or implausibly fast)
+    assert svc.tracks.stats["positions"] == 0 and svc.tracks.tracks(svc.now_s(), geodetic=False) == []
     # every AIS_VESSEL of the autopilot was handled once and ended in exactly one table outcome
     ais = sum(m.get_type() == "AIS_VESSEL" and m.get_srcComponent() == 1 for m in ap_sys)
     assert svc.stats.ais_vessel == ais > 100

@@ -332,3 +332,21 @@ TestGuidanceModel = GuidanceMachine.TestCase
 # USV_COLAV_MODEL_EXAMPLES: fewer runs for `make mutation` (each mutant re-runs this test)
 TestGuidanceModel.settings = settings(max_examples=int(os.environ.get("USV_COLAV_MODEL_EXAMPLES", "300")), stateful_step_count=40, deadline=None,
                                       suppress_health_check=[HealthCheck.too_slow])
+
+
+def test_the_model_checks_a_shutdown_while_handing_back():
+    """The random runs seldom request a shutdown in RESUMING (a sixth of the shutdown draws, in a short
+    state): this sequence makes the model's checks of it run every time - the hand-back goes on."""
+    m = GuidanceMachine()
+    m.threat()
+    assert m.g.state is S.ENGAGING
+    m.autopilot_obeys(ack_first=True, in_progress=False)
+    assert m.g.state is S.AVOID
+    m.clear()
+    assert m.g.state is S.RESUMING
+    m.shutdown(0)
+    assert m.g.state is S.RESUMING and m.g.shutting_down
+    m.never_holds_the_helm_outside_avoid()
+    m.shut_down_service_never_engages()
+    m.autopilot_obeys(ack_first=False, in_progress=True)
+    assert m.g.state is S.TRANSIT and m.g.handback_done
