@@ -193,6 +193,7 @@ def test_commitment_enlarges_on_the_same_side_and_changes_side_only_when_it_must
     d = decide(OWN, HEAD_ON, S, memory=too_small, now_s=1.0)
     # Rule 8(b): not a succession of small alterations - the further alteration is itself substantial
     assert d.extra["commitment"] == "enlarged" and d.delta_course_rad >= D(5.0 + 33.0) - 1e-9
+    assert d.action is Action.AVOID and d.feasible and d.memory.manoeuvre.since_s == 0.0   # same side since 0
     to_port = EncounterMemory(0.0, (), Manoeuvre(D(-40.0), 5.0, -1, 0.0))   # Rule 14 forbids it
     d = decide(OWN, HEAD_ON, S, memory=to_port, now_s=1.0)
     assert d.extra["commitment"] == "changed" and d.delta_course_rad > 0.0 and "changed" in d.reason
@@ -206,6 +207,12 @@ def test_no_takeover_when_doing_nothing_already_clears():
     assert enc(d, "h").risk and d.action is Action.KEEP
     assert d.delta_course_rad == 0.0 and d.delta_speed_mps == 0.0 and d.memory.manoeuvre is None
     assert d.extra["commitment"] == "none"           # logged: no manoeuvre was committed
+    assert d.feasible                                  # every constraint holds as she goes
+    assert d.optimizer is not None and d.optimizer.nfev > 0   # the search that found it is logged
+    assert 0.0 < d.compute_time_s < 30.0
+    # without memory or a time, this cycle is at t = 0 (the memory it returns is of then)
+    assert decide(OWN, [Target("h", 2000.0, -80.0, D(180), 5.0)], S).memory.t_s == 0.0
+    assert decide(OWN, [], S).memory.t_s == 0.0 and 0.0 < decide(OWN, [], S).compute_time_s < 30.0
 
 
 def _ends_within(own: OwnShip, cmd_course: float, cmd_speed: float, t: Target, limit_s: float) -> float | None:
@@ -467,6 +474,19 @@ def test_a_committed_speed_cut_behind_a_slower_vessel_gives_way_to_a_course_alte
     assert d1.extra["commitment"] == "held" and d1.speed_mps == pytest.approx(2.0)
 
 
+def test_a_committed_speed_cut_that_ends_the_crossing_only_after_minutes_gives_way_to_a_course_alteration():
+    """Letting a slow crossing vessel (2 m/s, from 030) pass ahead by slowing to 2 m/s does end the
+    encounter, but only after the resolution time; a course alteration (searched over the whole
+    manoeuvre box, not the speed-only box of the commitment) ends it within it: it replaces the cut."""
+    tgt = Target("x", 500.0 * math.cos(D(30.0)), 500.0 * math.sin(D(30.0)), D(270), 2.0)
+    slow = _ends_within(OWN, 0.0, 2.0, tgt, 600.0)
+    assert slow is not None and slow > 150.0                        # the premise: it ends, slowly
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(0.0, (), Manoeuvre(0.0, 2.0, 0, 0.0)), now_s=1.0)
+    assert d.extra["commitment"] == "unending" and d.action is Action.AVOID
+    assert abs(d.delta_course_rad) >= D(33.0)
+    assert _ends_within(OWN, d.course_rad, d.speed_mps, tgt, 150.0) is not None
+
+
 def test_a_new_manoeuvre_is_chosen_off_the_edge_so_the_next_cycle_holds_it():
     """The smallest clearing alteration lies on a constraint's edge (the paper's Eq 23 optimum); held
     as it is, it is infeasible by a hair a fifth of a second later and was enlarged by a whole Rule 8
@@ -620,3 +640,35 @@ def test_in_extremis_for_a_vessel_overtaking_the_own_ship_turns_away_from_her_pa
     assert d.action in (Action.AVOID, Action.EMERGENCY)
     if abs(d.delta_course_rad) > 1e-4:
         assert math.copysign(1.0, d.delta_course_rad) == -side                     # away from her
+
+
+# -- issue 12, session 8: survivors of the seed-23 sample (rest of the scope) ---------------------
+
+def test_course_alone_stays_within_its_limit_and_the_box():
+    """Head-on at 1 km: the smallest course alteration alone that clears is 6 deg.  With a 5.5 deg
+    limit there is none (not 6 deg, one step beyond); a box of speed reductions only (a committed
+    speed cut) holds no course alteration alone at all."""
+    from service.decision.seamanship import course_alone
+    tgt = [Target("h", 1000.0, 0.0, D(180), 5.0)]
+    x = course_alone(build_problem(OWN, tgt, DecisionSettings()))
+    assert x is not None and x[0] == 0.0 and math.degrees(x[1]) == pytest.approx(6.0)
+    assert course_alone(build_problem(OWN, tgt, DecisionSettings(course_alone_max_rad=D(5.5)))) is None
+    assert course_alone(build_problem(OWN, tgt, DecisionSettings(course_alone_max_rad=D(6.0)))) is not None
+    q = build_problem(OWN, tgt, DecisionSettings())
+    q.bounds = q.bounds.copy()
+    q.bounds[0] = [-3.0, -1.0]
+    assert course_alone(q) is None
+
+
+def test_an_emergency_port_turn_names_the_rules_it_breaks():
+    from service.decision.seamanship import rules_broken
+    crossing = build_problem(OWN, [Target("x", 500.0, 500.0, D(270), 5.0)], DecisionSettings())
+    head_on = build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], DecisionSettings())
+    assert rules_broken(crossing, -D(30)) == ["Rule 15 (port turn, crossing)"]
+    assert rules_broken(head_on, -D(30)) == ["Rule 14 (port turn head-on)"]
+    assert rules_broken(crossing, D(30)) == []
+
+
+def test_a_logged_memory_without_targets_reads_back_empty():
+    m = EncounterMemory.from_dict({"t_s": 3.0})
+    assert m.t_s == 3.0 and m.targets == () and m.manoeuvre is None
