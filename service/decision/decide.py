@@ -181,25 +181,25 @@ def _binding(p: Problem, x: np.ndarray, feasible: bool) -> np.ndarray:
     if p.n == 0:
         return b
     probe = np.atleast_2d(x * (0.95 if feasible else 1.0))
-    if feasible and not np.any(x):
+    if feasible and not x.any():
         return b
     if fit.exact:
         idx = fit.tc_index
         if idx.size:
             b[idx] = fit.per_target(probe[0]) > 0.0
     else:
-        idx = np.flatnonzero(p.arrays.lin)
+        idx = p.arrays.lin.nonzero()[0]
         if idx.size:
             b[idx] = fit.linear_violations(probe, fit.tl)[0] > 0.0
     return b
 
 
 def _describe(action: Action, dc: float, dv: float, p: Problem) -> str:
-    n_act = int(np.sum(p.actor))
+    n_act = int(p.actor.sum())
     if action is Action.KEEP:
         return "keep: no risk of collision"
     if action is Action.STAND_ON:
-        return f"stand on (Rule 17(a)(i)): {int(np.sum(p.standon))} give-way target(s)"
+        return f"stand on (Rule 17(a)(i)): {int(p.standon.sum())} give-way target(s)"
     side = "starboard" if dc > 0 else "port"
     turn = f"alter {abs(math.degrees(dc)):.1f} deg to {side}" if abs(dc) > 1e-4 else "hold course"
     spd = f"speed {dv:+.2f} m/s" if abs(dv) > 1e-4 else "hold speed"
@@ -217,8 +217,8 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
     if not feasible:
         info["safety_score"] = float(fit.safety_score(x[None, :])[0])
         info["rules_broken"] = _rules_broken(p, dc)
-    info["n_threats"] = int(np.sum(p.actor))
-    info["n_stand_on"] = int(np.sum(p.standon))
+    info["n_threats"] = int(p.actor.sum())
+    info["n_stand_on"] = int(p.standon.sum())
     info["commitment"] = commitment
     if "sweep_x" in info:
         info["sweep_x"] = tuple(float(v) for v in info["sweep_x"])
@@ -303,12 +303,12 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     p = build_problem(own_ship, targets, settings, memory, now_s)
     v0, c0 = p.v0, p.c0
     if not p.needs_action:
-        action = Action.STAND_ON if np.any(p.standon) else Action.KEEP
+        action = Action.STAND_ON if p.standon.any() else Action.KEEP
         return Decision(action=action, course_rad=wrap_2pi(c0), speed_mps=v0, delta_course_rad=0.0,
                         delta_speed_mps=0.0, cost=0.0, feasible=True,
                         assessments=_assessments(p, None, np.zeros(p.n, dtype=bool)), optimizer=None,
                         compute_time_s=time.perf_counter() - t_start, reason=_describe(action, 0.0, 0.0, p),
-                        extra={"n_threats": 0, "n_stand_on": int(np.sum(p.standon))},
+                        extra={"n_threats": 0, "n_stand_on": int(p.standon.sum())},
                         memory=EncounterMemory(p.now_s, p.memory_targets, None))
     committed = memory.manoeuvre if memory is not None else None
     if committed is not None:

@@ -75,8 +75,8 @@ class TargetArrays:
 
     def __post_init__(self) -> None:
         self.q0n2 = self.q0x * self.q0x + self.q0y * self.q0y
-        self.any_inside = bool(np.any(self.inside))
-        self.side_idx = np.flatnonzero(self.side != 0)
+        self.any_inside = bool(self.inside.any())
+        self.side_idx = (self.side != 0).nonzero()[0]
 
     def subset(self, idx) -> "TargetArrays":
         return TargetArrays(**{k: getattr(self, k)[idx] for k in self.__dataclass_fields__})
@@ -110,7 +110,7 @@ class Fitness:
         self.all = targets
         if self.exact:
             # constrained targets, side-constrained and nearest first (early exit in ``scan``)
-            idx = np.flatnonzero(targets.clear)
+            idx = targets.clear.nonzero()[0]
             q = np.hypot(targets.q0x[idx], targets.q0y[idx]) - 1e6 * (targets.side[idx] != 0)
             self.tc_index = idx[np.argsort(q, kind="stable")]   # tc row k is target tc_index[k]
         self._tc = None

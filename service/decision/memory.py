@@ -168,7 +168,7 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     out: list[TargetMemory] = []
     E, R = _col.ENCOUNTERS, _col.ROLES
     mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
-    cand = np.flatnonzero(risk).tolist()
+    cand = np.asarray(risk).nonzero()[0].tolist()
     sd, rl = side, role
     if mem:
         pos = {j: mem[tid] for j, tid in enumerate(ids) if tid in mem}

@@ -191,7 +191,7 @@ class Problem:
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
         # starboard - a weave)
         ovt = self.actor & (self.role == _col.R_EXT) & (self.enc == _col.E_OVTN)
-        if np.any(ovt):
+        if ovt.any():
             self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
                                  ).astype(np.int8)
         self._geom = (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty)
@@ -237,12 +237,12 @@ class Problem:
     def turn_min(self) -> bool:
         """Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
         (for it or for any other vessel) alters course to port towards it."""
-        return bool(np.any(self.actor & (self.turn > 0))) or (
-            self.settings.profile == "colregs" and bool(np.any(self.risk & (self.enc == _col.E_STAND))))
+        return bool((self.actor & (self.turn > 0)).any()) or (
+            self.settings.profile == "colregs" and bool((self.risk & (self.enc == _col.E_STAND)).any()))
 
     @functools.cached_property
     def turn_max(self) -> bool:
-        return bool(np.any(self.actor & (self.turn < 0)))
+        return bool((self.actor & (self.turn < 0)).any())
 
     @functools.cached_property
     def fitness(self) -> Fitness:
@@ -253,4 +253,4 @@ class Problem:
 
     @property
     def needs_action(self) -> bool:
-        return bool(np.any(self.actor))
+        return bool(self.actor.any())

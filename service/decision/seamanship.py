@@ -197,7 +197,7 @@ def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:
     for minutes on a parallel course.  An encounter with a distant vessel simply takes time to end
     whatever the own ship does; there the quickest manoeuvre is no better than any other, and only the
     time lost counts.  If no grid manoeuvre ends the encounters, ``x`` stands."""
-    idx = np.flatnonzero(p.active)
+    idx = p.active.nonzero()[0]
     if idx.size == 0:
         return x
     t_x = float(_res.time_to_clear(p, x, idx)[0])
@@ -229,7 +229,7 @@ def log_resolution(p: Problem, x: np.ndarray, x_resolved: np.ndarray, info: dict
     margin), not the one ``_resolving`` chose (``x_resolved``) when the margin moved it."""
     if "time_to_clear_s" not in info or np.array_equal(x, x_resolved):
         return
-    idx = np.flatnonzero(p.active)
+    idx = p.active.nonzero()[0]
     ttc = _res.time_to_clear(p, x, idx)
     info["time_to_clear_s"] = float(ttc[0])
     info["time_lost_s"] = float(time_lost_s(p, np.atleast_2d(x), ttc)[0])
@@ -242,7 +242,7 @@ def never_clears(p: Problem, x: np.ndarray, full=None) -> bool:
     feasible course alteration would (following a slower vessel for minutes instead of overtaking
     it).  Replacing a speed change by a course alteration is no change of side: no weave.  ``full``
     (a callable) gives the problem over the whole manoeuvre box for that search (default ``p``)."""
-    idx = np.flatnonzero(p.active)
+    idx = p.active.nonzero()[0]
     if idx.size == 0:
         return False
     t_x = float(_res.time_to_clear(p, x, idx)[0])
@@ -253,18 +253,18 @@ def never_clears(p: Problem, x: np.ndarray, full=None) -> bool:
     q = p if full is None else full()
     G = _resolution_grid(q)
     G = G[np.abs(G[:, 1]) > _EPS_DC_RAD]
-    return bool(G.shape[0]) and bool(np.any(_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S))
+    return bool(G.shape[0]) and bool((_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S).any())
 
 
 def _rules_broken(p: Problem, dc: float) -> list[str]:
     """The rules an EMERGENCY manoeuvre breaks (its side/turn restrictions are dropped)."""
     out = []
     if dc < -_EPS_DC_RAD:
-        if np.any(p.actor & (p.enc == _col.E_HEAD)):
+        if (p.actor & (p.enc == _col.E_HEAD)).any():
             out.append("Rule 14 (port turn head-on)")
-        if np.any(p.actor & (p.enc == _col.E_GIVE)):
+        if (p.actor & (p.enc == _col.E_GIVE)).any():
             out.append("Rule 15 (port turn, crossing)")
-        if np.any(p.risk & (p.enc == _col.E_STAND)):
+        if (p.risk & (p.enc == _col.E_STAND)).any():
             out.append("Rule 17(c) (port turn, vessel on the port side)")
     if dc > _EPS_DC_RAD and p.turn_max:
         out.append("turn restriction (starboard)")
