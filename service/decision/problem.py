@@ -16,6 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from . import _kernels
+from . import _setup_kernel as _sk
 from . import colregs as _col
 from . import memory as _mem
 from .fitness import Fitness, TargetArrays
@@ -44,6 +45,11 @@ _TGET = operator.attrgetter(*_TFIELDS)
 
 
 def _target_matrix(targets: Sequence[Target]) -> np.ndarray:
+    return _check_matrix(_target_rows(targets))
+
+
+def _target_rows(targets: Sequence[Target]) -> np.ndarray:
+    """The (T, 6) matrix of the targets' ``_TFIELDS``, type-checked (``_check_matrix`` checks values)."""
     for i, t in enumerate(targets):
         if type(t) is not Target and not isinstance(t, Target):
             raise ValueError(f"targets[{i}] must be a Target, got {type(t).__name__}")
@@ -51,12 +57,18 @@ def _target_matrix(targets: Sequence[Target]) -> np.ndarray:
     if not rows:
         return np.zeros((0, len(_TFIELDS)))
     try:
-        A = np.array(rows, dtype=float)
+        return np.array(rows, dtype=float)
     except (TypeError, ValueError):
         for i, r in enumerate(rows):
             for f, v in zip(_TFIELDS, r):
                 _finite(f"targets[{i}].{f}", v)
         raise
+
+
+def _check_matrix(A: np.ndarray) -> np.ndarray:
+    """``A`` if every value is finite and every speed and size >= 0, else ``ValueError`` naming the first."""
+    if A.shape[0] == 0:
+        return A
     bad = ~np.isfinite(A)
     bad[:, 3:] |= A[:, 3:] < 0.0
     if bad.any():
@@ -129,12 +141,16 @@ class Problem:
         self.settings = s
         self.own = own
         self.targets = tuple(targets)
-        A = _target_matrix(self.targets)
+        A = _target_rows(self.targets)
         n = A.shape[0]
         self.n = n
-        tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
         c0, v0 = float(own.course_rad), float(own.speed_mps)
         self.c0, self.v0 = c0, v0
+        if _sk.setup is not None and n:
+            self._init_compiled(A, own, s, c0, v0, memory, now_s)
+            return
+        A = _check_matrix(A)
+        tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
         if _kernels.HAVE_NUMBA and n:
             M = np.empty((len(ROWS), n))
             _kernels.assess(A, np.array([own.north_m, own.east_m, c0, v0], dtype=float),
@@ -166,9 +182,6 @@ class Problem:
         else:
             self.enc, self.role, self.side, self.turn = _col.classify(
                 s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
-        # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
-        self.now_s = float(now_s)
-        self.memory_in = memory
         extremis = (self.dcpa < s.in_extremis_dcpa_m) & (self.tcpa >= 0.0) & (self.tcpa <= s.in_extremis_tcpa_s)
         self.risk = self.risk.copy()
         # the target's offset to starboard of the own course at the CPA (for "passing on the agreed side")
@@ -176,6 +189,39 @@ class Problem:
         px, py = Lx - wx * tc_pos, Ly - wy * tc_pos
         cpa_stbd = px * math.cos(c0) - py * math.sin(c0)
         rel_speed = np.hypot(wx, wy)
+        self._finish(s, memory, now_s, extremis, cpa_stbd, rel_speed, (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
+
+    def _init_compiled(self, A: np.ndarray, own: OwnShip, s: DecisionSettings, c0: float, v0: float,
+                       memory: EncounterMemory | None, now_s: float) -> None:
+        """``__init__``'s numeric part in one compiled call (``_setup_kernel``: the same values)."""
+        n = A.shape[0]
+        prm = _sk.settings_params(s, COLOCATED_M)
+        prm[0], prm[1], prm[2], prm[3] = own.north_m, own.east_m, c0, v0
+        hint = _NO_HINT
+        if any(t.encounter_hint is not None for t in self.targets):
+            hint = np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
+                             for t in self.targets], dtype=np.int8)
+        M = np.empty((len(ROWS), n))
+        C = np.empty((4, n), dtype=np.int8)
+        X = np.empty((3, n))
+        if _sk.setup(A, prm, hint, M, C, X) >= 0:
+            _check_matrix(A)                      # raises, naming the first bad value
+        self.matrix = M
+        r = ROWS
+        self.range, self.bearing, self.rel_bearing = M[r["range"]], M[r["bearing"]], M[r["rel_bearing"]]
+        self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
+        self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
+        self.enc, self.role, self.side, self.turn = C
+        geom = (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]], M[r["inside"]] > 0.0,
+                M[r["vx"]], M[r["vy"]])
+        self._finish(s, memory, now_s, X[0] > 0.0, X[1], X[2], geom)
+
+    def _finish(self, s: DecisionSettings, memory: EncounterMemory | None, now_s: float, extremis: np.ndarray,
+                cpa_stbd: np.ndarray, rel_speed: np.ndarray, geom: tuple) -> None:
+        """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths)."""
+        # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
+        self.now_s = float(now_s)
+        self.memory_in = memory
 
         def clear_of(side, role):
             return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
@@ -194,7 +240,7 @@ class Problem:
         if ovt.any():
             self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
                                  ).astype(np.int8)
-        self._geom = (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty)
+        self._geom = geom
         # the rest (solver inputs) is built on first use: a KEEP / STAND_ON cycle needs none of it
 
     @functools.cached_property

@@ -286,5 +286,7 @@ def test_warmup_runs():
     from service.decision import warmup
     assert warmup() > 0.0
     if _kernels.HAVE_NUMBA:
-        for name in ("assess", "classify", "exact_penalised", "safety", "emergency", "cuckoo_block"):
+        for name in ("exact_penalised", "safety", "emergency", "cuckoo_block"):
             assert getattr(_kernels, name).signatures, name
+        from service.decision import _setup_kernel      # assess and classify are compiled into it
+        assert _setup_kernel.setup.signatures

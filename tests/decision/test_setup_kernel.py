@@ -1,0 +1,110 @@
+"""The compiled problem set-up (``_setup_kernel.setup``) gives ``Problem`` exactly what the code it
+replaces gave (``_kernels.assess`` + ``_kernels.classify`` + numpy), bit for bit, on random
+multi-target encounters with and without an encounter memory, hints, co-located, stopped and
+paper-profile cases; bad inputs raise the same errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from service.decision import DecisionSettings, OwnShip, Target, decide
+from service.decision.types import Encounter
+from service.decision import _setup_kernel as sk
+from service.decision.decide import build_problem
+from service.decision.memory import EncounterMemory
+
+pytestmark = pytest.mark.skipif(sk.setup is None, reason="numba not available: Problem uses the numpy path")
+
+HINTS = (None, None, None, Encounter.HEAD_ON, Encounter.OVERTAKING, Encounter.BEING_OVERTAKEN, Encounter.CROSSING_GIVE_WAY)
+
+
+def _case(rng: np.random.Generator):
+    own = OwnShip(float(rng.uniform(-50, 50)), float(rng.uniform(-50, 50)), float(rng.uniform(0, 2 * math.pi)),
+                  0.0 if rng.random() < 0.05 else float(rng.uniform(0.0, 8.0)))
+    tgts = []
+    for k in range(int(rng.integers(1, 9))):
+        if rng.random() < 0.03:                     # co-located
+            n, e = own.north_m, own.east_m
+        else:
+            r, b = float(rng.uniform(5.0, 3000.0)), float(rng.uniform(0, 2 * math.pi))
+            n, e = own.north_m + r * math.cos(b), own.east_m + r * math.sin(b)
+        speed = 0.0 if rng.random() < 0.1 else float(rng.uniform(0.1, 12.0))
+        L = 0.0 if rng.random() < 0.4 else float(rng.uniform(5.0, 300.0))
+        B = 0.0 if rng.random() < 0.3 else L / float(rng.uniform(3.0, 8.0))
+        tgts.append(Target(f"t{k}", n, e, float(rng.uniform(0, 2 * math.pi)), speed, L, B,
+                           encounter_hint=HINTS[int(rng.integers(len(HINTS)))]))
+    return own, tgts
+
+
+def _state(p) -> dict:
+    out = {k: getattr(p, k) for k in ("matrix", "range", "bearing", "rel_bearing", "dcpa", "tcpa", "in_cone", "risk",
+                                      "enc", "role", "side", "turn", "active", "actor", "standon")}
+    out.update({f"geom{i}": np.asarray(g) for i, g in enumerate(p._geom)})
+    out["memory_targets"] = p.memory_targets
+    out["arrays"] = dataclasses.asdict(p.arrays)
+    out["bounds"] = p.bounds
+    return out
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return a == b
+
+
+@pytest.mark.parametrize("profile", ["colregs", "paper"])
+def test_compiled_setup_is_the_code_it_replaces(monkeypatch, profile):
+    s = DecisionSettings(profile=profile, rule8_min_course_change_rad=math.radians(30.0))
+    rng = np.random.default_rng(20261224)
+    checked = remembered = 0
+    for _ in range(300):
+        own, tgts = _case(rng)
+        mem = decide(own, tgts, s, memory=EncounterMemory(), now_s=0.0).memory
+        for memory, now in ((None, 0.0), (mem, 1.0)):
+            got = _state(build_problem(own, tgts, s, memory, now))
+            with monkeypatch.context() as m:
+                m.setattr(sk, "setup", None)
+                want = _state(build_problem(own, tgts, s, memory, now))
+            assert _same(got, want)
+            checked += 1
+            remembered += bool(memory is not None and len(got["memory_targets"]))
+    assert checked == 600 and remembered > 50
+
+
+def test_setup_extras_are_the_numpy_expressions():
+    """The kernel's own rows (in-extremis gate, offset to starboard at the CPA, relative speed) against
+    the numpy expressions on the same compiled assessment."""
+    s = DecisionSettings()
+    rng = np.random.default_rng(5)
+    from service.decision.problem import COLOCATED_M, ROWS, _NO_HINT, _target_matrix
+    for _ in range(200):
+        own, tgts = _case(rng)
+        A = _target_matrix(tgts)
+        n = A.shape[0]
+        prm = sk.settings_params(s, COLOCATED_M)
+        prm[:4] = own.north_m, own.east_m, own.course_rad, own.speed_mps
+        M, C, X = np.empty((len(ROWS), n)), np.empty((4, n), dtype=np.int8), np.empty((3, n))
+        assert sk.setup(A, prm, _NO_HINT, M, C, X) == -1
+        dcpa, tcpa, wx, wy = M[ROWS["dcpa"]], M[ROWS["tcpa"]], M[ROWS["wx"]], M[ROWS["wy"]]
+        ext = (dcpa < s.in_extremis_dcpa_m) & (tcpa >= 0.0) & (tcpa <= s.in_extremis_tcpa_s)
+        tp = np.maximum(tcpa, 0.0)
+        px, py = M[ROWS["Lx"]] - wx * tp, M[ROWS["Ly"]] - wy * tp
+        stb = px * math.cos(own.course_rad) - py * math.sin(own.course_rad)
+        assert np.array_equal(X[0] > 0.0, ext)
+        assert np.array_equal(X[1], stb) and np.array_equal(X[2], np.hypot(wx, wy))
+
+
+@pytest.mark.parametrize("field,value,msg", [("speed_mps", -1.0, "targets[1].speed_mps must be >= 0"),
+                                             ("north_m", math.nan, "targets[1].north_m must be finite"),
+                                             ("beam_m", math.inf, "targets[1].beam_m must be finite")])
+def test_bad_target_values_raise_as_before(field, value, msg):
+    ok = Target("a", 500.0, 0.0, math.pi, 5.0)
+    bad = dataclasses.replace(Target("b", 400.0, 100.0, math.pi, 5.0), **{field: value})
+    with pytest.raises(ValueError, match=msg.replace("[", r"\[").replace("]", r"\]")):
+        build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), [ok, bad], DecisionSettings())
