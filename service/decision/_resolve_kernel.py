@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ._kernels import HAVE_NUMBA
 
-__all__ = ["ttc"]
+__all__ = ["ttc", "ttc_of"]
 
 ttc = None
+ttc_of = None
 
 if HAVE_NUMBA:     # numba present and not switched off (service.decision._kernels decides that once)
     from numba import njit
@@ -65,4 +68,32 @@ if HAVE_NUMBA:     # numba present and not switched off (service.decision._kerne
                     out[c] = tk
                     break
 
+    @njit(cache=True, nogil=True)
+    def _ttc_of(ux, uy, M, idx, side, role, t, prm, out):  # pragma: no cover - compiled
+        """``_ttc`` with its target table built here (``resolve.time_to_clear``'s numpy preparation,
+        the same IEEE operations): ``M`` the problem's matrix (rows 0-3: Lx, Ly, vx, vy), ``idx`` the
+        targets, ``side``/``role`` the problem's int8 codes; ``prm``: ``wide``, ``cos``/``sin`` of the
+        reference course, the reference velocity ``mx``, ``my``, the give-way role code."""
+        n_t = idx.shape[0]
+        tm = np.empty((10, n_t))
+        mx, my, give = prm[3], prm[4], prm[5]
+        for k in range(n_t):
+            j = idx[k]
+            vx, vy = M[2, j], M[3, j]
+            wmx = mx - vx
+            wmy = my - vy
+            w2 = wmx * wmx + wmy * wmy
+            tm[0, k] = M[0, j]
+            tm[1, k] = M[1, j]
+            tm[2, k] = vx
+            tm[3, k] = vy
+            tm[4, k] = wmx
+            tm[5, k] = wmy
+            tm[6, k] = 1.0 / w2 if w2 > 1e-12 else 0.0
+            tm[7, k] = math.sqrt(w2)
+            tm[8, k] = float(side[j])
+            tm[9, k] = 1.0 if role[j] == give else 0.0
+        _ttc(ux, uy, tm, t, prm, out)
+
     ttc = _ttc
+    ttc_of = _ttc_of

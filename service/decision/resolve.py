@@ -44,18 +44,14 @@ def time_to_clear(p, X: np.ndarray, idx: np.ndarray) -> np.ndarray:
     if _rk.ttc is None:
         return _time_to_clear_numpy(p, X, idx)
     s = p.settings
-    A = p.arrays
-    Lx, Ly, vx, vy = A.Lx[idx], A.Ly[idx], A.vx[idx], A.vy[idx]
     mx, my = velocity_xy(p.c0, p.v0)
-    wmx, wmy = mx - vx, my - vy
-    w2 = wmx * wmx + wmy * wmy
-    inv = np.where(w2 > 1e-12, 1.0 / np.where(w2 > 1e-12, w2, 1.0), 0.0)
-    tm = np.stack((Lx, Ly, vx, vy, wmx, wmy, inv, np.sqrt(w2), p.side[idx].astype(float),
-                   (p.role[idx] == _col.R_GIVE).astype(float)))
     ux, uy = velocity_xy(p.c0 + X[:, 1], np.maximum(0.0, p.v0 + X[:, 0]))
-    prm = np.array([s.dcpa_threshold_m * (1.0 + s.clear_margin_frac), math.cos(p.c0), math.sin(p.c0)])
+    prm = np.array([s.dcpa_threshold_m * (1.0 + s.clear_margin_frac), math.cos(p.c0), math.sin(p.c0), mx, my,
+                    _col.R_GIVE])
     out = np.empty(X.shape[0])
-    _rk.ttc(np.ascontiguousarray(ux, dtype=float), np.ascontiguousarray(uy, dtype=float), tm, _T, prm, out)
+    # the target table (Lx, Ly, vx, vy: the matrix's rows 0-3, as p.arrays) is built in the kernel
+    _rk.ttc_of(np.ascontiguousarray(ux, dtype=float), np.ascontiguousarray(uy, dtype=float), p.matrix,
+               np.ascontiguousarray(idx, dtype=np.intp), p.side, p.role, _T, prm, out)
     return out
 
 
