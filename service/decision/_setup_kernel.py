@@ -23,9 +23,10 @@ import numpy as np
 
 from . import _kernels
 
-__all__ = ["setup", "settings_params", "X_ROWS"]
+__all__ = ["setup", "clear", "settings_params", "X_ROWS"]
 
 setup = None
+clear = None
 
 #: rows of ``setup``'s third output (float): the in-extremis gate (1/0), the target's offset to starboard
 #: of the own course at the CPA, the relative speed
@@ -98,4 +99,27 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
             X[2, j] = math.hypot(wx, wy)
         return -1
 
+    @njit(cache=True, nogil=True)
+    def _clear(M, X, side, role, prm, out):  # pragma: no cover - compiled
+        """``memory.past_and_clear`` (``postponed=True``) per target of the problem, for the passing
+        sides ``side`` and roles ``role`` (int8 codes; passing clear on the agreed side only for the
+        give-way role ``prm[2]``): ``M`` the matrix (rows 13 range, 17 DCPA, 18 TCPA, 19 in the cone),
+        ``X`` ``setup``'s rows (1 offset to starboard at the CPA, 2 relative speed); ``prm``: the
+        widened gate, the TCPA gate, the give-way code.  ``out`` bool."""
+        wide, tthr, give = prm[0], prm[1], prm[2]
+        for j in range(out.shape[0]):
+            rng, dcpa, tcpa = M[13, j], M[17, j], M[18, j]
+            if M[19, j] > 0.0:
+                out[j] = False
+            elif X[2, j] < 0.05:                      # keeps station
+                out[j] = rng >= wide
+            else:
+                sd = float(side[j])
+                stb = X[1, j]
+                sg = 1.0 if stb > 0.0 else (-1.0 if stb < 0.0 else (0.0 if stb == 0.0 else stb))   # np.sign
+                passed = tcpa < 0.0 and rng >= wide
+                passing = tcpa >= 0.0 and dcpa >= wide and (sd == 0.0 or sg == sd) and role[j] == give
+                out[j] = passed or passing or tcpa > tthr
+
     setup = _setup
+    clear = _clear

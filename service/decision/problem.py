@@ -189,7 +189,12 @@ class Problem:
         px, py = Lx - wx * tc_pos, Ly - wy * tc_pos
         cpa_stbd = px * math.cos(c0) - py * math.sin(c0)
         rel_speed = np.hypot(wx, wy)
-        self._finish(s, memory, now_s, extremis, cpa_stbd, rel_speed, (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
+
+        def clear_of(side, role):
+            return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
+                                       passing=role == _col.R_GIVE)
+
+        self._finish(s, memory, now_s, extremis, clear_of, cpa_stbd, (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
 
     def _init_compiled(self, A: np.ndarray, own: OwnShip, s: DecisionSettings, c0: float, v0: float,
                        memory: EncounterMemory | None, now_s: float) -> None:
@@ -214,19 +219,22 @@ class Problem:
         self.enc, self.role, self.side, self.turn = C
         geom = (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]], M[r["inside"]] > 0.0,
                 M[r["vx"]], M[r["vy"]])
-        self._finish(s, memory, now_s, X[0] > 0.0, X[1], X[2], geom)
+
+        def clear_of(side, role):       # memory.past_and_clear, compiled (the same answer)
+            out = np.empty(n, dtype=bool)
+            _sk.clear(M, X, side, role, np.array([s.dcpa_threshold_m * (1.0 + s.clear_margin_frac),
+                                                  s.tcpa_threshold_s, _col.R_GIVE]), out)
+            return out
+
+        self._finish(s, memory, now_s, X[0] > 0.0, clear_of, X[1], geom)
 
     def _finish(self, s: DecisionSettings, memory: EncounterMemory | None, now_s: float, extremis: np.ndarray,
-                cpa_stbd: np.ndarray, rel_speed: np.ndarray, geom: tuple) -> None:
-        """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths)."""
+                clear_of, cpa_stbd: np.ndarray, geom: tuple) -> None:
+        """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths).
+        ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
         self.now_s = float(now_s)
         self.memory_in = memory
-
-        def clear_of(side, role):
-            return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
-                                       passing=role == _col.R_GIVE)
-
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
             clear_of, extremis, s.profile == "colregs")

@@ -108,3 +108,32 @@ def test_bad_target_values_raise_as_before(field, value, msg):
     bad = dataclasses.replace(Target("b", 400.0, 100.0, math.pi, 5.0), **{field: value})
     with pytest.raises(ValueError, match=msg.replace("[", r"\[").replace("]", r"\]")):
         build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), [ok, bad], DecisionSettings())
+
+
+def test_compiled_past_and_clear_is_memory_past_and_clear():
+    """``_setup_kernel.clear`` against ``memory.past_and_clear`` for random passing sides and roles (as
+    the memory substitutes them), on the geometry of random problems."""
+    from service.decision import colregs as col
+    from service.decision.memory import past_and_clear
+    s = DecisionSettings()
+    rng = np.random.default_rng(11)
+    wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
+    n_true = n_all = 0
+    for _ in range(300):
+        own, tgts = _case(rng)
+        p = build_problem(own, tgts, s)
+        n = p.n
+        side = rng.integers(-1, 2, n).astype(np.int8)
+        role = rng.integers(0, 4, n).astype(np.int8)
+        tp = np.maximum(p.tcpa, 0.0)
+        M = p.matrix
+        Lx, Ly, wx, wy = M[0], M[1], M[22], M[23]
+        stb = (Lx - wx * tp) * math.cos(own.course_rad) - (Ly - wy * tp) * math.sin(own.course_rad)
+        X = np.vstack([np.zeros(n), stb, np.hypot(wx, wy)])
+        out = np.empty(n, dtype=bool)
+        sk.clear(M, X, side, role, np.array([wide, s.tcpa_threshold_s, col.R_GIVE]), out)
+        want = past_and_clear(p.in_cone, p.dcpa, p.tcpa, p.range, X[2], stb, side, s, passing=role == col.R_GIVE)
+        assert np.array_equal(out, want)
+        n_true += int(want.sum())
+        n_all += n
+    assert 0.1 * n_all < n_true < 0.9 * n_all
