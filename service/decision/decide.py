@@ -160,10 +160,10 @@ def build_problem(own_ship: OwnShip, targets: Sequence[Target], settings: Decisi
 def _assessments(p: Problem, x: np.ndarray | None, binding: np.ndarray) -> tuple[TargetAssessment, ...]:
     if p.n == 0:
         return ()
-    t = p.arrays
     if x is None:
         da, ta = p.dcpa, p.tcpa
     else:
+        t = p.arrays            # (not built for a KEEP / STAND_ON cycle: nothing else there needs it)
         ux, uy = p.fitness.own_velocity(np.atleast_2d(x))
         da, ta = relative_cpa(t.Lx, t.Ly, ux[0] - t.vx, uy[0] - t.vy)
     E, R, S = _col.ENCOUNTERS, _col.ROLES, _col.SIDES
