@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import time
 from typing import Sequence
 
@@ -136,9 +137,17 @@ def _validate_settings(s: DecisionSettings) -> None:
         raise ValueError(f"settings.solver must be 'hybrid' or 'ics', got {s.solver!r}")
 
 
+_OWN_GET = operator.attrgetter("north_m", "east_m", "course_rad", "speed_mps", "length_m", "beam_m", "heading_rad")
+
+
 def _validate_own(o: OwnShip) -> None:
     if not isinstance(o, OwnShip):
         raise ValueError(f"own_ship must be an OwnShip, got {type(o).__name__}")
+    n, e, c, v, ln, bm, h = _OWN_GET(o)
+    if (type(n) is float and type(e) is float and type(c) is float and type(v) is float and type(ln) is float
+            and type(bm) is float and math.isfinite(n + e + c + v + ln + bm) and v >= 0.0 and ln >= 0.0
+            and bm >= 0.0 and (h is None or (type(h) is float and math.isfinite(h)))):
+        return          # the usual case, checked at once (the loop below names the first bad field)
     for f in ("north_m", "east_m", "course_rad", "speed_mps", "length_m", "beam_m"):
         v = _finite(f"own_ship.{f}", getattr(o, f))
         if f in ("speed_mps", "length_m", "beam_m") and v < 0.0:
