@@ -55,11 +55,16 @@ class _VirtualSelector(selectors.BaseSelector):
         self._real.close()
 
     def select(self, timeout=None):
-        if timeout == 0 and len(self._real.get_map()) <= 1:
-            # callbacks are ready and nothing but the loop's own wake-up pipe is registered: no I/O
-            # can be pending (a thread's call_soon_threadsafe queues its callback at once; the pipe
-            # only wakes a loop that waits), so skip the syscall (~4 % of a lockstep run)
-            return []
+        if timeout is not None and len(self._real.get_map()) <= 1:
+            # nothing but the loop's own wake-up pipe is registered: no I/O can be pending (a thread's
+            # call_soon_threadsafe queues its callback at once; the pipe only wakes a loop that
+            # waits), so skip the zero-timeout poll: with callbacks ready (~4 % of a lockstep run),
+            # and before advancing the clock to the next timer unless work on a thread holds it
+            if timeout == 0:
+                return []
+            if self.clock is not None and not self.clock.threads_busy:
+                self.clock.advance(timeout)
+                return []
         events = self._real.select(0)
         if events or timeout == 0:
             return events
