@@ -65,7 +65,7 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
         """``A`` (T, 6) the targets (north, east, course, speed, length, beam); ``prm`` see
         ``settings_params`` with own north, east, course, speed in 0-3.  Fills ``M`` (``problem.ROWS``,
         as ``_kernels.assess``), ``C`` (4, T) int8 (as ``_kernels.classify``) and ``X`` (``X_ROWS``).
-        Returns the first bad input as ``T * 6``-style flat index ``i * 6 + j`` (a non-finite value,
+        Returns the flat index ``i * 6 + j`` of the first bad input (a non-finite value,
         or a negative speed, length or beam: ``_target_matrix``'s check), else -1; with a bad input the
         outputs are not filled."""
         n = A.shape[0]
