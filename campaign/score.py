@@ -28,6 +28,11 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   ``|delta| > alter_detect_deg`` (5 deg; the NTNU tool detects 4 deg/s); its *side* is the sign of
   that first swing and its *observed size* the largest ``|delta|`` before the swing turns back.  A
   *speed action* is SOG falling more than ``speed_detect_frac`` below its value at detection.
+  Detected while the deviation is undefined (the boat swinging onto a leg, at rest, the mission
+  done), both are looked for only from where it is defined again, and past the rest of the swing
+  onto the leg (``_onto_the_leg``: table3 starts at rest on 090 for a 060 leg with its threats
+  already risks; that turn is not its give-way alteration, nor a stop at the last waypoint a
+  stand-on vessel's action).
   **Rule 8(b) readily apparent**: observed size >= ``apparent_course_deg`` (30 deg, the NTNU tool's
   delta_chi_apparent) or a speed reduction >= ``apparent_speed_frac`` (25 %).
 * **Give-way** (head-on, crossing give-way, overtaking): first alteration side and size, range and
@@ -285,9 +290,32 @@ def _swings(dev: np.ndarray, t: np.ndarray, thr: float) -> list[tuple[float, int
 
 
 # ------------------------------------------------------------------------------------- scoring
+def _onto_the_leg(dev, i0: int, i1: int) -> int:
+    """Where, in ``[i0, i1]``, an action can begin when the onset falls while the boat is still coming
+    onto its leg (no deviation defined at ``i0``: ``leg_geometry``'s alignment at the start or after a
+    waypoint; or at rest, or the mission done: then no action is judged before it is defined again):
+    past the alignment, and past the rest of that turn - while the course keeps turning
+    the same way, towards the leg and on through it (AUTO's convergence on the line).  table3 starts
+    at rest on 090 for a 060 leg and the threats are risks at once: its turn onto the leg is no
+    alteration for them; the service's starboard turn after it is.  Otherwise ``i0``."""
+    if np.isfinite(dev[i0]):
+        return i0
+    k = i0
+    while k < i1 and not np.isfinite(dev[k]):
+        k += 1
+    if k >= i1 or not np.isfinite(dev[k + 1]) or dev[k] == 0.0:
+        return k
+    toward = -np.sign(dev[k])
+    while k < i1 and np.isfinite(dev[k + 1]) and np.sign(dev[k + 1] - dev[k]) == toward:
+        k += 1
+    return min(k + 1, i1)          # the turn's last sample is its end, not an alteration
+
+
 def _first_action(gt, s, dev, i0: int, i1: int):
-    """(kind, index, side, observed_deg, speed_reduction) of the first action in [i0, i1]."""
+    """(kind, index, side, observed_deg, speed_reduction) of the first action in [i0, i1] (from where
+    the boat is on its leg: ``_onto_the_leg``)."""
     thr = math.radians(s.alter_detect_deg)
+    i0 = _onto_the_leg(dev, i0, i1)
     seg = dev[i0:i1 + 1]
     hit = np.flatnonzero(np.isfinite(seg) & (np.abs(np.nan_to_num(seg)) > thr))
     sog0 = float(gt.sog_mps[i0])

@@ -257,3 +257,27 @@ def test_a_port_turn_that_keeps_the_vessel_far_off_is_only_a_figure():
     ts = rs.targets[0]
     assert ts.encounter == CROSSING_STAND_ON and ts.min_separation_m > 4 * rs.safety_radius_m
     assert ts.port_turn_after_onset is True and ts.port_turn is False and "rule17c_port_turn" not in rs.flags
+
+
+def test_coming_onto_the_leg_at_the_start_is_not_the_first_action():
+    # table3 starts at rest on 090 for a 060 leg and its threats are risks at once: the turn onto the
+    # leg - on through it by 5 deg, as AUTO converges on the line - is not an alteration for the
+    # head-on vessel; the give-way action is the 50 deg starboard alteration at t = 30
+    fn = lambda x: 25.0 - 3.0 * x if x < 10 else (-5.0 if x < 30 else (45.0 if x < 90 else 0.0))   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    b = math.radians(25.0)
+    tgt = straight_target(t, 1500.0 * math.cos(b), 1500.0 * math.sin(b), 205.0, 5.0)
+    ts = score_run(truth(t, n, e, c, v, [tgt])).targets[0]
+    assert ts.encounter == HEAD_ON and ts.t_detect_s == 0.0
+    assert ts.action == "course" and ts.first_side == "starboard" and 30.0 <= ts.t_action_s <= 31.0
+    assert ts.observed_alteration_deg == pytest.approx(45.0, abs=0.5) and ts.apparent
+
+
+def test_an_alteration_under_way_at_the_onset_is_still_the_first_action():
+    # on the leg at the onset of a risk that the own ship is already turning away from (to port): that
+    # turn is its first action, whatever it is for
+    t, n, e, c, v = own_track(lambda x: -40.0 if 10 <= x < 100 else 0.0)
+    port = straight_target(t, 145.0, -722.0, 60.0, 5.0)
+    ts = score_run(truth(t, n, e, c, v, [port])).targets[0]
+    assert 10.0 <= ts.t_detect_s <= 20.0 and ts.first_side == "port"
+    assert ts.observed_alteration_deg == pytest.approx(40.0, abs=0.5)
