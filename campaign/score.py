@@ -290,7 +290,7 @@ def _swings(dev: np.ndarray, t: np.ndarray, thr: float) -> list[tuple[float, int
 
 
 # ------------------------------------------------------------------------------------- scoring
-def _onto_the_leg(dev, i0: int, i1: int) -> int:
+def _onto_the_leg(dev, i0: int, i1: int, thr: float) -> int:
     """Where, in ``[i0, i1]``, an action can begin when the onset falls while the boat is still coming
     onto its leg (no deviation defined at ``i0``: ``leg_geometry``'s alignment at the start or after a
     waypoint; or at rest, or the mission done: then no action is judged before it is defined again):
@@ -308,14 +308,22 @@ def _onto_the_leg(dev, i0: int, i1: int) -> int:
     toward = -np.sign(dev[k])
     while k < i1 and np.isfinite(dev[k + 1]) and np.sign(dev[k + 1] - dev[k]) == toward:
         k += 1
-    return min(k + 1, i1)          # the turn's last sample is its end, not an alteration
+    # an overshoot beyond the leg (AUTO's intercept of the line) is part of that swing until it is back
+    # within thr; growing again beyond it, it is an alteration from there
+    while k < i1 and np.isfinite(dev[k + 1]) and abs(dev[k]) > thr:
+        if np.sign(dev[k + 1]) != np.sign(dev[k]):
+            return k + 1                # back across the leg at once: a swing to the other side begins
+        if abs(dev[k + 1]) > abs(dev[k]):
+            break
+        k += 1
+    return k
 
 
 def _first_action(gt, s, dev, i0: int, i1: int):
     """(kind, index, side, observed_deg, speed_reduction) of the first action in [i0, i1] (from where
     the boat is on its leg: ``_onto_the_leg``)."""
     thr = math.radians(s.alter_detect_deg)
-    i0 = _onto_the_leg(dev, i0, i1)
+    i0 = _onto_the_leg(dev, i0, i1, thr)
     seg = dev[i0:i1 + 1]
     hit = np.flatnonzero(np.isfinite(seg) & (np.abs(np.nan_to_num(seg)) > thr))
     sog0 = float(gt.sog_mps[i0])

@@ -261,9 +261,9 @@ def test_a_port_turn_that_keeps_the_vessel_far_off_is_only_a_figure():
 
 def test_coming_onto_the_leg_at_the_start_is_not_the_first_action():
     # table3 starts at rest on 090 for a 060 leg and its threats are risks at once: the turn onto the
-    # leg - on through it by 5 deg, as AUTO converges on the line - is not an alteration for the
+    # leg - on through it by 6 deg, held while AUTO converges on the line - is not an alteration for the
     # head-on vessel; the give-way action is the 50 deg starboard alteration at t = 30
-    fn = lambda x: 25.0 - 3.0 * x if x < 10 else (-5.0 if x < 30 else (45.0 if x < 90 else 0.0))   # noqa: E731
+    fn = lambda x: 25.0 - 3.1 * x if x < 10 else (-6.0 if x < 30 else (45.0 if x < 90 else 0.0))   # noqa: E731
     t, n, e, c, v = own_track(fn)
     b = math.radians(25.0)
     tgt = straight_target(t, 1500.0 * math.cos(b), 1500.0 * math.sin(b), 205.0, 5.0)
@@ -280,4 +280,16 @@ def test_an_alteration_under_way_at_the_onset_is_still_the_first_action():
     port = straight_target(t, 145.0, -722.0, 60.0, 5.0)
     ts = score_run(truth(t, n, e, c, v, [port])).targets[0]
     assert 10.0 <= ts.t_detect_s <= 20.0 and ts.first_side == "port"
+    assert ts.observed_alteration_deg == pytest.approx(40.0, abs=0.5)
+
+
+def test_a_port_alteration_from_the_swing_onto_the_leg_is_the_first_action():
+    # the swing onto the leg goes on through it to -6 deg, and from there the boat turns on to port to
+    # -40 deg: that is an alteration (to port), seen from where it begins
+    fn = lambda x: 25.0 - 3.1 * x if x < 10 else (-6.0 if x < 30 else (-40.0 if x < 90 else 0.0))   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    b = math.radians(25.0)
+    tgt = straight_target(t, 1500.0 * math.cos(b), 1500.0 * math.sin(b), 205.0, 5.0)
+    ts = score_run(truth(t, n, e, c, v, [tgt])).targets[0]
+    assert ts.t_detect_s == 0.0 and ts.action == "course" and ts.first_side == "port"
     assert ts.observed_alteration_deg == pytest.approx(40.0, abs=0.5)
