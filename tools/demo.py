@@ -80,14 +80,13 @@ class ZenohWatcher:
                 self.invalid[leaf] += 1
                 self.first_error = self.first_error or f"{leaf}: {exc}"[:300]
 
-    def seq_report(self) -> tuple[int, int, int, int, list[tuple[int, int]]]:
-        """(first seq, last seq, received, lost after the first, gaps as (after seq, missing n))."""
+    def seq_report(self, published: int | None = None) -> tuple[int, int, int, int, list[tuple[int, int]]]:
+        """(first seq, last seq, received, lost after the first, gaps as (after seq, missing n)).
+        ``published``: the service's own count of decisions (seq 0 .. published - 1, from its
+        ``event=stopped`` line); the ones after the last received are lost too (a gap at the end)."""
         with self._lock:
             seqs = sorted(set(self.decision_seqs))
-        if not seqs:
-            return (-1, -1, 0, 0, [])
-        gaps = [(a, b - a - 1) for a, b in zip(seqs, seqs[1:]) if b - a > 1]
-        return (seqs[0], seqs[-1], len(seqs), sum(n for _, n in gaps), gaps)
+        return seq_report(seqs, published)
 
     def close(self) -> None:
         try:
@@ -95,6 +94,24 @@ class ZenohWatcher:
         finally:
             self.session.close()
 
+
+def seq_report(seqs: list[int], published: int | None = None) -> tuple[int, int, int, int, list[tuple[int, int]]]:
+    """``ZenohWatcher.seq_report`` on sorted unique ``seqs``."""
+    if not seqs:
+        return (-1, -1, 0, 0, [])
+    gaps = [(a, b - a - 1) for a, b in zip(seqs, seqs[1:]) if b - a > 1]
+    if published is not None and published - 1 > seqs[-1]:
+        gaps.append((seqs[-1], published - 1 - seqs[-1]))
+    return (seqs[0], seqs[-1], len(seqs), sum(n for _, n in gaps), gaps)
+
+
+def service_cycle(log_text: str) -> dict[str, str] | None:
+    """The service's ``event=stopped`` summary as key -> value (cycles, decisions, skipped_periods, busy,
+    autopilot_s, rate, ...), or None if it never logged one."""
+    lines = [ln for ln in log_text.splitlines() if "event=stopped " in ln]
+    if not lines:
+        return None
+    return dict(kv.split("=", 1) for kv in lines[-1].split("event=stopped ", 1)[1].split() if "=" in kv)
 
 async def _pump(stream, prefix: str, sink) -> None:
     while True:
@@ -309,10 +326,22 @@ async def main(argv: list[str] | None = None) -> int:
               f"{bad} failed schema validation")
         if watcher.first_error:
             print(f"demo: first schema error: {watcher.first_error}")
-        first, last, got, lost, gaps = watcher.seq_report()
+        try:
+            cycle = service_cycle((run_dir / "service.log").read_text(errors="replace"))
+        except OSError:
+            cycle = None
+        published = int(cycle["decisions"]) if cycle and cycle.get("decisions", "").isdigit() else None
+        first, last, got, lost, gaps = watcher.seq_report(published)
         print(f"demo: decisions seq {first}..{last}: {got} received, {lost} lost after the subscriber joined"
               + (f" (gaps after seq {', '.join(f'{a} (-{n})' for a, n in gaps[:8])}"
                  f"{', ...' if len(gaps) > 8 else ''})" if gaps else ""))
+        if cycle is not None:
+            # what the service decided at all: a period still busy with the last decision when the next
+            # comes (a loaded host, a high speed-up) has no decision, so no seq and no Zenoh message
+            n, busy, skipped = (int(cycle.get(k, "0")) for k in ("decisions", "busy", "skipped_periods"))
+            print(f"demo: service cycle: {n} decisions in {n + busy + skipped} periods of "
+                  f"{cycle.get('autopilot_s', '?')} s autopilot time ({busy} busy with the decision before, "
+                  f"{skipped} skipped)")
         if lost:
             rc = 1
         if watcher.counts.get("decision", 0) == 0 or bad:
