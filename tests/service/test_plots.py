@@ -8,7 +8,10 @@ from types import SimpleNamespace
 
 import pytest
 
-from service.plots import CROP_RANGE_M, _course, _instants, _Tracks, plot_course_speed, plot_trajectories
+from service.plots import (
+    _OWN, _PALETTE, _STEER, CROP_RANGE_M, TICK_S, _course, _instants, _time_ticks, _Tracks, plot_course_speed,
+    plot_trajectories,
+)
 
 
 def _run(n: int = 200):
@@ -56,3 +59,23 @@ def test_plots_are_written(tmp_path):
     for p in (plot_trajectories(run, tmp_path / "t.png", (0.0, 0.0), 0.0),
               plot_course_speed(run, tmp_path / "c.png", 0.0)):
         assert p.stat().st_size > 10_000
+
+
+def test_time_marks_every_30_s_and_own_ship_distinct():
+    marks, labels = [], []
+
+    class Ax:
+        def plot(self, x, y, *a, **k):
+            marks.append((x, y, k.get("color")))
+
+        def annotate(self, text, *a, **k):
+            labels.append(text)
+
+    # a track from t = 7 s to 100 s, north at 5 m/s: marks at 30, 60, 90 s (not at its start)
+    pts = [(7.0 + 0.2 * i, 0.0, 5.0 * (7.0 + 0.2 * i)) for i in range(466)]
+    _time_ticks(Ax(), pts, "tab:blue", label=True)
+    assert TICK_S == 30.0
+    assert [round(y / 5.0) for _, y, _ in marks] == [30, 60, 90] and labels == ["30s", "60s", "90s"]
+    assert {c for *_, c in marks} == {"tab:blue"}
+    # the own ship and the steered stretch have colours no target gets
+    assert _OWN not in _PALETTE and _STEER not in _PALETTE and _OWN != _STEER
