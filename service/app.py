@@ -110,9 +110,9 @@ class ServiceStats:
 
 
 
-WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 40-120 s
+WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 15-120 s
 COMPILING_NOTE = ("still warming up: compiling the decision kernels once for this machine (cold numba "
-                  "cache), ~40-120 s on 2 cores; cached afterwards ('make venv' and 'usv-colav warm-up' "
+                  "cache), ~15-120 s on 2 cores; cached afterwards ('make venv' and 'usv-colav warm-up' "
                   "do it ahead)")
 
 

@@ -147,7 +147,7 @@ def _cmd_warm_up() -> int:
     import time
 
     t0 = time.perf_counter()
-    sys.stdout.write("usv-colav: compiling decision kernels once (cached afterwards; ~40-120 s on 2 cores "
+    sys.stdout.write("usv-colav: compiling decision kernels once (cached afterwards; ~15-120 s on 2 cores "
                      "when cold, ~1 s when cached) ...\n")
     sys.stdout.flush()
     from service.decision import warmup

@@ -131,7 +131,7 @@ async def _echo_compiling(log_path: Path, t0: float) -> None:
         except OSError:
             continue
         for event, fmt in (("event=warm_up_compiling", "demo: the service is compiling its decision kernels "
-                            "once for this machine (~40-120 s on 2 cores; cached afterwards) ..."),
+                            "once for this machine (~15-120 s on 2 cores; cached afterwards) ..."),
                            ("event=warm_up ", "demo: decision kernels ready ({:.1f} s after start)"),
                            ("event=started", "demo: service started ({:.1f} s)")):
             if event in text and event not in seen:
