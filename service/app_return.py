@@ -27,6 +27,11 @@ SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
 SLOW_APPROACH_WITHIN_S = 60.0
 #: NAV_CONTROLLER_OUTPUT (1 Hz) older than this is not the autopilot's present intention
 NAV_FRESH_S = 2.5
+#: ... and, at a takeover, not the leg it is on (its waypoint ends the leg; a message more may be
+#: missed there: without the leg's end the return is to the course, not to the line)
+NAV_LEG_FRESH_S = 3.0
+#: MISSION_CURRENT (1 Hz) older than this at a takeover: the mission item the leg ends at is unknown
+MISSION_ITEM_FRESH_S = 5.0
 #: AUTO's desired course (NAV_CONTROLLER_OUTPUT) more than this from the course over ground: it is
 #: turning (less is its line-of-sight convergence onto the leg; the course made good is the measure)
 INTENT_TURNING_RAD = STEADY_RAD
@@ -48,12 +53,13 @@ class ReturnToLeg:
         NAV_CONTROLLER_OUTPUT, when fresh) and the mission item it ends at (MISSION_CURRENT)."""
         self.reference = (own.course_rad, own.speed_mps)
         end = (None, None)
-        if self._nav is not None and t_s - self._nav[0] <= 3.0 and self._nav[1] > 0.0:
+        if self._nav is not None and t_s - self._nav[0] <= NAV_LEG_FRESH_S and self._nav[1] > 0.0:
             _, dist, brg, _ = self._nav
             end = (own.north_m + dist * math.cos(brg), own.east_m + dist * math.sin(brg))
         self.leg = Leg(own.north_m, own.east_m, own.course_rad, *end)
         mi = self._mission_item
-        self._leg_item = mi[1:] if end[0] is not None and mi is not None and t_s - mi[0] <= 5.0 else None
+        self._leg_item = mi[1:] if end[0] is not None and mi is not None and t_s - mi[0] <= MISSION_ITEM_FRESH_S \
+            else None
         log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(own.course_rad), own.speed_mps)
 
     async def _decide_with_return(self, own: OwnShip, back: OwnShip | None, targets: list,
