@@ -678,3 +678,76 @@ def test_external_stamps_up_to_the_future_tolerance_are_taken_and_a_bad_one_is_r
                           course_speed=lambda: (0.0, 0.0))
     assert tt.update_external_stamped(bad, now_s=10.0, wall_now_unix_s=1000.0) is False
     assert tt.rejections() == {"future_stamp": 1, "invalid": 1} and ids(tt, 10.0) == ["ext:r"]
+
+
+# -- issue 12, session 9: survivors of the seed-24 sample ---------------------------------------
+
+@pytest.mark.parametrize("hdg_deg, east_m, north_m", [(0.0, 3.0, 0.0), (180.0, -3.0, 0.0), (90.0, 0.0, -3.0)])
+def test_the_hull_centre_is_to_starboard_of_an_antenna_nearer_the_port_side(hdg_deg, east_m, north_m):
+    """ITU-R M.1371 dimensions C (to port) 2 m, D (to starboard) 8 m: the hull centre is 3 m to
+    starboard of the antenna - east heading north, west heading south, south heading east."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=5, bow=10.0, stern=10.0, port=2.0, stbd=8.0, t=0.0))
+    tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.0, hdg_deg=hdg_deg, t=0.0))
+    (v,) = tt.tracks(0.0)
+    assert (v.north_m, v.east_m) == pytest.approx((400.0 + north_m, east_m), abs=0.01)
+
+
+def test_a_vessel_with_only_static_data_left_does_not_hide_the_vessels_after_it():
+    """Vessel 1's reports went stale and were pruned (its static data is kept for static_keep_s);
+    vessel 2, heard from later, is still a track and a target."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, stale_after_s=30.0)
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=0.0, t=0.0))
+    tt.update_static(static(mmsi=1, name="ONE", t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=600.0, sog_mps=0.0, t=50.0))
+    tt.prune(50.0)
+    assert len(tt) == 2                                 # vessel 1: an entry without reports
+    assert [v.target_id for v in tt.tracks(50.0)] == ["mmsi:2"] and ids(tt, 50.0) == ["mmsi:2"]
+
+
+def test_a_lost_threat_heard_from_one_source_has_no_live_source():
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    assert tt.tracks(0.0)[0].sources == ("nmea",)
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    (v,) = tt.tracks(30.0)
+    assert v.lost and v.sources == ()
+
+
+def test_our_own_transponder_sentence_moving_otherwise_is_refused_and_its_mmsi_not_learned():
+    """!AIVDO (own_ship) where the own ship is but at 5 m/s south while the own ship goes 5 m/s north:
+    not the own ship (own_ship_mismatch), and its MMSI is not taken as ours; moving as the own ship
+    does, it is learned."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt.update_position(pos(mmsi=OTHER, north_m=5.0, sog_mps=5.0, cog_deg=180.0, t=0.0, own=True))
+    assert tt.stats["own_ship_mismatch"] == 1 and OTHER not in tt.own_mmsi and tt.stats["own_ship_learned"] == 0
+    assert not tt.update_position(pos(mmsi=OWN, north_m=5.0, sog_mps=5.0, cog_deg=0.0, t=0.0, own=True))
+    assert OWN in tt.own_mmsi and tt.stats["own_ship_learned"] == 1
+
+
+def test_after_a_frame_change_the_own_ship_is_unknown_until_its_next_fix():
+    """The own ship 3 km north of the old origin; the frame moves to where she is.  Her fix was
+    given in the old frame: it is forgotten, and until the next fix a report is admitted by its
+    range from the new origin (500 m: in; 1200 m: out), not from the old fix re-read in the new frame."""
+    from protocols.geo import LocalFrame
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0)
+    tt.set_own_ship(0.0, 3000.0, 0.0, 0.0, 0.0)
+    tt.set_frame(LocalFrame(*ORIGIN.to_geodetic(3000.0, 0.0)))
+    assert tt.update_position(pos(mmsi=1, north_m=3500.0, sog_mps=0.0, t=1.0))
+    assert not tt.update_position(pos(mmsi=2, north_m=1800.0, sog_mps=0.0, t=1.0))
+    assert tt.stats["out_of_range"] == 1 and ids(tt, 1.0) == ["mmsi:1"]
+
+
+@pytest.mark.parametrize("lat, lon", [(51.5, 0.0), (0.0, 10.0)])
+def test_a_vessel_on_the_prime_meridian_or_the_equator_is_a_target(lat, lon):
+    """Only (0, 0) together means "no position" in AIS_VESSEL; the Thames at 0 deg E is a position."""
+    from protocols.geo import LocalFrame
+    from test_tracks import _ais_vessel
+    tt = TrackTable(LocalFrame(lat, lon))
+    assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon), now_s=0.0)
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
