@@ -627,3 +627,29 @@ def test_the_status_says_since_when_the_service_is_in_its_state():
     for _ in range(3):
         h.decide(dec(), dt=1.0)                                    # re-planned, still avoiding
     assert h.g.state is State.AVOID and h.g.status()["state_since_s"] == t_avoid
+
+
+# -- issue 12, session 9: survivors of the seed-24 sample -----------------------------------------
+
+def test_the_status_says_since_when_after_a_resume():
+    """The hand-back confirmed by the heartbeat in the prior mode: TRANSIT since that heartbeat."""
+    h = resuming()
+    t_resuming = h.g.status()["state_since_s"]
+    h.tick(0.2)
+    h.ack()
+    h.tick(0.2)
+    h.hb(AUTO)
+    assert h.g.state is State.TRANSIT and h.g.status()["state_since_s"] == h.t > t_resuming
+
+
+def test_an_autopilot_reboot_is_told_and_stands_the_service_down_only_when_it_steers():
+    """README's texts: watching in AUTO, a reboot is told (WARNING) and nothing is commanded;
+    avoiding, the service stands down and says why."""
+    from service.guidance import AutopilotReboot
+    h = transit()
+    out = h.ev(AutopilotReboot(h.t, h.wall))
+    assert texts(out) == [("COLAV: autopilot rebooted", 4)] and commands(out) == []
+    assert h.g.state is State.TRANSIT
+    h = avoiding()
+    out = h.ev(AutopilotReboot(h.t, h.wall))
+    assert ("COLAV: autopilot rebooted, standing down", 4) in texts(out) and h.g.state is State.OVERRIDE

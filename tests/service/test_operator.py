@@ -181,3 +181,16 @@ def test_one_rejection_summary_per_period_at_any_clock():
     assert len(n.rejections({"nmea.checksum": 20}, 1000.0)) == 1
     assert n.rejections({"nmea.checksum": 400}, 1030.0) == []
     assert len(n.rejections({"nmea.checksum": 400}, 1000.0 + n.burst_period_s)) == 1
+
+
+def test_a_link_lost_told_late_after_a_flap_is_the_same_warning():
+    """issue 12, seed-24 triage: told by link_tick (it flapped, then stayed lost) or at once, the
+    operator gets the same text at WARNING severity (README's table), never a quieter INFO."""
+    from service.guidance_events import SEVERITY_WARNING
+    n = Notices()
+    n.link_event("up", 0.0)
+    (now,) = n.link_event("lost", 10.0)
+    n.link_event("up", 12.0)
+    assert n.link_event("lost", 13.0) == []                          # a flap: not yet
+    (late,) = n.link_tick(13.0 + LINK_FLAP_S)
+    assert (late.text, late.severity) == (now.text, now.severity) == ("COLAV: autopilot link lost", SEVERITY_WARNING)
