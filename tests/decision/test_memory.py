@@ -144,6 +144,10 @@ def test_memory_round_trips_through_json():
     assert back.manoeuvre.speed_mps == 4.5
     assert back.targets == m.targets and back.manoeuvre.turn == 1
     assert back.manoeuvre.course_rad == pytest.approx(D(35.0), abs=1e-6)
+    # the times at the service's 0.2 s cycle are not whole seconds: kept to the millisecond (session 9)
+    m = EncounterMemory(12.6, (), Manoeuvre(D(35.0), 4.5, 1, 8.2))
+    back = EncounterMemory.from_dict(json.loads(json.dumps(m.to_dict())))
+    assert back.t_s == 12.6 and back.manoeuvre.since_s == 8.2
 
 
 HEAD_ON = [Target("h", 1000.0, 0.0, D(180), 5.0)]
@@ -306,6 +310,8 @@ def _clear_time_oracle(own: OwnShip, tgts, assessments, dv: float, dc: float, s:
     (Target("o", 150.0, 10.0, D(0), 2.0), Encounter.OVERTAKING),
     # converging from starboard at nearly our speed (test_a_vessel_converging_alongside, mirrored)
     (Target("a", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, 4.86 * math.sin(D(15.0)) * 55, D(345), 4.86), None),
+    # overtaking a vessel only 0.6 m/s slower: a relative speed below 1 m/s (1/w^2 > 1; session 9)
+    (Target("s", 40.0, 3.0, D(0), 4.4), Encounter.OVERTAKING),
 ])
 @pytest.mark.parametrize("own_course_deg", [0.0, 70.0])
 def test_time_to_clear_is_when_both_vessels_held_would_be_past_and_clear(tgt, encounter, own_course_deg):

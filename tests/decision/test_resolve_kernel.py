@@ -65,3 +65,26 @@ def test_without_the_compiled_kernel_time_to_clear_is_the_numpy_reference(monkey
     want = time_to_clear(p, X, idx)
     monkeypatch.setattr(res._rk, "ttc", None)
     assert np.array_equal(res.time_to_clear(p, X, idx), want)
+
+
+def test_the_numpy_reference_at_slow_and_zero_relative_speeds():
+    """issue 12, seed-24 triage: the cases the random ones rarely draw - overtaking a vessel 0.6 m/s
+    slower (relative speed below 1 m/s), one keeping station on the beam (none: the range rule),
+    a vessel fine on the bow closing at 0.3 m/s - each alone and all together: the numpy reference
+    gives the kernel's answers (the kernel is checked against an independent propagation in
+    test_memory.py)."""
+    D = math.radians
+    own = OwnShip(0.0, 0.0, D(40.0), 5.0)
+    at = lambda r, b: (r * math.cos(D(40.0 + b)), r * math.sin(D(40.0 + b)))  # noqa: E731
+    slow = Target("s", *at(40.0, 4.0), D(40.0), 4.4)
+    station = Target("k", *at(100.0, 90.0), D(40.0), 5.0)
+    bow = Target("b", *at(60.0, -3.0), D(40.0), 4.7)
+    X = np.array([(dv, D(dc)) for dv in (-4.0, -2.0, 0.0, 1.0) for dc in range(-90, 91, 10)])
+    finite = set()
+    for tgts in ([slow], [station], [bow], [slow, station, bow]):
+        p = build_problem(own, tgts, S)
+        idx = np.arange(len(tgts))
+        want = time_to_clear(p, X, idx)
+        assert np.array_equal(_time_to_clear_numpy(p, X, idx), want)
+        finite |= set(want[np.isfinite(want)].tolist())
+    assert len(finite) > 5                              # not trivial
