@@ -450,6 +450,25 @@ def test_the_decision_logs_the_time_to_clear_and_the_mission_time_lost_of_its_ma
     assert d.extra["time_lost_s"] == pytest.approx(lost, rel=1e-9)
 
 
+def test_a_resolving_replacement_logs_its_own_time_to_clear_and_time_lost():
+    """``_resolving`` replaced the Rule 8(b) alteration (converging alongside: let past with speed):
+    the figures it logs are the replacement's (independent propagation, the time-lost formula above),
+    not those of the manoeuvre replaced - what decide() logs when the margin leaves it unmoved."""
+    from service.decision.seamanship import _resolving
+    tgt = Target("c", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, -4.86 * math.sin(D(15.0)) * 55, D(15.0), 4.86)
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+    x = np.array(d.extra["resolved_from_x"])
+    info = {}
+    y = _resolving(build_problem(OWN, [tgt], S, EncounterMemory(), 0.0), x, info)
+    assert not np.array_equal(y, x) and info["resolved_from_x"] == tuple(x)
+    t_clear = _clear_time_oracle(OWN, [tgt], [enc(d, "c")], float(y[0]), float(y[1]), S)
+    vv, v0, dc = OWN.speed_mps + float(y[0]), OWN.speed_mps, float(y[1])
+    lost = t_clear * (1.0 - min(vv, v0) * math.cos(dc) / v0) + math.tan(D(15.0)) * abs(vv * math.sin(dc)) * t_clear / v0
+    assert math.isfinite(t_clear) and info["time_to_clear_s"] == t_clear
+    assert info["time_lost_s"] == pytest.approx(lost, rel=1e-9)
+    assert t_clear != _clear_time_oracle(OWN, [tgt], [enc(d, "c")], float(x[0]), float(x[1]), S)   # not x's
+
+
 def test_a_committed_stop_in_front_of_a_stopped_vessel_is_replaced_by_an_alteration():
     """A stop is 'feasible' for ever in front of a vessel that has stopped on the track, and ends
     nothing: the own ship would lie there until the scenario ends (campaign random-0-0002).  The
@@ -678,3 +697,15 @@ def test_an_emergency_port_turn_names_the_rules_it_breaks():
 def test_a_logged_memory_without_targets_reads_back_empty():
     m = EncounterMemory.from_dict({"t_s": 3.0})
     assert m.t_s == 3.0 and m.targets == () and m.manoeuvre is None
+
+
+# -- issue 12, session 9: survivors of the seed-24 sample ---------------------------------------------
+
+def test_the_commitment_margin_pushes_only_a_speed_reduction_or_a_course_alteration():
+    """``_with_margin``: nothing committed, or a speed increase, is no manoeuvre to push further -
+    even where a 0.25 m/s reduction would clear everything too (no threat at all here)."""
+    from service.decision.seamanship import _with_margin
+    q = build_problem(OWN, [Target("far", 5000.0, 5000.0, 0.0, 1.0)], S, EncounterMemory(), 0.0)
+    assert float(q.fitness.violation(np.array([[-0.25, 0.0]]))[0]) <= 0.0     # a reduction would clear
+    for x in ([0.0, 0.0], [0.5, 0.0]):
+        assert _with_margin(q, np.array(x)).tolist() == x

@@ -405,6 +405,9 @@ def test_last_waypoint_blocked_waits_at_the_slowest_speed_that_needs_no_avoidanc
     svc = _Final({})
     d, used = _final_cycle(svc)
     assert d.key == (WP_DEG, 1.25) and not svc._on_track and svc._slowing
+    assert svc.stats.slow_approach_cycles == 1
+    d, _ = _final_cycle(svc)                                         # still waiting: every cycle counted
+    assert d.key == (WP_DEG, 1.25) and svc.stats.slow_approach_cycles == 2
     svc = _Final({(WP_DEG, 1.25): "avoid"})
     d, _ = _final_cycle(svc)
     assert d.key == (WP_DEG, 2.5)
