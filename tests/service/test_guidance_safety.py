@@ -653,3 +653,12 @@ def test_an_autopilot_reboot_is_told_and_stands_the_service_down_only_when_it_st
     h = avoiding()
     out = h.ev(AutopilotReboot(h.t, h.wall))
     assert ("COLAV: autopilot rebooted, standing down", 4) in texts(out) and h.g.state is State.OVERRIDE
+
+
+def test_a_disagreeing_sources_view_of_an_ais_vessel_is_still_named_by_its_mmsi():
+    """The track table's view id of a source that disagrees is ``<id>:<source>``
+    (``mmsi:244660000:zenoh``): the operator still reads the MMSI."""
+    from service.guidance_text import describe
+    from test_guidance import assess
+    text = describe(dec(assessments=(assess("mmsi:244660000:zenoh"),)))
+    assert text.startswith("COLAV: give-way") and "MMSI 244660000" in text and text.endswith(", alter 035")

@@ -243,3 +243,18 @@ def test_a_sped_up_reboot_is_believed_though_its_boot_time_passes_half_the_old_o
     # believed 0.25 s of wall time after the last old stamp (at w - 0.004), past 5 s of boot time
     assert 0.25 <= 0.002 * k + 0.004 < 0.252 and 50 * k > 5_000
     assert c.now_s == pytest.approx(t + (50 * 199 - 50 * k) / 1000.0)   # continuous from there
+
+
+def test_own_ship_a_fix_at_the_end_of_the_coast_is_taken_at_once():
+    """issue 12, seed-24 triage: the coast is bounded by max_dr_s inclusive (the own ship is still
+    produced exactly max_dr_s after the last good fix), so a consistent fix arriving then continues
+    the track directly - not counted as a rejected innovation, no re-acquisition needed; later
+    than that it must re-acquire."""
+    o = OwnShipEstimator(origin=ORIGIN, max_dr_s=5.0, reacquire_fixes=3)
+    for i in range(3):
+        assert o.on_global_position(i * 0.5, *_e7(2.5 * i, 0.0), 500, 0)
+    assert o.state_at(1.0 + 5.0) is not None
+    assert o.on_global_position(6.0, *_e7(5.0 + 25.0, 0.0), 500, 0)            # 5 m/s for 5 s: where predicted
+    assert o.stats.rejected_innovation == 0 and o.state_at(6.0).north_m == pytest.approx(30.0, abs=0.05)
+    assert not o.on_global_position(11.5, *_e7(30.0 + 27.5, 0.0), 500, 0)      # 5.5 s later: re-acquire
+    assert o.stats.rejected_innovation == 1

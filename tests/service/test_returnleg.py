@@ -178,5 +178,6 @@ def test_the_last_waypoint_plan_flags_are_exact_and_the_course_within_one_turn()
     side = (-60.0 * math.sin(0.3), 60.0 * math.cos(0.3))                   # abreast, 60 m to starboard
     p = return_plan(leg, end_n + side[0], end_e + side[1], math.radians(30.0), 5.0, final=True)
     assert p.on_track is False and p.to_waypoint is True
+    assert p.xte_m == pytest.approx(60.0)                  # the cross-track error is still told (session 9)
     q = return_plan(leg, end_n + side[0], end_e + side[1], math.radians(30.0), 5.0)
     assert q.on_track is True and q.to_waypoint is False and q.course_rad == pytest.approx(0.3)
