@@ -751,3 +751,16 @@ def test_a_vessel_on_the_prime_meridian_or_the_equator_is_a_target(lat, lon):
     tt = TrackTable(LocalFrame(lat, lon))
     assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon), now_s=0.0)
     assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
+
+
+def test_an_eviction_is_counted_by_why_the_vessel_made_room():
+    """A full table: a vessel silent past its stale age goes first and is counted ``evicted_dead``;
+    with every vessel live, the farthest makes room for a nearer newcomer: ``evicted_far``."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=30.0)
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=0.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=400.0, sog_mps=0.0, t=40.0))
+    assert tt.update_position(pos(mmsi=3, north_m=500.0, sog_mps=0.0, t=41.0))     # 1 is silent: it goes
+    assert (tt.stats["evicted"], tt.stats["evicted_dead"], tt.stats["evicted_far"]) == (1, 1, 0)
+    assert tt.update_position(pos(mmsi=4, north_m=200.0, sog_mps=0.0, t=42.0))     # 3 is the farthest
+    assert (tt.stats["evicted"], tt.stats["evicted_dead"], tt.stats["evicted_far"]) == (2, 1, 1)
+    assert sorted(tt._entries) == ["mmsi:2", "mmsi:4"]
