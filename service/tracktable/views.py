@@ -100,6 +100,11 @@ class ViewsMixin:
                 for v in self.tracks(now_s)])
 
     def _dims(self, e: _Entry) -> tuple[float, float]:
+        """(length, beam) from the AIS dimensions (0, i.e. None here, is "not available"), else the
+        external track's.  ITU-R M.1371: A = C = 0 with B and D given is a ship of known size whose
+        reference point is not available - B long and D wide."""
+        if e.to_bow_m is None and e.to_port_m is None and e.to_stern_m and e.to_starboard_m:
+            return float(e.to_stern_m), float(e.to_starboard_m)
         length = (e.to_bow_m + e.to_stern_m) if (e.to_bow_m and e.to_stern_m) else (e.ext_length_m or 0.0)
         beam = (e.to_port_m + e.to_starboard_m) if (e.to_port_m and e.to_starboard_m) else (e.ext_beam_m or 0.0)
         return float(length), float(beam)

@@ -764,3 +764,25 @@ def test_an_eviction_is_counted_by_why_the_vessel_made_room():
     assert tt.update_position(pos(mmsi=4, north_m=200.0, sog_mps=0.0, t=42.0))     # 3 is the farthest
     assert (tt.stats["evicted"], tt.stats["evicted_dead"], tt.stats["evicted_far"]) == (2, 1, 1)
     assert sorted(tt._entries) == ["mmsi:2", "mmsi:4"]
+
+
+def test_a_vessel_whose_reference_point_is_not_available_has_her_reported_size():
+    """ITU-R M.1371 (ship dimensions, reference for position): "reference point of reported position
+    not available, but dimensions of ship are available: A = C = 0 and B != 0 and D != 0" - a ship
+    120 m by 20 m, not a point of unknown size (the safety radius alone); her position is taken as
+    reported (no antenna offset: where the antenna is, is not known).  Found by the seed-24 mutants of
+    ``_dims``: no test had a vessel with half her dimensions."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, ellipse_min_ratio=3.0)
+    tt.update_static(static(mmsi=9, bow=None, stern=120.0, port=None, stbd=20.0, t=0.0))
+    tt.update_position(pos(mmsi=9, north_m=800.0, east_m=0.0, sog_mps=5.0, cog_deg=0.0, hdg_deg=0.0, t=0.0))
+    (v,) = tt.tracks(0.0)
+    assert (v.length_m, v.beam_m, v.shape) == (120.0, 20.0, "ellipse")
+    assert (v.north_m, v.east_m) == pytest.approx((800.0, 0.0), abs=0.01)
+    (t,) = tt.targets(0.0)
+    assert (t.length_m, t.beam_m) == (120.0, 20.0)
+    # A and C given, B and D not (not the convention): the size is not guessed
+    tt.update_static(static(mmsi=10, bow=120.0, stern=None, port=20.0, stbd=None, t=0.0))
+    tt.update_position(pos(mmsi=10, north_m=-800.0, east_m=0.0, sog_mps=5.0, cog_deg=0.0, hdg_deg=0.0, t=0.0))
+    (v,) = [x for x in tt.tracks(0.0) if x.target_id == "mmsi:10"]
+    assert (v.length_m, v.beam_m) == (0.0, 0.0)
