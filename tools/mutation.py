@@ -84,6 +84,13 @@ def meta(path: str) -> dict:
     return json.loads(f.read_text()) if f.exists() else {}
 
 
+def stale(path: str) -> bool:
+    """The source changed since mutmut last wrote its results: its mutant names (so a sample) are
+    not known until mutmut has generated the mutants again."""
+    f = ROOT / "mutants" / (path + ".meta")
+    return not f.exists() or (ROOT / path).stat().st_mtime > f.stat().st_mtime
+
+
 def names_in_scope(path: str) -> list[str]:
     keys = meta(path).get("exit_code_by_key", {})
     return sorted(k for k in keys if any(fnmatch.fnmatch(k, p) for p in SCOPE[path]))
@@ -139,8 +146,11 @@ def main(argv: list[str]) -> int:
     env = dict(os.environ)
     env.setdefault("USV_COLAV_MODEL_EXAMPLES", "40")   # the guidance model test, per mutant
     if not a.report:
-        if not all(meta(p) for p in SCOPE):
+        if not all(meta(p) for p in SCOPE) or any(stale(p) for p in SCOPE):
+            # generate the mutants first: a sample drawn from the old names would not be this seed's
+            # (session 9: after a fix to views.py the first run drew from the stale numbering)
             mutmut([BOOTSTRAP], a.max_children, env)
+            _EXIT.clear()
         chosen = selection(a.sample, a.seed) if a.sample else None
         if a.rerun_unkilled:
             chosen = [n for n in (chosen or [n for p in SCOPE for n in names_in_scope(p)]) if not killed(n)]

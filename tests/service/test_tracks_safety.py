@@ -786,3 +786,26 @@ def test_a_vessel_whose_reference_point_is_not_available_has_her_reported_size()
     tt.update_position(pos(mmsi=10, north_m=-800.0, east_m=0.0, sog_mps=5.0, cog_deg=0.0, hdg_deg=0.0, t=0.0))
     (v,) = [x for x in tt.tracks(0.0) if x.target_id == "mmsi:10"]
     assert (v.length_m, v.beam_m) == (0.0, 0.0)
+
+
+def test_a_two_source_threat_gone_stale_between_prunes_is_still_held():
+    """AIS and a Zenoh track of one threat both stop; before the next prune marks it lost, the
+    table already shows it held (dead-reckoned from the preferred source), not gone."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r7", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=-5.0,
+                                     ve_mps=0.0, mmsi=7), report_s=0.0)
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    (v,) = tt.tracks(30.0)                               # no prune since: not yet marked lost
+    assert v.lost and v.source == "nmea" and v.north_m == pytest.approx(850.0, abs=0.01)
+    assert ids(tt, 30.0) == ["mmsi:7"]
+
+
+def test_a_narrow_external_track_is_an_ellipse_whatever_its_beam():
+    """A 4 m x 1 m track (a kayak from a camera tracker): length / beam 4 >= ellipse_min_ratio 3."""
+    tt = TrackTable(ORIGIN, ellipse_min_ratio=3.0)
+    tt.update_external(ExternalTrack(id="cam-3", stamp_unix_s=1.0, north_m=200.0, east_m=0.0, vn_mps=1.0,
+                                     ve_mps=0.0, length_m=4.0, beam_m=1.0), report_s=0.0)
+    (v,) = tt.tracks(0.0)
+    assert (v.shape, v.length_m, v.beam_m) == ("ellipse", 4.0, 1.0)
