@@ -145,9 +145,11 @@ def test_memory_round_trips_through_json():
     assert back.targets == m.targets and back.manoeuvre.turn == 1
     assert back.manoeuvre.course_rad == pytest.approx(D(35.0), abs=1e-6)
     # the times at the service's 0.2 s cycle are not whole seconds: kept to the millisecond (session 9)
-    m = EncounterMemory(12.6, (), Manoeuvre(D(35.0), 4.5, 1, 8.2))
+    m = EncounterMemory(12.6, (TargetMemory("mmsi:1", Encounter.CROSSING_STAND_ON, Role.IN_EXTREMIS, 0, 1, 3.4,
+                                            12.6),), Manoeuvre(D(35.25), 4.5, 1, 8.2))
     back = EncounterMemory.from_dict(json.loads(json.dumps(m.to_dict())))
-    assert back.t_s == 12.6 and back.manoeuvre.since_s == 8.2
+    assert back.t_s == 12.6 and back.manoeuvre.since_s == 8.2 and back.targets[0].first_seen_s == 3.4
+    assert math.degrees(back.manoeuvre.course_rad) == pytest.approx(35.25, abs=1e-4)   # not whole degrees
 
 
 HEAD_ON = [Target("h", 1000.0, 0.0, D(180), 5.0)]
@@ -709,3 +711,17 @@ def test_the_commitment_margin_pushes_only_a_speed_reduction_or_a_course_alterat
     assert float(q.fitness.violation(np.array([[-0.25, 0.0]]))[0]) <= 0.0     # a reduction would clear
     for x in ([0.0, 0.0], [0.5, 0.0]):
         assert _with_margin(q, np.array(x)).tolist() == x
+
+
+def test_a_held_commitment_is_feasible_and_a_slow_own_ship_keeps_her_speed():
+    """The held alteration is reported feasible (it clears every constraint: that is why it is held);
+    an own ship at 0.5 m/s keeps 0.5 m/s with nothing about, and slowing for a head-on vessel
+    commands her speed plus the decided change - no floor at some minimum speed."""
+    d1 = decide(OWN, HEAD_ON, S, memory=EncounterMemory(), now_s=0.0)
+    d2 = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("h", 800.0, 0.0, D(180), 5.0)], S, memory=d1.memory, now_s=20.0)
+    assert d2.extra["commitment"] == "held" and d2.feasible is True
+    slow = decide(OwnShip(0.0, 0.0, 0.0, 0.5), [], S)
+    assert slow.action is Action.KEEP and slow.speed_mps == 0.5
+    slow = decide(OwnShip(0.0, 0.0, 0.0, 0.5), [Target("h", 300.0, 0.0, D(180), 0.5)], S)
+    assert slow.action is Action.AVOID and slow.delta_speed_mps < 0.0
+    assert slow.speed_mps == pytest.approx(0.5 + slow.delta_speed_mps, abs=1e-12)

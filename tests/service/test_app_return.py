@@ -366,11 +366,13 @@ class _Final(_Engaged):
         super().__init__(0.0)
         self._leg_item, self.verdicts = item, verdicts
         self.stats = SimpleNamespace(slow_approach_cycles=0)
+        self.times = set()
 
     async def _call_decide(self, own, targets, settings, t_s):
         from service.decision.types import Action
         key = (round(math.degrees(own.course_rad) % 360.0), round(own.speed_mps, 2))
         self.asked.append(key)
+        self.times.add(t_s)
         v = self.verdicts.get(key, "keep")
         return SimpleNamespace(action=Action.AVOID if v == "avoid" else Action.KEEP,
                                memory=SimpleNamespace(active=v != "clear"), name=v, key=key)
@@ -394,6 +396,9 @@ def test_last_waypoint_not_clear_at_full_speed_slows_on_the_course_for_it():
     d, used = _final_cycle(svc)
     assert d.key == (WP_DEG, 2.5) and used.speed_mps == 2.5 and not svc._on_track      # helm kept
     assert svc.asked == [(0, 5.0), (WP_DEG, 2.5)] and svc._slowing and svc.stats.slow_approach_cycles == 1
+    assert svc.times == {12.5}                                       # every probe asked about now
+    _final_cycle(svc)
+    assert svc.stats.slow_approach_cycles == 2                       # every slowed cycle counted
     svc = _Final({(WP_DEG, 1.25): "clear"})
     d, _ = _final_cycle(svc)
     assert d.key == (WP_DEG, 1.25) and svc.asked == [(0, 5.0), (WP_DEG, 2.5), (WP_DEG, 1.25)]
@@ -562,3 +567,18 @@ def test_a_stale_reference_outside_an_avoidance_is_dropped_and_not_flown():
     svc.guidance.state, svc._intent = State.RESUMING, None     # handing back: kept until AUTO confirms
     ref, back = svc._reference_own(_own(301.0), [])
     assert back is None and svc.reference == (0.0, 5.0) and svc.leg is not None
+
+
+def test_abreast_of_the_last_waypoint_off_the_leg_the_return_is_still_for_it():
+    """issue 12, seed-25 triage: ``_reference_own`` tells ``return_plan`` that the leg's waypoint is the
+    mission's last - abreast of it 60 m off the leg, the return is straight for it (west), not 'back on
+    the leg' as for an intermediate waypoint (AUTO goes on past that one)."""
+    from service.decision.types import OwnShip
+    svc = _Engaged(0.0)
+    own = OwnShip(north_m=800.0, east_m=60.0, course_rad=0.0, speed_mps=5.0)
+    svc._leg_item = (1, 1)                                           # the last item
+    _, back = svc._reference_own(own)
+    assert svc._to_waypoint and not svc._on_track and math.degrees(back.course_rad) == pytest.approx(270.0)
+    svc._leg_item = (3, 5)
+    _, back = svc._reference_own(own)
+    assert svc._on_track and not svc._to_waypoint and back is None

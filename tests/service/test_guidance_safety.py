@@ -662,3 +662,22 @@ def test_a_disagreeing_sources_view_of_an_ais_vessel_is_still_named_by_its_mmsi(
     from test_guidance import assess
     text = describe(dec(assessments=(assess("mmsi:244660000:zenoh"),)))
     assert text.startswith("COLAV: give-way") and "MMSI 244660000" in text and text.endswith(", alter 035")
+
+
+# -- issue 12, session 9: survivors of the (fresh) seed-25 sample ---------------------------------
+
+def test_taking_the_helm_is_a_warning_and_critical_only_in_an_emergency():
+    """README: the engagement text is WARNING for an avoidance, CRITICAL for an EMERGENCY."""
+    h = transit()
+    out = h.decide(dec())
+    assert texts(out) == [("COLAV: give-way head-on MMSI 123, alter 035", 4)]
+    h = transit()
+    out = h.decide(dec(Action.EMERGENCY, course_deg=120.0, dcourse_deg=120.0))
+    assert texts(out) == [("COLAV: EMERGENCY head-on MMSI 123, alter 120", 2)]
+
+
+def test_every_decision_is_counted():
+    h = transit()
+    for _ in range(3):
+        h.decide(keep_past())
+    assert h.g.stats.decisions == 3

@@ -189,3 +189,6 @@ def test_the_counters_say_what_happened():
     assert (st.heartbeats, st.contradicted, st.confirmed, st.expected, st.changes) == (6, 1, 1, 1, 3)
     w.heartbeat(6.0, GUIDED, False, expected_mode=GUIDED)   # the service asked again (armed unchanged)
     assert (w.stats.expected, w.stats.changes) == (2, 4)
+    w.heartbeat(7.0, HOLD, False)                       # the operator again: a second confirmation
+    w.tick(8.5)
+    assert (w.stats.confirmed, w.stats.changes) == (2, 5) and w.believed == (HOLD, False)

@@ -258,3 +258,15 @@ def test_own_ship_a_fix_at_the_end_of_the_coast_is_taken_at_once():
     assert o.stats.rejected_innovation == 0 and o.state_at(6.0).north_m == pytest.approx(30.0, abs=0.05)
     assert not o.on_global_position(11.5, *_e7(30.0 + 27.5, 0.0), 500, 0)      # 5.5 s later: re-acquire
     assert o.stats.rejected_innovation == 1
+
+
+def test_own_ship_gate_judges_the_gap_between_fixes_at_any_autopilot_time():
+    """issue 12, seed-25 triage: an hour into the mission (autopilot time 3600 s), a fix 46 m ahead of
+    the prediction 0.1 s after the last is still a jump (the gate is over the 0.1 s between them, not
+    over the clock's value); an ordinary next fix passes."""
+    o = OwnShipEstimator(origin=ORIGIN, max_speed_mps=20.0)
+    for i in range(10):
+        assert o.on_global_position(3600.0 + i * 0.1, *_e7(0.5 * i, 0.0), 500, 0)
+    assert not o.on_global_position(3601.0, *_e7(0.5 * 10 + 46.3, 0.0), 500, 0)
+    assert o.stats.rejected_innovation == 1
+    assert o.on_global_position(3601.1, *_e7(0.5 * 11, 0.0), 500, 0)

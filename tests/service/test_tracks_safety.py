@@ -809,3 +809,28 @@ def test_a_narrow_external_track_is_an_ellipse_whatever_its_beam():
                                      ve_mps=0.0, length_m=4.0, beam_m=1.0), report_s=0.0)
     (v,) = tt.tracks(0.0)
     assert (v.shape, v.length_m, v.beam_m) == ("ellipse", 4.0, 1.0)
+
+
+# -- issue 12, session 9: survivors of the (fresh) seed-25 sample ---------------------------------
+
+def test_feed_returns_how_many_reports_it_took():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, admit_range_m=10_000.0)
+    evs = [pos(mmsi=1, north_m=300.0, t=0.0), pos(mmsi=2, north_m=400.0, t=0.0), static(mmsi=1, name="ONE"),
+           pos(mmsi=3, north_m=20_000.0, t=0.0)]                      # the last: out of range, refused
+    assert tt.feed(evs) == 3
+
+
+def test_a_slow_vessel_without_a_heading_gets_no_antenna_offset():
+    """docs/tracks.md: the antenna-to-centre offset goes along the heading, or along the course only
+    when no heading is known and the vessel moves at >= 0.5 m/s; slower, its COG says nothing about
+    where the bow is: no offset."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=5, bow=10.0, stern=10.0, port=2.0, stbd=8.0, t=0.0))
+    tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.3, cog_deg=0.0, t=0.0))
+    (v,) = tt.tracks(0.0)
+    assert v.east_m == pytest.approx(0.0, abs=0.01)
+    tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.6, cog_deg=0.0, t=1.0))
+    (v,) = tt.tracks(1.0)
+    assert v.east_m == pytest.approx(3.0, abs=0.01)                    # moving: along the COG
