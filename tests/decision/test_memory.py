@@ -725,3 +725,21 @@ def test_a_held_commitment_is_feasible_and_a_slow_own_ship_keeps_her_speed():
     slow = decide(OwnShip(0.0, 0.0, 0.0, 0.5), [Target("h", 300.0, 0.0, D(180), 0.5)], S)
     assert slow.action is Action.AVOID and slow.delta_speed_mps < 0.0
     assert slow.speed_mps == pytest.approx(0.5 + slow.delta_speed_mps, abs=1e-12)
+
+
+def test_a_speed_change_ending_the_encounter_in_exactly_the_resolution_time_is_held():
+    """``never_clears``: a speed change alone is released only if it does not end the encounter
+    *within* RESOLVE_S - one that ends it in exactly 150 s (the times are on a 5 s grid, so this
+    happens) is held, although a course alteration would end it too (fresh seed-25 triage)."""
+    from service.decision import resolve as _res
+    from service.decision.seamanship import _EPS_DC_RAD, _resolution_grid, never_clears
+    tgt = [Target("o", 325.0, 20.0, D(90.0), 1.0)]          # crossing ahead, slowly, left to right
+    q = build_problem(OWN, tgt, S, EncounterMemory(), 0.0)
+    idx = np.flatnonzero(q.active)
+    cut = np.array([-3.0, 0.0])
+    assert float(q.fitness.violation(cut[None, :])[0]) <= 0.0                 # it clears: holdable
+    assert float(_res.time_to_clear(q, cut, idx)[0]) == _res.RESOLVE_S        # ends in exactly 150 s
+    G = _resolution_grid(q)
+    G = G[np.abs(G[:, 1]) > _EPS_DC_RAD]
+    assert np.any(_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S)            # so would a turn
+    assert never_clears(q, cut) is False
