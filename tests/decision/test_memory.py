@@ -743,3 +743,12 @@ def test_a_speed_change_ending_the_encounter_in_exactly_the_resolution_time_is_h
     G = G[np.abs(G[:, 1]) > _EPS_DC_RAD]
     assert np.any(_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S)            # so would a turn
     assert never_clears(q, cut) is False
+
+
+def test_a_memory_without_a_manoeuvre_round_trips():
+    """Encounters remembered, nothing committed (a KEEP, or stand-on): logged and read back as such
+    (seed-26)."""
+    m = EncounterMemory(5.0, (TargetMemory("mmsi:1", Encounter.HEAD_ON, Role.GIVE_WAY, 0, 1, 1.0, 5.0),), None)
+    d = json.loads(json.dumps(m.to_dict()))
+    assert d["manoeuvre"] is None
+    assert EncounterMemory.from_dict(d) == m

@@ -373,9 +373,13 @@ class _Final(_Engaged):
         key = (round(math.degrees(own.course_rad) % 360.0), round(own.speed_mps, 2))
         self.asked.append(key)
         self.times.add(t_s)
+        assert settings is _SETTINGS                                     # passed through (seed 26)
         v = self.verdicts.get(key, "keep")
         return SimpleNamespace(action=Action.AVOID if v == "avoid" else Action.KEEP,
                                memory=SimpleNamespace(active=v != "clear"), name=v, key=key)
+
+
+_SETTINGS = SimpleNamespace(min_speed_mps=0.0)
 
 
 def _final_cycle(svc):
@@ -383,8 +387,7 @@ def _final_cycle(svc):
     from service.decision.types import OwnShip
     own = OwnShip(north_m=svc.own.north_m, east_m=svc.own.east_m, course_rad=svc.own.course_rad, speed_mps=5.0)
     ref, back = svc._reference_own(own)
-    settings = SimpleNamespace(min_speed_mps=0.0)
-    d, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], settings, 12.5))
+    d, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5))
     return d, used
 
 

@@ -681,3 +681,35 @@ def test_every_decision_is_counted():
     for _ in range(3):
         h.decide(keep_past())
     assert h.g.stats.decisions == 3
+
+
+# -- issue 12, session 9: survivors of the (fresh, untriaged) seed-26 sample -----------------------
+
+def test_a_replanned_setpoint_starts_the_setpoint_period_again():
+    """Each decision in AVOID sends its setpoint at once; the next tick within setpoint_period_s of
+    it sends none (the autopilot gets one setpoint per period, not two)."""
+    h = avoiding()
+    out = h.decide(dec(course_deg=40.0, dcourse_deg=40.0))
+    assert len(of(out, VelocitySetpoint)) == 1
+    assert of(h.tick(0.1), VelocitySetpoint) == []                      # 0.1 s < 0.25 s
+    assert len(of(h.tick(0.2), VelocitySetpoint)) == 1                  # 0.3 s after the decision
+
+
+def test_disarmed_while_avoiding_is_told_as_disarmed():
+    """README: 'COLAV: disarmed, standing down' (WARNING)."""
+    h = avoiding()
+    out = h.hb(GUIDED, False)
+    for _ in range(OPERATOR_HEARTBEATS):
+        h.tick(0.05)
+        out += h.hb(GUIDED, False)
+    assert ("COLAV: disarmed, standing down", 4) in texts(out) and h.g.state is State.OVERRIDE
+
+
+def test_the_threat_named_is_the_next_cpa_not_one_already_past():
+    """Two threats: one past its CPA (TCPA -5 s, still a risk), one 30 s ahead - the text names the one
+    ahead (the most urgent); a past CPA counts as the least urgent, whatever its range."""
+    from service.guidance_text import describe
+    from test_guidance import assess
+    past = assess("mmsi:111", tcpa=-5.0)
+    ahead = assess("mmsi:222", tcpa=30.0)
+    assert "MMSI 222" in describe(dec(assessments=(past, ahead)))

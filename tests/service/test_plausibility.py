@@ -270,3 +270,14 @@ def test_own_ship_gate_judges_the_gap_between_fixes_at_any_autopilot_time():
     assert not o.on_global_position(3601.0, *_e7(0.5 * 10 + 46.3, 0.0), 500, 0)
     assert o.stats.rejected_innovation == 1
     assert o.on_global_position(3601.1, *_e7(0.5 * 11, 0.0), 500, 0)
+
+
+def test_own_ship_a_reboot_forgets_the_fix_and_is_counted_once():
+    """issue 12, seed-26: ``reset`` (an autopilot reboot) - no own ship until the next fix, one reset
+    counted per reboot."""
+    o = OwnShipEstimator(origin=ORIGIN)
+    assert o.on_global_position(0.0, *_e7(0.0, 0.0), 500, 0)
+    o.reset()
+    assert o.state_at(0.1) is None and o.stats.resets == 1
+    o.reset()
+    assert o.stats.resets == 2

@@ -834,3 +834,36 @@ def test_a_slow_vessel_without_a_heading_gets_no_antenna_offset():
     tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.6, cog_deg=0.0, t=1.0))
     (v,) = tt.tracks(1.0)
     assert v.east_m == pytest.approx(3.0, abs=0.01)                    # moving: along the COG
+
+
+# -- issue 12, session 9: survivors of the (fresh, untriaged) seed-26 sample -----------------------
+
+def test_a_held_lost_threat_does_not_stop_the_prune_of_the_vessels_after_it():
+    """The first vessel is a lost threat (held); the second's reports went stale too and it is no
+    threat: the same prune drops the second's reports and, its static data old, the vessel."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, static_keep_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_position(pos(mmsi=8, north_m=3000.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    assert tt.prune(30.0) == 1
+    assert sorted(tt._entries) == ["mmsi:7"] and tt.pop_notices() == [("lost", "mmsi:7")]
+
+
+def test_a_stale_vessel_that_is_no_threat_is_not_held_between_prunes():
+    """Only a threat is held (lost) when its reports stop: a vessel that was never one is simply
+    gone from the tracks and the targets once its report is stale, before any prune."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r7", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=-5.0,
+                                     ve_mps=0.0, mmsi=7), report_s=0.0)
+    tt.note_assessments([_Assess("mmsi:7", risk=False)], 100.0, 0.0)
+    assert tt.tracks(30.0) == [] and ids(tt, 30.0) == []
+
+
+def test_a_vessel_at_anchor_is_counted_stationary_each_report():
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    for t in (0.0, 10.0):
+        tt.update_position(pos(mmsi=4, north_m=500.0, sog_mps=0.2, nav_status=1, t=t))
+    assert tt.stats["status_stationary"] == 2
