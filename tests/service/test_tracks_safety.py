@@ -867,3 +867,37 @@ def test_a_vessel_at_anchor_is_counted_stationary_each_report():
     for t in (0.0, 10.0):
         tt.update_position(pos(mmsi=4, north_m=500.0, sog_mps=0.2, nav_status=1, t=t))
     assert tt.stats["status_stationary"] == 2
+
+
+def test_a_lost_threat_is_released_by_its_uncertainty_now_whatever_the_clock():
+    """At autopilot time 1000 s: reported at 1000, lost at 1030 with 20 m of uncertainty (1 m/s past
+    the 10 s grace) - past its CPA at 130 m it is beyond the 100 m gate plus that: released."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=1000.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 1000.0)
+    tt.prune(1030.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+    tt.note_assessments([_Assess("mmsi:7", tcpa_s=-10.0, range_m=130.0)], 100.0, 1030.0)
+    assert tt.threat_ids == frozenset() and tt.pop_notices() == [("released", "mmsi:7")]
+
+
+def test_eviction_dead_reckons_a_vessel_from_its_report_whatever_the_clock():
+    """A full table at autopilot time 1000 s: a vessel 300 m off moving at 1 m/s (reported 10 s ago)
+    is near now; the one 2 km off makes room for a newcomer at 1 km."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=60.0)
+    tt.set_own_ship(1000.0, 0.0, 0.0, 0.0, 0.0)
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=1.0, cog_deg=0.0, t=990.0))
+    tt.update_position(pos(mmsi=2, north_m=2000.0, sog_mps=0.0, t=1000.0))
+    assert tt.update_position(pos(mmsi=3, north_m=1000.0, sog_mps=0.0, t=1000.0))
+    assert sorted(tt._entries) == ["mmsi:1", "mmsi:3"] and tt.stats["evicted_far"] == 1
+
+
+def test_a_vessel_at_anchor_making_4_knots_is_not_taken_as_stationary_for_its_reporting_time():
+    """ITU-R M.1371 Table 1: at anchor and <= 3 kn, a class A reports every 3 min (lost after 18 min);
+    at anchor but making 4.9 kn (2.5 m/s: dragging, or the status not updated) it is under way - the
+    configured age applies (60 s here)."""
+    tt = TrackTable(ORIGIN, stale_after_s=60.0, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=1.0, nav_status=1, t=0.0))      # 1.9 kn
+    tt.update_position(pos(mmsi=2, north_m=800.0, sog_mps=2.5, nav_status=1, t=0.0))      # 4.9 kn
+    assert ids(tt, 100.0) == ["mmsi:1"]
