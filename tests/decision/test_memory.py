@@ -144,6 +144,12 @@ def test_memory_round_trips_through_json():
     assert back.manoeuvre.speed_mps == 4.5
     assert back.targets == m.targets and back.manoeuvre.turn == 1
     assert back.manoeuvre.course_rad == pytest.approx(D(35.0), abs=1e-6)
+    # the times at the service's 0.2 s cycle are not whole seconds: kept to the millisecond (session 9)
+    m = EncounterMemory(12.6, (TargetMemory("mmsi:1", Encounter.CROSSING_STAND_ON, Role.IN_EXTREMIS, 0, 1, 3.4,
+                                            12.6),), Manoeuvre(D(35.25), 4.5, 1, 8.2))
+    back = EncounterMemory.from_dict(json.loads(json.dumps(m.to_dict())))
+    assert back.t_s == 12.6 and back.manoeuvre.since_s == 8.2 and back.targets[0].first_seen_s == 3.4
+    assert math.degrees(back.manoeuvre.course_rad) == pytest.approx(35.25, abs=1e-4)   # not whole degrees
 
 
 HEAD_ON = [Target("h", 1000.0, 0.0, D(180), 5.0)]
@@ -306,6 +312,8 @@ def _clear_time_oracle(own: OwnShip, tgts, assessments, dv: float, dc: float, s:
     (Target("o", 150.0, 10.0, D(0), 2.0), Encounter.OVERTAKING),
     # converging from starboard at nearly our speed (test_a_vessel_converging_alongside, mirrored)
     (Target("a", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, 4.86 * math.sin(D(15.0)) * 55, D(345), 4.86), None),
+    # overtaking a vessel only 0.6 m/s slower: a relative speed below 1 m/s (1/w^2 > 1; session 9)
+    (Target("s", 40.0, 3.0, D(0), 4.4), Encounter.OVERTAKING),
 ])
 @pytest.mark.parametrize("own_course_deg", [0.0, 70.0])
 def test_time_to_clear_is_when_both_vessels_held_would_be_past_and_clear(tgt, encounter, own_course_deg):
@@ -442,6 +450,25 @@ def test_the_decision_logs_the_time_to_clear_and_the_mission_time_lost_of_its_ma
     # the figures of the manoeuvre decided - after the commitment margin, whether resolved or kept
     assert d.extra["time_to_clear_s"] == t_clear
     assert d.extra["time_lost_s"] == pytest.approx(lost, rel=1e-9)
+
+
+def test_a_resolving_replacement_logs_its_own_time_to_clear_and_time_lost():
+    """``_resolving`` replaced the Rule 8(b) alteration (converging alongside: let past with speed):
+    the figures it logs are the replacement's (independent propagation, the time-lost formula above),
+    not those of the manoeuvre replaced - what decide() logs when the margin leaves it unmoved."""
+    from service.decision.seamanship import _resolving
+    tgt = Target("c", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, -4.86 * math.sin(D(15.0)) * 55, D(15.0), 4.86)
+    d = decide(OWN, [tgt], S, memory=EncounterMemory(), now_s=0.0)
+    x = np.array(d.extra["resolved_from_x"])
+    info = {}
+    y = _resolving(build_problem(OWN, [tgt], S, EncounterMemory(), 0.0), x, info)
+    assert not np.array_equal(y, x) and info["resolved_from_x"] == tuple(x)
+    t_clear = _clear_time_oracle(OWN, [tgt], [enc(d, "c")], float(y[0]), float(y[1]), S)
+    vv, v0, dc = OWN.speed_mps + float(y[0]), OWN.speed_mps, float(y[1])
+    lost = t_clear * (1.0 - min(vv, v0) * math.cos(dc) / v0) + math.tan(D(15.0)) * abs(vv * math.sin(dc)) * t_clear / v0
+    assert math.isfinite(t_clear) and info["time_to_clear_s"] == t_clear
+    assert info["time_lost_s"] == pytest.approx(lost, rel=1e-9)
+    assert t_clear != _clear_time_oracle(OWN, [tgt], [enc(d, "c")], float(x[0]), float(x[1]), S)   # not x's
 
 
 def test_a_committed_stop_in_front_of_a_stopped_vessel_is_replaced_by_an_alteration():
@@ -672,3 +699,56 @@ def test_an_emergency_port_turn_names_the_rules_it_breaks():
 def test_a_logged_memory_without_targets_reads_back_empty():
     m = EncounterMemory.from_dict({"t_s": 3.0})
     assert m.t_s == 3.0 and m.targets == () and m.manoeuvre is None
+
+
+# -- issue 12, session 9: survivors of the seed-24 sample ---------------------------------------------
+
+def test_the_commitment_margin_pushes_only_a_speed_reduction_or_a_course_alteration():
+    """``_with_margin``: nothing committed, or a speed increase, is no manoeuvre to push further -
+    even where a 0.25 m/s reduction would clear everything too (no threat at all here)."""
+    from service.decision.seamanship import _with_margin
+    q = build_problem(OWN, [Target("far", 5000.0, 5000.0, 0.0, 1.0)], S, EncounterMemory(), 0.0)
+    assert float(q.fitness.violation(np.array([[-0.25, 0.0]]))[0]) <= 0.0     # a reduction would clear
+    for x in ([0.0, 0.0], [0.5, 0.0]):
+        assert _with_margin(q, np.array(x)).tolist() == x
+
+
+def test_a_held_commitment_is_feasible_and_a_slow_own_ship_keeps_her_speed():
+    """The held alteration is reported feasible (it clears every constraint: that is why it is held);
+    an own ship at 0.5 m/s keeps 0.5 m/s with nothing about, and slowing for a head-on vessel
+    commands her speed plus the decided change - no floor at some minimum speed."""
+    d1 = decide(OWN, HEAD_ON, S, memory=EncounterMemory(), now_s=0.0)
+    d2 = decide(OwnShip(0.0, 0.0, 0.0, 5.0), [Target("h", 800.0, 0.0, D(180), 5.0)], S, memory=d1.memory, now_s=20.0)
+    assert d2.extra["commitment"] == "held" and d2.feasible is True
+    slow = decide(OwnShip(0.0, 0.0, 0.0, 0.5), [], S)
+    assert slow.action is Action.KEEP and slow.speed_mps == 0.5
+    slow = decide(OwnShip(0.0, 0.0, 0.0, 0.5), [Target("h", 300.0, 0.0, D(180), 0.5)], S)
+    assert slow.action is Action.AVOID and slow.delta_speed_mps < 0.0
+    assert slow.speed_mps == pytest.approx(0.5 + slow.delta_speed_mps, abs=1e-12)
+
+
+def test_a_speed_change_ending_the_encounter_in_exactly_the_resolution_time_is_held():
+    """``never_clears``: a speed change alone is released only if it does not end the encounter
+    *within* RESOLVE_S - one that ends it in exactly 150 s (the times are on a 5 s grid, so this
+    happens) is held, although a course alteration would end it too (fresh seed-25 triage)."""
+    from service.decision import resolve as _res
+    from service.decision.seamanship import _EPS_DC_RAD, _resolution_grid, never_clears
+    tgt = [Target("o", 325.0, 20.0, D(90.0), 1.0)]          # crossing ahead, slowly, left to right
+    q = build_problem(OWN, tgt, S, EncounterMemory(), 0.0)
+    idx = np.flatnonzero(q.active)
+    cut = np.array([-3.0, 0.0])
+    assert float(q.fitness.violation(cut[None, :])[0]) <= 0.0                 # it clears: holdable
+    assert float(_res.time_to_clear(q, cut, idx)[0]) == _res.RESOLVE_S        # ends in exactly 150 s
+    G = _resolution_grid(q)
+    G = G[np.abs(G[:, 1]) > _EPS_DC_RAD]
+    assert np.any(_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S)            # so would a turn
+    assert never_clears(q, cut) is False
+
+
+def test_a_memory_without_a_manoeuvre_round_trips():
+    """Encounters remembered, nothing committed (a KEEP, or stand-on): logged and read back as such
+    (seed-26)."""
+    m = EncounterMemory(5.0, (TargetMemory("mmsi:1", Encounter.HEAD_ON, Role.GIVE_WAY, 0, 1, 1.0, 5.0),), None)
+    d = json.loads(json.dumps(m.to_dict()))
+    assert d["manoeuvre"] is None
+    assert EncounterMemory.from_dict(d) == m

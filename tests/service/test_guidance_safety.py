@@ -627,3 +627,89 @@ def test_the_status_says_since_when_the_service_is_in_its_state():
     for _ in range(3):
         h.decide(dec(), dt=1.0)                                    # re-planned, still avoiding
     assert h.g.state is State.AVOID and h.g.status()["state_since_s"] == t_avoid
+
+
+# -- issue 12, session 9: survivors of the seed-24 sample -----------------------------------------
+
+def test_the_status_says_since_when_after_a_resume():
+    """The hand-back confirmed by the heartbeat in the prior mode: TRANSIT since that heartbeat."""
+    h = resuming()
+    t_resuming = h.g.status()["state_since_s"]
+    h.tick(0.2)
+    h.ack()
+    h.tick(0.2)
+    h.hb(AUTO)
+    assert h.g.state is State.TRANSIT and h.g.status()["state_since_s"] == h.t > t_resuming
+
+
+def test_an_autopilot_reboot_is_told_and_stands_the_service_down_only_when_it_steers():
+    """README's texts: watching in AUTO, a reboot is told (WARNING) and nothing is commanded;
+    avoiding, the service stands down and says why."""
+    from service.guidance import AutopilotReboot
+    h = transit()
+    out = h.ev(AutopilotReboot(h.t, h.wall))
+    assert texts(out) == [("COLAV: autopilot rebooted", 4)] and commands(out) == []
+    assert h.g.state is State.TRANSIT
+    h = avoiding()
+    out = h.ev(AutopilotReboot(h.t, h.wall))
+    assert ("COLAV: autopilot rebooted, standing down", 4) in texts(out) and h.g.state is State.OVERRIDE
+
+
+def test_a_disagreeing_sources_view_of_an_ais_vessel_is_still_named_by_its_mmsi():
+    """The track table's view id of a source that disagrees is ``<id>:<source>``
+    (``mmsi:244660000:zenoh``): the operator still reads the MMSI."""
+    from service.guidance_text import describe
+    from test_guidance import assess
+    text = describe(dec(assessments=(assess("mmsi:244660000:zenoh"),)))
+    assert text.startswith("COLAV: give-way") and "MMSI 244660000" in text and text.endswith(", alter 035")
+
+
+# -- issue 12, session 9: survivors of the (fresh) seed-25 sample ---------------------------------
+
+def test_taking_the_helm_is_a_warning_and_critical_only_in_an_emergency():
+    """README: the engagement text is WARNING for an avoidance, CRITICAL for an EMERGENCY."""
+    h = transit()
+    out = h.decide(dec())
+    assert texts(out) == [("COLAV: give-way head-on MMSI 123, alter 035", 4)]
+    h = transit()
+    out = h.decide(dec(Action.EMERGENCY, course_deg=120.0, dcourse_deg=120.0))
+    assert texts(out) == [("COLAV: EMERGENCY head-on MMSI 123, alter 120", 2)]
+
+
+def test_every_decision_is_counted():
+    h = transit()
+    for _ in range(3):
+        h.decide(keep_past())
+    assert h.g.stats.decisions == 3
+
+
+# -- issue 12, session 9: survivors of the (fresh, untriaged) seed-26 sample -----------------------
+
+def test_a_replanned_setpoint_starts_the_setpoint_period_again():
+    """Each decision in AVOID sends its setpoint at once; the next tick within setpoint_period_s of
+    it sends none (the autopilot gets one setpoint per period, not two)."""
+    h = avoiding()
+    out = h.decide(dec(course_deg=40.0, dcourse_deg=40.0))
+    assert len(of(out, VelocitySetpoint)) == 1
+    assert of(h.tick(0.1), VelocitySetpoint) == []                      # 0.1 s < 0.25 s
+    assert len(of(h.tick(0.2), VelocitySetpoint)) == 1                  # 0.3 s after the decision
+
+
+def test_disarmed_while_avoiding_is_told_as_disarmed():
+    """README: 'COLAV: disarmed, standing down' (WARNING)."""
+    h = avoiding()
+    out = h.hb(GUIDED, False)
+    for _ in range(OPERATOR_HEARTBEATS):
+        h.tick(0.05)
+        out += h.hb(GUIDED, False)
+    assert ("COLAV: disarmed, standing down", 4) in texts(out) and h.g.state is State.OVERRIDE
+
+
+def test_the_threat_named_is_the_next_cpa_not_one_already_past():
+    """Two threats: one past its CPA (TCPA -5 s, still a risk), one 30 s ahead - the text names the one
+    ahead (the most urgent); a past CPA counts as the least urgent, whatever its range."""
+    from service.guidance_text import describe
+    from test_guidance import assess
+    past = assess("mmsi:111", tcpa=-5.0)
+    ahead = assess("mmsi:222", tcpa=30.0)
+    assert "MMSI 222" in describe(dec(assessments=(past, ahead)))

@@ -678,3 +678,226 @@ def test_external_stamps_up_to_the_future_tolerance_are_taken_and_a_bad_one_is_r
                           course_speed=lambda: (0.0, 0.0))
     assert tt.update_external_stamped(bad, now_s=10.0, wall_now_unix_s=1000.0) is False
     assert tt.rejections() == {"future_stamp": 1, "invalid": 1} and ids(tt, 10.0) == ["ext:r"]
+
+
+# -- issue 12, session 9: survivors of the seed-24 sample ---------------------------------------
+
+@pytest.mark.parametrize("hdg_deg, east_m, north_m", [(0.0, 3.0, 0.0), (180.0, -3.0, 0.0), (90.0, 0.0, -3.0)])
+def test_the_hull_centre_is_to_starboard_of_an_antenna_nearer_the_port_side(hdg_deg, east_m, north_m):
+    """ITU-R M.1371 dimensions C (to port) 2 m, D (to starboard) 8 m: the hull centre is 3 m to
+    starboard of the antenna - east heading north, west heading south, south heading east."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=5, bow=10.0, stern=10.0, port=2.0, stbd=8.0, t=0.0))
+    tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.0, hdg_deg=hdg_deg, t=0.0))
+    (v,) = tt.tracks(0.0)
+    assert (v.north_m, v.east_m) == pytest.approx((400.0 + north_m, east_m), abs=0.01)
+
+
+def test_a_vessel_with_only_static_data_left_does_not_hide_the_vessels_after_it():
+    """Vessel 1's reports went stale and were pruned (its static data is kept for static_keep_s);
+    vessel 2, heard from later, is still a track and a target."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, stale_after_s=30.0)
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=0.0, t=0.0))
+    tt.update_static(static(mmsi=1, name="ONE", t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=600.0, sog_mps=0.0, t=50.0))
+    tt.prune(50.0)
+    assert len(tt) == 2                                 # vessel 1: an entry without reports
+    assert [v.target_id for v in tt.tracks(50.0)] == ["mmsi:2"] and ids(tt, 50.0) == ["mmsi:2"]
+
+
+def test_a_lost_threat_heard_from_one_source_has_no_live_source():
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    assert tt.tracks(0.0)[0].sources == ("nmea",)
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    (v,) = tt.tracks(30.0)
+    assert v.lost and v.sources == ()
+
+
+def test_our_own_transponder_sentence_moving_otherwise_is_refused_and_its_mmsi_not_learned():
+    """!AIVDO (own_ship) where the own ship is but at 5 m/s south while the own ship goes 5 m/s north:
+    not the own ship (own_ship_mismatch), and its MMSI is not taken as ours; moving as the own ship
+    does, it is learned."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt.update_position(pos(mmsi=OTHER, north_m=5.0, sog_mps=5.0, cog_deg=180.0, t=0.0, own=True))
+    assert tt.stats["own_ship_mismatch"] == 1 and OTHER not in tt.own_mmsi and tt.stats["own_ship_learned"] == 0
+    assert not tt.update_position(pos(mmsi=OWN, north_m=5.0, sog_mps=5.0, cog_deg=0.0, t=0.0, own=True))
+    assert OWN in tt.own_mmsi and tt.stats["own_ship_learned"] == 1
+
+
+def test_after_a_frame_change_the_own_ship_is_unknown_until_its_next_fix():
+    """The own ship 3 km north of the old origin; the frame moves to where she is.  Her fix was
+    given in the old frame: it is forgotten, and until the next fix a report is admitted by its
+    range from the new origin (500 m: in; 1200 m: out), not from the old fix re-read in the new frame."""
+    from protocols.geo import LocalFrame
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0)
+    tt.set_own_ship(0.0, 3000.0, 0.0, 0.0, 0.0)
+    tt.set_frame(LocalFrame(*ORIGIN.to_geodetic(3000.0, 0.0)))
+    assert tt.update_position(pos(mmsi=1, north_m=3500.0, sog_mps=0.0, t=1.0))
+    assert not tt.update_position(pos(mmsi=2, north_m=1800.0, sog_mps=0.0, t=1.0))
+    assert tt.stats["out_of_range"] == 1 and ids(tt, 1.0) == ["mmsi:1"]
+
+
+@pytest.mark.parametrize("lat, lon", [(51.5, 0.0), (0.0, 10.0)])
+def test_a_vessel_on_the_prime_meridian_or_the_equator_is_a_target(lat, lon):
+    """Only (0, 0) together means "no position" in AIS_VESSEL; the Thames at 0 deg E is a position."""
+    from protocols.geo import LocalFrame
+    from test_tracks import _ais_vessel
+    tt = TrackTable(LocalFrame(lat, lon))
+    assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon), now_s=0.0)
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
+
+
+def test_an_eviction_is_counted_by_why_the_vessel_made_room():
+    """A full table: a vessel silent past its stale age goes first and is counted ``evicted_dead``;
+    with every vessel live, the farthest makes room for a nearer newcomer: ``evicted_far``."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=30.0)
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=0.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=400.0, sog_mps=0.0, t=40.0))
+    assert tt.update_position(pos(mmsi=3, north_m=500.0, sog_mps=0.0, t=41.0))     # 1 is silent: it goes
+    assert (tt.stats["evicted"], tt.stats["evicted_dead"], tt.stats["evicted_far"]) == (1, 1, 0)
+    assert tt.update_position(pos(mmsi=4, north_m=200.0, sog_mps=0.0, t=42.0))     # 3 is the farthest
+    assert (tt.stats["evicted"], tt.stats["evicted_dead"], tt.stats["evicted_far"]) == (2, 1, 1)
+    assert sorted(tt._entries) == ["mmsi:2", "mmsi:4"]
+
+
+def test_a_vessel_whose_reference_point_is_not_available_has_her_reported_size():
+    """ITU-R M.1371 (ship dimensions, reference for position): "reference point of reported position
+    not available, but dimensions of ship are available: A = C = 0 and B != 0 and D != 0" - a ship
+    120 m by 20 m, not a point of unknown size (the safety radius alone); her position is taken as
+    reported (no antenna offset: where the antenna is, is not known).  Found by the seed-24 mutants of
+    ``_dims``: no test had a vessel with half her dimensions."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, ellipse_min_ratio=3.0)
+    tt.update_static(static(mmsi=9, bow=None, stern=120.0, port=None, stbd=20.0, t=0.0))
+    tt.update_position(pos(mmsi=9, north_m=800.0, east_m=0.0, sog_mps=5.0, cog_deg=0.0, hdg_deg=0.0, t=0.0))
+    (v,) = tt.tracks(0.0)
+    assert (v.length_m, v.beam_m, v.shape) == (120.0, 20.0, "ellipse")
+    assert (v.north_m, v.east_m) == pytest.approx((800.0, 0.0), abs=0.01)
+    (t,) = tt.targets(0.0)
+    assert (t.length_m, t.beam_m) == (120.0, 20.0)
+    # A and C given, B and D not (not the convention): the size is not guessed
+    tt.update_static(static(mmsi=10, bow=120.0, stern=None, port=20.0, stbd=None, t=0.0))
+    tt.update_position(pos(mmsi=10, north_m=-800.0, east_m=0.0, sog_mps=5.0, cog_deg=0.0, hdg_deg=0.0, t=0.0))
+    (v,) = [x for x in tt.tracks(0.0) if x.target_id == "mmsi:10"]
+    assert (v.length_m, v.beam_m) == (0.0, 0.0)
+
+
+def test_a_two_source_threat_gone_stale_between_prunes_is_still_held():
+    """AIS and a Zenoh track of one threat both stop; before the next prune marks it lost, the
+    table already shows it held (dead-reckoned from the preferred source), not gone."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r7", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=-5.0,
+                                     ve_mps=0.0, mmsi=7), report_s=0.0)
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    (v,) = tt.tracks(30.0)                               # no prune since: not yet marked lost
+    assert v.lost and v.source == "nmea" and v.north_m == pytest.approx(850.0, abs=0.01)
+    assert ids(tt, 30.0) == ["mmsi:7"]
+
+
+def test_a_narrow_external_track_is_an_ellipse_whatever_its_beam():
+    """A 4 m x 1 m track (a kayak from a camera tracker): length / beam 4 >= ellipse_min_ratio 3."""
+    tt = TrackTable(ORIGIN, ellipse_min_ratio=3.0)
+    tt.update_external(ExternalTrack(id="cam-3", stamp_unix_s=1.0, north_m=200.0, east_m=0.0, vn_mps=1.0,
+                                     ve_mps=0.0, length_m=4.0, beam_m=1.0), report_s=0.0)
+    (v,) = tt.tracks(0.0)
+    assert (v.shape, v.length_m, v.beam_m) == ("ellipse", 4.0, 1.0)
+
+
+# -- issue 12, session 9: survivors of the (fresh) seed-25 sample ---------------------------------
+
+def test_feed_returns_how_many_reports_it_took():
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, admit_range_m=10_000.0)
+    evs = [pos(mmsi=1, north_m=300.0, t=0.0), pos(mmsi=2, north_m=400.0, t=0.0), static(mmsi=1, name="ONE"),
+           pos(mmsi=3, north_m=20_000.0, t=0.0)]                      # the last: out of range, refused
+    assert tt.feed(evs) == 3
+
+
+def test_a_slow_vessel_without_a_heading_gets_no_antenna_offset():
+    """docs/tracks.md: the antenna-to-centre offset goes along the heading, or along the course only
+    when no heading is known and the vessel moves at >= 0.5 m/s; slower, its COG says nothing about
+    where the bow is: no offset."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.update_static(static(mmsi=5, bow=10.0, stern=10.0, port=2.0, stbd=8.0, t=0.0))
+    tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.3, cog_deg=0.0, t=0.0))
+    (v,) = tt.tracks(0.0)
+    assert v.east_m == pytest.approx(0.0, abs=0.01)
+    tt.update_position(pos(mmsi=5, north_m=400.0, east_m=0.0, sog_mps=0.6, cog_deg=0.0, t=1.0))
+    (v,) = tt.tracks(1.0)
+    assert v.east_m == pytest.approx(3.0, abs=0.01)                    # moving: along the COG
+
+
+# -- issue 12, session 9: survivors of the (fresh, untriaged) seed-26 sample -----------------------
+
+def test_a_held_lost_threat_does_not_stop_the_prune_of_the_vessels_after_it():
+    """The first vessel is a lost threat (held); the second's reports went stale too and it is no
+    threat: the same prune drops the second's reports and, its static data old, the vessel."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, static_keep_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_position(pos(mmsi=8, north_m=3000.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    assert tt.prune(30.0) == 1
+    assert sorted(tt._entries) == ["mmsi:7"] and tt.pop_notices() == [("lost", "mmsi:7")]
+
+
+def test_a_stale_vessel_that_is_no_threat_is_not_held_between_prunes():
+    """Only a threat is held (lost) when its reports stop: a vessel that was never one is simply
+    gone from the tracks and the targets once its report is stale, before any prune."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r7", stamp_unix_s=1.0, north_m=1010.0, east_m=0.0, vn_mps=-5.0,
+                                     ve_mps=0.0, mmsi=7), report_s=0.0)
+    tt.note_assessments([_Assess("mmsi:7", risk=False)], 100.0, 0.0)
+    assert tt.tracks(30.0) == [] and ids(tt, 30.0) == []
+
+
+def test_a_vessel_at_anchor_is_counted_stationary_each_report():
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    for t in (0.0, 10.0):
+        tt.update_position(pos(mmsi=4, north_m=500.0, sog_mps=0.2, nav_status=1, t=t))
+    assert tt.stats["status_stationary"] == 2
+
+
+def test_a_lost_threat_is_released_by_its_uncertainty_now_whatever_the_clock():
+    """At autopilot time 1000 s: reported at 1000, lost at 1030 with 20 m of uncertainty (1 m/s past
+    the 10 s grace) - past its CPA at 130 m it is beyond the 100 m gate plus that: released."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, uncertainty_growth_mps=1.0, uncertainty_grace_s=10.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=5.0, cog_deg=180.0, t=1000.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 1000.0)
+    tt.prune(1030.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+    tt.note_assessments([_Assess("mmsi:7", tcpa_s=-10.0, range_m=130.0)], 100.0, 1030.0)
+    assert tt.threat_ids == frozenset() and tt.pop_notices() == [("released", "mmsi:7")]
+
+
+def test_eviction_dead_reckons_a_vessel_from_its_report_whatever_the_clock():
+    """A full table at autopilot time 1000 s: a vessel 300 m off moving at 1 m/s (reported 10 s ago)
+    is near now; the one 2 km off makes room for a newcomer at 1 km."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=60.0)
+    tt.set_own_ship(1000.0, 0.0, 0.0, 0.0, 0.0)
+    tt.update_position(pos(mmsi=1, north_m=300.0, sog_mps=1.0, cog_deg=0.0, t=990.0))
+    tt.update_position(pos(mmsi=2, north_m=2000.0, sog_mps=0.0, t=1000.0))
+    assert tt.update_position(pos(mmsi=3, north_m=1000.0, sog_mps=0.0, t=1000.0))
+    assert sorted(tt._entries) == ["mmsi:1", "mmsi:3"] and tt.stats["evicted_far"] == 1
+
+
+def test_a_vessel_at_anchor_making_4_knots_is_not_taken_as_stationary_for_its_reporting_time():
+    """ITU-R M.1371 Table 1: at anchor and <= 3 kn, a class A reports every 3 min (lost after 18 min);
+    at anchor but making 4.9 kn (2.5 m/s: dragging, or the status not updated) it is under way - the
+    configured age applies (60 s here)."""
+    tt = TrackTable(ORIGIN, stale_after_s=60.0, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=1.0, nav_status=1, t=0.0))      # 1.9 kn
+    tt.update_position(pos(mmsi=2, north_m=800.0, sog_mps=2.5, nav_status=1, t=0.0))      # 4.9 kn
+    assert ids(tt, 100.0) == ["mmsi:1"]
