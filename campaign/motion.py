@@ -99,12 +99,13 @@ def _swings(dev: np.ndarray, t: np.ndarray, thr: float) -> list[tuple[float, int
 
 
 # ------------------------------------------------------------------------------------- scoring
-def _onto_the_leg(dev, i0: int, i1: int, thr: float) -> int:
+def _onto_the_leg(dev, i0: int, i1: int, thr: float, overshoot: float) -> int:
     """Where, in ``[i0, i1]``, an action can begin when the onset falls while the boat is still coming
     onto its leg (no deviation defined at ``i0``: ``leg_geometry``'s alignment at the start or after a
     waypoint; or at rest, or the mission done: then no action is judged before it is defined again):
     past the alignment, and past the rest of that turn - while the course keeps turning
-    the same way, towards the leg and on through it (AUTO's convergence on the line).  table3 starts
+    the same way, towards the leg and on through it by up to ``overshoot`` (AUTO's intercept of the
+    line; turning on beyond that is an alteration, from where it crossed the leg).  table3 starts
     at rest on 090 for a 060 leg and the threats are risks at once: its turn onto the leg is no
     alteration for them; the service's starboard turn after it is.  Otherwise ``i0``."""
     if np.isfinite(dev[i0]):
@@ -114,9 +115,14 @@ def _onto_the_leg(dev, i0: int, i1: int, thr: float) -> int:
         k += 1
     if k >= i1 or not np.isfinite(dev[k + 1]) or dev[k] == 0.0:
         return k
-    toward = -np.sign(dev[k])
-    while k < i1 and np.isfinite(dev[k + 1]) and np.sign(dev[k + 1] - dev[k]) == toward:
+    side0 = np.sign(dev[k])
+    crossed = None
+    while k < i1 and np.isfinite(dev[k + 1]) and np.sign(dev[k + 1] - dev[k]) == -side0:
         k += 1
+        if crossed is None and np.sign(dev[k]) != side0:
+            crossed = k
+        if crossed is not None and abs(dev[k]) > overshoot:
+            return crossed              # on through the leg beyond an intercept: an alteration from it
     # an overshoot beyond the leg (AUTO's intercept of the line) is part of that swing until it is back
     # within thr; growing again beyond it, it is an alteration from there
     while k < i1 and np.isfinite(dev[k + 1]) and abs(dev[k]) > thr:
@@ -132,7 +138,7 @@ def _first_action(gt, s, dev, i0: int, i1: int):
     """(kind, index, side, observed_deg, speed_reduction) of the first action in [i0, i1] (from where
     the boat is on its leg: ``_onto_the_leg``)."""
     thr = math.radians(s.alter_detect_deg)
-    i0 = _onto_the_leg(dev, i0, i1, thr)
+    i0 = _onto_the_leg(dev, i0, i1, thr, math.radians(s.align_deg))
     seg = dev[i0:i1 + 1]
     hit = np.flatnonzero(np.isfinite(seg) & (np.abs(np.nan_to_num(seg)) > thr))
     sog0 = float(gt.sog_mps[i0])

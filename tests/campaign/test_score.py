@@ -293,3 +293,15 @@ def test_a_port_alteration_from_the_swing_onto_the_leg_is_the_first_action():
     ts = score_run(truth(t, n, e, c, v, [tgt])).targets[0]
     assert ts.t_detect_s == 0.0 and ts.action == "course" and ts.first_side == "port"
     assert ts.observed_alteration_deg == pytest.approx(40.0, abs=0.5)
+
+
+def test_a_turn_on_through_the_leg_beyond_an_intercept_is_an_alteration():
+    # the swing onto the leg (from 25 deg to starboard of it) goes on turning to port, to 40 deg to
+    # port of it: not AUTO's intercept of the line but an alteration, from where it crossed the leg
+    fn = lambda x: max(-40.0, 25.0 - 3.1 * x) if x < 90 else 0.0   # noqa: E731
+    t, n, e, c, v = own_track(fn)
+    b = math.radians(25.0)
+    tgt = straight_target(t, 1500.0 * math.cos(b), 1500.0 * math.sin(b), 205.0, 5.0)
+    ts = score_run(truth(t, n, e, c, v, [tgt])).targets[0]
+    assert ts.t_detect_s == 0.0 and ts.action == "course" and ts.first_side == "port"
+    assert 8.0 <= ts.t_action_s <= 10.5 and ts.observed_alteration_deg == pytest.approx(40.0, abs=0.5)
