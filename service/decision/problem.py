@@ -85,6 +85,14 @@ _HINT_CODES = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
 _NO_HINT = np.zeros(0, dtype=np.int8)   # (writeable: a read-only array is another numba type)
 
 
+def _hint_codes(targets: Sequence[Target]) -> np.ndarray | None:
+    """The targets' ``encounter_hint`` as encounter codes (-1: none), or None when no target has one."""
+    if all(t.encounter_hint is None for t in targets):
+        return None
+    return np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
+                     for t in targets], dtype=np.int8)
+
+
 #: rows of the per-target matrix (rows 0-12 are the fitness kernel's layout, see ``_kernels``)
 ROWS = {k: i for i, k in enumerate(
     ("Lx", "Ly", "vx", "vy", "m00", "m01", "m10", "m11", "q0x", "q0y", "q0n2", "inside", "side", "range",
@@ -168,10 +176,7 @@ class Problem:
         aspect = M[r["aspect"]]
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
-        hint = None
-        if any(t.encounter_hint is not None for t in self.targets):
-            hint = np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
-                             for t in self.targets], dtype=np.int8)
+        hint = _hint_codes(self.targets)
         if _kernels.HAVE_NUMBA and n:
             C = np.empty((4, n), dtype=np.int8)
             _kernels.classify(M, A, _NO_HINT if hint is None else hint,
@@ -202,10 +207,9 @@ class Problem:
         n = A.shape[0]
         prm = _sk.settings_params(s, COLOCATED_M)
         prm[0], prm[1], prm[2], prm[3] = own.north_m, own.east_m, c0, v0
-        hint = _NO_HINT
-        if any(t.encounter_hint is not None for t in self.targets):
-            hint = np.array([_HINT_CODES.get(t.encounter_hint, -1) if t.encounter_hint is not None else -1
-                             for t in self.targets], dtype=np.int8)
+        hint = _hint_codes(self.targets)
+        if hint is None:
+            hint = _NO_HINT
         M = np.empty((len(ROWS), n))
         C = np.empty((4, n), dtype=np.int8)
         X = np.empty((3, n))
