@@ -73,7 +73,6 @@ def cpa_series(gt: GroundTruth, tg) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return np.hypot(pn, pe), tcpa, dcpa
 
 
-
 def _intervals(mask: np.ndarray, t: np.ndarray, merge_gap_s: float) -> list[tuple[int, int]]:
     out: list[list[int]] = []
     idx = np.flatnonzero(mask)
@@ -98,7 +97,6 @@ def _swings(dev: np.ndarray, t: np.ndarray, thr: float) -> list[tuple[float, int
     return out
 
 
-# ------------------------------------------------------------------------------------- scoring
 def _onto_the_leg(dev, i0: int, i1: int, thr: float, overshoot: float) -> int:
     """Where, in ``[i0, i1]``, an action can begin when the onset falls while the boat is still coming
     onto its leg (no deviation defined at ``i0``: ``leg_geometry``'s alignment at the start or after a

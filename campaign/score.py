@@ -70,10 +70,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from campaign.truth import GroundTruth
-from campaign.motion import (_first_action, _intervals, _swings, bow_crossing_range_m, cpa_series,  # noqa: F401
-                             leg_geometry, wrap_pi)
-
-TWO_PI = 2.0 * math.pi
+from campaign.motion import TWO_PI, _first_action, _intervals, _swings, bow_crossing_range_m, cpa_series, leg_geometry
 
 HEAD_ON, OVERTAKING, BEING_OVERTAKEN = "head_on", "overtaking", "being_overtaken"
 CROSSING_GIVE_WAY, CROSSING_STAND_ON, NO_RISK, NOT_DETECTED = (
