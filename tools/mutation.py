@@ -79,15 +79,20 @@ PATTERNS = [p for ps in SCOPE.values() for p in ps]
 BOOTSTRAP = "service.decision.colregs.x__assign__mutmut_1"
 
 
+def _meta_file(path: str) -> Path:
+    """mutmut's result file of a source file."""
+    return ROOT / "mutants" / (path + ".meta")
+
+
 def meta(path: str) -> dict:
-    f = ROOT / "mutants" / (path + ".meta")
+    f = _meta_file(path)
     return json.loads(f.read_text()) if f.exists() else {}
 
 
 def stale(path: str) -> bool:
     """The source changed since mutmut last wrote its results: its mutant names (so a sample) are
     not known until mutmut has generated the mutants again."""
-    f = ROOT / "mutants" / (path + ".meta")
+    f = _meta_file(path)
     return not f.exists() or (ROOT / path).stat().st_mtime > f.stat().st_mtime
 
 
