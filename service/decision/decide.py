@@ -62,8 +62,7 @@ from .frames import wrap_2pi, wrap_pi
 from .geometry import relative_cpa
 from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
-from .problem import (_HINT_CODES, _NO_HINT, _TFIELDS, _TGET, COLOCATED_M, ROWS, Problem,  # noqa: F401
-                      _assess_numpy, _finite, _target_matrix)
+from .problem import _NO_HINT, ROWS, Problem, _assess_numpy, _finite, _target_matrix  # noqa: F401
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
                          _starboard_on_a_tie, _with_margin, log_resolution, never_clears)
