@@ -901,3 +901,243 @@ def test_a_vessel_at_anchor_making_4_knots_is_not_taken_as_stationary_for_its_re
     tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=1.0, nav_status=1, t=0.0))      # 1.9 kn
     tt.update_position(pos(mmsi=2, north_m=800.0, sog_mps=2.5, nav_status=1, t=0.0))      # 4.9 kn
     assert ids(tt, 100.0) == ["mmsi:1"]
+
+
+# -- issue 12, session 10: survivors of the whole-scope run (store.py) ------------------------------
+
+def test_without_a_range_limit_or_a_frame_the_position_gate_lets_every_report_through():
+    """``admits`` refuses only what range admission would: with no ``admit_range_m`` nothing is out
+    of range, and without a frame no range can be judged - every report goes on to be decoded."""
+    tt = TrackTable(ORIGIN)                                   # no admission range configured
+    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 0.0)
+    assert tt.admits(1, *ORIGIN.to_geodetic(40_000.0, 0.0), 0.0) is True
+    assert tt.rejections() == {}
+    tt2 = TrackTable(None, admit_range_m=1000.0)              # a range, but no frame yet
+    assert tt2.admits(1, *ORIGIN.to_geodetic(40_000.0, 0.0), 0.0) is True
+
+
+def test_learning_the_own_mmsi_keeps_a_radar_track_of_it_given_north_east_far_off():
+    """A Zenoh (radar) track given in NED and tagged with MMSI X, 2 km north; then our own
+    transponder (!AIVDO) says X where the own ship is: X is learned as ours, but the radar track
+    2 km off moves independently of the own ship - someone else with that MMSI: kept."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 0.0)
+    far = ExternalTrack(id="radar-4", stamp_unix_s=1.0, north_m=2000.0, east_m=0.0, vn_mps=0.0, ve_mps=0.0,
+                        mmsi=OTHER)
+    assert tt.update_external(far, report_s=0.0)
+    east = ExternalTrack(id="radar-5", stamp_unix_s=1.0, north_m=0.0, east_m=2000.0, vn_mps=0.0, ve_mps=0.0,
+                         mmsi=OWN)
+    assert tt.update_external(east, report_s=0.0)
+    assert not tt.update_position(pos(mmsi=OTHER, north_m=0.0, sog_mps=0.0, cog_deg=0.0, t=0.0, own=True))
+    assert not tt.update_position(pos(mmsi=OWN, north_m=0.0, sog_mps=0.0, cog_deg=0.0, t=0.0, own=True))
+    assert {OTHER, OWN} <= tt.own_mmsi and tt.stats["own_ship_learned"] == 2
+    assert ids(tt, 0.0) == [f"mmsi:{OWN}", f"mmsi:{OTHER}"]
+
+
+@pytest.mark.parametrize("cog_deg, vel", [(90.0, (0.0, 5.0)), (45.0, (5.0 / math.sqrt(2), 5.0 / math.sqrt(2)))])
+def test_learning_the_own_mmsi_drops_the_track_that_moves_as_the_own_ship_on_any_course(cog_deg, vel):
+    """The own transponder heard (and tracked) before its MMSI was known, the own ship going 5 m/s
+    on 090 (or 045): that track, where she is and moving as she does, is the own ship - dropped once
+    the MMSI is added; a vessel where she is but on the reciprocal course is someone else: kept."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, *vel)
+    tt.update_position(pos(mmsi=OWN, north_m=2.0, sog_mps=5.0, cog_deg=cog_deg, t=0.0))
+    tt.update_position(pos(mmsi=OTHER, north_m=-2.0, sog_mps=5.0, cog_deg=cog_deg + 180.0, t=0.0))
+    assert ids(tt, 0.0) == [f"mmsi:{OWN}", f"mmsi:{OTHER}"]
+    tt.add_own_mmsi(OWN)
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
+    tt.add_own_mmsi(OTHER)                                   # same place, opposite way: not us
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
+
+
+def test_learning_the_own_mmsi_drops_a_track_of_it_with_no_course_where_the_own_ship_is():
+    """A track of the MMSI where the own ship is, with neither COG nor heading (its motion unknown):
+    nothing says it moves otherwise than the own ship - it is taken as her and dropped (a report
+    that does not say how it moves is not evidence of another vessel)."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    tt.update_position(pos(mmsi=OWN, north_m=2.0, sog_mps=None, cog_deg=None, t=0.0))
+    assert f"mmsi:{OWN}" in tt._entries
+    tt.add_own_mmsi(OWN)
+    assert f"mmsi:{OWN}" not in tt._entries and ids(tt, 0.0) == []
+
+
+def test_a_lost_threat_between_prunes_is_shown_for_lost_hold_max_s_inclusive_whatever_the_clock():
+    """A threat whose only report (at autopilot time 1000 s) went stale is shown held (lost,
+    dead-reckoned) before any prune marks it, up to and including ``lost_hold_max_s`` after the
+    report - as long as ``prune`` itself holds it - and not after."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, lost_hold_max_s=600.0)
+    tt.update_position(pos(mmsi=7, north_m=5000.0, sog_mps=1.0, cog_deg=180.0, t=1000.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 1000.0)
+    (v,) = tt.tracks(1030.0)
+    assert v.lost and v.north_m == pytest.approx(4970.0, abs=0.01)
+    (v,) = tt.tracks(1600.0)
+    assert v.lost and ids(tt, 1600.0) == ["mmsi:7"]
+    assert tt.tracks(1600.5) == []
+
+
+def test_a_threat_gone_stale_is_held_however_short_its_stale_age():
+    """``stale_after_s`` of 1 s (shorter than the 2 s future tolerance): 1.5 s after its report a
+    threat is no longer live but is held (lost), not dropped from the targets."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=1.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    (v,) = tt.tracks(1.5)
+    assert v.lost and ids(tt, 1.5) == ["mmsi:7"]
+
+
+def test_a_report_exactly_at_the_admission_range_is_admitted_by_the_gate_and_the_table():
+    """``admit_range_m`` is inclusive, in the NMEA position gate as in the table itself."""
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0)
+    tt.set_own_ship(0.0, 1000.0, 0.0, 0.0, 0.0)               # 1000 m north of the origin
+    lat, lon = ORIGIN.to_geodetic(0.0, 0.0)                   # a vessel at the origin: 1000 m off
+    assert tt.admits(1, lat, lon, 0.0) is True
+    assert tt.update_position(pos(mmsi=1, north_m=0.0, sog_mps=0.0, t=0.0))
+    assert tt.rejections() == {}
+
+
+def test_a_vessel_dropped_from_the_table_gets_her_name_and_size_back_when_heard_again():
+    """Static data (type 5: name, dimensions) of a vessel pruned from the table is kept by MMSI: when
+    she is heard again her next position report has them, without waiting minutes for another type 5."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, static_keep_s=10.0, ellipse_min_ratio=3.0)
+    tt.update_static(static(mmsi=5, bow=80.0, stern=20.0, port=10.0, stbd=10.0, name="LONG ONE", t=0.0))
+    tt.update_position(pos(mmsi=5, north_m=3000.0, sog_mps=0.0, t=0.0))
+    assert tt.prune(100.0) == 1 and len(tt) == 0
+    tt.update_position(pos(mmsi=5, north_m=3000.0, sog_mps=0.0, t=200.0))
+    (v,) = tt.tracks(200.0)
+    assert (v.name, v.length_m, v.beam_m, v.shape) == ("LONG ONE", 100.0, 20.0, "ellipse")
+
+
+def test_the_static_data_of_the_vessel_dropped_last_is_kept_when_the_cache_is_full():
+    """The static cache is least-recently-used: with room for one vessel, the names of vessels 1 and
+    2 were both heard (2 last); vessel 1, pruned afterwards, is the one whose name is kept."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, stale_after_s=20.0, static_keep_s=10.0)
+    tt.STATIC_CACHE = 1
+    tt.update_static(static(mmsi=1, name="ONE", t=0.0))
+    tt.update_position(pos(mmsi=1, north_m=3000.0, sog_mps=0.0, t=0.0))
+    tt.update_static(static(mmsi=2, name="TWO", t=0.0))
+    assert tt.prune(100.0) == 1 and len(tt) == 0
+    tt.update_position(pos(mmsi=1, north_m=3000.0, sog_mps=0.0, t=200.0))
+    tt.update_position(pos(mmsi=2, north_m=3500.0, sog_mps=0.0, t=200.0))
+    assert [(v.target_id, v.name) for v in tt.tracks(200.0)] == [("mmsi:1", "ONE"), ("mmsi:2", None)]
+
+
+def test_a_threat_found_to_be_the_own_ship_is_no_threat_any_more():
+    """A track taken as a threat turns out to be the own transponder (its MMSI learned, it is where
+    she is and moves as she does): dropped, and no longer among the threats held."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    tt.update_position(pos(mmsi=OWN, north_m=2.0, sog_mps=5.0, cog_deg=0.0, t=0.0))
+    tt.note_assessments([_Assess(f"mmsi:{OWN}", risk=True)], 100.0, 0.0)
+    assert tt.threat_ids == {f"mmsi:{OWN}"}
+    tt.add_own_mmsi(OWN)
+    assert tt.threat_ids == frozenset() and ids(tt, 0.0) == []
+
+
+def test_a_full_table_with_a_threat_first_still_makes_room_from_the_others():
+    """A threat is never evicted, but it does not stop the search: the silent vessel after it makes
+    room for the newcomer."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=30.0)
+    tt.update_position(pos(mmsi=1, north_m=3000.0, sog_mps=0.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=300.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:1", risk=True)], 100.0, 0.0)
+    tt.update_position(pos(mmsi=1, north_m=3000.0, sog_mps=0.0, t=50.0))
+    assert tt.update_position(pos(mmsi=3, north_m=2000.0, sog_mps=0.0, t=50.0))
+    assert sorted(tt._entries) == ["mmsi:1", "mmsi:3"] and tt.stats["evicted_dead"] == 1
+
+
+def test_a_newcomer_exactly_as_far_as_the_farthest_vessel_is_refused():
+    """docs: the farthest vessel makes room only if it is farther than the newcomer."""
+    tt = TrackTable(ORIGIN, max_tracks=1)
+    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 0.0)
+    tt.update_position(pos(mmsi=1, north_m=1000.0, sog_mps=0.0, t=0.0))
+    assert not tt.update_position(pos(mmsi=2, north_m=1000.0, sog_mps=0.0, t=0.0))
+    assert sorted(tt._entries) == ["mmsi:1"] and tt.stats["table_full"] == 1
+
+
+@pytest.mark.parametrize("cog_deg", [0.0, 90.0, 180.0, 270.0, 45.0])
+def test_eviction_dead_reckons_a_vessel_along_her_course_whatever_it_is(cog_deg):
+    """Table of 2 at t = 100 s: A was reported 600 m from the own ship at t = 0, running at 8 m/s
+    on ``cog_deg`` straight away from her (1400 m off now); B lies 1000 m off, stopped, on the other
+    side.  A newcomer at 500 m: A, the farthest now, makes room - not B."""
+    c = math.radians(cog_deg)
+    own_n, own_e = 200.0, -300.0
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=300.0)
+    tt.set_own_ship(100.0, own_n, own_e, 0.0, 0.0)
+    tt.update_position(pos(mmsi=1, north_m=own_n + 600.0 * math.cos(c), east_m=own_e + 600.0 * math.sin(c),
+                           sog_mps=8.0, cog_deg=cog_deg, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=own_n - 1000.0 * math.cos(c), east_m=own_e - 1000.0 * math.sin(c),
+                           sog_mps=0.0, t=100.0))
+    assert tt.update_position(pos(mmsi=3, north_m=own_n + 500.0, east_m=own_e, sog_mps=0.0, t=100.0))
+    assert sorted(tt._entries) == ["mmsi:2", "mmsi:3"] and tt.stats["evicted_far"] == 1
+
+
+def test_eviction_judges_a_vessel_reported_just_now_where_she_is_not_a_second_on():
+    """A reported now, 1000 m off, closing at 10 m/s; B stopped 995 m off.  A newcomer nearer: A is
+    the farther (1000 m), not judged 990 m as if a second had passed."""
+    tt = TrackTable(ORIGIN, max_tracks=2)
+    tt.set_own_ship(0.0, 0.0, 0.0, 0.0, 0.0)
+    tt.update_position(pos(mmsi=1, north_m=1000.0, sog_mps=10.0, cog_deg=180.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=-995.0, sog_mps=0.0, t=0.0))
+    assert tt.update_position(pos(mmsi=3, north_m=500.0, sog_mps=0.0, t=0.0))
+    assert sorted(tt._entries) == ["mmsi:2", "mmsi:3"]
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_without_an_own_ship_fix_eviction_ranges_from_the_frame_origin(axis):
+    """No own-ship fix yet: the range is from the frame origin (home).  A 1000.6 m one way, B 1000 m
+    the other: A is the farther and makes room."""
+    def ne(d):
+        return {"north_m": d, "east_m": 0.0} if axis == 0 else {"north_m": 0.0, "east_m": d}
+    tt = TrackTable(ORIGIN, max_tracks=2)
+    tt.update_position(pos(mmsi=1, sog_mps=0.0, t=0.0, **ne(1000.6)))
+    tt.update_position(pos(mmsi=2, sog_mps=0.0, t=0.0, **ne(-1000.0)))
+    assert tt.update_position(pos(mmsi=3, sog_mps=0.0, t=0.0, **ne(500.0)))
+    assert sorted(tt._entries) == ["mmsi:2", "mmsi:3"]
+
+
+def test_eviction_dead_reckons_a_radar_track_given_north_east():
+    """Zenoh tracks in NED: A reported 600 m north at t = 0 running north at 8 m/s (1400 m off at
+    t = 100), B 1000 m south, stopped.  A newcomer at 500 m: A makes room."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s={"zenoh": 300.0})
+    tt.set_own_ship(100.0, 0.0, 0.0, 0.0, 0.0)
+    tt.update_external(ExternalTrack(id="a", stamp_unix_s=1.0, north_m=600.0, east_m=0.0, vn_mps=8.0,
+                                     ve_mps=0.0), report_s=0.0)
+    tt.update_external(ExternalTrack(id="b", stamp_unix_s=1.0, north_m=-1000.0, east_m=0.0, vn_mps=0.0,
+                                     ve_mps=0.0), report_s=100.0)
+    assert tt.update_external(ExternalTrack(id="c", stamp_unix_s=1.0, north_m=0.0, east_m=500.0, vn_mps=0.0,
+                                            ve_mps=0.0), report_s=100.0)
+    assert sorted(tt._entries) == ["ext:b", "ext:c"]
+
+
+def test_eviction_judges_a_vessel_by_her_live_reports_only():
+    """A vessel heard by AIS near the own ship long ago (stale, first) and by radar far off (2 km 50 s
+    ago, opening at 10 m/s): for eviction she is where the live report says she is now (2.5 km), and
+    makes room for a newcomer at 1 km; the stopped vessel at 2.2 km stays."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s={"nmea": 20.0, "zenoh": 300.0})
+    tt.set_own_ship(100.0, 0.0, 0.0, 0.0, 0.0)
+    tt.update_position(pos(mmsi=7, north_m=100.0, sog_mps=0.0, t=0.0))
+    tt.update_external(ExternalTrack(id="r7", stamp_unix_s=1.0, north_m=-2000.0, east_m=0.0, vn_mps=-10.0,
+                                     ve_mps=0.0, mmsi=7), report_s=50.0)          # 2500 m off now
+    tt.update_position(pos(mmsi=8, north_m=2200.0, sog_mps=0.0, t=100.0))
+    assert tt.update_position(pos(mmsi=9, north_m=1000.0, sog_mps=0.0, t=100.0))
+    assert sorted(tt._entries) == ["mmsi:8", "mmsi:9"]
+
+
+def test_eviction_sees_a_vessel_that_has_closed_on_the_own_ship_since_her_report_as_near():
+    """A was 1000 m off at t = 0 (bearing 240), closing at 10 m/s on 060: at t = 100 she is at the
+    own ship.  B lies 1000 m off, stopped.  A newcomer at 500 m: B, the farthest now, makes room."""
+    tt = TrackTable(ORIGIN, max_tracks=2, stale_after_s=300.0)
+    tt.set_own_ship(100.0, 0.0, 0.0, 0.0, 0.0)
+    c = math.radians(60.0)
+    tt.update_position(pos(mmsi=1, north_m=-1000.0 * math.cos(c), east_m=-1000.0 * math.sin(c), sog_mps=10.0,
+                           cog_deg=60.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=0.0, east_m=-1000.0, sog_mps=0.0, t=100.0))
+    assert tt.update_position(pos(mmsi=3, north_m=500.0, sog_mps=0.0, t=100.0))
+    assert sorted(tt._entries) == ["mmsi:1", "mmsi:3"]
