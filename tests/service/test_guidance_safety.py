@@ -713,3 +713,33 @@ def test_the_threat_named_is_the_next_cpa_not_one_already_past():
     past = assess("mmsi:111", tcpa=-5.0)
     ahead = assess("mmsi:222", tcpa=30.0)
     assert "MMSI 222" in describe(dec(assessments=(past, ahead)))
+
+
+# -- issue 12, session 10: survivors of the whole-scope mutation run (guidance_text.py) ------------
+
+def test_a_binding_target_that_is_no_threat_is_never_named():
+    """README "STATUSTEXT": the text names only a target that is a threat in that cycle.  A vessel that
+    binds the manoeuvre (its edge is what the alteration clears) but is no risk, nearer in time than
+    the threat, is not the one named."""
+    from service.guidance_text import describe
+    from test_guidance import assess
+    threat = assess("mmsi:111", tcpa=30.0, binding=False)
+    edge = assess("mmsi:222", risk=False, tcpa=5.0, binding=True, rng=200.0)
+    text = describe(dec(assessments=(edge, threat)))
+    assert "MMSI 111" in text and "222" not in text
+
+
+@pytest.mark.parametrize("course_deg, want", [(359.7, "alter 000"), (0.2, "alter 000"), (359.4, "alter 359")])
+def test_a_course_of_north_is_told_as_000_never_360(course_deg, want):
+    """Compass courses are 000 to 359: a new course that rounds to 360 is told as 000."""
+    from service.guidance_text import describe
+    assert describe(dec(course_deg=course_deg, dcourse_deg=-20.0)).endswith(want)
+
+
+def test_a_course_change_of_exactly_half_a_degree_is_told_as_a_course():
+    """The threshold is inclusive (``_action_words``: >= 0.5 deg): a 0.5 deg course change made together
+    with a speed change is told as the new course, not as the speed."""
+    from service.guidance_text import describe
+    d = dec(course_deg=35.0, dcourse_deg=0.5)
+    d = type(d)(d.action, d.course_rad, 4.0, d.delta_course_rad, -1.0, d.cost, d.feasible, d.assessments)
+    assert describe(d).endswith("alter 035")
