@@ -585,3 +585,126 @@ def test_abreast_of_the_last_waypoint_off_the_leg_the_return_is_still_for_it():
     svc._leg_item = (3, 5)
     _, back = svc._reference_own(own)
     assert svc._on_track and not svc._to_waypoint and back is None
+
+
+# -- issue 12, session 10: survivors of the whole-scope mutation run ---------------------------------
+
+def test_the_log_says_where_the_leg_was_taken_and_which_item_was_advanced_to(caplog):
+    """docs/service.md: the service's log lines are ``event=...`` key=value records an operator reads
+    after a run: the reference velocity at the takeover, and each mission advance (from, to, to go)."""
+    import logging
+    own = SimpleNamespace(north_m=100.0, east_m=-50.0, course_rad=math.radians(30.0), speed_mps=4.5)
+    with caplog.at_level(logging.INFO, logger="usv_colav.app"):
+        _Taking(nav=(500.0, 400.0, 0.7, 0.7), item=(500.0, 3, 5))._take_leg(own, 500.0)
+        svc = _Svc(810.0, 150.0, item=(3, 7))
+        svc._advance_past_waypoint(AUTO)
+    msgs = [r.getMessage() for r in caplog.records if r.name == "usv_colav.app"]
+    assert msgs == ["event=reference course_deg=30.0 speed_mps=4.50",
+                    "event=mission_advance from_seq=3 to_seq=4 to_go_m=-10"]
+
+
+def test_no_advance_when_the_autopilot_says_it_has_no_mission():
+    """MAVLink MISSION_CURRENT.total: UINT16_MAX (65535) "if no mission is present on the vehicle" - no
+    next item to make current; a mission of 65534 items is one."""
+    for total, want in ((65535, []), (65534, [(MAV_CMD_DO_SET_MISSION_CURRENT, (4,))])):
+        svc = _Svc(810.0, 150.0, item=(3, total))
+        svc._advance_past_waypoint(AUTO)
+        assert svc.link.commands == want
+
+
+def test_the_advance_judges_where_the_boat_is_now():
+    """The own ship is taken at the service's time now (here: past the waypoint at t = 100 s; no state
+    at any other time)."""
+    svc = _Svc(810.0, 150.0)
+    own = SimpleNamespace(north_m=810.0, east_m=150.0)
+    svc.ownship = SimpleNamespace(state_at=lambda t: own if t == 100.0 else None)
+    svc._advance_past_waypoint(AUTO)
+    assert svc.link.commands == [(MAV_CMD_DO_SET_MISSION_CURRENT, (2,))]
+
+
+def test_take_leg_at_the_edges_of_fresh_and_of_a_waypoint_one_metre_ahead():
+    """NAV_CONTROLLER_OUTPUT exactly NAV_LEG_FRESH_S (3 s) old is still fresh; a waypoint 1 m ahead
+    (wp_dist is whole metres) ends the leg."""
+    own = SimpleNamespace(north_m=0.0, east_m=0.0, course_rad=0.0, speed_mps=4.5)
+    for nav in ((497.0, 400.0, 0.0, 0.0), (500.0, 1.0, 0.0, 0.0)):
+        svc = _Taking(nav=nav, item=(500.0, 3, 5))
+        svc._take_leg(own, 500.0)
+        assert svc.leg.end_north_m == pytest.approx(nav[1]) and svc._leg_item == (3, 5)
+
+
+def test_near_the_waypoint_is_a_minute_away_in_any_direction():
+    """``_near_waypoint``: within 60 s at the mission speed (5 m/s: 300 m) of the leg's waypoint,
+    the distance counting north and east alike."""
+    svc = _Engaged(0.0)
+    svc.leg = Leg(0.0, 0.0, math.radians(90.0), 0.0, 1000.0)       # an eastbound leg, its waypoint 1 km east
+    for n, e, near in ((0.0, 800.0, True), (290.0, 1000.0, True), (400.0, 1000.0, False), (0.0, 600.0, False),
+                       (-250.0, 1150.0, True), (0.0, 1350.0, False)):
+        assert svc._near_waypoint(SimpleNamespace(north_m=n, east_m=e, speed_mps=5.0)) is near, (n, e)
+
+
+def test_rejoin_probe_is_asked_at_the_mission_speed_and_even_for_a_rejoin_within_a_second():
+    """Where the return meets the leg the mission velocity is what AUTO will fly (5 m/s here), whatever
+    the return speed; a return that meets the leg half a second on is probed like any other."""
+    svc = _Rejoining()
+    assert _rejoin(svc, (200.0, 115.0, math.radians(-30.0), 3.0)) is True
+    (own, _), = svc.asked
+    assert (own.course_rad, own.speed_mps) == (0.0, 5.0)
+    assert _rejoin(_Rejoining(clear=False), (200.0, CAPTURE_M + 1.25, math.radians(-30.0), 5.0)) is False
+
+
+def test_hand_back_on_a_leg_without_a_waypoint_notes_the_legs_course():
+    """No waypoint known: AUTO's intent until its first report is the leg's course (here 100 deg)."""
+    from service.decision.types import OwnShip
+    svc = _Transit(None)
+    svc.leg = Leg(0.0, 0.0, math.radians(100.0))
+    svc._note_hand_back(OwnShip(north_m=10.0, east_m=20.0, course_rad=math.radians(120.0), speed_mps=5.0), 100.0)
+    assert svc._intent == (100.0, pytest.approx(math.radians(100.0)), 0.0)
+
+
+def test_transit_turn_is_judged_by_the_difference_of_courses_and_the_range_from_where_the_boat_is():
+    """AUTO turning from 030 to 330 (60 deg to port): decided at 330.  The boat 1 km north-east of the
+    origin with a vessel 100 m from her (not from the origin): the actual course."""
+    from service.decision.types import OwnShip
+    svc = _Transit(nav=(99.0, 60.0, 0.0, math.radians(330.0)))
+    ref, _ = svc._reference_own(_own(30.0), [])
+    assert math.degrees(ref.course_rad) == pytest.approx(330.0)
+    there = OwnShip(north_m=1000.0, east_m=1000.0, course_rad=math.radians(90.0), speed_mps=4.0)
+    svc = _Transit(nav=(99.0, 60.0, 0.0, math.radians(180.0)))
+    for tgt in (_tgt(1100.0, 1000.0), _tgt(1000.0, 1100.0)):
+        ref, _ = svc._reference_own(there, [tgt])
+        assert math.degrees(ref.course_rad) == pytest.approx(90.0)
+
+
+def test_engaged_both_velocities_asked_about_are_at_the_mission_speed_whatever_the_boat_makes():
+    """Engaged and slowed to 2 m/s by the avoidance: the mission velocity and the return course are
+    both asked about at the mission's 5 m/s (``replan_reference = "mission"``); a return intercept of
+    only 1 deg is still a return course."""
+    import dataclasses
+    O = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])
+    svc = _Engaged(301.0)
+    ref, back = svc._reference_own(O(650.0, 250.0, math.radians(301.0), 2.0))
+    assert ref.speed_mps == 5.0 and back is not None and back.speed_mps == 5.0
+    svc.cfg.guidance.return_intercept_deg = 1.0
+    svc.leg = Leg(0.0, 0.0, 0.0)                                   # no waypoint: an intercept of the line
+    _, back = svc._reference_own(O(300.0, 250.0, 0.0, 5.0))
+    assert back is not None and back.speed_mps == 5.0
+
+
+class _FinalStrict(_Final):
+    """``_Final`` whose decide() checks that every probe gets the cycle's targets and time."""
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        assert targets == ["the targets"] and t_s == 12.5
+        return await super()._call_decide(own, targets, settings, t_s)
+
+
+def test_every_slow_approach_probe_is_about_the_cycles_targets_at_the_cycles_time():
+    svc = _FinalStrict({(WP_DEG, 2.5): "clear"})
+    d, used = _final_cycle(svc)
+    assert used.speed_mps == 2.5
+    svc = _FinalStrict({})                                          # nothing clear: the waits are probed
+    d, used = _final_cycle(svc)
+    assert used.speed_mps < 5.0
+    svc._slowing = True
+    d, used = _final_cycle(svc)
+    assert used.speed_mps < 5.0
