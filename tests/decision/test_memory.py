@@ -752,3 +752,40 @@ def test_a_memory_without_a_manoeuvre_round_trips():
     d = json.loads(json.dumps(m.to_dict()))
     assert d["manoeuvre"] is None
     assert EncounterMemory.from_dict(d) == m
+
+
+# -- issue 12, session 10: survivors of the whole-scope mutation run (memory.py) --------------------
+
+def test_past_and_clear_at_the_cpa_now_and_exactly_at_the_widened_gate():
+    """``past_and_clear`` read from its docstring, at its edges (gate 100 m widened by 10 %: 110 m;
+    TCPA gate 300 s).  At the CPA now (TCPA 0) a vessel has not yet passed: it is clear only passing
+    on the agreed side; "at least" the widened gate is inclusive; a CPA *beyond* the TCPA gate is
+    too slow to matter, one exactly at it is not; a vessel keeping station exactly at the widened
+    gate is clear."""
+    s = DecisionSettings()
+    wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
+
+    def clear(dcpa, tcpa, rng, w=3.0, stb=None, side=1):
+        stb = dcpa if stb is None else stb
+        return bool(past_and_clear([False], [dcpa], [tcpa], [rng], [w], [stb], [side], s)[0])
+
+    assert clear(200.0, 0.0, 200.0, stb=200.0, side=1) is True       # at CPA, passing on the agreed side
+    assert clear(200.0, 0.0, 200.0, stb=-200.0, side=1) is False     # at CPA, on the wrong side: not passed
+    assert clear(200.0, -1.0, 200.0, stb=-200.0, side=1) is True     # a second later: passed
+    assert clear(wide, -5.0, wide, stb=-wide, side=1) is True         # passed, exactly the widened gate off
+    assert clear(wide, 20.0, 300.0) is True                          # passing exactly that far, agreed side
+    assert clear(50.0, s.tcpa_threshold_s, 2000.0) is False           # CPA exactly at the TCPA gate
+    assert clear(50.0, s.tcpa_threshold_s + 1.0, 2000.0) is True      # beyond it: too slow to matter
+    assert clear(50.0, 1e9, wide, w=0.0) is True                     # keeping station, exactly that far
+    assert clear(50.0, 1e9, wide - 1.0, w=0.0) is False
+
+
+def test_an_empty_logged_memory_reads_back_as_the_empty_memory():
+    assert EncounterMemory.from_dict({}) == EncounterMemory()
+    assert EncounterMemory.from_dict({}).t_s == 0.0
+
+
+def test_a_committed_course_is_logged_as_a_compass_course():
+    """decisions.jsonl: the committed course in degrees 0 <= c < 360, whatever turn it was given in."""
+    for given, want in ((-5.0, 355.0), (355.0, 355.0), (365.0, 5.0)):
+        assert Manoeuvre(math.radians(given), 5.0, 1, 0.0).to_dict()["course_deg"] == pytest.approx(want)
