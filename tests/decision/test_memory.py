@@ -789,3 +789,124 @@ def test_a_committed_course_is_logged_as_a_compass_course():
     """decisions.jsonl: the committed course in degrees 0 <= c < 360, whatever turn it was given in."""
     for given, want in ((-5.0, 355.0), (355.0, 355.0), (365.0, 5.0)):
         assert Manoeuvre(math.radians(given), 5.0, 1, 0.0).to_dict()["course_deg"] == pytest.approx(want)
+
+
+# -- issue 12, session 10: survivors of the whole-scope mutation run (seamanship.py) ----------------
+
+@pytest.mark.parametrize("box_course_deg, xc, want_speed", [
+    ((-90.0, -30.0), (-0.1, 0.0), (-4.0, -0.1)),     # a port-only box: the speed reduction still stays >= 0.1
+    ((30.0, 90.0), (0.3, 0.0), (0.3, 1.0)),          # a starboard-only box: the speed increase stays one
+    ((-90.0, -60.0), (0.5, 0.0), (0.5, 1.0)),
+])
+def test_the_committed_speed_change_bounds_the_speed_whatever_the_course_box(box_course_deg, xc, want_speed):
+    """``committed_box``: a speed reduction stays at least as large, a speed increase stays one - the
+    speed row of the box, whatever the course row is (a turn restriction can leave one side only)."""
+    box = np.array([[-4.0, 1.0], [D(box_course_deg[0]), D(box_course_deg[1])]])
+    B = committed_box(box, np.array(xc))
+    assert B[0].tolist() == pytest.approx(list(want_speed), abs=1e-12)
+
+
+def test_enlargements_with_a_large_course_step_also_try_the_small_one():
+    """``enlarge_boxes``: steps of 33 deg and exactly 0.5 m/s - the course step is larger than
+    ENLARGE_MIN_COURSE_RAD, so the 10 deg growth is tried too (either step larger suffices)."""
+    boxes = enlarge_boxes(BOX, np.array([0.0, D(20.0)]), D(33.0), ENLARGE_MIN_SPEED_MPS)
+    assert [round(math.degrees(b[1, 0]), 6) for b in boxes if b[1, 0] > D(20.0) + 1e-9] == [53.0, 30.0]
+
+
+def test_enlarging_a_large_port_alteration_grows_the_speed_reduction_from_the_speed_it_had():
+    """A committed 70 deg port alteration at the mission speed: the speed box is a 1 m/s reduction
+    (upper bound -1 m/s), not bounded by the course row; a committed 2.5 m/s reduction grows to a
+    box of [-4, -3.5] m/s (half a metre per second wide: still a box)."""
+    (speed,) = [b for b in enlarge_boxes(BOX, np.array([0.0, -D(70.0)]), D(33.0), 1.0) if b[0, 1] < 1.0][:1]
+    assert speed[0].tolist() == pytest.approx([-4.0, -1.0])
+    boxes = enlarge_boxes(BOX, np.array([-2.5, 0.0]), D(33.0), 1.0)
+    assert [b[0].tolist() for b in boxes][:1] == [pytest.approx([-4.0, -3.5])]
+
+
+def test_a_new_alteration_at_the_rule_8_minimum_that_is_also_the_targets_edge_gets_the_margin():
+    """``_with_margin``: head-on at 1 km the smallest clearing alteration is 6 deg; with a Rule 8
+    minimum of 6 deg, 3 deg less does not clear the target (the minimum is also its edge): the
+    alteration is pushed the 3 deg margin further (9 deg)."""
+    from service.decision.seamanship import _with_margin
+    s6 = DecisionSettings(rule8_min_course_change_rad=D(6.0))
+    q = build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], s6)
+    x = np.array([0.0, D(6.0)])
+    assert float(q.fitness.violation(x[None, :])[0]) <= 0.0
+    assert float(np.max(q.fitness.per_target(np.array([0.0, D(3.0)])))) > 0.0
+    assert math.degrees(_with_margin(q, x)[1]) == pytest.approx(9.0)
+
+
+def test_a_starboard_alteration_is_never_mirrored_to_port_and_port_goes_starboard_only_inside_the_box():
+    """``_starboard_on_a_tie``: a starboard alteration stays starboard even where port would clear too
+    (no threat at all); a port one becomes starboard only if that is inside the box - at its edge
+    yes, beyond it no."""
+    from service.decision.seamanship import _starboard_on_a_tie
+    q = build_problem(OWN, [Target("far", 5000.0, 5000.0, 0.0, 1.0)], S, EncounterMemory(), 0.0)
+    stbd, port = np.array([0.0, D(40.0)]), np.array([0.0, -D(40.0)])
+    assert float(q.fitness.violation(port[None, :])[0]) <= 0.0 and float(q.fitness.violation(stbd[None, :])[0]) <= 0.0
+    assert _starboard_on_a_tie(q, stbd).tolist() == stbd.tolist()
+    q.bounds = q.bounds.copy()
+    q.bounds[1] = [-D(90.0), D(40.0)]                              # starboard limited to 40 deg
+    port50 = np.array([0.0, -D(50.0)])
+    assert float(q.fitness.violation(np.array([[0.0, D(50.0)]]))[0]) <= 0.0    # it would clear, but is beyond
+    assert _starboard_on_a_tie(q, port50).tolist() == port50.tolist()
+    assert _starboard_on_a_tie(q, port).tolist() == pytest.approx([0.0, D(40.0)])   # exactly at the edge
+
+
+def test_time_lost_of_a_stop_and_of_a_slow_mission():
+    """``time_lost_s``: a stop held for 100 s loses the 100 s (nothing made good); on a 0.5 m/s
+    mission, halving the speed for 100 s loses 50 s."""
+    from types import SimpleNamespace
+    from service.decision.seamanship import time_lost_s
+    assert time_lost_s(SimpleNamespace(v0=5.0), np.array([[-5.0, 0.0]]), np.array([100.0]))[0] == pytest.approx(100.0)
+    assert time_lost_s(SimpleNamespace(v0=0.5), np.array([[-0.25, 0.0]]), np.array([100.0]))[0] == pytest.approx(50.0)
+
+
+def test_the_resolution_grid_is_10_degrees_by_half_a_metre_per_second_over_the_box():
+    """``_resolution_grid`` (docstring): the 10 deg x 0.5 m/s grid over the box, speed reductions only,
+    plus the Rule 8 minimum alteration to either side - every feasible point (no threat here)."""
+    from service.decision.seamanship import _resolution_grid
+    q = build_problem(OWN, [Target("far", 5000.0, 5000.0, 0.0, 1.0)], S, EncounterMemory(), 0.0)
+    B = q.bounds
+    G = _resolution_grid(q)
+    speeds, courses = np.unique(G[:, 0]), np.unique(G[:, 1])
+    assert speeds[0] == pytest.approx(B[0, 0]) and speeds[-1] == pytest.approx(min(0.0, B[0, 1]))
+    assert np.max(np.diff(speeds)) == pytest.approx(0.5, abs=1e-9)
+    assert courses[0] == pytest.approx(B[1, 0]) and courses[-1] == pytest.approx(B[1, 1])
+    outer = courses[courses >= D(33.0) - 1e-9]                     # below the Rule 8 minimum: infeasible
+    assert np.max(np.diff(outer)) <= D(10.0) + 1e-9
+    assert np.any(np.isclose(courses, D(33.0))) and np.any(np.isclose(courses, -D(33.0)))
+    q.bounds = B.copy()
+    q.bounds[0] = [-3.0, -1.0]                                     # a committed speed cut's box
+    assert np.max(_resolution_grid(q)[:, 0]) == pytest.approx(-1.0)
+
+
+def test_a_resolving_replacement_logs_the_manoeuvre_it_replaced():
+    """decisions.jsonl ``resolved_from_x``: the (speed change, course change) that was replaced - here
+    the Rule 8(b) course alteration alone (no speed change)."""
+    from service.decision.seamanship import _resolving
+    tgt = Target("c", 5.0 * 55 - 4.86 * math.cos(D(15.0)) * 55, -4.86 * math.sin(D(15.0)) * 55, D(15.0), 4.86)
+    q = build_problem(OWN, [tgt], S, EncounterMemory(), 0.0)
+    x = np.array([0.0, D(40.0)])
+    info = {}
+    y = _resolving(q, x, info)
+    assert not np.array_equal(y, x) and info["resolved_from_x"] == (0.0, D(40.0))
+
+
+def test_never_clears_searches_the_whole_box_it_is_given_and_nothing_without_an_encounter():
+    """``never_clears``: a 2 m/s speed cut letting a slow crossing vessel pass ends the encounter only
+    after minutes; a course alteration in the whole manoeuvre box ends it sooner - so it is released,
+    whether the problem is the whole box or a speed-only box with ``full`` giving the whole one.
+    Without any remembered encounter nothing is unending."""
+    from service.decision.seamanship import never_clears
+    tgt = Target("x", 500.0 * math.cos(D(30.0)), 500.0 * math.sin(D(30.0)), D(270), 2.0)
+    q = build_problem(OWN, [tgt], S, EncounterMemory(), 0.0)
+    cut = np.array([-3.0, 0.0])
+    assert never_clears(q, cut) is True
+    qs = build_problem(OWN, [tgt], S, EncounterMemory(), 0.0)
+    qs.bounds = qs.bounds.copy()
+    qs.bounds[1] = [0.0, 0.0]                                      # speed changes only
+    assert never_clears(qs, cut) is False                           # no course alteration in it
+    assert never_clears(qs, cut, full=lambda: q) is True
+    none = build_problem(OWN, [Target("far", 5000.0, 5000.0, 0.0, 1.0)], S, EncounterMemory(), 0.0)
+    assert not none.active.any() and never_clears(none, cut) is False
