@@ -1141,3 +1141,174 @@ def test_eviction_sees_a_vessel_that_has_closed_on_the_own_ship_since_her_report
     tt.update_position(pos(mmsi=2, north_m=0.0, east_m=-1000.0, sog_mps=0.0, t=100.0))
     assert tt.update_position(pos(mmsi=3, north_m=500.0, sog_mps=0.0, t=100.0))
     assert sorted(tt._entries) == ["mmsi:1", "mmsi:3"]
+
+
+# -- issue 12, session 10: survivors of the whole-scope run (ais.py, model.py) -----------------------
+
+_ALL = 2 | 4 | 64 | 2048 | 4096          # AIS_FLAGS: COG, velocity, dimensions, callsign, name valid
+
+
+def _one(tt, now_s=0.0):
+    (v,) = tt.tracks(now_s)
+    return v
+
+
+@pytest.mark.parametrize("lat, lon", [(91.0, 10.0), (54.0, 181.0), (-90.5, 10.0), (54.0, -180.5)])
+def test_an_ais_vessel_position_outside_the_globe_is_not_available(lat, lon):
+    """ITU-R M.1371: latitude 91 deg / longitude 181 deg mean "not available"; anything beyond +-90 /
+    +-180 is no position either - no track, counted."""
+    from protocols.geo import LocalFrame
+    from test_tracks import _ais_vessel
+    tt = TrackTable(LocalFrame(54.0, 10.0))
+    assert not tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon), now_s=0.0)
+    assert tt.rejections() == {"position_not_available": 1} and len(tt) == 0
+
+
+@pytest.mark.parametrize("lon", [180.0, -180.0])
+def test_an_ais_vessel_on_the_date_line_is_a_position(lon):
+    from protocols.geo import LocalFrame
+    from test_tracks import _ais_vessel
+    tt = TrackTable(LocalFrame(-17.0, 179.99 if lon > 0 else -179.99))
+    assert tt.update_ais_vessel_msg(_ais_vessel(OTHER, -17.0, lon), now_s=0.0)
+    assert ids(tt, 0.0) == [f"mmsi:{OTHER}"]
+
+
+def test_ais_vessel_course_speed_and_heading_follow_their_validity_flags_and_not_available_values():
+    """MAVLink AIS_VESSEL: COG and velocity only with their AIS_FLAGS bits; COG/heading 0 (north) are
+    values, 36000 is "unknown"; velocity 65535 is "unknown" (not 655 m/s)."""
+    from test_tracks import _ais_vessel
+    lat, lon = ORIGIN.to_geodetic(500.0, 0.0)
+
+    def view(**kw):
+        tt = TrackTable(ORIGIN, antenna_offset=False)
+        tt.update_ais_vessel_msg(_ais_vessel(OTHER, lat, lon, **kw), now_s=0.0)
+        return tt, (tt.tracks(0.0) or [None])[0]
+
+    _, v = view(cog_cdeg=9000, hdg_cdeg=18000, flags=_ALL & ~2)          # COG not flagged valid: the heading
+    assert v.course_rad == pytest.approx(math.pi)
+    _, v = view(cog_cdeg=0, hdg_cdeg=9000)                               # COG 000 is north
+    assert v.course_rad == pytest.approx(0.0)
+    _, v = view(cog_cdeg=9000, hdg_cdeg=0, flags=_ALL & ~2)              # heading 000 is north
+    assert v.course_rad == pytest.approx(0.0) and v.speed_mps == 5.0
+    tt, v = view(cog_cdeg=9000, hdg_cdeg=36000, flags=_ALL & ~2)         # neither: motion unknown, held
+    assert v.speed_mps == 0.0 and tt.stats["uncertain_motion"] == 1
+    tt, v = view(vel_cms=500, flags=_ALL & ~4)                           # velocity not flagged: not believed
+    assert v.speed_mps == 0.0 and tt.stats["uncertain_motion"] == 1
+    tt, v = view(vel_cms=65535)                                          # unknown, not implausible
+    assert v is not None and v.speed_mps == 0.0 and tt.stats["implausible_speed"] == 0
+
+
+def test_ais_vessel_dimension_zero_is_not_available_and_one_metre_is_a_size():
+    """ITU-R M.1371 reference point: 0 = not available; 1 m is a dimension."""
+    from test_tracks import _ais_vessel
+    lat, lon = ORIGIN.to_geodetic(500.0, 0.0)
+    tt = TrackTable(ORIGIN, antenna_offset=False)
+    tt.update_ais_vessel_msg(_ais_vessel(1, lat, lon, dims=(0, 50, 5, 5)), now_s=0.0)
+    lat2, lon2 = ORIGIN.to_geodetic(900.0, 0.0)
+    tt.update_ais_vessel_msg(_ais_vessel(2, lat2, lon2, dims=(1, 49, 5, 5)), now_s=0.0)
+    got = {v.target_id: (v.length_m, v.beam_m) for v in tt.tracks(0.0)}
+    assert got == {"mmsi:1": (0.0, 10.0), "mmsi:2": (50.0, 10.0)}          # length unknown, beam known
+
+
+def test_ais_vessel_messages_and_static_data_are_counted_as_received():
+    """``stats``: every AIS_VESSEL message counts ``ais_vessel``; one with no name, callsign, type or
+    dimensions brings no static data (``statics`` stays 0)."""
+    from test_tracks import _ais_vessel
+    lat, lon = ORIGIN.to_geodetic(500.0, 0.0)
+    tt = TrackTable(ORIGIN)
+    bare = _ais_vessel(1, lat, lon, flags=2 | 4)
+    bare.type = 0
+    tt.update_ais_vessel_msg(bare, now_s=0.0)
+    assert tt.stats["ais_vessel"] == 1 and tt.stats["statics"] == 0
+    tt.update_ais_vessel_msg(_ais_vessel(2, lat, lon), now_s=0.0)
+    assert tt.stats["ais_vessel"] == 2 and tt.stats["statics"] == 1
+
+
+def test_feed_takes_the_reports_as_from_the_source_given():
+    tt = TrackTable(ORIGIN)
+    assert tt.feed([pos(mmsi=1, north_m=300.0, t=0.0)], source="ais_vessel") == 1
+    assert _one(tt).source == "ais_vessel"
+
+
+def test_static_data_of_an_own_mmsi_goes_into_its_track_that_moves_independently():
+    """docs: static data of an own MMSI only into a track of it that moves independently of the own
+    ship (someone else's transponder with our MMSI)."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN])
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert tt.update_position(pos(mmsi=OWN, north_m=800.0, sog_mps=5.0, cog_deg=180.0, t=0.0))
+    assert tt.update_static(static(mmsi=OWN, name="IMPOSTOR", t=0.0))
+    assert _one(tt).name == "IMPOSTOR"
+
+
+def test_static_data_heard_before_the_position_survives_a_cache_of_one():
+    """The static cache (LRU): with room for one vessel, the newest static data is the one kept."""
+    from test_tracks import static
+    tt = TrackTable(ORIGIN)
+    tt.STATIC_CACHE = 1
+    tt.update_static(static(mmsi=1, name="ONE", t=0.0))
+    tt.update_static(static(mmsi=2, name="TWO", t=0.0))
+    tt.update_position(pos(mmsi=1, north_m=300.0, t=0.0))
+    tt.update_position(pos(mmsi=2, north_m=600.0, t=0.0))
+    assert [(v.target_id, v.name) for v in tt.tracks(0.0)] == [("mmsi:1", None), ("mmsi:2", "TWO")]
+
+
+def test_only_a_vessel_at_anchor_gets_a_swing_circle():
+    """Moored or aground: held where reported, no swing circle; at anchor: the anchor_swing_m circle."""
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, nav_status=1, t=0.0))
+    tt.update_position(pos(mmsi=5, north_m=-500.0, sog_mps=0.0, nav_status=5, t=0.0))
+    got = {v.target_id: (v.speed_mps, v.uncertainty_m) for v in tt.tracks(0.0)}
+    assert got == {"mmsi:1": (0.0, pytest.approx(50.0)), "mmsi:5": (0.0, pytest.approx(0.0))}
+
+
+def test_a_vessel_at_anchor_that_drifts_east_beyond_its_circle_is_moving_and_judged_from_there():
+    """At anchor 500 m north of the origin and 300 m east: 120 m further east (beyond 50 m swing + 50 m)
+    is a contradiction (moving); the next report 120 m further on is judged from where she was last
+    seen, not re-anchored; after an under-way report a new at-anchor report anchors her afresh."""
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, east_m=300.0, sog_mps=0.2, nav_status=1, t=0.0))
+    tt.update_position(pos(mmsi=1, north_m=500.0, east_m=420.0, sog_mps=0.2, nav_status=1, t=10.0))
+    assert tt.stats["status_contradicted"] == 1
+    tt.update_position(pos(mmsi=1, north_m=500.0, east_m=540.0, sog_mps=0.2, nav_status=1, t=20.0))
+    assert tt.stats["status_contradicted"] == 2 and tt.stats["status_stationary"] == 1
+    tt.update_position(pos(mmsi=1, north_m=500.0, east_m=540.0, sog_mps=3.0, nav_status=0, t=30.0))
+    tt.update_position(pos(mmsi=1, north_m=500.0, east_m=600.0, sog_mps=0.1, nav_status=1, t=40.0))
+    assert tt.stats["status_stationary"] == 2
+
+
+def test_a_vessel_swinging_at_anchor_without_sog_is_not_given_motion_from_her_positions():
+    """At anchor with no SOG, two positions 30 m apart in 10 s (swinging, inside her circle): held at
+    rest, not 3 m/s from the positions."""
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=None, nav_status=1, t=0.0))
+    tt.update_position(pos(mmsi=1, north_m=530.0, sog_mps=None, nav_status=1, t=10.0))
+    assert _one(tt, 10.0).speed_mps == 0.0 and tt.stats["motion_from_positions"] == 0
+
+
+def test_a_vessel_at_anchor_making_3_and_a_half_knots_is_not_taken_as_stationary():
+    """ITU-R M.1371 Table 1: the 3-minute interval at anchor is for <= 3 kn; at 3.5 kn the configured
+    age applies (60 s)."""
+    tt = TrackTable(ORIGIN, stale_after_s=60.0, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=2, north_m=800.0, sog_mps=3.5 * 1852.0 / 3600.0, nav_status=1, t=0.0))
+    assert ids(tt, 100.0) == []
+
+
+@pytest.mark.parametrize("dt", [2.0, 60.0])
+def test_motion_from_positions_at_the_ends_of_its_window(dt):
+    """MOTION_DT_S = (2, 60) s, both inclusive: 40 m north in ``dt`` gives 40/dt m/s on 000."""
+    tt = TrackTable(ORIGIN, stale_after_s=120.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=None, cog_deg=None, t=0.0))
+    tt.update_position(pos(mmsi=1, north_m=540.0, sog_mps=None, cog_deg=None, t=dt))
+    v = _one(tt, dt)
+    assert v.speed_mps == pytest.approx(40.0 / dt, rel=1e-6) and v.course_rad == pytest.approx(0.0, abs=1e-6)
+
+
+def test_the_velocity_helper_and_degrees_read_from_their_docstrings():
+    """``_fill_velocity``: no SOG -> speed 0; neither COG nor heading -> course unknown and no speed;
+    ``_deg360``: degrees in [0, 360); ``_text``: a str name cut at its first NUL."""
+    from service.tracktable.model import _deg360, _fill_velocity, _text
+    assert _fill_velocity(None, 1.0, None) == (0.0, 1.0, True)
+    assert _fill_velocity(5.0, None, None) == (0.0, 0.0, False)
+    assert _deg360(math.radians(-10.0)) == pytest.approx(350.0)
+    assert _text("SHIP\0\0JUNK") == "SHIP"
