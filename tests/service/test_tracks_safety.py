@@ -1312,3 +1312,39 @@ def test_the_velocity_helper_and_degrees_read_from_their_docstrings():
     assert _fill_velocity(5.0, None, None) == (0.0, 0.0, False)
     assert _deg360(math.radians(-10.0)) == pytest.approx(350.0)
     assert _text("SHIP\0\0JUNK") == "SHIP"
+
+
+def test_a_vessel_at_anchor_is_anchored_afresh_after_a_frame_change():
+    from protocols.geo import LocalFrame
+    tt = TrackTable(ORIGIN, anchor_swing_m=50.0)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, nav_status=1, t=0.0))
+    tt.set_frame(LocalFrame(*ORIGIN.to_geodetic(1000.0, 0.0)))
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, nav_status=1, t=10.0))
+    assert tt.stats["status_stationary"] == 2 and tt.stats["status_contradicted"] == 0
+
+
+@pytest.mark.parametrize("north_m, east_m, vn, ve", [(150.0, 0.0, 5.0, 0.0), (0.0, 150.0, 5.0, 0.0),
+                                                     (0.0, 0.0, 5.0, 3.0)])
+def test_our_own_transponder_elsewhere_or_moving_otherwise_in_any_direction_is_refused(north_m, east_m, vn, ve):
+    """!AIVDO 150 m north, or 150 m east, of the own ship (gate 100 m), or where she is but with 3 m/s
+    more to the east (gate 2 m/s): not the own ship - refused (own_ship_mismatch)."""
+    tt = TrackTable(ORIGIN)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    sog, cog = math.hypot(vn, ve), math.degrees(math.atan2(ve, vn))
+    assert not tt.update_position(pos(mmsi=OWN, north_m=north_m, east_m=east_m, sog_mps=sog, cog_deg=cog, t=0.0,
+                                      own=True))
+    assert tt.stats["own_ship_mismatch"] == 1 and OWN not in tt.own_mmsi
+
+
+def test_our_own_transponder_is_not_learned_when_learning_is_off():
+    tt = TrackTable(ORIGIN, learn_own_mmsi=False)
+    tt.set_own_ship(0.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt.update_position(pos(mmsi=OWN, north_m=2.0, sog_mps=5.0, cog_deg=0.0, t=0.0, own=True))
+    assert OWN not in tt.own_mmsi and tt.stats["own_ship_learned"] == 0 and tt.stats["own_ship_ignored"] == 1
+
+
+def test_a_report_exactly_the_future_tolerance_ahead_is_live():
+    """``future_tolerance_s`` (2 s) is inclusive: a report stamped 2 s ahead of the table's clock is shown."""
+    tt = TrackTable(ORIGIN)
+    tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, t=12.0))
+    assert ids(tt, 10.0) == ["mmsi:1"]
