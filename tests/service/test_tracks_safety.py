@@ -1348,3 +1348,24 @@ def test_a_report_exactly_the_future_tolerance_ahead_is_live():
     tt = TrackTable(ORIGIN)
     tt.update_position(pos(mmsi=1, north_m=500.0, sog_mps=0.0, t=12.0))
     assert ids(tt, 10.0) == ["mmsi:1"]
+
+
+def test_a_position_with_a_latitude_that_is_not_a_number_is_refused():
+    lat, lon = ORIGIN.to_geodetic(500.0, 0.0)
+    tt = TrackTable(ORIGIN)
+    ev = pos(mmsi=1, north_m=500.0, t=0.0)
+    import dataclasses
+    assert not tt.update_position(dataclasses.replace(ev, lat_deg=float("nan"), lon_deg=lon))
+    assert len(tt) == 0 and tt.rejections() == {"position_not_available": 1}
+
+
+@pytest.mark.parametrize("dt, duplicate", [(0.0, True), (2.0, True), (3.0, False)])
+def test_the_same_ais_vessel_report_repeated_within_2_s_is_a_duplicate_not_a_rejection(dt, duplicate):
+    """AIS_VESSEL repeats the last report with a whole-second ``tslc``: the same fields again within
+    2 s (inclusive) are a duplicate (counted, not a rejection); 3 s on they are a new report."""
+    from test_tracks import _ais_vessel
+    lat, lon = ORIGIN.to_geodetic(500.0, 0.0)
+    tt = TrackTable(ORIGIN)
+    assert tt.update_ais_vessel_msg(_ais_vessel(1, lat, lon), now_s=10.0)
+    assert tt.update_ais_vessel_msg(_ais_vessel(1, lat, lon), now_s=10.0 + dt) is not duplicate
+    assert tt.stats["duplicate"] == int(duplicate) and tt.rejections() == {}
