@@ -128,7 +128,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
 
         @njit(cache=True, nogil=True)
         def _clip_rows(A, m, lo, hi):  # pragma: no cover - compiled
-            """Clip rows ``0..m-1`` of ``A`` to the box in place (``optimize._clip``; a NaN stays NaN)."""
+            """Clip rows ``0..m-1`` of ``A`` to the box in place (``_opt_common._clip``; a NaN stays NaN)."""
             for i in range(m):
                 for k in range(A.shape[1]):
                     v = A[i, k]
@@ -164,7 +164,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             """Clip ``Xn`` to the box, evaluate its rows (only those that differ from ``X`` when
             ``changed_only``; NaN -> +inf) and keep the better ones in place (greedy selection,
             paper 4.2.3).  Returns the number of rows evaluated.  Same semantics as
-            ``optimize._greedy_changed`` / ``_greedy_all``."""
+            ``_cuckoo._greedy_changed`` / ``_greedy_all``."""
             n, d = X.shape
             nfev = 0
             _clip_rows(Xn, n, lo, hi)
@@ -197,7 +197,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
         @njit(cache=True, nogil=True)
         def _cuckoo_block(b0, X, f, L, walk_r, perm_j, perm_k, R, cross, probes, mid_a, mid_b,
                           lo, hi, width, par, st, prm, tm, hist):  # pragma: no cover - compiled
-            """Iterations ``b0 ..`` of one pre-drawn block of ``optimize._run_cuckoo`` (CS / ICS,
+            """Iterations ``b0 ..`` of one pre-drawn block of ``_cuckoo._run_cuckoo`` (CS / ICS,
             discovery "component" or "nest", no callback) with the compiled exact-model fitness:
             the same steps, arithmetic and random numbers as the Python loop, so the same result
             (tested bit for bit), without ~20 numpy calls per iteration.

@@ -192,7 +192,8 @@ def test_compiled_cuckoo_loop_is_bit_identical_to_the_python_loop(method, pop, i
     """minimize() on the compiled fitness (Fitness.compiled_penalised) runs its iterations in
     _kernels.cuckoo_block; a plain Python wrapper of the same fitness takes the numpy loop.
     Same random numbers, same arithmetic: the same x, fun, nfev and history, bit for bit."""
-    from service.decision.optimize import _compiled_objective, minimize
+    from service.decision._cuckoo import _compiled_objective
+    from service.decision.optimize import minimize
     rng = np.random.default_rng(11)
     for p in _problems(12, 5, n=8):
         fit = p.fitness
@@ -297,7 +298,8 @@ def test_compiled_loop_only_for_the_fitness_itself():
     overriding __call__, not with use_kernel off, not for a proxy forwarding attributes; and ICS/CS
     share one compiled cuckoo_block signature (no compile at the first real decision)."""
     from service.decision.fitness import Fitness
-    from service.decision.optimize import _compiled_objective, minimize
+    from service.decision._cuckoo import _compiled_objective
+    from service.decision.optimize import minimize
     p = _problems(1, 13)[0]
     fit = p.fitness
     assert _compiled_objective(fit) is not None
