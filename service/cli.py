@@ -22,8 +22,9 @@ import asyncio
 import datetime as _dt
 import json
 import logging
+import os
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 _RESERVED = set(logging.LogRecord("", 0, "", 0, "", (), None).__dict__) | {"message", "asctime"}
 
@@ -232,7 +233,31 @@ def _plugin(name: str):
     return None
 
 
+def _leave_process(code: int) -> NoReturn:
+    """End the ``run`` process once the service has stopped, without the interpreter's finalization.
+
+    By then every session is closed, the records are written and the hand-back is done or logged;
+    what finalization would add is a hazard.  CPython before 3.14 terminates (``pthread_exit``) any
+    thread that takes the GIL once finalization has begun (CPython gh-87135); a thread inside native
+    frames that catch unwinding (Rust / PyO3 before PyO3 #6085, C++) then aborts the process with
+    ``FATAL: exception not rethrown`` (exit 134) after a clean ``event=stopped``.  Zenoh's runtime
+    keeps ~10 native threads beside the interpreter that are not ours to join, and a non-daemon
+    callback thread that never returns would keep the process alive past its bounded shutdown.  So:
+    flush the logs and the standard streams, then ``os._exit`` with the service's exit status."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:   # a closed or broken pipe: nothing left to say
+            pass
+    os._exit(code)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command line.  ``argv`` None (the console script, ``python -m service``): this is the
+    process, and ``run`` leaves it through :func:`_leave_process` once the service has stopped;
+    with an explicit ``argv`` (tests, embedding) ``run`` returns its exit status like the others."""
+    process = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and not argv[0].startswith("-") and argv[0] not in ("run", "check-config", "report"):
         plugin = _plugin(argv[0])
@@ -240,7 +265,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return plugin(argv[1:])
     args = build_parser().parse_args(argv)
     if args.command == "run":
-        return _cmd_run(args)
+        code = _cmd_run(args)
+        if process:
+            _leave_process(code)
+        return code
     if args.command == "check-config":
         return _cmd_check(args)
     if args.command == "report":

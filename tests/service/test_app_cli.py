@@ -188,3 +188,45 @@ async def test_run_process_sigterm_hands_back(tmp_path):
             proc.kill()
             await proc.wait()
         await ap.close()
+
+
+async def test_run_process_ends_past_a_thread_that_never_returns(tmp_path):
+    """The daemon's process ends with the service's exit status once its bounded shutdown is done,
+    even if a thread it does not own never returns (a native runtime's callback thread, a plugin's):
+    the interpreter's finalization - which would wait for that thread forever, or terminate it in
+    the middle of native code and abort (CPython gh-87135) - is not run.  The log and the records
+    are complete all the same."""
+    ap = FakeAutopilot(time_scale=10.0, hb_period_s=0.05)
+    url = await ap.start()
+    env = dict(os.environ, USV_COLAV__MAVLINK__URL=url, USV_COLAV__ZENOH__ENABLED="false",
+               USV_COLAV__AIS__NMEA_UDP="", USV_COLAV__MAVLINK__HEARTBEAT_PERIOD_S="0.2",
+               USV_COLAV__RECORDS__LOG_FORMAT="json", PYTHONPATH=str(REPO))
+    prog = ("import sys, threading\n"
+            "from service.cli import main\n"
+            "threading.Thread(target=threading.Event().wait, name='never-returns').start()\n"
+            "sys.argv = ['usv-colav', 'run', '--records', sys.argv[1]]\n"
+            "sys.exit(main())\n")
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-c", prog, str(tmp_path / "run"), cwd=str(REPO), env=env,
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+    try:
+        for _ in range(300):                       # <= 15 s: interpreter start, warm-up, link up
+            if any(m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 191 for m in ap.received):
+                break
+            await asyncio.sleep(0.05)
+        else:
+            pytest.fail("the service never sent its heartbeat")
+        await asyncio.sleep(1.0)                   # a few decision cycles written
+        proc.send_signal(signal.SIGTERM)
+        rc = await asyncio.wait_for(proc.wait(), 15.0)
+        err = (await proc.stderr.read()).decode()
+        assert rc == 0, err[-2000:]
+        lines = [json.loads(x) for x in err.splitlines() if x.startswith("{")]
+        assert lines and lines[-1].get("event") == "stopped"   # the last log line was flushed
+        recs = (tmp_path / "run" / "decisions.jsonl").read_text().splitlines()
+        assert recs and all(json.loads(r) for r in recs)        # every record whole
+    finally:
+        if proc.returncode is None:
+            proc.kill()
+            await proc.wait()
+        await ap.close()
