@@ -373,4 +373,9 @@ async def main(argv: list[str] | None = None) -> int:
     return rc
 
 if __name__ == "__main__":
-    sys.exit(asyncio.run(main()))
+    code = asyncio.run(main())
+    # leave without the interpreter's finalization, like `usv-colav run` (service.cli._leave_process):
+    # the Zenoh watcher's native threads must not be terminated mid-call by it (CPython gh-87135)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
