@@ -175,6 +175,10 @@ class ZenohPublisher:
                 log.warning("event=zenoh_close_timeout timeout_s=%.1f", timeout_s)
         with self._in_lock:
             self.reject_log.flush(time.monotonic(), force=True)
+        st = self.stats
+        log.info("event=zenoh_closed queued=%d published=%d dropped=%d put_errors=%d session_opens=%d "
+                 "tracks_in=%d tracks_in_accepted=%d", st.queued, st.published, st.dropped, st.put_errors,
+                 st.session_opens, st.received_in, st.accepted_in)
 
     def put(self, leaf: str, msg) -> None:
         """Queue a pydantic message (``to_json_bytes``) or raw bytes for ``<prefix>/<leaf>``."""

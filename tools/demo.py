@@ -51,6 +51,7 @@ class ZenohWatcher:
         self.invalid: Counter[str] = Counter()
         self.first_error: str | None = None
         self.decision_seqs: list[int] = []       # in arrival order
+        self.last_rx_s = time.monotonic()        # when the last sample was handled
         self._lock = threading.Lock()
         self._validators = {}
         try:
@@ -68,6 +69,7 @@ class ZenohWatcher:
     def _on_sample(self, sample) -> None:
         leaf = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._lock:
+            self.last_rx_s = time.monotonic()
             self.counts[leaf] += 1
             try:
                 doc = json.loads(sample.payload.to_bytes())
@@ -79,6 +81,19 @@ class ZenohWatcher:
             except Exception as exc:  # schema violation or bad JSON
                 self.invalid[leaf] += 1
                 self.first_error = self.first_error or f"{leaf}: {exc}"[:300]
+
+    async def settle(self, last_seq: int | None, quiet_s: float = 1.0, timeout_s: float = 5.0) -> None:
+        """Wait until the subscriber has handled decision ``last_seq`` (the service's last), or nothing
+        arrived for ``quiet_s``, at most ``timeout_s``: the samples still queued for this callback
+        (each one validated against its schema) when the service says it stopped are counted too."""
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            with self._lock:
+                done = last_seq is not None and last_seq in self.decision_seqs[-50:]
+                quiet = time.monotonic() - self.last_rx_s >= quiet_s
+            if done or quiet:
+                return
+            await asyncio.sleep(0.05)
 
     def seq_report(self, published: int | None = None) -> tuple[int, int, int, int, list[tuple[int, int]]]:
         """(first seq, last seq, received, lost after the first, gaps as (after seq, missing n)).
@@ -331,6 +346,7 @@ async def main(argv: list[str] | None = None) -> int:
         except OSError:
             cycle = None
         published = int(cycle["decisions"]) if cycle and cycle.get("decisions", "").isdigit() else None
+        await watcher.settle(None if published is None else published - 1)
         first, last, got, lost, gaps = watcher.seq_report(published)
         print(f"demo: decisions seq {first}..{last}: {got} received, {lost} lost after the subscriber joined"
               + (f" (gaps after seq {', '.join(f'{a} (-{n})' for a, n in gaps[:8])}"

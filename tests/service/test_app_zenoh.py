@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import os
 import sys
 import threading
@@ -126,3 +127,49 @@ async def test_publisher_queue_is_bounded():
         pub.put("status", b"x%d" % i)
     assert len(pub._q) == 4 and pub.stats.dropped == 6
     assert [p for _, p in pub._q] == [b"x6", b"x7", b"x8", b"x9"]
+
+
+async def test_publisher_close_tells_the_operator_what_it_published(caplog):
+    """At close the publisher logs its own counts (queued, published, dropped), so an operator can
+    tell a subscriber's missing messages dropped here (a full queue) from ones lost on the way."""
+    cfg = load_config(None, zenoh={"queue_size": 4})
+    sent = []
+
+    class _Pub:
+        def put(self, payload):
+            sent.append(payload)
+
+        def undeclare(self):
+            pass
+
+    class _Session:
+        def declare_publisher(self, key, **kw):
+            return _Pub()
+
+        def liveliness(self):
+            return self
+
+        def declare_token(self, key):
+            return _Pub()
+
+        def declare_subscriber(self, key, cb):
+            return _Pub()
+
+        def close(self):
+            pass
+
+    pub = ZenohPublisher(cfg.zenoh, "t1", session_factory=_Session)
+    for i in range(6):                      # before the worker runs: 2 of 6 dropped by the bounded queue
+        pub.put("status", b"x%d" % i)
+    caplog.set_level(logging.INFO, logger="usv_colav.publish")
+    await pub.start()
+    for _ in range(200):
+        if len(sent) == 4:
+            break
+        await asyncio.sleep(0.01)
+    pub.put("decision", b"last")
+    await pub.close(3.0)
+    assert sent[-1] == b"last" and len(sent) == 5
+    line = [r.getMessage() for r in caplog.records if "event=zenoh_closed" in r.getMessage()]
+    assert line == ["event=zenoh_closed queued=7 published=5 dropped=2 put_errors=0 session_opens=1 "
+                    "tracks_in=0 tracks_in_accepted=0"]
