@@ -910,3 +910,58 @@ def test_never_clears_searches_the_whole_box_it_is_given_and_nothing_without_an_
     assert never_clears(qs, cut, full=lambda: q) is True
     none = build_problem(OWN, [Target("far", 5000.0, 5000.0, 0.0, 1.0)], S, EncounterMemory(), 0.0)
     assert not none.active.any() and never_clears(none, cut) is False
+
+
+def test_course_alone_is_the_smallest_half_degree_step_either_side_and_stays_in_the_box():
+    """Rule 8(b) ``_course_alone`` (docstring): 0.5 deg steps from 0.5 deg, starboard first on a tie,
+    port when only port clears; never outside the manoeuvre box (nothing rather than an alteration
+    beyond it); the Rule 8 minimum itself is a step even off the 0.5 deg grid and at the limit."""
+    from service.decision.seamanship import course_alone
+    s = DecisionSettings()
+    x = course_alone(build_problem(OWN, [Target("h", 1000.0, -95.0, D(180), 5.0)], s))
+    assert math.degrees(x[1]) == pytest.approx(0.5)                         # the first step
+    q = build_problem(OWN, [Target("o", 300.0, 10.0, 0.0, 2.0)], s)          # overtaking, her to starboard
+    x = course_alone(q)
+    assert x[0] == 0.0 and math.degrees(x[1]) == pytest.approx(-5.0)        # only port clears that soon
+    q.bounds = q.bounds.copy()
+    q.bounds[1] = [-D(3.0), D(90.0)]                                         # port limited to 3 deg
+    x = course_alone(q)
+    assert x is None or -D(3.0) - 1e-12 <= x[1] <= D(90.0)
+    q = build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], s)
+    q.bounds = q.bounds.copy()
+    q.bounds[1] = [-D(90.0), D(5.0)]                                         # starboard limited to 5 deg
+    x = course_alone(q)                                                      # 6 deg would clear: beyond
+    assert x is None or x[1] <= D(5.0) + 1e-12
+    r8 = DecisionSettings(rule8_min_course_change_rad=D(33.3))
+    x = course_alone(build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], r8))
+    assert math.degrees(x[1]) == pytest.approx(33.3)
+    at_limit = DecisionSettings(rule8_min_course_change_rad=D(33.3), course_alone_max_rad=D(33.3))
+    x = course_alone(build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], at_limit))
+    assert x is not None and math.degrees(x[1]) == pytest.approx(33.3)
+
+
+@pytest.mark.parametrize("speed_row, found", [((-4.0, 0.5), True), ((-4.0, 0.0), True), ((0.0, 1.0), True),
+                                              ((0.5, 1.0), False)])
+def test_course_alone_needs_the_present_speed_inside_the_speed_box(speed_row, found):
+    """A course alteration *alone* keeps the speed: only if a speed change of 0 is in the box (its
+    ends included)."""
+    from service.decision.seamanship import course_alone
+    q = build_problem(OWN, [Target("h", 1000.0, 0.0, D(180), 5.0)], DecisionSettings())
+    q.bounds = q.bounds.copy()
+    q.bounds[0] = list(speed_row)
+    assert (course_alone(q) is not None) is found
+
+
+def test_an_emergency_names_rule_17c_and_the_starboard_turn_restriction_and_a_speed_change_breaks_neither():
+    """``rules_broken``: a port turn with a stand-on crossing vessel on the port side breaks Rule 17(c);
+    a starboard turn against a turn restriction (a vessel overtaking to starboard, in extremis) names
+    it; a speed change alone names no side rule."""
+    from service.decision.seamanship import rules_broken
+    s = DecisionSettings()
+    stand_on = build_problem(OWN, [Target("p", 300.0, -300.0, D(90), 5.0)], s)
+    assert rules_broken(stand_on, -D(30)) == ["Rule 17(c) (port turn, vessel on the port side)"]
+    assert rules_broken(stand_on, 0.0) == []
+    w = (8.05 * math.cos(D(3.5)) - 5.0, 8.05 * math.sin(D(3.5)))
+    tgt = Target("o", -w[0] * 55.0, 15.0 - w[1] * 55.0, D(3.5), 8.05)
+    q = build_problem(OWN, [tgt], S, EncounterMemory(), 0.0)
+    assert q.turn_max and rules_broken(q, D(30)) == ["turn restriction (starboard)"]
