@@ -1369,3 +1369,56 @@ def test_the_same_ais_vessel_report_repeated_within_2_s_is_a_duplicate_not_a_rej
     assert tt.update_ais_vessel_msg(_ais_vessel(1, lat, lon), now_s=10.0)
     assert tt.update_ais_vessel_msg(_ais_vessel(1, lat, lon), now_s=10.0 + dt) is not duplicate
     assert tt.stats["duplicate"] == int(duplicate) and tt.rejections() == {}
+
+
+@pytest.mark.parametrize("kw, name", [({"ellipse_min_ratio": 1.0}, "ellipse_min_ratio"), ({"max_tracks": 0}, "max_tracks"),
+                                      ({"source_priority": ("nmea",)}, "source_priority"),
+                                      ({"new_tracks_per_s": {"radar": 1.0}}, "new_tracks_per_s"),
+                                      ({"min_report_interval_s": {"radar": 1.0}}, "min_report_interval_s")])
+def test_a_bad_track_table_setting_is_an_error_naming_it(kw, name):
+    """DEVELOPERS.md: bad configuration gets a clear error - it names the setting (and, for the
+    source priority, the sources it must order)."""
+    with pytest.raises(ValueError) as err:
+        TrackTable(ORIGIN, **kw)
+    assert name in str(err.value)
+    if name == "source_priority":
+        assert "ais_vessel" in str(err.value) and "zenoh" in str(err.value)
+
+
+def test_a_lost_threat_heard_again_is_found_and_can_be_lost_again():
+    """The notices (service.trackpolicy's STATUSTEXTs): lost, found when heard again, lost again."""
+    from test_tracks import _Assess
+    tt = TrackTable(ORIGIN, stale_after_s=20.0)
+    tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=0.0, t=0.0))
+    tt.note_assessments([_Assess("mmsi:7", risk=True)], 100.0, 0.0)
+    tt.prune(30.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+    assert tt.update_position(pos(mmsi=7, north_m=1000.0, sog_mps=0.0, t=31.0))
+    assert tt.pop_notices() == [("found", "mmsi:7")]
+    tt.prune(60.0)
+    assert tt.pop_notices() == [("lost", "mmsi:7")]
+
+
+def test_range_admission_counts_the_own_ships_east_position():
+    tt = TrackTable(ORIGIN, admit_range_m=1000.0)
+    tt.set_own_ship(0.0, 0.0, 3000.0, 0.0, 0.0)
+    assert tt.update_position(pos(mmsi=1, north_m=0.0, east_m=3500.0, sog_mps=0.0, t=0.0))
+    assert not tt.update_position(pos(mmsi=2, north_m=0.0, east_m=1500.0, sog_mps=0.0, t=0.0))
+
+
+def test_the_own_ship_is_not_extrapolated_more_than_10_s_ahead_either():
+    """A report 20 s after the own fix (5 m/s north): the own ship is taken 10 s on (50 m), so an
+    own-MMSI report 50 m ahead on her course is the own ship (gate 3 m)."""
+    tt = TrackTable(ORIGIN, own_mmsi=[OWN], own_ship_gate_m=3.0)
+    tt.set_own_ship(100.0, 0.0, 0.0, 5.0, 0.0)
+    assert not tt.update_position(pos(mmsi=OWN, north_m=50.0, sog_mps=5.0, cog_deg=0.0, t=120.0))
+    assert tt.stats["own_ship_ignored"] == 1 and ids(tt, 120.0) == []
+
+
+@pytest.mark.parametrize("rate, burst, at_once", [(2.0, 5.0, 10), (0.1, 5.0, 1)])
+def test_new_identities_come_in_a_burst_of_rate_times_burst_never_less_than_one(rate, burst, at_once):
+    """``new_tracks_per_s`` with ``rate_burst_s``: up to rate x burst new vessels at one instant
+    (at least one), the next refused (``new_rate_limited``)."""
+    tt = TrackTable(ORIGIN, new_tracks_per_s={"nmea": rate}, rate_burst_s=burst)
+    took = [tt.update_position(pos(mmsi=100 + i, north_m=300.0 + 10.0 * i, t=0.0)) for i in range(at_once + 1)]
+    assert took == [True] * at_once + [False] and tt.stats["new_rate_limited"] == 1
