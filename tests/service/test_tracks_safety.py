@@ -1422,3 +1422,13 @@ def test_new_identities_come_in_a_burst_of_rate_times_burst_never_less_than_one(
     tt = TrackTable(ORIGIN, new_tracks_per_s={"nmea": rate}, rate_burst_s=burst)
     took = [tt.update_position(pos(mmsi=100 + i, north_m=300.0 + 10.0 * i, t=0.0)) for i in range(at_once + 1)]
     assert took == [True] * at_once + [False] and tt.stats["new_rate_limited"] == 1
+
+
+def test_an_ais_vessel_with_its_reference_point_not_available_has_her_reported_size():
+    """ITU-R M.1371: A = C = 0 with B and D given (AIS_VESSEL dimensions 0, 50, 0, 10) - a 50 m x 10 m
+    ship whose reference point is not available."""
+    from test_tracks import _ais_vessel
+    lat, lon = ORIGIN.to_geodetic(500.0, 0.0)
+    tt = TrackTable(ORIGIN, antenna_offset=False)
+    tt.update_ais_vessel_msg(_ais_vessel(1, lat, lon, dims=(0, 50, 0, 10)), now_s=0.0)
+    assert (_one(tt).length_m, _one(tt).beam_m) == (50.0, 10.0)
