@@ -165,19 +165,22 @@ def build_problem(own_ship: OwnShip, targets: Sequence[Target], settings: Decisi
     return Problem(own_ship, targets, settings, memory, _finite("now_s", now_s))
 
 
-def _assessments(p: Problem, x: np.ndarray | None, binding: np.ndarray) -> tuple[TargetAssessment, ...]:
+def _assessments(p: Problem, x: np.ndarray | None, binding: np.ndarray | None) -> tuple[TargetAssessment, ...]:
+    """``binding`` None: none binding (a KEEP / STAND_ON cycle, with ``x`` None: after = now)."""
     if p.n == 0:
         return ()
+    dcpa, tcpa = p.dcpa.tolist(), p.tcpa.tolist()
     if x is None:
-        da, ta = p.dcpa, p.tcpa
+        da, ta = dcpa, tcpa
     else:
         t = p.arrays            # (not built for a KEEP / STAND_ON cycle: nothing else there needs it)
         ux, uy = p.fitness.own_velocity(np.atleast_2d(x))
         da, ta = relative_cpa(t.Lx, t.Ly, ux[0] - t.vx, uy[0] - t.vy)
+        da, ta = np.asarray(da).tolist(), np.asarray(ta).tolist()
     E, R, S = _col.ENCOUNTERS, _col.ROLES, _col.SIDES
     cols = zip(p.targets, p.enc.tolist(), p.role.tolist(), p.side.tolist(), p.range.tolist(), p.bearing.tolist(),
-               p.rel_bearing.tolist(), p.dcpa.tolist(), p.tcpa.tolist(), p.risk.tolist(), p.in_cone.tolist(),
-               binding.tolist(), np.asarray(da).tolist(), np.asarray(ta).tolist())
+               p.rel_bearing.tolist(), dcpa, tcpa, p.risk.tolist(), p.in_cone.tolist(),
+               [False] * p.n if binding is None else binding.tolist(), da, ta)
     return tuple(TargetAssessment(tg.target_id, E[e], R[r], S[sd], rg, br, rb, dc, tc, rk, ic, bd, dca, tca)
                  for tg, e, r, sd, rg, br, rb, dc, tc, rk, ic, bd, dca, tca in cols)
 
@@ -203,11 +206,11 @@ def _binding(p: Problem, x: np.ndarray, feasible: bool) -> np.ndarray:
 
 
 def _describe(action: Action, dc: float, dv: float, p: Problem) -> str:
-    n_act = int(p.actor.sum())
     if action is Action.KEEP:
         return "keep: no risk of collision"
     if action is Action.STAND_ON:
-        return f"stand on (Rule 17(a)(i)): {int(p.standon.sum())} give-way target(s)"
+        return f"stand on (Rule 17(a)(i)): {p.n_standon} give-way target(s)"
+    n_act = p.n_actor
     side = "starboard" if dc > 0 else "port"
     turn = f"alter {abs(math.degrees(dc)):.1f} deg to {side}" if abs(dc) > 1e-4 else "hold course"
     spd = f"speed {dv:+.2f} m/s" if abs(dv) > 1e-4 else "hold speed"
@@ -216,17 +219,18 @@ def _describe(action: Action, dc: float, dv: float, p: Problem) -> str:
 
 
 def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info: dict, t_start: float,
-            commitment: str) -> Decision:
+            commitment: str, violation: float | None = None) -> Decision:
+    """``violation``: ``p.fitness``'s at ``x`` when the caller has it (the held manoeuvre's check)."""
     fit = p.fitness
     dv, dc = float(x[0]), float(x[1])
     v0, c0 = p.v0, p.c0
     binding = _binding(p, x, feasible)
-    info["violation"] = float(fit.violation(x[None, :])[0])
+    info["violation"] = float(fit.violation(x[None, :])[0]) if violation is None else violation
     if not feasible:
         info["safety_score"] = float(fit.safety_score(x[None, :])[0])
         info["rules_broken"] = _rules_broken(p, dc)
-    info["n_threats"] = int(p.actor.sum())
-    info["n_stand_on"] = int(p.standon.sum())
+    info["n_threats"] = p.n_actor
+    info["n_stand_on"] = p.n_standon
     info["commitment"] = commitment
     if "sweep_x" in info:
         info["sweep_x"] = tuple(float(v) for v in info["sweep_x"])
@@ -311,12 +315,12 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     p = build_problem(own_ship, targets, settings, memory, now_s)
     v0, c0 = p.v0, p.c0
     if not p.needs_action:
-        action = Action.STAND_ON if p.standon.any() else Action.KEEP
+        action = Action.STAND_ON if p.n_standon else Action.KEEP
         return Decision(action=action, course_rad=wrap_2pi(c0), speed_mps=v0, delta_course_rad=0.0,
                         delta_speed_mps=0.0, cost=0.0, feasible=True,
-                        assessments=_assessments(p, None, np.zeros(p.n, dtype=bool)), optimizer=None,
+                        assessments=_assessments(p, None, None), optimizer=None,
                         compute_time_s=time.perf_counter() - t_start, reason=_describe(action, 0.0, 0.0, p),
-                        extra={"n_threats": 0, "n_stand_on": int(p.standon.sum())},
+                        extra={"n_threats": 0, "n_stand_on": p.n_standon},
                         memory=EncounterMemory(p.now_s, p.memory_targets, None))
     committed = memory.manoeuvre if memory is not None else None
     if committed is not None:
@@ -324,10 +328,11 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         xc = _snap_rule8(np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
                                    min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])]), p)
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
-        holds = float(p.fitness.violation(xc[None, :])[0]) <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
+        viol_c = float(p.fitness.violation(xc[None, :])[0])
+        holds = viol_c <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
         stuck = holds and never_clears(p, xc, lambda: build_problem(own_ship, targets, settings, memory, now_s))
         if holds and not stuck:
-            return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held")
+            return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held", viol_c)
         if not holds:
             step_c = settings.rule8_min_course_change_rad or ENLARGE_MIN_COURSE_RAD
             step_v = max(settings.rule8_min_speed_change_frac * v0, ENLARGE_MIN_SPEED_MPS)
@@ -346,7 +351,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     if commitment == "unending" and feasible and never_clears(p, x):
         # the replacement never ends the encounter either: re-solving every cycle was a succession of
         # 1 deg changes (Rule 8(b); random-0-0010, 43 -> 42 -> 41 deg): the committed one is held
-        return _result(held, Action.AVOID, xc, True, None, {}, t_start, "held")
+        return _result(held, Action.AVOID, xc, True, None, {}, t_start, "held", viol_c)
     if feasible:
         if abs(x[0]) <= _EPS_DV_MPS and abs(x[1]) <= _EPS_DC_RAD:
             # nothing to do: every constraint holds at the present velocity (risk gate, not safety region)

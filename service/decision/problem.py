@@ -82,6 +82,10 @@ def _check_matrix(A: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- problem
 
 _HINT_CODES = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
+#: per role code (``colregs.ROLES``): acts (give-way, in extremis), stands on, in extremis
+_ACTOR_ROLE = np.array([r in (_col.R_GIVE, _col.R_EXT) for r in range(len(_col.ROLES))])
+_STAND_ROLE = np.array([r == _col.R_STAND for r in range(len(_col.ROLES))])
+_EXT_ROLE = np.array([r == _col.R_EXT for r in range(len(_col.ROLES))])
 _NO_HINT = np.zeros(0, dtype=np.int8)   # (writeable: a read-only array is another numba type)
 
 
@@ -242,14 +246,17 @@ class Problem:
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
             clear_of, extremis, s.profile == "colregs")
-        self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
-        self.standon = self.risk & (self.role == _col.R_STAND)
+        # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
+        role = self.role
+        self.actor = self.risk & _ACTOR_ROLE[role]
+        self.standon = self.risk & _STAND_ROLE[role]
+        self.n_actor, self.n_standon = int(self.actor.sum()), int(self.standon.sum())
         # Rule 17(a)(ii)/(b) for a vessel overtaking the own ship (Rule 17(c) is for crossings): acting
         # in extremis, the own ship turns away from the side she passes on, not across her track
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
-        # starboard - a weave)
-        ovt = self.actor & (self.role == _col.R_EXT) & (self.enc == _col.E_OVTN)
-        if ovt.any():
+        # starboard - a weave).  (In extremis acts: the actor mask needs testing only when some is.)
+        ovt = self.actor & _EXT_ROLE[role] & (self.enc == _col.E_OVTN) if self.n_actor else None
+        if ovt is not None and ovt.any():
             self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
                                  ).astype(np.int8)
         self._geom = geom
@@ -311,4 +318,4 @@ class Problem:
 
     @property
     def needs_action(self) -> bool:
-        return bool(self.actor.any())
+        return self.n_actor > 0
