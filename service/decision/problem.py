@@ -225,8 +225,10 @@ class Problem:
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
         self.enc, self.role, self.side, self.turn = C
-        geom = (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]], M[r["inside"]] > 0.0,
-                M[r["vx"]], M[r["vy"]])
+
+        def geom():                     # (for the solver's inputs: not needed by a KEEP / STAND_ON cycle)
+            return (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]],
+                    M[r["inside"]] > 0.0, M[r["vx"]], M[r["vy"]])
 
         def clear_of(side, role):       # memory.past_and_clear, compiled (the same answer)
             out = np.empty(n, dtype=bool)
@@ -237,9 +239,10 @@ class Problem:
         self._finish(s, memory, now_s, X[0] > 0.0, clear_of, X[1], geom)
 
     def _finish(self, s: DecisionSettings, memory: EncounterMemory | None, now_s: float, extremis: np.ndarray,
-                clear_of, cpa_stbd: np.ndarray, geom: tuple) -> None:
+                clear_of, cpa_stbd: np.ndarray, geom) -> None:
         """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths).
-        ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles."""
+        ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles;
+        ``geom``: the solver inputs' per-target arrays (a tuple, or a callable giving it)."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
         self.now_s = float(now_s)
         self.memory_in = memory
@@ -250,7 +253,7 @@ class Problem:
         role = self.role
         self.actor = self.risk & _ACTOR_ROLE[role]
         self.standon = self.risk & _STAND_ROLE[role]
-        self.n_actor, self.n_standon = int(self.actor.sum()), int(self.standon.sum())
+        self.n_actor, self.n_standon = int(np.count_nonzero(self.actor)), int(np.count_nonzero(self.standon))
         # Rule 17(a)(ii)/(b) for a vessel overtaking the own ship (Rule 17(c) is for crossings): acting
         # in extremis, the own ship turns away from the side she passes on, not across her track
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
@@ -276,7 +279,7 @@ class Problem:
     def arrays(self) -> TargetArrays:
         """Per-target solver inputs (also fills the matrix's side row, before the fitness takes it)."""
         s, n, M, r = self.settings, self.n, self.matrix, ROWS
-        Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty = self._geom
+        Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty = self._geom() if callable(self._geom) else self._geom
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
         if s.constraint_model == "linearised" and n:
             alpha_t = compass_to_paper(tc)
