@@ -192,7 +192,7 @@ def _binding(p: Problem, x: np.ndarray, feasible: bool) -> np.ndarray:
     if p.n == 0:
         return b
     probe = np.atleast_2d(x * (0.95 if feasible else 1.0))
-    if feasible and not x.any():
+    if feasible and not np.count_nonzero(x):
         return b
     if fit.exact:
         idx = fit.tc_index

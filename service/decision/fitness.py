@@ -75,7 +75,7 @@ class TargetArrays:
 
     def __post_init__(self) -> None:
         self.q0n2 = self.q0x * self.q0x + self.q0y * self.q0y
-        self.any_inside = bool(self.inside.any())
+        self.any_inside = bool(np.count_nonzero(self.inside))
         self.side_idx = (self.side != 0).nonzero()[0]
 
     def subset(self, idx) -> "TargetArrays":

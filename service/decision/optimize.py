@@ -230,7 +230,7 @@ def _check_bounds(bounds: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.nda
             and bounds.shape[1] == 2 and bounds.shape[0] >= 1:
         # fast path (decide() passes a float array every cycle): the same checks, fewer conversions
         lo, hi = bounds[:, 0].copy(), bounds[:, 1].copy()
-        if math.isfinite(float(lo.sum() + hi.sum())) and bool((hi > lo).all()):
+        if all(math.isfinite(l) and math.isfinite(h) and h > l for l, h in bounds.tolist()):
             return lo, hi
     try:
         b = np.asarray(bounds, dtype=float)

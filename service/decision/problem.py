@@ -259,7 +259,7 @@ class Problem:
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
         # starboard - a weave).  (In extremis acts: the actor mask needs testing only when some is.)
         ovt = self.actor & _EXT_ROLE[role] & (self.enc == _col.E_OVTN) if self.n_actor else None
-        if ovt is not None and ovt.any():
+        if ovt is not None and np.count_nonzero(ovt):
             self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
                                  ).astype(np.int8)
         self._geom = geom
@@ -305,12 +305,12 @@ class Problem:
     def turn_min(self) -> bool:
         """Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
         (for it or for any other vessel) alters course to port towards it."""
-        return bool((self.actor & (self.turn > 0)).any()) or (
-            self.settings.profile == "colregs" and bool((self.risk & (self.enc == _col.E_STAND)).any()))
+        return bool(np.count_nonzero(self.actor & (self.turn > 0))) or (
+            self.settings.profile == "colregs" and bool(np.count_nonzero(self.risk & (self.enc == _col.E_STAND))))
 
     @functools.cached_property
     def turn_max(self) -> bool:
-        return bool((self.actor & (self.turn < 0)).any())
+        return bool(np.count_nonzero(self.actor & (self.turn < 0)))
 
     @functools.cached_property
     def fitness(self) -> Fitness:

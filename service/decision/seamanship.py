@@ -207,7 +207,7 @@ def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:
         return x
     ttc = _res.time_to_clear(p, G, idx)
     ends = np.isfinite(ttc)
-    if not ends.any():
+    if not np.count_nonzero(ends):
         return x
     lost = time_lost_s(p, G, ttc)
     lost_x = float(time_lost_s(p, x[None, :], np.array([t_x]))[0])
@@ -253,7 +253,7 @@ def never_clears(p: Problem, x: np.ndarray, full=None) -> bool:
     q = p if full is None else full()
     G = _resolution_grid(q)
     G = G[np.abs(G[:, 1]) > _EPS_DC_RAD]
-    return bool(G.shape[0]) and bool((_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S).any())
+    return bool(G.shape[0]) and bool(np.count_nonzero(_res.time_to_clear(q, G, idx) <= _res.RESOLVE_S))
 
 
 def _rules_broken(p: Problem, dc: float) -> list[str]:

@@ -148,7 +148,7 @@ def _mesh_screen(fit: Fitness, dv: np.ndarray, dc: np.ndarray):
     feas = f < fit.P0
     for m in (G[:, 1] < -1e-12, np.abs(G[:, 1]) <= 1e-12, G[:, 1] > 1e-12):
         mm = m & feas
-        seeds.append(int(np.flatnonzero(mm)[np.argmin(f[mm])]) if mm.any() else -1)
+        seeds.append(int(np.flatnonzero(mm)[np.argmin(f[mm])]) if np.count_nonzero(mm) else -1)
     return f, seeds
 
 
