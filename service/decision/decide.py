@@ -274,7 +274,17 @@ def _snap_rule8(xc: np.ndarray, p: Problem) -> np.ndarray:
         x[1] = math.copysign(r8c, x[1])
     if r8v > 0.0 and r8v - 1e-3 <= abs(x[0]) < r8v:
         x[0] = math.copysign(r8v, x[0])
-    return np.clip(x, p.bounds[:, 0], p.bounds[:, 1])
+    return _clip_box(x, p.bounds)
+
+
+def _clip_box(x: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """``np.clip(x, bounds[:, 0], bounds[:, 1])`` for the 2-vector (its NaN and signed-zero results:
+    ``a if a > b or a is NaN else b``), without numpy's per-call overhead (~5 us)."""
+    out = []
+    for v, (lo, hi) in zip(x.tolist(), bounds.tolist()):
+        v = v if (v > lo or v != v) else lo
+        out.append(v if (v < hi or v != v) else hi)
+    return np.array(out)
 
 
 def _solve_feasible(p: Problem):
