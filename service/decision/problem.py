@@ -275,11 +275,17 @@ class Problem:
         return np.array([[min(s.min_speed_mps - v0, 0.0), max(s.max_speed_mps - v0, 0.0)],
                          [-s.max_course_change_rad, s.max_course_change_rad]])
 
+    @property
+    def geom(self) -> tuple:
+        """The per-target arrays the solver inputs are built from: ``(Lx, Ly, wx, wy, course, a, b,
+        inside, vx, vy)``."""
+        return self._geom() if callable(self._geom) else self._geom
+
     @functools.cached_property
     def arrays(self) -> TargetArrays:
         """Per-target solver inputs (also fills the matrix's side row, before the fitness takes it)."""
         s, n, M, r = self.settings, self.n, self.matrix, ROWS
-        Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty = self._geom() if callable(self._geom) else self._geom
+        Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty = self.geom
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
         if s.constraint_model == "linearised" and n:
             alpha_t = compass_to_paper(tc)

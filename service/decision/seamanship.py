@@ -176,12 +176,24 @@ def _resolution_grid(p: Problem) -> np.ndarray:
     minimum alteration; speed reductions only: a speed-up is no way to give way and Rover clamps
     guided speed to WP_SPEED)."""
     s, B = p.settings, p.bounds
-    gc = _axis(float(B[1, 0]), float(B[1, 1]), 10.0 * _DEG)
     r8 = s.rule8_min_course_change_rad
-    if r8 > 0.0:
-        gc = np.unique(np.concatenate([gc, [c for c in (r8, -r8) if B[1, 0] <= c <= B[1, 1]]]))
-    G = _mesh(_axis(float(B[0, 0]), min(0.0, float(B[0, 1])), 0.5), gc)
+    key = (np.ascontiguousarray(B, dtype=float).tobytes(), r8)     # (bit patterns: signed zeros apart)
+    G = _GRIDS.get(key)
+    if G is None:      # the same box every cycle of an encounter (the mission speed's bounds)
+        gc = _axis(float(B[1, 0]), float(B[1, 1]), 10.0 * _DEG)
+        if r8 > 0.0:
+            gc = np.unique(np.concatenate([gc, [c for c in (r8, -r8) if B[1, 0] <= c <= B[1, 1]]]))
+        G = _mesh(_axis(float(B[0, 0]), min(0.0, float(B[0, 1])), 0.5), gc)
+        if len(_GRIDS) >= _GRIDS_MAX:
+            _GRIDS.clear()
+        _GRIDS[key] = G
     return G[p.fitness.violation(G) <= 0.0]
+
+
+#: ``_resolution_grid``'s unfiltered grids by (box, Rule 8 minimum): a pure function of them (never
+#: written to: the filter above copies)
+_GRIDS: dict[tuple, np.ndarray] = {}
+_GRIDS_MAX = 256
 
 
 def _resolving(p: Problem, x: np.ndarray, info: dict) -> np.ndarray:

@@ -43,7 +43,7 @@ def _case(rng: np.random.Generator):
 def _state(p) -> dict:
     out = {k: getattr(p, k) for k in ("matrix", "range", "bearing", "rel_bearing", "dcpa", "tcpa", "in_cone", "risk",
                                       "enc", "role", "side", "turn", "active", "actor", "standon")}
-    out.update({f"geom{i}": np.asarray(g) for i, g in enumerate(p._geom)})
+    out.update({f"geom{i}": np.asarray(g) for i, g in enumerate(p.geom)})
     out["memory_targets"] = p.memory_targets
     out["arrays"] = dataclasses.asdict(p.arrays)
     out["bounds"] = p.bounds
