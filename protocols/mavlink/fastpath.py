@@ -78,15 +78,15 @@ def pack(msg, m: "mav.MAVLink") -> bytes:
     p = payload.rstrip(b"\x00") or payload[:1]       # MAVLink 2 drops trailing zeros (at least one byte stays)
     seq, sys_id, comp_id = m.seq, m.srcSystem, m.srcComponent
     msg._payload = p
-    msg._header = mav.MAVLink_header(msgid, incompat_flags=0, compat_flags=0, mlen=len(p), seq=seq,
-                                     srcSystem=sys_id, srcComponent=comp_id)
-    buf = bytearray(_HDR.pack(_MAGIC_V2, len(p), 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16))
-    buf += p
-    crc = _x25(bytes(buf[1:]) + crc_extra)
+    mlen = len(p)
+    msg._header = mav.MAVLink_header(msgid, 0, 0, mlen, seq, sys_id, comp_id)
+    head = _HDR.pack(_MAGIC_V2, mlen, 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16)
+    body = head[1:] + p
+    crc = _x25(body + crc_extra)
     msg._crc = crc
-    buf += _CRC.pack(crc)
-    msg._msgbuf = buf
-    return bytes(buf)
+    frame = head[:1] + body + _CRC.pack(crc)
+    msg._msgbuf = bytearray(frame)
+    return frame
 
 
 def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
@@ -107,15 +107,15 @@ def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
         if spec is None:
             break
         cls, unpacker, size, order, crc_extra = spec
-        msgbuf = bytearray(data[i:end])
-        crc = msgbuf[-2] | (msgbuf[-1] << 8)
-        if _x25(bytes(msgbuf[1:-2]) + crc_extra) != crc:
+        crc = data[end - 2] | (data[end - 1] << 8)
+        if _x25(bytes(data[i + 1:end - 2]) + crc_extra) != crc:
             break
+        msgbuf = bytearray(data[i:end])
         payload = msgbuf[_HEADER_LEN:-2]
         if len(payload) < size:
             payload.extend(bytes(size - len(payload)))
         try:
-            t = unpacker.unpack(payload[:size])
+            t = unpacker.unpack_from(payload)         # (its first ``size`` bytes)
             msg = cls(*t) if order is None else cls(*[t[k] for k in order])
         except Exception:  # pymavlink's decode turns this into BAD_DATA: let it
             break
