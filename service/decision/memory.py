@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import colregs as _col
+from ._fastinit import fast_frozen_init
 from .types import DecisionSettings, Encounter, Role
 
 __all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
@@ -50,6 +51,7 @@ _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class TargetMemory:
     target_id: str
@@ -71,6 +73,7 @@ class TargetMemory:
                    float(d["first_seen_s"]), float(d["last_seen_s"]))
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class Manoeuvre:
     course_rad: float         # committed compass course (absolute)
@@ -88,6 +91,7 @@ class Manoeuvre:
                    float(d["since_s"]))
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class EncounterMemory:
     t_s: float = 0.0

@@ -16,6 +16,8 @@ import enum
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+from ._fastinit import fast_frozen_init
+
 if TYPE_CHECKING:   # pragma: no cover
     from .memory import EncounterMemory
 
@@ -56,6 +58,7 @@ class Action(str, enum.Enum):
     EMERGENCY = "emergency"  # no feasible manoeuvre: least-bad one (see decide())
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class OwnShip:
     north_m: float
@@ -67,6 +70,7 @@ class OwnShip:
     heading_rad: float | None = None  # hull heading (may differ from COG); informational
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class Target:
     target_id: str             # e.g. "mmsi:244660000" or a Zenoh track id
@@ -84,6 +88,7 @@ class Target:
     encounter_hint: "Encounter | None" = None
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class TargetAssessment:
     target_id: str
@@ -102,6 +107,7 @@ class TargetAssessment:
     tcpa_after_s: float | None = None
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class OptimizerReport:
     method: str
@@ -111,6 +117,7 @@ class OptimizerReport:
     seeded: bool = True
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class Decision:
     action: Action

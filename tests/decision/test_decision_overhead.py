@@ -44,3 +44,81 @@ def test_counts_match_the_masks():
         assert p.needs_action == bool(p.actor.any())
         assert (p.actor == (p.risk & ((p.role == col.R_GIVE) | (p.role == col.R_EXT)))).all()
         assert (p.standon == (p.risk & (p.role == col.R_STAND))).all()
+
+
+# -- fast_frozen_init: the same objects and errors as the dataclass's own __init__ -------------------
+
+import dataclasses  # noqa: E402
+
+import pytest  # noqa: E402
+
+from service.decision import memory as M  # noqa: E402
+from service.decision import types as T  # noqa: E402
+from service.decision._fastinit import fast_frozen_init  # noqa: E402
+
+_PATCHED = (T.OwnShip, T.Target, T.TargetAssessment, T.OptimizerReport, T.Decision, M.TargetMemory, M.Manoeuvre,
+            M.EncounterMemory)
+
+
+def _state(o):
+    return [getattr(o, f.name) for f in dataclasses.fields(o)]
+
+
+def _both(cls, *a, **k):
+    """(result or exception) of the generated __init__ and of the fast one."""
+    out = []
+    for init in (cls.__init__.__dataclass_init__, cls.__init__):
+        o = object.__new__(cls)
+        try:
+            init(o, *a, **k)
+            out.append(("ok", _state(o)))
+        except TypeError as exc:
+            out.append(("TypeError", str(exc).replace("__create_fn__.<locals>.", "")))
+    return out
+
+
+@pytest.mark.parametrize("cls", _PATCHED, ids=lambda c: c.__name__)
+def test_fast_init_is_the_dataclass_init(cls):
+    assert hasattr(cls.__init__, "__dataclass_init__"), "not patched"
+    fs = dataclasses.fields(cls)
+    req = [f for f in fs if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    vals = [object() for _ in fs]
+    for k in range(len(req), len(fs) + 2):          # positional: too few (below), each count, too many
+        a, b = _both(cls, *vals[:k])
+        assert a == b, (k, a, b)
+    for k in range(len(req)):
+        a, b = _both(cls, *vals[:k])
+        assert a[0] == b[0] == "TypeError"
+    kw = {f.name: v for f, v in zip(fs, vals)}
+    assert _both(cls, **kw)[0] == _both(cls, **kw)[1]
+    a, b = _both(cls, **kw, nonsense=1)
+    assert a[0] == b[0] == "TypeError"
+    if req:
+        a, b = _both(cls, vals[0], **{req[0].name: 1})      # given twice
+        assert a[0] == b[0] == "TypeError"
+
+
+def test_fast_init_default_factory_makes_a_new_one_each_time():
+    d1 = T.Decision(T.Action.KEEP, 0.0, 1.0, 0.0, 0.0, 0.0, True)
+    d2 = T.Decision(T.Action.KEEP, 0.0, 1.0, 0.0, 0.0, 0.0, True)
+    assert d1.extra == {} and d1.extra is not d2.extra
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        d1.cost = 1.0        # type: ignore[misc]
+    assert dataclasses.replace(d1, cost=2.0).cost == 2.0
+
+
+def test_fast_init_leaves_what_it_does_not_cover():
+    @dataclasses.dataclass(frozen=True)
+    class NoSlots:
+        a: int
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class Post:
+        a: int
+
+        def __post_init__(self):
+            pass
+
+    for c in (NoSlots, Post):
+        init = c.__init__
+        assert fast_frozen_init(c).__init__ is init
