@@ -23,10 +23,11 @@ import numpy as np
 
 from . import _kernels
 
-__all__ = ["setup", "clear", "settings_params", "X_ROWS"]
+__all__ = ["setup", "clear", "cpa_after", "settings_params", "X_ROWS"]
 
 setup = None
 clear = None
+cpa_after = None
 
 #: rows of ``setup``'s third output (float): the in-extremis gate (1/0), the target's offset to starboard
 #: of the own course at the CPA, the relative speed
@@ -121,5 +122,19 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
                 passing = tcpa >= 0.0 and dcpa >= wide and (sd == 0.0 or sg == sd) and role[j] == give
                 out[j] = passed or passing or tcpa > tthr
 
+    @njit(cache=True, nogil=True)
+    def _cpa_after(Lx, Ly, vx, vy, ux, uy, dcpa, tcpa):  # pragma: no cover - compiled
+        """``geometry.relative_cpa(Lx, Ly, ux - vx, uy - vy)`` into ``dcpa``, ``tcpa``: the targets'
+        CPA at the own velocity ``(ux, uy)`` (the same expressions, in the same order)."""
+        for j in range(Lx.shape[0]):
+            wx = ux - vx[j]
+            wy = uy - vy[j]
+            ww = wx * wx + wy * wy
+            dot = Lx[j] * wx + Ly[j] * wy
+            t = dot / ww if ww > 0.0 else 0.0
+            tcpa[j] = t
+            dcpa[j] = math.hypot(Lx[j] - wx * t, Ly[j] - wy * t)
+
     setup = _setup
     clear = _clear
+    cpa_after = _cpa_after

@@ -58,6 +58,7 @@ import numpy as np
 
 from . import colregs as _col
 from . import resolve as _res
+from . import _setup_kernel as _sk
 from .frames import wrap_2pi, wrap_pi
 from .geometry import relative_cpa
 from .memory import EncounterMemory, Manoeuvre
@@ -175,8 +176,13 @@ def _assessments(p: Problem, x: np.ndarray | None, binding: np.ndarray | None) -
     else:
         t = p.arrays            # (not built for a KEEP / STAND_ON cycle: nothing else there needs it)
         ux, uy = p.fitness.own_velocity(np.atleast_2d(x))
-        da, ta = relative_cpa(t.Lx, t.Ly, ux[0] - t.vx, uy[0] - t.vy)
-        da, ta = np.asarray(da).tolist(), np.asarray(ta).tolist()
+        if _sk.cpa_after is not None:        # compiled: the same values, one call
+            d_after, t_after = np.empty(p.n), np.empty(p.n)
+            _sk.cpa_after(t.Lx, t.Ly, t.vx, t.vy, float(ux[0]), float(uy[0]), d_after, t_after)
+            da, ta = d_after.tolist(), t_after.tolist()
+        else:
+            da, ta = relative_cpa(t.Lx, t.Ly, ux[0] - t.vx, uy[0] - t.vy)
+            da, ta = np.asarray(da).tolist(), np.asarray(ta).tolist()
     E, R, S = _col.ENCOUNTERS, _col.ROLES, _col.SIDES
     cols = zip(p.targets, p.enc.tolist(), p.role.tolist(), p.side.tolist(), p.range.tolist(), p.bearing.tolist(),
                p.rel_bearing.tolist(), dcpa, tcpa, p.risk.tolist(), p.in_cone.tolist(),

@@ -122,3 +122,23 @@ def test_fast_init_leaves_what_it_does_not_cover():
     for c in (NoSlots, Post):
         init = c.__init__
         assert fast_frozen_init(c).__init__ is init
+
+
+def test_cpa_after_kernel_is_relative_cpa_bit_for_bit():
+    from service.decision import _setup_kernel as sk
+    from service.decision.geometry import relative_cpa
+    if sk.cpa_after is None:
+        pytest.skip("numba kernel not available")
+    rng = np.random.default_rng(11)
+    for k in range(500):
+        n = int(rng.integers(1, 7))
+        Lx, Ly = rng.normal(0, 800, n), rng.normal(0, 800, n)
+        vx, vy = rng.normal(0, 4, n), rng.normal(0, 4, n)
+        ux, uy = float(rng.normal(0, 4)), float(rng.normal(0, 4))
+        if k % 5 == 0:                      # zero relative velocity, zero offsets, signed zeros
+            vx[0], vy[0] = ux, uy
+            Lx[-1] = -0.0
+        d, t = np.empty(n), np.empty(n)
+        sk.cpa_after(Lx, Ly, vx, vy, ux, uy, d, t)
+        rd, rt = relative_cpa(Lx, Ly, np.float64(ux) - vx, np.float64(uy) - vy)
+        assert d.tobytes() == np.asarray(rd).tobytes() and t.tobytes() == np.asarray(rt).tobytes()
