@@ -82,6 +82,10 @@ def _check_matrix(A: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- problem
 
 _HINT_CODES = {e: i for i, e in enumerate(_col.ENCOUNTERS)}
+#: per role code (``colregs.ROLES``): acts (give-way, in extremis), stands on, in extremis
+_ACTOR_ROLE = np.array([r in (_col.R_GIVE, _col.R_EXT) for r in range(len(_col.ROLES))])
+_STAND_ROLE = np.array([r == _col.R_STAND for r in range(len(_col.ROLES))])
+_EXT_ROLE = np.array([r == _col.R_EXT for r in range(len(_col.ROLES))])
 _NO_HINT = np.zeros(0, dtype=np.int8)   # (writeable: a read-only array is another numba type)
 
 
@@ -221,8 +225,10 @@ class Problem:
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
         self.enc, self.role, self.side, self.turn = C
-        geom = (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]], M[r["inside"]] > 0.0,
-                M[r["vx"]], M[r["vy"]])
+
+        def geom():                     # (for the solver's inputs: not needed by a KEEP / STAND_ON cycle)
+            return (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]],
+                    M[r["inside"]] > 0.0, M[r["vx"]], M[r["vy"]])
 
         def clear_of(side, role):       # memory.past_and_clear, compiled (the same answer)
             out = np.empty(n, dtype=bool)
@@ -233,23 +239,27 @@ class Problem:
         self._finish(s, memory, now_s, X[0] > 0.0, clear_of, X[1], geom)
 
     def _finish(self, s: DecisionSettings, memory: EncounterMemory | None, now_s: float, extremis: np.ndarray,
-                clear_of, cpa_stbd: np.ndarray, geom: tuple) -> None:
+                clear_of, cpa_stbd: np.ndarray, geom) -> None:
         """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths).
-        ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles."""
+        ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles;
+        ``geom``: the solver inputs' per-target arrays (a tuple, or a callable giving it)."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
         self.now_s = float(now_s)
         self.memory_in = memory
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
             clear_of, extremis, s.profile == "colregs")
-        self.actor = self.risk & ((self.role == _col.R_GIVE) | (self.role == _col.R_EXT))
-        self.standon = self.risk & (self.role == _col.R_STAND)
+        # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
+        role = self.role
+        self.actor = self.risk & _ACTOR_ROLE[role]
+        self.standon = self.risk & _STAND_ROLE[role]
+        self.n_actor, self.n_standon = int(np.count_nonzero(self.actor)), int(np.count_nonzero(self.standon))
         # Rule 17(a)(ii)/(b) for a vessel overtaking the own ship (Rule 17(c) is for crossings): acting
         # in extremis, the own ship turns away from the side she passes on, not across her track
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
-        # starboard - a weave)
-        ovt = self.actor & (self.role == _col.R_EXT) & (self.enc == _col.E_OVTN)
-        if ovt.any():
+        # starboard - a weave).  (In extremis acts: the actor mask needs testing only when some is.)
+        ovt = self.actor & _EXT_ROLE[role] & (self.enc == _col.E_OVTN) if self.n_actor else None
+        if ovt is not None and np.count_nonzero(ovt):
             self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
                                  ).astype(np.int8)
         self._geom = geom
@@ -265,11 +275,17 @@ class Problem:
         return np.array([[min(s.min_speed_mps - v0, 0.0), max(s.max_speed_mps - v0, 0.0)],
                          [-s.max_course_change_rad, s.max_course_change_rad]])
 
+    @property
+    def geom(self) -> tuple:
+        """The per-target arrays the solver inputs are built from: ``(Lx, Ly, wx, wy, course, a, b,
+        inside, vx, vy)``."""
+        return self._geom() if callable(self._geom) else self._geom
+
     @functools.cached_property
     def arrays(self) -> TargetArrays:
         """Per-target solver inputs (also fills the matrix's side row, before the fitness takes it)."""
         s, n, M, r = self.settings, self.n, self.matrix, ROWS
-        Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty = self._geom
+        Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty = self.geom
         # paper-model angles (Eqs 2, 10, 13-17) at the current velocities (linearised model only)
         if s.constraint_model == "linearised" and n:
             alpha_t = compass_to_paper(tc)
@@ -295,12 +311,12 @@ class Problem:
     def turn_min(self) -> bool:
         """Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
         (for it or for any other vessel) alters course to port towards it."""
-        return bool((self.actor & (self.turn > 0)).any()) or (
-            self.settings.profile == "colregs" and bool((self.risk & (self.enc == _col.E_STAND)).any()))
+        return bool(np.count_nonzero(self.actor & (self.turn > 0))) or (
+            self.settings.profile == "colregs" and bool(np.count_nonzero(self.risk & (self.enc == _col.E_STAND))))
 
     @functools.cached_property
     def turn_max(self) -> bool:
-        return bool((self.actor & (self.turn < 0)).any())
+        return bool(np.count_nonzero(self.actor & (self.turn < 0)))
 
     @functools.cached_property
     def fitness(self) -> Fitness:
@@ -311,4 +327,4 @@ class Problem:
 
     @property
     def needs_action(self) -> bool:
-        return bool(self.actor.any())
+        return self.n_actor > 0
