@@ -203,7 +203,8 @@ class Problem:
             return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
                                        passing=role == _col.R_GIVE)
 
-        self._finish(s, memory, now_s, extremis, clear_of, cpa_stbd, (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
+        self._finish(s, memory, now_s, extremis, clear_of, cpa_stbd,
+                     lambda: (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
 
     def _init_compiled(self, A: np.ndarray, own: OwnShip, s: DecisionSettings, c0: float, v0: float,
                        memory: EncounterMemory | None, now_s: float) -> None:
@@ -242,7 +243,7 @@ class Problem:
                 clear_of, cpa_stbd: np.ndarray, geom) -> None:
         """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths).
         ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles;
-        ``geom``: the solver inputs' per-target arrays (a tuple, or a callable giving it)."""
+        ``geom()``: the solver inputs' per-target arrays (called only when the solver needs them)."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
         self.now_s = float(now_s)
         self.memory_in = memory
@@ -258,10 +259,11 @@ class Problem:
         # in extremis, the own ship turns away from the side she passes on, not across her track
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
         # starboard - a weave).  (In extremis acts: the actor mask needs testing only when some is.)
-        ovt = self.actor & _EXT_ROLE[role] & (self.enc == _col.E_OVTN) if self.n_actor else None
-        if ovt is not None and np.count_nonzero(ovt):
-            self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
-                                 ).astype(np.int8)
+        if self.n_actor:
+            ovt = self.actor & _EXT_ROLE[role] & (self.enc == _col.E_OVTN)
+            if np.count_nonzero(ovt):
+                self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)
+                                     ).astype(np.int8)
         self._geom = geom
         # the rest (solver inputs) is built on first use: a KEEP / STAND_ON cycle needs none of it
 
@@ -279,7 +281,7 @@ class Problem:
     def geom(self) -> tuple:
         """The per-target arrays the solver inputs are built from: ``(Lx, Ly, wx, wy, course, a, b,
         inside, vx, vy)``."""
-        return self._geom() if callable(self._geom) else self._geom
+        return self._geom()
 
     @functools.cached_property
     def arrays(self) -> TargetArrays:
