@@ -154,14 +154,20 @@ def test_log_formatters():
     assert 'msg="hello world"' in KeyValueFormatter().format(plain)
 
 
+def _run_env(url: str) -> dict:
+    """The environment of a ``run`` process against the fake autopilot at ``url``: Zenoh and NMEA off,
+    JSON logs, this checkout on the path."""
+    return dict(os.environ, USV_COLAV__MAVLINK__URL=url, USV_COLAV__ZENOH__ENABLED="false",
+                USV_COLAV__AIS__NMEA_UDP="", USV_COLAV__MAVLINK__HEARTBEAT_PERIOD_S="0.2",
+                USV_COLAV__RECORDS__LOG_FORMAT="json", PYTHONPATH=str(REPO))
+
+
 async def test_run_process_sigterm_hands_back(tmp_path):
     """The real daemon as a process: connects, takes GUIDED on a real head-on threat, and on SIGTERM
     hands the helm back to AUTO and exits 0 within the bounded shutdown time."""
     ap = FakeAutopilot(time_scale=10.0, hb_period_s=0.05)
     url = await ap.start()
-    env = dict(os.environ, USV_COLAV__MAVLINK__URL=url, USV_COLAV__ZENOH__ENABLED="false",
-               USV_COLAV__AIS__NMEA_UDP="", USV_COLAV__MAVLINK__HEARTBEAT_PERIOD_S="0.2",
-               USV_COLAV__RECORDS__LOG_FORMAT="json", PYTHONPATH=str(REPO))
+    env = _run_env(url)
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "service", "run", "--records", str(tmp_path / "run"), cwd=str(REPO), env=env,
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
@@ -198,9 +204,7 @@ async def test_run_process_ends_past_a_thread_that_never_returns(tmp_path):
     are complete all the same."""
     ap = FakeAutopilot(time_scale=10.0, hb_period_s=0.05)
     url = await ap.start()
-    env = dict(os.environ, USV_COLAV__MAVLINK__URL=url, USV_COLAV__ZENOH__ENABLED="false",
-               USV_COLAV__AIS__NMEA_UDP="", USV_COLAV__MAVLINK__HEARTBEAT_PERIOD_S="0.2",
-               USV_COLAV__RECORDS__LOG_FORMAT="json", PYTHONPATH=str(REPO))
+    env = _run_env(url)
     prog = ("import sys, threading\n"
             "from service.cli import main\n"
             "threading.Thread(target=threading.Event().wait, name='never-returns').start()\n"
