@@ -110,10 +110,21 @@ class ServiceStats:
 
 
 
-WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 15-120 s
+WARM_UP_SLOW_S = 8.0   # loading cached kernels takes ~1 s (6 s on a machine loaded 6x); compiling 8-40 s
 COMPILING_NOTE = ("still warming up: compiling the decision kernels once for this machine (cold numba "
-                  "cache), ~15-120 s on 2 cores; cached afterwards ('make venv' and 'usv-colav warm-up' "
-                  "do it ahead)")
+                  "cache), ~8 s on 2 idle cores, up to ~40 s when they are busy; cached afterwards "
+                  "('make venv' and 'usv-colav warm-up' do it ahead)")
+
+
+def _kernels_cold() -> bool:
+    """``service.decision.kernels_cold()``; False when that cannot be told (then the timeout says it)."""
+    try:
+        from service import decision
+
+        return decision.kernels_cold()
+    except Exception:  # pragma: no cover - a look at numba's cache failed: the slow warm-up still says it
+        log.exception("event=warm_up_cache_check_failed")
+        return False
 
 
 class ColavService(InputHandlers, Outputs, ReturnToLeg):
@@ -264,11 +275,15 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         except Exception as exc:  # Zenoh is best-effort
             log.warning("event=zenoh_start_failed error=%r", exc)
         if self.warm_up:
+            cold = await self._loop.run_in_executor(self._executor, _kernels_cold)
+            if cold:     # numba's on-disk cache is cold: say what takes so long, before it does
+                log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
             fut = self._loop.run_in_executor(self._executor, self._warm_up)
             try:
                 await asyncio.wait_for(asyncio.shield(fut), WARM_UP_SLOW_S)
-            except asyncio.TimeoutError:   # numba's on-disk cache is cold: say what takes so long
-                log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
+            except asyncio.TimeoutError:   # slow all the same (a loaded machine): say so once
+                if not cold:
+                    log.warning("event=warm_up_compiling note=%r", COMPILING_NOTE)
                 await fut
         await self.link.start()
         hp = self.cfg.ais.nmea_host_port

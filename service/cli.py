@@ -148,8 +148,8 @@ def _cmd_warm_up() -> int:
     import time
 
     t0 = time.perf_counter()
-    sys.stdout.write("usv-colav: compiling decision kernels once (cached afterwards; ~15-120 s on 2 cores "
-                     "when cold, ~1 s when cached) ...\n")
+    sys.stdout.write("usv-colav: compiling decision kernels once (cached afterwards; ~8 s on 2 idle cores, "
+                     "up to ~40 s on busy ones, when cold; ~1 s when cached) ...\n")
     sys.stdout.flush()
     from service.decision import warmup
     from service.decision._kernels import HAVE_NUMBA

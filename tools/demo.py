@@ -146,7 +146,7 @@ async def _echo_compiling(log_path: Path, t0: float) -> None:
         except OSError:
             continue
         for event, fmt in (("event=warm_up_compiling", "demo: the service is compiling its decision kernels "
-                            "once for this machine (~15-120 s on 2 cores; cached afterwards) ..."),
+                            "once for this machine (~8-40 s on 2 cores; cached afterwards) ..."),
                            ("event=warm_up ", "demo: decision kernels ready ({:.1f} s after start)"),
                            ("event=started", "demo: service started ({:.1f} s)")):
             if event in text and event not in seen:
@@ -285,7 +285,7 @@ async def main(argv: list[str] | None = None) -> int:
     try:
         # the service's Zenoh listener comes up a moment after start; a Zenoh peer whose first
         # connect fails only retries with a growing back-off, so wait for the port to accept first
-        # (after the warm-up: a cold first run compiles for a minute or two before it listens)
+        # (after the warm-up: a cold first run compiles for ~8-40 s before it listens)
         while service.returncode is None and not _port_open("127.0.0.1", zenoh_port) \
                 and time.monotonic() - t0 < args.timeout_s / 2:
             await asyncio.sleep(0.1)

@@ -73,7 +73,8 @@ from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _bud
 from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Target,
                     TargetAssessment)
 
-__all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup"]
+__all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup",
+           "kernels_cold"]
 
 _DEG = math.pi / 180.0
 
@@ -388,12 +389,24 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)
 
 
+def kernels_cold() -> bool:
+    """Whether ``warmup()`` will compile (numba's on-disk cache lacks a kernel for this machine): a
+    look at the cache's index files, ~0.3 s with numba's import; False without numba."""
+    from . import _precompile
+
+    return bool(_precompile.cold_groups())
+
+
 def warmup(settings: DecisionSettings | None = None) -> float:
-    """Compile/load the numba kernels (~18 s cold, ~0.5 s from the on-disk cache) by running a
+    """Compile/load the numba kernels (~8 s cold on 2 idle cores, in two processes; ~0.5 s from the
+    on-disk cache) by running a
     normal and an emergency decision with ``settings`` (default: ``DecisionSettings()``) and, when
     those differ, with the defaults too; call once at service start-up with the settings the
     service will use (e.g. ``method="cs"`` compiles its own loop).  Returns the seconds taken."""
     t0 = time.perf_counter()
+    from . import _precompile      # a cold cache: half of the kernels compiled in a second process
+
+    _precompile.warm_cache()
     own = OwnShip(0.0, 0.0, 0.0, 5.0)
     ring = [Target(f"w{k}", 120.0 * math.cos(k * math.pi / 6), 120.0 * math.sin(k * math.pi / 6),
                    k * math.pi / 6 + math.pi, 6.0) for k in range(12)]

@@ -93,8 +93,8 @@ def test_plant_logs_its_scenario_and_endpoints(caplog):
     assert "plant stopped at t=2.0 s" in text
 
 
-@pytest.mark.parametrize("warm_s, compiling", [(0.6, True), (0.0, False)])
-async def test_a_slow_warm_up_says_it_is_compiling(tmp_path, caplog, monkeypatch, warm_s, compiling):
+@pytest.mark.parametrize("warm_s, cold, compiling", [(0.6, False, True), (0.0, False, False), (0.0, True, True), (0.6, True, True)])
+async def test_a_slow_warm_up_says_it_is_compiling(tmp_path, caplog, monkeypatch, warm_s, cold, compiling):
     """Build item 5: a cold numba cache is said (``event=warm_up_compiling``, echoed by the demo), not
     a silent pause; a warm one is not; the link opens only once the kernels are warm, so the first
     decision is not the one that compiles."""
@@ -118,6 +118,7 @@ async def test_a_slow_warm_up_says_it_is_compiling(tmp_path, caplog, monkeypatch
 
     monkeypatch.setattr(service.app, "WARM_UP_SLOW_S", 0.2)
     monkeypatch.setattr(service.decision, "warmup", slow_warmup)
+    monkeypatch.setattr(service.decision, "kernels_cold", lambda: cold)    # a cold cache is said at once
     caplog.set_level(logging.INFO)
     ap = FakeAutopilot(time_scale=10.0, hb_period_s=0.05)
     url = await ap.start()
@@ -137,3 +138,4 @@ async def test_a_slow_warm_up_says_it_is_compiling(tmp_path, caplog, monkeypatch
     assert order.index("event=warm_up") < order.index("event=link_open") < order.index("event=started"), order
     if compiling:
         assert order.index("event=warm_up_compiling") < order.index("event=warm_up"), order
+        assert events.count("event=warm_up_compiling") == 1, events
