@@ -1,0 +1,130 @@
+"""Rule 15 for every vessel crossing from starboard, risk or not (pure; docs/decision.md, "Session 11").
+
+Rule 15: "the vessel which has the other on her own starboard side shall keep out of the way and
+shall, if the circumstances of the case admit, avoid crossing ahead of the other vessel."  The
+fitness enforces the passing side only for the vessels that are a risk (inside the DCPA gate) and
+only while the new motion is still a risk for them; a manoeuvre made for *another* vessel (or a
+vessel that alters the wrong way after the own ship's alteration) can still take the own ship
+across the bow of a vessel crossing from starboard that then comes to close quarters, outside the
+gate (campaign random-0-0039 / -0092: passed 193 / 178 m off; -0009: 107 m off after her wrong
+turn).  Counting such vessels as risks to be cleared and held made the own ship alter early for
+vessels that were never a risk and hold it for minutes (docs/decision.md, session 9); here they
+are a *constraint on the manoeuvre only*: a manoeuvre that would cross such a vessel's bow at close
+quarters (``CLOSE_QUARTERS_R`` safety radii) is not chosen when another clears, and a committed one
+that has come to do so is not held.
+
+The crossing is judged as the campaign's evaluator judges it (``campaign.motion.bow_crossing_range_m``):
+in her frame, the own ship crossing her course line ahead of her; with both velocities constant, at
+``t* = -lat / (u . n)`` (``lat``: the own ship's offset to her starboard, ``n`` her starboard unit
+vector), ahead when her along-track offset then is positive.  "Close quarters" is the least
+distance over the next ``tcpa_threshold_s`` below ``CLOSE_QUARTERS_R x R``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import colregs as _col
+
+__all__ = ["CLOSE_QUARTERS_R", "NEW_MARGIN_FRAC", "crossing_from_starboard", "crosses_bow", "rule15_ok",
+           "rule15_alternative"]
+
+#: close quarters, in safety radii: the campaign evaluator's line for Rule 15's "crossing ahead" (4 R)
+CLOSE_QUARTERS_R = 4.0
+#: a *new* manoeuvre must keep this fraction more than close quarters from such a vessel (hysteresis:
+#: a held one is released only below close quarters itself, so a report's noise does not flip it)
+NEW_MARGIN_FRAC = 0.1
+
+
+def crossing_from_starboard(p) -> np.ndarray:
+    """Per target of the problem ``p``: a vessel under way crossing from the own starboard side
+    (Rule 15: the own ship is the give-way vessel), classified at the own reference velocity whatever
+    the risk gate says (``colregs.classify`` with every target taken as a risk)."""
+    s = p.settings
+    if p.n == 0 or s.profile != "colregs":
+        return np.zeros(p.n, dtype=bool)
+    A = np.array([[t.course_rad, t.speed_mps] for t in p.targets], dtype=float)
+    from .problem import ROWS
+    aspect = p.matrix[ROWS["aspect"]]
+    enc, _, _, _ = _col.classify(s, p.c0, p.v0, A[:, 0], A[:, 1], p.rel_bearing, aspect,
+                                 np.ones(p.n, dtype=bool), p.dcpa, p.tcpa)
+    return enc == _col.E_GIVE
+
+
+def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0) -> np.ndarray:
+    """Per manoeuvre row ``(dv, dc)`` of ``X`` (against ``p.v0``, ``p.c0``): does holding it take the own
+    ship across the bow of a target of ``mask`` (Rule 15) with the least distance over the next
+    ``tcpa_threshold_s`` below ``CLOSE_QUARTERS_R x R x (1 + margin_frac)``?  Targets at constant velocity."""
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    out = np.zeros(X.shape[0], dtype=bool)
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return out
+    s = p.settings
+    limit = CLOSE_QUARTERS_R * s.safety_radius_m * (1.0 + margin_frac)
+    horizon = s.tcpa_threshold_s
+    own = p.own
+    course = p.c0 + X[:, 1]
+    speed = np.maximum(0.0, p.v0 + X[:, 0])
+    un, ue = speed * np.cos(course), speed * np.sin(course)            # (M,) own velocity, north / east
+    for k in idx.tolist():
+        t = p.targets[k]
+        cn, ce = math.cos(t.course_rad), math.sin(t.course_rad)        # her course, unit (north, east)
+        rn, re = own.north_m - t.north_m, own.east_m - t.east_m          # the own ship from her
+        lat0 = -rn * ce + re * cn                                        # + = on her starboard side
+        lon0 = rn * cn + re * ce                                         # + = ahead of her
+        ulat = -un * ce + ue * cn                                        # her own velocity has no lateral part
+        ulon = un * cn + ue * ce - t.speed_mps
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_x = np.where(np.abs(ulat) > 1e-9, -lat0 / ulat, np.inf)
+        ahead = (t_x > 0.0) & (t_x <= horizon) & (lon0 + ulon * np.where(np.isfinite(t_x), t_x, 0.0) > 0.0)
+        w2 = ulat * ulat + ulon * ulon
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_c = np.where(w2 > 1e-12, -(lat0 * ulat + lon0 * ulon) / w2, 0.0)
+        t_c = np.clip(t_c, 0.0, horizon)
+        dmin = np.hypot(lat0 + ulat * t_c, lon0 + ulon * t_c)
+        out |= ahead & (dmin < limit)
+    return out
+
+
+def rule15_ok(p, x: np.ndarray, margin_frac: float = NEW_MARGIN_FRAC) -> bool:
+    """A manoeuvre ``x`` crosses the bow of no vessel crossing from starboard at close quarters (with
+    ``margin_frac``: a new manoeuvre's hysteresis)."""
+    mask = crossing_from_starboard(p)
+    return not (np.count_nonzero(mask) and bool(crosses_bow(p, x, mask, margin_frac)[0]))
+
+
+def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
+    """``x``, or - when holding it would cross the bow of a vessel crossing from starboard at close
+    quarters (Rule 15: "avoid crossing ahead", "if the circumstances of the case admit") - the feasible
+    manoeuvre of the 10 deg x 0.5 m/s resolution grid (``seamanship._resolution_grid``: the same
+    constraints, side and turn restrictions) that does not, chosen as ``seamanship._resolving`` chooses:
+    the least mission time lost among those that end the remembered encounters, then Eq 23 (the least
+    Eq 23 cost when none ends them); moved off its edge (``with_margin``) when that still does not
+    cross.  If every feasible grid manoeuvre crosses, ``x`` stands (the circumstances do not admit)."""
+    from . import resolve as _res
+    from .seamanship import _resolution_grid, time_lost_s, with_margin
+    mask = crossing_from_starboard(p)
+    if not np.count_nonzero(mask) or not crosses_bow(p, x, mask, NEW_MARGIN_FRAC)[0]:
+        return x
+    G = _resolution_grid(p)
+    G = G[~crosses_bow(p, G, mask, NEW_MARGIN_FRAC)] if G.shape[0] else G
+    info["rule15_crossing_ahead_x"] = (float(x[0]), float(x[1]))
+    if G.shape[0] == 0:
+        info["rule15"] = "no alternative"
+        return x
+    cost = p.fitness.cost(G)
+    idx = p.active.nonzero()[0]
+    k = int(np.argmin(cost))
+    if idx.size:
+        ttc = _res.time_to_clear(p, G, idx)
+        ends = np.flatnonzero(np.isfinite(ttc))
+        if ends.size:
+            lost = time_lost_s(p, G, ttc)
+            k = int(ends[np.lexsort((cost[ends], np.round(lost[ends], 0)))[0]])
+    y = G[k].copy()
+    info["rule15"] = "alternative"
+    ym = with_margin(p, y)
+    return ym if not crosses_bow(p, ym, mask, NEW_MARGIN_FRAC)[0] else y
