@@ -64,7 +64,6 @@ from .geometry import relative_cpa
 from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .problem import _NO_HINT, ROWS, Problem, _assess_numpy, _finite, _target_matrix  # noqa: F401
-from . import rule15 as _r15
 from .rule15 import rule15_alternative, rule15_ok
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
@@ -351,7 +350,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         holds = viol_c <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
         # Rule 15: not held once it would cross the bow of a vessel crossing from starboard at close
         # quarters (she altered, or the held manoeuvre brought her there: random-0-0009)
-        holds = holds and not _r15.crosses_bow(p, xc, _r15.crossing_from_starboard(p))[0]
+        holds = holds and rule15_ok(p, xc, 0.0)
         stuck = holds and never_clears(p, xc, lambda: build_problem(own_ship, targets, settings, memory, now_s))
         if holds and not stuck:
             return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held", viol_c)

@@ -53,10 +53,30 @@ def crossing_from_starboard(p) -> np.ndarray:
     return enc == _col.E_GIVE
 
 
-def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0) -> np.ndarray:
-    """Per manoeuvre row ``(dv, dc)`` of ``X`` (against ``p.v0``, ``p.c0``): does holding it take the own
-    ship across the bow of a target of ``mask`` (Rule 15) with the least distance over the next
-    ``tcpa_threshold_s`` below ``CLOSE_QUARTERS_R x R x (1 + margin_frac)``?  Targets at constant velocity."""
+def _leg(lat0, lon0, ulat, ulon, t0, t1):
+    """One leg of relative motion in her frame (the own ship at ``(lat0, lon0)`` at ``t0``, moving at
+    ``(ulat, ulon)`` until ``t1``; arrays): (crossing her course line ahead of her on the leg, the least
+    distance on it)."""
+    dur = np.maximum(t1 - t0, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_x = np.where(np.abs(ulat) > 1e-9, -lat0 / ulat, np.inf)
+    on = (t_x > 0.0) & (t_x <= dur)
+    ahead = on & (lon0 + ulon * np.where(on, t_x, 0.0) > 0.0)
+    w2 = ulat * ulat + ulon * ulon
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_c = np.where(w2 > 1e-12, -(lat0 * ulat + lon0 * ulon) / w2, 0.0)
+    t_c = np.clip(t_c, 0.0, dur)
+    return ahead, np.hypot(lat0 + ulat * t_c, lon0 + ulon * t_c)
+
+
+def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0, hold_s=None) -> np.ndarray:
+    """Per manoeuvre row ``(dv, dc)`` of ``X`` (against ``p.v0``, ``p.c0``): does it take the own ship
+    across the bow of a target of ``mask`` (Rule 15) with the least distance over the next
+    ``tcpa_threshold_s`` below ``CLOSE_QUARTERS_R x R x (1 + margin_frac)``?  Targets at constant
+    velocity.  ``hold_s`` (per row, or None: held throughout): the manoeuvre is held that long, then the
+    own ship resumes the reference velocity (the parallel leg the service sails when the encounter is
+    clear: random-0-0039's 33 deg alteration for one vessel displaced the own ship 120 m to starboard,
+    and the mission course from there crossed another's bow 193 m off)."""
     X = np.atleast_2d(np.asarray(X, dtype=float))
     out = np.zeros(X.shape[0], dtype=bool)
     idx = np.flatnonzero(mask)
@@ -65,10 +85,13 @@ def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0) ->
     s = p.settings
     limit = CLOSE_QUARTERS_R * s.safety_radius_m * (1.0 + margin_frac)
     horizon = s.tcpa_threshold_s
+    t1 = np.full(X.shape[0], horizon) if hold_s is None else \
+        np.minimum(np.where(np.isfinite(hold_s), np.asarray(hold_s, dtype=float), horizon), horizon)
     own = p.own
     course = p.c0 + X[:, 1]
     speed = np.maximum(0.0, p.v0 + X[:, 0])
     un, ue = speed * np.cos(course), speed * np.sin(course)            # (M,) own velocity, north / east
+    mn, me = p.v0 * math.cos(p.c0), p.v0 * math.sin(p.c0)              # the reference velocity
     for k in idx.tolist():
         t = p.targets[k]
         cn, ce = math.cos(t.course_rad), math.sin(t.course_rad)        # her course, unit (north, east)
@@ -77,23 +100,30 @@ def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0) ->
         lon0 = rn * cn + re * ce                                         # + = ahead of her
         ulat = -un * ce + ue * cn                                        # her own velocity has no lateral part
         ulon = un * cn + ue * ce - t.speed_mps
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_x = np.where(np.abs(ulat) > 1e-9, -lat0 / ulat, np.inf)
-        ahead = (t_x > 0.0) & (t_x <= horizon) & (lon0 + ulon * np.where(np.isfinite(t_x), t_x, 0.0) > 0.0)
-        w2 = ulat * ulat + ulon * ulon
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_c = np.where(w2 > 1e-12, -(lat0 * ulat + lon0 * ulon) / w2, 0.0)
-        t_c = np.clip(t_c, 0.0, horizon)
-        dmin = np.hypot(lat0 + ulat * t_c, lon0 + ulon * t_c)
-        out |= ahead & (dmin < limit)
+        a1, d1 = _leg(lat0, lon0, ulat, ulon, 0.0, t1)
+        hit = a1 & (d1 < limit)
+        if hold_s is not None:
+            mlat, mlon = -mn * ce + me * cn, mn * cn + me * ce - t.speed_mps
+            a2, d2 = _leg(lat0 + ulat * t1, lon0 + ulon * t1, np.full_like(t1, mlat), np.full_like(t1, mlon),
+                          t1, horizon)
+            hit |= (a1 | a2) & (np.minimum(d1, d2) < limit)
+        out |= hit
     return out
 
 
+def _hold_s(p, X: np.ndarray) -> np.ndarray:
+    """How long each manoeuvre would be held: until the remembered encounters are past and clear
+    (``resolve.time_to_clear``; inf: throughout)."""
+    from . import resolve as _res
+    idx = p.active.nonzero()[0]
+    return _res.time_to_clear(p, X, idx) if idx.size else np.full(np.atleast_2d(X).shape[0], np.inf)
+
+
 def rule15_ok(p, x: np.ndarray, margin_frac: float = NEW_MARGIN_FRAC) -> bool:
-    """A manoeuvre ``x`` crosses the bow of no vessel crossing from starboard at close quarters (with
-    ``margin_frac``: a new manoeuvre's hysteresis)."""
+    """Holding ``x`` until the encounters are clear, then the reference velocity, crosses the bow of no
+    vessel crossing from starboard at close quarters (``margin_frac``: a new manoeuvre's hysteresis)."""
     mask = crossing_from_starboard(p)
-    return not (np.count_nonzero(mask) and bool(crosses_bow(p, x, mask, margin_frac)[0]))
+    return not (np.count_nonzero(mask) and bool(crosses_bow(p, x, mask, margin_frac, _hold_s(p, x))[0]))
 
 
 def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
@@ -104,22 +134,28 @@ def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
     the least mission time lost among those that end the remembered encounters, then Eq 23 (the least
     Eq 23 cost when none ends them); moved off its edge (``with_margin``) when that still does not
     cross.  If every feasible grid manoeuvre crosses, ``x`` stands (the circumstances do not admit)."""
-    from . import resolve as _res
     from .seamanship import _resolution_grid, time_lost_s, with_margin
     mask = crossing_from_starboard(p)
-    if not np.count_nonzero(mask) or not crosses_bow(p, x, mask, NEW_MARGIN_FRAC)[0]:
+    if not np.count_nonzero(mask):
+        return x
+    idx = p.active.nonzero()[0]
+
+    def hold(X):
+        return _hold_s(p, X)
+
+    if not crosses_bow(p, x, mask, NEW_MARGIN_FRAC, hold(x))[0]:
         return x
     G = _resolution_grid(p)
-    G = G[~crosses_bow(p, G, mask, NEW_MARGIN_FRAC)] if G.shape[0] else G
+    ttc = hold(G) if G.shape[0] else np.zeros(0)
+    ok = ~crosses_bow(p, G, mask, NEW_MARGIN_FRAC, ttc) if G.shape[0] else np.zeros(0, dtype=bool)
+    G, ttc = G[ok], ttc[ok]
     info["rule15_crossing_ahead_x"] = (float(x[0]), float(x[1]))
     if G.shape[0] == 0:
         info["rule15"] = "no alternative"
         return x
     cost = p.fitness.cost(G)
-    idx = p.active.nonzero()[0]
     k = int(np.argmin(cost))
     if idx.size:
-        ttc = _res.time_to_clear(p, G, idx)
         ends = np.flatnonzero(np.isfinite(ttc))
         if ends.size:
             lost = time_lost_s(p, G, ttc)
@@ -127,4 +163,4 @@ def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
     y = G[k].copy()
     info["rule15"] = "alternative"
     ym = with_margin(p, y)
-    return ym if not crosses_bow(p, ym, mask, NEW_MARGIN_FRAC)[0] else y
+    return ym if not crosses_bow(p, ym, mask, NEW_MARGIN_FRAC, hold(ym))[0] else y
