@@ -104,6 +104,7 @@ class ServiceStats:
     speed_clamped: int = 0           # decisions above WP_SPEED (the autopilot would clamp)
     mission_advances: int = 0        # hand-backs past the leg's waypoint: next item made current
     slow_approach_cycles: int = 0    # cycles on a slowed course for the last waypoint (way not yet clear)
+    port_return_waits: int = 0       # cycles the return to the leg waited for a vessel crossing from port (Rule 17(c))
     decide_time_ms_max: float = 0.0
     decide_time_ms_sum: float = 0.0
 
@@ -199,6 +200,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         #                                      used while the course over ground is more than turning_rad off
         #                                      (INTENT_TURNING_RAD from NAV_CONTROLLER_OUTPUT; 0 after a hand-back)
         self._slowing = False                # the last cycle flew a slowed approach to the last waypoint
+        self._port_waiting = False           # the return to the leg waits for a vessel crossing from port
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
         self._steady = False                 # ... and the boat's course is on it (app_return.STEADY_RAD)

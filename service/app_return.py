@@ -12,6 +12,7 @@ import math
 
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip
 from service.decision.frames import wrap_pi
+from service.decision.rule17c import port_return_waits
 from service.guidance import SetMode, State, StatusText
 from service.guidance_events import ACTIVE_STATES
 from service.returnleg import Leg, cross_track_m, rejoin, return_plan, to_go_m, waypoint_bearing_rad
@@ -71,6 +72,11 @@ class ReturnToLeg:
         is steady on it (``STEADY_RAD``; handed back mid-turn, the decisions in TRANSIT are made at the
         swinging course and saw a threat that the course being turned to clears: random-0-0034)."""
         decision = await self._call_decide(own, targets, settings, t_s)
+        if back is not None and _clear(decision) and self._port_return_waits(own, back, targets, settings):
+            # Rule 17(c): no port turn back to the leg across a vessel crossing from port before her CPA
+            # (trafficgen 48): the parallel leg on until she is past (service.decision.rule17c)
+            self.stats.port_return_waits += 1
+            return decision, own
         if back is not None and _clear(decision):
             ret = await self._call_decide(back, targets, settings, t_s)
             if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
@@ -86,6 +92,16 @@ class ReturnToLeg:
                 self._slowing = True
                 return slow
         return decision, own
+
+    def _port_return_waits(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings) -> bool:
+        """Rule 17(c): the return ``back`` is a port alteration from the mission course ``own`` while a
+        vessel crossing from port is before her CPA within close quarters reach
+        (``service.decision.rule17c.port_return_waits``): sail the parallel leg on instead."""
+        waits = port_return_waits(own, back, targets, settings)
+        if waits and not getattr(self, "_port_waiting", False):
+            log.info("event=return_waits reason=rule17c course_deg=%.1f", math.degrees(back.course_rad))
+        self._port_waiting = waits
+        return waits
 
     def _near_waypoint(self, own: OwnShip) -> bool:
         """Within ``SLOW_APPROACH_WITHIN_S`` at the mission speed of the leg's waypoint: farther off, a

@@ -28,7 +28,7 @@ import numpy as np
 
 from . import colregs as _col
 
-__all__ = ["CLOSE_QUARTERS_R", "NEW_MARGIN_FRAC", "crossing_from_starboard", "crosses_bow", "rule15_ok",
+__all__ = ["CLOSE_QUARTERS_R", "NEW_MARGIN_FRAC", "encounters_all", "crossing_from_starboard", "crosses_bow", "rule15_ok",
            "rule15_alternative"]
 
 #: close quarters, in safety radii: the campaign evaluator's line for Rule 15's "crossing ahead" (4 R)
@@ -38,19 +38,25 @@ CLOSE_QUARTERS_R = 4.0
 NEW_MARGIN_FRAC = 0.1
 
 
-def crossing_from_starboard(p) -> np.ndarray:
-    """Per target of the problem ``p``: a vessel under way crossing from the own starboard side
-    (Rule 15: the own ship is the give-way vessel), classified at the own reference velocity whatever
-    the risk gate says (``colregs.classify`` with every target taken as a risk)."""
+def encounters_all(p) -> np.ndarray:
+    """Per target of the problem ``p``: her ``colregs`` encounter class at the own reference velocity
+    whatever the risk gate says (``colregs.classify`` with every target taken as a risk; ``E_NO`` for
+    all under the ``paper`` profile)."""
     s = p.settings
     if p.n == 0 or s.profile != "colregs":
-        return np.zeros(p.n, dtype=bool)
+        return np.full(p.n, _col.E_NO, dtype=np.int8)
     A = np.array([[t.course_rad, t.speed_mps] for t in p.targets], dtype=float)
     from .problem import ROWS
     aspect = p.matrix[ROWS["aspect"]]
     enc, _, _, _ = _col.classify(s, p.c0, p.v0, A[:, 0], A[:, 1], p.rel_bearing, aspect,
                                  np.ones(p.n, dtype=bool), p.dcpa, p.tcpa)
-    return enc == _col.E_GIVE
+    return enc
+
+
+def crossing_from_starboard(p) -> np.ndarray:
+    """Per target of ``p``: a vessel under way crossing from the own starboard side (Rule 15: the own
+    ship is the give-way vessel), risk or not (``encounters_all``)."""
+    return encounters_all(p) == _col.E_GIVE
 
 
 def _leg(lat0, lon0, ulat, ulon, t0, t1):
@@ -69,14 +75,12 @@ def _leg(lat0, lon0, ulat, ulon, t0, t1):
     return ahead, np.hypot(lat0 + ulat * t_c, lon0 + ulon * t_c)
 
 
-def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0, hold_s=None) -> np.ndarray:
-    """Per manoeuvre row ``(dv, dc)`` of ``X`` (against ``p.v0``, ``p.c0``): does it take the own ship
-    across the bow of a target of ``mask`` (Rule 15) with the least distance over the next
+def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0) -> np.ndarray:
+    """Per manoeuvre row ``(dv, dc)`` of ``X`` (against ``p.v0``, ``p.c0``): does holding it take the own
+    ship across the bow of a target of ``mask`` (Rule 15) with the least distance over the next
     ``tcpa_threshold_s`` below ``CLOSE_QUARTERS_R x R x (1 + margin_frac)``?  Targets at constant
-    velocity.  ``hold_s`` (per row, or None: held throughout): the manoeuvre is held that long, then the
-    own ship resumes the reference velocity (the parallel leg the service sails when the encounter is
-    clear: random-0-0039's 33 deg alteration for one vessel displaced the own ship 120 m to starboard,
-    and the mission course from there crossed another's bow 193 m off)."""
+    velocity; the manoeuvre held throughout (what decide() commits to: it is held until the
+    encounters are past and clear)."""
     X = np.atleast_2d(np.asarray(X, dtype=float))
     out = np.zeros(X.shape[0], dtype=bool)
     idx = np.flatnonzero(mask)
@@ -85,13 +89,10 @@ def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0, ho
     s = p.settings
     limit = CLOSE_QUARTERS_R * s.safety_radius_m * (1.0 + margin_frac)
     horizon = s.tcpa_threshold_s
-    t1 = np.full(X.shape[0], horizon) if hold_s is None else \
-        np.minimum(np.where(np.isfinite(hold_s), np.asarray(hold_s, dtype=float), horizon), horizon)
     own = p.own
     course = p.c0 + X[:, 1]
     speed = np.maximum(0.0, p.v0 + X[:, 0])
     un, ue = speed * np.cos(course), speed * np.sin(course)            # (M,) own velocity, north / east
-    mn, me = p.v0 * math.cos(p.c0), p.v0 * math.sin(p.c0)              # the reference velocity
     for k in idx.tolist():
         t = p.targets[k]
         cn, ce = math.cos(t.course_rad), math.sin(t.course_rad)        # her course, unit (north, east)
@@ -100,30 +101,16 @@ def crosses_bow(p, X: np.ndarray, mask: np.ndarray, margin_frac: float = 0.0, ho
         lon0 = rn * cn + re * ce                                         # + = ahead of her
         ulat = -un * ce + ue * cn                                        # her own velocity has no lateral part
         ulon = un * cn + ue * ce - t.speed_mps
-        a1, d1 = _leg(lat0, lon0, ulat, ulon, 0.0, t1)
-        hit = a1 & (d1 < limit)
-        if hold_s is not None:
-            mlat, mlon = -mn * ce + me * cn, mn * cn + me * ce - t.speed_mps
-            a2, d2 = _leg(lat0 + ulat * t1, lon0 + ulon * t1, np.full_like(t1, mlat), np.full_like(t1, mlon),
-                          t1, horizon)
-            hit |= (a1 | a2) & (np.minimum(d1, d2) < limit)
-        out |= hit
+        ahead, dmin = _leg(lat0, lon0, ulat, ulon, 0.0, horizon)
+        out |= ahead & (dmin < limit)
     return out
-
-
-def _hold_s(p, X: np.ndarray) -> np.ndarray:
-    """How long each manoeuvre would be held: until the remembered encounters are past and clear
-    (``resolve.time_to_clear``; inf: throughout)."""
-    from . import resolve as _res
-    idx = p.active.nonzero()[0]
-    return _res.time_to_clear(p, X, idx) if idx.size else np.full(np.atleast_2d(X).shape[0], np.inf)
 
 
 def rule15_ok(p, x: np.ndarray, margin_frac: float = NEW_MARGIN_FRAC) -> bool:
     """Holding ``x`` until the encounters are clear, then the reference velocity, crosses the bow of no
     vessel crossing from starboard at close quarters (``margin_frac``: a new manoeuvre's hysteresis)."""
     mask = crossing_from_starboard(p)
-    return not (np.count_nonzero(mask) and bool(crosses_bow(p, x, mask, margin_frac, _hold_s(p, x))[0]))
+    return not (np.count_nonzero(mask) and bool(crosses_bow(p, x, mask, margin_frac)[0]))
 
 
 def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
@@ -134,21 +121,16 @@ def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
     the least mission time lost among those that end the remembered encounters, then Eq 23 (the least
     Eq 23 cost when none ends them); moved off its edge (``with_margin``) when that still does not
     cross.  If every feasible grid manoeuvre crosses, ``x`` stands (the circumstances do not admit)."""
+    from . import resolve as _res
     from .seamanship import _resolution_grid, time_lost_s, with_margin
     mask = crossing_from_starboard(p)
     if not np.count_nonzero(mask):
         return x
-    idx = p.active.nonzero()[0]
-
-    def hold(X):
-        return _hold_s(p, X)
-
-    if not crosses_bow(p, x, mask, NEW_MARGIN_FRAC, hold(x))[0]:
+    if not crosses_bow(p, x, mask, NEW_MARGIN_FRAC)[0]:
         return x
     G = _resolution_grid(p)
-    ttc = hold(G) if G.shape[0] else np.zeros(0)
-    ok = ~crosses_bow(p, G, mask, NEW_MARGIN_FRAC, ttc) if G.shape[0] else np.zeros(0, dtype=bool)
-    G, ttc = G[ok], ttc[ok]
+    G = G[~crosses_bow(p, G, mask, NEW_MARGIN_FRAC)] if G.shape[0] else G
+    idx = p.active.nonzero()[0]
     info["rule15_crossing_ahead_x"] = (float(x[0]), float(x[1]))
     if G.shape[0] == 0:
         info["rule15"] = "no alternative"
@@ -156,6 +138,7 @@ def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
     cost = p.fitness.cost(G)
     k = int(np.argmin(cost))
     if idx.size:
+        ttc = _res.time_to_clear(p, G, idx)
         ends = np.flatnonzero(np.isfinite(ttc))
         if ends.size:
             lost = time_lost_s(p, G, ttc)
@@ -163,4 +146,4 @@ def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
     y = G[k].copy()
     info["rule15"] = "alternative"
     ym = with_margin(p, y)
-    return ym if not crosses_bow(p, ym, mask, NEW_MARGIN_FRAC, hold(ym))[0] else y
+    return ym if not crosses_bow(p, ym, mask, NEW_MARGIN_FRAC)[0] else y

@@ -133,6 +133,9 @@ class _Engaged(ReturnToLeg):
     async def _rejoin_clear(self, *a):
         raise AssertionError("straight for the waypoint: no rejoin probe (the next leg is AUTO's)")
 
+    def _port_return_waits(self, *a):       # (the scripted decide() stands for the traffic: no vessel)
+        return False
+
 
 @pytest.mark.parametrize("own_course_deg, clear, handed_back", [
     (301.0, True, True),        # steady on the waypoint course (bearing 301 deg)

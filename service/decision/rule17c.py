@@ -1,0 +1,69 @@
+"""Rule 17(c) for the way back to the mission (pure; docs/decision.md, "Session 11").
+
+Rule 17(c): "A power-driven vessel which takes action in a crossing situation ... to avoid collision
+with another power-driven vessel shall, if the circumstances of the case admit, not alter course to
+port for a vessel on her own port side."  ``decide()`` keeps that while a vessel crossing from port is
+a risk (``Problem.turn_min``); the way back to the mission leg after an alteration to starboard is
+chosen by the service once every encounter is past and clear, and that return - a 30 deg intercept
+to port, or the course straight for the waypoint, which AUTO then flies itself - can be a port
+turn across the bow of a vessel crossing from port that is outside the risk gate but not yet at her
+CPA (campaign trafficgen 48: handed back on 317 deg, 43 deg to port of the parallel leg, with such a
+vessel 204 m off and 9 s before her CPA; passed 199.45 m off).  ``port_return_waits`` says when the
+return is to wait: the own ship sails the parallel leg on (the mission course: no alteration) until
+she is past her CPA or no longer comes within close quarters.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from . import colregs as _col
+from .frames import wrap_pi
+from .rule15 import CLOSE_QUARTERS_R, NEW_MARGIN_FRAC, encounters_all
+from .types import DecisionSettings, OwnShip, Target
+
+__all__ = ["PORT_RETURN_MIN_RAD", "port_return_waits"]
+
+#: a return course more than this to port of the mission course is a port alteration (the campaign
+#: evaluator's ``alter_detect_deg``: its Rule 17(c) test counts a course deviation below -5 deg)
+PORT_RETURN_MIN_RAD = math.radians(5.0)
+
+
+def _cpa(own: OwnShip, t: Target) -> tuple[float, float]:
+    """(DCPA m, TCPA s) of ``t`` from ``own``, both at constant velocity (TCPA 0 when not closing)."""
+    rn, re = t.north_m - own.north_m, t.east_m - own.east_m
+    wn = t.speed_mps * math.cos(t.course_rad) - own.speed_mps * math.cos(own.course_rad)
+    we = t.speed_mps * math.sin(t.course_rad) - own.speed_mps * math.sin(own.course_rad)
+    w2 = wn * wn + we * we
+    tc = -(rn * wn + re * we) / w2 if w2 > 1e-12 else 0.0
+    tc = max(tc, 0.0)
+    return math.hypot(rn + wn * tc, re + we * tc), tc
+
+
+def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target],
+                      settings: DecisionSettings) -> bool:
+    """True when the return ``back`` (the own ship on the course back to the leg) is a port alteration
+    from the mission course (``mission``: the own ship on it, at its speed) by more than
+    ``PORT_RETURN_MIN_RAD`` while a vessel crossing from the own port side (``colregs`` class
+    ``E_STAND`` at the mission velocity, risk or not) is still before her CPA (TCPA > 0 at the mission
+    velocity, within ``tcpa_threshold_s``) and would come within close quarters
+    (``CLOSE_QUARTERS_R x R``, with the new-manoeuvre margin) on the return or on the mission course."""
+    if not targets or wrap_pi(back.course_rad - mission.course_rad) >= -PORT_RETURN_MIN_RAD:
+        return False
+    if settings.profile != "colregs":
+        return False
+    from .decide import build_problem
+    p = build_problem(mission, targets, settings)
+    port = np.flatnonzero(encounters_all(p) == _col.E_STAND)
+    limit = CLOSE_QUARTERS_R * settings.safety_radius_m * (1.0 + NEW_MARGIN_FRAC)
+    for k in port.tolist():
+        tcpa = float(p.tcpa[k])
+        if not 0.0 < tcpa <= settings.tcpa_threshold_s:
+            continue
+        d_back, _ = _cpa(back, targets[k])
+        if min(float(p.dcpa[k]), d_back) < limit:
+            return True
+    return False
