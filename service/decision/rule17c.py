@@ -18,11 +18,9 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
-
 from . import colregs as _col
 from .frames import wrap_pi
-from .rule15 import CLOSE_QUARTERS_R, NEW_MARGIN_FRAC, encounters_all
+from .rule15 import CLOSE_QUARTERS_R, NEW_MARGIN_FRAC
 from .types import DecisionSettings, OwnShip, Target
 
 __all__ = ["PORT_RETURN_MIN_RAD", "port_return_waits"]
@@ -47,23 +45,28 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
                       settings: DecisionSettings) -> bool:
     """True when the return ``back`` (the own ship on the course back to the leg) is a port alteration
     from the mission course (``mission``: the own ship on it, at its speed) by more than
-    ``PORT_RETURN_MIN_RAD`` while a vessel crossing from the own port side (``colregs`` class
-    ``E_STAND`` at the mission velocity, risk or not) is still before her CPA (TCPA > 0 at the mission
-    velocity, within ``tcpa_threshold_s``) and would come within close quarters
-    (``CLOSE_QUARTERS_R x R``, with the new-manoeuvre margin) on the return or on the mission course."""
+    ``PORT_RETURN_MIN_RAD`` towards a vessel on the own port side (relative bearing 180-360 deg at the
+    mission course; under way) that is still before her CPA (TCPA > 0 at the mission velocity, within
+    ``tcpa_threshold_s``) and that the return would bring nearer than the mission course does and
+    within close quarters (DCPA below ``CLOSE_QUARTERS_R x R`` with the new-manoeuvre margin).
+
+    Rule 17(c) names a crossing vessel; by the time the return is considered she may have drawn
+    abaft the beam (trafficgen 48: 222 deg relative, 9 s before her CPA) and a port turn towards her is
+    the same turn.  A return that opens her passing distance is no turn *for* her (random-0-0080: the
+    intercept to port passed her 207 m off where the parallel leg would have passed 160 m)."""
     if not targets or wrap_pi(back.course_rad - mission.course_rad) >= -PORT_RETURN_MIN_RAD:
         return False
-    if settings.profile != "colregs":
-        return False
-    from .decide import build_problem
-    p = build_problem(mission, targets, settings)
-    port = np.flatnonzero(encounters_all(p) == _col.E_STAND)
     limit = CLOSE_QUARTERS_R * settings.safety_radius_m * (1.0 + NEW_MARGIN_FRAC)
-    for k in port.tolist():
-        tcpa = float(p.tcpa[k])
+    for t in targets:
+        if t.speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS:
+            continue
+        rb = wrap_pi(math.atan2(t.east_m - mission.east_m, t.north_m - mission.north_m) - mission.course_rad)
+        if rb >= 0.0:
+            continue                                  # not on the own port side
+        d_mission, tcpa = _cpa(mission, t)
         if not 0.0 < tcpa <= settings.tcpa_threshold_s:
             continue
-        d_back, _ = _cpa(back, targets[k])
-        if min(float(p.dcpa[k]), d_back) < limit:
+        d_back, _ = _cpa(back, t)
+        if d_back < limit and d_back < d_mission:
             return True
     return False
