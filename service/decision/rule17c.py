@@ -23,11 +23,15 @@ from .frames import wrap_pi
 from .rule15 import CLOSE_QUARTERS_R, NEW_MARGIN_FRAC
 from .types import DecisionSettings, OwnShip, Target
 
-__all__ = ["PORT_RETURN_MIN_RAD", "port_return_waits"]
+__all__ = ["PORT_RETURN_MIN_RAD", "CROSSING_MIN_RAD", "CROSSING_MAX_RAD", "port_return_waits"]
 
 #: a return course more than this to port of the mission course is a port alteration (the campaign
 #: evaluator's ``alter_detect_deg``: its Rule 17(c) test counts a course deviation below -5 deg)
 PORT_RETURN_MIN_RAD = math.radians(5.0)
+#: courses crossing the own course: the paper's Fig 5 sectors (within 45 deg: overtaking; 165-195 deg:
+#: head-on; between: crossing)
+CROSSING_MIN_RAD = math.radians(45.0)
+CROSSING_MAX_RAD = math.radians(165.0)
 
 
 def _cpa(own: OwnShip, t: Target) -> tuple[float, float]:
@@ -45,14 +49,16 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
                       settings: DecisionSettings) -> bool:
     """True when the return ``back`` (the own ship on the course back to the leg) is a port alteration
     from the mission course (``mission``: the own ship on it, at its speed) by more than
-    ``PORT_RETURN_MIN_RAD`` towards a vessel on the own port side (relative bearing 180-360 deg at the
-    mission course; under way) that is still before her CPA (TCPA > 0 at the mission velocity, within
-    ``tcpa_threshold_s``) and that the return would bring nearer than the mission course does and
-    within close quarters (DCPA below ``CLOSE_QUARTERS_R x R`` with the new-manoeuvre margin).
+    ``PORT_RETURN_MIN_RAD`` towards a vessel under way on the own port side (relative bearing 180-360
+    deg at the mission course) on a crossing course (``CROSSING_MIN_RAD`` - ``CROSSING_MAX_RAD`` from
+    the mission course) that is still before her CPA (TCPA > 0, within ``tcpa_threshold_s``, at the
+    mission or at the return velocity) and that the return would bring nearer than the mission course
+    does and within close quarters (DCPA below ``CLOSE_QUARTERS_R x R`` with the new-manoeuvre margin).
 
-    Rule 17(c) names a crossing vessel; by the time the return is considered she may have drawn
-    abaft the beam (trafficgen 48: 222 deg relative, 9 s before her CPA) and a port turn towards her is
-    the same turn.  A return that opens her passing distance is no turn *for* her (random-0-0080: the
+    "Before her CPA" at either velocity: by the time the return is considered she may have drawn
+    abaft the beam, at her CPA for the mission course while the port turn towards her still closes
+    (trafficgen 48: 222 deg relative, handed back on 317 deg 9 s before her CPA, passed 199.45 m
+    off).  A return that opens her passing distance is no turn *for* her (random-0-0080: the
     intercept to port passed her 207 m off where the parallel leg would have passed 160 m)."""
     if not targets or wrap_pi(back.course_rad - mission.course_rad) >= -PORT_RETURN_MIN_RAD:
         return False
@@ -63,10 +69,12 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
         rb = wrap_pi(math.atan2(t.east_m - mission.east_m, t.north_m - mission.north_m) - mission.course_rad)
         if rb >= 0.0:
             continue                                  # not on the own port side
-        d_mission, tcpa = _cpa(mission, t)
-        if not 0.0 < tcpa <= settings.tcpa_threshold_s:
+        if not CROSSING_MIN_RAD < abs(wrap_pi(t.course_rad - mission.course_rad)) < CROSSING_MAX_RAD:
+            continue                                  # overtaking / overtaken / head-on: no crossing
+        d_mission, t_mission = _cpa(mission, t)
+        d_back, t_back = _cpa(back, t)
+        if not (0.0 < t_mission <= settings.tcpa_threshold_s or 0.0 < t_back <= settings.tcpa_threshold_s):
             continue
-        d_back, _ = _cpa(back, t)
         if d_back < limit and d_back < d_mission:
             return True
     return False
