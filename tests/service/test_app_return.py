@@ -711,3 +711,24 @@ def test_every_slow_approach_probe_is_about_the_cycles_targets_at_the_cycles_tim
     svc._slowing = True
     d, used = _final_cycle(svc)
     assert used.speed_mps < 5.0
+
+
+def test_the_port_return_waits_on_the_parallel_leg_for_a_vessel_crossing_from_port():
+    """Rule 17(c) (service.decision.rule17c.port_return_waits): while the return to the leg would be a
+    port turn towards a vessel crossing from port before her CPA, the mission course (the parallel
+    leg) is flown and the return course is not even asked about; without her the return is flown."""
+    import asyncio
+    import dataclasses
+
+    for waits in (True, False):
+        svc = _Engaged(301.0)
+        svc.stats = SimpleNamespace(port_return_waits=0, slow_approach_cycles=0)
+        svc._port_return_waits = lambda *a, w=waits: w
+        own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
+            svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
+        ref, back = svc._reference_own(own)
+        decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5))
+        assert (used is ref) is waits and (used is back) is (not waits)
+        assert svc.asked == ([0.0] if waits else [0.0, round(math.degrees(back.course_rad) % 360.0, 1)])
+        assert svc.stats.port_return_waits == int(waits)
+        assert svc._on_track is (not waits)         # handed back only when the return was flown
