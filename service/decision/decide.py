@@ -65,6 +65,7 @@ from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .problem import _NO_HINT, ROWS, Problem, _assess_numpy, _finite, _target_matrix  # noqa: F401
 from .rule15 import rule15_alternative, rule15_ok
+from .rule15 import rule15_alternative
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
                          _starboard_on_a_tie, _with_margin, log_resolution, never_clears)
@@ -391,6 +392,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
             xr = _resolving(p, _starboard_on_a_tie(p, x), info)
             x = _with_margin(p, xr)
             log_resolution(p, x, xr, info)
+        x = rule15_alternative(p, x, info)     # Rule 15: not across the bow of a vessel from starboard
         x = rule15_alternative(p, x, info)
         return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
     x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])

@@ -28,7 +28,7 @@ import numpy as np
 
 from . import colregs as _col
 
-__all__ = ["CLOSE_QUARTERS_R", "NEW_MARGIN_FRAC", "encounters_all", "crossing_from_starboard", "crosses_bow", "rule15_ok",
+__all__ = ["CLOSE_QUARTERS_R", "NEW_MARGIN_FRAC", "SLACKEN_STEP_MPS", "encounters_all", "crossing_from_starboard", "crosses_bow", "rule15_ok",
            "rule15_alternative"]
 
 #: close quarters, in safety radii: the campaign evaluator's line for Rule 15's "crossing ahead" (4 R)
@@ -113,37 +113,32 @@ def rule15_ok(p, x: np.ndarray, margin_frac: float = NEW_MARGIN_FRAC) -> bool:
     return not (np.count_nonzero(mask) and bool(crosses_bow(p, x, mask, margin_frac)[0]))
 
 
+#: the speed steps an alternative slackens by (m/s)
+SLACKEN_STEP_MPS = 0.25
+
+
 def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
     """``x``, or - when holding it would cross the bow of a vessel crossing from starboard at close
-    quarters (Rule 15: "avoid crossing ahead", "if the circumstances of the case admit") - the feasible
-    manoeuvre of the 10 deg x 0.5 m/s resolution grid (``seamanship._resolution_grid``: the same
-    constraints, side and turn restrictions) that does not, chosen as ``seamanship._resolving`` chooses:
-    the least mission time lost among those that end the remembered encounters, then Eq 23 (the least
-    Eq 23 cost when none ends them); moved off its edge (``with_margin``) when that still does not
-    cross.  If every feasible grid manoeuvre crosses, ``x`` stands (the circumstances do not admit)."""
-    from . import resolve as _res
-    from .seamanship import _resolution_grid, time_lost_s, with_margin
+    quarters (Rule 15: "avoid crossing ahead", "if the circumstances of the case admit") - the same
+    course alteration at the least further speed reduction (``SLACKEN_STEP_MPS`` steps down to the
+    box's minimum speed) that clears every constraint and lets her pass ahead (Rule 8(e): "slacken her
+    speed").  Only that: a larger alteration as the alternative (the resolution grid's least time
+    lost) was an 83-90 deg turn whose way back crossed the same bow anyway (random-0-0040 / -0044).  If
+    none does, ``x`` stands (the circumstances do not admit)."""
     mask = crossing_from_starboard(p)
-    if not np.count_nonzero(mask):
+    if not np.count_nonzero(mask) or not crosses_bow(p, x, mask, NEW_MARGIN_FRAC)[0]:
         return x
-    if not crosses_bow(p, x, mask, NEW_MARGIN_FRAC)[0]:
-        return x
-    G = _resolution_grid(p)
-    G = G[~crosses_bow(p, G, mask, NEW_MARGIN_FRAC)] if G.shape[0] else G
-    idx = p.active.nonzero()[0]
     info["rule15_crossing_ahead_x"] = (float(x[0]), float(x[1]))
-    if G.shape[0] == 0:
+    lo = float(p.bounds[0, 0])
+    n = int(math.floor((float(x[0]) - lo) / SLACKEN_STEP_MPS + 1e-9))
+    if n < 1:
         info["rule15"] = "no alternative"
         return x
-    cost = p.fitness.cost(G)
-    k = int(np.argmin(cost))
-    if idx.size:
-        ttc = _res.time_to_clear(p, G, idx)
-        ends = np.flatnonzero(np.isfinite(ttc))
-        if ends.size:
-            lost = time_lost_s(p, G, ttc)
-            k = int(ends[np.lexsort((cost[ends], np.round(lost[ends], 0)))[0]])
-    y = G[k].copy()
-    info["rule15"] = "alternative"
-    ym = with_margin(p, y)
-    return ym if not crosses_bow(p, ym, mask, NEW_MARGIN_FRAC)[0] else y
+    dv = float(x[0]) - SLACKEN_STEP_MPS * np.arange(1, n + 1)
+    C = np.column_stack([dv, np.full(n, float(x[1]))])
+    ok = (p.fitness.violation(C) <= 0.0) & ~crosses_bow(p, C, mask, NEW_MARGIN_FRAC)
+    if not np.count_nonzero(ok):
+        info["rule15"] = "no alternative"
+        return x
+    info["rule15"] = "slackened"
+    return C[int(np.flatnonzero(ok)[0])].copy()
