@@ -118,13 +118,17 @@ SLACKEN_STEP_MPS = 0.25
 
 
 def rule15_alternative(p, x: np.ndarray, info: dict) -> np.ndarray:
-    """``x``, or - when holding it would cross the bow of a vessel crossing from starboard at close
+    """``x``, or - when ``x`` is a speed reduction alone and holding it would cross the bow of a vessel crossing from starboard at close
     quarters (Rule 15: "avoid crossing ahead", "if the circumstances of the case admit") - the same
     course alteration at the least further speed reduction (``SLACKEN_STEP_MPS`` steps down to the
     box's minimum speed) that clears every constraint and lets her pass ahead (Rule 8(e): "slacken her
     speed").  Only that: a larger alteration as the alternative (the resolution grid's least time
-    lost) was an 83-90 deg turn whose way back crossed the same bow anyway (random-0-0040 / -0044).  If
-    none does, ``x`` stands (the circumstances do not admit)."""
+    lost) was an 83-90 deg turn whose way back crossed the same bow anyway (random-0-0040 / -0044), and
+    a course alteration slackened as well left random-0-0023 never handed back: a course alteration is
+    left alone (the way back after it, not the alteration, is what crosses).  If none does, ``x``
+    stands (the circumstances do not admit)."""
+    if abs(float(x[1])) > 1e-4 or float(x[0]) >= 0.0:
+        return x            # a course alteration: left alone (see the docstring)
     mask = crossing_from_starboard(p)
     if not np.count_nonzero(mask) or not crosses_bow(p, x, mask, NEW_MARGIN_FRAC)[0]:
         return x
