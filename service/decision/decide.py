@@ -64,8 +64,6 @@ from .geometry import relative_cpa
 from .memory import EncounterMemory, Manoeuvre
 from .optimize import METHODS
 from .problem import _NO_HINT, ROWS, Problem, _assess_numpy, _finite, _target_matrix  # noqa: F401
-from .rule15 import rule15_alternative, rule15_ok
-from .rule15 import rule15_alternative
 from .seamanship import (_EPS_DC_RAD, _EPS_DV_MPS, COURSE_ALONE_MIN_SPEED_MPS, _committed_box,  # noqa: F401
                          ENLARGE_MIN_COURSE_RAD, ENLARGE_MIN_SPEED_MPS, _course_alone, _enlarge_boxes, _resolving, _rules_broken, _turn_of,
                          _starboard_on_a_tie, _with_margin, log_resolution, never_clears)
@@ -349,9 +347,6 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
         viol_c = float(p.fitness.violation(xc[None, :])[0])
         holds = viol_c <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
-        # Rule 15: not held once it would cross the bow of a vessel crossing from starboard at close
-        # quarters (she altered, or the held manoeuvre brought her there: random-0-0009)
-        holds = holds and rule15_ok(p, xc, 0.0)
         stuck = holds and never_clears(p, xc, lambda: build_problem(own_ship, targets, settings, memory, now_s))
         if holds and not stuck:
             return _result(p, Action.AVOID, xc, True, None, {}, t_start, "held", viol_c)
@@ -363,10 +358,7 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
                 q.bounds = Bx
                 x, feasible, res, G, info = _solve_feasible(q)
                 if feasible:
-                    xm = _with_margin(q, x)
-                    if rule15_ok(q, xm) or rule15_ok(q, x):
-                        xm = xm if rule15_ok(q, xm) else x
-                        return _result(q, Action.AVOID, xm, True, res, info, t_start, "enlarged")
+                    return _result(q, Action.AVOID, _with_margin(q, x), True, res, info, t_start, "enlarged")
         held = p
         p = build_problem(own_ship, targets, settings, memory, now_s)   # the full box, afresh
         commitment = "unending" if stuck else "changed"
@@ -392,8 +384,6 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
             xr = _resolving(p, _starboard_on_a_tie(p, x), info)
             x = _with_margin(p, xr)
             log_resolution(p, x, xr, info)
-        x = rule15_alternative(p, x, info)     # Rule 15: not across the bow of a vessel from starboard
-        x = rule15_alternative(p, x, info)
         return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
     x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)

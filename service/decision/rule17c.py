@@ -20,10 +20,15 @@ from typing import Sequence
 
 from . import colregs as _col
 from .frames import wrap_pi
-from .rule15 import CLOSE_QUARTERS_R, NEW_MARGIN_FRAC
 from .types import DecisionSettings, OwnShip, Target
 
-__all__ = ["PORT_RETURN_MIN_RAD", "CROSSING_MIN_RAD", "CROSSING_MAX_RAD", "port_return_waits"]
+__all__ = ["CLOSE_QUARTERS_R", "CLOSE_QUARTERS_MARGIN_FRAC", "PORT_RETURN_MIN_RAD", "CROSSING_MIN_RAD",
+           "CROSSING_MAX_RAD", "port_return_waits"]
+
+#: close quarters, in safety radii: the campaign evaluator's line for Rules 15 and 17(c) (4 R)
+CLOSE_QUARTERS_R = 4.0
+#: ... and this fraction more: the wait starts a little before that line (a report's noise)
+CLOSE_QUARTERS_MARGIN_FRAC = 0.1
 
 #: a return course more than this to port of the mission course is a port alteration (the campaign
 #: evaluator's ``alter_detect_deg``: its Rule 17(c) test counts a course deviation below -5 deg)
@@ -53,7 +58,7 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
     deg at the mission course) on a crossing course (``CROSSING_MIN_RAD`` - ``CROSSING_MAX_RAD`` from
     the mission course) that is still before her CPA (TCPA > 0, within ``tcpa_threshold_s``, at the
     mission or at the return velocity) and that the return would bring nearer than the mission course
-    does and within close quarters (DCPA below ``CLOSE_QUARTERS_R x R`` with the new-manoeuvre margin).
+    does and within close quarters (DCPA below ``CLOSE_QUARTERS_R x R`` x (1 + ``CLOSE_QUARTERS_MARGIN_FRAC``)).
 
     "Before her CPA" at either velocity: by the time the return is considered she may have drawn
     abaft the beam, at her CPA for the mission course while the port turn towards her still closes
@@ -62,7 +67,7 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
     intercept to port passed her 207 m off where the parallel leg would have passed 160 m)."""
     if not targets or wrap_pi(back.course_rad - mission.course_rad) >= -PORT_RETURN_MIN_RAD:
         return False
-    limit = CLOSE_QUARTERS_R * settings.safety_radius_m * (1.0 + NEW_MARGIN_FRAC)
+    limit = CLOSE_QUARTERS_R * settings.safety_radius_m * (1.0 + CLOSE_QUARTERS_MARGIN_FRAC)
     for t in targets:
         if t.speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS:
             continue

@@ -164,16 +164,6 @@ def test_a_ship_stopped_short_of_the_last_waypoint_costs_one_takeover():
     assert s.engagements == 1 and s.path_ratio <= 1.10          # was 6 takeovers, never handed back
 
 
-def test_a_manoeuvre_for_one_vessel_does_not_cross_the_bow_of_another_from_starboard():
-    """Rule 15 for a vessel crossing from starboard that is no risk (service.decision.rule15; campaign
-    random-0-0092: her bow crossed 178 m off by the in-extremis speed cut for a vessel from port)."""
-    res, s = run(DATA / "bow_of_a_vessel_from_starboard.toml")
-    assert_seamanlike(res, s)
-    give = [t for t in s.targets if t.encounter == "crossing_give_way"]
-    assert give and not any(t.crossed_ahead for t in give)
-    assert not any(t.port_turn for t in s.targets)
-
-
 def test_the_return_to_the_leg_is_no_port_turn_before_a_crossing_vessels_cpa():
     """Rule 17(c) on the way back (service.decision.rule17c; campaign trafficgen 48: handed back on a
     course 43 deg to port 9 s before the CPA of a vessel crossing from port, 199.45 m off)."""

@@ -1,0 +1,72 @@
+"""Rule 17(c) for the way back to the leg (service.decision.rule17c.port_return_waits), on the
+geometry of campaign trafficgen 48 (the return straight for the waypoint, 43 deg to port of the
+parallel leg, handed back 9 s before the CPA of a vessel crossing from port, passed 199.45 m off) and
+random-0-0080 (a port intercept that opened a crossing vessel's passing distance).  Each condition of
+the rule is checked on its own: a port turn, the vessel's side, her course crossing ours, under way,
+before her CPA, nearer on the return, within close quarters."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from service.decision import DecisionSettings, OwnShip, Target
+from service.decision.rule17c import CLOSE_QUARTERS_MARGIN_FRAC, CLOSE_QUARTERS_R, _cpa, port_return_waits
+
+D = math.radians
+S = DecisionSettings(rule8_min_course_change_rad=D(33.0), safety_radius_m=60.0)
+
+
+# trafficgen 48 at t = 304 s: on the parallel leg (000) 386 m to starboard of the leg, the return straight
+# for the waypoint is 319 deg; a vessel crossing from port (083, 4.45 m/s) 204 m off on the port
+# quarter, at her CPA for the mission course but still closing for the return.
+OWN_48 = OwnShip(0.0, 0.0, 0.0, 5.0)
+TG_48 = Target("tg0", -151.0, -135.0, D(82.74), 4.45)
+
+
+def _back(own, deg):
+    return dataclasses.replace(own, course_rad=D(deg) % (2 * math.pi))
+
+
+def test_the_port_return_waits_for_a_vessel_crossing_from_port_before_her_cpa():
+    assert port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48], S)
+    # a starboard return, or one within 5 deg of the mission course, is no port turn
+    assert not port_return_waits(OWN_48, _back(OWN_48, 40.0), [TG_48], S)
+    assert not port_return_waits(OWN_48, _back(OWN_48, 357.0), [TG_48], S)
+    # past her CPA for both courses (she has drawn away astern): the return goes ahead
+    later = dataclasses.replace(TG_48, north_m=TG_48.north_m - 5.0 * 60.0 + 4.45 * math.cos(D(82.74)) * 60.0,
+                                east_m=TG_48.east_m + 4.45 * math.sin(D(82.74)) * 60.0)
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [later], S)
+    # on a near-parallel course (overtaking / overtaken, not crossing), or not under way: no wait
+    par = dataclasses.replace(TG_48, course_rad=D(340.0))
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [par], S)
+    stopped = Target("stopped", 200.0, -150.0, D(82.74), 0.1)         # ahead on the port bow, stopped
+    assert _cpa(_back(OWN_48, 319.0), stopped)[0] < _cpa(OWN_48, stopped)[0] < 200.0
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [stopped], S)
+    assert port_return_waits(OWN_48, _back(OWN_48, 319.0), [dataclasses.replace(stopped, speed_mps=1.0)], S)
+    # on the starboard side: not "for a vessel on her own port side"
+    mirror = Target("s", -151.0, 135.0, D(360.0 - 82.74), 4.45)
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [mirror], S)
+    # ... even when the port return brings her nearer (a vessel from starboard crossing ahead to port:
+    # Rule 15 and the risk gate are hers; this is no turn towards a vessel on the own port side)
+    stbd = Target("s2", 500.0, 150.0, D(260.0), 4.0)
+    assert _cpa(_back(OWN_48, 319.0), stbd)[0] < _cpa(OWN_48, stbd)[0] < 200.0
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [stbd], S)
+
+
+def test_the_port_return_goes_when_it_opens_her_passing_distance():
+    """random-0-0080: the intercept to port passed the vessel from port farther off than the parallel
+    leg would have; waiting there brought her to 159 m."""
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    # a vessel from port ahead, crossing to starboard: the parallel leg passes her bow 120 m off,
+    # turning to port (towards her stern) opens it
+    t = Target("p", 500.0, -300.0, D(100.0), 3.0)
+    assert _cpa(_back(own, 330.0), t)[0] > _cpa(own, t)[0]
+    assert not port_return_waits(own, _back(own, 330.0), [t], S)
+
+
+def test_the_close_quarters_line_decides_the_wait():
+    """Far off (her DCPA on the return beyond 4 R with the margin), the return is flown."""
+    far = dataclasses.replace(TG_48, north_m=TG_48.north_m * 3.0, east_m=TG_48.east_m * 3.0)
+    assert _cpa(_back(OWN_48, 319.0), far)[0] > CLOSE_QUARTERS_R * S.safety_radius_m * (1 + CLOSE_QUARTERS_MARGIN_FRAC)
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [far], S)
