@@ -56,30 +56,38 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
     from the mission course (``mission``: the own ship on it, at its speed) by more than
     ``PORT_RETURN_MIN_RAD`` towards a vessel under way on the own port side (relative bearing 180-360
     deg at the mission course) on a crossing course (``CROSSING_MIN_RAD`` - ``CROSSING_MAX_RAD`` from
-    the mission course) that is still before her CPA (TCPA > 0, within ``tcpa_threshold_s``, at the
-    mission or at the return velocity) and that the return would bring nearer than the mission course
-    does and within close quarters (DCPA below ``CLOSE_QUARTERS_R x R`` x (1 + ``CLOSE_QUARTERS_MARGIN_FRAC``)).
+    the mission course) that is still before her CPA, and near it (TCPA > 0 within the in-extremis
+    window ``in_extremis_tcpa_s``, at the mission or at the return velocity: farther off the return is
+    no turn for her, and waiting for her held the boat on its parallel leg for minutes: random-0-0019,
+    path 1.27 -> 1.40), and that the return would bring nearer than the mission course does and within
+    close quarters (DCPA below ``CLOSE_QUARTERS_R x R x (1 + CLOSE_QUARTERS_MARGIN_FRAC)``).
 
     "Before her CPA" at either velocity: by the time the return is considered she may have drawn
     abaft the beam, at her CPA for the mission course while the port turn towards her still closes
     (trafficgen 48: 222 deg relative, handed back on 317 deg 9 s before her CPA, passed 199.45 m
     off).  A return that opens her passing distance is no turn *for* her (random-0-0080: the
-    intercept to port passed her 207 m off where the parallel leg would have passed 160 m)."""
+    intercept to port passed her 207 m off where the parallel leg would have passed 160 m) - nor is a
+    wait that brings another vessel nearer than the return would (table3: waiting for one vessel
+    brought a second one crossing from port to 223 m instead of 301 m): then no wait at all."""
     if not targets or wrap_pi(back.course_rad - mission.course_rad) >= -PORT_RETURN_MIN_RAD:
         return False
     limit = CLOSE_QUARTERS_R * settings.safety_radius_m * (1.0 + CLOSE_QUARTERS_MARGIN_FRAC)
+    window = settings.in_extremis_tcpa_s
+    waits = False
     for t in targets:
         if t.speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS:
             continue
+        d_mission, t_mission = _cpa(mission, t)
+        d_back, t_back = _cpa(back, t)
+        if d_mission < limit and d_mission < d_back and 0.0 < t_mission <= settings.tcpa_threshold_s:
+            return False                              # the parallel leg is the nearer pass for her: no wait
         rb = wrap_pi(math.atan2(t.east_m - mission.east_m, t.north_m - mission.north_m) - mission.course_rad)
         if rb >= 0.0:
             continue                                  # not on the own port side
         if not CROSSING_MIN_RAD < abs(wrap_pi(t.course_rad - mission.course_rad)) < CROSSING_MAX_RAD:
             continue                                  # overtaking / overtaken / head-on: no crossing
-        d_mission, t_mission = _cpa(mission, t)
-        d_back, t_back = _cpa(back, t)
-        if not (0.0 < t_mission <= settings.tcpa_threshold_s or 0.0 < t_back <= settings.tcpa_threshold_s):
+        if not (0.0 < t_mission <= window or 0.0 < t_back <= window):
             continue
         if d_back < limit and d_back < d_mission:
-            return True
-    return False
+            waits = True
+    return waits
