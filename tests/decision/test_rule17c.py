@@ -70,3 +70,31 @@ def test_the_close_quarters_line_decides_the_wait():
     far = dataclasses.replace(TG_48, north_m=TG_48.north_m * 3.0, east_m=TG_48.east_m * 3.0)
     assert _cpa(_back(OWN_48, 319.0), far)[0] > CLOSE_QUARTERS_R * S.safety_radius_m * (1 + CLOSE_QUARTERS_MARGIN_FRAC)
     assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [far], S)
+
+
+def test_the_wait_is_only_near_her_cpa():
+    """Farther than the in-extremis window from her CPA (at both velocities) the return is flown:
+    waiting for a distant crossing vessel held the boat on its parallel leg for minutes."""
+    assert port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48], S)
+    # the same passing geometry a minute and a half earlier: both vessels moved back along their tracks
+    dt = S.in_extremis_tcpa_s + 30.0
+    early_own = dataclasses.replace(OWN_48, north_m=-5.0 * dt)
+    early = dataclasses.replace(TG_48, north_m=TG_48.north_m - 4.45 * math.cos(D(82.74)) * dt,
+                                east_m=TG_48.east_m - 4.45 * math.sin(D(82.74)) * dt)
+    back = _back(early_own, 319.0)
+    assert _cpa(early_own, early)[1] > S.in_extremis_tcpa_s and _cpa(back, early)[1] > S.in_extremis_tcpa_s
+    assert _cpa(back, early)[0] < CLOSE_QUARTERS_R * S.safety_radius_m      # it would still come close
+    assert not port_return_waits(early_own, back, [early], S)
+
+
+def test_no_wait_when_the_parallel_leg_is_the_nearer_pass_for_another_vessel():
+    """table3: waiting for one vessel from port took the boat nearer a second one (223 m instead of 301)."""
+    from service.decision.rule17c import CLOSE_QUARTERS_MARGIN_FRAC as M
+    limit = CLOSE_QUARTERS_R * S.safety_radius_m * (1 + M)
+    # a second vessel ahead on the port bow, crossing to starboard: the parallel leg passes her bow
+    # close, the port return passes astern of her, farther off
+    other = Target("o", 400.0, -250.0, D(100.0), 3.0)
+    assert _cpa(OWN_48, other)[0] < limit and _cpa(OWN_48, other)[0] < _cpa(_back(OWN_48, 319.0), other)[0]
+    assert port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48], S)
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48, other], S)
+    assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [other, TG_48], S)
