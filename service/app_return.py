@@ -32,6 +32,10 @@ NAV_FRESH_S = 2.5
 NAV_LEG_FRESH_S = 3.0
 #: MISSION_CURRENT (1 Hz) older than this at a takeover: the mission item the leg ends at is unknown
 MISSION_ITEM_FRESH_S = 5.0
+#: at a takeover, the course over ground more than this from the bearing to the leg's waypoint
+#: (NAV_CONTROLLER_OUTPUT ``target_bearing``, whole degrees): the boat is not running down the line to
+#: it (still swinging onto the leg, or converging onto it), so the leg is that line, not the course
+LEG_BEARING_TOL_RAD = math.radians(3.0)
 #: AUTO's desired course (NAV_CONTROLLER_OUTPUT) more than this from the course over ground: it is
 #: turning (less is its line-of-sight convergence onto the leg; the course made good is the measure)
 INTENT_TURNING_RAD = STEADY_RAD
@@ -53,14 +57,21 @@ class ReturnToLeg:
         NAV_CONTROLLER_OUTPUT, when fresh) and the mission item it ends at (MISSION_CURRENT)."""
         self.reference = (own.course_rad, own.speed_mps)
         end = (None, None)
+        course = own.course_rad
         if self._nav is not None and t_s - self._nav[0] <= NAV_LEG_FRESH_S and self._nav[1] > 0.0:
             _, dist, brg, _ = self._nav
             end = (own.north_m + dist * math.cos(brg), own.east_m + dist * math.sin(brg))
-        self.leg = Leg(own.north_m, own.east_m, own.course_rad, *end)
+            if abs(wrap_pi(own.course_rad - brg)) > LEG_BEARING_TOL_RAD:
+                # mid-swing (table3 starts at rest on 090 for a 060 leg; taken over at 055 in the swing):
+                # the leg is the line to the waypoint, which AUTO will steer for once handed back -
+                # regaining a line 5 deg off it left the boat 39 m beside AUTO's and a 28 deg turn after
+                course = brg % (2.0 * math.pi)
+        self.leg = Leg(own.north_m, own.east_m, course, *end)
         mi = self._mission_item
         self._leg_item = mi[1:] if end[0] is not None and mi is not None and t_s - mi[0] <= MISSION_ITEM_FRESH_S \
             else None
-        log.info("event=reference course_deg=%.1f speed_mps=%.2f", math.degrees(own.course_rad), own.speed_mps)
+        log.info("event=reference course_deg=%.1f speed_mps=%.2f leg_course_deg=%.1f", math.degrees(own.course_rad),
+                 own.speed_mps, math.degrees(course))
 
     async def _decide_with_return(self, own: OwnShip, back: OwnShip | None, targets: list,
                                   settings: DecisionSettings, t_s: float) -> tuple[Decision, OwnShip]:

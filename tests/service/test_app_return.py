@@ -187,7 +187,8 @@ def test_take_leg_ends_at_the_fresh_waypoint_and_remembers_its_item():
     svc._take_leg(own, t)
     assert svc.reference == (own.course_rad, 4.5)
     leg = svc.leg
-    assert (leg.north_m, leg.east_m, leg.course_rad) == (100.0, -50.0, own.course_rad)
+    # 10 deg off the bearing to the waypoint: the leg is the line to it
+    assert (leg.north_m, leg.east_m) == (100.0, -50.0) and leg.course_rad == pytest.approx(math.radians(40.0))
     assert leg.end_north_m == pytest.approx(100.0 + 400.0 * math.cos(math.radians(40.0)))
     assert leg.end_east_m == pytest.approx(-50.0 + 400.0 * math.sin(math.radians(40.0)))
     assert svc._leg_item == (3, 5)
@@ -599,7 +600,7 @@ def test_the_log_says_where_the_leg_was_taken_and_which_item_was_advanced_to(cap
         svc = _Svc(810.0, 150.0, item=(3, 7))
         svc._advance_past_waypoint(AUTO)
     msgs = [r.getMessage() for r in caplog.records if r.name == "usv_colav.app"]
-    assert msgs == ["event=reference course_deg=30.0 speed_mps=4.50",
+    assert msgs == ["event=reference course_deg=30.0 speed_mps=4.50 leg_course_deg=40.1",
                     "event=mission_advance from_seq=3 to_seq=4 to_go_m=-10"]
 
 
@@ -708,3 +709,22 @@ def test_every_slow_approach_probe_is_about_the_cycles_targets_at_the_cycles_tim
     svc._slowing = True
     d, used = _final_cycle(svc)
     assert used.speed_mps < 5.0
+
+
+@pytest.mark.parametrize("cog_deg, brg_deg, leg_deg", [
+    (58.0, 60.0, 58.0), (57.1, 60.0, 57.1), (56.9, 60.0, 60.0), (55.0, 60.0, 60.0),   # within 3 deg: the course
+    (62.9, 60.0, 62.9), (63.1, 60.0, 60.0), (1.0, 359.0, 1.0), (2.0, 358.0, 358.0),   # across north too
+])
+def test_take_leg_mid_swing_is_the_line_to_the_waypoint(cog_deg, brg_deg, leg_deg):
+    """Within LEG_BEARING_TOL_RAD (3 deg) of the bearing to the waypoint the boat is running down its
+    leg: the leg's course is its course over ground (the bearing is whole degrees); farther off it is
+    swinging onto the leg (table3 at takeover: 055 for a 060 leg), and the leg is the line to the
+    waypoint, the one AUTO steers for after the hand-back."""
+    own = SimpleNamespace(north_m=0.0, east_m=0.0, course_rad=math.radians(cog_deg), speed_mps=5.0)
+    svc = _Taking(nav=(500.0, 600.0, math.radians(brg_deg), 0.0), item=(500.0, 1, 2))
+    svc._take_leg(own, 500.0)
+    assert math.degrees(svc.leg.course_rad) == pytest.approx(leg_deg, abs=1e-9)
+    assert svc.reference == (own.course_rad, 5.0)        # the mission velocity is still the one measured
+    no_end = _Taking(nav=None, item=None)                   # no waypoint: the course over ground
+    no_end._take_leg(own, 500.0)
+    assert no_end.leg.course_rad == own.course_rad
