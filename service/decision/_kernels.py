@@ -21,23 +21,19 @@ import os
 
 import numpy as np  # noqa: F401  (the compiled kernels take numpy arrays)
 
-from .colregs import NOT_UNDER_WAY_SPEED_MPS as _NOT_UNDER_WAY_MPS   # a compile-time constant in _classify
-
-__all__ = ["HAVE_NUMBA", "exact_penalised", "penalised_early", "per_target", "assess", "classify", "safety",
+__all__ = ["HAVE_NUMBA", "exact_penalised", "penalised_early", "per_target", "safety",
            "mesh_screen", "scan_first_feasible", "scan_bands", "refine", "emergency", "cuckoo_block"]
 
 HAVE_NUMBA = False
 exact_penalised = None
 scan_first_feasible = None
 per_target = None
-assess = None
 safety = None
 penalised_early = None
 mesh_screen = None
 scan_bands = None
 refine = None
 cuckoo_block = None
-classify = None
 emergency = None
 
 if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
@@ -675,90 +671,6 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
         refine = _refine
         per_target = _per_target
         penalised_early = _penalised_early
-        @njit(cache=True, nogil=True)
-        def _assess(A, own, prm, out):  # pragma: no cover - compiled
-            """Per-target geometry at the current velocities (same formulas as ``decide._assess_numpy``).
-
-            ``A`` (T, 6): north, east, course, speed, length, beam; ``own``: north, east, course, speed;
-            ``prm``: safety radius, DCPA gate, TCPA gate, horizon, max speed, co-located distance.
-            ``out`` rows: see ``decide.ROWS``."""
-            on, oe, c0, v0 = own[0], own[1], own[2], own[3]
-            R, dthr, tthr, H, vmax, colo = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
-            ux = v0 * math.sin(c0)
-            uy = v0 * math.cos(c0)
-            for j in range(A.shape[0]):
-                tn, te, tc, ts, tl, tb = A[j, 0], A[j, 1], A[j, 2], A[j, 3], A[j, 4], A[j, 5]
-                Lx = te - oe
-                Ly = tn - on
-                rng = math.hypot(Lx, Ly)
-                if rng < colo:
-                    Lx = colo * math.sin(c0)
-                    Ly = colo * math.cos(c0)
-                vx = ts * math.sin(tc)
-                vy = ts * math.cos(tc)
-                wx = ux - vx
-                wy = uy - vy
-                ww = wx * wx + wy * wy
-                tcpa = (Lx * wx + Ly * wy) / ww if ww > 0.0 else 0.0
-                dcpa = math.hypot(Lx - wx * tcpa, Ly - wy * tcpa)
-                brg = _wrap_2pi(math.atan2(Lx, Ly))
-                rb = _wrap_2pi(brg - c0)
-                asp = _wrap_2pi(brg + math.pi - tc)
-                beam = 0.16 * tl if (tb <= 0.0 and tl > 0.0) else tb
-                a = beam / 2.0 + R
-                b = tl / 2.0 + R
-                al = _wrap_2pi(math.pi / 2.0 - tc)
-                t = al - math.pi / 2.0
-                ct = math.cos(t)
-                st = math.sin(t)
-                m00 = ct / a
-                m01 = st / a
-                m10 = -st / b
-                m11 = ct / b
-                q0x = -(m00 * Lx + m01 * Ly)
-                q0y = -(m10 * Lx + m11 * Ly)
-                q0n = math.hypot(q0x, q0y)
-                inside = q0n <= 1.0
-                qwx = m00 * wx + m01 * wy
-                qwy = m10 * wx + m11 * wy
-                qww = qwx * qwx + qwy * qwy
-                qdot = q0x * qwx + q0y * qwy
-                tt = -qdot / qww if qww > 0.0 else 0.0
-                if tt < 0.0:
-                    tt = 0.0
-                elif tt > H:
-                    tt = H
-                dmin = math.hypot(q0x + qwx * tt, q0y + qwy * tt)
-                cone = (qdot <= 0.0) if inside else (dmin < 1.0)
-                risk = cone or (dcpa < dthr and tcpa >= 0.0 and tcpa <= tthr)
-                reach = (vmax + ts) * H / min(a, b)
-                out[0, j] = Lx
-                out[1, j] = Ly
-                out[2, j] = vx
-                out[3, j] = vy
-                out[4, j] = m00
-                out[5, j] = m01
-                out[6, j] = m10
-                out[7, j] = m11
-                out[8, j] = q0x
-                out[9, j] = q0y
-                out[10, j] = q0x * q0x + q0y * q0y
-                out[11, j] = 1.0 if inside else 0.0
-                out[12, j] = 0.0
-                out[13, j] = rng
-                out[14, j] = brg
-                out[15, j] = rb
-                out[16, j] = asp
-                out[17, j] = dcpa
-                out[18, j] = tcpa
-                out[19, j] = 1.0 if cone else 0.0
-                out[20, j] = 1.0 if risk else 0.0
-                out[21, j] = 1.0 if q0n - reach <= 1.0 else 0.0
-                out[22, j] = wx
-                out[23, j] = wy
-                out[24, j] = a
-                out[25, j] = b
-
         @njit(cache=True, nogil=True, error_model="numpy")
         def _safety(X, prm, tm, n_all, out):  # pragma: no cover - compiled
             """Emergency score: min over targets of the horizon clearance ``dmin`` plus 1e-3 x the
@@ -799,77 +711,6 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             for i in range(n):
                 dm = dmin[i] if T > 0 else 1.0
                 out[i] = min(dm, 1.0e300) + 1e-3 * acc[i] / max(n_all, 1)
-
-        @njit(cache=True, nogil=True)
-        def _wrap_2pi(a):  # pragma: no cover - compiled
-            """``frames.wrap_2pi`` (same arithmetic)."""
-            a = a % (2.0 * math.pi)
-            return 0.0 if a >= 2.0 * math.pi else a
-
-        @njit(cache=True, nogil=True)
-        def _classify(M, A, hint, prm, out):  # pragma: no cover - compiled
-            """``colregs.classify`` compiled (same rules, same arithmetic; tested against it).
-
-            ``M``: ``decide.ROWS`` matrix from ``_assess`` (rows 15 relative bearing, 16 aspect,
-            17 DCPA, 18 TCPA, 20 risk); ``A`` (T, 6) target inputs (column 2 course, 3 speed);
-            ``hint`` int8 Rule 13(d) memory (``colregs.ENCOUNTERS`` codes, -1 none; size 0 = none);
-            ``prm``: profile (0 colregs, 1 paper), abaft-beam angle, head-on bearing and course
-            tolerances, in-extremis DCPA and TCPA, own course, own speed.  ``out`` (4, T) int8:
-            encounter, role, side sign, turn sign (codes of ``colregs``)."""
-            two_pi = 2.0 * math.pi
-            paper = prm[0] > 0.0
-            beam, hb, hc, ext_d, ext_t, c0, v0 = prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7]
-            deg = math.pi / 180.0
-            has_hint = hint.size > 0
-            for j in range(A.shape[0]):
-                tc = A[j, 2]
-                enc, role, side, turn = 0, 0, 0, 0
-                if M[20, j] > 0.0:
-                    if paper:   # Fan et al. 2021 Fig 5 on the course difference
-                        diff = _wrap_2pi(c0 - tc) / deg
-                        same = diff <= 45.0 or diff >= 315.0
-                        role = 1
-                        if same and v0 > A[j, 3]:
-                            enc, side, turn = 4, 1, -1
-                        elif same:
-                            enc = 5
-                        elif diff >= 165.0 and diff <= 195.0:
-                            enc, side, turn = 1, -1, 1
-                        elif diff > 45.0 and diff < 165.0:
-                            enc, side, turn = 2, -1, 1
-                        elif diff > 195.0 and diff < 315.0:
-                            enc, side, turn = 3, 1, -1
-                    else:       # COLREGS Rules 13-17
-                        rb, asp = M[15, j], M[16, j]
-                        overtaking = asp > beam and asp < two_pi - beam
-                        overtaken = rb > beam and rb < two_pi - beam
-                        if has_hint:   # Rule 13(d)
-                            if hint[j] == 4:
-                                overtaking, overtaken = True, False
-                            elif hint[j] == 5:
-                                overtaking, overtaken = False, True
-                        if A[j, 3] < _NOT_UNDER_WAY_MPS:   # Rule 3(i): not under way, keep clear
-                            enc, role = 6, 1
-                        elif overtaking:
-                            enc, role = 4, 1
-                        elif overtaken:
-                            enc, role = 5, 2
-                        elif abs(_wrap_2pi(rb + math.pi) - math.pi) <= hb and \
-                                abs(_wrap_2pi(tc - c0 - math.pi + math.pi) - math.pi) <= hc:
-                            enc, role, side, turn = 1, 1, -1, 1
-                        elif rb <= beam:
-                            enc, role, side, turn = 2, 1, -1, 1
-                        else:
-                            enc, role = 3, 2
-                        tcpa = M[18, j]
-                        if role == 2 and M[17, j] < ext_d and tcpa >= 0.0 and tcpa <= ext_t:
-                            role = 3           # Rule 17(a)(ii)/(b)
-                            if enc == 3:
-                                turn = 1       # Rule 17(c)
-                out[0, j] = enc
-                out[1, j] = role
-                out[2, j] = side
-                out[3, j] = turn
 
         @njit(cache=True, nogil=True)
         def _pick_safest(X, n, prm, tm, n_all, buf):  # pragma: no cover - compiled
@@ -931,9 +772,7 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
             return True
 
         emergency = _emergency
-        classify = _classify
         safety = _safety
-        assess = _assess
         exact_penalised = _exact_penalised
         cuckoo_block = _cuckoo_block
         HAVE_NUMBA = True

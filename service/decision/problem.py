@@ -1,5 +1,5 @@
 """The decision problem: what ``decide`` derives from its inputs before solving (pure; ``decide``
-re-exports it).  Per-target geometry at the current velocities (compiled ``_kernels.assess``, or the
+re-exports it).  Per-target geometry at the current velocities (compiled ``_setup_kernel.assess``, or the
 numpy reference ``_assess_numpy``), COLREGS classification, the encounter memory applied
 (``memory.recall``), and - built on first use, since a KEEP / STAND_ON cycle needs none of them -
 the solver's inputs: the target arrays, the decision-space bounds, the turn restrictions and the
@@ -15,7 +15,6 @@ from typing import Sequence
 
 import numpy as np
 
-from . import _kernels
 from . import _setup_kernel as _sk
 from . import colregs as _col
 from . import memory as _mem
@@ -104,7 +103,7 @@ ROWS = {k: i for i, k in enumerate(
 
 
 def _assess_numpy(A: np.ndarray, own: OwnShip, s: DecisionSettings) -> np.ndarray:
-    """Per-target geometry at the current velocities (numpy reference of ``_kernels.assess``):
+    """Per-target geometry at the current velocities (numpy reference of ``_setup_kernel.assess``):
     relative position/velocity, DCPA/TCPA (``relative_cpa``), bearings, ellipse map (Eqs 13-14),
     exact cone over the horizon, risk gate, reachability prune."""
     n = A.shape[0]
@@ -161,15 +160,10 @@ class Problem:
         if _sk.setup is not None and n:
             self._init_compiled(A, own, s, c0, v0, memory, now_s)
             return
+        # the numpy path: no numba (the compiled set-up above does all of this when there is), or no target
         A = _check_matrix(A)
         tn, te, tc, ts, tl, tb = (A[:, j] for j in range(6))
-        if _kernels.HAVE_NUMBA and n:
-            M = np.empty((len(ROWS), n))
-            _kernels.assess(A, np.array([own.north_m, own.east_m, c0, v0], dtype=float),
-                            np.array([s.safety_radius_m, s.dcpa_threshold_m, s.tcpa_threshold_s, s.horizon_s,
-                                      s.max_speed_mps, COLOCATED_M]), M)
-        else:
-            M = _assess_numpy(A, own, s)
+        M = _assess_numpy(A, own, s)
         self.matrix = M
         r = ROWS
         Lx, Ly, vtx, vty = M[r["Lx"]], M[r["Ly"]], M[r["vx"]], M[r["vy"]]
@@ -181,16 +175,8 @@ class Problem:
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
         hint = _hint_codes(self.targets)
-        if _kernels.HAVE_NUMBA and n:
-            C = np.empty((4, n), dtype=np.int8)
-            _kernels.classify(M, A, _NO_HINT if hint is None else hint,
-                              np.array([float(s.profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
-                                        s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s,
-                                        c0, v0]), C)
-            self.enc, self.role, self.side, self.turn = C
-        else:
-            self.enc, self.role, self.side, self.turn = _col.classify(
-                s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
+        self.enc, self.role, self.side, self.turn = _col.classify(
+            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
         extremis = (self.dcpa < s.in_extremis_dcpa_m) & (self.tcpa >= 0.0) & (self.tcpa <= s.in_extremis_tcpa_s)
         self.risk = self.risk.copy()
         # the target's offset to starboard of the own course at the CPA (for "passing on the agreed side")

@@ -14,3 +14,21 @@ def _fresh_resolution_grids():
     process, whose memory every mutant's run inherits - left in the cache."""
     seamanship._GRIDS.clear()
     yield
+
+
+@pytest.fixture
+def numpy_path(monkeypatch):
+    """``numpy_path()`` switches every compiled kernel off for the rest of the test, as
+    ``USV_COLAV_NO_NUMBA=1`` does at import: the fitness's and solvers' kernels (``_kernels.HAVE_NUMBA``),
+    the problem's set-up (``_setup_kernel``), time-to-clear (``_resolve_kernel``).  Switching off
+    ``HAVE_NUMBA`` alone left ``Problem`` on its compiled set-up (chosen by ``_setup_kernel.setup``)."""
+    from service.decision import _kernels, _resolve_kernel, _setup_kernel
+
+    def force() -> None:
+        monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+        for name in ("setup", "clear", "cpa_after", "assess", "classify"):
+            monkeypatch.setattr(_setup_kernel, name, None)
+        for name in ("ttc", "ttc_of"):
+            monkeypatch.setattr(_resolve_kernel, name, None)
+
+    return force

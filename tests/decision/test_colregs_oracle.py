@@ -3,7 +3,7 @@
 ``oracle`` below is written from the text of Rules 13-15 and 17 with the project's tolerances as
 literal numbers (it does not read ``DecisionSettings``), and is checked, table-driven at both sides
 of every sector edge and with hypothesis over the whole relative-bearing x course-difference plane,
-against the three implementations: the numpy ``colregs.classify``, the compiled ``_kernels.classify``
+against the three implementations: the numpy ``colregs.classify``, the compiled ``_setup_kernel.classify``
 (what ``decide()`` runs) and the full geometric path ``build_problem`` (bearing and aspect computed
 from positions).
 
@@ -22,7 +22,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from service.decision import DecisionSettings, OwnShip, Target, _kernels, build_problem
+from service.decision import DecisionSettings, OwnShip, Target, _kernels, _setup_kernel, build_problem
 from service.decision import colregs as col
 from service.decision.types import Encounter, Role, Side
 
@@ -148,7 +148,7 @@ def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None,
     out = np.empty((4, n), dtype=np.int8)
     prm = np.array([float(s.profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
                     s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0])
-    _kernels.classify(M, A, D._NO_HINT, prm, out)
+    _setup_kernel.classify(M, A, D._NO_HINT, prm, out)
     return out[0], out[1], out[2], out[3]
 
 
@@ -314,11 +314,11 @@ GEOM = [(100.0, 270.0), (ABAFT_BEAM_DEG - 0.5, 300.0), (ABAFT_BEAM_DEG + 0.5, 30
 @pytest.mark.parametrize("own_course_deg", [0.0, 77.0, 270.0])
 @pytest.mark.parametrize("rb,cd", GEOM)
 @pytest.mark.parametrize("numba", [True, False])
-def test_geometric_path_matches_the_oracle(rb, cd, own_course_deg, numba, monkeypatch):
+def test_geometric_path_matches_the_oracle(rb, cd, own_course_deg, numba, monkeypatch, numpy_path):
     if numba and not _kernels.HAVE_NUMBA:
         pytest.skip("numba kernel not available")
     if not numba:
-        monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+        numpy_path()
     own, tgt = _scene(rb, cd, own_course_deg)
     p = build_problem(own, [tgt], DecisionSettings(dcpa_threshold_m=2000.0, tcpa_threshold_s=1e4, horizon_s=1e4))
     assert p.risk[0]                               # every scene closes the own ship

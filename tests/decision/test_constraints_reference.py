@@ -126,10 +126,10 @@ def test_rule8_speed_change_readily_apparent():
     assert g[3] == pytest.approx(1e-3 + 0.75 / 5.0) and g[4] == pytest.approx(1e-3 + 1.0 / 5.0)
 
 
-def test_side_constraint_numpy_head_on(monkeypatch):
+def test_side_constraint_numpy_head_on(monkeypatch, numpy_path):
     """The numpy path alone (no kernel): a head-on vessel may not be passed starboard to starboard
     inside the DCPA gate, even when the pass is clear of the safety circle."""
-    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    numpy_path()
     p = build_problem(OWN, [Target("h", 1000.0, 0.0, math.pi, 5.0)], DecisionSettings())
     f = p.fitness
     assert not f.use_kernel

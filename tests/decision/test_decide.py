@@ -244,10 +244,10 @@ def test_course_alone_is_the_smallest_clearing_course_alteration(seed):
     assert float(p.fitness.violation(np.array([[0.0, d.delta_course_rad]]))[0]) <= 0.0
 
 
-def test_numpy_fallback_gives_the_same_decision(monkeypatch):
+def test_numpy_fallback_gives_the_same_decision(monkeypatch, numpy_path):
     ts = [Target("h", 1000.0, 30.0, math.pi, 5.0), Target("s", 500.0, 500.0, D(265), 4.0)]
     d1 = decide(OWN, ts)
-    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    numpy_path()
     d2 = decide(OWN, ts)
     assert d2.action is d1.action
     assert d2.cost == pytest.approx(d1.cost, abs=1e-6)

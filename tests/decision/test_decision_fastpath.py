@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from service.decision import Action, DecisionSettings, OwnShip, Target, _kernels, build_problem, decide
+from service.decision import Action, DecisionSettings, OwnShip, Target, _kernels, _setup_kernel, build_problem, decide
 from service.decision.frames import velocity_xy
 
 import importlib
@@ -123,7 +123,7 @@ def test_mesh_screen_and_refine_match_the_numpy_reference():
             assert out[2] == bf and out[0] == bx[0] and out[1] == bx[1]
 
 
-def test_numpy_fallback_same_decisions_on_random_encounters(monkeypatch):
+def test_numpy_fallback_same_decisions_on_random_encounters(monkeypatch, numpy_path):
     rng = np.random.default_rng(5)
     cases = []
     while len(cases) < 12:
@@ -131,7 +131,7 @@ def test_numpy_fallback_same_decisions_on_random_encounters(monkeypatch):
         if build_problem(own, ts, DecisionSettings()).needs_action:
             cases.append((own, ts))
     fast = [decide(o, t) for o, t in cases]
-    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    numpy_path()
     slow = [decide(o, t) for o, t in cases]
     assert sum(a.action is Action.AVOID for a in fast) >= 6
     for a, b in zip(fast, slow):
@@ -227,7 +227,7 @@ def test_compiled_cuckoo_loop_is_not_used_with_a_callback_or_worst_discovery():
 @needs_numba
 @pytest.mark.parametrize("profile", ["colregs", "paper"])
 def test_compiled_classify_matches_colregs_classify(profile):
-    """_kernels.classify (used by Problem) == colregs.classify, including the sector boundaries
+    """_setup_kernel.classify (used by Problem) == colregs.classify, including the sector boundaries
     (bearings and course differences exactly on 22.5 deg abaft the beam, 45, 165, 195, 315 deg),
     the in-extremis gate edges and Rule 13(d) hints."""
     from service.decision import colregs as col
@@ -256,7 +256,7 @@ def test_compiled_classify_matches_colregs_classify(profile):
         out = np.empty((4, n), dtype=np.int8)
         prm = np.array([float(profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
                         s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0])
-        _kernels.classify(M, A, D._NO_HINT if hint is None else hint, prm, out)
+        _setup_kernel.classify(M, A, D._NO_HINT if hint is None else hint, prm, out)
         ref = col.classify(s, c0, v0, tc, ts, rb, asp, risk, dcpa, tcpa, hint if profile == "colregs" else None)
         for k, name in enumerate(("encounter", "role", "side", "turn")):
             assert np.array_equal(out[k], ref[k]), (trial, name, np.flatnonzero(out[k] != ref[k]))

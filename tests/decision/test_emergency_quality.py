@@ -67,11 +67,11 @@ def test_the_reported_score_is_the_commanded_manoeuvres():
 
 
 @pytest.mark.parametrize("numba", [True, False])
-def test_emergency_is_as_safe_as_the_brute_force_grid_and_safer_than_holding_course(numba, monkeypatch):
+def test_emergency_is_as_safe_as_the_brute_force_grid_and_safer_than_holding_course(numba, monkeypatch, numpy_path):
     if numba and not _kernels.HAVE_NUMBA:
         pytest.skip("numba kernel not available")
     if not numba:
-        monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+        numpy_path()
     cases = emergencies(5, 30 if numba else 10)
     gaps = []
     for own, ts, d in cases:
@@ -156,12 +156,12 @@ def test_linearised_model_marks_the_binding_target():
     assert [a.binding for a in d.assessments] == [True, False]
 
 
-def test_a_candidate_whose_safety_score_is_not_a_number_is_never_the_least_bad(monkeypatch):
+def test_a_candidate_whose_safety_score_is_not_a_number_is_never_the_least_bad(monkeypatch, numpy_path):
     """Fault injection (the scores are finite for valid inputs; ``solve._emergency_numpy`` keeps a
     fallback for NaN): with every speed reduction scored NaN, the boxed-in ring's least-bad
     manoeuvre is still one manoeuvre, of a finite score, no speed reduction, safer than holding on."""
     from service.decision.fitness import Fitness
-    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    numpy_path()
     real = Fitness.safety_score
 
     def faulty(self, X):

@@ -41,11 +41,26 @@ def test_groups_name_the_types_a_real_warm_up_compiles():
             assert tuple(sig) in disp.overloads, (disp.py_func.__name__, sig, disp.signatures)
 
 
+ENTRIES = r"""
+import json
+from service.decision import warmup
+warmup()
+from tests.decision.test_precompile import _entry_kernels
+print(json.dumps(sorted(_entry_kernels())))
+"""
+
+
 def test_groups_cover_every_kernel_python_calls_once():
-    warmup()
+    """The kernels a real warm-up calls from Python, in a fresh process (here, other tests call some
+    kernels directly too)."""
     listed = [(m, n) for g in _precompile.GROUPS for m, n, _ in _precompile._groups()[g]]
     assert len(listed) == len(set(listed))
-    assert sorted(listed) == sorted(_entry_kernels())
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", ENTRIES], env=env, cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    called = [tuple(x) for x in json.loads(r.stdout.strip().splitlines()[-1])]
+    assert sorted(listed) == sorted(called)
 
 
 def test_a_warm_cache_is_told_apart():
@@ -88,3 +103,25 @@ def test_a_cold_cache_is_filled_by_two_processes_and_then_nothing_compiles(tmp_p
     assert child.isdisjoint(first["compiled"]), sorted(child.intersection(first["compiled"]))
     again = _probe("load", tmp_path / "nb")
     assert again["cold"] == [] and again["compiled"] == []
+
+
+def test_no_kernel_calls_a_kernel_of_another_file():
+    """numba's on-disk cache keys a compiled kernel on its own source file (its stamp and bytecode):
+    a kernel that calls one defined in another file keeps the callee's old machine code from the
+    cache after that file changes.  Seen: ``_setup`` (in ``_setup_kernel.py``) kept running the old
+    ``_classify`` after ``_kernels.py``'s was edited, until the cache was deleted - a fix pulled onto
+    a boat would not have taken effect.  So every kernel's callees live in its own file."""
+    from numba.core.registry import CPUDispatcher
+
+    seen = 0
+    for mod in (_kernels, _setup_kernel, _resolve_kernel):
+        for name, v in vars(mod).items():
+            if not (isinstance(v, CPUDispatcher) and v.py_func.__module__ == mod.__name__):
+                continue
+            f = v.py_func
+            for n in f.__code__.co_names:
+                g = f.__globals__.get(n)
+                if isinstance(g, CPUDispatcher):
+                    seen += 1
+                    assert g.py_func.__code__.co_filename == f.__code__.co_filename, (name, n)
+    assert seen >= 10          # the kernels do call one another: the check looked at something

@@ -1,5 +1,5 @@
 """The compiled problem set-up (``_setup_kernel.setup``) gives ``Problem`` exactly what the code it
-replaces gave (``_kernels.assess`` + ``_kernels.classify`` + numpy), bit for bit, on random
+replaces gave (the compiled ``assess`` + ``classify`` + numpy), bit for bit, on random
 multi-target encounters with and without an encounter memory, hints, co-located, stopped and
 paper-profile cases; bad inputs raise the same errors."""
 
