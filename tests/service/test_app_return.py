@@ -714,6 +714,7 @@ def test_every_slow_approach_probe_is_about_the_cycles_targets_at_the_cycles_tim
 @pytest.mark.parametrize("cog_deg, brg_deg, leg_deg", [
     (58.0, 60.0, 58.0), (57.1, 60.0, 57.1), (56.9, 60.0, 60.0), (55.0, 60.0, 60.0),   # within 3 deg: the course
     (62.9, 60.0, 62.9), (63.1, 60.0, 60.0), (1.0, 359.0, 1.0), (2.0, 358.0, 358.0),   # across north too
+    (2.0, -2.0, 358.0),   # target_bearing is a signed int16 on the wire: the leg's course is compass
 ])
 def test_take_leg_mid_swing_is_the_line_to_the_waypoint(cog_deg, brg_deg, leg_deg):
     """Within LEG_BEARING_TOL_RAD (3 deg) of the bearing to the waypoint the boat is running down its
