@@ -23,7 +23,7 @@ from .frames import wrap_pi
 from .types import DecisionSettings, OwnShip, Target
 
 __all__ = ["CLOSE_QUARTERS_R", "CLOSE_QUARTERS_MARGIN_FRAC", "PORT_RETURN_MIN_RAD", "CROSSING_MIN_RAD",
-           "CROSSING_MAX_RAD", "port_return_waits"]
+           "CROSSING_MAX_RAD", "TURN_S", "port_return_waits"]
 
 #: close quarters, in safety radii: the campaign evaluator's line for Rules 15 and 17(c) (4 R)
 CLOSE_QUARTERS_R = 4.0
@@ -37,17 +37,21 @@ PORT_RETURN_MIN_RAD = math.radians(5.0)
 #: head-on; between: crossing)
 CROSSING_MIN_RAD = math.radians(45.0)
 CROSSING_MAX_RAD = math.radians(165.0)
+#: the time the boat takes to turn (10-20 s: decide.HOLD_TOLERANCE): a vessel within this past her CPA at
+#: the mission course is still before it on the boat's actual track while it turns
+TURN_S = 15.0
 
 
 def _cpa(own: OwnShip, t: Target) -> tuple[float, float]:
-    """(DCPA m, TCPA s) of ``t`` from ``own``, both at constant velocity (TCPA 0 when not closing)."""
+    """(DCPA m, TCPA s) of ``t`` from ``own``, both at constant velocity (TCPA < 0: past it, the DCPA
+    then the present range; 0 when there is no relative motion)."""
     rn, re = t.north_m - own.north_m, t.east_m - own.east_m
     wn = t.speed_mps * math.cos(t.course_rad) - own.speed_mps * math.cos(own.course_rad)
     we = t.speed_mps * math.sin(t.course_rad) - own.speed_mps * math.sin(own.course_rad)
     w2 = wn * wn + we * we
     tc = -(rn * wn + re * we) / w2 if w2 > 1e-12 else 0.0
-    tc = max(tc, 0.0)
-    return math.hypot(rn + wn * tc, re + we * tc), tc
+    tp = max(tc, 0.0)
+    return math.hypot(rn + wn * tp, re + we * tp), tc
 
 
 def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target],
@@ -57,15 +61,17 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
     ``PORT_RETURN_MIN_RAD`` towards a vessel under way on the own port side (relative bearing 180-360
     deg at the mission course) on a crossing course (``CROSSING_MIN_RAD`` - ``CROSSING_MAX_RAD`` from
     the mission course) that is still before her CPA, and near it (TCPA > 0 within the in-extremis
-    window ``in_extremis_tcpa_s``, at the mission or at the return velocity: farther off the return is
+    window ``in_extremis_tcpa_s``, see below: farther off the return is
     no turn for her, and waiting for her held the boat on its parallel leg for minutes: random-0-0019,
     path 1.27 -> 1.40), and that the return would bring nearer than the mission course does and within
     close quarters (DCPA below ``CLOSE_QUARTERS_R x R x (1 + CLOSE_QUARTERS_MARGIN_FRAC)``).
 
-    "Before her CPA" at either velocity: by the time the return is considered she may have drawn
-    abaft the beam, at her CPA for the mission course while the port turn towards her still closes
-    (trafficgen 48: 222 deg relative, handed back on 317 deg 9 s before her CPA, passed 199.45 m
-    off).  A return that opens her passing distance is no turn *for* her (random-0-0080: the
+    "Before her CPA": at the mission velocity, or - within ``TURN_S`` past it there - at the return
+    velocity: by the time the return is considered she may have drawn abaft the beam, at her CPA for
+    the mission course while the port turn towards her still closes (trafficgen 48: 222 deg relative,
+    handed back on 317 deg 9 s before her CPA, passed 199.45 m off); long past it, a return that
+    would meet her again is a new crossing, not a turn before this one's CPA (random-0-0019: waited
+    45 s, 100 s after her CPA, path 1.27 -> 1.40).  A return that opens her passing distance is no turn *for* her (random-0-0080: the
     intercept to port passed her 207 m off where the parallel leg would have passed 160 m) - nor is a
     wait that brings another vessel nearer than the return would (table3: waiting for one vessel
     brought a second one crossing from port to 223 m instead of 301 m): then no wait at all."""
@@ -86,7 +92,7 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
             continue                                  # not on the own port side
         if not CROSSING_MIN_RAD < abs(wrap_pi(t.course_rad - mission.course_rad)) < CROSSING_MAX_RAD:
             continue                                  # overtaking / overtaken / head-on: no crossing
-        if not (0.0 < t_mission <= window or 0.0 < t_back <= window):
+        if not (0.0 < t_mission <= window or (-TURN_S < t_mission <= 0.0 and 0.0 < t_back <= window)):
             continue
         if d_back < limit and d_back < d_mission:
             waits = True
