@@ -98,3 +98,17 @@ def test_no_wait_when_the_parallel_leg_is_the_nearer_pass_for_another_vessel():
     assert port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48], S)
     assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48, other], S)
     assert not port_return_waits(OWN_48, _back(OWN_48, 319.0), [other, TG_48], S)
+
+
+def test_long_past_her_cpa_the_return_goes_even_if_it_meets_her_again():
+    """Past her CPA at the mission course by more than a turn's time (TURN_S), a return that would close
+    her again is a new approach, not a port turn before this encounter's CPA (random-0-0019: waited 45 s,
+    100 s after her CPA)."""
+    import service.decision.rule17c as r17
+    t = Target("x", -104.0, -187.0, D(307.0), 2.2)            # on the port quarter, drawing away
+    back = _back(OWN_48, 300.0)
+    (dm, tm), (db, tb) = _cpa(OWN_48, t), _cpa(back, t)
+    assert tm < -r17.TURN_S and 0.0 < tb <= S.in_extremis_tcpa_s and db < dm and db < CLOSE_QUARTERS_R * 60.0
+    assert not port_return_waits(OWN_48, back, [t], S)
+    # within a turn's time of it (her CPA at the mission course just passed): the wait stands (trafficgen 48)
+    assert -r17.TURN_S < _cpa(OWN_48, TG_48)[1] <= 0.0 and port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48], S)
