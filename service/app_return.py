@@ -108,7 +108,7 @@ class ReturnToLeg:
         """Rule 17(c): the return ``back`` is a port alteration from the mission course ``own`` while a
         vessel crossing from port is before her CPA within close quarters reach
         (``service.decision.rule17c.port_return_waits``): sail the parallel leg on instead."""
-        waits = port_return_waits(own, back, targets, settings)
+        waits = port_return_waits(own, back, targets, settings, getattr(self, "_actual_own", None))
         if waits and not getattr(self, "_port_waiting", False):
             log.info("event=return_waits reason=rule17c course_deg=%.1f", math.degrees(back.course_rad))
         self._port_waiting = waits
@@ -223,6 +223,7 @@ class ReturnToLeg:
         to it: once the mission course is clear, that is asked about too, and flown when it is clear.
         """
         self._on_track, self._to_waypoint, self._steady = True, False, False
+        self._actual_own = own            # the velocity the boat has (rule17c: her CPA on the course steered)
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
             if self.guidance.state not in ACTIVE_STATES:
                 self.reference, self.leg = None, None

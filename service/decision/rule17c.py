@@ -55,7 +55,7 @@ def _cpa(own: OwnShip, t: Target) -> tuple[float, float]:
 
 
 def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target],
-                      settings: DecisionSettings) -> bool:
+                      settings: DecisionSettings, actual: OwnShip | None = None) -> bool:
     """True when the return ``back`` (the own ship on the course back to the leg) is a port alteration
     from the mission course (``mission``: the own ship on it, at its speed) by more than
     ``PORT_RETURN_MIN_RAD`` towards a vessel under way on the own port side (relative bearing 180-360
@@ -71,7 +71,10 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
     the mission course while the port turn towards her still closes (trafficgen 48: 222 deg relative,
     handed back on 317 deg 9 s before her CPA, passed 199.45 m off); long past it, a return that
     would meet her again is a new crossing, not a turn before this one's CPA (random-0-0019: waited
-    45 s, 100 s after her CPA, path 1.27 -> 1.40).  A return that opens her passing distance is no turn *for* her (random-0-0080: the
+    45 s, 100 s after her CPA, path 1.27 -> 1.40).  ``actual`` (the own ship at the velocity it
+    has): her CPA on the course being steered more than ``TURN_S`` past is past too, whatever the
+    mission course's geometry from the displaced position says (random-0-0019 again: 7 s before a
+    "CPA" at the mission course, 70 s after the real one; path 1.265 -> 1.302).  A return that opens her passing distance is no turn *for* her (random-0-0080: the
     intercept to port passed her 207 m off where the parallel leg would have passed 160 m) - nor is a
     wait that brings another vessel nearer than the return would (table3: waiting for one vessel
     brought a second one crossing from port to 223 m instead of 301 m): then no wait at all."""
@@ -94,6 +97,8 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
             continue                                  # overtaking / overtaken / head-on: no crossing
         if not (0.0 < t_mission <= window or (-TURN_S < t_mission <= 0.0 and 0.0 < t_back <= window)):
             continue
+        if actual is not None and _cpa(actual, t)[1] <= -TURN_S:
+            continue                                  # the encounter's own CPA, on the course steered, is past
         if d_back < limit and d_back < d_mission:
             waits = True
     return waits
