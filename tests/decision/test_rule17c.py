@@ -112,3 +112,15 @@ def test_long_past_her_cpa_the_return_goes_even_if_it_meets_her_again():
     assert not port_return_waits(OWN_48, back, [t], S)
     # within a turn's time of it (her CPA at the mission course just passed): the wait stands (trafficgen 48)
     assert -r17.TURN_S < _cpa(OWN_48, TG_48)[1] <= 0.0 and port_return_waits(OWN_48, _back(OWN_48, 319.0), [TG_48], S)
+
+
+def test_her_cpa_on_the_course_being_steered_decides_too():
+    """random-0-0019: displaced by a starboard alteration, the mission course from there put her 7 s
+    before a "CPA" 70 s after the real one (on the course the boat was steering): no wait then."""
+    import service.decision.rule17c as r17
+    back = _back(OWN_48, 319.0)
+    steering = _back(OWN_48, 50.0)                     # still on a 50 deg starboard alteration
+    assert _cpa(steering, TG_48)[1] < -r17.TURN_S
+    assert port_return_waits(OWN_48, back, [TG_48], S)                 # (without the course steered)
+    assert not port_return_waits(OWN_48, back, [TG_48], S, steering)
+    assert port_return_waits(OWN_48, back, [TG_48], S, OWN_48)         # on the parallel leg: she is at her CPA
