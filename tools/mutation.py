@@ -61,6 +61,7 @@ SCOPE = {
     "service/decision/seamanship.py": ["service.decision.seamanship.*"],  # commitment, course alone, Rule 17(c)
     "service/decision/resolve.py": ["service.decision.resolve.*"],        # time to clear
     "service/returnleg.py": ["service.returnleg.*"],
+    "service/decision/rule17c.py": ["service.decision.rule17c.*"],        # no port return before her CPA
     "service/app_return.py": [               # the return to the mission: handing back, advancing past a waypoint
         "service.app_return.x__clear__mutmut_*", "service.app_return.x?ReturnToLeg?*",
     ],
