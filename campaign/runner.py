@@ -172,13 +172,26 @@ def prepare(spec: CampaignSpec) -> list[Case]:
     return cases
 
 
+#: the local workers' Dask settings: a case is one long pure-Python call on the worker's task thread,
+#: and every wake-up of another thread in the worker takes the GIL from it (a forced switch; on a
+#: loaded host the task thread then waits for the CPU as well).  Dask's statistical profiler samples
+#: every thread's stack every 10 ms, its event loop ticks every 20 ms and its system monitor runs
+#: every 500 ms: together ~1.2x of a case's wall time (docs/campaign.md, session 11).  Nothing here
+#: reads the profiles (no dashboard); the tick only times the worker's event loop.
+QUIET_WORKER = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                "distributed.admin.system-monitor.interval": "5s"}
+
+
 def _local_client(workers: int):
+    import dask
     from dask.distributed import Client, LocalCluster
 
     # loopback only, free ports: the scheduler always serves its health routes over HTTP (the bokeh
-    # dashboard is not installed); give that a free loopback port too instead of the fixed 8787
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address="127.0.0.1:0", scheduler_port=0, silence_logs=logging.ERROR)
+    # dashboard is not installed); give that a free loopback port too instead of the fixed 8787.
+    # (The nannies hand this configuration to the worker processes they start.)
+    with dask.config.set(QUIET_WORKER):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", scheduler_port=0, silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 

@@ -69,3 +69,16 @@ def test_report_prints_the_goals_and_writes_both_files(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "runs below the safety radius == 0 runs" in out and "1 FAIL" in out
     assert (d / "report.html").is_file() and (d / "summary.md").is_file()
+
+
+def test_the_local_workers_quiet_settings_are_dask_settings():
+    """QUIET_WORKER names settings Dask has (a misspelt key would be set and silently ignored)."""
+    import dask
+    import distributed  # noqa: F401  (loads distributed's defaults into dask.config)
+
+    from campaign.runner import QUIET_WORKER
+
+    for key in QUIET_WORKER:
+        dask.config.get(key)                       # KeyError if Dask has no such setting
+    with dask.config.set(QUIET_WORKER):
+        assert dask.config.get("distributed.worker.profile.enabled") is False
