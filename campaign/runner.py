@@ -176,8 +176,9 @@ def prepare(spec: CampaignSpec) -> list[Case]:
 #: and every wake-up of another thread in the worker takes the GIL from it (a forced switch; on a
 #: loaded host the task thread then waits for the CPU as well).  Dask's statistical profiler samples
 #: every thread's stack every 10 ms, its event loop ticks every 20 ms and its system monitor runs
-#: every 500 ms: together ~1.2x of a case's wall time (docs/campaign.md, session 11).  Nothing here
-#: reads the profiles (no dashboard); the tick only times the worker's event loop.
+#: every 500 ms: up to ~1.2x of a case's wall time on a loaded host, ~1.1x of a 2-worker campaign's
+#: (docs/campaign.md, session 11).  Nothing reads the profiles (no dashboard); the tick only times
+#: the worker's event loop.
 QUIET_WORKER = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
                 "distributed.admin.system-monitor.interval": "5s"}
 
