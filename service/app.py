@@ -200,7 +200,6 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         #                                      used while the course over ground is more than turning_rad off
         #                                      (INTENT_TURNING_RAD from NAV_CONTROLLER_OUTPUT; 0 after a hand-back)
         self._slowing = False                # the last cycle flew a slowed approach to the last waypoint
-        self._port_waiting = False           # the return to the leg waits for a vessel crossing from port
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
         self._steady = False                 # ... and the boat's course is on it (app_return.STEADY_RAD)
@@ -415,7 +414,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         own, back = self._reference_own(own, targets)
         self._deciding = True
         try:
-            decision, used = await self._decide_with_return(own, back, targets, settings, t_s)
+            decision, used = await self._decide_with_return(own, back, targets, settings, t_s, actual_own)
             self._inputs = decide_inputs(used, targets, settings) if self._records is not None else None
         except Exception as exc:
             self.stats.decide_errors += 1

@@ -53,6 +53,8 @@ def _clear(d: Decision) -> bool:
 class ReturnToLeg:
     """Return-to-leg logic of the service (state lives on the service)."""
 
+    _port_waiting = False        # the return to the leg waits for a vessel crossing from port (Rule 17(c))
+
     def _take_leg(self, own: OwnShip, t_s: float) -> None:
         """At takeover: the mission velocity, the leg (ending at the waypoint of the last
         NAV_CONTROLLER_OUTPUT, when fresh) and the mission item it ends at (MISSION_CURRENT)."""
@@ -75,7 +77,8 @@ class ReturnToLeg:
                  own.speed_mps, math.degrees(course))
 
     async def _decide_with_return(self, own: OwnShip, back: OwnShip | None, targets: list,
-                                  settings: DecisionSettings, t_s: float) -> tuple[Decision, OwnShip]:
+                                  settings: DecisionSettings, t_s: float,
+                                  actual: OwnShip | None = None) -> tuple[Decision, OwnShip]:
         """The decision at the mission velocity; when that is clear and the boat is off the leg, the
         return course instead if it is clear too and (on an intercept) the mission course is clear
         where it meets the leg - else the mission course (a parallel leg) until it is.  Straight for
@@ -83,7 +86,7 @@ class ReturnToLeg:
         is steady on it (``STEADY_RAD``; handed back mid-turn, the decisions in TRANSIT are made at the
         swinging course and saw a threat that the course being turned to clears: random-0-0034)."""
         decision = await self._call_decide(own, targets, settings, t_s)
-        if back is not None and _clear(decision) and self._port_return_waits(own, back, targets, settings):
+        if back is not None and _clear(decision) and self._port_return_waits(own, back, targets, settings, actual):
             # Rule 17(c): no port turn back to the leg across a vessel crossing from port before her CPA
             # (trafficgen 48): the parallel leg on until she is past (service.decision.rule17c)
             self.stats.port_return_waits += 1
@@ -104,12 +107,14 @@ class ReturnToLeg:
                 return slow
         return decision, own
 
-    def _port_return_waits(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings) -> bool:
+    def _port_return_waits(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings,
+                           actual: OwnShip | None) -> bool:
         """Rule 17(c): the return ``back`` is a port alteration from the mission course ``own`` while a
         vessel crossing from port is before her CPA within close quarters reach
-        (``service.decision.rule17c.port_return_waits``): sail the parallel leg on instead."""
-        waits = port_return_waits(own, back, targets, settings, getattr(self, "_actual_own", None))
-        if waits and not getattr(self, "_port_waiting", False):
+        (``service.decision.rule17c.port_return_waits``; ``actual``: the own ship at the velocity it
+        has, for her CPA on the course steered): sail the parallel leg on instead."""
+        waits = port_return_waits(own, back, targets, settings, actual)
+        if waits and not self._port_waiting:
             log.info("event=return_waits reason=rule17c course_deg=%.1f", math.degrees(back.course_rad))
         self._port_waiting = waits
         return waits
@@ -223,7 +228,6 @@ class ReturnToLeg:
         to it: once the mission course is clear, that is asked about too, and flown when it is clear.
         """
         self._on_track, self._to_waypoint, self._steady = True, False, False
-        self._actual_own = own            # the velocity the boat has (rule17c: her CPA on the course steered)
         if self.guidance.state not in (State.ENGAGING, State.AVOID) or self.reference is None:
             if self.guidance.state not in ACTIVE_STATES:
                 self.reference, self.leg = None, None

@@ -156,7 +156,7 @@ def test_hand_back_on_the_waypoint_course_only_when_clear_and_steady(own_course_
     assert svc._to_waypoint and math.degrees(back.course_rad) == pytest.approx(brg)
     assert math.degrees(ref.course_rad) == pytest.approx(0.0)          # decided at the mission velocity
     assert ref.speed_mps == 5.0 and back.speed_mps == 5.0                  # the mission speed, both
-    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5))
+    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5, own))
     assert svc._on_track is handed_back
     assert (used is back) is clear and svc.asked == ([0.0, round(brg, 1)] if clear else [0.0])
 
@@ -391,7 +391,7 @@ def _final_cycle(svc):
     from service.decision.types import OwnShip
     own = OwnShip(north_m=svc.own.north_m, east_m=svc.own.east_m, course_rad=svc.own.course_rad, speed_mps=5.0)
     ref, back = svc._reference_own(own)
-    d, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5))
+    d, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5, own))
     return d, used
 
 
@@ -728,7 +728,7 @@ def test_the_port_return_waits_on_the_parallel_leg_for_a_vessel_crossing_from_po
         own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
             svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
         ref, back = svc._reference_own(own)
-        decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5))
+        decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5, own))
         assert (used is ref) is waits and (used is back) is (not waits)
         assert svc.asked == ([0.0] if waits else [0.0, round(math.degrees(back.course_rad) % 360.0, 1)])
         assert svc.stats.port_return_waits == int(waits)
