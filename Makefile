@@ -28,11 +28,14 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python tools/demo.py $(DEMO_ARGS)
 
-## the test suite (what .ci/run runs); as root it installs Debian's chromium for the report's render test
+## the test suite (what .ci/run runs); as root it installs Debian's chromium for the report's render test.
+## PYTEST_WORKERS processes (pytest-xdist; 0 = one process), each test file on one worker (module fixtures
+## run once); PYTEST_ARGS="tests/service/test_statustext.py -x" for a part of it
+PYTEST_WORKERS ?= 2
 test: $(STAMP)
 	@command -v chromium >/dev/null 2>&1 || [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1 || \
 	  { apt-get update -qq >/dev/null 2>&1; DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1; } || true
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 ## a quick scenario campaign (lockstep, 2 Dask workers): the canonical set + 20 random encounters
 CAMPAIGN_ARGS ?= --source config/scenarios --source random:20 --workers 2 --out runs/campaign-quick

@@ -42,9 +42,11 @@ def _five_target_cases(n: int) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--cases", type=int, default=12)
+    ap.add_argument("--cases", type=int, default=12, help="generated cases for the 1- vs 2-worker throughput")
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args(argv)
+    if args.cases < 1 or args.repeat < 0:
+        ap.error("--cases must be >= 1 and --repeat >= 0")
     base = load_config(DEFAULT_CONFIG)
     warmup(base.decision.to_settings())
     print("## Lockstep real-time factor (one process, one core)\n")
