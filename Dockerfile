@@ -36,9 +36,11 @@ FROM ${PYTHON_IMAGE}
 # NUMBA_CPU_NAME=generic: the kernels compiled at build time are keyed on a generic x86-64 CPU (no
 # host-specific features), so the baked cache is valid on any CPU that runs the image, not just on
 # the build host's model (without it, another CPU model recompiles at every start: ~20-120 s)
+# The listeners stay where the shipped config puts them (127.0.0.1): with --network host, a 0.0.0.0
+# default here would open the unauthenticated NMEA input and Zenoh on every interface of the boat's
+# computer.  To publish them from a bridge network, opt in (README, Docker).
 ENV MAVLINK20=1 MAVLINK_DIALECT=ardupilotmega PYTHONUNBUFFERED=1 \
-    NUMBA_CACHE_DIR=/var/cache/usv-colav/numba NUMBA_CPU_NAME=generic \
-    USV_COLAV__AIS__NMEA_UDP=0.0.0.0:10110 USV_COLAV__ZENOH__LISTEN='["tcp/0.0.0.0:7447"]'
+    NUMBA_CACHE_DIR=/var/cache/usv-colav/numba NUMBA_CPU_NAME=generic
 COPY --from=build /install /usr/local
 COPY config /config
 # compile the decision core's numba kernels at build time, so the first decision on the boat is fast

@@ -57,5 +57,6 @@ mutation: $(STAMP)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,report,campaign,mutation]'
 	$(BIN)/python tools/mutation.py $(MUTATION_ARGS)
 
+## the virtualenv and build artefacts; not runs/ (demo outputs and resumable campaigns: remove those by hand)
 clean:
-	rm -rf $(VENV) build *.egg-info runs mutants
+	rm -rf $(VENV) build *.egg-info mutants

@@ -80,8 +80,11 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    plugins = _plugin_names()
     p = argparse.ArgumentParser(prog="usv-colav", description="Collision-avoidance service for unmanned "
-                                "surface vessels, beside an ArduPilot Rover autopilot.")
+                                "surface vessels, beside an ArduPilot Rover autopilot.",
+                                epilog=("installed plugin commands (each has its own --help): " + ", ".join(plugins))
+                                if plugins else None)
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run the avoidance daemon")
@@ -220,6 +223,14 @@ def _cmd_report(args) -> int:
         return 2
     sys.stdout.write("\nwritten:\n" + "".join(f"  {f}\n" for f in files))
     return 0
+
+
+def _plugin_names() -> list[str]:
+    """The subcommands installed through the ``usv_colav.commands`` entry point (names only: listing
+    them for ``--help`` imports nothing)."""
+    from importlib.metadata import entry_points
+
+    return sorted({ep.name for ep in entry_points(group="usv_colav.commands")})
 
 
 def _plugin(name: str):

@@ -78,7 +78,8 @@ class DecisionConfig(_Section):
                                              "4 x 1 seeded from it + exact lattice scan + refinement (fast, "
                                              "never worse than the grid); 'ics': the optimizer alone at "
                                              "population x iterations is the decision (the paper's method)")
-    method: str = "ics"
+    method: Literal["ics", "cs", "pso"] = Field("ics", description="the optimizer (service.decision.optimize.METHODS): "
+                                                "the paper's improved cuckoo search, its standard CS or PSO")
     population: int = Field(30, ge=4, description="optimizer population (solver = 'ics' only)")
     iterations: int = Field(100, ge=1, description="optimizer iterations (solver = 'ics' only)")
     seed: int | None = 0

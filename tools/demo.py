@@ -221,7 +221,8 @@ def _scenario_path(arg: str) -> Path | None:
 async def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default=str(ROOT / "config/scenarios/table3.toml"))
-    ap.add_argument("--config", default=str(ROOT / "config/usv-colav.toml"))
+    ap.add_argument("--config", default=None, help="service configuration (default: the shipped "
+                    "config/usv-colav.toml, with the safety radius set to 1.2 x the scenario's)")
     ap.add_argument("--speedup", type=float, default=20.0)
     ap.add_argument("--run-dir", default=None, help="default runs/demo-<UTC time>")
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time bound on the whole demo")
@@ -246,11 +247,15 @@ async def main(argv: list[str] | None = None) -> int:
 
     with open(args.scenario, "rb") as fh:
         sc = tomllib.load(fh)
-    # the service plans with a 20 % margin over the plant's collision radius (the scenario's)
-    radius_m = float(sc.get("scenario", {}).get("safety_radius_m", 50.0)) * 1.2
     env = dict(os.environ)
+    if args.config is None:
+        # the shipped config: the service plans with a 20 % margin over the plant's collision radius
+        # (the scenario's); a --config FILE is the operator's and keeps its own
+        args.config = str(ROOT / "config/usv-colav.toml")
+        radius_m = float(sc.get("scenario", {}).get("safety_radius_m", 50.0)) * 1.2
+        env["USV_COLAV__DECISION__SAFETY_RADIUS_M"] = f"{radius_m:g}"
+        print(f"demo: service safety radius {radius_m:g} m (1.2 x the scenario's; --config FILE keeps its own)")
     env.update({
-        "USV_COLAV__DECISION__SAFETY_RADIUS_M": f"{radius_m:g}",
         "USV_COLAV__MAVLINK__URL": f"tcp:127.0.0.1:{mav_port}",
         "USV_COLAV__AIS__NMEA_UDP": f"127.0.0.1:{ais_port}",
         "USV_COLAV__ZENOH__ENABLED": "true",

@@ -33,6 +33,16 @@ def test_check_config_ok(capsys):
     assert "[mavlink]" in out and 'url = "tcp:127.0.0.1:5760"' in out
 
 
+def test_help_lists_the_installed_plugin_commands(capsys):
+    # campaign and replay come from this package's own entry points; a newcomer's --help showed only
+    # run/check-config/warm-up/report
+    with pytest.raises(SystemExit) as ei:
+        main(["--help"])
+    assert ei.value.code == 0
+    out = capsys.readouterr().out
+    assert "plugin commands" in out and "campaign" in out and "replay" in out
+
+
 def test_check_config_bad_field_exit_2(tmp_path, capsys, monkeypatch):
     f = tmp_path / "bad.toml"
     f.write_text("[guidance]\nclear_cycles = 0\n")

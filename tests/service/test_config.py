@@ -71,6 +71,8 @@ def test_file_and_env_overrides(tmp_path, monkeypatch):
     ("[guidance]\nengage_modes = [\"SAIL\"]\n", "guidance.engage_modes"),
     ("[vessel]\nname = \"a/b\"\n", "vessel.name"),
     ("[decision]\nprofile = \"pirate\"\n", "decision.profile"),
+    # the optimizer name was a plain string: check-config passed it and run failed at the first decide()
+    ("[decision]\nmethod = \"bogus\"\n", "decision.method"),
     ("[decision]\nmin_speed_mps = 12\n", "decision"),
     ("[zenoh]\nconnect = [\"127.0.0.1:7447\"]\n", "zenoh.connect"),
     ("[mavlink.stream_rates_hz]\nNOT_A_MESSAGE = 1\n", "mavlink.stream_rates_hz"),
