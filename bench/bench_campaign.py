@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     if args.cases < 1 or args.repeat < 0:
         ap.error("--cases must be >= 1 and --repeat >= 0")
     base = load_config(DEFAULT_CONFIG)
-    warmup(base.decision.to_settings())
+    warmup(base.decision_settings())
     print("## Lockstep real-time factor (one process, one core)\n")
     print("| scenario | targets | sim s | wall s | RTF | host |\n|---|---:|---:|---:|---:|---|")
     import tomllib

@@ -80,7 +80,7 @@ def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str
         if ("warm", config_path) not in _WARM:
             from service.decision import warmup
 
-            warmup(cfg.decision.to_settings())
+            warmup(cfg.decision_settings())
             _WARM[("warm", config_path)] = True
             t0 = time.perf_counter()
         res = LockstepRun(sc, cfg).run()

@@ -144,7 +144,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         self.install_signals = install_signals
         self.warm_up = warm_up
         self.stats = ServiceStats()
-        self.settings = config.decision.to_settings()
+        self.settings = config.decision_settings()      # the own hull in the clearance
         self._clamped_settings: tuple | None = None   # ((settings, WP_SPEED), clamped settings)
         self.clock = AutopilotClock()
         self.scheduler = CycleScheduler(1.0 / config.decision.rate_hz)

@@ -17,6 +17,8 @@ An invalid configuration raises :class:`ConfigError` whose message names every b
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import os
 from pathlib import Path
@@ -258,6 +260,15 @@ class ColavConfig(BaseSettings):
         if path is not None:
             sources.append(TomlConfigSettingsSource(settings_cls, toml_file=path))
         return tuple(sources)
+
+    def decision_settings(self) -> DecisionSettings:
+        """The decision's settings as the service uses them: ``decision.to_settings()`` with the own
+        hull in the clearance.  The paper's USV is a point; ours keeps ``decision.safety_radius_m``
+        from the circle around its hull (``vessel.hull_radius_m``), so the radius decide() plans with,
+        from the own reference point, is ``safety_radius_m + hull_radius_m`` (an 8 x 3 m hull: +4.3 m).
+        The targets' hulls are the ellipse model's (section 3.2)."""
+        s = self.decision.to_settings()
+        return dataclasses.replace(s, safety_radius_m=s.safety_radius_m + self.vessel.hull_radius_m)
 
     @model_validator(mode="after")
     def _zenoh_keys(self) -> "ColavConfig":

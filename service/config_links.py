@@ -42,8 +42,15 @@ class _Section(BaseModel):
 class VesselConfig(_Section):
     name: str = Field("usv1", description="vessel name, used in Zenoh keys")
     mmsi: int | None = Field(None, ge=0, le=999_999_999, description="own MMSI: AIS reports of it are ignored")
-    length_m: float = Field(8.0, gt=0)
-    beam_m: float = Field(3.0, gt=0)
+    # the own hull: the decision keeps decision.safety_radius_m from the circle around its length x beam
+    # plan (ColavConfig.decision_settings); the GNSS / AIS position is taken as the hull's centre
+    length_m: float = Field(8.0, ge=0, description="own hull length overall (0 with beam 0: a point, the paper's USV)")
+    beam_m: float = Field(3.0, ge=0, description="own hull beam")
+
+    @property
+    def hull_radius_m(self) -> float:
+        """The radius of the circle around the own hull's length x beam plan (its half-diagonal)."""
+        return 0.5 * math.hypot(self.length_m, self.beam_m)
     origin_lat_deg: float | None = Field(None, gt=-90, lt=90, description="local NED origin; default: home / first fix")
     origin_lon_deg: float | None = Field(None, ge=-180, le=180)
     # own-ship plausibility gate (service.ownship): a fix the hull cannot have made is rejected

@@ -139,7 +139,7 @@ def test_every_cycle_replays_from_the_decision_log(tmp_path):
     cfg = lockstep_config(load_config(DEFAULT_CONFIG), sc, records_dir=tmp_path)
     LockstepRun(sc, cfg).run()
     recs = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
-    settings = cfg.decision.to_settings()
+    settings = cfg.decision_settings()
     acting = 0
     for prev, rec in zip([None] + recs[:-1], recs):
         d = replay_cycle(rec, prev, settings)

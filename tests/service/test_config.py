@@ -35,6 +35,31 @@ def test_defaults_without_file():
     assert "AIS_VESSEL" in c.mavlink.stream_rates_hz
 
 
+def test_the_own_hull_is_in_the_clearance_the_decision_keeps(tmp_path):
+    # vessel.length_m / beam_m did nothing (a newcomer's review): the decision now keeps the safety
+    # radius from the circle around the hull's plan, its half-diagonal
+    c = load_config()
+    assert c.decision_settings().safety_radius_m == pytest.approx(50.0 + 0.5 * math.hypot(8.0, 3.0))
+    f = tmp_path / "hull.toml"
+    f.write_text("[vessel]\nlength_m = 30.0\nbeam_m = 16.0\n[decision]\nsafety_radius_m = 40.0\n")
+    c = load_config(f)
+    assert c.vessel.hull_radius_m == pytest.approx(17.0)
+    assert c.decision_settings().safety_radius_m == pytest.approx(57.0)
+    assert c.decision.to_settings().safety_radius_m == 40.0      # the configured value, unchanged
+    f.write_text("[vessel]\nlength_m = 0\nbeam_m = 0\n")
+    assert load_config(f).decision_settings().safety_radius_m == 50.0   # a point: the paper's USV
+    assert load_config(f).decision_settings() == load_config(f).decision.to_settings()
+
+
+def test_the_service_decides_with_the_hull_in_the_clearance(tmp_path):
+    from service.app import ColavService
+
+    f = tmp_path / "hull.toml"
+    f.write_text("[vessel]\nlength_m = 24.0\nbeam_m = 7.0\n")
+    svc = ColavService(load_config(f), warm_up=False)
+    assert svc.settings.safety_radius_m == pytest.approx(62.5)
+
+
 def test_shipped_config_loads_and_equals_defaults():
     c = load_config(SHIPPED)
     assert c.model_dump() == ColavConfig().model_dump() | {"records": c.records.model_dump()}

@@ -1,6 +1,6 @@
 """The image's promises that no CI engine builds (issue 11, Build 7; ``make docker-smoke`` builds it
 where an engine exists): a pinned base, no plotting by default, the kernels baked for a generic CPU
-before the non-root user takes over, the AIS and Zenoh listeners on 0.0.0.0 - and that
+before the non-root user takes over, the AIS and Zenoh listeners left on loopback - and that
 ``NUMBA_CPU_NAME=generic`` really keys numba's cache on no CPU model or feature."""
 
 from __future__ import annotations
@@ -43,7 +43,9 @@ def test_kernels_baked_for_a_generic_cpu_then_non_root():
     assert env_i < warm_i < user_i, final
     assert "NUMBA_CACHE_DIR=" in final[env_i] and final[user_i] != "USER root"
     env = final[env_i]
-    assert "USV_COLAV__AIS__NMEA_UDP=0.0.0.0:10110" in env and '"tcp/0.0.0.0:7447"' in env, env
+    # the listeners stay on the shipped config's loopback: with --network host a 0.0.0.0 default in the
+    # image opened the unauthenticated NMEA input and Zenoh on every interface (a newcomer's review)
+    assert "0.0.0.0" not in "\n".join(final), final
 
 
 @pytest.mark.skipif(platform.machine() != "x86_64", reason="the image is built for x86-64")
