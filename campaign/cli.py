@@ -58,9 +58,10 @@ def _print_goals(out: Path) -> None:
     groups = by_source(load_results(out))
     judged = {k: judge(figures(v)) for k, v in groups.items()}
     names = list(groups)
-    print(f"{'goal':<92}" + "".join(f"{n + ' (' + str(len(groups[n])) + ')':>22}" for n in names))
+    w = max(len(g["goal"]) for g in judged["all"]) + 1     # the whole goal: a newcomer read a cut one
+    print(f"{'goal':<{w}}" + "".join(f"{n + ' (' + str(len(groups[n])) + ')':>22}" for n in names))
     for i, g in enumerate(judged["all"]):
-        print(f"{g['goal'][:91]:<92}" + "".join(
+        print(f"{g['goal']:<{w}}" + "".join(
             f"{fmt(judged[n][i]['value']) + ' ' + judged[n][i]['verdict']:>22}" for n in names))
 
 

@@ -203,10 +203,10 @@ def plot_trajectories(run: Any, path: Path, truth_shift: tuple[float, float], tr
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
-    ax.set_title(f"Encounter (ground truth solid, service's view dashed; dots every {TICK_S:.0f} s; "
-                 f"circles r = {tr.radius:g} m at each closest approach)", fontsize=10)
+    ax.set_xlabel("east of the service's origin (HOME, else its first fix) [m]")
+    ax.set_ylabel("north of the service's origin [m]")
+    ax.set_title(f"Encounter (ground truth solid, service's view dashed; dots every {TICK_S:.0f} s; circles: "
+                 f"the service's safety radius {tr.radius:g} m at each closest approach)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     for i, (t, label) in enumerate(instants):

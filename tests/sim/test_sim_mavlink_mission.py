@@ -175,13 +175,24 @@ async def test_auto_follows_uploaded_mission_and_resumes_after_guided(mk_scenari
         pts = [(0.0, 0.0), (120.0, 0.0), (120.0, 120.0), (240.0, 120.0)]
         ack = await _upload(c, h.plant.frame, pts)
         assert ack.type == mav.MAV_MISSION_ACCEPTED
+        at_reach: dict[int, tuple[float, float]] = {}   # where the boat was when the autopilot moved on
+
+        def on_step(r) -> None:
+            seq = r.plant.autopilot.current_seq
+            if seq not in at_reach:
+                at_reach[seq] = (r.plant.own.north_m, r.plant.own.east_m)
+
+        h.add_step_hook(on_step)
         c.command_long(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         await c.ack(mav.MAV_CMD_COMPONENT_ARM_DISARM)
         c.command_long(mav.MAV_CMD_DO_SET_MODE, 1, 10)
         assert (await c.ack(mav.MAV_CMD_DO_SET_MODE)).result == mav.MAV_RESULT_ACCEPTED
         reached = await c.wait_msg("MISSION_ITEM_REACHED", lambda m: m.seq == 1, timeout_s=10.0)
         assert reached is not None
-        assert math.hypot(h.plant.own.north_m - 120.0, h.plant.own.east_m) < 15.0
+        # (the position when item 2 became current, not after the message's trip: at 50x under load
+        # the boat had sailed on 16 m by the time the test looked)
+        north, east = at_reach[2]
+        assert math.hypot(north - 120.0, east) < 15.0
         assert h.plant.autopilot.current_seq == 2
         nco = await c.wait_msg("NAV_CONTROLLER_OUTPUT", since=len(c.received))
         assert nco is not None and nco.wp_dist > 0
