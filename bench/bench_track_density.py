@@ -64,6 +64,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
     ingest = AisIngest(position_gate=None if before else table.admits)
     dt = 1.0 / (rate_hz or cfg.decision.rate_hz)
     rng_m, max_age = cfg.tracks.max_range_m, cfg.tracks.max_age_s
+    radius_m = cfg.decision_settings().safety_radius_m       # the service's (the own hull in it)
     lost_s = lost_target_s(feed)
     ids = np.array([f"mmsi:{m}" for m in feed.mmsi])
     index = {x: i for i, x in enumerate(ids)}
@@ -109,7 +110,7 @@ def run(feed: Feed, *, max_tracks: int | None = None, rate_hz: float | None = No
         table.maybe_prune(t)
         notice_texts(table.pop_notices())
         views = [v for v in table.tracks(t, geodetic=False)
-                 if (within_range(v, on, oe, rng_m, cfg.decision.safety_radius_m) if not before
+                 if (within_range(v, on, oe, rng_m, radius_m) if not before
                      else math.hypot(v.north_m - on, v.east_m - oe) <= rng_m)]      # as ColavService._cycle
         targets = [v.to_target() for v in views]
         c2, t2 = time.thread_time(), time.perf_counter()

@@ -198,8 +198,13 @@ class LockstepRun:
 def lockstep_config(base: ColavConfig, scenario: Any, *, radius_factor: float = 1.2,
                     records_dir: str | Path | None = None) -> ColavConfig:
     """The service configuration ``make demo`` uses, for lockstep: the safety radius 20 % above the
-    scenario's collision radius, no Zenoh, NMEA fed in memory, records only when asked."""
+    scenario's collision radius, kept from the own hull the scenario gives (``own_ship.length_m`` /
+    ``beam_m``, where set; else the configuration's), no Zenoh, NMEA fed in memory, records only when
+    asked."""
+    own = scenario.own_ship
+    hull = {k: getattr(own, k) for k in ("length_m", "beam_m") if k in own.model_fields_set}
     upd = {
+        "vessel": base.vessel.model_copy(update=hull),
         "decision": base.decision.model_copy(update={
             "safety_radius_m": scenario.scenario.safety_radius_m * radius_factor}),
         "zenoh": base.zenoh.model_copy(update={"enabled": False}),

@@ -251,9 +251,10 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
             await self._shutdown(handback=False)
             return self.exit_code
         self.started.set()
-        log.info("event=started vessel=%s mavlink=%s nmea_port=%s zenoh=%s records=%s version=%s",
-                 self.cfg.vessel.name, self.cfg.mavlink.url, self.nmea_port,
-                 self.cfg.zenoh.enabled, self.decisions_path, _version())
+        log.info("event=started vessel=%s mavlink=%s nmea_port=%s zenoh=%s records=%s version=%s "
+                 "safety_radius_m=%.1f hull_radius_m=%.1f", self.cfg.vessel.name, self.cfg.mavlink.url,
+                 self.nmea_port, self.cfg.zenoh.enabled, self.decisions_path, _version(),
+                 self.settings.safety_radius_m, self.cfg.vessel.hull_radius_m)
         try:
             await self._main_loop()
         finally:

@@ -251,7 +251,8 @@ def format_table(s: dict[str, Any]) -> str:
             ("time in state [s]", ", ".join(f"{k} {v:.1f}" for k, v in sorted(s["time_in_state_s"].items()))),
             ("decision latency (decide()) median / p99 / max [ms]",
              f"{s['compute_ms_median']:.2f} / {s['compute_ms_p99']:.2f} / {s['compute_ms_max']:.2f}"),
-            ("service safety radius [m]", s.get("safety_radius_m"))]
+            ("service safety radius [m] (from the own position: the configured one + the own hull's circle)",
+             None if s.get("safety_radius_m") is None else round(float(s["safety_radius_m"]), 1))]
     if g:
         rows += [("time to goal [s]", g.get("time_to_final_waypoint_s")), ("path length [m]", g.get("path_length_m"))]
     rej = s.get("rejections") or {}

@@ -10,7 +10,8 @@ MAVLink, NMEA and Zenoh, exactly as on a boat):
    ArduPilot SITL it holds its clock until the service connects;
 3. starts the avoidance service ``usv-colav run`` with the shipped config and those endpoints
    (environment overrides ``USV_COLAV__SECTION__KEY``), Zenoh listening on 127.0.0.1 only, scouting off,
-   and a safety radius 20 % above the scenario's collision radius;
+   the own hull from the scenario's own ship and a safety radius 20 % above the scenario's collision
+   radius (``--radius-factor``), as ``campaign.lockstep.lockstep_config`` does;
 4. subscribes to ``usv/<vessel>/colav/**`` over Zenoh from this process and validates every decision
    against the published JSON Schema;
 5. when the scenario ends, stops the service (SIGINT: bounded hand-back) and runs
@@ -221,8 +222,12 @@ def _scenario_path(arg: str) -> Path | None:
 async def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default=str(ROOT / "config/scenarios/table3.toml"))
-    ap.add_argument("--config", default=None, help="service configuration (default: the shipped "
-                    "config/usv-colav.toml, with the safety radius set to 1.2 x the scenario's)")
+    ap.add_argument("--config", default=str(ROOT / "config/usv-colav.toml"),
+                    help="service configuration; the demo sets in it the safety radius (--radius-factor) and "
+                    "the own hull (the scenario's own ship, where it gives one), as the campaign does")
+    ap.add_argument("--radius-factor", type=float, default=1.2,
+                    help="the service's decision.safety_radius_m = this x the scenario's collision radius "
+                    "(default 1.2: a 20 %% margin); 0 keeps the configuration's")
     ap.add_argument("--speedup", type=float, default=20.0)
     ap.add_argument("--run-dir", default=None, help="default runs/demo-<UTC time>")
     ap.add_argument("--timeout-s", type=float, default=600.0, help="wall-time bound on the whole demo")
@@ -248,13 +253,19 @@ async def main(argv: list[str] | None = None) -> int:
     with open(args.scenario, "rb") as fh:
         sc = tomllib.load(fh)
     env = dict(os.environ)
-    if args.config is None:
-        # the shipped config: the service plans with a 20 % margin over the plant's collision radius
-        # (the scenario's); a --config FILE is the operator's and keeps its own
-        args.config = str(ROOT / "config/usv-colav.toml")
-        radius_m = float(sc.get("scenario", {}).get("safety_radius_m", 50.0)) * 1.2
+    # the service describes the plant's boat (as campaign.lockstep.lockstep_config does): its hull, where
+    # the scenario gives one, and a safety radius with a margin over the plant's collision radius
+    own = sc.get("own_ship", {})
+    hull = {k: float(own[k]) for k in ("length_m", "beam_m") if k in own}
+    for k, v in hull.items():
+        env[f"USV_COLAV__VESSEL__{k.upper()}"] = f"{v:g}"
+    if args.radius_factor > 0.0:
+        radius_m = float(sc.get("scenario", {}).get("safety_radius_m", 50.0)) * args.radius_factor
         env["USV_COLAV__DECISION__SAFETY_RADIUS_M"] = f"{radius_m:g}"
-        print(f"demo: service safety radius {radius_m:g} m (1.2 x the scenario's; --config FILE keeps its own)")
+        print(f"demo: decision.safety_radius_m {radius_m:g} ({args.radius_factor:g} x the scenario's; "
+              f"--radius-factor 0 keeps the config's), kept from the own hull"
+              + (f" {hull.get('length_m', '?'):g} x {hull.get('beam_m', '?'):g} m" if len(hull) == 2 else "")
+              + " (the service logs the radius it plans with: event=started safety_radius_m=)")
     env.update({
         "USV_COLAV__MAVLINK__URL": f"tcp:127.0.0.1:{mav_port}",
         "USV_COLAV__AIS__NMEA_UDP": f"127.0.0.1:{ais_port}",

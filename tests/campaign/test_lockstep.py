@@ -105,3 +105,23 @@ def test_lockstep_run_is_deterministic_and_closes_the_loop():
         assert abs(seen[name] - 10.0 * a.sim_s) <= 3, (name, seen[name], a.sim_s)
     for name in ("SYS_STATUS", "GPS_RAW_INT", "LOCAL_POSITION_NED", "POSITION_TARGET_GLOBAL_INT"):
         assert seen.get(name, 0) <= 2, (name, seen.get(name))
+
+
+def test_lockstep_config_describes_the_plants_boat(tmp_path):
+    """The service plans with 1.2 x the scenario's radius, kept from the plant's hull where the
+    scenario gives one (as tools/demo.py and the e2e harness do); else the configuration's hull."""
+    import tomllib
+
+    from campaign.sources import random_scenario, to_toml
+    from sim.scenario import parse_scenario
+
+    base = load_config(DEFAULT_CONFIG)
+    sc = load_scenario(SCENARIO_DIR / "head_on.toml")            # own_ship 8.45 x 2.71 m
+    cfg = lockstep_config(base, sc)
+    assert (cfg.vessel.length_m, cfg.vessel.beam_m) == (8.45, 2.71)
+    assert cfg.decision.safety_radius_m == sc.scenario.safety_radius_m * 1.2
+    assert cfg.decision_settings().safety_radius_m == cfg.decision.safety_radius_m + cfg.vessel.hull_radius_m
+    _, d = random_scenario(0, 1)                                  # no own hull in the file
+    assert "length_m" not in d["own_ship"]
+    cfg = lockstep_config(base, parse_scenario(tomllib.loads(to_toml(d))))
+    assert (cfg.vessel.length_m, cfg.vessel.beam_m) == (base.vessel.length_m, base.vessel.beam_m)

@@ -46,7 +46,7 @@ def test_a_fast_vessel_without_sog_cog_is_tracked_from_its_positions_into_range(
     cfg = load_config(None)
     table = table_from_config(cfg, FRAME)
     ingest = AisIngest()
-    radius_m = cfg.decision.safety_radius_m
+    radius_m = cfg.decision_settings().safety_radius_m       # the service's (the own hull in it)
     known, na = 244000101, 244000102
     seen = {known: [], na: []}
     stored = 0                                           # reports of the "not available" vessel taken
