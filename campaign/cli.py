@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="usv-colav campaign",
                                 description="COLREGS scenario campaigns scored from ground truth")
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run a campaign (resumable: done cases are skipped)")
+    r = sub.add_parser("run", help="run a campaign (resumable: cases done by the same code and config are skipped)")
     r.add_argument("--source", action="append", required=True,
                    help="random:N | trafficgen[:DIR] | a scenario folder or file (repeatable)")
     r.add_argument("--mode", choices=["lockstep", "full"], default="lockstep")
@@ -78,7 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (FileNotFoundError, ValueError) as exc:
             print(f"usv-colav campaign: {exc}", file=sys.stderr)
             return 2
-        print(f"campaign: {rec['cases']} cases, ran {rec['ran']} (skipped {rec['skipped']} done), "
+        print(f"campaign: {rec['cases']} cases, ran {rec['ran']} (skipped {rec['skipped']} done by this code, "
+              f"ran again {rec['stale']} made by other code or config), "
               f"{len(rec['errors'])} errors, wall {rec['wall_s']} s, {rec['sim_s']} s simulated "
               f"({rec['throughput_sim_per_wall']}x on {rec['workers'] or 'the cluster'})")
         for k, v in list(rec["errors"].items())[:10]:

@@ -20,6 +20,7 @@ A re-run with the same ``--out`` skips every case that already has its result fi
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -63,9 +64,29 @@ def _service_config(config_path: str, scenario):
     return lockstep_config(base, scenario)
 
 
+#: the code a case's result depends on: results made by other code are stale (``code_fingerprint``)
+FINGERPRINT_PATHS = ("service", "sim", "protocols", "campaign", "tools/demo.py")
+
+
+def code_fingerprint(config_path: str | Path, mode: str) -> str:
+    """A digest of the code and configuration a case's result comes from: every ``.py`` of the
+    service, the plant, the protocols and the campaign (and the demo, full mode's runner), the
+    configuration file and the mode.  A re-run into a results directory skips only the cases whose
+    result carries the same digest: a result another version of the code made is run again, not
+    reported as today's."""
+    h = hashlib.sha256()
+    for rel in FINGERPRINT_PATHS:
+        p = ROOT / rel
+        for f in sorted(p.rglob("*.py")) if p.is_dir() else [p]:
+            h.update(f.relative_to(ROOT).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    h.update(Path(config_path).read_bytes() + b"\0" + mode.encode())
+    return h.hexdigest()[:16]
+
+
 def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str, config_path: str,
-             out_dir: str, speedup: float = 20.0) -> dict:
-    """Run one case (in a worker), score it from ground truth, write ``results/<case>.json``."""
+             out_dir: str, speedup: float = 20.0, fingerprint: str = "") -> dict:
+    """Run one case (in a worker), score it from ground truth, write ``results/<case>.json`` (with the
+    runner's ``code_fingerprint``)."""
     from campaign.score import score_run
     from campaign.truth import GroundTruth
     from sim.scenario import load_scenario
@@ -98,6 +119,7 @@ def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str
     truth.save_npz(Path(out_dir) / "truth" / f"{case_id}.npz")
     score = score_run(truth).to_dict()
     rec = {"case": case_id, "source": source, "kind": kind, "mode": mode, "scenario": scenario_path,
+           "fingerprint": fingerprint,
            "wall_s": round(wall, 3), "sim_s": round(float(truth.t_s[-1]) if len(truth.t_s) else 0.0, 2),
            **extra, "score": score, "track": truth.decimated(2.0)}
     path = Path(out_dir) / "results" / f"{case_id}.json"
@@ -201,12 +223,20 @@ def run_campaign(spec: CampaignSpec, progress: bool = True,
     """Run every case not done yet; returns the campaign record (also in ``campaign.json``)."""
     spec.out.mkdir(parents=True, exist_ok=True)
     cases = prepare(spec)
-    todo = [c for c in cases if not (spec.out / "results" / f"{c.case_id}.json").exists()]
+    fp = code_fingerprint(spec.config, spec.mode)
+    todo, stale = [], 0
+    for c in cases:
+        have = _result_fingerprint(spec.out / "results" / f"{c.case_id}.json")
+        if have != fp:
+            todo.append(c)
+            stale += have is not None
+    if stale:
+        log.warning("event=stale_results n=%d fingerprint=%s: run again (made by other code or config)", stale, fp)
     t0 = time.perf_counter()
     done: list[dict] = []
     errors: dict[str, str] = {}
     args = [(c.case_id, str(spec.out / "scenarios" / f"{c.case_id}.toml"), c.source, c.kind, spec.mode,
-             str(spec.config), str(spec.out), spec.speedup) for c in todo]
+             str(spec.config), str(spec.out), spec.speedup, fp) for c in todo]
     if todo:
         from dask.distributed import Client, as_completed
 
@@ -245,7 +275,8 @@ def run_campaign(spec: CampaignSpec, progress: bool = True,
     sim_s = sum(r["sim_s"] for r in done)
     rec = {"sources": list(spec.sources), "mode": spec.mode, "seed": spec.seed, "config": str(spec.config),
            "workers": spec.workers if not spec.scheduler else None, "scheduler": spec.scheduler,
-           "cases": len(cases), "ran": len(done), "skipped": len(cases) - len(todo), "errors": errors,
+           "cases": len(cases), "ran": len(done), "skipped": len(cases) - len(todo), "stale": stale,
+           "fingerprint": fp, "errors": errors,
            "wall_s": round(wall, 1), "sim_s": round(sim_s, 1),
            "throughput_sim_per_wall": round(sim_s / wall, 1) if wall > 0 and done else None,
            "worker_wall_s": round(sum(r["wall_s"] for r in done), 1),
@@ -261,6 +292,15 @@ def run_campaign(spec: CampaignSpec, progress: bool = True,
                                                                         "throughput_sim_per_wall")}])[-20:]
     cj.write_text(json.dumps(rec, indent=1), encoding="utf-8")
     return rec
+
+
+def _result_fingerprint(path: Path) -> str | None:
+    """The fingerprint a result file was made with ("" for one from before fingerprints); None when
+    there is no readable result."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("fingerprint", "")
+    except (OSError, ValueError):
+        return None
 
 
 def rescore(out: Path) -> int:

@@ -57,6 +57,26 @@ def test_a_rerun_skips_done_cases_and_runs_a_missing_one(campaign_dir):
     assert rec["ran"] == 1 and rec["skipped"] == 9 and victim.is_file()
 
 
+def test_a_result_made_by_other_code_is_run_again(campaign_dir):
+    # make clean keeps runs/ (a newcomer's review): a result another version of the code (or config)
+    # made must not be reported as today's.  The fingerprint is the runner's, in every result.
+    res = sorted((campaign_dir / "results").glob("random-*.json"))
+    fps = {json.loads(p.read_text())["fingerprint"] for p in res}
+    assert len(fps) == 1 and len(next(iter(fps))) == 16
+    old = json.loads(res[1].read_text())
+    old["fingerprint"] = "0" * 16
+    res[1].write_text(json.dumps(old))
+    legacy = json.loads(res[2].read_text())
+    del legacy["fingerprint"]                                   # from before fingerprints
+    res[2].write_text(json.dumps(legacy))
+    spec = CampaignSpec(sources=[str(SCENARIO_DIR / "head_on.toml"), str(SCENARIO_DIR / "crossing_port.toml"),
+                                 "random:8"], out=campaign_dir, workers=1, seed=7)
+    rec = run_campaign(spec, progress=False)
+    assert rec["ran"] == 2 and rec["stale"] == 2 and rec["skipped"] == 8
+    assert json.loads(res[1].read_text())["fingerprint"] == rec["fingerprint"]
+    assert json.loads(res[2].read_text())["fingerprint"] == rec["fingerprint"]
+
+
 def test_report_renders_in_headless_chromium(campaign_dir, tmp_path):
     html, md = write_report(campaign_dir)
     text = html.read_text()
