@@ -195,16 +195,21 @@ class LockstepRun:
         return LockstepResult(truth, wall, float(self.plant.t_s), service)
 
 
+def scenario_hull(scenario: Any) -> dict[str, float]:
+    """The own hull the scenario gives (``own_ship.length_m`` / ``beam_m``, only those it sets: a
+    field left to the plant's default is not the operator's boat), as ``vessel`` config keys."""
+    own = scenario.own_ship
+    return {k: getattr(own, k) for k in ("length_m", "beam_m") if k in own.model_fields_set}
+
+
 def lockstep_config(base: ColavConfig, scenario: Any, *, radius_factor: float = 1.2,
                     records_dir: str | Path | None = None) -> ColavConfig:
     """The service configuration ``make demo`` uses, for lockstep: the safety radius 20 % above the
     scenario's collision radius, kept from the own hull the scenario gives (``own_ship.length_m`` /
     ``beam_m``, where set; else the configuration's), no Zenoh, NMEA fed in memory, records only when
     asked."""
-    own = scenario.own_ship
-    hull = {k: getattr(own, k) for k in ("length_m", "beam_m") if k in own.model_fields_set}
     upd = {
-        "vessel": base.vessel.model_copy(update=hull),
+        "vessel": base.vessel.model_copy(update=scenario_hull(scenario)),
         "decision": base.decision.model_copy(update={
             "safety_radius_m": scenario.scenario.safety_radius_m * radius_factor}),
         "zenoh": base.zenoh.model_copy(update={"enabled": False}),
@@ -213,4 +218,4 @@ def lockstep_config(base: ColavConfig, scenario: Any, *, radius_factor: float = 
     return base.model_copy(update=upd)
 
 
-__all__ = ["LockstepRun", "LockstepResult", "MemoryEndpoint", "lockstep_config"]
+__all__ = ["LockstepRun", "LockstepResult", "MemoryEndpoint", "lockstep_config", "scenario_hull"]

@@ -225,20 +225,22 @@ def _cmd_report(args) -> int:
     return 0
 
 
-def _plugin_names() -> list[str]:
-    """The subcommands installed through the ``usv_colav.commands`` entry point (names only: listing
-    them for ``--help`` imports nothing)."""
-    from importlib.metadata import entry_points
-
-    return sorted({ep.name for ep in entry_points(group="usv_colav.commands")})
-
-
-def _plugin(name: str):
-    """A subcommand another installed package adds through the ``usv_colav.commands`` entry point
+def _plugins():
+    """The subcommands other installed packages add through the ``usv_colav.commands`` entry point
     (the campaign: it sits above the service and the plant, so the service never imports it)."""
     from importlib.metadata import entry_points
 
-    for ep in entry_points(group="usv_colav.commands"):
+    return entry_points(group="usv_colav.commands")
+
+
+def _plugin_names() -> list[str]:
+    """The plugin subcommands' names, for ``--help`` (listing them imports nothing)."""
+    return sorted({ep.name for ep in _plugins()})
+
+
+def _plugin(name: str):
+    """The plugin subcommand ``name``, loaded; None when none is installed."""
+    for ep in _plugins():
         if ep.name == name:
             return ep.load()
     return None

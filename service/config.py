@@ -18,7 +18,6 @@ An invalid configuration raises :class:`ConfigError` whose message names every b
 from __future__ import annotations
 
 import dataclasses
-
 import math
 import os
 from pathlib import Path

@@ -490,21 +490,19 @@ def test_exactly_turn_s_past_her_cpa_is_past():
     assert vt is not None
     c, s, a, b = vt
     wn, we = a - 5.0, b
-    # placed so that TCPA (mission) = -15 exactly: r = 15 w + k perp(w)
-    found = None
-    for k in np.linspace(-30.0, 30.0, 241):
-        r = (15.0 * wn - k * we, 15.0 * we + k * wn)
-        t = Target("x", r[0], r[1], c, s)
-        if _cpa(own, t)[1] != -TURN_S:
-            continue
-        for back_deg in range(6, 90):
-            back = dataclasses.replace(own, course_rad=D(360.0 - back_deg))
+    def scenes():   # placed so that TCPA (mission) = -15 exactly: r = 15 w + k perp(w)
+        for k in np.linspace(-30.0, 30.0, 241):
+            r = (15.0 * wn - k * we, 15.0 * we + k * wn)
+            t = Target("x", r[0], r[1], c, s)
+            if _cpa(own, t)[1] != -TURN_S:
+                continue
             t_in = dataclasses.replace(t, north_m=r[0] - 0.3 * wn, east_m=r[1] - 0.3 * we)   # 14.7 s past
-            if o_waits(own, back, [t_in], S) and abs(o_cpa(own, t_in)[1] + 14.7) < 1e-9:
-                found = (back, t, t_in)
-                break
-        if found:
-            break
+            for back_deg in range(6, 90):
+                back = dataclasses.replace(own, course_rad=D(360.0 - back_deg))
+                if o_waits(own, back, [t_in], S) and abs(o_cpa(own, t_in)[1] + 14.7) < 1e-9:
+                    yield back, t, t_in
+
+    found = next(scenes(), None)
     assert found is not None
     back, t, t_in = found
     assert port_return_waits(own, back, [t_in], S) is True
@@ -512,25 +510,22 @@ def test_exactly_turn_s_past_her_cpa_is_past():
 
 
 def test_exactly_turn_s_past_on_the_course_steered_is_past():
-    own = None
     actual = OwnShip(0.0, 0.0, 0.0, 5.0)                     # steering 000 at 5 m/s
-    # a vessel steering 000 at 2 m/s, 45 m astern: exactly 15 s past her CPA on the course steered
-    for mission_deg in range(200, 340):
-        m = dataclasses.replace(actual, course_rad=D(mission_deg))
-        for east in np.linspace(-300.0, 300.0, 121):
-            t = Target("x", -45.0, float(east), 0.0, 2.0)
-            assert _cpa(actual, t)[1] == -TURN_S
-            for alter in (10, 20, 30, 40, 50):
-                back = dataclasses.replace(m, course_rad=D(mission_deg - alter))
-                if o_waits(m, back, [t], S) and o_waits(m, back, [t], S, dataclasses.replace(actual, north_m=-0.3)):
-                    own = (m, back, t)
-                    break
-            if own:
-                break
-        if own:
-            break
-    assert own is not None
-    m, back, t = own
+
+    def scenes():   # a vessel steering 000 at 2 m/s, 45 m astern: exactly 15 s past her CPA on the course steered
+        for mission_deg in range(200, 340):
+            m = dataclasses.replace(actual, course_rad=D(mission_deg))
+            for east in np.linspace(-300.0, 300.0, 121):
+                t = Target("x", -45.0, float(east), 0.0, 2.0)
+                assert _cpa(actual, t)[1] == -TURN_S
+                for alter in (10, 20, 30, 40, 50):
+                    back = dataclasses.replace(m, course_rad=D(mission_deg - alter))
+                    if o_waits(m, back, [t], S) and o_waits(m, back, [t], S, dataclasses.replace(actual, north_m=-0.3)):
+                        yield m, back, t
+
+    found = next(scenes(), None)
+    assert found is not None
+    m, back, t = found
     assert port_return_waits(m, back, [t], S) is True
     assert port_return_waits(m, back, [t], S, actual) is False                                    # exactly 15 s past
     assert port_return_waits(m, back, [t], S, dataclasses.replace(actual, north_m=-0.3)) is True  # 14.9 s past

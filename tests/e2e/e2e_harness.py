@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Awaitable, Callable
 
 
+from campaign.lockstep import scenario_hull
 from protocols.netutil import free_port
 
 from service.app import ColavService
@@ -66,10 +67,9 @@ def service_overrides(scenario, *, mav_url: str, nmea: str | None, records_dir: 
                       extra: dict | None = None) -> dict:
     sc = scenario.scenario
     own = scenario.own_ship
-    # the plant's hull where the scenario gives one (as the demo and the lockstep campaign do)
-    hull = {k: getattr(own, k) for k in ("length_m", "beam_m") if k in own.model_fields_set}
     ov: dict = {
-        "vessel": {"name": "e2e", **hull},
+        # the plant's hull where the scenario gives one (as the demo and the lockstep campaign do)
+        "vessel": {"name": "e2e", **scenario_hull(scenario)},
         "mavlink": {"url": mav_url, "heartbeat_timeout_s": 2.0, "command_timeout_s": 0.5},
         "ais": {"nmea_udp": nmea or "", "mavlink_ais": mavlink_ais},
         "zenoh": {"enabled": zenoh_listen is not None, "listen": zenoh_listen or [], "connect": [],
