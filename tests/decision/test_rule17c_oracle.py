@@ -588,21 +588,30 @@ def _exact_r(d: float) -> float | None:
     return None
 
 
+def _second_vessel(own, seed: int, tcpa_s: tuple[float, float], dcpa_max_m: float, accept, tries: int = 400000):
+    """(o2, answer): the first drawn vessel ``o2`` (any course, 0.5-7 m/s, TCPA in ``tcpa_s``, DCPA up
+    to ``dcpa_max_m`` on either side of the own ship) that ``accept(o2)`` answers truthily."""
+    rng = np.random.default_rng(seed)
+    for _ in range(tries):
+        o2 = target_for(own, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.5, 7.0)), float(rng.uniform(*tcpa_s)),
+                        float(rng.uniform(0.0, dcpa_max_m)), float(rng.choice([-1.0, 1.0])), "o2")
+        answer = accept(o2)
+        if answer:
+            return o2, answer
+    raise AssertionError("no scene")
+
+
 def test_the_nearer_pass_on_the_leg_counts_within_close_quarters_only():
     own, back, w, other = _nearer_on_the_leg(109, lambda dm, tm, db: dm > o_limit(S) + 1.0)
     assert port_return_waits(own, back, [other, w], S) is True
     # the line exactly (R such that 4.4 R is her DCPA on the leg): not within, the wait stands
-    rng = np.random.default_rng(113)
-    for _ in range(400000):
-        o2 = target_for(own, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.5, 7.0)), float(rng.uniform(1.0, 250.0)),
-                        float(rng.uniform(0.0, 280.0)), float(rng.choice([-1.0, 1.0])), "o2")
+    def exact_line(o2):
         dm, tm2 = _cpa(own, o2)
         db, _ = _cpa(back, o2)
         r = _exact_r(dm) if dm < db and 0 < tm2 <= S.tcpa_threshold_s else None
-        if r is not None and o_waits(own, back, [w], dataclasses.replace(S, safety_radius_m=r)):
-            break
-    else:
-        raise AssertionError("no scene")
+        return r if r is not None and o_waits(own, back, [w], dataclasses.replace(S, safety_radius_m=r)) else None
+
+    o2, r = _second_vessel(own, 113, (1.0, 250.0), 280.0, exact_line)
     st = dataclasses.replace(S, safety_radius_m=r)
     assert port_return_waits(own, back, [o2, w], st) is True
     assert port_return_waits(own, back, [o2, w], dataclasses.replace(st, safety_radius_m=math.nextafter(r, math.inf))) is False
@@ -616,16 +625,12 @@ def test_the_nearer_pass_on_the_leg_counts_within_the_tcpa_gate():
     assert port_return_waits(own, back, [other, w], _settings_exact(tm, "tcpa_threshold_s")) is False
     assert port_return_waits(own, back, [other, w], _settings_exact(math.nextafter(tm, 0.0), "tcpa_threshold_s")) is True
     # half a second before her CPA on the leg
-    rng = np.random.default_rng(111)
-    for _ in range(400000):
-        o2 = target_for(own, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.5, 7.0)), float(rng.uniform(0.05, 1.0)),
-                        float(rng.uniform(0.0, 250.0)), float(rng.choice([-1.0, 1.0])), "o2")
+    def just_before_cpa(o2):
         dm, tm2 = o_cpa(own, o2)
         db, _ = o_cpa(back, o2)
-        if dm < db and dm < o_limit(S) and 0 < tm2 <= 1.0:
-            break
-    else:
-        raise AssertionError("no scene")
+        return dm < db and dm < o_limit(S) and 0 < tm2 <= 1.0
+
+    o2, _ = _second_vessel(own, 111, (0.05, 1.0), 250.0, just_before_cpa)
     assert port_return_waits(own, back, [o2, w], S) is False
 
 
