@@ -193,6 +193,9 @@ class TracksConfig(_Section):
     stale_by_class: bool = Field(True, description="an AIS vessel that reports every 30 s or 3 min (class B, "
                                                    "at anchor / moored) is kept to its IEC 62388 lost-target "
                                                    "time (3 / 18 min) instead of max_age_s")
+    manoeuvre_turn_deg: float = Field(30.0, ge=0, le=180, description="an AIS vessel whose recent reports show "
+                                      "her altering course or speed may alter this much more: her region grows "
+                                      "from the report time (0 = off)")
 
     @field_validator("source_priority")
     @classmethod

@@ -24,7 +24,8 @@ def table_from_config(cfg, frame) -> TrackTable:
         min_report_interval_s=t.min_report_interval_s, rate_burst_s=t.rate_burst_s,
         anchor_swing_m=t.anchor_swing_m, uncertainty_growth_mps=t.uncertainty_growth_mps,
         uncertainty_grace_s=t.uncertainty_grace_s, uncertainty_max_m=t.uncertainty_max_m,
-        lost_hold_max_s=t.lost_hold_max_s, stale_by_class=t.stale_by_class)
+        lost_hold_max_s=t.lost_hold_max_s, stale_by_class=t.stale_by_class,
+        manoeuvre_turn_deg=t.manoeuvre_turn_deg)
 
 
 _NOTICE = {

@@ -146,6 +146,10 @@ class TrackTable(AisIngestMixin, ExternalIngestMixin, ThreatsMixin, ViewsMixin, 
         moored at <= 3 kn or of a class B vessel at <= 2 kn (every 3 min) up to 18 min (IEC 62388
         lost-target times) when that is longer than ``stale_after_s``; its uncertainty grows
         after its reporting interval instead of ``uncertainty_grace_s``.
+    manoeuvre_turn_deg:
+        An AIS vessel whose recent reports show her altering course or speed may alter by this
+        much more: her region grows from the report time (:mod:`service.tracktable.manoeuvre`);
+        0 = off.
     """
 
 

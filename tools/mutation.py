@@ -47,6 +47,7 @@ SCOPE = {
     "service/tracktable/external.py": ["service.tracktable.external.*"],
     "service/tracktable/views.py": ["service.tracktable.views.*"],
     "service/tracktable/lost.py": ["service.tracktable.lost.*"],
+    "service/tracktable/manoeuvre.py": ["service.tracktable.manoeuvre.*"],   # manoeuvring targets
     "service/ownship.py": ["service.ownship.*"],
     "service/decision/colregs.py": ["service.decision.colregs.*"],
     "service/decision/decide.py": [          # the use of the emergency search, commitment and memory in decide()

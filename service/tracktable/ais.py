@@ -16,6 +16,7 @@ from service.tracktable.model import (
     _STATIONARY_STATUS, KNOT_MPS, NAV_AT_ANCHOR, STATUS_DRIFT_M, TWO_PI, _fill_velocity, _Kin, _text,
     ais_timing,
 )
+from service.tracktable.manoeuvre import manoeuvre_growth_mps, updated_history
 
 
 class AisIngestMixin:
@@ -204,9 +205,21 @@ class AisIngestMixin:
             lost_s, interval_s = ais_timing(e.ais_class, stationary, sog)
             if lost_s > self.stale_after_s[source]:
                 stale_s, grace_s = lost_s, max(self.uncertainty_grace_s, interval_s)
+        # a vessel altering course or speed (her recent reports say so) may go on: her region grows
+        # from the report time (service.tracktable.manoeuvre)
+        pk = e.kin.get(source)
+        history: tuple = ()
+        if pk is not None:
+            history = pk.history if (pk.uncertain or not pk.course_known) else updated_history(
+                pk.history, pk.report_s, pk.course_rad, pk.speed_mps, float(report_s))
+        if not uncertain and not at_rest:
+            g = manoeuvre_growth_mps(history, float(report_s), course, speed, self.manoeuvre_turn_rad)
+            if g > 0.0:
+                self._count("manoeuvring")
+                grace_s, growth = 0.0, max(growth, g)
         return _Kin(source, float(report_s), float(lat), float(lon), None, None, course, speed, hdg,
                     True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status), stale_s, grace_s,
-                    growth)
+                    growth, history)
 
     def _motion_from_positions(self, prev: _Kin | None, ne, report_s: float) -> tuple[float, float] | None:
         """(speed, course) of a vessel whose report gives no usable SOG/COG, from its previous

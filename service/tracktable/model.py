@@ -75,7 +75,7 @@ STAT_KEYS = (
     "disagreements", "future_stamp", "implausible_speed", "out_of_range", "table_full",
     "rate_limited", "new_rate_limited", "status_stationary", "status_contradicted",
     "uncertain_motion", "lost", "lost_released", "lost_expired", "duplicate",
-    "evicted_dead", "evicted_far", "motion_from_positions", "motion_implausible",
+    "evicted_dead", "evicted_far", "motion_from_positions", "motion_implausible", "manoeuvring",
 )
 
 REJECT_KEYS = ("position_not_available", "invalid", "stale_report", "own_ship_mismatch",
@@ -107,6 +107,7 @@ class _Kin:
     stale_s: float | None = None    # not used beyond this age (None: the source's stale_after_s)
     grace_s: float | None = None    # uncertainty grows beyond this age (None: uncertainty_grace_s)
     growth_mps: float = 0.0         # the region grows at least this fast (motion unknown: how far it may go)
+    history: tuple = ()             # earlier (report_s, course_rad, speed_mps) of this source (manoeuvre evidence)
 
 
 @dataclass(slots=True)

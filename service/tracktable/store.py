@@ -9,6 +9,7 @@ from collections import OrderedDict
 from collections.abc import Iterable, Mapping, Sequence
 
 from protocols.geo import LocalFrame
+from service.tracktable.manoeuvre import DEFAULT_TURN_DEG
 from service.tracktable.model import (
     DEFAULT_MIN_REPORT_INTERVAL_S, DEFAULT_NEW_TRACKS_PER_S, DEFAULT_STALE_AFTER_S, KNOTS_50_MPS,
     REJECT_KEYS, SOURCES, STAT_KEYS, _STATIC_FIELDS, _Bucket, _check_sources, _Entry, _Kin,
@@ -39,7 +40,7 @@ class TableStore:
                  max_target_speed_mps: float = KNOTS_50_MPS, anchor_swing_m: float = 50.0,
                  uncertainty_growth_mps: float = 1.0, uncertainty_grace_s: float = 12.0,
                  uncertainty_max_m: float = 500.0, lost_hold_max_s: float = 600.0,
-                 stale_by_class: bool = True) -> None:
+                 stale_by_class: bool = True, manoeuvre_turn_deg: float = DEFAULT_TURN_DEG) -> None:
         self._frame = frame
         stale = dict(DEFAULT_STALE_AFTER_S)
         if isinstance(stale_after_s, Mapping):
@@ -86,6 +87,9 @@ class TableStore:
         self.uncertainty_max_m = float(uncertainty_max_m)
         self.lost_hold_max_s = float(lost_hold_max_s)
         self.stale_by_class = bool(stale_by_class)
+        if not (0.0 <= manoeuvre_turn_deg <= 180.0):
+            raise ValueError("manoeuvre_turn_deg must be in [0, 180]")
+        self.manoeuvre_turn_rad = math.radians(manoeuvre_turn_deg)
         self.stats: dict[str, int] = dict.fromkeys(STAT_KEYS, 0)
         self._entries: dict[str, _Entry] = {}
         self._statics: OrderedDict[int, dict] = OrderedDict()

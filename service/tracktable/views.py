@@ -127,11 +127,16 @@ class ViewsMixin:
             e0 += fwd * math.sin(h) + stb * math.cos(h)
         return n0, e0
 
+    def _grace_s(self, k: _Kin) -> float:
+        """The age up to which ``k``'s region does not grow: its own (0 for a manoeuvring vessel, a
+        class B vessel's reporting interval), else the table's."""
+        return self.uncertainty_grace_s if k.grace_s is None else k.grace_s
+
     def _grow(self, k: _Kin, now_s: float, age_s: float) -> float:
         """Growth of the safety region: the fixed part (swing circle) plus the age beyond the
         grace (from the report time when the motion is uncertain; at least as fast as the vessel
         may move when it is held for want of a course or speed), capped."""
-        grace = 0.0 if k.uncertain else (k.grace_s or self.uncertainty_grace_s)
+        grace = 0.0 if k.uncertain else self._grace_s(k)
         return min(self.uncertainty_max_m,
                    k.extra_m + max(self.uncertainty_growth_mps, k.growth_mps) * max(0.0, age_s - grace))
 
@@ -156,5 +161,5 @@ class ViewsMixin:
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
             north_m=n, east_m=ea, course_rad=k.course_rad, speed_mps=k.speed_mps,
             length_m=length, beam_m=beam, shape="ellipse" if ellipse else "circle", age_s=dt,
-            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= (k.grace_s or self.uncertainty_grace_s))
+            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= self._grace_s(k))
                            else self._grow(k, now_s, dt)), lost=lost, sources=sources)
