@@ -1,4 +1,5 @@
-"""Rule 17(c) for the way back to the mission (pure; docs/decision.md, "Session 11").
+"""Rule 17(c) (and Rule 14(a)) for the way back to the mission (pure; docs/decision.md, "Session 11",
+"Session 13").
 
 Rule 17(c): "A power-driven vessel which takes action in a crossing situation ... to avoid collision
 with another power-driven vessel shall, if the circumstances of the case admit, not alter course to
@@ -23,7 +24,7 @@ from .frames import wrap_pi
 from .types import DecisionSettings, OwnShip, Target
 
 __all__ = ["CLOSE_QUARTERS_R", "CLOSE_QUARTERS_MARGIN_FRAC", "PORT_RETURN_MIN_RAD", "CROSSING_MIN_RAD",
-           "CROSSING_MAX_RAD", "TURN_S", "port_return_waits"]
+           "TURN_S", "port_return_waits"]
 
 #: close quarters, in safety radii: the campaign evaluator's line for Rules 15 and 17(c) (4 R)
 CLOSE_QUARTERS_R = 4.0
@@ -33,10 +34,13 @@ CLOSE_QUARTERS_MARGIN_FRAC = 0.1
 #: a return course more than this to port of the mission course is a port alteration (the campaign
 #: evaluator's ``alter_detect_deg``: its Rule 17(c) test counts a course deviation below -5 deg)
 PORT_RETURN_MIN_RAD = math.radians(5.0)
-#: courses crossing the own course: the paper's Fig 5 sectors (within 45 deg: overtaking; 165-195 deg:
-#: head-on; between: crossing)
+#: courses crossing or meeting the own course: more than 45 deg from it (the paper's Fig 5 sectors:
+#: within 45 deg overtaking / overtaken; 45-165 deg crossing; 165-195 deg head-on).  Head-on counts
+#: (session 13): a port turn back towards a vessel meeting us on our port bow before her CPA is the
+#: alteration Rule 14(a) forbids ("each shall alter her course to starboard so that each shall pass on
+#: the port side of the other"); campaign random-0-0183 and -0392 turned back to port across such a
+#: vessel's bow (176.6 and 177.3 deg from the mission course, passed 111.6 and 91.0 m off)
 CROSSING_MIN_RAD = math.radians(45.0)
-CROSSING_MAX_RAD = math.radians(165.0)
 #: the time the boat takes to turn (10-20 s: decide.HOLD_TOLERANCE): a vessel within this past her CPA at
 #: the mission course is still before it on the boat's actual track while it turns
 TURN_S = 15.0
@@ -59,7 +63,7 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
     """True when the return ``back`` (the own ship on the course back to the leg) is a port alteration
     from the mission course (``mission``: the own ship on it, at its speed) by more than
     ``PORT_RETURN_MIN_RAD`` towards a vessel under way on the own port side (relative bearing 180-360
-    deg at the mission course) on a crossing course (``CROSSING_MIN_RAD`` - ``CROSSING_MAX_RAD`` from
+    deg at the mission course) on a crossing or meeting course (more than ``CROSSING_MIN_RAD`` from
     the mission course) that is still before her CPA, and near it (TCPA > 0 within the in-extremis
     window ``in_extremis_tcpa_s``, see below: farther off the return is
     no turn for her, and waiting for her held the boat on its parallel leg for minutes: random-0-0019,
@@ -93,8 +97,8 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
         rb = wrap_pi(math.atan2(t.east_m - mission.east_m, t.north_m - mission.north_m) - mission.course_rad)
         if rb >= 0.0:
             continue                                  # not on the own port side
-        if not CROSSING_MIN_RAD < abs(wrap_pi(t.course_rad - mission.course_rad)) < CROSSING_MAX_RAD:
-            continue                                  # overtaking / overtaken / head-on: no crossing
+        if not CROSSING_MIN_RAD < abs(wrap_pi(t.course_rad - mission.course_rad)):
+            continue                                  # overtaking / overtaken: no crossing or meeting
         if not (0.0 < t_mission <= window or (-TURN_S < t_mission <= 0.0 and 0.0 < t_back <= window)):
             continue
         if actual is not None and _cpa(actual, t)[1] <= -TURN_S:

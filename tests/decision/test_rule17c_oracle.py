@@ -26,7 +26,7 @@ import pytest
 from service.decision import DecisionSettings, OwnShip, Target
 from service.decision import colregs
 from service.decision.rule17c import (
-    CLOSE_QUARTERS_MARGIN_FRAC, CLOSE_QUARTERS_R, CROSSING_MAX_RAD, CROSSING_MIN_RAD, PORT_RETURN_MIN_RAD,
+    CLOSE_QUARTERS_MARGIN_FRAC, CLOSE_QUARTERS_R, CROSSING_MIN_RAD, PORT_RETURN_MIN_RAD,
     TURN_S, _cpa, port_return_waits,
 )
 
@@ -82,7 +82,7 @@ def o_waits(mission: OwnShip, back: OwnShip, targets, settings: DecisionSettings
         side = _cross(um, r)
         on_port = side < 0.0 or (side == 0.0 and float(um @ r) < 0.0)   # dead astern: relative 180
         between = math.degrees(math.acos(max(-1.0, min(1.0, float(um @ _vel(t.course_rad, 1.0))))))
-        crossing = 45.0 < between < 165.0
+        crossing = 45.0 < between                # crossing (Rule 17(c)) or meeting head-on (Rule 14(a))
         w = settings.in_extremis_tcpa_s
         before = 0.0 < tm <= w or (-TURN_S < tm <= 0.0 and 0.0 < tb <= w)
         if actual is not None and o_cpa(actual, t)[1] <= -TURN_S:
@@ -375,7 +375,7 @@ def test_a_vessel_on_the_starboard_bow_is_not_waited_for():
         dm, tm = o_cpa(o, t)
         db, tb = o_cpa(b, t)
         ang = math.degrees(math.acos(max(-1, min(1, float(_vel(o.course_rad, 1) @ _vel(t.course_rad, 1))))))
-        return (t.speed_mps >= NUW and 45 < ang < 165 and 0 < tm <= 60 and db < dm
+        return (t.speed_mps >= NUW and 45 < ang and 0 < tm <= 60 and db < dm
                 and db < o_limit(S) and not (dm < o_limit(S) and dm < db))
     own, back, ts, _ = find(104, pred)
     assert port_return_waits(own, back, ts, S) is False
@@ -399,15 +399,19 @@ def _crossing_edge(course_rad: float, seed: int):
     raise AssertionError("no scene")
 
 
-def test_the_crossing_sector_edges_are_not_crossing():
-    """Within 45 deg of the own course is overtaking / overtaken, 165-195 deg head-on: a vessel on
-    exactly either edge is not on a crossing course; just inside it she is."""
+def test_the_crossing_sector_edge_is_not_crossing_and_head_on_is_waited_for():
+    """Within 45 deg of the own course is overtaking / overtaken: a vessel on exactly that edge is not
+    on a crossing course; just inside it she is.  A vessel meeting us head-on on our port bow (165-180
+    deg from the mission course) is waited for too (Rule 14(a): each alters to starboard), up to the
+    reciprocal course itself."""
     from service.decision.frames import wrap_pi
-    for edge, inside, seed in ((CROSSING_MIN_RAD, CROSSING_MIN_RAD + 1e-6, 41), (-CROSSING_MAX_RAD, -CROSSING_MAX_RAD + 1e-6, 42)):
-        assert abs(wrap_pi(edge - 0.0)) in (CROSSING_MIN_RAD, CROSSING_MAX_RAD)
-        own, back, t = _crossing_edge(edge, seed)
-        assert port_return_waits(own, back, [t], S) is False
-        assert port_return_waits(own, back, [dataclasses.replace(t, course_rad=inside % (2 * math.pi))], S) is True
+    own, back, t = _crossing_edge(CROSSING_MIN_RAD, 41)
+    assert abs(wrap_pi(CROSSING_MIN_RAD - 0.0)) == CROSSING_MIN_RAD
+    assert port_return_waits(own, back, [t], S) is False
+    assert port_return_waits(own, back, [dataclasses.replace(t, course_rad=CROSSING_MIN_RAD + 1e-6)], S) is True
+    for k, course_deg in enumerate((-165.0, 170.0, 179.9, 180.0, -179.9)):
+        own, back, t = _crossing_edge(D(course_deg) % (2 * math.pi), 42 + k)
+        assert port_return_waits(own, back, [t], S) is True, course_deg
 
 
 def _settings_exact(value: float, field: str) -> DecisionSettings:
