@@ -212,14 +212,14 @@ class AisIngestMixin:
         if pk is not None:
             history = pk.history if (pk.uncertain or not pk.course_known) else updated_history(
                 pk.history, pk.report_s, pk.course_rad, pk.speed_mps, float(report_s))
+        manoeuvre = 0.0
         if not uncertain and not at_rest:
-            g = manoeuvre_growth_mps(history, float(report_s), course, speed, self.manoeuvre_turn_rad)
-            if g > 0.0:
+            manoeuvre = manoeuvre_growth_mps(history, float(report_s), course, speed, self.manoeuvre_turn_rad)
+            if manoeuvre > 0.0:
                 self._count("manoeuvring")
-                grace_s, growth = 0.0, max(growth, g)
         return _Kin(source, float(report_s), float(lat), float(lon), None, None, course, speed, hdg,
                     True, known, None, extra, uncertain, (lat, lon, sog, cog, hdg, nav_status), stale_s, grace_s,
-                    growth, history)
+                    growth, history, manoeuvre)
 
     def _motion_from_positions(self, prev: _Kin | None, ne, report_s: float) -> tuple[float, float] | None:
         """(speed, course) of a vessel whose report gives no usable SOG/COG, from its previous

@@ -108,6 +108,7 @@ class _Kin:
     grace_s: float | None = None    # uncertainty grows beyond this age (None: uncertainty_grace_s)
     growth_mps: float = 0.0         # the region grows at least this fast (motion unknown: how far it may go)
     history: tuple = ()             # earlier (report_s, course_rad, speed_mps) of this source (manoeuvre evidence)
+    manoeuvre_mps: float = 0.0      # manoeuvring: the region grows this fast from the report time (no grace)
 
 
 @dataclass(slots=True)

@@ -133,12 +133,14 @@ class ViewsMixin:
         return self.uncertainty_grace_s if k.grace_s is None else k.grace_s
 
     def _grow(self, k: _Kin, now_s: float, age_s: float) -> float:
-        """Growth of the safety region: the fixed part (swing circle) plus the age beyond the
-        grace (from the report time when the motion is uncertain; at least as fast as the vessel
-        may move when it is held for want of a course or speed), capped."""
+        """Growth of the safety region: the fixed part (swing circle) plus the larger of the age
+        beyond the grace (from the report time when the motion is uncertain; at least as fast as
+        the vessel may move when it is held for want of a course or speed) and, for a manoeuvring
+        vessel, her own rate from the report time; capped."""
         grace = 0.0 if k.uncertain else self._grace_s(k)
-        return min(self.uncertainty_max_m,
-                   k.extra_m + max(self.uncertainty_growth_mps, k.growth_mps) * max(0.0, age_s - grace))
+        overdue = max(self.uncertainty_growth_mps, k.growth_mps) * max(0.0, age_s - grace)
+        # a manoeuvring vessel (service.tracktable.manoeuvre): from the report time, at her own rate
+        return min(self.uncertainty_max_m, k.extra_m + max(k.manoeuvre_mps * age_s, overdue))
 
     def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool,
               sources: tuple[str, ...], lost: bool = False) -> TrackView:
@@ -161,5 +163,6 @@ class ViewsMixin:
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
             north_m=n, east_m=ea, course_rad=k.course_rad, speed_mps=k.speed_mps,
             length_m=length, beam_m=beam, shape="ellipse" if ellipse else "circle", age_s=dt,
-            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= self._grace_s(k))
+            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and k.manoeuvre_mps == 0.0
+                                   and dt <= self._grace_s(k))
                            else self._grow(k, now_s, dt)), lost=lost, sources=sources)

@@ -264,3 +264,24 @@ def test_manoeuvre_turn_deg_is_checked():
     with pytest.raises(ValueError):
         table_from_config(load_config(None).model_copy(update={"tracks": load_config(None).tracks.model_copy(
             update={"manoeuvre_turn_deg": 200.0})}), FRAME)
+
+
+def test_a_slow_class_b_vessel_seen_slowing_grows_at_her_own_speed_not_the_tables():
+    """Campaign random-0-0592: a 55 m class B ship slows 3.42 -> 0.67 m/s (1.3 kn: she now reports every
+    3 min).  She may stop: her region grows at 0.67 m/s from that report - not at the table's 1 m/s
+    growth for overdue reports, which starts only after her 3 min interval (then the larger counts)."""
+    cfg = load_config(None)
+    table = table_from_config(cfg, FRAME)
+    ingest = AisIngest()
+    table.set_own_ship(0.0, -3000.0, 0.0, 0.0, 0.0)
+    for t, n, sog in ((0.0, 0.0, 3.42), (30.0, 60.0, 0.67)):
+        for line in _class_b(244000303, t, n, 0.0, 339.0, sog):
+            table.feed(ingest.feed_datagram(line + "\r\n", t))
+    v_rep = round(0.67 / KN, 1) * KN                        # the SOG as AIS carries it (0.1 kn)
+    for age in (1.0, 60.0, 150.0, 180.0):
+        (v,) = table.tracks(30.0 + age, geodetic=False)
+        assert v.uncertainty_m == pytest.approx(v_rep * age, rel=1e-9), age
+    (v,) = table.tracks(30.0 + 600.0, geodetic=False)            # overdue: 1 m/s after 180 s is larger
+    assert v.uncertainty_m == pytest.approx(cfg.tracks.uncertainty_growth_mps * (600.0 - 180.0))
+    assert v.uncertainty_m > v_rep * 600.0
+    assert table.stats["manoeuvring"] == 1
