@@ -24,9 +24,59 @@ loop, but the clock does not wait for it.
 from __future__ import annotations
 
 import asyncio
+import contextvars
+import heapq
 import selectors
+from asyncio import base_events, events
 
 MAX_REAL_BLOCK_S = 1.0
+
+
+class _Handle(events.Handle):
+    """``asyncio.Handle`` with the non-debug ``__init__`` / ``cancel`` inline (no ``get_debug()``
+    call per handle; a loop in debug mode makes the stock handles)."""
+
+    __slots__ = ()
+
+    def __init__(self, callback, args, loop, context=None):
+        self._context = contextvars.copy_context() if context is None else context
+        self._loop = loop
+        self._callback = callback
+        self._args = args
+        self._cancelled = False
+        self._repr = None
+        self._source_traceback = None
+
+    def cancel(self):
+        if not self._cancelled:
+            self._cancelled = True
+            self._callback = None
+            self._args = None
+
+
+class _TimerHandle(events.TimerHandle):
+    """``asyncio.TimerHandle``, likewise (the same ordering: ``__lt__`` on ``when``)."""
+
+    __slots__ = ()
+
+    def __init__(self, when, callback, args, loop, context=None):
+        self._context = contextvars.copy_context() if context is None else context
+        self._loop = loop
+        self._callback = callback
+        self._args = args
+        self._cancelled = False
+        self._repr = None
+        self._source_traceback = None
+        self._when = when
+        self._scheduled = False
+
+    def cancel(self):
+        if not self._cancelled:
+            if self._scheduled:
+                self._loop._timer_cancelled_count += 1
+            self._cancelled = True
+            self._callback = None
+            self._args = None
 
 
 class _VirtualSelector(selectors.BaseSelector):
@@ -106,6 +156,81 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
     def advance(self, dt_s: float) -> None:
         if dt_s > 0:
             self._vtime += dt_s
+
+    # -- the stock loop's scheduling, without its per-call debug checks (a loop in debug mode, or a
+    # closed one, takes the stock path: its checks and errors).  The same handles in the same order:
+    # timers on the same heap, ``when`` = ``time() + delay`` as the stock ``call_later`` computes it.
+    def call_soon(self, callback, *args, context=None):
+        if self._debug or self._closed:
+            return super().call_soon(callback, *args, context=context)
+        handle = _Handle(callback, args, self, context)
+        self._ready.append(handle)
+        return handle
+
+    def call_at(self, when, callback, *args, context=None):
+        if when is None or self._debug or self._closed:
+            return super().call_at(when, callback, *args, context=context)
+        timer = _TimerHandle(when, callback, args, self, context)
+        heapq.heappush(self._scheduled, timer)
+        timer._scheduled = True
+        return timer
+
+    def call_later(self, delay, callback, *args, context=None):
+        if delay is None or self._debug or self._closed:
+            return super().call_later(delay, callback, *args, context=context)
+        timer = _TimerHandle(self._vtime + delay, callback, args, self, context)
+        heapq.heappush(self._scheduled, timer)
+        timer._scheduled = True
+        return timer
+
+    def _run_once(self) -> None:
+        """``BaseEventLoop._run_once`` (Python 3.11) step for step, with the debug branch and the
+        empty event list's processing left out (debug mode: the stock one)."""
+        if self._debug:
+            return super()._run_once()
+        sched = self._scheduled
+        n_sched = len(sched)
+        if (n_sched > base_events._MIN_SCHEDULED_TIMER_HANDLES and self._timer_cancelled_count / n_sched
+                > base_events._MIN_CANCELLED_TIMER_HANDLES_FRACTION):
+            keep = []
+            for handle in sched:
+                if handle._cancelled:
+                    handle._scheduled = False
+                else:
+                    keep.append(handle)
+            heapq.heapify(keep)
+            self._scheduled = sched = keep
+            self._timer_cancelled_count = 0
+        else:
+            while sched and sched[0]._cancelled:
+                self._timer_cancelled_count -= 1
+                handle = heapq.heappop(sched)
+                handle._scheduled = False
+        ready = self._ready
+        timeout = None
+        if ready or self._stopping:
+            timeout = 0
+        elif sched:
+            timeout = min(max(0, sched[0]._when - self._vtime), base_events.MAXIMUM_SELECT_TIMEOUT)
+        event_list = self._selector.select(timeout)
+        if event_list:
+            self._process_events(event_list)
+        event_list = None
+        end_time = self._vtime + self._clock_resolution
+        while sched:
+            handle = sched[0]
+            if handle._when >= end_time:
+                break
+            handle = heapq.heappop(sched)
+            handle._scheduled = False
+            ready.append(handle)
+        popleft = ready.popleft
+        for _ in range(len(ready)):
+            handle = popleft()
+            if handle._cancelled:
+                continue
+            handle._run()
+        handle = None
 
 
 __all__ = ["VirtualTimeLoop"]
