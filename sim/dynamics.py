@@ -146,20 +146,52 @@ def derivatives(
 
 def rk4_step(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: float, tau_v: float = 0.0) -> None:
     """Advance ``s`` in place by one RK4 step of ``h`` seconds with the input held (Eq 25); a constant
-    current in ``s`` adds ``h V_c`` to the position (exact for a constant current)."""
+    current in ``s`` adds ``h V_c`` to the position (exact for a constant current).
+
+    The four stages are :func:`derivatives` written out (its expressions, in its order: the same
+    floating-point results, ``tests/sim/test_sim_dynamics.py``) - the plant's hottest call, ~20 per
+    simulated second of a 20 Hz step: four function calls and their parameter look-ups per step."""
+    m11, m22, m33 = p.m11_kg, p.m22_kg, p.m33_kgm2
+    d11, d11q, d22, d22q = p.d11_ns_per_m, p.d11q_ns2_per_m2, p.d22_ns_per_m, p.d22q_ns2_per_m2
+    d33, d33q = p.d33_nms, p.d33q_nms2
+    nm11, m11m22 = -m11, m11 - m22
+    cos, sin = math.cos, math.sin
     x0, y0, p0, u0, v0, r0 = s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps
-    k1 = derivatives(p, p0, u0, v0, r0, tau_u, tau_v, tau_r)
     h2 = 0.5 * h
-    k2 = derivatives(p, p0 + h2 * k1[2], u0 + h2 * k1[3], v0 + h2 * k1[4], r0 + h2 * k1[5], tau_u, tau_v, tau_r)
-    k3 = derivatives(p, p0 + h2 * k2[2], u0 + h2 * k2[3], v0 + h2 * k2[4], r0 + h2 * k2[5], tau_u, tau_v, tau_r)
-    k4 = derivatives(p, p0 + h * k3[2], u0 + h * k3[3], v0 + h * k3[4], r0 + h * k3[5], tau_u, tau_v, tau_r)
+    # k1 = derivatives(p0, u0, v0, r0)
+    c, sn = cos(p0), sin(p0)
+    k1x, k1y = u0 * c - v0 * sn, u0 * sn + v0 * c
+    k1u = (m22 * v0 * r0 - (d11 + d11q * abs(u0)) * u0 + tau_u) / m11
+    k1v = (nm11 * u0 * r0 - (d22 + d22q * abs(v0)) * v0 + tau_v) / m22
+    k1r = (m11m22 * u0 * v0 - (d33 + d33q * abs(r0)) * r0 + tau_r) / m33
+    # k2 at the midpoint along k1
+    ps, u, v, r = p0 + h2 * r0, u0 + h2 * k1u, v0 + h2 * k1v, r0 + h2 * k1r
+    c, sn = cos(ps), sin(ps)
+    k2x, k2y, k2p = u * c - v * sn, u * sn + v * c, r
+    k2u = (m22 * v * r - (d11 + d11q * abs(u)) * u + tau_u) / m11
+    k2v = (nm11 * u * r - (d22 + d22q * abs(v)) * v + tau_v) / m22
+    k2r = (m11m22 * u * v - (d33 + d33q * abs(r)) * r + tau_r) / m33
+    # k3 at the midpoint along k2
+    ps, u, v, r = p0 + h2 * k2p, u0 + h2 * k2u, v0 + h2 * k2v, r0 + h2 * k2r
+    c, sn = cos(ps), sin(ps)
+    k3x, k3y, k3p = u * c - v * sn, u * sn + v * c, r
+    k3u = (m22 * v * r - (d11 + d11q * abs(u)) * u + tau_u) / m11
+    k3v = (nm11 * u * r - (d22 + d22q * abs(v)) * v + tau_v) / m22
+    k3r = (m11m22 * u * v - (d33 + d33q * abs(r)) * r + tau_r) / m33
+    # k4 at the end along k3
+    ps, u, v, r = p0 + h * k3p, u0 + h * k3u, v0 + h * k3v, r0 + h * k3r
+    c, sn = cos(ps), sin(ps)
+    k4x, k4y, k4p = u * c - v * sn, u * sn + v * c, r
+    k4u = (m22 * v * r - (d11 + d11q * abs(u)) * u + tau_u) / m11
+    k4v = (nm11 * u * r - (d22 + d22q * abs(v)) * v + tau_v) / m22
+    k4r = (m11m22 * u * v - (d33 + d33q * abs(r)) * r + tau_r) / m33
     h6 = h / 6.0
-    s.north_m = x0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]) + h * s.current_n_mps
-    s.east_m = y0 + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]) + h * s.current_e_mps
-    s.heading_rad = (p0 + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])) % (2.0 * math.pi)
-    s.u_mps = u0 + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-    s.v_mps = v0 + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-    r1 = r0 + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+    s.north_m = x0 + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x) + h * s.current_n_mps
+    s.east_m = y0 + h6 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y) + h * s.current_e_mps
+    s.heading_rad = (p0 + h6 * (r0 + 2.0 * k2p + 2.0 * k3p + k4p)) % (2.0 * math.pi)
+    s.u_mps = u0 + h6 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+    s.v_mps = v0 + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    r1 = r0 + h6 * (k1r + 2.0 * k2r + 2.0 * k3r + k4r)
     rmax = p.yaw_rate_max_rps
     s.r_rps = rmax if r1 > rmax else (-rmax if r1 < -rmax else r1)
 

@@ -92,3 +92,42 @@ def test_constant_current_drifts_the_hull():
     assert s.north_m == pytest.approx(40.0, abs=1e-6) and s.sog_mps == pytest.approx(4.0)
     c = s.copy()
     assert (c.current_n_mps, c.current_e_mps) == (-1.0, 0.0)
+
+
+def _rk4_reference(p, s, tau_u, tau_r, h, tau_v=0.0):
+    """rk4_step as it was written before its stages were inlined: through derivatives()."""
+    x0, y0, p0, u0, v0, r0 = s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps
+    k1 = derivatives(p, p0, u0, v0, r0, tau_u, tau_v, tau_r)
+    h2 = 0.5 * h
+    k2 = derivatives(p, p0 + h2 * k1[2], u0 + h2 * k1[3], v0 + h2 * k1[4], r0 + h2 * k1[5], tau_u, tau_v, tau_r)
+    k3 = derivatives(p, p0 + h2 * k2[2], u0 + h2 * k2[3], v0 + h2 * k2[4], r0 + h2 * k2[5], tau_u, tau_v, tau_r)
+    k4 = derivatives(p, p0 + h * k3[2], u0 + h * k3[3], v0 + h * k3[4], r0 + h * k3[5], tau_u, tau_v, tau_r)
+    h6 = h / 6.0
+    r1 = r0 + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+    rmax = p.yaw_rate_max_rps
+    return (x0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]) + h * s.current_n_mps,
+            y0 + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]) + h * s.current_e_mps,
+            (p0 + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])) % (2.0 * math.pi),
+            u0 + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            v0 + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            rmax if r1 > rmax else (-rmax if r1 < -rmax else r1))
+
+
+def test_rk4_step_is_derivatives_bit_for_bit():
+    """The inlined stages give exactly the four derivatives() calls' result (random states, inputs,
+    currents, sway input, steps; signed zeros)."""
+    import random
+
+    rnd = random.Random(7)
+    for i in range(3000):
+        s = VesselState(rnd.uniform(-5e3, 5e3), rnd.uniform(-5e3, 5e3), rnd.uniform(0.0, 2 * math.pi),
+                        rnd.uniform(-3.0, 9.0), rnd.uniform(-1.5, 1.5), rnd.uniform(-0.4, 0.4),
+                        rnd.choice([0.0, -0.0, rnd.uniform(-1.0, 1.0)]), rnd.choice([0.0, rnd.uniform(-1.0, 1.0)]))
+        if i % 50 == 0:
+            s.u_mps, s.v_mps, s.r_rps = -0.0, 0.0, -0.0
+        tu, tr = rnd.uniform(-5e3, 8e3), rnd.uniform(-3e3, 3e3)
+        h, tv = rnd.choice([0.05, 0.1, 0.02, rnd.uniform(0.001, 0.5)]), rnd.choice([0.0, rnd.uniform(-500, 500)])
+        want = _rk4_reference(P, s, tu, tr, h, tv)
+        rk4_step(P, s, tu, tr, h, tv)
+        got = (s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps)
+        assert [x.hex() for x in got] == [x.hex() for x in want]
