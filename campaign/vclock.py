@@ -59,6 +59,9 @@ class _TimerHandle(events.TimerHandle):
 
     __slots__ = ()
 
+    def __lt__(self, other):         # (only timers are on the loop's heap)
+        return self._when < other._when
+
     def __init__(self, when, callback, args, loop, context=None):
         self._context = contextvars.copy_context() if context is None else context
         self._loop = loop
@@ -85,12 +88,20 @@ class _VirtualSelector(selectors.BaseSelector):
     def __init__(self, loop_clock: "VirtualTimeLoop | None" = None) -> None:
         self._real = selectors.DefaultSelector()
         self.clock: VirtualTimeLoop | None = loop_clock
+        #: nothing but (at most) the loop's own wake-up pipe is registered (kept by (un)register)
+        self.idle = True
 
     def register(self, fileobj, events, data=None):
-        return self._real.register(fileobj, events, data)
+        try:
+            return self._real.register(fileobj, events, data)
+        finally:
+            self.idle = len(self._real.get_map()) <= 1
 
     def unregister(self, fileobj):
-        return self._real.unregister(fileobj)
+        try:
+            return self._real.unregister(fileobj)
+        finally:
+            self.idle = len(self._real.get_map()) <= 1
 
     def modify(self, fileobj, events, data=None):
         return self._real.modify(fileobj, events, data)
@@ -105,7 +116,7 @@ class _VirtualSelector(selectors.BaseSelector):
         self._real.close()
 
     def select(self, timeout=None):
-        if timeout is not None and len(self._real.get_map()) <= 1:
+        if timeout is not None and self.idle:
             # nothing but the loop's own wake-up pipe is registered: no I/O can be pending (a thread's
             # call_soon_threadsafe queues its callback at once; the pipe only wakes a loop that
             # waits), so skip the zero-timeout poll: with callbacks ready (~4 % of a lockstep run),
@@ -212,10 +223,17 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
             timeout = 0
         elif sched:
             timeout = min(max(0, sched[0]._when - self._vtime), base_events.MAXIMUM_SELECT_TIMEOUT)
-        event_list = self._selector.select(timeout)
-        if event_list:
-            self._process_events(event_list)
-        event_list = None
+        sel = self._selector
+        if timeout is not None and sel.idle and (timeout == 0 or not self.threads_busy):
+            # _VirtualSelector.select's first branch inline: no I/O can be pending; advance the clock
+            # to the next timer (nothing to do with callbacks ready)
+            if timeout > 0:
+                self._vtime += timeout
+        else:
+            event_list = sel.select(timeout)
+            if event_list:
+                self._process_events(event_list)
+            event_list = None
         end_time = self._vtime + self._clock_resolution
         while sched:
             handle = sched[0]
