@@ -116,6 +116,10 @@ class ControlOutput(NamedTuple):
     x_d_east_m: float
 
 
+#: ``ControlOutput(*fields)`` without the generated ``__new__``'s frame (once per plant step)
+_new_output = tuple.__new__
+
+
 class TrackingController:
     """Stateful Eq 26-33 controller; call :meth:`update` once per integration step."""
 
@@ -256,7 +260,7 @@ class TrackingController:
         )
         tu, tr = apply_actuator_limits(p, tau_u_cmd, tau_r_cmd, self.tau_u_n, self.tau_r_nm, dt_s)
         self.tau_u_n, self.tau_r_nm = tu, tr
-        out = ControlOutput(tu, tr, tau_v_virtual, alpha_u, alpha_v, psi_d % (2 * math.pi), r_d,
-                            self._xd_n, self._xd_e)
+        out = _new_output(ControlOutput, (tu, tr, tau_v_virtual, alpha_u, alpha_v, psi_d % (2 * math.pi), r_d,
+                                          self._xd_n, self._xd_e))
         self.last = out
         return out

@@ -168,12 +168,16 @@ class MavlinkVehicle:
     def own_fields(self) -> dict[str, float]:
         """Own-ship values for telemetry (cached for the duration of one update)."""
         if self._fields_cache is None:
-            o = self.plant.own
+            # ``plant.own``'s values, read from its state (no OwnState snapshot of fields not used here)
+            p = self.plant
+            o = p.state
+            north, east = float(o.north_m), float(o.east_m)
+            lat, lon = p.frame.to_geodetic(o.north_m, o.east_m)
             sog, cog = float(o.sog_mps), float(o.cog_rad)
             self._fields_cache = {
-                "north": float(o.north_m), "east": float(o.east_m), "heading": float(o.heading_rad),
+                "north": north, "east": east, "heading": float(o.heading_rad),
                 "sog": sog, "cog": cog, "r": float(o.r_rps), "vn": sog * math.cos(cog),
-                "ve": sog * math.sin(cog), "lat": float(o.lat_deg), "lon": float(o.lon_deg)}
+                "ve": sog * math.sin(cog), "lat": float(lat), "lon": float(lon)}
         return self._fields_cache
 
     @property
