@@ -5,7 +5,6 @@ growing with age, disagreeing sources as separate threats, the decision targets 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from protocols.geo import LocalFrame
@@ -48,7 +47,8 @@ class ViewsMixin:
                 elif e.lost_since_s is not None or (e.target_id in threats and self._holdable(k, now_s)):
                     out.append(self._view(e, k, now_s, frame, geodetic, (), lost=True))
                 continue
-            live = sorted((k for k in kins.values() if self._live(k, now_s)), key=lambda k: prio[k.source])
+            live = [k for k in kins.values() if self._live(k, now_s)]
+            live.sort(key=lambda k: prio[k.source])
             if not live:
                 if e.lost_since_s is not None or (e.target_id in threats and any(
                         self._holdable(k, now_s) for k in kins.values())):
@@ -59,23 +59,30 @@ class ViewsMixin:
             main = self._view(e, live[0], now_s, frame, geodetic, srcs)
             out.append(main)
             for k in live[1:]:
-                v = self._view(e, k, now_s, frame, geodetic, srcs)
-                if self._disagree(main, v):
+                # the other source's place first: its whole view only when it disagrees (one more threat)
+                n, ea, dt, unc = self._place(e, k, now_s, frame)
+                if self._disagree_at(main, n, ea, unc, k.speed_mps, k.course_rad):
                     if k.source not in e.disagree:
                         e.disagree.add(k.source)
                         self._count("disagreements")
-                    out.append(dataclasses.replace(v, target_id=f"{e.target_id}:{k.source}"))
+                    out.append(self._view(e, k, now_s, frame, geodetic, srcs, place=(n, ea, dt, unc),
+                                          target_id=f"{e.target_id}:{k.source}"))
                 else:
                     e.disagree.discard(k.source)
         out.sort(key=lambda v: v.target_id)
         return out
 
     def _disagree(self, a: TrackView, b: TrackView) -> bool:
-        if math.hypot(a.north_m - b.north_m, a.east_m - b.east_m) > self.fusion_gate_m + \
-                a.uncertainty_m + b.uncertainty_m:
+        return self._disagree_at(a, b.north_m, b.east_m, b.uncertainty_m, b.speed_mps, b.course_rad)
+
+    def _disagree_at(self, a: TrackView, north_m: float, east_m: float, uncertainty_m: float, speed_mps: float,
+                     course_rad: float) -> bool:
+        """Does a view at these values disagree with ``a`` beyond the fusion gates?"""
+        if math.hypot(a.north_m - north_m, a.east_m - east_m) > self.fusion_gate_m + \
+                a.uncertainty_m + uncertainty_m:
             return True
-        dvn = a.speed_mps * math.cos(a.course_rad) - b.speed_mps * math.cos(b.course_rad)
-        dve = a.speed_mps * math.sin(a.course_rad) - b.speed_mps * math.sin(b.course_rad)
+        dvn = a.speed_mps * math.cos(a.course_rad) - speed_mps * math.cos(course_rad)
+        dve = a.speed_mps * math.sin(a.course_rad) - speed_mps * math.sin(course_rad)
         return math.hypot(dvn, dve) > self.fusion_gate_mps
 
     def targets(self, now_s: float) -> list[Target]:
@@ -135,8 +142,8 @@ class ViewsMixin:
         return min(self.uncertainty_max_m,
                    k.extra_m + max(self.uncertainty_growth_mps, k.growth_mps) * max(0.0, age_s - grace))
 
-    def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool,
-              sources: tuple[str, ...], lost: bool = False) -> TrackView:
+    def _place(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame) -> tuple[float, float, float, float]:
+        """Where ``k`` puts the hull centre at ``now_s`` (north_m, east_m), its age and its uncertainty."""
         dims = (e.to_bow_m, e.to_stern_m, e.to_port_m, e.to_starboard_m)
         c = k.cache
         if c is not None and c[0] is frame and c[1] == dims:
@@ -148,13 +155,20 @@ class ViewsMixin:
         # constant-velocity dead reckoning from the report time (NED, compass course)
         n = n0 + k.speed_mps * math.cos(k.course_rad) * dt
         ea = e0 + k.speed_mps * math.sin(k.course_rad) * dt
+        unc = (0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= (k.grace_s or self.uncertainty_grace_s))
+               else self._grow(k, now_s, dt))
+        return n, ea, dt, unc
+
+    def _view(self, e: _Entry, k: _Kin, now_s: float, frame: LocalFrame, geodetic: bool,
+              sources: tuple[str, ...], lost: bool = False, place: tuple | None = None,
+              target_id: str | None = None) -> TrackView:
+        n, ea, dt, unc = self._place(e, k, now_s, frame) if place is None else place
         length, beam = self._dims(e)
         ellipse = length > 0.0 and beam > 0.0 and length / beam >= self.ellipse_min_ratio
         lat, lon = frame.to_geodetic(n, ea) if geodetic else (None, None)
         return TrackView(
-            target_id=e.target_id, source=k.source, mmsi=e.mmsi, name=e.name,
+            target_id=e.target_id if target_id is None else target_id, source=k.source, mmsi=e.mmsi, name=e.name,
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
             north_m=n, east_m=ea, course_rad=k.course_rad, speed_mps=k.speed_mps,
             length_m=length, beam_m=beam, shape="ellipse" if ellipse else "circle", age_s=dt,
-            uncertainty_m=(0.0 if (k.extra_m == 0.0 and not k.uncertain and dt <= (k.grace_s or self.uncertainty_grace_s))
-                           else self._grow(k, now_s, dt)), lost=lost, sources=sources)
+            uncertainty_m=unc, lost=lost, sources=sources)
