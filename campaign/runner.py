@@ -20,6 +20,7 @@ A re-run with the same ``--out`` skips every case that already has its result fi
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
 import logging
@@ -103,6 +104,10 @@ def run_case(case_id: str, scenario_path: str, source: str, kind: str, mode: str
 
             warmup(cfg.decision_settings())
             _WARM[("warm", config_path)] = True
+            # what the worker has built so far (modules, compiled kernels, configuration) lives as long
+            # as it does: out of the cyclic collector's reach, so its full collections during the
+            # cases scan only what the cases make
+            gc.freeze()
             t0 = time.perf_counter()
         res = LockstepRun(sc, cfg).run()
         truth = res.truth

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
+import functools
 import heapq
 import selectors
-from asyncio import base_events, events
+from asyncio import base_events, events, futures
 
 MAX_REAL_BLOCK_S = 1.0
 
@@ -146,6 +147,8 @@ class VirtualTimeLoop(asyncio.SelectorEventLoop):
         sel = _VirtualSelector()
         super().__init__(selector=sel)
         sel.clock = self
+        # BaseEventLoop.create_future's ``futures.Future(loop=self)`` without its Python frame (every sleep)
+        self.create_future = functools.partial(futures.Future, loop=self)
         # timers due within this much of now run now: the clock jumps exactly to the next timer,
         # so floating-point rounding of "now + delay - now" must not leave it a hair short
         self._clock_resolution = 1e-9
