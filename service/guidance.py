@@ -122,7 +122,9 @@ class Guidance:
     # -- event dispatch -------------------------------------------------------------------------
     def handle(self, event: Event) -> list[Command]:
         out: list[Command] = []
-        if isinstance(event, Heartbeat):
+        if type(event) is Tick:          # the most frequent (every stamped message and ticker pass)
+            self._on_tick(event, out)
+        elif isinstance(event, Heartbeat):
             self._on_heartbeat(event, out)
         elif isinstance(event, DecisionMade):
             self._on_decision(event, out)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Union
 
 from protocols.ardupilot import ROVER_MODE_NAMES
+from service.decision._fastinit import fast_frozen_init
 from service.decision.types import Decision
 
 ROVER_GUIDED = 15
@@ -30,6 +31,8 @@ ACTIVE_STATES = frozenset({State.ENGAGING, State.AVOID, State.RESUMING})
 
 
 # -- events -------------------------------------------------------------------------------------
+# (the four made every message or cycle get service.decision._fastinit's __init__: the same objects)
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class Heartbeat:
     t_s: float
@@ -38,6 +41,7 @@ class Heartbeat:
     armed: bool
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class DecisionMade:
     t_s: float
@@ -46,6 +50,7 @@ class DecisionMade:
     on_track: bool = True     # the own ship is back on its mission leg (service.returnleg)
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class CommandAck:
     t_s: float
@@ -54,6 +59,7 @@ class CommandAck:
     result: int
 
 
+@fast_frozen_init
 @dataclass(frozen=True, slots=True)
 class Tick:
     t_s: float
