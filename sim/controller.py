@@ -66,7 +66,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from sim.dynamics import VesselParams, VesselState, apply_actuator_limits, wrap_pi
+from sim.dynamics import VesselParams, VesselState, apply_actuator_limits
 
 
 class Setpoint(NamedTuple):
@@ -116,6 +116,7 @@ class ControlOutput(NamedTuple):
     x_d_east_m: float
 
 
+_TWO_PI = 2.0 * math.pi
 #: ``ControlOutput(*fields)`` without the generated ``__new__``'s frame (once per plant step)
 _new_output = tuple.__new__
 
@@ -142,6 +143,9 @@ class TrackingController:
         self.last: ControlOutput | None = None
 
     def update(self, s: VesselState, sp: Setpoint, dt_s: float) -> ControlOutput:
+        """One step.  (The hot path: the clamps are written as ``min`` / ``max`` compare, ``max(a, b)``
+        = ``b if b > a else a``, ``min(a, b)`` = ``b if b < a else a`` - the same results, NaN and signed
+        zeros included - and ``apply_actuator_limits`` / ``wrap_pi`` inline.)"""
         p, g = self.p, self.g
         psi = s.heading_rad
         c, sn = math.cos(psi), math.sin(psi)
@@ -157,7 +161,7 @@ class TrackingController:
             self.last = out
             return out
 
-        speed = max(0.0, sp.speed_mps)
+        speed = sp.speed_mps if sp.speed_mps > 0.0 else 0.0          # max(0.0, speed)
         if sp.course_rad is not None and speed > 0.0:
             xdd_n = speed * math.cos(sp.course_rad)
             xdd_e = speed * math.sin(sp.course_rad)
@@ -204,7 +208,9 @@ class TrackingController:
         # |w| * sat(cos(psi_e) + 0.5, surge_floor, 1) instead of braking to the projection
         if wmag > 0.0:
             cos_err = alpha_u / wmag
-            alpha_u_t = wmag * min(max(cos_err + g.turn_speed_bias, g.turn_speed_floor), 1.0)
+            sat = cos_err + g.turn_speed_bias                          # min(max(., floor), 1.0)
+            sat = g.turn_speed_floor if g.turn_speed_floor > sat else sat
+            alpha_u_t = wmag * (1.0 if 1.0 < sat else sat)
         else:
             alpha_u_t = 0.0
 
@@ -228,16 +234,22 @@ class TrackingController:
         sat_lo = tau_u_cmd <= p.tau_u_min_n and gu > 0.0
         if not (sat_hi or sat_lo) and abs(gu) < g.integral_band_mps:
             lim = g.integral_limit_frac * p.tau_u_max_n / g.ki_u if g.ki_u > 0.0 else 0.0
-            self._int_u = min(max(self._int_u + gu * dt_s, -lim), lim)
+            iu = self._int_u + gu * dt_s                                # min(max(., -lim), lim)
+            iu = -lim if -lim > iu else iu
+            self._int_u = lim if lim < iu else iu
         tau_v_virtual = -(g.kp_v * gv + g.ki_v * self._int_v + g.kd_v * dgv)
-        self._int_v = min(max(self._int_v + gv * dt_s, -10.0), 10.0)
+        iv = self._int_v + gv * dt_s                                    # min(max(., -10), 10)
+        iv = -10.0 if -10.0 > iv else iv
+        self._int_v = 10.0 if 10.0 < iv else iv
 
         # --- heading loop realising the sway channel ---
         rmax = p.yaw_rate_max_rps
         if sp.yaw_rate_rps is not None:
             self._hold_heading = None
             psi_d = psi
-            r_d = min(max(sp.yaw_rate_rps, -rmax), rmax)
+            r_d = sp.yaw_rate_rps                                        # min(max(., -rmax), rmax)
+            r_d = -rmax if -rmax > r_d else r_d
+            r_d = rmax if rmax < r_d else r_d
         else:
             if wmag > 0.05:
                 psi_d = math.atan2(w_e, w_n)
@@ -251,14 +263,32 @@ class TrackingController:
                 if self._hold_heading is None:
                     self._hold_heading = psi
                 psi_d = self._hold_heading
-            r_d = min(max(g.k_psi_per_s * wrap_pi(psi_d - psi), -rmax), rmax)
+            r_d = g.k_psi_per_s * ((psi_d - psi + math.pi) % _TWO_PI - math.pi)   # wrap_pi, then clamped
+            r_d = -rmax if -rmax > r_d else r_d
+            r_d = rmax if rmax < r_d else r_d
         r = s.r_rps
         tau_r_cmd = (
             p.m33_kgm2 * g.k_r_per_s * (r_d - r)
             + (p.d33_nms + p.d33q_nms2 * abs(r)) * r
             - (p.m11_kg - p.m22_kg) * s.u_mps * s.v_mps
         )
-        tu, tr = apply_actuator_limits(p, tau_u_cmd, tau_r_cmd, self.tau_u_n, self.tau_r_nm, dt_s)
+        # apply_actuator_limits(p, tau_u_cmd, tau_r_cmd, self.tau_u_n, self.tau_r_nm, dt_s), inline
+        tu_prev, tr_prev = self.tau_u_n, self.tau_r_nm
+        tu = p.tau_u_min_n if p.tau_u_min_n > tau_u_cmd else tau_u_cmd
+        tu = p.tau_u_max_n if p.tau_u_max_n < tu else tu
+        tr_lo = -p.tau_r_max_nm
+        tr = tr_lo if tr_lo > tau_r_cmd else tau_r_cmd
+        tr = p.tau_r_max_nm if p.tau_r_max_nm < tr else tr
+        du = p.tau_u_slew_n_per_s * dt_s
+        dr = p.tau_r_slew_nm_per_s * dt_s
+        lo = tu_prev - du
+        tu = lo if lo > tu else tu
+        hi = tu_prev + du
+        tu = hi if hi < tu else tu
+        lo = tr_prev - dr
+        tr = lo if lo > tr else tr
+        hi = tr_prev + dr
+        tr = hi if hi < tr else tr
         self.tau_u_n, self.tau_r_nm = tu, tr
         out = _new_output(ControlOutput, (tu, tr, tau_v_virtual, alpha_u, alpha_v, psi_d % (2 * math.pi), r_d,
                                           self._xd_n, self._xd_e))
