@@ -20,6 +20,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from asyncio.futures import _set_result_unless_cancelled
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -143,6 +144,7 @@ class LockstepRun:
         await asyncio.sleep(0)                  # startup opens the link: the plant clock starts now
         t0 = loop.time()
         steps = 0
+        create_future, call_later = loop.create_future, loop.call_later
         n_end = int(round(self.duration_s / self.step_s))
         try:
             while steps < n_end and not task.done():
@@ -163,7 +165,17 @@ class LockstepRun:
                             and (svc.guidance.state not in ACTIVE_STATES or plant.t_s >= done + HELM_GRACE_S)):
                         break
                 delay = t0 + steps * self.step_s - loop.time()
-                await asyncio.sleep(delay if delay > 0 else 0)
+                if delay > 0:
+                    # asyncio.sleep(delay)'s own body, inline: the same timer, future and cancel (no
+                    # coroutine of its own every plant step)
+                    fut = create_future()
+                    h = call_later(delay, _set_result_unless_cancelled, fut, None)
+                    try:
+                        await fut
+                    finally:
+                        h.cancel()
+                else:
+                    await asyncio.sleep(0)
         finally:
             svc.request_stop()
             # the hand-back happens on plant time: keep the plant stepping while the service stops
