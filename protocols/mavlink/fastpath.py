@@ -55,6 +55,8 @@ _mcrf4xx = getattr(mav, "mcrf4xx", None)      # the compiled routine pymavlink's
 if _mcrf4xx is not None:
     def _x25(data: bytes) -> int:  # noqa: F811
         return _mcrf4xx(data, 0xFFFF)
+#: pack and parse_buffer call the compiled routine directly when there is one (no wrapper frame per frame)
+_CRC_DIRECT = _mcrf4xx is not None
 
 
 def _pack_specs() -> dict[type, tuple]:
@@ -71,7 +73,8 @@ _PACK = _pack_specs()
 def pack(msg, m: "mav.MAVLink") -> bytes:
     """``msg.pack(m)`` (MAVLink 2, ``m``'s sequence number and ids); unsigned fixed-layout messages here."""
     spec = _PACK.get(type(msg))
-    if spec is None or m.signing.sign_outgoing or float(mav.WIRE_PROTOCOL_VERSION) != 2.0:
+    wire = mav.WIRE_PROTOCOL_VERSION                 # (read per call, as pymavlink does; "2.0": no float())
+    if spec is None or m.signing.sign_outgoing or (wire != "2.0" and float(wire) != 2.0):
         return msg.pack(m)
     getter, single, packer, crc_extra, msgid = spec
     payload = packer.pack(getter(msg)) if single else packer.pack(*getter(msg))
@@ -82,7 +85,7 @@ def pack(msg, m: "mav.MAVLink") -> bytes:
     msg._header = mav.MAVLink_header(msgid, 0, 0, mlen, seq, sys_id, comp_id)
     head = _HDR.pack(_MAGIC_V2, mlen, 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16)
     body = head[1:] + p
-    crc = _x25(body + crc_extra)
+    crc = _mcrf4xx(body + crc_extra, 0xFFFF) if _CRC_DIRECT else _x25(body + crc_extra)
     msg._crc = crc
     frame = head[:1] + body + _CRC.pack(crc)
     msg._msgbuf = bytearray(frame)
@@ -108,7 +111,8 @@ def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
             break
         cls, unpacker, size, order, crc_extra = spec
         crc = data[end - 2] | (data[end - 1] << 8)
-        if _x25(bytes(data[i + 1:end - 2]) + crc_extra) != crc:
+        chk = bytes(data[i + 1:end - 2]) + crc_extra
+        if (_mcrf4xx(chk, 0xFFFF) if _CRC_DIRECT else _x25(chk)) != crc:
             break
         msgbuf = bytearray(data[i:end])
         payload = msgbuf[_HEADER_LEN:-2]
