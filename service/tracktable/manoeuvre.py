@@ -20,7 +20,7 @@ a course change exceeds the COG gate or a speed change exceeds the SOG gate:
   on the bundled real AIS (``../shared/data/ais``, 505 consecutive report pairs of 128 vessels, see
   docs/tracks.md): above 5 kn the largest course difference between consecutive reports is 6.7 deg
   (95th percentile 1.4-3.2 deg); at 2-5 kn 6.3 deg apart from one 56 deg real alteration.  The
-  gate is 8 deg at >= 5.6 kn and widens below (13 deg at 3.7 kn).  Below ``MIN_SPEED_MPS`` the
+  gate is 8 deg at >= 5.9 kn and widens below (13 deg at 3.7 kn).  Below ``MIN_SPEED_MPS`` the
   COG says nothing (no turn evidence; a speed change still counts).
 - SOG gate ``max(SOG_GATE_MIN_MPS, SOG_GATE_FRACTION * v)``: the same data's largest SOG change
   between consecutive reports of a steady vessel is 0.5 kn (0.26 m/s).
@@ -47,8 +47,8 @@ HISTORY_MAX = 24
 """At most this many earlier reports are kept per source (a class A vessel at 2 s for 40 s: 20)."""
 
 MIN_SPEED_MPS = 1.0
-"""Below this (about 2 kn) a COG is not evidence of a turn (IEC 62388 shows no COG vector at
-such speeds from noisy fixes)."""
+"""Below this (about 2 kn) a COG is not evidence of a turn: in the bundled real AIS, vessels below
+1 kn step their COG by up to 125 deg between consecutive reports (95th percentile 18 deg)."""
 
 COG_GATE_MIN_DEG = 8.0
 SOG_SIGMA_MPS = 0.1
