@@ -81,7 +81,7 @@ def manoeuvre_evidence(history: Iterable[tuple[float, float, float]], report_s: 
     speed_mps)``) within ``WINDOW_S`` before it; (0, 0) when every change is within the gates.
     The course change is the largest one (a magnitude); it counts only where both reports are at
     >= ``MIN_SPEED_MPS``.  The speed change is the largest in magnitude, signed (report minus
-    earlier: < 0 slowing)."""
+    earlier: < 0 slowing; of a slowing and a speeding-up change as large, the slowing one)."""
     turn = dv = 0.0
     for t_s, c_rad, v_mps in history:
         age = report_s - t_s
@@ -93,7 +93,8 @@ def manoeuvre_evidence(history: Iterable[tuple[float, float, float]], report_s: 
             if d > cog_gate_rad(slow):
                 turn = max(turn, d)
         s = speed_mps - v_mps
-        if abs(s) > sog_gate_mps(max(v_mps, speed_mps)) and abs(s) > abs(dv):
+        # the largest change; of two as large, the slowing one (whatever the reports' order)
+        if abs(s) > sog_gate_mps(max(v_mps, speed_mps)) and (abs(s) > abs(dv) or (abs(s) == abs(dv) and s < dv)):
             dv = s
     return turn, dv
 

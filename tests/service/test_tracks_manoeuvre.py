@@ -285,3 +285,41 @@ def test_a_slow_class_b_vessel_seen_slowing_grows_at_her_own_speed_not_the_table
     assert v.uncertainty_m == pytest.approx(cfg.tracks.uncertainty_growth_mps * (600.0 - 180.0))
     assert v.uncertainty_m > v_rep * 600.0
     assert table.stats["manoeuvring"] == 1
+
+
+def test_edges_the_mutation_round_asked_for():
+    """Each assertion kills a mutant of manoeuvre.py that survived the first round (docs/testing.md)."""
+    v = 6.0
+    # a speed change exactly at the gate is noise: 2.0 -> 2.5 m/s (0.5, exact in binary)
+    assert mv.manoeuvre_evidence([(0.0, 0.0, 2.0)], 10.0, 0.0, 2.5) == (0.0, 0.0)
+    # the gate below 1 m/s is the noise term at that speed (callers pass >= 1 m/s)
+    assert mv.cog_gate_rad(0.5) == pytest.approx(3.0 * math.sqrt(2.0) * 0.1 / 0.5)
+    # a report half a second older counts (the window is (0, 40] s)
+    assert mv.manoeuvre_evidence([(9.5, math.radians(20.0), v)], 10.0, 0.0, v)[0] > 0.0
+    # of two speed changes as large, the slowing one, whatever the order
+    for h in ([(0.0, 0.0, 8.0), (5.0, 0.0, 4.0)], [(0.0, 0.0, 4.0), (5.0, 0.0, 8.0)]):
+        assert mv.manoeuvre_evidence(h, 10.0, 0.0, 6.0)[1] == pytest.approx(-2.0)
+        assert mv.manoeuvre_growth_mps(h, 10.0, 0.0, 6.0) == pytest.approx(6.0)
+    # the model off: no growth for a speed change either
+    assert mv.manoeuvre_growth_mps([(0.0, 0.0, 5.0)], 10.0, 0.0, 3.0, 0.0) == 0.0
+    # a slow turn grows at its chord, even below 1 m/s of growth
+    slow = 1.5
+    turn = mv.cog_gate_rad(slow) + 0.01
+    assert mv.manoeuvre_growth_mps([(0.0, turn, slow)], 10.0, 0.0, slow) == pytest.approx(
+        2.0 * slow * math.sin(math.radians(15.0)))
+    # speeding up by less than 1 m/s still grows at the change: 2.0 -> 2.8 m/s
+    assert mv.manoeuvre_growth_mps([(0.0, 0.0, 2.0)], 10.0, 0.0, 2.8) == pytest.approx(0.8)
+    # the turn's speed is the fastest in the window (0, 40] s before the report, far from t = 0
+    t0 = 1000.0
+    chord = 2.0 * math.sin(math.radians(15.0))
+    h = [(t0 - 10.0, math.radians(20.0), 6.0), (t0 - 0.5, 0.0, 6.4)]
+    assert mv.manoeuvre_growth_mps(h, t0, 0.0, 6.0) == pytest.approx(6.4 * chord)      # 0.5 s old counts
+    h = [(t0 - 10.0, math.radians(20.0), 6.0), (t0, 0.0, 6.4)]
+    assert mv.manoeuvre_growth_mps(h, t0, 0.0, 6.0) == pytest.approx(6.0 * chord)      # the same instant does not
+    h = [(t0 - 10.0, math.radians(20.0), 6.0), (t0 - 40.0, 0.0, 6.4)]
+    assert mv.manoeuvre_growth_mps(h, t0, 0.0, 6.0) == pytest.approx(6.4 * chord)      # 40 s old counts
+    h = [(t0 - 10.0, math.radians(20.0), 6.0), (t0 - 40.5, 0.0, 6.4)]
+    assert mv.manoeuvre_growth_mps(h, t0, 0.0, 6.0) == pytest.approx(6.0 * chord)
+    # the history keeps a report half a second old, and one of this very instant
+    assert [x[0] for x in mv.updated_history(((t0 - 0.5, 0.0, 1.0), (t0, 0.0, 1.0)), t0, 0.0, 1.0, t0)] == \
+        [t0 - 0.5, t0, t0]
