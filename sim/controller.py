@@ -66,7 +66,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from sim.dynamics import VesselParams, VesselState, apply_actuator_limits
+from sim.dynamics import VesselParams, VesselState, apply_actuator_limits, wrap_pi
 
 
 class Setpoint(NamedTuple):
@@ -116,7 +116,6 @@ class ControlOutput(NamedTuple):
     x_d_east_m: float
 
 
-_TWO_PI = 2.0 * math.pi
 #: ``ControlOutput(*fields)`` without the generated ``__new__``'s frame (once per plant step)
 _new_output = tuple.__new__
 
@@ -145,7 +144,7 @@ class TrackingController:
     def update(self, s: VesselState, sp: Setpoint, dt_s: float) -> ControlOutput:
         """One step.  (The hot path: the clamps are written as ``min`` / ``max`` compare, ``max(a, b)``
         = ``b if b > a else a``, ``min(a, b)`` = ``b if b < a else a`` - the same results, NaN and signed
-        zeros included - and ``apply_actuator_limits`` / ``wrap_pi`` inline.)"""
+        zeros included.)"""
         p, g = self.p, self.g
         psi = s.heading_rad
         c, sn = math.cos(psi), math.sin(psi)
@@ -263,7 +262,7 @@ class TrackingController:
                 if self._hold_heading is None:
                     self._hold_heading = psi
                 psi_d = self._hold_heading
-            r_d = g.k_psi_per_s * ((psi_d - psi + math.pi) % _TWO_PI - math.pi)   # wrap_pi, then clamped
+            r_d = g.k_psi_per_s * wrap_pi(psi_d - psi)                    # min(max(., -rmax), rmax)
             r_d = -rmax if -rmax > r_d else r_d
             r_d = rmax if rmax < r_d else r_d
         r = s.r_rps
@@ -272,23 +271,7 @@ class TrackingController:
             + (p.d33_nms + p.d33q_nms2 * abs(r)) * r
             - (p.m11_kg - p.m22_kg) * s.u_mps * s.v_mps
         )
-        # apply_actuator_limits(p, tau_u_cmd, tau_r_cmd, self.tau_u_n, self.tau_r_nm, dt_s), inline
-        tu_prev, tr_prev = self.tau_u_n, self.tau_r_nm
-        tu = p.tau_u_min_n if p.tau_u_min_n > tau_u_cmd else tau_u_cmd
-        tu = p.tau_u_max_n if p.tau_u_max_n < tu else tu
-        tr_lo = -p.tau_r_max_nm
-        tr = tr_lo if tr_lo > tau_r_cmd else tau_r_cmd
-        tr = p.tau_r_max_nm if p.tau_r_max_nm < tr else tr
-        du = p.tau_u_slew_n_per_s * dt_s
-        dr = p.tau_r_slew_nm_per_s * dt_s
-        lo = tu_prev - du
-        tu = lo if lo > tu else tu
-        hi = tu_prev + du
-        tu = hi if hi < tu else tu
-        lo = tr_prev - dr
-        tr = lo if lo > tr else tr
-        hi = tr_prev + dr
-        tr = hi if hi < tr else tr
+        tu, tr = apply_actuator_limits(p, tau_u_cmd, tau_r_cmd, self.tau_u_n, self.tau_r_nm, dt_s)
         self.tau_u_n, self.tau_r_nm = tu, tr
         out = _new_output(ControlOutput, (tu, tr, tau_v_virtual, alpha_u, alpha_v, psi_d % (2 * math.pi), r_d,
                                           self._xd_n, self._xd_e))

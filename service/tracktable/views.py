@@ -72,9 +72,6 @@ class ViewsMixin:
         out.sort(key=lambda v: v.target_id)
         return out
 
-    def _disagree(self, a: TrackView, b: TrackView) -> bool:
-        return self._disagree_at(a, b.north_m, b.east_m, b.uncertainty_m, b.speed_mps, b.course_rad)
-
     def _disagree_at(self, a: TrackView, north_m: float, east_m: float, uncertainty_m: float, speed_mps: float,
                      course_rad: float) -> bool:
         """Does a view at these values disagree with ``a`` beyond the fusion gates?"""
@@ -135,8 +132,9 @@ class ViewsMixin:
         return n0, e0
 
     def _grace_s(self, k: _Kin) -> float:
-        """The age up to which ``k``'s region does not grow: its own (0 for a manoeuvring vessel, a
-        class B vessel's reporting interval), else the table's."""
+        """The age up to which ``k``'s region does not grow: its own (a class B vessel's reporting
+        interval), else the table's (a manoeuvring vessel's own growth starts at 0 regardless:
+        ``_grow``)."""
         return self.uncertainty_grace_s if k.grace_s is None else k.grace_s
 
     def _grow(self, k: _Kin, now_s: float, age_s: float) -> float:
