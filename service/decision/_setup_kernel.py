@@ -259,13 +259,14 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
         return -1
 
     @njit(cache=True, nogil=True)
-    def _clear(M, X, side, role, prm, out):  # pragma: no cover - compiled
+    def _clear(M, X, side, role, prm, under_way, out):  # pragma: no cover - compiled
         """``memory.past_and_clear`` (``postponed=True``) per target of the problem, for the passing
         sides ``side`` and roles ``role`` (int8 codes; passing clear on the agreed side only for the
         give-way role ``prm[2]``): ``M`` the matrix (rows 13 range, 17 DCPA, 18 TCPA, 19 in the cone),
         ``X`` ``setup``'s rows (1 offset to starboard at the CPA, 2 relative speed); ``prm``: the
-        widened gate, the TCPA gate, the give-way code.  ``out`` bool."""
-        wide, tthr, give = prm[0], prm[1], prm[2]
+        widened gate, the TCPA gate, the give-way code, the far gate (``FAR_CLEAR_GATES`` x ``wide``);
+        ``under_way`` bool per target (passing far off: a role other than give-way, under way).  ``out`` bool."""
+        wide, tthr, give, far = prm[0], prm[1], prm[2], prm[3]
         for j in range(out.shape[0]):
             rng, dcpa, tcpa = M[13, j], M[17, j], M[18, j]
             if M[19, j] > 0.0:
@@ -278,7 +279,8 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
                 sg = 1.0 if stb > 0.0 else (-1.0 if stb < 0.0 else (0.0 if stb == 0.0 else stb))   # np.sign
                 passed = tcpa < 0.0 and rng >= wide
                 passing = tcpa >= 0.0 and dcpa >= wide and (sd == 0.0 or sg == sd) and role[j] == give
-                out[j] = passed or passing or tcpa > tthr
+                far_off = tcpa >= 0.0 and dcpa >= far and role[j] != give and under_way[j]
+                out[j] = passed or passing or far_off or tcpa > tthr
 
     @njit(cache=True, nogil=True)
     def _cpa_after(Lx, Ly, vx, vy, ux, uy, dcpa, tcpa):  # pragma: no cover - compiled

@@ -42,10 +42,21 @@ from ._fastinit import fast_frozen_init
 from .types import DecisionSettings, Encounter, Role
 
 __all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
-           "FORGET_S"]
+           "FORGET_S", "FAR_CLEAR_GATES"]
 
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
 FORGET_S = 10.0
+#: a vessel the own ship stands on for (or acted for in extremis) whose CPA is still ahead but this many
+#: widened risk gates off (330 m at the defaults) is past and clear: no close-quarters situation is
+#: left in which Rule 17(c) could matter (Rule 8(d); Rule 17 applies while risk of collision exists).
+#: Before, she had to have passed, and a vessel on the port side 1 km off with her CPA 1 km off held
+#: the helm for 340 s (random-0-0654, 0893: the missions were not completed).  Only while she is under
+#: way: the return's leg passed two stopped ones 170-190 m off, inside close quarters, on a port swing
+#: before they were passed (random-0-0457, 0505: Rule 17(c) in the campaign).  A give-way encounter
+#: keeps its side rule (passing ahead of a crossing vessel stays unclear however far), and
+#: ``resolve.time_to_clear`` does not count it (``postponed=False``): there a far CPA is reached by
+#: sailing away, and rewarding it replaced a speed reduction by a 46 deg excursion (trafficgen 40)
+FAR_CLEAR_GATES = 3.0
 
 _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}
@@ -127,7 +138,7 @@ class EncounterMemory:
 
 
 def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
-                   s: DecisionSettings, postponed: bool = True, passing=True) -> np.ndarray:
+                   s: DecisionSettings, postponed: bool = True, passing=True, under_way=True) -> np.ndarray:
     """Per target: finally past and clear (Rule 8(d)) at the velocity of the assessment (in the
     service: the course it would return on), outside the exact collision cone and one of:
 
@@ -140,18 +151,23 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
       Only where ``passing`` (per target) is true: the service's give-way encounters.  A vessel the
       own ship stands on for (crossing from port, overtaking her) must have passed: returning to the
       track before would be an alteration towards her (Rule 17(c));
+    * **passing far off** (a vessel the own ship stands on for, under way: ``under_way`` per target):
+      the CPA is ahead but ``FAR_CLEAR_GATES`` widened gates off or more, on either side;
     * **too slow to matter**: its CPA is beyond the TCPA gate; or it keeps station (relative speed
-      ~0) at least that far off.  ``postponed=False`` leaves this out: the encounter must really end
-      (``resolve.time_to_clear``: a manoeuvre that merely stretches the CPA past the gate postpones it).
+      ~0) at least that far off.  ``postponed=False`` leaves this and *passing far off* out: the
+      encounter must really end (``resolve.time_to_clear``: a manoeuvre that merely stretches the CPA
+      past the gate postpones it, one that pushes it far off is an excursion).
     """
     dcpa, tcpa, rng, w, stb, sd = (np.asarray(a, dtype=float) for a in
                                    (dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side))
     wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
     station = w < 0.05
     passed = (tcpa < 0.0) & (rng >= wide)
-    passing = (tcpa >= 0.0) & (dcpa >= wide) & ((sd == 0) | (np.sign(stb) == sd)) & np.asarray(passing, bool)
+    give = np.asarray(passing, bool)
+    passing = (tcpa >= 0.0) & (dcpa >= wide) & ((sd == 0) | (np.sign(stb) == sd)) & give
+    far = (tcpa >= 0.0) & (dcpa >= FAR_CLEAR_GATES * wide) & ~give & np.asarray(under_way, bool) & postponed
     slow = (tcpa > s.tcpa_threshold_s) & postponed
-    return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | slow)
+    return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | far | slow)
 
 
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,

@@ -119,6 +119,31 @@ def test_passing_counts_as_clear_only_for_a_give_way_encounter():
     assert not past_and_clear(*args, passing=[False])[0]
 
 
+def test_a_stand_on_vessel_whose_cpa_is_far_off_is_past_and_clear():
+    """Session 14, from the rule: a vessel the own ship stands on for (or acted for in extremis) whose
+    CPA at the assessed velocity is still ahead but three widened gates off (330 m at the defaults)
+    leaves no close-quarters situation, so she no longer holds the helm (random-0-0654: a port-side
+    vessel 1 km off with her CPA 1 km off held it 340 s), on either side.  Not one that has stopped
+    (the return's leg passed two 170-190 m off before passing them: random-0-0457, 0505), not a
+    give-way encounter on the wrong side (passing ahead stays unclear), not one metre inside the
+    far gate, not for ``resolve`` (``postponed=False``: an excursion), never inside the cone."""
+    s = DecisionSettings()
+    far = 3.0 * (s.dcpa_threshold_m * (1.0 + s.clear_margin_frac))
+
+    def clear(dcpa, stb, side, give, postponed=True, under_way=True, cone=False):
+        return bool(past_and_clear([cone], [dcpa], [40.0], [max(dcpa, 400.0)], [6.0], [stb], [side], s,
+                                   postponed=postponed, passing=[give], under_way=[under_way])[0])
+
+    assert clear(far, -far, 0, give=False)                       # stand-on vessel on the port side
+    assert clear(far, far, 0, give=False)                        # ... or on the starboard side
+    assert not clear(far - 1.0, -far, 0, give=False)             # inside the far gate: she must pass
+    assert not clear(10 * far, -far, 0, give=False, under_way=False)   # stopped: she must be passed
+    assert not clear(far, far, -1, give=True)                    # give-way, wrong side: not clear
+    assert clear(far, -far, -1, give=True)                       # ... agreed side: clear as before
+    assert not clear(10 * far, -far, 0, give=False, postponed=False)   # not an end for resolve
+    assert not clear(10 * far, -far, 0, give=False, cone=True)
+
+
 def test_past_and_clear_without_postponement():
     got = past_and_clear(np.array([False]), [20.0], [400.0], [2000.0], [5.0], [0.0], [0], DecisionSettings(),
                          postponed=False)

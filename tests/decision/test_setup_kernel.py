@@ -114,7 +114,7 @@ def test_compiled_past_and_clear_is_memory_past_and_clear():
     """``_setup_kernel.clear`` against ``memory.past_and_clear`` for random passing sides and roles (as
     the memory substitutes them), on the geometry of random problems."""
     from service.decision import colregs as col
-    from service.decision.memory import past_and_clear
+    from service.decision.memory import FAR_CLEAR_GATES, past_and_clear
     s = DecisionSettings()
     rng = np.random.default_rng(11)
     wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
@@ -131,8 +131,11 @@ def test_compiled_past_and_clear_is_memory_past_and_clear():
         stb = (Lx - wx * tp) * math.cos(own.course_rad) - (Ly - wy * tp) * math.sin(own.course_rad)
         X = np.vstack([np.zeros(n), stb, np.hypot(wx, wy)])
         out = np.empty(n, dtype=bool)
-        sk.clear(M, X, side, role, np.array([wide, s.tcpa_threshold_s, col.R_GIVE]), out)
-        want = past_and_clear(p.in_cone, p.dcpa, p.tcpa, p.range, X[2], stb, side, s, passing=role == col.R_GIVE)
+        under_way = rng.random(n) < 0.7
+        sk.clear(M, X, side, role, np.array([wide, s.tcpa_threshold_s, col.R_GIVE, FAR_CLEAR_GATES * wide]),
+                 under_way, out)
+        want = past_and_clear(p.in_cone, p.dcpa, p.tcpa, p.range, X[2], stb, side, s, passing=role == col.R_GIVE,
+                              under_way=under_way)
         assert np.array_equal(out, want)
         n_true += int(want.sum())
         n_all += n
