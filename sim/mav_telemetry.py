@@ -1,8 +1,9 @@
 """Telemetry messages of the plant's MAVLink face, built from the plant's state (no I/O).
 
-``build(v, msgid)`` returns one message object (pymavlink, not yet packed) or None when it does not
-apply now; ``v`` is the :class:`sim.mavlink_vehicle.MavlinkVehicle` (its ``mk`` builds message
-objects, ``ap`` / ``plant`` / ``now_s`` / ``own_fields()`` / ``home_ned`` give the state).
+``fields(v, msgid)`` returns one message as its class and constructor arguments, ``build(v, msgid)``
+the message object (pymavlink, not yet packed); either None when it does not apply now.  ``v`` is
+the :class:`sim.mavlink_vehicle.MavlinkVehicle` (``ap`` / ``plant`` / ``now_s`` / ``own_fields()`` /
+``home_ned`` give the state).
 
 What it imitates (ArduPilot Rover 4.5, ``Rover/GCS_Mavlink.cpp``):
 
@@ -17,7 +18,7 @@ What it imitates (ArduPilot Rover 4.5, ``Rover/GCS_Mavlink.cpp``):
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Tuple
 
 from protocols.geo import deg_to_e7
 from protocols.mavlink import mav
@@ -44,7 +45,11 @@ SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCE
            | mav.MAV_SYS_STATUS_SENSOR_BATTERY)
 
 
-def heartbeat(v: Any) -> Any:
+#: a message as its class and its constructor's arguments (the dialect's ``*_encode`` arguments, in order)
+Fields = Tuple[type, tuple]
+
+
+def _heartbeat(v: Any) -> Fields:
     ap = v.ap
     mode = ap.mode
     base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -55,11 +60,11 @@ def heartbeat(v: Any) -> Any:
     if ap.armed:
         base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
     status = mav.MAV_STATE_STANDBY if mode == "HOLD" else mav.MAV_STATE_ACTIVE
-    return v.mk.heartbeat_encode(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                                 int(ap.custom_mode), status, 3)
+    return (mav.MAVLink_heartbeat_message, (mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
+                                 int(ap.custom_mode), status, 3))
 
 
-def mission_current(v: Any) -> Any:
+def _mission_current(v: Any) -> Fields:
     ap = v.ap
     n = len(ap.mission)
     seq = ap.current_seq
@@ -74,21 +79,21 @@ def mission_current(v: Any) -> Any:
         state = mav.MISSION_STATE_PAUSED
     else:
         state = mav.MISSION_STATE_NOT_STARTED
-    return v.mk.mission_current_encode(seq, max(n - 1, 0), state, 1 if mode == "AUTO" else 0)
+    return (mav.MAVLink_mission_current_message, (seq, max(n - 1, 0), state, 1 if mode == "AUTO" else 0))
 
 
-def nav_output(v: Any) -> Any | None:
+def _nav_output(v: Any) -> Fields | None:
     if v.ap.mode not in AUTOPILOT_MODES:
         return None      # Rover sends it only in autopilot modes
     nav = v.ap.nav_output
     nb, tb, wd, xt = (float(x) if finite(x) else 0.0 for x in
                       (nav.nav_bearing_rad, nav.target_bearing_rad, nav.wp_dist_m, nav.xtrack_error_m))
-    return v.mk.nav_controller_output_encode(
+    return (mav.MAVLink_nav_controller_output_message, (
         0.0, 0.0, int(round(math.degrees(wrap_pi(nb)))), int(round(math.degrees(wrap_pi(tb)))),
-        int(min(max(wd, 0.0), 65535)), 0.0, 0.0, xt)
+        int(min(max(wd, 0.0), 65535)), 0.0, 0.0, xt))
 
 
-def position_target(v: Any) -> Any | None:
+def _position_target(v: Any) -> Fields | None:
     """POSITION_TARGET_GLOBAL_INT: what GUIDED (or AUTO/RTL) is driving to / at."""
     ap = v.ap
     mode = ap.mode
@@ -124,63 +129,97 @@ def position_target(v: Any) -> Any | None:
         yr = float(yaw_rate)
     else:
         mask |= YAW_RATE_IGNORE
-    return v.mk.position_target_global_int_encode(
+    return (mav.MAVLink_position_target_global_int_message, (
         v.time_boot_ms, mav.MAV_FRAME_GLOBAL_INT, mask, deg_to_e7(lat), deg_to_e7(lon), 0.0,
-        vx, vy, 0.0, 0.0, 0.0, 0.0, yaw, yr)
+        vx, vy, 0.0, 0.0, 0.0, 0.0, yaw, yr))
 
 
-def home_position(v: Any) -> Any:
+def _home_position(v: Any) -> Fields:
     home = v.home_ned
     lat, lon = v.latlon(*home)
-    return v.mk.home_position_encode(deg_to_e7(lat), deg_to_e7(lon), 0, home[0], home[1], 0.0,
-                                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round(v.now_s * 1e6)))
+    return (mav.MAVLink_home_position_message, (deg_to_e7(lat), deg_to_e7(lon), 0, home[0], home[1], 0.0,
+                                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round(v.now_s * 1e6))))
 
 
-def autopilot_version(v: Any) -> Any:
-    return v.mk.autopilot_version_encode(
+def _autopilot_version(v: Any) -> Fields:
+    return (mav.MAVLink_autopilot_version_message, (
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x1209, 0x5741,
-        0x5553564341560000 | v.system_id)
+        0x5553564341560000 | v.system_id))
 
 
-def build(v: Any, mid: int) -> Any | None:
-    """One telemetry message by id, or None if it does not apply right now."""
+def fields(v: Any, mid: int) -> Fields | None:
+    """One telemetry message by id as ``(message class, constructor arguments)``, or None if it does
+    not apply right now (``MavlinkVehicle.send_fields`` packs it without building the message)."""
     special = _SPECIAL.get(mid)
     if special is not None:
         return special(v)
-    tx = v.mk
     if mid == ID_EXTENDED_SYS_STATE:   # ArduPilot's generic one: Rover has no VTOL / landed state
-        return tx.extended_sys_state_encode(mav.MAV_VTOL_STATE_UNDEFINED, mav.MAV_LANDED_STATE_UNDEFINED)
+        return (mav.MAVLink_extended_sys_state_message, (mav.MAV_VTOL_STATE_UNDEFINED, mav.MAV_LANDED_STATE_UNDEFINED))
     if mid == ID_SYS_STATUS:
-        return tx.sys_status_encode(SENSORS, SENSORS, SENSORS, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
+        return (mav.MAVLink_sys_status_message, (SENSORS, SENSORS, SENSORS, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0))
     if mid == ID_SYSTEM_TIME:
-        return tx.system_time_encode(int(round((v.unix_epoch_s + v.now_s) * 1e6)), v.time_boot_ms)
+        return (mav.MAVLink_system_time_message, (int(round((v.unix_epoch_s + v.now_s) * 1e6)), v.time_boot_ms))
     f = v.own_fields()
     lat, lon = f["lat"], f["lon"]
     if mid == ID_GLOBAL_POSITION_INT:
-        return tx.global_position_int_encode(
+        return (mav.MAVLink_global_position_int_message, (
             v.time_boot_ms, deg_to_e7(lat), deg_to_e7(lon), 0, 0,
-            int(round(f["vn"] * 100.0)), int(round(f["ve"] * 100.0)), 0, cdeg_0_36000(f["heading"]))
+            int(round(f["vn"] * 100.0)), int(round(f["ve"] * 100.0)), 0, cdeg_0_36000(f["heading"])))
     if mid == ID_LOCAL_POSITION_NED:
-        return tx.local_position_ned_encode(v.time_boot_ms, f["north"], f["east"], 0.0, f["vn"], f["ve"], 0.0)
+        return (mav.MAVLink_local_position_ned_message, (v.time_boot_ms, f["north"], f["east"], 0.0, f["vn"], f["ve"], 0.0))
     if mid == ID_ATTITUDE:
-        return tx.attitude_encode(v.time_boot_ms, 0.0, 0.0, wrap_pi(f["heading"]), 0.0, 0.0, f["r"])
+        return (mav.MAVLink_attitude_message, (v.time_boot_ms, 0.0, 0.0, wrap_pi(f["heading"]), 0.0, 0.0, f["r"]))
     if mid == ID_VFR_HUD:
         thr = int(round(v.plant.throttle_signed_pct))
         hdg = int(round(math.degrees(wrap_2pi(f["heading"])))) % 360
         # VFR_HUD.throttle is uint16 (0..100): astern thrust is reported by its magnitude
-        return tx.vfr_hud_encode(f["sog"], f["sog"], hdg, min(abs(thr), 100), 0.0, 0.0)
+        return (mav.MAVLink_vfr_hud_message, (f["sog"], f["sog"], hdg, min(abs(thr), 100), 0.0, 0.0))
     if mid == ID_GPS_RAW_INT:
         cog = cdeg_0_36000(f["cog"]) if f["sog"] > 0.05 else 0
-        return tx.gps_raw_int_encode(int(round(v.now_s * 1e6)), mav.GPS_FIX_TYPE_RTK_FIXED, deg_to_e7(lat),
-                                     deg_to_e7(lon), 0, 70, 120, int(round(f["sog"] * 100.0)), cog, 16)
+        return (mav.MAVLink_gps_raw_int_message, (int(round(v.now_s * 1e6)), mav.GPS_FIX_TYPE_RTK_FIXED, deg_to_e7(lat),
+                                     deg_to_e7(lon), 0, 70, 120, int(round(f["sog"] * 100.0)), cog, 16))
     return None
 
 
 _SPECIAL = {
-    ID_HEARTBEAT: heartbeat,
-    ID_MISSION_CURRENT: mission_current,
-    ID_NAV_CONTROLLER_OUTPUT: nav_output,
-    ID_POSITION_TARGET_GLOBAL_INT: position_target,
-    ID_HOME_POSITION: home_position,
-    ID_AUTOPILOT_VERSION: autopilot_version,
+    ID_HEARTBEAT: _heartbeat,
+    ID_MISSION_CURRENT: _mission_current,
+    ID_NAV_CONTROLLER_OUTPUT: _nav_output,
+    ID_POSITION_TARGET_GLOBAL_INT: _position_target,
+    ID_HOME_POSITION: _home_position,
+    ID_AUTOPILOT_VERSION: _autopilot_version,
 }
+
+
+def _message(f: Fields | None) -> Any | None:
+    return None if f is None else f[0](*f[1])      # (what the dialect's ``*_encode`` methods do)
+
+
+def build(v: Any, mid: int) -> Any | None:
+    """One telemetry message by id (a pymavlink message object, not yet packed), or None if it does
+    not apply right now."""
+    return _message(fields(v, mid))
+
+
+def heartbeat(v: Any) -> Any:
+    return _message(_heartbeat(v))
+
+
+def mission_current(v: Any) -> Any:
+    return _message(_mission_current(v))
+
+
+def nav_output(v: Any) -> Any | None:
+    return _message(_nav_output(v))
+
+
+def position_target(v: Any) -> Any | None:
+    return _message(_position_target(v))
+
+
+def home_position(v: Any) -> Any:
+    return _message(_home_position(v))
+
+
+def autopilot_version(v: Any) -> Any:
+    return _message(_autopilot_version(v))

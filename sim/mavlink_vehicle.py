@@ -226,6 +226,22 @@ class MavlinkVehicle:
                 log.exception("cannot encode %s", msg.get_type())
                 return
 
+    def send_fields(self, f: tuple | None, link: Hashable | None = None) -> None:
+        """``send(cls(*args))`` for ``f = (cls, args)`` (``mav_telemetry.fields``): the same frames and
+        counters, packed without the message object where the codec can (``MavCodec.encode_fields``)."""
+        if f is None:
+            return
+        cls, args = f
+        targets = self._links.values() if link is None else (self._link(link),)
+        for lk in targets:
+            try:
+                lk.out.append(lk.tx.encode_fields(cls, args))
+                self.stats.messages_out += 1
+            except Exception:  # a bad value in our own message must not stop the plant
+                self.stats.handler_errors += 1
+                log.exception("cannot encode %s", cls.msgname)
+                return
+
     def send_statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT to every link; longer than 50 chars: chunks with MAVLink 2 id/chunk_seq."""
         raw = text.encode("ascii", "replace")
@@ -323,8 +339,8 @@ class MavlinkVehicle:
                     self._send_next_ais(key)
                     continue
                 if mid not in built:
-                    built[mid] = mav_telemetry.build(self, mid)
-                self.send(built[mid], key)
+                    built[mid] = mav_telemetry.fields(self, mid)
+                self.send_fields(built[mid], key)
         self._fields_cache = None
 
     def _forward_autopilot_events(self) -> None:

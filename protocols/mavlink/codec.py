@@ -136,3 +136,17 @@ class MavCodec:
         self.mav.total_bytes_sent += len(buf)
         self.stats.messages_out += 1
         return bytes(buf)
+
+    def encode_fields(self, cls: type, args: tuple) -> bytes:
+        """``encode(cls(*args))``: the same frame, sequence number and counters, without building the
+        message object when ``fastpath.pack_fields`` can pack it (unsigned, fixed-layout)."""
+        if self.signer is None:
+            m = self.mav
+            buf = _fast.pack_fields(cls, args, m)
+            if buf is not None:
+                m.seq = (m.seq + 1) % 256
+                m.total_packets_sent += 1
+                m.total_bytes_sent += len(buf)
+                self.stats.messages_out += 1
+                return buf
+        return self.encode(cls(*args))

@@ -13,7 +13,9 @@ message) and everything after it go to pymavlink's ``parse_buffer`` unchanged, s
 
 :func:`pack` is ``msg.pack(mav)`` for those messages, unsigned: the same frame bytes and the same
 ``_payload`` / ``_header`` / ``_msgbuf`` / ``_crc`` left on the message, without pymavlink's per-call
-generic packing.  Both are tested against pymavlink on random messages of every such type.
+generic packing; :func:`pack_fields` the same frame from the message's class and constructor
+arguments, with no message object at all (the plant's telemetry).  All are tested against pymavlink
+on random messages of every such type.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import struct
 
 from . import mav
 
-__all__ = ["parse_buffer", "pack", "FAST_IDS"]
+__all__ = ["parse_buffer", "pack", "pack_fields", "FAST_IDS"]
 
 _MAGIC_V2 = 0xFD
 _HDR = struct.Struct("<BBBBBBBHB")            # magic, len, incompat, compat, seq, sys, comp, id lo16, id hi8
@@ -90,6 +92,47 @@ def pack(msg, m: "mav.MAVLink") -> bytes:
     frame = head[:1] + body + _CRC.pack(crc)
     msg._msgbuf = bytearray(frame)
     return frame
+
+
+def _fields_specs() -> dict[type, tuple]:
+    out = {}
+    for cls, (_getter, _single, packer, crc_extra, msgid) in _PACK.items():
+        names = list(cls.fieldnames)
+        wire = tuple(names.index(f) for f in cls.ordered_fieldnames)   # wire slot -> argument index
+        if sorted(wire) != list(range(len(names))):
+            continue                 # (not a permutation of the arguments: the message object's path)
+        # the constructor's defaults (MAVLink 2 extension fields) for arguments left out, as a call fills them
+        defaults = tuple(cls.__init__.__defaults__ or ())
+        out[cls] = (None if wire == tuple(range(len(wire))) else wire, packer, crc_extra, msgid, len(names),
+                    defaults)
+    return out
+
+
+_FIELDS = _fields_specs()
+
+
+def pack_fields(cls: type, args: tuple, m: "mav.MAVLink") -> bytes | None:
+    """``cls(*args).pack(m)``'s frame without the message object (MAVLink 2, ``m``'s sequence number
+    and ids; ``args`` in the constructor's order), or None where :func:`pack` would call pymavlink's
+    own ``pack`` (not a fixed-layout message, signing, another wire version).  The same bytes
+    (``struct`` errors too: the same packer, the same values)."""
+    spec = _FIELDS.get(cls)
+    wire = mav.WIRE_PROTOCOL_VERSION
+    if spec is None or m.signing.sign_outgoing or (wire != "2.0" and float(wire) != 2.0):
+        return None
+    order, packer, crc_extra, msgid, n_args, defaults = spec
+    if len(args) != n_args:
+        missing = n_args - len(args)
+        if not 0 < missing <= len(defaults):
+            return None                                 # (the constructor's own TypeError: its path)
+        args = tuple(args) + defaults[len(defaults) - missing:]
+    payload = packer.pack(*args) if order is None else packer.pack(*[args[k] for k in order])
+    p = payload.rstrip(b"\x00") or payload[:1]       # MAVLink 2 drops trailing zeros (at least one byte stays)
+    mlen = len(p)
+    head = _HDR.pack(_MAGIC_V2, mlen, 0, 0, m.seq, m.srcSystem, m.srcComponent, msgid & 0xFFFF, msgid >> 16)
+    body = head[1:] + p
+    crc = _mcrf4xx(body + crc_extra, 0xFFFF) if _CRC_DIRECT else _x25(body + crc_extra)
+    return head[:1] + body + _CRC.pack(crc)
 
 
 def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:

@@ -170,3 +170,62 @@ def test_frame_crc_is_pymavlinks_reference_crc():
     for n in (0, 1, 2, 9, 40, 280):
         data = bytes(rng.integers(0, 256, size=n).tolist())
         assert fastpath._x25(data) == mav._x25crc_slow(data).crc       # pymavlink's pure-Python X.25
+
+
+def test_pack_fields_is_pymavlinks_pack():
+    """The frame from the class and constructor arguments, no message object: pymavlink's bytes (or
+    its refusal, or None where the message has to go through pymavlink's own pack)."""
+    rng = np.random.default_rng(12)
+    n = 0
+    for msgid in sorted(mav.mavlink_map):
+        cls = mav.mavlink_map[msgid]
+        for _ in range(20):
+            args = tuple(_random_args(rng, cls))
+            src = (int(rng.integers(1, 256)), int(rng.integers(0, 256)))
+            a, b = mav.MAVLink(None, *src), mav.MAVLink(None, *src)
+            a.seq = b.seq = int(rng.integers(0, 256))
+            try:
+                want = cls(*args).pack(b)
+            except Exception as exc:
+                try:
+                    got = fastpath.pack_fields(cls, args, a)
+                except type(exc):
+                    continue
+                assert got is None and msgid not in fastpath.FAST_IDS, cls.msgname
+                continue
+            got = fastpath.pack_fields(cls, args, a)
+            if msgid in fastpath.FAST_IDS:
+                assert got == bytes(want) and type(got) is bytes, cls.msgname
+                n += 1
+            else:
+                assert got is None
+            assert a.seq == b.seq            # (the codec advances it, as after pack)
+    assert n > 2000
+
+
+def test_codec_encode_fields_is_encode():
+    rng = np.random.default_rng(13)
+    tx_a, tx_b = MavCodec(7, 3), MavCodec(7, 3)
+    ids = sorted(mav.mavlink_map)
+    for _ in range(3000):
+        cls = mav.mavlink_map[ids[int(rng.integers(len(ids)))]]
+        args = tuple(_random_args(rng, cls))
+        try:
+            want = tx_b.encode(cls(*args))
+        except Exception as exc:
+            try:
+                tx_a.encode_fields(cls, args)
+            except type(exc):
+                continue
+            raise AssertionError(f"{cls.msgname}: encode_fields packed what encode refused")
+        assert tx_a.encode_fields(cls, args) == want
+    assert (tx_a.mav.seq, tx_a.mav.total_packets_sent, tx_a.mav.total_bytes_sent, tx_a.stats) == (
+        tx_b.mav.seq, tx_b.mav.total_packets_sent, tx_b.mav.total_bytes_sent, tx_b.stats)
+
+
+def test_codec_encode_fields_signed_still_signs():
+    tx = MavCodec(1, 1)
+    tx.mav.signing.sign_outgoing = True
+    tx.mav.signing.secret_key = bytes(32)
+    frame = tx.encode_fields(mav.MAVLink_attitude_message, (1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
+    assert frame[2] & mav.MAVLINK_IFLAG_SIGNED and len(frame) == 10 + frame[1] + 2 + 13
