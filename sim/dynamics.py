@@ -39,6 +39,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sim import _dynamics_kernel as _dk
+
 DEFAULT_STEP_S = 0.05
 
 
@@ -147,6 +149,25 @@ def derivatives(
 def rk4_step(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: float, tau_v: float = 0.0) -> None:
     """Advance ``s`` in place by one RK4 step of ``h`` seconds with the input held (Eq 25); a constant
     current in ``s`` adds ``h V_c`` to the position (exact for a constant current).
+
+    Compiled (``sim._dynamics_kernel.rk4``: :func:`rk4_step_py`'s arithmetic, the same bits) when
+    numba is there, else :func:`rk4_step_py`."""
+    k = _dk.rk4
+    if k is None:
+        rk4_step_py(p, s, tau_u, tau_r, h, tau_v)
+        return
+    out = k(s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps, s.current_n_mps, s.current_e_mps,
+            tau_u, tau_r, h, tau_v, _dk.params(p))
+    if out[0] - out[0] != 0.0:
+        # a NaN / infinite position (every stage's cos and sin feed it): the Python step, whose
+        # math.cos raises ValueError for an infinite angle where the compiled one gives NaN
+        rk4_step_py(p, s, tau_u, tau_r, h, tau_v)
+        return
+    s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps = out
+
+
+def rk4_step_py(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: float, tau_v: float = 0.0) -> None:
+    """:func:`rk4_step` in Python (the reference of the compiled step, and the step without numba).
 
     The four stages are :func:`derivatives` written out (its expressions, in its order: the same
     floating-point results, ``tests/sim/test_sim_dynamics.py``) - the plant's hottest call, ~20 per
