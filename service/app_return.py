@@ -10,7 +10,7 @@ import dataclasses
 import logging
 import math
 
-from service.decision.types import Action, Decision, DecisionSettings, OwnShip
+from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.decision.frames import wrap_pi
 from service.decision.rule17c import port_return_waits
 from service.guidance import SetMode, State, StatusText
@@ -42,6 +42,21 @@ LEG_BEARING_TOL_RAD = math.radians(3.0)
 INTENT_TURNING_RAD = STEADY_RAD
 #: a target nearer than this many safety radii: decide at the course the boat is on, turning or not
 INTENDED_MIN_RANGE_R = 3.0
+
+
+def _own_with(o: OwnShip, north_m: float, east_m: float, course_rad: float, speed_mps: float) -> OwnShip:
+    """``dataclasses.replace(o, north_m=..., east_m=..., course_rad=..., speed_mps=...)``: the same object,
+    without replace's per-call walk of the fields (an OwnShip's other fields copied; a subclass: replace)."""
+    if type(o) is not OwnShip:
+        return dataclasses.replace(o, north_m=north_m, east_m=east_m, course_rad=course_rad, speed_mps=speed_mps)
+    return OwnShip(north_m, east_m, course_rad, speed_mps, o.length_m, o.beam_m, o.heading_rad)
+
+
+def _target_at(x: Target, north_m: float, east_m: float) -> Target:
+    """``dataclasses.replace(x, north_m=..., east_m=...)`` likewise (a Target's other fields copied)."""
+    if type(x) is not Target:
+        return dataclasses.replace(x, north_m=north_m, east_m=east_m)
+    return Target(x.target_id, north_m, east_m, x.course_rad, x.speed_mps, x.length_m, x.beam_m, x.encounter_hint)
 
 
 def _clear(d: Decision) -> bool:
@@ -174,9 +189,9 @@ class ReturnToLeg:
                          self.cfg.guidance.return_capture_m)
         if not math.isfinite(t) or t <= 0.0:
             return math.isfinite(t)
-        ahead = [dataclasses.replace(x, north_m=x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
-                                     east_m=x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
-        on_leg = dataclasses.replace(back, north_m=n, east_m=e, course_rad=course, speed_mps=speed)
+        ahead = [_target_at(x, x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
+                            x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
+        on_leg = _own_with(back, n, e, course, speed)
         return _clear(await self._call_decide(on_leg, ahead, settings, t_s))
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
@@ -241,10 +256,10 @@ class ReturnToLeg:
                 final=self._final_leg())
             self._steady = abs(wrap_pi(own.course_rad - rc)) <= STEADY_RAD
             if not self._on_track:
-                back = dataclasses.replace(own, course_rad=rc, speed_mps=speed)
+                back = _own_with(own, own.north_m, own.east_m, rc, speed)
         if g.replan_reference != "mission":
             return own, back
-        return dataclasses.replace(own, course_rad=course, speed_mps=speed), back
+        return _own_with(own, own.north_m, own.east_m, course, speed), back
 
     def _advance_past_waypoint(self, c: SetMode) -> None:
         """Handing back to AUTO abreast of or past the leg's waypoint (an avoidance carried the boat by it

@@ -753,3 +753,26 @@ def test_take_leg_mid_swing_is_the_line_to_the_waypoint(cog_deg, brg_deg, leg_de
     no_end = _Taking(nav=None, item=None)                   # no waypoint: the course over ground
     no_end._take_leg(own, 500.0)
     assert no_end.leg.course_rad == own.course_rad
+
+
+def test_own_with_and_target_at_are_dataclasses_replace():
+    """The hand-back's copies of the own ship and the targets (``_own_with`` / ``_target_at``) are the
+    objects ``dataclasses.replace`` makes, every field, on random values (None headings and hints too)."""
+    import dataclasses as _dc
+
+    import numpy as _np
+
+    from service import app_return as _ar
+    from service.decision.types import Encounter, OwnShip, Target
+
+    rng = _np.random.default_rng(8)
+    for i in range(500):
+        v = rng.normal(0.0, 100.0, 12).tolist()
+        own = OwnShip(*v[:6], None if i % 3 == 0 else v[6])
+        got = _ar._own_with(own, v[7], v[8], v[9], v[10])
+        want = _dc.replace(own, north_m=v[7], east_m=v[8], course_rad=v[9], speed_mps=v[10])
+        assert got == want and type(got) is OwnShip and repr(got) == repr(want)
+        tg = Target(f"t{i}", *v[:6], None if i % 2 else list(Encounter)[i % len(Encounter)])
+        got = _ar._target_at(tg, v[11], v[7])
+        want = _dc.replace(tg, north_m=v[11], east_m=v[7])
+        assert got == want and type(got) is Target and repr(got) == repr(want)
