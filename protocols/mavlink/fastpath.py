@@ -45,6 +45,8 @@ def _specs() -> dict[int, tuple]:
 
 _SPECS = _specs()
 FAST_IDS = frozenset(_SPECS)
+#: the other known messages' CRC extra bytes (their frames are parsed by pymavlink, one at a time)
+_OTHER_CRC_EXTRA = {msgid: bytes([cls.crc_extra]) for msgid, cls in mav.mavlink_map.items() if msgid not in _SPECS}
 _CRC = struct.Struct("<H")
 
 
@@ -136,12 +138,17 @@ def pack_fields(cls: type, args: tuple, m: "mav.MAVLink") -> bytes | None:
 
 
 def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
-    """``m.parse_buffer(data) or []``, with the leading fixed-layout frames decoded here."""
+    """``m.parse_buffer(data) or []``, with the fixed-layout frames decoded here.  A complete, unsigned
+    frame of another known message with a good CRC (an array or string message: AIS_VESSEL,
+    STATUSTEXT, PARAM_VALUE) goes to pymavlink alone and the frames after it come back here: pymavlink
+    parses a stream, so that frame by itself from an empty parser and then the rest is what it makes
+    of the whole (a frame it leaves pending hands it everything that follows)."""
     if (m.buf_len() != 0 or m.callback is not None or mav.MAVLINK_IGNORE_CRC
             or m.signing.secret_key is not None):
         return m.parse_buffer(data) or []
     out = []
     i, n = 0, len(data)
+    fast_bytes = fast_frames = 0
     header = mav.MAVLink_header
     while n - i >= _HEADER_LEN + 2 and data[i] == _MAGIC_V2:
         magic, mlen, incompat, compat, seq, sys_id, comp_id, id_lo, id_hi = _HDR.unpack_from(data, i)
@@ -150,10 +157,20 @@ def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
             break
         msgid = id_lo | (id_hi << 16)
         spec = _SPECS.get(msgid)
-        if spec is None:
-            break
-        cls, unpacker, size, order, crc_extra = spec
         crc = data[end - 2] | (data[end - 1] << 8)
+        if spec is None:
+            other = _OTHER_CRC_EXTRA.get(msgid)
+            if other is None:
+                break
+            chk = bytes(data[i + 1:end - 2]) + other
+            if (_mcrf4xx(chk, 0xFFFF) if _CRC_DIRECT else _x25(chk)) != crc:
+                break
+            out.extend(m.parse_buffer(data[i:end]) or [])      # that frame alone, by pymavlink
+            i = end
+            if m.buf_len() != 0:                                 # (not expected) it waits for more: all of it
+                break
+            continue
+        cls, unpacker, size, order, crc_extra = spec
         chk = bytes(data[i + 1:end - 2]) + crc_extra
         if (_mcrf4xx(chk, 0xFFFF) if _CRC_DIRECT else _x25(chk)) != crc:
             break
@@ -172,10 +189,12 @@ def parse_buffer(m: "mav.MAVLink", data: bytes) -> list:
         msg._crc = crc
         msg._header = header(msgid, incompat, compat, mlen, seq, sys_id, comp_id)
         out.append(msg)
+        fast_bytes += end - i
+        fast_frames += 1
         i = end
-    if i:
-        m.total_bytes_received += i
-        m.total_packets_received += len(out)
+    if fast_frames:
+        m.total_bytes_received += fast_bytes
+        m.total_packets_received += fast_frames
     if i < n:
         out.extend(m.parse_buffer(data[i:] if i else data) or [])
     return out

@@ -229,3 +229,28 @@ def test_codec_encode_fields_signed_still_signs():
     tx.mav.signing.secret_key = bytes(32)
     frame = tx.encode_fields(mav.MAVLink_attitude_message, (1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
     assert frame[2] & mav.MAVLINK_IFLAG_SIGNED and len(frame) == 10 + frame[1] + 2 + 13
+
+
+def test_frames_after_an_array_or_string_message_stay_on_the_fast_path():
+    """A clean buffer of fixed-layout frames with AIS_VESSEL / STATUSTEXT / PARAM_VALUE among them:
+    pymavlink gets those frames one by one (nothing else), and the result is still its own."""
+    rng = np.random.default_rng(14)
+    slow_ids = (mav.MAVLINK_MSG_ID_AIS_VESSEL, mav.MAVLINK_MSG_ID_STATUSTEXT, mav.MAVLINK_MSG_ID_PARAM_VALUE)
+    fast = sorted(fastpath.FAST_IDS)
+    for _ in range(100):
+        tx = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        frames = []
+        for _ in range(30):
+            mid = slow_ids[int(rng.integers(3))] if rng.random() < 0.25 else fast[int(rng.integers(len(fast)))]
+            frames.append(bytes(_random_message(rng, mav.mavlink_map[mid]).pack(tx)))
+            tx.seq = (tx.seq + 1) % 256
+        data = b"".join(frames)
+        ref, new = _parser(), _parser()
+        want = ref.parse_buffer(data) or []
+        fed = []
+        real = new.parse_buffer
+        new.parse_buffer = lambda d: (fed.append(bytes(d)), real(d))[1]
+        got = fastpath.parse_buffer(new, data)
+        assert [_key(m) for m in got] == [_key(m) for m in want]
+        assert _counters(new) == _counters(ref)
+        assert fed == [f for f in frames if f[7] | (f[8] << 8) | (f[9] << 16) in slow_ids]
