@@ -50,7 +50,8 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
         njit = None
     if njit is not None:
         @njit(cache=True, nogil=True)
-        def _rk4(x0, y0, p0, u0, v0, r0, cur_n_mps, cur_e_mps, tau_u, tau_r, h, tau_v, prm):  # pragma: no cover - compiled
+        def _rk4(x0, y0, p0, u0, v0, r0, cur_n_mps, cur_e_mps, tau_u, tau_r, h, tau_v,
+                 prm):  # pragma: no cover - compiled
             """One RK4 step of Eq 25 from (north, east, heading, u, v, r); returns the new six."""
             m11, m22, m33 = prm[0], prm[1], prm[2]
             d11, d11q, d22, d22q = prm[3], prm[4], prm[5], prm[6]

@@ -224,11 +224,23 @@ def apply_actuator_limits(
 
     Returns the (tau_u, tau_r) actually applied.  Saturation: ``tau_u in [tau_u_min, tau_u_max]``,
     ``|tau_r| <= tau_r_max``.  Slew: ``|d tau / dt| <= tau_*_slew``.
+
+    Each clamp ``min(max(x, lo), hi)`` is written as the builtins' own rule (``max(a, b)`` is
+    ``b if b > a else a``, ``min(a, b)`` is ``b if b < a else a``: the same NaN and signed-zero
+    results, ``tests/sim/test_sim_dynamics.py``) without their call overhead (once per plant step).
     """
-    tu = min(max(tau_u_cmd, p.tau_u_min_n), p.tau_u_max_n)
-    tr = min(max(tau_r_cmd, -p.tau_r_max_nm), p.tau_r_max_nm)
+    x, lo, hi = tau_u_cmd, p.tau_u_min_n, p.tau_u_max_n
+    x = lo if lo > x else x
+    tu = hi if hi < x else x
+    x, lo, hi = tau_r_cmd, -p.tau_r_max_nm, p.tau_r_max_nm
+    x = lo if lo > x else x
+    tr = hi if hi < x else x
     du = p.tau_u_slew_n_per_s * dt_s
     dr = p.tau_r_slew_nm_per_s * dt_s
-    tu = min(max(tu, tau_u_prev - du), tau_u_prev + du)
-    tr = min(max(tr, tau_r_prev - dr), tau_r_prev + dr)
+    lo, hi = tau_u_prev - du, tau_u_prev + du
+    x = lo if lo > tu else tu
+    tu = hi if hi < x else x
+    lo, hi = tau_r_prev - dr, tau_r_prev + dr
+    x = lo if lo > tr else tr
+    tr = hi if hi < x else x
     return tu, tr

@@ -166,7 +166,8 @@ def fields(v: Any, mid: int) -> Fields | None:
             v.time_boot_ms, deg_to_e7(lat), deg_to_e7(lon), 0, 0,
             int(round(f["vn"] * 100.0)), int(round(f["ve"] * 100.0)), 0, cdeg_0_36000(f["heading"])))
     if mid == ID_LOCAL_POSITION_NED:
-        return (mav.MAVLink_local_position_ned_message, (v.time_boot_ms, f["north"], f["east"], 0.0, f["vn"], f["ve"], 0.0))
+        return (mav.MAVLink_local_position_ned_message,
+                (v.time_boot_ms, f["north"], f["east"], 0.0, f["vn"], f["ve"], 0.0))
     if mid == ID_ATTITUDE:
         return (mav.MAVLink_attitude_message, (v.time_boot_ms, 0.0, 0.0, wrap_pi(f["heading"]), 0.0, 0.0, f["r"]))
     if mid == ID_VFR_HUD:

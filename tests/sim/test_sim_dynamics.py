@@ -131,3 +131,27 @@ def test_rk4_step_is_derivatives_bit_for_bit():
         rk4_step(P, s, tu, tr, h, tv)
         got = (s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps)
         assert [x.hex() for x in got] == [x.hex() for x in want]
+
+
+def test_actuator_limits_are_the_min_max_clamps():
+    """``apply_actuator_limits``' compares are ``min(max(x, lo), hi)`` exactly: by repr (NaN, signed
+    zeros, infinities) on random and edge commands, previous values and steps."""
+    import dataclasses as _dc
+
+    import numpy as _np
+
+    def ref(p, tu_cmd, tr_cmd, tu_prev, tr_prev, dt):
+        tu = min(max(tu_cmd, p.tau_u_min_n), p.tau_u_max_n)
+        tr = min(max(tr_cmd, -p.tau_r_max_nm), p.tau_r_max_nm)
+        du, dr = p.tau_u_slew_n_per_s * dt, p.tau_r_slew_nm_per_s * dt
+        return min(max(tu, tu_prev - du), tu_prev + du), min(max(tr, tr_prev - dr), tr_prev + dr)
+
+    rng = _np.random.default_rng(31)
+    edge = (0.0, -0.0, math.nan, math.inf, -math.inf, 1e-320)
+    params = [P, _dc.replace(P, tau_u_min_n=-0.0, tau_r_max_nm=0.0),
+              _dc.replace(P, tau_u_min_n=0.0, tau_r_slew_nm_per_s=0.0)]
+    for i in range(30_000):
+        a = [float(rng.choice(edge)) if rng.random() < 0.15 else float(rng.normal(0.0, 4000.0)) for _ in range(4)]
+        dt = (0.05, 0.0, -0.0, math.nan, float(rng.random()))[i % 5]
+        p = params[i % 3]
+        assert repr(apply_actuator_limits(p, *a, dt)) == repr(ref(p, *a, dt)), (a, dt)

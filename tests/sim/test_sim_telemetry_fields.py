@@ -22,7 +22,8 @@ def _objects(self, f, link=None):
 def _pair(mk_scenario, monkeypatch):
     from tests.sim.conftest import target
 
-    sc = mk_scenario(mode="AUTO", armed=True, speed_mps=3.0, targets=[target(), target("T2", 412000002, 300.0, 400.0, 270.0)])
+    sc = mk_scenario(mode="AUTO", armed=True, speed_mps=3.0,
+                     targets=[target(), target("T2", 412000002, 300.0, 400.0, 270.0)])
     vs = []
     for _ in range(2):
         v = MavlinkVehicle(Plant(sc, rng=np.random.default_rng(3)), unix_epoch_s=1.8e9)
