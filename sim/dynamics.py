@@ -39,6 +39,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sim import _dynamics_kernel as _dk
+
 DEFAULT_STEP_S = 0.05
 
 
@@ -148,6 +150,25 @@ def rk4_step(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: flo
     """Advance ``s`` in place by one RK4 step of ``h`` seconds with the input held (Eq 25); a constant
     current in ``s`` adds ``h V_c`` to the position (exact for a constant current).
 
+    Compiled (``sim._dynamics_kernel.rk4``: :func:`rk4_step_py`'s arithmetic, the same bits) when
+    numba is there, else :func:`rk4_step_py`."""
+    k = _dk.rk4
+    if k is None:
+        rk4_step_py(p, s, tau_u, tau_r, h, tau_v)
+        return
+    out = k(s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps, s.current_n_mps, s.current_e_mps,
+            tau_u, tau_r, h, tau_v, _dk.params(p))
+    if out[0] - out[0] != 0.0:
+        # a NaN / infinite position (every stage's cos and sin feed it): the Python step, whose
+        # math.cos raises ValueError for an infinite angle where the compiled one gives NaN
+        rk4_step_py(p, s, tau_u, tau_r, h, tau_v)
+        return
+    s.north_m, s.east_m, s.heading_rad, s.u_mps, s.v_mps, s.r_rps = out
+
+
+def rk4_step_py(p: VesselParams, s: VesselState, tau_u: float, tau_r: float, h: float, tau_v: float = 0.0) -> None:
+    """:func:`rk4_step` in Python (the reference of the compiled step, and the step without numba).
+
     The four stages are :func:`derivatives` written out (its expressions, in its order: the same
     floating-point results, ``tests/sim/test_sim_dynamics.py``) - the plant's hottest call, ~20 per
     simulated second of a 20 Hz step: four function calls and their parameter look-ups per step."""
@@ -203,11 +224,23 @@ def apply_actuator_limits(
 
     Returns the (tau_u, tau_r) actually applied.  Saturation: ``tau_u in [tau_u_min, tau_u_max]``,
     ``|tau_r| <= tau_r_max``.  Slew: ``|d tau / dt| <= tau_*_slew``.
+
+    Each clamp ``min(max(x, lo), hi)`` is written as the builtins' own rule (``max(a, b)`` is
+    ``b if b > a else a``, ``min(a, b)`` is ``b if b < a else a``: the same NaN and signed-zero
+    results, ``tests/sim/test_sim_dynamics.py``) without their call overhead (once per plant step).
     """
-    tu = min(max(tau_u_cmd, p.tau_u_min_n), p.tau_u_max_n)
-    tr = min(max(tau_r_cmd, -p.tau_r_max_nm), p.tau_r_max_nm)
+    x, lo, hi = tau_u_cmd, p.tau_u_min_n, p.tau_u_max_n
+    x = lo if lo > x else x
+    tu = hi if hi < x else x
+    x, lo, hi = tau_r_cmd, -p.tau_r_max_nm, p.tau_r_max_nm
+    x = lo if lo > x else x
+    tr = hi if hi < x else x
     du = p.tau_u_slew_n_per_s * dt_s
     dr = p.tau_r_slew_nm_per_s * dt_s
-    tu = min(max(tu, tau_u_prev - du), tau_u_prev + du)
-    tr = min(max(tr, tau_r_prev - dr), tau_r_prev + dr)
+    lo, hi = tau_u_prev - du, tau_u_prev + du
+    x = lo if lo > tu else tu
+    tu = hi if hi < x else x
+    lo, hi = tau_r_prev - dr, tau_r_prev + dr
+    x = lo if lo > tr else tr
+    tr = hi if hi < x else x
     return tu, tr

@@ -170,3 +170,87 @@ def test_frame_crc_is_pymavlinks_reference_crc():
     for n in (0, 1, 2, 9, 40, 280):
         data = bytes(rng.integers(0, 256, size=n).tolist())
         assert fastpath._x25(data) == mav._x25crc_slow(data).crc       # pymavlink's pure-Python X.25
+
+
+def test_pack_fields_is_pymavlinks_pack():
+    """The frame from the class and constructor arguments, no message object: pymavlink's bytes (or
+    its refusal, or None where the message has to go through pymavlink's own pack)."""
+    rng = np.random.default_rng(12)
+    n = 0
+    for msgid in sorted(mav.mavlink_map):
+        cls = mav.mavlink_map[msgid]
+        for _ in range(20):
+            args = tuple(_random_args(rng, cls))
+            src = (int(rng.integers(1, 256)), int(rng.integers(0, 256)))
+            a, b = mav.MAVLink(None, *src), mav.MAVLink(None, *src)
+            a.seq = b.seq = int(rng.integers(0, 256))
+            try:
+                want = cls(*args).pack(b)
+            except Exception as exc:
+                try:
+                    got = fastpath.pack_fields(cls, args, a)
+                except type(exc):
+                    continue
+                assert got is None and msgid not in fastpath.FAST_IDS, cls.msgname
+                continue
+            got = fastpath.pack_fields(cls, args, a)
+            if msgid in fastpath.FAST_IDS:
+                assert got == bytes(want) and type(got) is bytes, cls.msgname
+                n += 1
+            else:
+                assert got is None
+            assert a.seq == b.seq            # (the codec advances it, as after pack)
+    assert n > 2000
+
+
+def test_codec_encode_fields_is_encode():
+    rng = np.random.default_rng(13)
+    tx_a, tx_b = MavCodec(7, 3), MavCodec(7, 3)
+    ids = sorted(mav.mavlink_map)
+    for _ in range(3000):
+        cls = mav.mavlink_map[ids[int(rng.integers(len(ids)))]]
+        args = tuple(_random_args(rng, cls))
+        try:
+            want = tx_b.encode(cls(*args))
+        except Exception as exc:
+            try:
+                tx_a.encode_fields(cls, args)
+            except type(exc):
+                continue
+            raise AssertionError(f"{cls.msgname}: encode_fields packed what encode refused")
+        assert tx_a.encode_fields(cls, args) == want
+    assert (tx_a.mav.seq, tx_a.mav.total_packets_sent, tx_a.mav.total_bytes_sent, tx_a.stats) == (
+        tx_b.mav.seq, tx_b.mav.total_packets_sent, tx_b.mav.total_bytes_sent, tx_b.stats)
+
+
+def test_codec_encode_fields_signed_still_signs():
+    tx = MavCodec(1, 1)
+    tx.mav.signing.sign_outgoing = True
+    tx.mav.signing.secret_key = bytes(32)
+    frame = tx.encode_fields(mav.MAVLink_attitude_message, (1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
+    assert frame[2] & mav.MAVLINK_IFLAG_SIGNED and len(frame) == 10 + frame[1] + 2 + 13
+
+
+def test_frames_after_an_array_or_string_message_stay_on_the_fast_path():
+    """A clean buffer of fixed-layout frames with AIS_VESSEL / STATUSTEXT / PARAM_VALUE among them:
+    pymavlink gets those frames one by one (nothing else), and the result is still its own."""
+    rng = np.random.default_rng(14)
+    slow_ids = (mav.MAVLINK_MSG_ID_AIS_VESSEL, mav.MAVLINK_MSG_ID_STATUSTEXT, mav.MAVLINK_MSG_ID_PARAM_VALUE)
+    fast = sorted(fastpath.FAST_IDS)
+    for _ in range(100):
+        tx = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        frames = []
+        for _ in range(30):
+            mid = slow_ids[int(rng.integers(3))] if rng.random() < 0.25 else fast[int(rng.integers(len(fast)))]
+            frames.append(bytes(_random_message(rng, mav.mavlink_map[mid]).pack(tx)))
+            tx.seq = (tx.seq + 1) % 256
+        data = b"".join(frames)
+        ref, new = _parser(), _parser()
+        want = ref.parse_buffer(data) or []
+        fed = []
+        real = new.parse_buffer
+        new.parse_buffer = lambda d: (fed.append(bytes(d)), real(d))[1]
+        got = fastpath.parse_buffer(new, data)
+        assert [_key(m) for m in got] == [_key(m) for m in want]
+        assert _counters(new) == _counters(ref)
+        assert fed == [f for f in frames if f[7] | (f[8] << 8) | (f[9] << 16) in slow_ids]
