@@ -165,6 +165,24 @@ def test_a_remembered_vessel_at_the_horizons_edge_is_released_only_outside_the_w
     assert gone.memory.get("o") is None                                       # outside the widened cone
 
 
+def test_past_and_clear_far_off_at_its_edges():
+    """Session 14's mutation round, from the docstring: "passing far off" counts from the CPA now
+    (TCPA 0: still not passed, and the range is then the DCPA), a caller that does not say whether the
+    vessel is under way gets her counted as under way (the default), and "keeps station" means a
+    relative speed *below* 0.05 m/s (exactly 0.05 m/s is motion: the CPA rules apply)."""
+    s = DecisionSettings()
+    wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
+    far = 3.0 * wide
+    stand_on = dict(passing=[False])
+    assert past_and_clear([False], [far], [0.0], [far], [6.0], [-far], [0], s, **stand_on)[0]
+    assert past_and_clear([False], [far], [40.0], [500.0], [6.0], [-far], [0], s, **stand_on)[0]   # default
+    assert not past_and_clear([False], [far], [40.0], [500.0], [6.0], [-far], [0], s, under_way=[False],
+                              **stand_on)[0]
+    # 60 m off, CPA 100 s ahead: keeping station (clear only that far off) vs moving (not clear)
+    assert not past_and_clear([False], [60.0], [100.0], [wide], [0.05], [60.0], [0], s)[0]
+    assert past_and_clear([False], [60.0], [100.0], [wide], [0.0499], [60.0], [0], s)[0]
+
+
 def test_past_and_clear_without_postponement():
     got = past_and_clear(np.array([False]), [20.0], [400.0], [2000.0], [5.0], [0.0], [0], DecisionSettings(),
                          postponed=False)
