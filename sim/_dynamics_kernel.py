@@ -49,42 +49,31 @@ if os.environ.get("USV_COLAV_NO_NUMBA", "") not in ("1", "true", "yes"):
     except ImportError:  # pragma: no cover - numba is optional
         njit = None
     if njit is not None:
+        @njit(cache=True, nogil=True, inline="always")
+        def _stage(ps, u, v, r, tau_u, tau_v, tau_r, prm):  # pragma: no cover - compiled
+            """Eq 25 at one RK4 stage: the position rates (rows 1-2) at heading ``ps`` and the
+            surge, sway and yaw accelerations (rows 4-6), in ``rk4_step_py``'s expressions and order."""
+            m11, m22, m33 = prm[0], prm[1], prm[2]
+            c, sn = math.cos(ps), math.sin(ps)
+            ku = (m22 * v * r - (prm[3] + prm[4] * abs(u)) * u + tau_u) / m11
+            kv = (-m11 * u * r - (prm[5] + prm[6] * abs(v)) * v + tau_v) / m22
+            kr = ((m11 - m22) * u * v - (prm[7] + prm[8] * abs(r)) * r + tau_r) / m33
+            return u * c - v * sn, u * sn + v * c, ku, kv, kr
+
         @njit(cache=True, nogil=True)
         def _rk4(x0, y0, p0, u0, v0, r0, cur_n_mps, cur_e_mps, tau_u, tau_r, h, tau_v,
                  prm):  # pragma: no cover - compiled
             """One RK4 step of Eq 25 from (north, east, heading, u, v, r); returns the new six."""
-            m11, m22, m33 = prm[0], prm[1], prm[2]
-            d11, d11q, d22, d22q = prm[3], prm[4], prm[5], prm[6]
-            d33, d33q = prm[7], prm[8]
-            nm11, m11m22 = -m11, m11 - m22
             h2 = 0.5 * h
-            # k1 = derivatives(p0, u0, v0, r0)  (Eq 25, rows 1-6)
-            c, sn = math.cos(p0), math.sin(p0)
-            k1x, k1y = u0 * c - v0 * sn, u0 * sn + v0 * c
-            k1u = (m22 * v0 * r0 - (d11 + d11q * abs(u0)) * u0 + tau_u) / m11
-            k1v = (nm11 * u0 * r0 - (d22 + d22q * abs(v0)) * v0 + tau_v) / m22
-            k1r = (m11m22 * u0 * v0 - (d33 + d33q * abs(r0)) * r0 + tau_r) / m33
-            # k2 at the midpoint along k1
-            ps, u, v, r = p0 + h2 * r0, u0 + h2 * k1u, v0 + h2 * k1v, r0 + h2 * k1r
-            c, sn = math.cos(ps), math.sin(ps)
-            k2x, k2y, k2p = u * c - v * sn, u * sn + v * c, r
-            k2u = (m22 * v * r - (d11 + d11q * abs(u)) * u + tau_u) / m11
-            k2v = (nm11 * u * r - (d22 + d22q * abs(v)) * v + tau_v) / m22
-            k2r = (m11m22 * u * v - (d33 + d33q * abs(r)) * r + tau_r) / m33
-            # k3 at the midpoint along k2
-            ps, u, v, r = p0 + h2 * k2p, u0 + h2 * k2u, v0 + h2 * k2v, r0 + h2 * k2r
-            c, sn = math.cos(ps), math.sin(ps)
-            k3x, k3y, k3p = u * c - v * sn, u * sn + v * c, r
-            k3u = (m22 * v * r - (d11 + d11q * abs(u)) * u + tau_u) / m11
-            k3v = (nm11 * u * r - (d22 + d22q * abs(v)) * v + tau_v) / m22
-            k3r = (m11m22 * u * v - (d33 + d33q * abs(r)) * r + tau_r) / m33
-            # k4 at the end along k3
-            ps, u, v, r = p0 + h * k3p, u0 + h * k3u, v0 + h * k3v, r0 + h * k3r
-            c, sn = math.cos(ps), math.sin(ps)
-            k4x, k4y, k4p = u * c - v * sn, u * sn + v * c, r
-            k4u = (m22 * v * r - (d11 + d11q * abs(u)) * u + tau_u) / m11
-            k4v = (nm11 * u * r - (d22 + d22q * abs(v)) * v + tau_v) / m22
-            k4r = (m11m22 * u * v - (d33 + d33q * abs(r)) * r + tau_r) / m33
+            k1x, k1y, k1u, k1v, k1r = _stage(p0, u0, v0, r0, tau_u, tau_v, tau_r, prm)
+            # k2 at the midpoint along k1, k3 at the midpoint along k2, k4 at the end along k3
+            k2p = r = r0 + h2 * k1r
+            k2x, k2y, k2u, k2v, k2r = _stage(p0 + h2 * r0, u0 + h2 * k1u, v0 + h2 * k1v, r, tau_u, tau_v, tau_r, prm)
+            k3p = r = r0 + h2 * k2r
+            k3x, k3y, k3u, k3v, k3r = _stage(p0 + h2 * k2p, u0 + h2 * k2u, v0 + h2 * k2v, r, tau_u, tau_v, tau_r,
+                                             prm)
+            k4p = r = r0 + h * k3r
+            k4x, k4y, k4u, k4v, k4r = _stage(p0 + h * k3p, u0 + h * k3u, v0 + h * k3v, r, tau_u, tau_v, tau_r, prm)
             h6 = h / 6.0
             north = x0 + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x) + h * cur_n_mps
             east = y0 + h6 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y) + h * cur_e_mps
