@@ -69,7 +69,7 @@ def _groups() -> dict[str, list[tuple[str, str, tuple]]]:
             ("_setup_kernel", "_setup", (A2, A1, S1, A2, S2, A2)),
             ("_kernels", "_mesh_screen", (A1, A1, A1, A2, A1, I1)),
             ("_kernels", "_refine", (A1, f8, A1, a(f8, 2, readonly=True), A1, A2, A1)),
-            ("_setup_kernel", "_clear", (A2, A2, S1, S1, A1, B1, B1, B1)),
+            ("_setup_kernel", "_clear", (A2, A2, S1, S1, A1, B1, B1)),
             ("_setup_kernel", "_cpa_after", (A1, A1, A1, A1, f8, f8, A1, A1)),
         ],
     }

@@ -259,18 +259,17 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
         return -1
 
     @njit(cache=True, nogil=True)
-    def _clear(M, X, side, role, prm, under_way, cone, out):  # pragma: no cover - compiled
+    def _clear(M, X, side, role, prm, under_way, out):  # pragma: no cover - compiled
         """``memory.past_and_clear`` (``postponed=True``) per target of the problem, for the passing
         sides ``side`` and roles ``role`` (int8 codes; passing clear on the agreed side only for the
-        give-way role ``prm[2]``): ``M`` the matrix (rows 13 range, 17 DCPA, 18 TCPA), ``cone`` bool per
-        target (``problem.release_cone``: the cone over the widened horizon),
+        give-way role ``prm[2]``): ``M`` the matrix (rows 13 range, 17 DCPA, 18 TCPA, 19 in the cone),
         ``X`` ``setup``'s rows (1 offset to starboard at the CPA, 2 relative speed); ``prm``: the
         widened gate, the TCPA gate, the give-way code, the far gate (``FAR_CLEAR_GATES`` x ``wide``);
         ``under_way`` bool per target (passing far off: a role other than give-way, under way).  ``out`` bool."""
         wide, tthr, give, far = prm[0], prm[1], prm[2], prm[3]
         for j in range(out.shape[0]):
             rng, dcpa, tcpa = M[13, j], M[17, j], M[18, j]
-            if cone[j]:
+            if M[19, j] > 0.0:
                 out[j] = False
             elif X[2, j] < 0.05:                      # keeps station
                 out[j] = rng >= wide

@@ -140,9 +140,7 @@ class EncounterMemory:
 def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
                    s: DecisionSettings, postponed: bool = True, passing=True, under_way=True) -> np.ndarray:
     """Per target: finally past and clear (Rule 8(d)) at the velocity of the assessment (in the
-    service: the course it would return on), outside the exact collision cone (``in_cone``: in
-    ``decide`` the cone over the horizon widened by ``clear_margin_frac``, ``problem.release_cone``)
-    and one of:
+    service: the course it would return on), outside the exact collision cone and one of:
 
     * **passed**: the CPA is behind (TCPA < 0) and the range is at least the risk gate's DCPA widened
       by ``clear_margin_frac``;

@@ -143,22 +143,6 @@ def _assess_numpy(A: np.ndarray, own: OwnShip, s: DecisionSettings) -> np.ndarra
     return M
 
 
-def release_cone(M: np.ndarray, s: DecisionSettings) -> np.ndarray:
-    """Per target of the matrix ``M``: inside the exact collision cone with the horizon widened by
-    ``clear_margin_frac`` - what a remembered encounter must be outside to be past and clear
-    (``memory.past_and_clear``'s ``in_cone``).  The hysteresis the widened DCPA gate gives the CPA
-    test, given to the cone: a vessel overtaken at 0.8 m/s, 300 m ahead, sits on the horizon's edge,
-    inside the cone one cycle and outside it the next; released by the own ship's first seconds of
-    alteration, she was a risk again 15 s after each hand-back (random-0-0187: six alterations of 33
-    deg in 120 s).  ``Problem.in_cone`` ORed in: at the horizon itself the two agree."""
-    r = ROWS
-    q0x, q0y, wx, wy = M[r["q0x"]], M[r["q0y"]], M[r["wx"]], M[r["wy"]]
-    qwx, qwy = M[r["m00"]] * wx + M[r["m01"]] * wy, M[r["m10"]] * wx + M[r["m11"]] * wy
-    dmin, _ = exact_min_clearance(q0x, q0y, qwx, qwy, s.horizon_s * (1.0 + s.clear_margin_frac))
-    cone = np.where(M[r["inside"]] > 0.0, q0x * qwx + q0y * qwy <= 0.0, dmin < 1.0)
-    return cone | (M[r["in_cone"]] > 0.0)
-
-
 class Problem:
     """Everything ``decide`` derives from the inputs before solving (also used by bench/)."""
 
@@ -204,8 +188,8 @@ class Problem:
         self.under_way = ts >= _col.NOT_UNDER_WAY_SPEED_MPS     # (memory.past_and_clear: passing far off)
 
         def clear_of(side, role):
-            return _mem.past_and_clear(release_cone(M, s), self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd,
-                                       side, s, passing=role == _col.R_GIVE, under_way=self.under_way)
+            return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
+                                       passing=role == _col.R_GIVE, under_way=self.under_way)
 
         self._finish(s, memory, now_s, extremis, clear_of, cpa_stbd,
                      lambda: (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
@@ -241,7 +225,7 @@ class Problem:
             out = np.empty(n, dtype=bool)
             wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
             _sk.clear(M, X, side, role, np.array([wide, s.tcpa_threshold_s, _col.R_GIVE, _mem.FAR_CLEAR_GATES * wide]),
-                      under_way, release_cone(M, s), out)
+                      under_way, out)
             return out
 
         self._finish(s, memory, now_s, X[0] > 0.0, clear_of, X[1], geom)

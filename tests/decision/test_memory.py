@@ -144,27 +144,6 @@ def test_a_stand_on_vessel_whose_cpa_is_far_off_is_past_and_clear():
     assert not clear(10 * far, -far, 0, give=False, cone=True)
 
 
-def test_a_remembered_vessel_at_the_horizons_edge_is_released_only_outside_the_widened_cone():
-    """Session 14: a vessel overtaken at 0.8 m/s, 7 m off the own track, whose safety region the own
-    ship would enter just beyond the 300 s horizon.  Not yet remembered, she is no risk (the exact
-    cone counts conflicts within the horizon); remembered, she is past and clear only outside the cone
-    over the horizon widened by ``clear_margin_frac`` (330 s) - the hysteresis the widened DCPA gate
-    gives the CPA test (random-0-0187: released by the first seconds of each alteration, she was a
-    risk again 15 s after each hand-back).  Farther off, past that widened horizon, she is released
-    (her CPA beyond the TCPA gate: too slow to matter until she is nearer)."""
-    def at(range_m):
-        return [Target("o", range_m, 7.0, 0.0, 4.2)]
-    first = decide(OWN, at(270.0), S, memory=EncounterMemory(), now_s=0.0)
-    assert first.memory.get("o") is not None and enc(first, "o").encounter is Encounter.OVERTAKING
-    fresh = decide(OWN, at(300.0), S, memory=EncounterMemory(), now_s=1.0)
-    assert fresh.action is Action.KEEP and fresh.memory.get("o") is None      # no risk when new
-    held = decide(OWN, at(300.0), S, memory=first.memory, now_s=1.0)
-    assert held.memory.get("o") is not None                                   # remembered: not yet clear
-    assert enc(held, "o").risk
-    gone = decide(OWN, at(330.0), S, memory=first.memory, now_s=1.0)
-    assert gone.memory.get("o") is None                                       # outside the widened cone
-
-
 def test_past_and_clear_far_off_at_its_edges():
     """Session 14's mutation round, from the docstring: "passing far off" counts from the CPA now
     (TCPA 0: still not passed, and the range is then the DCPA), a caller that does not say whether the

@@ -115,7 +115,6 @@ def test_compiled_past_and_clear_is_memory_past_and_clear():
     the memory substitutes them), on the geometry of random problems."""
     from service.decision import colregs as col
     from service.decision.memory import FAR_CLEAR_GATES, past_and_clear
-    from service.decision.problem import release_cone
     s = DecisionSettings()
     rng = np.random.default_rng(11)
     wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
@@ -133,10 +132,9 @@ def test_compiled_past_and_clear_is_memory_past_and_clear():
         X = np.vstack([np.zeros(n), stb, np.hypot(wx, wy)])
         out = np.empty(n, dtype=bool)
         under_way = rng.random(n) < 0.7
-        cone = release_cone(M, s)
         sk.clear(M, X, side, role, np.array([wide, s.tcpa_threshold_s, col.R_GIVE, FAR_CLEAR_GATES * wide]),
-                 under_way, cone, out)
-        want = past_and_clear(cone, p.dcpa, p.tcpa, p.range, X[2], stb, side, s, passing=role == col.R_GIVE,
+                 under_way, out)
+        want = past_and_clear(p.in_cone, p.dcpa, p.tcpa, p.range, X[2], stb, side, s, passing=role == col.R_GIVE,
                               under_way=under_way)
         assert np.array_equal(out, want)
         n_true += int(want.sum())
