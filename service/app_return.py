@@ -65,10 +65,34 @@ def _clear(d: Decision) -> bool:
     return d.action is Action.KEEP and (mem is None or not mem.active)
 
 
+def with_margin(settings: DecisionSettings) -> DecisionSettings:
+    """``settings`` with the risk gate's TCPA and the cone's horizon widened by ``clear_margin_frac``:
+    what the way back to the leg (the return course, the mission course where it meets the leg) must
+    be clear at before the helm goes back - hysteresis in time at the hand-back.  A vessel the boat
+    closes slowly, just beyond the time gates when it turns back, is inside them again a few cycles
+    after it is on the leg (random-0-0187: a vessel overtaken at 0.8 m/s whose CPA, 380 s ahead, sat
+    on the 300 s gate - handed back three times and taken again 11-16 s later, once to port).  The
+    DCPA gate is not widened: that made every hand-back wait for a 10 % wider pass and cost four
+    missions on the campaign (docs/decision.md, Session 14).  Anything else (a test's stand-in for
+    the settings) is passed through."""
+    if not isinstance(settings, DecisionSettings):
+        return settings
+    f = 1.0 + settings.clear_margin_frac
+    return dataclasses.replace(settings, tcpa_threshold_s=settings.tcpa_threshold_s * f,
+                               horizon_s=settings.horizon_s * f)
+
+
 class ReturnToLeg:
     """Return-to-leg logic of the service (state lives on the service)."""
 
     _port_waiting = False        # the return to the leg waits for a vessel crossing from port (Rule 17(c))
+    _margin: tuple | None = None  # (settings, with_margin(settings)): built once per settings object
+
+    def _with_margin(self, settings: DecisionSettings) -> DecisionSettings:
+        m = self._margin
+        if m is None or m[0] is not settings:
+            m = self._margin = (settings, with_margin(settings))
+        return m[1]
 
     def _take_leg(self, own: OwnShip, t_s: float) -> None:
         """At takeover: the mission velocity, the leg (ending at the waypoint of the last
@@ -107,7 +131,7 @@ class ReturnToLeg:
             self.stats.port_return_waits += 1
             return decision, own
         if back is not None and _clear(decision):
-            ret = await self._call_decide(back, targets, settings, t_s)
+            ret = await self._call_decide(back, targets, self._with_margin(settings), t_s)
             if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
@@ -192,7 +216,7 @@ class ReturnToLeg:
         ahead = [_target_at(x, x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
                             x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
         on_leg = _own_with(back, n, e, course, speed)
-        return _clear(await self._call_decide(on_leg, ahead, settings, t_s))
+        return _clear(await self._call_decide(on_leg, ahead, self._with_margin(settings), t_s))
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more

@@ -161,6 +161,53 @@ def test_hand_back_on_the_waypoint_course_only_when_clear_and_steady(own_course_
     assert (used is back) is clear and svc.asked == ([0.0, round(brg, 1)] if clear else [0.0])
 
 
+class _Gated(_Engaged):
+    """``_Engaged`` with real settings and decide() scripted as a vessel whose CPA on the way back is
+    ``dcpa_m`` off, ``tcpa_s`` ahead: a risk when inside the settings' gates."""
+
+    def __init__(self, own_course_deg, dcpa_m, tcpa_s):
+        super().__init__(own_course_deg, True)
+        self.dcpa_m, self.tcpa_s, self.seen = dcpa_m, tcpa_s, []
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        from service.decision.types import Action
+        self.seen.append(settings)
+        self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
+        risk = self.dcpa_m < settings.dcpa_threshold_m and 0.0 <= self.tcpa_s <= settings.tcpa_threshold_s
+        return SimpleNamespace(action=Action.AVOID if risk else Action.KEEP, memory=None)
+
+
+@pytest.mark.parametrize("dcpa_m, tcpa_s, handed_back", [
+    (105.0, 60.0, True),      # outside the 100 m gate: handed back (the DCPA gate is not widened)
+    (99.0, 60.0, False),      # inside it: kept
+    (20.0, 320.0, False),     # CPA beyond the 300 s gate, within it widened (330 s): kept
+    (20.0, 331.0, True),
+])
+def test_the_way_back_must_be_clear_with_the_release_margin(dcpa_m, tcpa_s, handed_back):
+    """Session 14: the helm goes back only when the course back is clear with the risk gate's TCPA and
+    the horizon widened by ``clear_margin_frac`` - hysteresis in time, so a vessel closing slowly just
+    beyond the time gates at the hand-back is not a risk again a few cycles later (random-0-0187).
+    The DCPA gate stays; the mission-velocity decision (the avoidance itself) keeps the plain gates."""
+    import asyncio
+    import dataclasses
+
+    from service.app_return import with_margin
+    from service.decision.types import DecisionSettings
+    s = DecisionSettings()
+    svc = _Gated(301.0, dcpa_m, tcpa_s)
+    svc.asked = []
+    own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
+        svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
+    ref, back = svc._reference_own(own)
+    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], s, 12.5, own))
+    assert svc.seen[0] is s                                           # the avoidance: the plain gates
+    if len(svc.seen) > 1:
+        m = svc.seen[1]
+        assert m == with_margin(s) and m.dcpa_threshold_m == s.dcpa_threshold_m
+        assert m.tcpa_threshold_s == pytest.approx(330.0) and m.horizon_s == pytest.approx(330.0)
+    assert svc._on_track is handed_back and (used is back) is handed_back
+
+
 # -- the leg taken at takeover, the rejoin probe, "clear" (mutation testing: written from the docstrings) --
 
 def _decision(action, active=None):
