@@ -185,11 +185,9 @@ class Problem:
         cpa_stbd = px * math.cos(c0) - py * math.sin(c0)
         rel_speed = np.hypot(wx, wy)
 
-        self.under_way = ts >= _col.NOT_UNDER_WAY_SPEED_MPS     # (memory.past_and_clear: passing far off)
-
         def clear_of(side, role):
             return _mem.past_and_clear(self.in_cone, self.dcpa, self.tcpa, self.range, rel_speed, cpa_stbd, side, s,
-                                       passing=role == _col.R_GIVE, under_way=self.under_way)
+                                       passing=role == _col.R_GIVE, under_way=ts >= _col.NOT_UNDER_WAY_SPEED_MPS)
 
         self._finish(s, memory, now_s, extremis, clear_of, cpa_stbd,
                      lambda: (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
@@ -219,13 +217,11 @@ class Problem:
             return (M[r["Lx"]], M[r["Ly"]], M[r["wx"]], M[r["wy"]], A[:, 2], M[r["a"]], M[r["b"]],
                     M[r["inside"]] > 0.0, M[r["vx"]], M[r["vy"]])
 
-        self.under_way = under_way = A[:, 3] >= _col.NOT_UNDER_WAY_SPEED_MPS   # (past_and_clear: far off)
-
         def clear_of(side, role):       # memory.past_and_clear, compiled (the same answer)
             out = np.empty(n, dtype=bool)
             wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
             _sk.clear(M, X, side, role, np.array([wide, s.tcpa_threshold_s, _col.R_GIVE, _mem.FAR_CLEAR_GATES * wide]),
-                      under_way, out)
+                      A[:, 3] >= _col.NOT_UNDER_WAY_SPEED_MPS, out)
             return out
 
         self._finish(s, memory, now_s, X[0] > 0.0, clear_of, X[1], geom)
