@@ -78,6 +78,7 @@ def figures(results: list[dict]) -> dict:
         "one_excursion_pct": _pct(sum(s["excursions"] <= s["separate_encounters"] for s in with_enc), len(with_enc)),
         "never_handed_back": sum(bool(s["never_handed_back"]) for s in runs),
         "missions_reachable": len(reach), "missions_not_completed": len(reach) - len(done),
+        "missions_waypoint_occupied": sum(s.get("waypoint_occupied_by") is not None for s in runs),
         "missions_completed_pct": _pct(len(done), len(reach)),
         "path_ratio_mean": sum(pr) / len(pr) if pr else None, "path_ratio_max": max(pr) if pr else None,
         "give_way_course_actions": len(gw), "give_way_stbd_apparent_pct": _pct(len(gw_ok), len(gw)),

@@ -58,7 +58,11 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   the run ended in GUIDED (never handed back), time from the last hand-back until back on the leg
   (``|xte| < regain_xte_m`` and ``|delta| < align_deg``).
 * **Mission**: completed (the final waypoint reached); *reachable* when the planned path at the cruise
-  speed takes at most ``reachable_frac`` (90 %) of the scenario's duration; **path ratio** = distance sailed
+  speed takes at most ``reachable_frac`` (90 %) of the scenario's duration and the final waypoint is
+  not *occupied*: within ``R_min`` of the hull (a ``length x beam`` rectangle about her reference
+  point, along her course) of a vessel lying stopped (SOG < ``min_sog_mps``) at the end of the run -
+  reaching it would mean breaking the safety radius (random-0-0774, -0824: a head-on vessel that
+  stops 31 m and inside her own hull's clearance of the waypoint); **path ratio** = distance sailed
   until the mission was complete / planned path length.
 """
 
@@ -69,7 +73,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from campaign.truth import GroundTruth
+from campaign.truth import GroundTruth, TargetTruth
 from campaign.motion import TWO_PI, _first_action, _intervals, _swings, bow_crossing_range_m, cpa_series, leg_geometry
 
 HEAD_ON, OVERTAKING, BEING_OVERTAKEN = "head_on", "overtaking", "being_overtaken"
@@ -169,6 +173,7 @@ class RunScore:
     t_mission_complete_s: float | None
     path_ratio: float | None
     flags: list[str] = field(default_factory=list)
+    waypoint_occupied_by: str | None = None   # a vessel stopped within R_min of the final waypoint
 
     def to_dict(self) -> dict:
         return _clean(asdict(self))
@@ -260,7 +265,9 @@ def score_run(gt: GroundTruth, s: ScoreSettings = ScoreSettings()) -> RunScore:
         regain = float(t[i_back + int(ok[0])] - t[i_back]) if ok.size else None
     wps = np.asarray(gt.waypoints, float)
     planned = float(np.sum(np.hypot(*np.diff(wps, axis=0).T))) if len(wps) > 1 else 0.0
-    reachable = planned > 0 and planned / max(gt.cruise_speed_mps, 1e-6) <= s.reachable_frac * gt.duration_s
+    occupied = occupied_by(gt, s)
+    reachable = planned > 0 and planned / max(gt.cruise_speed_mps, 1e-6) <= s.reachable_frac * gt.duration_s \
+        and occupied is None
     done = gt.t_mission_complete_s
     path_ratio = None
     if done is not None and planned > 0:
@@ -272,8 +279,32 @@ def score_run(gt: GroundTruth, s: ScoreSettings = ScoreSettings()) -> RunScore:
                   dmin_all < s.near_miss_factor * R, dmin_all < s.collision_factor * R, targets, len(exc),
                   separate, maxdev, reversals, bool(weaving), float(np.sum(dt[guided])), engagements,
                   never_back, regain, bool(reachable), done is not None, done, path_ratio)
+    rs.waypoint_occupied_by = occupied
     rs.flags = run_flags(rs)
     return rs
+
+
+def hull_distance_m(tg: TargetTruth, i: int, north_m: float, east_m: float) -> float:
+    """Distance from a point to her hull at sample ``i``: a ``length x beam`` rectangle centred on her
+    reference point and lying along her course over ground (0 inside it)."""
+    dn, de = north_m - float(tg.north_m[i]), east_m - float(tg.east_m[i])
+    c = float(tg.course_rad[i])
+    along = dn * math.cos(c) + de * math.sin(c)
+    across = -dn * math.sin(c) + de * math.cos(c)
+    return math.hypot(max(abs(along) - tg.length_m / 2.0, 0.0), max(abs(across) - tg.beam_m / 2.0, 0.0))
+
+
+def occupied_by(gt: GroundTruth, s: ScoreSettings = ScoreSettings()) -> str | None:
+    """The name of a vessel lying stopped at the end of the run with the final waypoint within
+    ``R_min`` of her hull (it cannot be reached without breaking the safety radius), else None."""
+    if len(gt.waypoints) < 2 or not len(gt.t_s):
+        return None
+    wn, we = gt.waypoints[-1]
+    for tg in gt.targets:
+        if float(tg.speed_mps[-1]) < s.min_sog_mps and \
+                hull_distance_m(tg, len(tg.north_m) - 1, wn, we) < gt.safety_radius_m:
+            return tg.name
+    return None
 
 
 def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> None:
@@ -356,6 +387,8 @@ def run_flags(rs: RunScore) -> list[str]:
         f.append("never_handed_back")
     if rs.mission_reachable and not rs.mission_completed:
         f.append("mission_not_completed")
+    if rs.waypoint_occupied_by is not None:
+        f.append("waypoint_occupied")
     risk = [tg for tg in rs.targets if tg.risk]
     pure_stand_on = bool(risk) and all(tg.encounter in STAND_ON_CLASSES for tg in risk)
     for tg in rs.targets:

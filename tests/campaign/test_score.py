@@ -305,3 +305,38 @@ def test_a_turn_on_through_the_leg_beyond_an_intercept_is_an_alteration():
     ts = score_run(truth(t, n, e, c, v, [tgt])).targets[0]
     assert ts.t_detect_s == 0.0 and ts.action == "course" and ts.first_side == "port"
     assert 8.0 <= ts.t_action_s <= 10.5 and ts.observed_alteration_deg == pytest.approx(40.0, abs=0.5)
+
+
+def _stopped_at(t, north_m, east_m, course_deg, length_m=100.0, beam_m=16.0, name="STOPPED"):
+    c = math.radians(course_deg)
+    return TargetTruth(name, 200000009, np.full_like(t, north_m), np.full_like(t, east_m),
+                       np.full_like(t, c), np.zeros_like(t), length_m, beam_m)
+
+
+@pytest.mark.parametrize("north_m, east_m, occupied", [
+    # a 100 x 16 m ship lying 090 (her hull 8 m either side of her axis, 50 m either way along it);
+    # the waypoint is (1400, 0)
+    (1460.0, 0.0, False),                     # 60 m off her axis: 52 m from her side, outside R = 50
+    (1455.0, 40.0, True),                     # 55 m off her axis, abreast of her hull: 47 m, inside R
+    (1400.0, 101.0, False),                   # on her axis, 51 m beyond her stern
+    (1400.0, 99.0, True),                     # ... 49 m
+])
+def test_a_waypoint_a_stopped_ship_lies_on_is_not_reachable(north_m, east_m, occupied):
+    t, n, e, c, v = own_track(lambda x: 0.0, T=400.0)
+    n, e = np.minimum(n, 1300.0), e                       # the boat held 100 m short of the waypoint
+    rs = score_run(truth(t, n, e, c, v, [_stopped_at(t, north_m, east_m, 90.0)]))
+    assert not rs.mission_completed
+    assert (rs.waypoint_occupied_by == "STOPPED") is occupied
+    assert rs.mission_reachable is not occupied
+    assert ("waypoint_occupied" in rs.flags) is occupied
+    assert ("mission_not_completed" in rs.flags) is not occupied
+
+
+def test_a_ship_under_way_past_the_waypoint_does_not_occupy_it():
+    t, n, e, c, v = own_track(lambda x: 0.0, T=400.0)
+    n = np.minimum(n, 1300.0)
+    under_way = _stopped_at(t, 1455.0, 40.0, 90.0)
+    under_way = TargetTruth(under_way.name, under_way.mmsi, under_way.north_m, under_way.east_m,
+                            under_way.course_rad, np.full_like(t, 1.0), 100.0, 16.0)
+    rs = score_run(truth(t, n, e, c, v, [under_way]))
+    assert rs.waypoint_occupied_by is None and rs.mission_reachable and "mission_not_completed" in rs.flags
