@@ -62,7 +62,7 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   not *occupied*: within ``R_min`` of the hull (a ``length x beam`` rectangle about her reference
   point, along her course) of a vessel lying stopped (SOG < ``min_sog_mps``) at the end of the run -
   reaching it would mean breaking the safety radius (random-0-0774, -0824: a head-on vessel that
-  stops 31 m and inside her own hull's clearance of the waypoint); **path ratio** = distance sailed
+  stops with the waypoint 31.5 and 34.8 m from her hull); **path ratio** = distance sailed
   until the mission was complete / planned path length.
 """
 
