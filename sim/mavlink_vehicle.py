@@ -214,32 +214,28 @@ class MavlinkVehicle:
 
     def send(self, msg: Any, link: Hashable | None = None) -> None:
         """Queue one message for ``link`` (None: every link), encoded now with that link's sequence."""
-        if msg is None:
-            return
-        targets = self._links.values() if link is None else (self._link(link),)
-        for lk in targets:
-            try:
-                lk.out.append(lk.tx.encode(msg))
-                self.stats.messages_out += 1
-            except Exception:  # a bad value in our own message must not stop the plant
-                self.stats.handler_errors += 1
-                log.exception("cannot encode %s", msg.get_type())
-                return
+        if msg is not None:
+            self._queue(link, "encode", (msg,), _msg_type)
 
     def send_fields(self, f: tuple | None, link: Hashable | None = None) -> None:
         """``send(cls(*args))`` for ``f = (cls, args)`` (``mav_telemetry.fields``): the same frames and
         counters, packed without the message object where the codec can (``MavCodec.encode_fields``)."""
-        if f is None:
-            return
-        cls, args = f
+        if f is not None:
+            self._queue(link, "encode_fields", f, _class_msgname)
+
+    def _queue(self, link: Hashable | None, encode: str, args: tuple,
+               describe: Callable[..., str]) -> None:
+        """Queue ``codec.<encode>(*args)`` on ``link`` (None: every link), each link's codec giving
+        its own sequence; an encoding error is counted and logged (``describe(*args)`` names the
+        message) and the remaining links are skipped."""
         targets = self._links.values() if link is None else (self._link(link),)
         for lk in targets:
             try:
-                lk.out.append(lk.tx.encode_fields(cls, args))
+                lk.out.append(getattr(lk.tx, encode)(*args))
                 self.stats.messages_out += 1
             except Exception:  # a bad value in our own message must not stop the plant
                 self.stats.handler_errors += 1
-                log.exception("cannot encode %s", cls.msgname)
+                log.exception("cannot encode %s", describe(*args))
                 return
 
     def send_statustext(self, severity: int, text: str) -> None:
@@ -430,6 +426,14 @@ class MavlinkVehicle:
         if msg.tc1 == 0:
             return [self.mk.timesync_encode(int(round(self.now_s * 1e9)), msg.ts1)]
         return []
+
+
+def _msg_type(msg: Any) -> str:
+    return msg.get_type()
+
+
+def _class_msgname(cls: type, args: tuple) -> str:
+    return cls.msgname
 
 
 def _setter(obj: Any, attr: str, lo: float, hi: float) -> Callable[[float], bool]:
