@@ -131,22 +131,23 @@ class MavCodec:
         if self.signer is not None:
             self.signer.before_send()
         buf = _fast.pack(msg, self.mav)                     # msg.pack(self.mav), faster
-        self.mav.seq = (self.mav.seq + 1) % 256
-        self.mav.total_packets_sent += 1
-        self.mav.total_bytes_sent += len(buf)
-        self.stats.messages_out += 1
+        self._count_sent(len(buf))
         return bytes(buf)
 
     def encode_fields(self, cls: type, args: tuple) -> bytes:
         """``encode(cls(*args))``: the same frame, sequence number and counters, without building the
         message object when ``fastpath.pack_fields`` can pack it (unsigned, fixed-layout)."""
         if self.signer is None:
-            m = self.mav
-            buf = _fast.pack_fields(cls, args, m)
+            buf = _fast.pack_fields(cls, args, self.mav)
             if buf is not None:
-                m.seq = (m.seq + 1) % 256
-                m.total_packets_sent += 1
-                m.total_bytes_sent += len(buf)
-                self.stats.messages_out += 1
+                self._count_sent(len(buf))
                 return buf
         return self.encode(cls(*args))
+
+    def _count_sent(self, frame_bytes: int) -> None:
+        """One frame of ``frame_bytes`` sent: the next sequence number, the parser's and our counters."""
+        m = self.mav
+        m.seq = (m.seq + 1) % 256
+        m.total_packets_sent += 1
+        m.total_bytes_sent += frame_bytes
+        self.stats.messages_out += 1
