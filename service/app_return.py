@@ -73,10 +73,7 @@ def with_margin(settings: DecisionSettings) -> DecisionSettings:
     after it is on the leg (random-0-0187: a vessel overtaken at 0.8 m/s whose CPA, 380 s ahead, sat
     on the 300 s gate - handed back three times and taken again 11-16 s later, once to port).  The
     DCPA gate is not widened: that made every hand-back wait for a 10 % wider pass and cost four
-    missions on the campaign (docs/decision.md, Session 14).  Anything else (a test's stand-in for
-    the settings) is passed through."""
-    if not isinstance(settings, DecisionSettings):
-        return settings
+    missions on the campaign (docs/decision.md, Session 14)."""
     f = 1.0 + settings.clear_margin_frac
     return dataclasses.replace(settings, tcpa_threshold_s=settings.tcpa_threshold_s * f,
                                horizon_s=settings.horizon_s * f)

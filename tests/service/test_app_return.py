@@ -14,12 +14,15 @@ from types import SimpleNamespace
 
 import pytest
 
-from service.app_return import MAV_CMD_DO_SET_MISSION_CURRENT, ReturnToLeg
+from service.app_return import MAV_CMD_DO_SET_MISSION_CURRENT, ReturnToLeg, with_margin
+from service.decision.types import DecisionSettings
 from service.guidance import SetMode, StatusText
 from service.returnleg import Leg
 
 CAPTURE_M = 15.0
 AUTO = SetMode(10, "AUTO", 1)
+_SETTINGS = DecisionSettings(min_speed_mps=0.0)      # the cycle's settings, handed to every decide()
+_MARGIN = with_margin(_SETTINGS)                      # ... widened for the way back (the return, the rejoin)
 
 
 class _Link:
@@ -121,12 +124,13 @@ class _Engaged(ReturnToLeg):
                                                             replan_reference="mission"))
         self.own = SimpleNamespace(north_m=650.0, east_m=250.0, course_rad=math.radians(own_course_deg),
                                    speed_mps=5.0)
-        self.clear, self.asked = clear, []
+        self.clear, self.asked, self.seen = clear, [], []
         self._leg_item, self._slowing = (3, 5), False          # not the mission's last item
 
     async def _call_decide(self, own, targets, settings, t_s):
         from service.decision.types import Action
-        assert targets == ["the targets"] and settings == "the settings" and t_s == 12.5   # passed through
+        assert targets == ["the targets"] and settings in (_SETTINGS, _MARGIN) and t_s == 12.5   # passed through
+        self.seen.append(settings)
         self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
         return SimpleNamespace(action=Action.KEEP if self.clear else Action.AVOID, memory=None)
 
@@ -156,9 +160,10 @@ def test_hand_back_on_the_waypoint_course_only_when_clear_and_steady(own_course_
     assert svc._to_waypoint and math.degrees(back.course_rad) == pytest.approx(brg)
     assert math.degrees(ref.course_rad) == pytest.approx(0.0)          # decided at the mission velocity
     assert ref.speed_mps == 5.0 and back.speed_mps == 5.0                  # the mission speed, both
-    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5, own))
+    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5, own))
     assert svc._on_track is handed_back
     assert (used is back) is clear and svc.asked == ([0.0, round(brg, 1)] if clear else [0.0])
+    assert svc.seen == ([_SETTINGS, _MARGIN] if clear else [_SETTINGS])     # the return: with the margin
 
 
 class _Gated(_Engaged):
@@ -273,7 +278,7 @@ def _rejoin(svc, back):
     import asyncio
     import dataclasses
     V = dataclasses.make_dataclass("V", ["north_m", "east_m", "course_rad", "speed_mps"])
-    return asyncio.run(svc._rejoin_clear(V(*back), [V(1000.0, 0.0, math.radians(60.0), 2.0)], None, 0.0))
+    return asyncio.run(svc._rejoin_clear(V(*back), [V(1000.0, 0.0, math.radians(60.0), 2.0)], _SETTINGS, 0.0))
 
 
 def test_rejoin_probe_asks_about_the_mission_course_where_the_return_meets_the_leg():
@@ -301,8 +306,8 @@ def test_rejoin_probe_passes_the_settings_and_the_time_through():
 
     svc = _Seeing()
     back = V(200.0, 115.0, math.radians(-30.0), 5.0)
-    assert asyncio.run(svc._rejoin_clear(back, [], "the settings", 12.5)) is True
-    assert seen == [("the settings", 12.5)]
+    assert asyncio.run(svc._rejoin_clear(back, [], _SETTINGS, 12.5)) is True
+    assert seen == [(_MARGIN, 12.5)]                 # the settings widened by the release margin
 
 
 def test_an_intercept_is_flown_only_when_the_mission_course_is_clear_where_it_meets_the_leg():
@@ -323,10 +328,10 @@ def test_an_intercept_is_flown_only_when_the_mission_course_is_clear_where_it_me
         svc = _Intercepting()
         svc._to_waypoint, svc._on_track, svc._slowing, svc._leg_item = False, False, False, (3, 5)
         ref, back = V(200.0, 115.0, 0.0, 5.0), V(200.0, 115.0, math.radians(-30.0), 5.0)
-        d, used = asyncio.run(svc._decide_with_return(ref, back, [], "the settings", 12.5))
+        d, used = asyncio.run(svc._decide_with_return(ref, back, [], _SETTINGS, 12.5))
         assert (used is back) is probe_clear and (used is ref) is not probe_clear
         assert [a[0] for a in asked] == [0.0, math.radians(-30.0), 0.0]
-        assert {a[1:] for a in asked} == {("the settings", 12.5)}
+        assert [a[1:] for a in asked] == [(_SETTINGS, 12.5), (_MARGIN, 12.5), (_MARGIN, 12.5)]
         assert svc._on_track is False
 
 
@@ -424,13 +429,10 @@ class _Final(_Engaged):
         key = (round(math.degrees(own.course_rad) % 360.0), round(own.speed_mps, 2))
         self.asked.append(key)
         self.times.add(t_s)
-        assert settings is _SETTINGS                                     # passed through (seed 26)
+        assert settings is _SETTINGS or settings == _MARGIN              # passed through (seed 26)
         v = self.verdicts.get(key, "keep")
         return SimpleNamespace(action=Action.AVOID if v == "avoid" else Action.KEEP,
                                memory=SimpleNamespace(active=v != "clear"), name=v, key=key)
-
-
-_SETTINGS = SimpleNamespace(min_speed_mps=0.0)
 
 
 def _final_cycle(svc):
@@ -775,7 +777,7 @@ def test_the_port_return_waits_on_the_parallel_leg_for_a_vessel_crossing_from_po
         own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
             svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
         ref, back = svc._reference_own(own)
-        decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], "the settings", 12.5, own))
+        decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5, own))
         assert (used is ref) is waits and (used is back) is (not waits)
         assert svc.asked == ([0.0] if waits else [0.0, round(math.degrees(back.course_rad) % 360.0, 1)])
         assert svc.stats.port_return_waits == int(waits)
