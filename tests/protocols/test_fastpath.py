@@ -130,6 +130,19 @@ def _packed(m):
             (h.msgId, h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem, h.srcComponent))
 
 
+def _want_or_refused_alike(want, got, what):
+    """``want()``, the reference frame; None where it raises and ``got()`` raises the same (a value
+    neither can pack): ``got()`` packing what ``want()`` refused fails the test (``what``)."""
+    try:
+        return want()
+    except Exception as exc:
+        try:
+            got()
+        except type(exc):
+            return None
+        raise AssertionError(what)
+
+
 def test_fast_pack_is_pymavlinks_pack():
     rng = np.random.default_rng(10)
     n = 0
@@ -141,14 +154,10 @@ def test_fast_pack_is_pymavlinks_pack():
             src = (int(rng.integers(1, 256)), int(rng.integers(0, 256)))
             a, b = mav.MAVLink(None, *src), mav.MAVLink(None, *src)
             a.seq = b.seq = int(rng.integers(0, 256))
-            try:
-                want = twin.pack(b)
-            except Exception as exc:                   # a value it cannot pack: the fast path refuses it alike
-                try:
-                    fastpath.pack(msg, a)
-                except type(exc):
-                    continue
-                raise AssertionError(f"{cls.msgname}: the fast path packed what pymavlink refused")
+            want = _want_or_refused_alike(lambda: twin.pack(b), lambda: fastpath.pack(msg, a),
+                                          f"{cls.msgname}: the fast path packed what pymavlink refused")
+            if want is None:                           # a value it cannot pack: the fast path refuses it alike
+                continue
             assert fastpath.pack(msg, a) == want
             assert _packed(msg) == _packed(twin)
             n += msgid in fastpath.FAST_IDS
@@ -210,14 +219,10 @@ def test_codec_encode_fields_is_encode():
     for _ in range(3000):
         cls = mav.mavlink_map[ids[int(rng.integers(len(ids)))]]
         args = tuple(_random_args(rng, cls))
-        try:
-            want = tx_b.encode(cls(*args))
-        except Exception as exc:
-            try:
-                tx_a.encode_fields(cls, args)
-            except type(exc):
-                continue
-            raise AssertionError(f"{cls.msgname}: encode_fields packed what encode refused")
+        want = _want_or_refused_alike(lambda: tx_b.encode(cls(*args)), lambda: tx_a.encode_fields(cls, args),
+                                      f"{cls.msgname}: encode_fields packed what encode refused")
+        if want is None:
+            continue
         assert tx_a.encode_fields(cls, args) == want
     assert (tx_a.mav.seq, tx_a.mav.total_packets_sent, tx_a.mav.total_bytes_sent, tx_a.stats) == (
         tx_b.mav.seq, tx_b.mav.total_packets_sent, tx_b.mav.total_bytes_sent, tx_b.stats)
