@@ -92,6 +92,7 @@ def figures(results: list[dict]) -> dict:
         "ahead_of_beam_at_cpa": sum(bool(t.get("ahead_of_beam_at_cpa")) for t in risk),
         "pure_stand_on_runs": len(pure), "stand_on_held_pct": _pct(len(held), len(pure_t)),
         "rule17c_port_turns": sum(bool(t.get("port_turn")) for t in risk),
+        "port_turns_wherever_she_was": sum(bool(t.get("port_turn_class_at_onset", t.get("port_turn"))) for t in risk),
         "port_turns_at_any_range": sum(bool(t.get("port_turn_after_onset", t.get("port_turn"))) for t in risk),
         "port_turns_incl_under_way_at_onset": sum(bool(t.get("port_turn_any", t.get("port_turn"))) for t in risk),
         "guided_s_mean": sum(s["guided_s"] for s in runs) / n if n else None,

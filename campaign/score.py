@@ -49,8 +49,11 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   vessel is in extremis has held for this one too (one manoeuvre answers the vessel that forces
   it); a **Rule 17(c) port turn** is ``delta`` below
   ``-alter_detect_deg`` between detection and CPA for a vessel crossing from port, begun after the
-  onset (one already under way then was made for something else) and for a vessel that comes to
-  close quarters (as crossing ahead; both wider counts are figures).
+  onset (one already under way then was made for something else), with her on the own port side
+  (relative bearing 180-360 deg) when it begins - the rule's "for a vessel on her own port side": one
+  that turned the wrong way and is overtaking on the starboard quarter is not (session 15; the
+  measure before it, wherever she was, is the figure ``port_turn_class_at_onset``) - and for a
+  vessel that comes to close quarters (as crossing ahead; the wider counts are figures).
 * **Excursion**: a stretch with ``|xte| > excursion_xte_m``, gaps shorter than ``merge_gap_s`` merged.
   **Weaving**: three alternating swings of the course (``|delta| > weave_deg``, 15 deg, starboard <->
   port) within ``weave_window_s`` (an alteration and its return to the leg are two swings, not a weave).
@@ -143,7 +146,9 @@ class TargetScore:
     bow_crossing_range_m: float | None = None   # the range when the own ship crossed her bow
     ahead_of_beam_at_cpa: bool | None = None    # the earlier measure: ahead of her beam at the CPA, close
     held_until_extremis: bool | None = None
-    port_turn: bool | None = None           # a port alteration begun after the onset, close quarters
+    port_turn: bool | None = None           # a port alteration begun after the onset with her on the own
+                                            # port side then, close quarters
+    port_turn_class_at_onset: bool | None = None   # ... wherever she was then (the measure to session 14)
     port_turn_after_onset: bool | None = None   # ... at any range
     port_turn_any: bool | None = None       # ... or one already under way at the onset
 
@@ -338,12 +343,25 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
         ts.port_turn_any = bool(np.any(port))
         # a port alteration already under way at the onset was made for something else (the onset is
         # often that alteration bringing this vessel into a risk): only one that starts after it counts
+        off = 0
         if port.size and port[0]:
-            port = port[int(np.argmax(~port)):] if (~port).any() else port[:0]
+            off = int(np.argmax(~port)) if (~port).any() else port.size
+            port = port[off:]
         ts.port_turn_after_onset = bool(np.any(port))
         # ... and, as Rule 15's crossing ahead, at close quarters: a return to the leg (a port swing
         # after a starboard alteration) with the vessel 2.7 km off is no port turn *for* her
-        ts.port_turn = ts.port_turn_after_onset and ts.min_separation_m < s.close_quarters_factor * R
+        close = ts.min_separation_m < s.close_quarters_factor * R
+        ts.port_turn_class_at_onset = ts.port_turn_after_onset and close
+        # ... for "a vessel on her own port side" (Rule 17(c)): she is on it when the port swing begins
+        # (one that turned the wrong way and is overtaking on the starboard quarter is not: random-0-0153)
+        starts = i0 + off + np.flatnonzero(port & ~np.r_[False, port[:-1]])
+        ts.port_turn = close and any(_on_port_side(gt, tg, int(k)) for k in starts)
+
+
+def _on_port_side(gt: GroundTruth, tg: TargetTruth, i: int) -> bool:
+    """She bears 180-360 deg relative to the own ship's course over ground at sample ``i``."""
+    brg = math.atan2(tg.east_m[i] - gt.east_m[i], tg.north_m[i] - gt.north_m[i])
+    return (brg - float(gt.cog_rad[i])) % TWO_PI > math.pi
 
 
 def _in_extremis(s: ScoreSettings, R: float, rng: np.ndarray, tcpa: np.ndarray) -> np.ndarray:

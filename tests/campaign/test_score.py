@@ -340,3 +340,32 @@ def test_a_ship_under_way_past_the_waypoint_does_not_occupy_it():
                             under_way.course_rad, np.full_like(t, 1.0), 100.0, 16.0)
     rs = score_run(truth(t, n, e, c, v, [under_way]))
     assert rs.waypoint_occupied_by is None and rs.mission_reachable and "mission_not_completed" in rs.flags
+
+
+def _relative_target(t, own_n, own_e, points, name="WRONG WAY"):
+    """A target at ``points`` [(t_s, north_m, east_m), ...] relative to a straight northbound own ship
+    at 5 m/s (linear between them), with her course and speed from the track."""
+    ts, rn, re = (np.array(x, float) for x in zip(*points))
+    n = 5.0 * t + np.interp(t, ts, rn)
+    e = np.interp(t, ts, re)
+    vn, ve = np.gradient(n, t), np.gradient(e, t)
+    return TargetTruth(name, 200000010, n, e, np.arctan2(ve, vn) % (2 * math.pi), np.hypot(vn, ve), 30.0, 8.0)
+
+
+def test_rule17c_is_for_a_vessel_on_the_own_port_side_when_the_port_swing_begins():
+    """Rule 17(c): "not alter course to port for a vessel on her own port side".  A vessel crossing
+    from port at the onset that turned the wrong way and is on the starboard side when the own ship
+    turns to port is not one (session 15: random-0-0153); the measure wherever she was is a figure."""
+    t, n, e, c, v = own_track(lambda x: -30.0 if 80 <= x < 120 else 0.0)
+    # on a collision course from the port bow for 40 s, then the wrong way: across ahead 180 m off, on
+    # down the starboard side to her closest approach (117 m) on the starboard quarter at t = 130
+    tgt = _relative_target(t, n, e, [(0.0, 424.0, -424.0), (40.0, 212.0, -212.0), (70.0, 170.0, 60.0),
+                                     (100.0, 20.0, 140.0), (130.0, -40.0, 110.0), (300.0, 100.0, 200.0)])
+    rs = score_run(truth(t, n, e, c, v, [tgt]))
+    ts = rs.targets[0]
+    assert ts.encounter == CROSSING_STAND_ON and ts.min_separation_m < 4 * rs.safety_radius_m
+    k = int(np.searchsorted(t, 81.0))
+    rel = math.degrees(math.atan2(tgt.east_m[k] - e[k], tgt.north_m[k] - n[k]) - c[k]) % 360.0
+    assert 0.0 < rel < 180.0 and ts.t_min_separation_s > 81.0   # on the starboard side as it swings
+    assert ts.port_turn_class_at_onset is True and ts.port_turn is False
+    assert "rule17c_port_turn" not in rs.flags
