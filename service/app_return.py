@@ -127,6 +127,7 @@ class ReturnToLeg:
             # (trafficgen 48): the parallel leg on until she is past (service.decision.rule17c)
             self.stats.port_return_waits += 1
             return decision, own
+        ret = None
         if back is not None and _clear(decision):
             ret = await self._call_decide(back, targets, self._with_margin(settings), t_s)
             if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
@@ -141,7 +142,37 @@ class ReturnToLeg:
             if slow is not None:
                 self._slowing = True
                 return slow
+        if ret is not None and self._avoid_on_the_way_back(ret, back, settings):
+            self.stats.return_avoid_cycles += 1
+            return ret, back
         return decision, own
+
+    def _avoid_on_the_way_back(self, ret: Decision, back: OwnShip, settings: DecisionSettings) -> bool:
+        """On the way back to the mission's last waypoint (the return is the course straight for it),
+        with the mission course clear and that course not: fly ``ret`` - decide()'s avoidance from
+        the course back, the smallest change from it that clears every threat by the rules for that
+        course - instead of the parallel leg, which leads on past the waypoint for as long as a
+        vessel stays between (random-0-0536: a slow vessel being overtaken near the way back; the
+        parallel leg was held until that way was clear, handed back and taken again - five
+        engagements and a weave; two now).  Only when it has one (AVOID, feasible) and no threat to
+        it is within the in-extremis window (TCPA <= ``in_extremis_tcpa_s``): a plan made from a
+        course the boat is not yet on is none for a vessel it meets before the turn is done
+        (random-0-0232: "avoid" from a U-turn back, 90 deg to starboard of it, was an 83 deg turn
+        towards a vessel 122 m off, 13 s from her CPA at that course).  Nor an alteration to the far
+        side of the mission course from the course back at the mission speed: it leads farther from
+        the waypoint than the parallel leg (random-0-0034: back 099 deg, mission 132, "avoid" 165 for
+        a vessel 720 m off; path 1.18 -> 1.43); slowed, it lets the vessel between draw ahead
+        (0536: 108 deg at 3.25 m/s, mission 102 at 5).  Not mended by it:
+        random-0-0375, a slow ship overtaken beside the leg whose CPA stays within that window of
+        the way back, 270 s and 1.3 km past the waypoint.  Docs: docs/decision.md, "Session 15"."""
+        if ret.action is not Action.AVOID or not ret.feasible or not (self._to_waypoint and self._final_leg()):
+            return False
+        if self.reference is not None:
+            mission, speed = self.reference
+            far = wrap_pi(ret.course_rad - mission) * wrap_pi(back.course_rad - mission) < 0.0
+            if far and ret.speed_mps >= speed:
+                return False
+        return not any(a.risk and 0.0 < a.tcpa_s <= settings.in_extremis_tcpa_s for a in ret.assessments)
 
     def _port_return_waits(self, own: OwnShip, back: OwnShip, targets: list, settings: DecisionSettings,
                            actual: OwnShip | None) -> bool:
@@ -158,12 +189,18 @@ class ReturnToLeg:
     def _near_waypoint(self, own: OwnShip) -> bool:
         """Within ``SLOW_APPROACH_WITHIN_S`` at the mission speed of the leg's waypoint: farther off, a
         slow approach is following a slower vessel for kilometres (random-0-0004: 350 s at 1/4 speed
-        behind the vessel it was overtaking, and the mission not completed)."""
+        behind the vessel it was overtaking, and the mission not completed) - or abreast of it or past
+        it (beyond the line through it square to the leg), however far off the leg: the parallel leg
+        at the mission speed only leads away from it (random-0-0375: passed 330 m off it, a slow ship
+        between, and sailed on 1.3 km; slowed there, she draws ahead and the way back clears)."""
         leg = self.leg
         if leg is None or leg.end_north_m is None or leg.end_east_m is None:
             return False
         dist = math.hypot(leg.end_north_m - own.north_m, leg.end_east_m - own.east_m)
-        return dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps
+        if dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps:
+            return True
+        to_go = to_go_m(leg, own.north_m, own.east_m)
+        return to_go is not None and to_go <= 0.0
 
     def _final_leg(self) -> bool:
         """The leg ends at the mission's last item (MISSION_CURRENT: "on the last item, seq == total"),
@@ -192,7 +229,12 @@ class ReturnToLeg:
                 self.stats.slow_approach_cycles += 1
                 return d, slow
         slowest_first = sorted(SLOW_APPROACH_FRACTIONS)
-        waits = [at(back, f) for f in slowest_first] + [at(own, f) for f in slowest_first]
+        # past the waypoint's line the parallel leg slowed is for letting a vessel draw ahead: only the
+        # slowest speed does that for one not much slower than the boat; at half speed it paced one
+        # (random-0-0505: 2.5 m/s beside a 2.44 m/s ship for 130 s, the mission not completed)
+        to_go = to_go_m(self.leg, back.north_m, back.east_m) if self.leg is not None else None
+        parallel = slowest_first[:1] if to_go is not None and to_go <= 0.0 else slowest_first
+        waits = [at(back, f) for f in slowest_first] + [at(own, f) for f in parallel]
         if slowing:     # already slowed on the approach: take all way off rather than swing back out to the
             waits.append(at(back, 0.0))     # mission course's avoidance (trafficgen 53: a 79 deg swing)
         for wait in waits:

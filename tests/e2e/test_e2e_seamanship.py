@@ -171,3 +171,21 @@ def test_the_return_to_the_leg_is_no_port_turn_before_a_crossing_vessels_cpa():
     assert_seamanlike(res, s)
     assert not any(t.port_turn for t in s.targets)
     assert res.service["port_return_waits"] > 0
+
+
+def test_the_way_back_to_the_last_waypoint_not_clear_is_avoided_from_not_sailed_past():
+    """Session 15 (service.app_return._avoid_on_the_way_back; campaign random-0-0536): the parallel
+    leg held until the way back was clear, handed back, taken again - five engagements and a weave."""
+    res, s = run(DATA / "overtaken_on_the_way_back.toml")
+    assert_seamanlike(res, s)
+    assert s.engagements <= 2 and s.side_reversals <= 1
+    assert res.service["return_avoid_cycles"] > 0
+
+
+def test_past_the_last_waypoint_with_a_slow_ship_between_it_slows_and_lets_her_draw_ahead():
+    """Session 15 (service.app_return._near_waypoint; campaign random-0-0375): the parallel leg passed
+    the waypoint 330 m off with a slow ship between and sailed on 1.3 km; never handed back."""
+    res, s = run(DATA / "slow_ship_past_last_waypoint.toml")
+    assert_seamanlike(res, s)
+    assert s.engagements == 1 and s.path_ratio <= 1.45
+    assert res.service["slow_approach_cycles"] > 0

@@ -179,7 +179,8 @@ class _Gated(_Engaged):
         self.seen.append(settings)
         self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
         risk = self.dcpa_m < settings.dcpa_threshold_m and 0.0 <= self.tcpa_s <= settings.tcpa_threshold_s
-        return SimpleNamespace(action=Action.AVOID if risk else Action.KEEP, memory=None)
+        return SimpleNamespace(action=Action.AVOID if risk else Action.KEEP, memory=None, feasible=False,
+                               assessments=())
 
 
 @pytest.mark.parametrize("dcpa_m, tcpa_s, handed_back", [
@@ -550,6 +551,36 @@ def test_no_slowing_farther_than_a_minute_from_the_last_waypoint():
     assert svc._to_waypoint and d.key[1] < 5.0
 
 
+def test_past_the_last_waypoints_line_it_slows_however_far_off_but_paces_no_vessel():
+    """Session 15: abreast of or past the waypoint (beyond the line through it square to the leg) the
+    parallel leg leads away from it, however far off the leg (random-0-0375: 330 m off); slowed there,
+    the parallel leg is taken only at the slowest speed, at which a vessel not much slower draws ahead
+    (random-0-0505: at half speed it paced a 2.44 m/s ship for 130 s)."""
+    svc = _Final({})
+    svc.own.north_m, svc.own.east_m = 900.0, 400.0                  # 100 m past the line, 412 m from it
+    back = round(math.degrees(math.atan2(-400.0, -100.0)) % 360.0)
+    d, used = _final_cycle(svc)
+    assert svc._to_waypoint and d.key == (back, 1.25) and svc._slowing      # slowed, on the way back
+    pace = {(back, 2.5): "avoid", (back, 1.25): "avoid", (0, 1.25): "avoid"}
+    svc = _Final(pace)
+    svc.own.north_m, svc.own.east_m = 900.0, 400.0
+    d, used = _final_cycle(svc)
+    assert (0, 2.5) not in svc.asked and d.key == (0, 5.0) and not svc._slowing  # no half-speed parallel leg
+    svc = _Final({k: v for k, v in pace.items() if k != (0, 1.25)})
+    svc.own.north_m, svc.own.east_m = 900.0, 400.0
+    d, used = _final_cycle(svc)
+    assert d.key == (0, 1.25) and used.course_rad == 0.0              # the slowest one: taken
+    svc = _Final(pace)                                                # 1 m short of the line, 412 m off:
+    svc.own.north_m, svc.own.east_m = 799.0, 412.0                    # too far to slow at all
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 5.0) and len(svc.asked) == 1
+    near = round(math.degrees(math.atan2(-250.0, 100.0)) % 360.0)   # within 300 m, short of the line:
+    svc = _Final({(near, 2.5): "avoid", (near, 1.25): "avoid", (0, 1.25): "avoid"})
+    svc.own.north_m, svc.own.east_m = 700.0, 250.0                    # the half-speed parallel leg too
+    d, _ = _final_cycle(svc)
+    assert d.key == (0, 2.5)
+
+
 class _Inputs:
     """The NAV_CONTROLLER_OUTPUT handling of ``service.app_inputs.InputHandlers`` on a stub service."""
 
@@ -685,14 +716,20 @@ def test_take_leg_at_the_edges_of_fresh_and_of_a_waypoint_one_metre_ahead():
         assert svc.leg.end_north_m == pytest.approx(nav[1]) and svc._leg_item == (3, 5)
 
 
-def test_near_the_waypoint_is_a_minute_away_in_any_direction():
-    """``_near_waypoint``: within 60 s at the mission speed (5 m/s: 300 m) of the leg's waypoint,
-    the distance counting north and east alike."""
+def test_near_the_waypoint_is_a_minute_away_in_any_direction_or_past_its_line():
+    """``_near_waypoint``: within 60 s at the mission speed (5 m/s: 300 m) of the leg's waypoint, the
+    distance counting north and east alike - or abreast of it or past it, however far off the leg
+    (session 15: random-0-0375 passed it 330 m off on the parallel leg and sailed on)."""
     svc = _Engaged(0.0)
     svc.leg = Leg(0.0, 0.0, math.radians(90.0), 0.0, 1000.0)       # an eastbound leg, its waypoint 1 km east
-    for n, e, near in ((0.0, 800.0, True), (290.0, 1000.0, True), (400.0, 1000.0, False), (0.0, 600.0, False),
-                       (-250.0, 1150.0, True), (0.0, 1350.0, False)):
+    for n, e, near in ((0.0, 800.0, True), (290.0, 1000.0, True), (0.0, 600.0, False), (-250.0, 1150.0, True),
+                       (400.0, 999.0, False), (-400.0, 999.0, False),      # 1 m short of the line, 400 m off
+                       (400.0, 1000.0, True), (-400.0, 1000.0, True),      # on it
+                       (0.0, 1350.0, True), (-900.0, 2000.0, True),        # past it
+                       (400.0, 900.0, False)):
         assert svc._near_waypoint(SimpleNamespace(north_m=n, east_m=e, speed_mps=5.0)) is near, (n, e)
+    svc.leg = Leg(0.0, 0.0, math.radians(90.0))                         # no waypoint known: never
+    assert not svc._near_waypoint(SimpleNamespace(north_m=0.0, east_m=2000.0, speed_mps=5.0))
 
 
 def test_rejoin_probe_is_asked_at_the_mission_speed_and_even_for_a_rejoin_within_a_second():
@@ -825,3 +862,97 @@ def test_own_with_and_target_at_are_dataclasses_replace():
         got = _ar._target_at(tg, v[11], v[7])
         want = _dc.replace(tg, north_m=v[11], east_m=v[7])
         assert got == want and type(got) is Target and repr(got) == repr(want)
+
+
+# -- the way back to the last waypoint not clear: avoid from it, not the parallel leg on (session 15) ----
+
+def _assessment(tcpa_s, risk=True):
+    from service.decision.types import Encounter, Role, Side, TargetAssessment
+    return TargetAssessment("mmsi:1", Encounter.CROSSING_GIVE_WAY, Role.GIVE_WAY, Side.PORT, 300.0, 0.0, 0.0,
+                            40.0, tcpa_s, risk, True)
+
+
+class _WayBack(_Engaged):
+    """``_Engaged`` whose decide() is clear at the mission velocity (the first call) and answers
+    ``back_decision`` for the course back; on the mission's last item unless ``final`` is False."""
+
+    def __init__(self, back_decision, final=True, north_m=650.0):
+        super().__init__(301.0, True)
+        self.own.north_m = north_m
+        self.back_decision = back_decision
+        self._leg_item = (5, 5) if final else (3, 5)
+        self.stats = SimpleNamespace(return_avoid_cycles=0, slow_approach_cycles=0)
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        from service.decision.types import Action
+        self.seen.append(settings)
+        self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
+        if len(self.asked) == 1:
+            return SimpleNamespace(action=Action.KEEP, memory=None)
+        return self.back_decision
+
+    async def _rejoin_clear(self, *a):
+        return True
+
+    async def _slow_approach(self, *a, **k):
+        return None                          # (near the waypoint: no slowed course clears either)
+
+
+def _way_back(back_decision, **kw):
+    import asyncio
+    import dataclasses
+    svc = _WayBack(back_decision, **kw)
+    own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
+        svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
+    ref, back = svc._reference_own(own)
+    decision, used = asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5, own))
+    return svc, ref, back, decision, used
+
+
+def _answer(action="AVOID", feasible=True, tcpas=(120.0,), risk=True, course_deg=280.0, speed_mps=5.0):
+    from service.decision.types import Action
+    return SimpleNamespace(action=getattr(Action, action), feasible=feasible, memory=None, speed_mps=speed_mps,
+                           course_rad=math.radians(course_deg), assessments=tuple(_assessment(t, risk) for t in tcpas))
+
+
+def _remembered(answer):
+    answer.memory = SimpleNamespace(active=True)
+    return answer
+
+
+W = _SETTINGS.in_extremis_tcpa_s
+
+
+@pytest.mark.parametrize("answer, flown", [
+    (_answer(), True),                                     # a feasible avoidance, every threat > 60 s off
+    (_answer(tcpas=(W + 0.01, 300.0)), True),
+    (_answer(tcpas=(W,)), False),                          # one at the in-extremis window's edge: no
+    (_answer(tcpas=(300.0, 12.0)), False),
+    (_answer(tcpas=(-5.0, 120.0)), True),                  # past her CPA: no bar
+    (_answer(tcpas=(0.0, 120.0)), True),
+    (_answer(tcpas=(12.0,), risk=False), True),            # no risk: no bar
+    (_answer(feasible=False), False),                      # infeasible, or not an avoidance: no
+    (_answer("EMERGENCY"), False), (_answer("STAND_ON"), False),
+    (_remembered(_answer("KEEP")), False),                 # KEEP, a vessel not yet past and clear: no
+    # the course back is 301 deg, to port of the mission's 000 (at 5 m/s): an avoidance to port of the
+    # mission course, or on it, is flown; one to starboard of it at the mission speed leads farther
+    # off than the parallel leg (random-0-0034) - slowed, it lets the vessel between draw ahead (0536)
+    (_answer(course_deg=330.0), True), (_answer(course_deg=359.9), True), (_answer(course_deg=0.0), True),
+    (_answer(course_deg=0.1), False), (_answer(course_deg=30.0), False), (_answer(course_deg=170.0), False),
+    (_answer(course_deg=30.0, speed_mps=6.0), False),
+    (_answer(course_deg=30.0, speed_mps=4.99), True), (_answer(course_deg=7.0, speed_mps=3.25), True),
+])
+def test_the_way_back_not_clear_is_avoided_from_only_with_time_to_turn(answer, flown):
+    svc, ref, back, decision, used = _way_back(answer)
+    assert svc._to_waypoint and svc.asked == [0.0, 301.0]
+    assert (decision is answer) is flown and (used is back) is flown
+    assert used is (back if flown else ref)
+    assert svc.stats.return_avoid_cycles == int(flown)
+    assert svc._on_track is False                          # avoiding: not handed back
+
+
+def test_not_before_the_last_waypoint_nor_on_an_intercept():
+    svc, ref, back, decision, used = _way_back(_answer(), final=False)    # another waypoint follows
+    assert used is ref and svc.stats.return_avoid_cycles == 0
+    svc, ref, back, decision, used = _way_back(_answer(), north_m=100.0)  # 700 m short: an intercept
+    assert not svc._to_waypoint and used is ref and svc.stats.return_avoid_cycles == 0
