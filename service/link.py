@@ -355,9 +355,18 @@ class AutopilotLink:
             return
         ep.send(self._tx.encode(msg))
 
+    def send_fields(self, cls: type, args: tuple) -> None:
+        """``send(cls(*args))``: the same frame (``MavCodec.encode_fields``), without the message
+        object where the codec's fast path packs it."""
+        ep = self.endpoint
+        if ep is None:
+            return
+        ep.send(self._tx.encode_fields(cls, args))
+
     def send_heartbeat(self) -> None:
-        self.send(self._tx.mav.heartbeat_encode(
-            mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE))
+        # (heartbeat_encode's message: its mavlink_version default 3)
+        self.send_fields(mav.MAVLink_heartbeat_message, (
+            mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3))
         self.stats.heartbeats_out += 1
 
     def send_statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
@@ -373,7 +382,7 @@ class AutopilotLink:
     def send_velocity_setpoint(self, course_rad: float, speed_mps: float, time_boot_ms: int = 0) -> None:
         """SET_POSITION_TARGET_GLOBAL_INT, velocity only (type_mask 3527), MAV_FRAME_GLOBAL_INT."""
         vx, vy = velocity_ned(course_rad, speed_mps)
-        self.send(self._tx.mav.set_position_target_global_int_encode(
+        self.send_fields(mav.MAVLink_set_position_target_global_int_message, (
             int(time_boot_ms) & 0xFFFFFFFF, self.target_system, self.target_component,
             mav.MAV_FRAME_GLOBAL_INT, VELOCITY_ONLY_TYPE_MASK, 0, 0, 0.0, vx, vy, 0.0,
             0.0, 0.0, 0.0, 0.0, 0.0))
