@@ -48,7 +48,7 @@ def _groups() -> dict[str, list[tuple[str, str, tuple]]]:
 
     A1, A2, A3 = a(f8, 1), a(f8, 2), a(f8, 3)
     I1, I2, I3 = a(i8, 1), a(i8, 2), a(i8, 3)
-    B1, B3 = a(t.boolean, 1), a(t.boolean, 3)
+    B1, B2, B3 = a(t.boolean, 1), a(t.boolean, 2), a(t.boolean, 3)
     S1, S2 = a(t.int8, 1), a(t.int8, 2)
     return {
         # this process: the cuckoo block (~4-5 s with its callees), the emergency, the exact fitness,
@@ -66,7 +66,8 @@ def _groups() -> dict[str, list[tuple[str, str, tuple]]]:
         # calls it
         "child": [
             ("_kernels", "_scan_bands", (f8, f8, i8, i8, A1, A1, f8, A1, A1, A2, A1)),
-            ("_setup_kernel", "_setup", (A2, A1, S1, A2, S2, A2)),
+            ("_setup_kernel", "_setup_flags", (A2, A1, S1, A2, S2, A2, B2)),
+            ("_setup_kernel", "_actors", (B1, S1, S1, B1, B1, B1, i8, B2)),
             ("_kernels", "_mesh_screen", (A1, A1, A1, A2, A1, I1)),
             ("_kernels", "_refine", (A1, f8, A1, a(f8, 2, readonly=True), A1, A2, A1)),
             ("_setup_kernel", "_clear", (A2, A2, S1, S1, A1, B1, B1)),

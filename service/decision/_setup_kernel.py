@@ -24,9 +24,12 @@ import numpy as np
 from . import _kernels
 from .colregs import NOT_UNDER_WAY_SPEED_MPS as _NOT_UNDER_WAY_MPS   # a compile-time constant in _classify
 
-__all__ = ["setup", "clear", "cpa_after", "assess", "classify", "settings_params", "X_ROWS"]
+__all__ = ["setup", "setup_flags", "actors", "clear", "cpa_after", "assess", "classify", "settings_params",
+           "X_ROWS", "B_ROWS"]
 
 setup = None
+setup_flags = None
+actors = None
 clear = None
 cpa_after = None
 assess = None
@@ -35,6 +38,9 @@ classify = None
 #: rows of ``setup``'s third output (float): the in-extremis gate (1/0), the target's offset to starboard
 #: of the own course at the CPA, the relative speed
 X_ROWS = ("extremis", "cpa_stbd", "rel_speed")
+#: rows of ``setup_flags``'s bool output: in the cone, risk, the in-extremis gate (the matrix's and
+#: ``X``'s 1/0 rows as ``> 0.0`` masks)
+B_ROWS = ("in_cone", "risk", "extremis")
 
 #: the settings part of ``setup``'s parameters, by settings object (frozen: the values cannot change;
 #: the object is kept so that its id is not reused while it is in the table)
@@ -259,6 +265,41 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
         return -1
 
     @njit(cache=True, nogil=True)
+    def _setup_flags(A, prm, hint, M, C, X, B):  # pragma: no cover - compiled
+        """``_setup``, and ``B`` (3, T) bool: ``M[19] > 0.0`` (in the cone), ``M[20] > 0.0`` (risk),
+        ``X[0] > 0.0`` (the in-extremis gate) - the masks ``Problem`` made of them with numpy (not
+        filled with a bad input)."""
+        bad = _setup(A, prm, hint, M, C, X)
+        if bad >= 0:
+            return bad
+        for j in range(A.shape[0]):
+            B[0, j] = M[19, j] > 0.0
+            B[1, j] = M[20, j] > 0.0
+            B[2, j] = X[0, j] > 0.0
+        return -1
+
+    @njit(cache=True, nogil=True)
+    def _actors(risk, role, enc, act_role, stand_role, ext_role, e_ovtn, out):  # pragma: no cover - compiled
+        """``Problem._finish``'s masks by role-code tables, as numpy's ``risk & table[role]``: ``out[0]``
+        the actors (``act_role``: give-way, in extremis), ``out[1]`` the stand-on targets; returns
+        (actors, stand-on targets, actors in extremis - ``ext_role`` - overtaking the own ship:
+        ``enc == e_ovtn``)."""
+        n_act = n_stand = n_ovt = 0
+        for j in range(risk.shape[0]):
+            r = role[j]
+            a = risk[j] and act_role[r]
+            st = risk[j] and stand_role[r]
+            out[0, j] = a
+            out[1, j] = st
+            if a:
+                n_act += 1
+                if ext_role[r] and enc[j] == e_ovtn:
+                    n_ovt += 1
+            if st:
+                n_stand += 1
+        return n_act, n_stand, n_ovt
+
+    @njit(cache=True, nogil=True)
     def _clear(M, X, side, role, prm, under_way, out):  # pragma: no cover - compiled
         """``memory.past_and_clear`` (``postponed=True``) per target of the problem, for the passing
         sides ``side`` and roles ``role`` (int8 codes; passing clear on the agreed side only for the
@@ -296,6 +337,8 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
             dcpa[j] = math.hypot(Lx[j] - wx * t, Ly[j] - wy * t)
 
     setup = _setup
+    setup_flags = _setup_flags
+    actors = _actors
     clear = _clear
     cpa_after = _cpa_after
     assess = _assess

@@ -204,13 +204,15 @@ class Problem:
         M = np.empty((len(ROWS), n))
         C = np.empty((4, n), dtype=np.int8)
         X = np.empty((3, n))
-        if _sk.setup(A, prm, hint, M, C, X) >= 0:
+        B = np.empty((3, n), dtype=bool)
+        if _sk.setup_flags(A, prm, hint, M, C, X, B) >= 0:
             _check_matrix(A)                      # raises, naming the first bad value
         self.matrix = M
         r = ROWS
         self.range, self.bearing, self.rel_bearing = M[r["range"]], M[r["bearing"]], M[r["rel_bearing"]]
         self.dcpa, self.tcpa = M[r["dcpa"]], M[r["tcpa"]]
-        self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
+        # (the masks M[in_cone] > 0.0, M[risk] > 0.0 and X[extremis] > 0.0, made in the same call)
+        self.in_cone, self.risk, extremis = B
         self.enc, self.role, self.side, self.turn = C
 
         def geom():                     # (for the solver's inputs: not needed by a KEEP / STAND_ON cycle)
@@ -224,7 +226,7 @@ class Problem:
                       A[:, 3] >= _col.NOT_UNDER_WAY_SPEED_MPS, out)
             return out
 
-        self._finish(s, memory, now_s, X[0] > 0.0, clear_of, X[1], geom)
+        self._finish(s, memory, now_s, extremis, clear_of, X[1], geom)
 
     def _finish(self, s: DecisionSettings, memory: EncounterMemory | None, now_s: float, extremis: np.ndarray,
                 clear_of, cpa_stbd: np.ndarray, geom) -> None:
@@ -239,14 +241,21 @@ class Problem:
             clear_of, extremis, s.profile == "colregs")
         # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
         role = self.role
-        self.actor = self.risk & _ACTOR_ROLE[role]
-        self.standon = self.risk & _STAND_ROLE[role]
-        self.n_actor, self.n_standon = int(np.count_nonzero(self.actor)), int(np.count_nonzero(self.standon))
+        if _sk.actors is not None and self.n:     # compiled: the same masks and counts, one call
+            out = np.empty((2, self.n), dtype=bool)
+            self.n_actor, self.n_standon, n_ovt = _sk.actors(self.risk, role, self.enc, _ACTOR_ROLE, _STAND_ROLE,
+                                                             _EXT_ROLE, _col.E_OVTN, out)
+            self.actor, self.standon = out
+        else:
+            self.actor = self.risk & _ACTOR_ROLE[role]
+            self.standon = self.risk & _STAND_ROLE[role]
+            self.n_actor, self.n_standon = int(np.count_nonzero(self.actor)), int(np.count_nonzero(self.standon))
+            n_ovt = None
         # Rule 17(a)(ii)/(b) for a vessel overtaking the own ship (Rule 17(c) is for crossings): acting
         # in extremis, the own ship turns away from the side she passes on, not across her track
         # (random-0-0013: 36 deg to port for a vessel passing 15 m to port, infeasible 4 s later, then
         # starboard - a weave).  (In extremis acts: the actor mask needs testing only when some is.)
-        if self.n_actor:
+        if self.n_actor and n_ovt != 0:
             ovt = self.actor & _EXT_ROLE[role] & (self.enc == _col.E_OVTN)
             if np.count_nonzero(ovt):
                 self.turn = np.where(ovt & (cpa_stbd < 0.0), 1, np.where(ovt & (cpa_stbd > 0.0), -1, self.turn)

@@ -63,6 +63,7 @@ def test_compiled_setup_is_the_code_it_replaces(monkeypatch, profile):
     s = DecisionSettings(profile=profile, rule8_min_course_change_rad=math.radians(30.0))
     rng = np.random.default_rng(20261224)
     checked = remembered = 0
+    got_setup = sk.setup
     for _ in range(300):
         own, tgts = _case(rng)
         mem = decide(own, tgts, s, memory=EncounterMemory(), now_s=0.0).memory
@@ -70,8 +71,12 @@ def test_compiled_setup_is_the_code_it_replaces(monkeypatch, profile):
             got = _state(build_problem(own, tgts, s, memory, now))
             with monkeypatch.context() as m:
                 m.setattr(sk, "setup", None)
+                m.setattr(sk, "actors", None)       # (the numpy reference throughout)
                 want = _state(build_problem(own, tgts, s, memory, now))
+                m.setattr(sk, "setup", got_setup)   # the compiled set-up, the numpy masks of _finish
+                half = _state(build_problem(own, tgts, s, memory, now))
             assert _same(got, want)
+            assert _same(half, want)
             checked += 1
             remembered += bool(memory is not None and len(got["memory_targets"]))
     assert checked == 600 and remembered > 50
@@ -98,6 +103,32 @@ def test_setup_extras_are_the_numpy_expressions():
         stb = px * math.cos(own.course_rad) - py * math.sin(own.course_rad)
         assert np.array_equal(X[0] > 0.0, ext)
         assert np.array_equal(X[1], stb) and np.array_equal(X[2], np.hypot(wx, wy))
+        M2, C2, X2, B = (np.empty((len(ROWS), n)), np.empty((4, n), dtype=np.int8), np.empty((3, n)),
+                         np.empty((3, n), dtype=bool))
+        assert sk.setup_flags(A, prm, _NO_HINT, M2, C2, X2, B) == -1
+        assert M2.tobytes() == M.tobytes() and C2.tobytes() == C.tobytes() and X2.tobytes() == X.tobytes()
+        assert np.array_equal(B[0], M[ROWS["in_cone"]] > 0.0) and np.array_equal(B[1], M[ROWS["risk"]] > 0.0)
+        assert np.array_equal(B[2], X[0] > 0.0)
+
+
+def test_compiled_actor_masks_are_the_role_tables():
+    """``actors``: the actor and stand-on masks and counts as ``risk & table[role]``, and the count of
+    actors in extremis being overtaken, on every role and encounter code."""
+    from service.decision import colregs as col
+    from service.decision.problem import _ACTOR_ROLE, _EXT_ROLE, _STAND_ROLE
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        n = int(rng.integers(1, 12))
+        risk = rng.random(n) < 0.6
+        role = rng.integers(0, len(col.ROLES), size=n).astype(np.int8)
+        enc = rng.integers(0, len(col.ENCOUNTERS), size=n).astype(np.int8)
+        out = np.empty((2, n), dtype=bool)
+        counts = sk.actors(risk, role, enc, _ACTOR_ROLE, _STAND_ROLE, _EXT_ROLE, col.E_OVTN, out)
+        actor, standon = risk & _ACTOR_ROLE[role], risk & _STAND_ROLE[role]
+        assert np.array_equal(out[0], actor) and np.array_equal(out[1], standon)
+        ovt = actor & _EXT_ROLE[role] & (enc == col.E_OVTN)
+        assert counts == (int(np.count_nonzero(actor)), int(np.count_nonzero(standon)), int(np.count_nonzero(ovt)))
+        assert all(type(c) is int for c in counts)
 
 
 @pytest.mark.parametrize("field,value,msg", [("speed_mps", -1.0, "targets[1].speed_mps must be >= 0"),
