@@ -288,5 +288,5 @@ def test_warmup_runs():
     if _kernels.HAVE_NUMBA:
         for name in ("exact_penalised", "safety", "emergency", "cuckoo_block"):
             assert getattr(_kernels, name).signatures, name
-        from service.decision import _setup_kernel      # assess and classify are compiled into it
-        assert _setup_kernel.setup.signatures
+        from service.decision import _setup_kernel      # setup (assess, classify) is compiled into setup_flags
+        assert _setup_kernel.setup_flags.signatures and _setup_kernel.actors.signatures
