@@ -26,7 +26,7 @@ def numpy_path(monkeypatch):
 
     def force() -> None:
         monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
-        for name in ("setup", "clear", "cpa_after", "assess", "classify"):
+        for name in ("setup", "setup_flags", "actors", "clear", "cpa_after", "assess", "classify"):
             monkeypatch.setattr(_setup_kernel, name, None)
         for name in ("ttc", "ttc_of"):
             monkeypatch.setattr(_resolve_kernel, name, None)
