@@ -35,6 +35,7 @@ every infeasible one and the violation sum still points the optimizer toward fea
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,10 +74,18 @@ class TargetArrays:
     phi: np.ndarray
     rel_speed: np.ndarray
 
-    def __post_init__(self) -> None:
-        self.q0n2 = self.q0x * self.q0x + self.q0y * self.q0y
-        self.any_inside = bool(np.count_nonzero(self.inside))
-        self.side_idx = (self.side != 0).nonzero()[0]
+    # derived, on first use (the compiled fitness, most decisions, reads none of them)
+    @functools.cached_property
+    def q0n2(self) -> np.ndarray:
+        return self.q0x * self.q0x + self.q0y * self.q0y
+
+    @functools.cached_property
+    def any_inside(self) -> bool:
+        return bool(np.count_nonzero(self.inside))
+
+    @functools.cached_property
+    def side_idx(self) -> np.ndarray:
+        return (self.side != 0).nonzero()[0]
 
     def subset(self, idx) -> "TargetArrays":
         return TargetArrays(**{k: getattr(self, k)[idx] for k in self.__dataclass_fields__})
