@@ -40,6 +40,7 @@ import math
 from dataclasses import dataclass
 
 from protocols.geo import LocalFrame, e7_to_deg
+from service.decision._fastinit import fast_frozen_init
 from service.decision.types import OwnShip
 
 TWO_PI = 2.0 * math.pi
@@ -71,6 +72,7 @@ class OwnShipStats:
                 "innovation": self.rejected_innovation}
 
 
+@fast_frozen_init          # (one per position report: service.decision._fastinit's __init__, the same objects)
 @dataclass(frozen=True, slots=True)
 class Fix:
     t_s: float

@@ -56,8 +56,11 @@ from service.decision import memory as M  # noqa: E402
 from service.decision import types as T  # noqa: E402
 from service.decision._fastinit import fast_frozen_init  # noqa: E402
 
+from service import guidance_events as GE  # noqa: E402
+from service import ownship as OS  # noqa: E402
+
 _PATCHED = (T.OwnShip, T.Target, T.TargetAssessment, T.OptimizerReport, T.Decision, M.TargetMemory, M.Manoeuvre,
-            M.EncounterMemory)
+            M.EncounterMemory, GE.Heartbeat, GE.DecisionMade, GE.CommandAck, GE.Tick, OS.Fix)
 
 
 def _state(o):
