@@ -956,3 +956,45 @@ def test_not_before_the_last_waypoint_nor_on_an_intercept():
     assert used is ref and svc.stats.return_avoid_cycles == 0
     svc, ref, back, decision, used = _way_back(_answer(), north_m=100.0)  # 700 m short: an intercept
     assert not svc._to_waypoint and used is ref and svc.stats.return_avoid_cycles == 0
+
+
+def test_the_way_back_side_rule_in_any_frame_and_its_edges():
+    """``_avoid_on_the_way_back`` off a north-up frame (mutation round, session 15): the mission course
+    090, the course back 030 (to port of it); an answer to port of the mission course is flown, one to
+    starboard at the mission speed is not; a threat 0.5 s from her CPA bars it."""
+    svc = SimpleNamespace(reference=(math.radians(90.0), 5.0), _to_waypoint=True, _final_leg=lambda: True)
+    back = SimpleNamespace(course_rad=math.radians(30.0))
+    fly = lambda answer: ReturnToLeg._avoid_on_the_way_back(svc, answer, back, _SETTINGS)   # noqa: E731
+    assert fly(_answer(course_deg=60.0)) and fly(_answer(course_deg=10.0)) and fly(_answer(course_deg=90.0))
+    assert not fly(_answer(course_deg=120.0)) and not fly(_answer(course_deg=200.0))
+    assert fly(_answer(course_deg=120.0, speed_mps=3.0))
+    assert not fly(_answer(course_deg=60.0, tcpas=(0.5,))) and fly(_answer(course_deg=60.0, tcpas=(-0.5,)))
+    svc.reference = None                                              # no mission velocity: no side rule
+    assert fly(_answer(course_deg=120.0))
+
+
+def test_every_cycle_avoiding_from_the_way_back_is_counted():
+    import asyncio
+    import dataclasses
+    svc = _WayBack(_answer())
+    own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
+        svc.own.north_m, svc.own.east_m, svc.own.course_rad, svc.own.speed_mps)
+    for n in (1, 2, 3):
+        svc.asked = []
+        ref, back = svc._reference_own(own)
+        asyncio.run(svc._decide_with_return(ref, back, ["the targets"], _SETTINGS, 12.5, own))
+        assert svc.stats.return_avoid_cycles == n
+
+
+def test_the_waypoints_line_itself_counts_as_past_it():
+    """On the line through the waypoint square to the leg (to go 0) the parallel leg slowed is taken
+    only at the slowest speed; 0.5 m short of it, within 300 m, at half speed too."""
+    for north_m, east_m, parallel in ((800.0, 400.0, [(0, 1.25)]), (799.5, 250.0, [(0, 1.25), (0, 2.5)])):
+        back = round(math.degrees(math.atan2(-east_m, 800.0 - north_m)) % 360.0)
+        svc = _Final({(back, 2.5): "avoid", (back, 1.25): "avoid", (0, 1.25): "avoid"})
+        svc.own.north_m, svc.own.east_m = north_m, east_m
+        _final_cycle(svc)
+        assert [k for k in svc.asked if k[0] == 0 and k[1] < 5.0] == parallel, (north_m, svc.asked)
+    svc = _Engaged(0.0)
+    svc.leg = None
+    assert not svc._near_waypoint(SimpleNamespace(north_m=0.0, east_m=0.0, speed_mps=5.0))
