@@ -197,9 +197,12 @@ class ReturnToLeg:
         if leg is None or leg.end_north_m is None or leg.end_east_m is None:
             return False
         dist = math.hypot(leg.end_north_m - own.north_m, leg.end_east_m - own.east_m)
-        if dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps:
-            return True
-        to_go = to_go_m(leg, own.north_m, own.east_m)
+        return dist <= SLOW_APPROACH_WITHIN_S * own.speed_mps or self._past_waypoint_line(own)
+
+    def _past_waypoint_line(self, own: OwnShip) -> bool:
+        """Abreast of the leg's waypoint or past it: on or beyond the line through it square to the
+        leg (False when the waypoint is not known)."""
+        to_go = to_go_m(self.leg, own.north_m, own.east_m) if self.leg is not None else None
         return to_go is not None and to_go <= 0.0
 
     def _final_leg(self) -> bool:
@@ -232,8 +235,7 @@ class ReturnToLeg:
         # past the waypoint's line the parallel leg slowed is for letting a vessel draw ahead: only the
         # slowest speed does that for one not much slower than the boat; at half speed it paced one
         # (random-0-0505: 2.5 m/s beside a 2.44 m/s ship for 130 s, the mission not completed)
-        to_go = to_go_m(self.leg, back.north_m, back.east_m) if self.leg is not None else None
-        parallel = slowest_first[:1] if to_go is not None and to_go <= 0.0 else slowest_first
+        parallel = slowest_first[:1] if self._past_waypoint_line(back) else slowest_first
         waits = [at(back, f) for f in slowest_first] + [at(own, f) for f in parallel]
         if slowing:     # already slowed on the approach: take all way off rather than swing back out to the
             waits.append(at(back, 0.0))     # mission course's avoidance (trafficgen 53: a 79 deg swing)
