@@ -59,7 +59,8 @@ import numpy as np
 from .frames import wrap_2pi, wrap_pi
 from .types import DecisionSettings, Encounter, Role, Side
 
-__all__ = ["ENCOUNTERS", "ROLES", "SIDES", "classify"]
+__all__ = ["ENCOUNTERS", "ROLES", "SIDES", "CROSSING_AHEAD_R", "CROSSING_TO_PORT_RAD", "classify",
+           "crossing_ahead_forbidden", "crossing_to_port"]
 
 #: integer codes used in the vectorised arrays -> enums
 ENCOUNTERS = (Encounter.NO_RISK, Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY,
@@ -169,3 +170,57 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
     side[~risk] = 0
     turn[~risk] = 0
     return enc, role, side, turn
+
+
+#: close quarters for Rule 15's "crossing ahead", in safety radii: the way back to the mission may not
+#: cross ahead of a vessel crossing from starboard nearer than this (``service.decision.rule15``).  The
+#: radius decide() plans with carries the campaign's 20 % margin and the own hull (1.2 x 50 m + 4.3 m =
+#: 64.3 m, 1.29 R_min), so 3 of them is the campaign evaluator's line, 4 R_min (193 vs 200 m); with 4
+#: (257 m, and 10 % more) the way back waited for vessels it passed 250 m ahead of (session 16: the
+#: 231 cases that changed, path sum +4.8 against +3.8)
+CROSSING_AHEAD_R = 3.0
+
+
+#: her course, from the own course, crossing it towards its port side: the paper's Fig 5 crossing
+#: sector (45-165 deg between the courses) on that side; within 15 deg of reciprocal she is meeting
+#: (Rule 14), not crossing, and passing her starboard to starboard outside the risk gate is no
+#: crossing of her bow (random-0-0693: barred, 33 deg to starboard became 69)
+CROSSING_TO_PORT_RAD = (math.radians(195.0), math.radians(315.0))
+
+
+def crossing_to_port(own_course_rad: float, target_course_rad):
+    """The targets on a course crossing the own one towards its port side (``CROSSING_TO_PORT_RAD``:
+    her course 195-315 deg from the own): for one on the starboard side, "passing astern" is
+    ``Side.PORT`` (she crosses ahead of the own ship from starboard to port); one heading to starboard
+    has no bow the own course meets, and one meeting the own ship is Rule 14's."""
+    d = wrap_2pi(np.asarray(target_course_rad, dtype=float) - own_course_rad)
+    lo, hi = CROSSING_TO_PORT_RAD
+    return (d > lo) & (d < hi)
+
+
+def crossing_ahead_forbidden(settings: DecisionSettings, relative_bearing_rad, aspect_rad, target_speed_mps,
+                             risk) -> np.ndarray:
+    """Rule 15 for a vessel that is *not* a risk now: the mask of targets a manoeuvre must not pass
+    ahead of (``Problem.arrays`` gives those of them heading to port, ``crossing_to_port``, the side
+    ``Side.PORT``: enforced, as for a risk vessel, for a new motion that brings her within the risk gate).
+
+    Rule 15: "the vessel which has the other on her own starboard side shall keep out of the way and
+    shall, if the circumstances of the case admit, avoid crossing ahead of the other vessel."  A vessel
+    on the starboard side (relative bearing ``[0, abaft_beam]``) that the own ship is not overtaking
+    (her aspect forward of her beam), under way (Rule 3(i)), and outside the risk gate at the present
+    velocities becomes a crossing give-way vessel the moment an alteration for *another* vessel brings
+    her CPA within the gate - and that alteration must then pass astern of her, as one for her would
+    (session 16: campaign random-0-0092, -0777, -0834, -0939, -0990: altered for one vessel across the
+    bow of another crossing from starboard, 85-370 m ahead of her, passing 76-180 m off).  Enforced
+    below close quarters instead (3 safety radii) the same crossings were mended, and a speed cut that
+    passed 173 m ahead of one became a 90 deg alteration (random-0-0171, path 0.997 -> 1.193): not
+    landed.  ``decide`` drops the bar when nothing complies with it ("if the circumstances of the case
+    admit").  ``colregs`` profile only (the paper constrains only its risk targets)."""
+    rb = np.asarray(relative_bearing_rad, dtype=float)
+    if settings.profile != "colregs" or rb.shape[0] == 0:
+        return np.zeros(rb.shape[0], dtype=bool)
+    asp = np.asarray(aspect_rad, dtype=float)
+    beam = settings.abaft_beam_rad
+    overtaking = (asp > beam) & (asp < 2.0 * math.pi - beam)
+    return (rb <= beam) & ~overtaking & (np.asarray(target_speed_mps, dtype=float) >= NOT_UNDER_WAY_SPEED_MPS) \
+        & ~np.asarray(risk, dtype=bool)

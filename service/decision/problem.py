@@ -146,6 +146,12 @@ def _assess_numpy(A: np.ndarray, own: OwnShip, s: DecisionSettings) -> np.ndarra
 class Problem:
     """Everything ``decide`` derives from the inputs before solving (also used by bench/)."""
 
+    #: Rule 15 for the vessels that are not a risk (``colregs.crossing_ahead_forbidden``); ``decide``
+    #: clears it, before the solver's inputs are built, when no manoeuvre complies with it
+    crossing_ahead_rule = True
+    #: how many targets that rule constrains (set with the solver's inputs, ``arrays``)
+    n_crossing_ahead = 0
+
     def __init__(self, own: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
                  memory: EncounterMemory | None = None, now_s: float = 0.0):
         s = settings
@@ -298,6 +304,14 @@ class Problem:
         # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
         clear = M[r["clear"]] > 0.0
         side_used = np.where(self.actor, self.side, 0).astype(np.int8)
+        # Rule 15 for the vessels that are not a risk now: no manoeuvre makes one crossing from starboard a
+        # risk passing ahead of her (``colregs.crossing_ahead_forbidden``)
+        self.n_crossing_ahead = 0
+        if n and s.profile == "colregs" and self.crossing_ahead_rule:
+            cq = _col.crossing_ahead_forbidden(s, self.rel_bearing, M[r["aspect"]], np.hypot(vtx, vty), self.risk)
+            cq &= _col.crossing_to_port(self.c0, tc)
+            side_used[cq] = -1
+            self.n_crossing_ahead = int(np.count_nonzero(cq))
         M[r["side"]] = side_used
         return TargetArrays(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=M[r["m00"]], m01=M[r["m01"]], m10=M[r["m10"]],
                             m11=M[r["m11"]], q0x=M[r["q0x"]], q0y=M[r["q0y"]], inside=inside, side=side_used,

@@ -126,15 +126,17 @@ def test_feasible_means_no_violation_at_all():
     EMERGENCY (the least-bad manoeuvre), and the record says how much is left."""
     rng = np.random.default_rng(5)
     n_small = 0
-    for _ in range(40):
+    for _ in range(60):
         own, ts = ring(rng)
         d = decide(own, ts)
         p = build_problem(own, ts, DecisionSettings())
+        # (decided without Rule 15's close-quarters sides when nothing complied with them: session 16)
+        p.crossing_ahead_rule = not d.extra.get("crossing_ahead_relaxed", False)
         v = float(p.fitness.violation(np.array([[d.delta_speed_mps, d.delta_course_rad]]))[0])
         assert d.extra["violation"] == pytest.approx(v, abs=1e-12)
         assert d.feasible == (v <= 0.0) and (d.action is Action.AVOID) == d.feasible
         n_small += 0.0 < v < 1.0
-    assert n_small >= 5
+    assert n_small >= 5, n_small
 
 
 def test_record_extra_keys_and_reasons():

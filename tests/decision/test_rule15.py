@@ -1,0 +1,182 @@
+"""Rule 15 (avoid crossing ahead of a vessel crossing from starboard) for the way back to the mission
+and for the vessels that are not a risk now: ``service.decision.rule15`` and
+``colregs.crossing_ahead_forbidden`` against oracles written from the rule's words.
+
+The oracle of "the own ship crosses ahead of her at close quarters" is numerical and independent of
+the module's closed form: both tracks sampled every 0.05 s for the TCPA gate (300 s), the closest
+approach and which side of the own ship she lies on there, read off the samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from service.decision import colregs as col
+from service.decision.decide import build_problem
+from service.decision.problem import ROWS
+from service.decision.rule15 import bow_crossing_holds, crosses_ahead
+from service.decision.types import DecisionSettings, OwnShip, Target
+
+S = DecisionSettings()                                   # R 50 m: close quarters 3 R = 150 m, 165 m with the margin
+LIMIT_M = 3.0 * S.safety_radius_m * 1.1
+D = math.radians
+
+
+def _oracle(own: OwnShip, t: Target) -> bool:
+    """From the rule: she is under way, on the own starboard side forward of 22.5 deg abaft the beam,
+    on a course crossing the own one from starboard to port (the paper's Fig 5 crossing sector, 45-165
+    deg between the courses; nearer reciprocal she is meeting the own ship: Rule 14), and the own
+    ship, sailing on, passes her closest point with her on the own starboard side (it crossed ahead of
+    her) nearer than close quarters, within the TCPA gate and before it."""
+    if t.speed_mps < 0.25:
+        return False
+    brg = math.degrees(math.atan2(t.east_m - own.east_m, t.north_m - own.north_m) - own.course_rad) % 360.0
+    if not brg <= 112.5:
+        return False
+    dc = math.degrees(t.course_rad - own.course_rad) % 360.0
+    if not 195.0 < dc < 315.0:                     # crossing it towards its port side (Fig 5: 45-165 deg), not meeting
+        return False
+    ts = np.arange(0.0, S.tcpa_threshold_s + 1e-9, 0.05)
+    on = own.north_m + own.speed_mps * math.cos(own.course_rad) * ts
+    oe = own.east_m + own.speed_mps * math.sin(own.course_rad) * ts
+    tn = t.north_m + t.speed_mps * math.cos(t.course_rad) * ts
+    te = t.east_m + t.speed_mps * math.sin(t.course_rad) * ts
+    d = np.hypot(tn - on, te - oe)
+    k = int(np.argmin(d))
+    if k == 0 or k == ts.size - 1:                 # past her CPA already, or beyond the gate
+        return False
+    starboard = -(tn[k] - on[k]) * math.sin(own.course_rad) + (te[k] - oe[k]) * math.cos(own.course_rad)
+    return bool(d[k] < LIMIT_M and starboard > 0.0)
+
+
+OWN = OwnShip(0.0, 0.0, 0.0, 5.0)
+
+
+def test_crossing_ahead_of_a_vessel_from_starboard_and_passing_astern_of_her():
+    ahead = Target("a", 600.0, 300.0, D(270.0), 2.0)     # we reach her line first: CPA 55.7 m, she to starboard
+    astern = Target("b", 300.0, 200.0, D(270.0), 5.0)    # she crosses first: CPA 70.7 m, she to port
+    assert _oracle(OWN, ahead) and crosses_ahead(OWN, ahead, S)
+    assert not _oracle(OWN, astern) and not crosses_ahead(OWN, astern, S)
+
+
+@pytest.mark.parametrize("t, why", [
+    (Target("far", 600.0, 430.0, D(270.0), 2.0), "CPA beyond close quarters (176 m)"),
+    (Target("away", 600.0, 30.0, D(90.0), 2.0), "heading away to starboard"),
+    (Target("port", 600.0, -300.0, D(90.0), 2.0), "crossing from port"),
+    (Target("still", 600.0, 300.0, D(270.0), 0.24), "not under way (Rule 3(i))"),
+    (Target("same", 400.0, 100.0, D(330.0), 2.0), "30 deg from the own course: not crossing"),
+    (Target("past", -100.0, 60.0, D(270.0), 2.0), "abaft the beam, past her CPA"),
+    (Target("meet", 900.0, 120.0, D(190.0), 3.0), "meeting, 10 deg from reciprocal: Rule 14's"),
+])
+def test_no_crossing_ahead(t, why):
+    assert not _oracle(OWN, t), why
+    assert not crosses_ahead(OWN, t, S), why
+
+
+def test_against_the_oracle_in_any_frame():
+    """3,000 random encounters in random frames (own course and position): the module agrees with the
+    sampled oracle except within 1 m of the close-quarters line or 0.2 s of her CPA now (the
+    sampling's resolution)."""
+    rng = np.random.default_rng(15)
+    n_true = checked = 0
+    for _ in range(3000):
+        c = rng.uniform(0.0, 2.0 * math.pi)
+        own = OwnShip(rng.uniform(-1e3, 1e3), rng.uniform(-1e3, 1e3), c, rng.uniform(1.0, 6.0))
+        r, b = rng.uniform(100.0, 1500.0), c + rng.uniform(-math.pi, math.pi)
+        t = Target("t", own.north_m + r * math.cos(b), own.east_m + r * math.sin(b),
+                   c + rng.uniform(-math.pi, math.pi), rng.choice([0.1, rng.uniform(0.5, 8.0)]))
+        from service.decision.rule17c import _cpa
+        d, tc = _cpa(own, t)
+        if abs(d - LIMIT_M) < 1.0 or abs(tc) < 0.2 or abs(tc - S.tcpa_threshold_s) < 0.2:
+            continue
+        want = _oracle(own, t)
+        assert crosses_ahead(own, t, S) == want, (own, t)
+        n_true += want
+        checked += 1
+    assert checked > 2800 and n_true >= 20          # the cases that matter are in the sample
+
+
+def test_the_way_back_holds_the_avoidance_only_when_it_clears_and_passes_astern():
+    """The mission course 000 crosses ahead of ``x`` (CPA 55.7 m); the avoidance 040 passes astern of her
+    305 m off: hold it.  Not when the mission course passes astern, nor when the course held crosses
+    ahead too, nor when it leads into another vessel's safety radius."""
+    x = Target("x", 600.0, 300.0, D(270.0), 2.0)
+    held = OwnShip(0.0, 0.0, D(40.0), 5.0)
+    assert crosses_ahead(OWN, x, S) and not crosses_ahead(held, x, S)
+    assert bow_crossing_holds(OWN, held, [x], S)
+    assert not bow_crossing_holds(OWN, held, [], S)
+    astern = Target("b", 300.0, 200.0, D(270.0), 5.0)
+    assert not bow_crossing_holds(OWN, held, [astern], S)                # the way back passes astern
+    stbd = OwnShip(0.0, 0.0, D(4.0), 5.0)
+    assert crosses_ahead(stbd, x, S) and not bow_crossing_holds(OWN, stbd, [x], S)
+    head_on = Target("h", 400.0 * math.cos(D(40.0)), 400.0 * math.sin(D(40.0)), D(220.0), 3.0)
+    assert not bow_crossing_holds(OWN, held, [x, head_on], S)            # the held course meets her
+    assert bow_crossing_holds(OWN, held, [x, Target("h2", -900.0, -900.0, D(180.0), 3.0)], S)
+
+
+# -- colregs.crossing_ahead_forbidden and the fitness's side gate ------------------------------------
+
+def test_which_vessels_no_manoeuvre_may_pass_ahead_of():
+    """Not a risk now, under way, on the starboard side, not being overtaken by the own ship, crossing
+    to port: Side.PORT (enforced, as for a risk vessel, within the risk gate).  A risk vessel keeps her
+    own side; the paper profile has none for a vessel that is not a risk."""
+    ts = [Target("x", 1000.0, 700.0, D(250.0), 3.0),      # crossing from starboard, CPA far: no risk
+          Target("away", 1000.0, 700.0, D(70.0), 3.0),    # the same place, heading to starboard
+          Target("port", 1000.0, -700.0, D(110.0), 3.0),  # crossing from port
+          Target("slow", 300.0, 60.0, D(20.0), 1.0),      # ahead, slower, nearly the same course: overtaken
+          Target("hd", 1500.0, 30.0, D(180.0), 5.0),      # head-on: a risk, give-way
+          Target("still", 1000.0, 700.0, D(250.0), 0.2),  # not under way
+          Target("meet", 1500.0, 400.0, D(190.0), 3.0),   # meeting, no risk: Rule 14's, not crossing
+          Target("x2", 1000.0, 900.0, D(310.0), 3.0)]     # crossing at 50 deg from starboard, TCPA 349 s: barred
+    p = build_problem(OWN, ts, S)
+    assert p.risk.tolist() == [False, False, False, True, True, False, False, False]
+    a = p.arrays
+    assert a.side.tolist() == [-1, 0, 0, 0, -1, 0, 0, -1]
+    assert p.n_crossing_ahead == 2 and p.matrix[ROWS["side"]].tolist() == a.side.tolist()
+    paper = build_problem(OWN, ts, DecisionSettings(profile="paper"))
+    assert paper.arrays.side[0] == 0 and paper.arrays.side[7] == 0 and paper.n_crossing_ahead == 0
+
+
+def test_an_alteration_for_one_vessel_does_not_cross_ahead_of_another():
+    """Head-on with ``h``; ``x`` crosses from starboard outside the risk gate (CPA 139 m).  The smallest
+    alteration for ``h`` alone (7 deg to starboard) would take the own ship 80 m ahead of ``x``'s bow -
+    a risk crossing ahead of her: with her there, decide() passes astern of her (oracle: the sampled
+    tracks, which side she is on at the closest approach)."""
+    from service.decision.decide import decide
+    from service.decision.rule17c import _cpa
+    from service.decision.types import Action
+    h = Target("h", 1200.0, 20.0, D(180.0), 5.0)
+    x = Target("x", 500.0, 350.0, D(270.0), 2.0)
+    p = build_problem(OWN, [h, x], S)
+    assert p.risk.tolist() == [True, False]
+    alone = decide(OWN, [h], S)
+    naive = OwnShip(0.0, 0.0, alone.course_rad, alone.speed_mps)
+    assert alone.action is Action.AVOID and _oracle(naive, x) and _cpa(naive, x)[0] < S.dcpa_threshold_m
+    d = decide(OWN, [h, x], S)
+    assert d.action is Action.AVOID and d.feasible
+    after = OwnShip(0.0, 0.0, d.course_rad, d.speed_mps)
+    assert not _oracle(after, x) and d.delta_course_rad > alone.delta_course_rad
+
+
+def test_no_manoeuvre_is_made_infeasible_by_the_vessels_that_are_not_a_risk():
+    """Rule 15's "if the circumstances of the case admit": head-on with ``h``, with ``x`` crossing from
+    starboard 320 m off, outside the risk gate; at most 45 deg of alteration and 4-5 m/s, every
+    manoeuvre for ``h`` (to starboard, Rule 14) passes ahead of ``x`` within the gate.  decide() then
+    decides without that bar - an AVOID, not the least-bad EMERGENCY it would otherwise be."""
+    from service.decision.decide import decide
+    from service.decision.types import Action
+    s = DecisionSettings(max_course_change_rad=D(45.0), min_speed_mps=4.0, max_speed_mps=5.0)
+    ts = [Target("h", 900.0, 0.0, D(180.0), 5.0), Target("x", 250.0, 250.0, D(240.0), 4.0)]
+    barred = build_problem(OWN, ts, s)
+    assert barred.risk.tolist() == [True, False]
+    d = decide(OWN, ts, s)
+    assert d.extra.get("crossing_ahead_relaxed") is True
+    assert d.action is Action.AVOID and d.feasible and d.delta_course_rad > 0.0
+    x = np.array([[d.delta_speed_mps, d.delta_course_rad]])
+    assert barred.fitness.violation(x)[0] > 0.0 and barred.n_crossing_ahead == 1     # it crosses her bow
+    free = build_problem(OWN, ts, s)
+    free.crossing_ahead_rule = False
+    assert free.fitness.violation(x)[0] <= 0.0 and free.n_crossing_ahead == 0
