@@ -105,6 +105,7 @@ class ServiceStats:
     mission_advances: int = 0        # hand-backs past the leg's waypoint: next item made current
     slow_approach_cycles: int = 0    # cycles on a slowed course for the last waypoint (way not yet clear)
     return_avoid_cycles: int = 0     # cycles avoiding from the way back to the last waypoint (not clear)
+    bow_crossing_holds: int = 0      # cycles holding the avoidance course: the way back crosses a bow (Rule 15)
     port_return_waits: int = 0       # cycles the return to the leg waited for a vessel crossing from port (Rule 17(c))
     decide_time_ms_max: float = 0.0
     decide_time_ms_sum: float = 0.0

@@ -12,6 +12,7 @@ import math
 
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.decision.frames import wrap_pi
+from service.decision.rule15 import bow_crossing_holds, crosses_ahead
 from service.decision.rule17c import port_return_waits
 from service.guidance import SetMode, State, StatusText
 from service.guidance_events import ACTIVE_STATES
@@ -83,6 +84,7 @@ class ReturnToLeg:
     """Return-to-leg logic of the service (state lives on the service)."""
 
     _port_waiting = False        # the return to the leg waits for a vessel crossing from port (Rule 17(c))
+    _bow_holding = False         # the avoidance course is held: the way back crosses a bow (Rule 15)
     _margin: tuple | None = None  # (settings, with_margin(settings)): built once per settings object
 
     def _with_margin(self, settings: DecisionSettings) -> DecisionSettings:
@@ -122,11 +124,14 @@ class ReturnToLeg:
         is steady on it (``STEADY_RAD``; handed back mid-turn, the decisions in TRANSIT are made at the
         swinging course and saw a threat that the course being turned to clears: random-0-0034)."""
         decision = await self._call_decide(own, targets, settings, t_s)
+        held = self._bow_crossing_hold(own, targets, settings) if _clear(decision) else None
+        if held is not None and (back is None or any(crosses_ahead(back, t, settings) for t in targets)):
+            return self._hold(decision, held)
         if back is not None and _clear(decision) and self._port_return_waits(own, back, targets, settings, actual):
             # Rule 17(c): no port turn back to the leg across a vessel crossing from port before her CPA
             # (trafficgen 48): the parallel leg on until she is past (service.decision.rule17c)
             self.stats.port_return_waits += 1
-            return decision, own
+            return (decision, own) if held is None else self._hold(decision, held)
         ret = None
         if back is not None and _clear(decision):
             ret = await self._call_decide(back, targets, self._with_margin(settings), t_s)
@@ -145,7 +150,30 @@ class ReturnToLeg:
         if ret is not None and self._avoid_on_the_way_back(ret, back, settings):
             self.stats.return_avoid_cycles += 1
             return ret, back
-        return decision, own
+        return (decision, own) if held is None else self._hold(decision, held)
+
+    def _bow_crossing_hold(self, own: OwnShip, targets: list, settings: DecisionSettings) -> OwnShip | None:
+        """Rule 15 on the way back (``service.decision.rule15.bow_crossing_holds``): while the avoidance
+        is in force (AVOID, a setpoint streamed) and the mission course ``own`` would cross ahead of a
+        vessel crossing from starboard at close quarters that the setpoint's course and speed do not,
+        the own ship on that setpoint (the course to hold), else None."""
+        holds, sp = False, None
+        if targets and self.guidance.state is State.AVOID and (sp := self.guidance.setpoint) is not None:
+            held = _own_with(own, own.north_m, own.east_m, sp.course_rad, sp.speed_mps)
+            holds = bow_crossing_holds(own, held, targets, settings)
+        if holds != self._bow_holding:
+            log.info("event=bow_crossing_hold on=%s course_deg=%.1f", holds, math.degrees(sp.course_rad) if holds else
+                     math.degrees(own.course_rad))
+        self._bow_holding = holds
+        return held if holds else None
+
+    def _hold(self, decision: Decision, held: OwnShip) -> tuple[Decision, OwnShip]:
+        """``decision`` (clear: a KEEP at the mission velocity) flown at ``held``'s course and speed, off
+        the track (no hand back) - the avoidance course held for Rule 15 (``_bow_crossing_hold``)."""
+        self.stats.bow_crossing_holds += 1
+        self._on_track = False
+        return dataclasses.replace(decision, course_rad=held.course_rad, speed_mps=held.speed_mps,
+                                   reason="keep: holding the course, the way back crosses a bow (Rule 15)"), held
 
     def _avoid_on_the_way_back(self, ret: Decision, back: OwnShip, settings: DecisionSettings) -> bool:
         """On the way back to the mission's last waypoint (the return is the course straight for it),

@@ -189,3 +189,23 @@ def test_past_the_last_waypoint_with_a_slow_ship_between_it_slows_and_lets_her_d
     assert_seamanlike(res, s)
     assert s.engagements == 1 and s.path_ratio <= 1.45
     assert res.service["slow_approach_cycles"] > 0
+
+
+def test_the_way_back_to_the_leg_does_not_cross_the_bow_of_a_vessel_from_starboard():
+    """Session 16 (service.decision.rule15; campaign random-0-0303): back on the leg 36 s after the
+    alteration, across the bow of a second vessel crossing from starboard outside the risk gate (124 m
+    CPA), 235 m ahead of her, passing 110 m off."""
+    res, s = run(DATA / "return_across_a_bow.toml")
+    assert_seamanlike(res, s)
+    assert not any(t.crossed_ahead_any for t in s.targets if t.encounter == "crossing_give_way")
+    assert res.service["bow_crossing_holds"] > 0
+
+
+def test_an_alteration_for_one_vessel_does_not_cross_the_bow_of_another_from_starboard():
+    """Session 16 (colregs.crossing_ahead_forbidden; campaign random-0-0777): 33 deg to starboard for a
+    vessel being overtaken took the boat 366 m ahead of the bow of another crossing from starboard,
+    passing 92 m off."""
+    res, s = run(DATA / "alteration_across_a_bow.toml")
+    assert_seamanlike(res, s)
+    crossing = [t for t in s.targets if t.encounter == "crossing_give_way"]
+    assert crossing and not any(t.crossed_ahead_any for t in crossing)

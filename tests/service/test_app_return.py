@@ -117,7 +117,7 @@ class _Engaged(ReturnToLeg):
 
     def __init__(self, own_course_deg, clear=True):
         from service.guidance import State
-        self.guidance = SimpleNamespace(state=State.AVOID)
+        self.guidance = SimpleNamespace(state=State.AVOID, setpoint=None)
         self.reference = (0.0, 5.0)
         self.leg = Leg(0.0, 0.0, 0.0, 800.0, 0.0)
         self.cfg = SimpleNamespace(guidance=SimpleNamespace(return_intercept_deg=30.0, return_capture_m=CAPTURE_M,
@@ -358,7 +358,7 @@ class _Transit(ReturnToLeg):
     def __init__(self, nav, state=None):
         from service.guidance import State
         self._intent, self.t = (None if nav is None else (nav[0], nav[3], math.radians(10.0))), 100.0
-        self.guidance = SimpleNamespace(state=state or State.TRANSIT)
+        self.guidance = SimpleNamespace(state=state or State.TRANSIT, setpoint=None)
         self.settings = SimpleNamespace(safety_radius_m=50.0)
         self.reference = self.leg = None
 
@@ -587,7 +587,7 @@ class _Inputs:
     def __init__(self, state):
         from service.app_inputs import InputHandlers
         self.h = InputHandlers
-        self.guidance = SimpleNamespace(state=state)
+        self.guidance = SimpleNamespace(state=state, setpoint=None)
         self.link = SimpleNamespace(target_component=1)
         self._nav = self._intent = None
         self.t = 50.0
