@@ -63,6 +63,7 @@ SCOPE = {
     "service/decision/resolve.py": ["service.decision.resolve.*"],        # time to clear
     "service/returnleg.py": ["service.returnleg.*"],
     "service/decision/rule17c.py": ["service.decision.rule17c.*"],        # no port return before her CPA
+    "service/decision/rule15.py": ["service.decision.rule15.*"],          # no return across a bow (session 16)
     "service/app_return.py": [               # the return to the mission: handing back, advancing past a waypoint
         "service.app_return.x__clear__mutmut_*", "service.app_return.x?ReturnToLeg?*",
     ],
