@@ -150,6 +150,11 @@ class Plant:
 
     def step(self, dt_s: float) -> None:
         """Advance the plant by ``dt_s`` seconds (in whole steps of ``step_s``; the rest is carried)."""
+        if dt_s == self.step_s and self._carry_s == 0.0:
+            # one whole step and nothing carried (every lockstep step): what the general path computes
+            # (carry dt_s, n = floor(1.0 + 1e-9) = 1, carry dt_s - dt_s = 0.0), without its arithmetic
+            self._one_step(self.step_s)
+            return
         if not (dt_s >= 0.0) or not math.isfinite(dt_s):
             raise ValueError("dt_s must be a finite, non-negative number of seconds")
         self._carry_s += dt_s

@@ -228,3 +228,27 @@ def test_environment_section(tmp_path):
     assert load_scenario("head_on").environment.current_mps == 0.0
     msg = bad(tmp_path, GOOD + "\n[environment]\ncurrent_mps = 9\n")
     assert "environment.current_mps" in msg
+
+
+def test_plant_whole_step_fast_path_is_the_general_path():
+    """``step(step_s)`` with nothing carried (every lockstep step) takes a short path: the same states,
+    times and carry as the general path (two half steps: the first carried, the second completing
+    it), step after step; after a carried remainder the general path is taken again."""
+    import numpy as np
+
+    sc = load_scenario("mixed_traffic")
+    a = Plant(sc, rng=np.random.default_rng(1))
+    b = Plant(sc, rng=np.random.default_rng(1))
+    h = a.step_s
+    for _ in range(400):
+        a.step(h)
+        b.step(h / 2)
+        b.step(h / 2)
+        assert (a.t_s, a.steps, a._carry_s) == (b.t_s, b.steps, b._carry_s) == (a.steps * h, a.steps, 0.0)
+        assert a.own == b.own and a.targets == b.targets
+        assert a.ais_due() == b.ais_due()
+    a.step(0.013)
+    a.step(h)                         # carried: the general path
+    assert a.steps == 401 and a._carry_s == pytest.approx(0.013)
+    with pytest.raises(ValueError):
+        a.step(math.nan)
