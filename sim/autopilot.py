@@ -96,6 +96,8 @@ class Autopilot(MissionMixin):
         self._hold_point: tuple[float, float] | None = None  # None: resolve at the next update
         self._holding_inside = False
         self._guided = _Guided()
+        #: (target, track, ref_id, NavOutput, Setpoint) of the last GUIDED velocity step (_guided_update)
+        self._guided_out: tuple | None = None
         self._ref_id = 0
         self._rtl_reached = False
         self.setpoint = Setpoint(None, 0.0, thrust_enabled=False)
@@ -384,9 +386,17 @@ class Autopilot(MissionMixin):
             self.nav_output = NavOutput(s.heading_rad % (2 * math.pi), s.heading_rad % (2 * math.pi), 0.0, 0.0)
             return Setpoint(s.heading_rad % (2 * math.pi), g.speed_mps, g.yaw_rate_rps, True, False, self._ref_id)
         assert g.course_rad is not None
-        self.nav_output = NavOutput(g.course_rad, g.course_rad, 0.0, 0.0)
         track = self._p("SIM_GUID_TRACK") >= 0.5
-        return Setpoint(g.course_rad, g.speed_mps, None, True, track, self._ref_id)
+        # the same target, reference and tracking flag as the last step: the same (immutable) outputs
+        # (built once per target instead of every plant step)
+        hit = self._guided_out
+        if hit is not None and hit[0] is g and hit[1] == track and hit[2] == self._ref_id:
+            self.nav_output = hit[3]
+            return hit[4]
+        self.nav_output = nav = NavOutput(g.course_rad, g.course_rad, 0.0, 0.0)
+        sp = Setpoint(g.course_rad, g.speed_mps, None, True, track, self._ref_id)
+        self._guided_out = (g, track, self._ref_id, nav, sp)
+        return sp
 
     # ------------------------------------------------------------------ main entry
     def update(self, now_s: float, own_state: _StateLike) -> Setpoint:

@@ -386,3 +386,35 @@ def test_non_finite_targets_are_rejected():
     assert ap.set_param("WP_RADIUS", nan) is False and ap.params["WP_RADIUS"] == 5.0
     p.step(5.0)
     assert all(math.isfinite(x) for x in (p.own.north_m, p.own.east_m, p.own.sog_mps))
+
+
+def test_guided_velocity_outputs_are_rebuilt_for_each_target():
+    """GUIDED velocity: the setpoint and NAV output of a held target are built once and reused (the
+    same values a fresh build gives); a new target, a new reference or SIM_GUID_TRACK builds anew."""
+    from sim.autopilot_types import NavOutput
+    from sim.controller import Setpoint
+
+    p = make_plant()
+    ap = p.autopilot
+
+    def fresh():
+        g = ap._guided
+        track = ap.params["SIM_GUID_TRACK"] >= 0.5
+        return (NavOutput(g.course_rad, g.course_rad, 0.0, 0.0),
+                Setpoint(g.course_rad, g.speed_mps, None, True, track, ap._ref_id))
+
+    ap.guided_velocity(math.radians(30.0), 3.0, p.t_s)
+    first = ap.update(p.t_s, p.state)
+    assert (ap.nav_output, first) == fresh()
+    p.step(0.5)
+    assert ap.update(p.t_s, p.state) is first and (ap.nav_output, first) == fresh()
+    ap.guided_velocity(math.radians(30.2), 3.0, p.t_s)     # the same reference (within 0.5 deg), a new target
+    sp = ap.update(p.t_s, p.state)
+    assert sp is not first and (ap.nav_output, sp) == fresh() and sp.ref_id == first.ref_id
+    ap.guided_velocity(math.radians(90.0), 2.0, p.t_s)     # a new reference
+    sp2 = ap.update(p.t_s, p.state)
+    assert sp2.ref_id == sp.ref_id + 1 and (ap.nav_output, sp2) == fresh()
+    track = sp2.track
+    ap.set_param("SIM_GUID_TRACK", 0.0 if track else 1.0)
+    sp3 = ap.update(p.t_s, p.state)
+    assert sp3.track is (not track) and (ap.nav_output, sp3) == fresh()
