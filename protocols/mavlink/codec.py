@@ -138,9 +138,14 @@ class MavCodec:
         """``encode(cls(*args))``: the same frame, sequence number and counters, without building the
         message object when ``fastpath.pack_fields`` can pack it (unsigned, fixed-layout)."""
         if self.signer is None:
-            buf = _fast.pack_fields(cls, args, self.mav)
+            m = self.mav
+            buf = _fast.pack_fields(cls, args, m)
             if buf is not None:
-                self._count_sent(len(buf))
+                # _count_sent(len(buf)) inline (every telemetry frame)
+                m.seq = (m.seq + 1) % 256
+                m.total_packets_sent += 1
+                m.total_bytes_sent += len(buf)
+                self.stats.messages_out += 1
                 return buf
         return self.encode(cls(*args))
 

@@ -4,6 +4,8 @@ computer on another; one link's REQUEST_DATA_STREAM does not change another link
 
 from __future__ import annotations
 
+import math
+
 from protocols.mavlink import mav
 from protocols.mavlink.codec import MavCodec
 from sim.mavlink_vehicle import MavlinkVehicle
@@ -121,3 +123,49 @@ def test_a_single_link_caller_needs_no_link(mk_scenario, mk_target):
     assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "COMMAND_ACK", "PARAM_VALUE", "AIS_VESSEL"} <= types, types
     assert next(m for m in msgs if m.get_type() == "PARAM_VALUE").param_value == 4.5
     assert lines and all(ln.startswith("!AIVDM") for ln in lines)
+
+
+def _due_reference(st, now):
+    """``LinkStreams.due`` as it was written before it was tightened (the reference)."""
+    if now + 1e-9 < st._earliest_due:
+        return []
+    out, earliest = [], math.inf
+    for mid, interval in st.intervals_s.items():
+        if interval <= 0.0:
+            continue
+        due = st._next_due.get(mid, now)
+        if now + 1e-9 >= due:
+            out.append(mid)
+            due += interval
+            if due <= now:
+                due = now + interval
+        st._next_due[mid] = due
+        earliest = min(earliest, due)
+    st._earliest_due = earliest
+    return out
+
+
+def test_stream_schedule_is_the_reference_schedule():
+    """Random rates, rate changes, steps (regular, jittered, big jumps, repeats) and a NaN clock: the
+    same ids, next-due times and earliest time as the reference."""
+    import random
+
+    from sim.mav_routing import LinkStreams
+
+    rng = random.Random(5)
+    for trial in range(40):
+        a, b = LinkStreams(), LinkStreams()
+        now = rng.uniform(0.0, 100.0)
+        for k in range(400):
+            if rng.random() < 0.03:
+                mid = rng.choice(list(a.intervals_s) + [999])
+                iv = rng.choice([0.0, 0.05, 0.1, 0.2, 1.0 / 3.0, 1.0, 5.0, -1.0])
+                a.set_interval(mid, iv)
+                b.set_interval(mid, iv)
+            r = rng.random()
+            now = now + (0.05 if r < 0.6 else rng.uniform(0.0, 0.3) if r < 0.9 else 0.0 if r < 0.95
+                         else rng.uniform(1.0, 20.0))
+            t = math.nan if (trial == 0 and k == 200) else now
+            assert a.due(t) == _due_reference(b, t)
+            assert a._next_due == b._next_due or (math.isnan(t) and repr(a._next_due) == repr(b._next_due))
+            assert a._earliest_due == b._earliest_due
