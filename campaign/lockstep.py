@@ -172,8 +172,11 @@ class LockstepRun:
                     h = call_later(delay, _set_result_unless_cancelled, fut, None)
                     try:
                         await fut
-                    finally:
+                    except BaseException:
                         h.cancel()
+                        raise
+                    # (woken by the timer itself: it has run, so sleep()'s h.cancel() would only mark a
+                    # spent handle cancelled - nothing the loop looks at again)
                 else:
                     await asyncio.sleep(0)
         finally:
