@@ -378,7 +378,8 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         """Wall-time tick: command timeouts and retries when telemetry is quiet."""
         while True:
             await asyncio.sleep(0.05)
-            self._execute(self.guidance.handle(Tick(self.now_s(), self.wall())))
+            if not self.guidance.tick_idle:              # (else the Tick would return [] and change nothing)
+                self._execute(self.guidance.handle(Tick(self.now_s(), self.wall())))
             self._track_state()
             self._execute(self.notices.link_tick(self.wall()))
             if self.notices.check_due(self.now_s()):      # bursts of rejected input, once a minute

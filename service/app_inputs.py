@@ -59,7 +59,8 @@ class InputHandlers:
                     else:
                         self.stats.late_cycles += 1
                 self._cycle_due.set()
-            self._execute(self.guidance.handle(Tick(t_s, wall_s)))
+            if not self.guidance.tick_idle:
+                self._execute(self.guidance.handle(Tick(t_s, wall_s)))
             return
         if mtype == "HEARTBEAT":
             if msg.get_srcComponent() == self.link.target_component:

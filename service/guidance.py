@@ -120,6 +120,13 @@ class Guidance:
         }
 
     # -- event dispatch -------------------------------------------------------------------------
+    @property
+    def tick_idle(self) -> bool:
+        """A :class:`Tick` now would do nothing: no mode request awaits its timeout and no setpoint is
+        repeated (``_on_tick``'s two conditions), so ``handle(Tick(..))`` would return ``[]`` and change
+        no state.  The service's tick sources (every stamped message, the 20 Hz ticker) skip it then."""
+        return self._pending is None and (self.state is not State.AVOID or self.setpoint is None)
+
     def handle(self, event: Event) -> list[Command]:
         out: list[Command] = []
         if type(event) is Tick:          # the most frequent (every stamped message and ticker pass)

@@ -437,3 +437,44 @@ def test_an_encounter_the_decision_still_remembers_is_not_clear():
         if of(out, SetMode):
             break
     assert of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
+
+
+def _snapshot(g):
+    import copy
+    return copy.deepcopy({k: getattr(g, k) for k in g.__dict__})
+
+
+def test_tick_idle_means_a_tick_does_nothing():
+    """``tick_idle`` (the service skips the Tick then): through TRANSIT, ENGAGING (a mode request
+    pending), AVOID (setpoints repeated), RESUMING and a timed-out request, a Tick at an idle moment
+    returns [] and leaves every attribute as it was; at the moments it is not idle, a Tick can act."""
+    h = transit()
+    seen = {True: 0, False: 0}
+
+    def probe():
+        idle = h.g.tick_idle
+        seen[idle] += 1
+        before = _snapshot(h.g)
+        out = h.tick(0.05)
+        if idle:
+            assert out == []
+            assert _snapshot(h.g) == before
+        return out
+
+    for _ in range(5):
+        probe()
+    h.decide(dec())                              # ENGAGING: a pending mode request (its timeout)
+    assert not h.g.tick_idle
+    for _ in range(30):                          # 1.5 s of ticks: the request times out, is retried
+        probe()
+    h.ack()
+    h.hb(GUIDED)
+    assert h.g.state is State.AVOID and not h.g.tick_idle
+    for _ in range(20):
+        probe()
+    for _ in range(6):                            # clear: back towards AUTO
+        h.decide(keep_past())
+        probe()
+    for _ in range(30):
+        probe()
+    assert seen[True] > 0 and seen[False] > 0
