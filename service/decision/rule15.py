@@ -3,14 +3,14 @@
 Rule 15: "When two power-driven vessels are crossing so as to involve risk of collision, the vessel
 which has the other on her own starboard side shall keep out of the way and shall, if the
 circumstances of the case admit, avoid crossing ahead of the other vessel."  ``decide()`` keeps
-that for its manoeuvres (``colregs.crossing_ahead_forbidden``: no alteration passes ahead of a vessel
-crossing from starboard within close quarters).  The way back is the service's: once every
+that for its manoeuvres (``colregs.crossing_ahead_forbidden``: no alteration makes a vessel crossing
+from starboard a risk passing ahead of her).  The way back is the service's: once every
 encounter is past and clear it steers the mission course (the parallel leg), or the intercept back
 to the leg, and hands back - and that course can cross the bow of a vessel crossing from starboard
 that the avoidance was passing astern of, outside the 100 m risk gate but within close quarters
 (campaign random-0-0303: back on the 051 deg leg 36 s after altering to 087 deg for another
-vessel, it crossed 124 m ahead of her, passing 110 m off; -0309, -0608, -0774, -0860, -0998 the
-same, 130-170 m).  ``bow_crossing_holds`` says when to hold the avoidance course instead: until
+vessel, it crossed 235 m ahead of her, 124 m CPA, passing 110 m off; -0039, -0608, -0774, -0998 the
+same, 130-207 m CPA).  ``bow_crossing_holds`` says when to hold the avoidance course instead: until
 she is past or the way back no longer crosses her bow within close quarters.
 """
 
