@@ -368,13 +368,17 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     if not feasible and p.n_crossing_ahead:
         # Rule 15 "if the circumstances of the case admit": the vessels that are not a risk but must not
         # have their bows crossed (colregs.crossing_ahead_forbidden) make no manoeuvre infeasible that is
-        # feasible without them (table3: a 90 deg EMERGENCY turn to port for them)
+        # feasible without them (a 90 deg EMERGENCY turn to port for them, in a variant of session 16).
+        # Solved again without them when the sweep finds a point that clears then (the search that
+        # proves infeasibility is the costly part: twice, decide()'s p99 went past 2 ms); the emergency's
+        # least-bad manoeuvre is chosen without them either way
         q = build_problem(own_ship, targets, settings, memory, now_s)
         q.crossing_ahead_rule = False
-        xq, fq, rq, Gq, iq = _solve_feasible(q)
-        if fq or not feasible:
-            p, x, feasible, res, G, info = q, xq, fq, rq, Gq, iq
-            info["crossing_ahead_relaxed"] = True
+        fG, _ = _mesh_screen(q.fitness, *G)
+        if float(np.min(fG)) < q.fitness.P0:
+            x, feasible, res, G, info = _solve_feasible(q)
+        p = q
+        info["crossing_ahead_relaxed"] = True
     if commitment == "unending" and feasible and never_clears(p, x):
         # the replacement never ends the encounter either: re-solving every cycle was a succession of
         # 1 deg changes (Rule 8(b); random-0-0010, 43 -> 42 -> 41 deg): the committed one is held
