@@ -180,3 +180,15 @@ def test_no_manoeuvre_is_made_infeasible_by_the_vessels_that_are_not_a_risk():
     free = build_problem(OWN, ts, s)
     free.crossing_ahead_rule = False
     assert free.fitness.violation(x)[0] <= 0.0 and free.n_crossing_ahead == 0
+
+
+def test_crosses_ahead_at_its_edges():
+    """The rule's edges, exactly (mutation round, session 16): relative velocity (-5, -1) m/s (the own
+    ship north at 5 m/s, she west at 1 m/s), so TCPA and the offset at the CPA come out exact."""
+    w = lambda n, e, v=1.0: Target("e", n, e, D(270.0), v)           # noqa: E731
+    assert crosses_ahead(OWN, w(1498.0, 310.0), S)          # TCPA exactly 300 s (the gate): counts
+    assert crosses_ahead(OWN, w(2.0, 3.0), S)               # TCPA 0.5 s, 2.5 m to starboard: counts
+    assert crosses_ahead(OWN, w(497.4, 100.0), S)           # 0.5 m to starboard at the CPA: ahead of her
+    assert not crosses_ahead(OWN, w(500.0, 100.0), S)       # on the own track at the CPA: not ahead
+    assert crosses_ahead(OWN, Target("slow", 600.0, 60.0, D(270.0), 0.25), S)   # 0.25 m/s: under way
+    assert not crosses_ahead(OWN, Target("slow", 600.0, 60.0, D(270.0), 0.2499), S)

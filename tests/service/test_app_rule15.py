@@ -23,7 +23,7 @@ D = math.radians
 MISSION = OwnShip(0.0, 0.0, 0.0, 5.0)
 #: crossing from starboard to port outside the risk gate: the mission course 000 passes 130 m ahead of her
 X = Target("x", 600.0, 380.0, D(270.0), 2.0)
-HELD = VelocitySetpoint(D(40.0), 5.0)                   # the avoidance course, to starboard: passes astern
+HELD = VelocitySetpoint(D(40.0), 4.0)                   # the avoidance, to starboard and slower: passes astern
 
 
 class _Svc(ReturnToLeg):
@@ -59,7 +59,7 @@ def test_the_avoidance_course_is_held_off_the_track():
     svc = _Svc()
     d, used = _run(svc)
     assert d.action is Action.KEEP and d.course_rad == HELD.course_rad and d.speed_mps == HELD.speed_mps
-    assert (used.course_rad, used.speed_mps, used.north_m, used.east_m) == (HELD.course_rad, 5.0, 0.0, 0.0)
+    assert (used.course_rad, used.speed_mps, used.north_m, used.east_m) == (HELD.course_rad, 4.0, 0.0, 0.0)
     assert "Rule 15" in d.reason and svc._on_track is False and svc.stats.bow_crossing_holds == 1
     assert svc._bow_holding and svc.asked == [0.0]
     _run(svc)
@@ -95,14 +95,20 @@ def test_no_hold(svc, targets):
     assert not svc._bow_holding
 
 
-def test_the_hold_ends_when_she_is_past():
+def test_the_hold_ends_when_she_is_past(caplog):
     """Sailed on at the held course until she has crossed ahead of the own ship: the mission course no
     longer meets her bow, and the hold ends (the log says so once each way)."""
+    import logging
+    caplog.set_level(logging.INFO, logger="usv_colav.app")
     svc = _Svc()
     assert _run(svc)[0].course_rad == HELD.course_rad
+    assert _run(svc)[0].course_rad == HELD.course_rad
     t_s = 150.0
-    own = OwnShip(5.0 * t_s * math.cos(HELD.course_rad), 5.0 * t_s * math.sin(HELD.course_rad), 0.0, 5.0)
+    own = OwnShip(4.0 * t_s * math.cos(HELD.course_rad), 4.0 * t_s * math.sin(HELD.course_rad), 0.0, 5.0)
     x = Target("x", X.north_m, X.east_m - 2.0 * t_s, X.course_rad, X.speed_mps)
     assert not crosses_ahead(own, x, S)
     d, used = asyncio.run(svc._decide_with_return(own, None, [x], S, 12.5 + t_s, own))
     assert used is own and d.course_rad == 0.0 and not svc._bow_holding
+    asyncio.run(svc._decide_with_return(own, None, [x], S, 12.7 + t_s, own))
+    logs = [r.getMessage() for r in caplog.records if "bow_crossing_hold" in r.getMessage()]
+    assert logs == ["event=bow_crossing_hold on=True course_deg=40.0", "event=bow_crossing_hold on=False course_deg=0.0"]
