@@ -192,3 +192,22 @@ def test_crosses_ahead_at_its_edges():
     assert not crosses_ahead(OWN, w(500.0, 100.0), S)       # on the own track at the CPA: not ahead
     assert crosses_ahead(OWN, Target("slow", 600.0, 60.0, D(270.0), 0.25), S)   # 0.25 m/s: under way
     assert not crosses_ahead(OWN, Target("slow", 600.0, 60.0, D(270.0), 0.2499), S)
+
+
+def test_the_bar_in_any_frame_and_at_its_edges():
+    """``crossing_to_port`` from the own course, whatever it is (mutation round: every earlier test
+    sailed 000); ``crossing_ahead_forbidden`` for one target, at 0.25 m/s exactly, and never for a
+    vessel that is a risk (she has her own side)."""
+    for c in (0.0, 1.0, 3.5, 6.0):
+        assert col.crossing_to_port(c, [c + D(200.0), c + D(310.0), c + D(190.0), c + D(320.0), c + D(90.0)]).tolist() \
+            == [True, True, False, False, False]
+    one = col.crossing_ahead_forbidden(S, np.array([D(30.0)]), np.array([D(300.0)]), np.array([0.25]), np.array([False]))
+    assert one.tolist() == [True]
+    assert col.crossing_ahead_forbidden(S, np.array([D(30.0)]), np.array([D(300.0)]), np.array([0.2499]),
+                                        np.array([False])).tolist() == [False]
+    assert col.crossing_ahead_forbidden(S, np.array([D(30.0)] * 2), np.array([D(300.0)] * 2), np.array([3.0] * 2),
+                                        np.array([True, False])).tolist() == [False, True]
+    ts = [Target("risk", 500.0, 400.0, D(270.0), 5.0),      # crossing from starboard, a risk: give-way
+          Target("x", 1000.0, 900.0, D(310.0), 3.0)]        # the same, not a risk (TCPA 349 s)
+    p = build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), ts, S)
+    assert p.risk.tolist() == [True, False] and p.arrays.side.tolist() == [-1, -1] and p.n_crossing_ahead == 1
