@@ -211,3 +211,14 @@ def test_the_bar_in_any_frame_and_at_its_edges():
           Target("x", 1000.0, 900.0, D(310.0), 3.0)]        # the same, not a risk (TCPA 349 s)
     p = build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), ts, S)
     assert p.risk.tolist() == [True, False] and p.arrays.side.tolist() == [-1, -1] and p.n_crossing_ahead == 1
+
+
+def test_the_bar_is_for_crossing_vessels_the_own_ship_is_not_overtaking_and_colregs_only():
+    """A vessel nearly dead ahead on a course 46 deg to port of the own (in the crossing sector) with
+    the own ship 46 deg abaft her beam (aspect 226 deg) is being overtaken by the own ship (Rule 13):
+    not barred.  The paper profile bars nothing; no targets, no mask."""
+    f = col.crossing_ahead_forbidden
+    args = (np.array([D(5.0), D(5.0)]), np.array([D(226.0), D(300.0)]), np.array([3.0, 3.0]), np.array([False, False]))
+    assert f(S, *args).tolist() == [False, True]
+    assert f(DecisionSettings(profile="paper"), *args).tolist() == [False, False]
+    assert f(S, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)).shape == (0,)
