@@ -102,7 +102,10 @@ def test_the_hold_ends_when_she_is_past(caplog):
     caplog.set_level(logging.INFO, logger="usv_colav.app")
     svc = _Svc()
     assert _run(svc)[0].course_rad == HELD.course_rad
+    said = lambda: [r.getMessage() for r in caplog.records if "bow_crossing_hold" in r.getMessage()]   # noqa: E731
+    assert said() == ["event=bow_crossing_hold on=True course_deg=40.0"]       # when it starts ...
     assert _run(svc)[0].course_rad == HELD.course_rad
+    assert len(said()) == 1                                                  # ... not every cycle
     t_s = 150.0
     own = OwnShip(4.0 * t_s * math.cos(HELD.course_rad), 4.0 * t_s * math.sin(HELD.course_rad), 0.0, 5.0)
     x = Target("x", X.north_m, X.east_m - 2.0 * t_s, X.course_rad, X.speed_mps)
@@ -110,5 +113,4 @@ def test_the_hold_ends_when_she_is_past(caplog):
     d, used = asyncio.run(svc._decide_with_return(own, None, [x], S, 12.5 + t_s, own))
     assert used is own and d.course_rad == 0.0 and not svc._bow_holding
     asyncio.run(svc._decide_with_return(own, None, [x], S, 12.7 + t_s, own))
-    logs = [r.getMessage() for r in caplog.records if "bow_crossing_hold" in r.getMessage()]
-    assert logs == ["event=bow_crossing_hold on=True course_deg=40.0", "event=bow_crossing_hold on=False course_deg=0.0"]
+    assert said() == ["event=bow_crossing_hold on=True course_deg=40.0", "event=bow_crossing_hold on=False course_deg=0.0"]
