@@ -181,21 +181,17 @@ class LinkStreams:
         out: list[int] = []
         earliest = math.inf
         next_due = self._next_due
-        now_eps = now + 1e-9
         for mid, interval in self.intervals_s.items():
             if interval <= 0.0:
                 continue
             due = next_due.get(mid, now)       # first emission now
-            if now_eps >= due:
+            if now + 1e-9 >= due:
                 out.append(mid)
                 due += interval
                 if due <= now:                 # fell behind (e.g. a big step): re-anchor
                     due = now + interval
-                next_due[mid] = due
-            elif due is now:                   # (not due and not yet scheduled: only a NaN clock)
-                next_due[mid] = due
-            if due < earliest:                 # min(earliest, due)
-                earliest = due
+            next_due[mid] = due
+            earliest = min(earliest, due)
         self._earliest_due = earliest
         return out
 

@@ -220,20 +220,8 @@ class MavlinkVehicle:
     def send_fields(self, f: tuple | None, link: Hashable | None = None) -> None:
         """``send(cls(*args))`` for ``f = (cls, args)`` (``mav_telemetry.fields``): the same frames and
         counters, packed without the message object where the codec can (``MavCodec.encode_fields``)."""
-        if f is None:
-            return
-        if link is None:
+        if f is not None:
             self._queue(link, "encode_fields", f, _class_msgname)
-            return
-        lk = self._links.get(link)         # _queue's one-link case inline (every streamed message)
-        if lk is None:
-            lk = self._link(link)
-        try:
-            lk.out.append(lk.tx.encode_fields(*f))
-            self.stats.messages_out += 1
-        except Exception:  # a bad value in our own message must not stop the plant
-            self.stats.handler_errors += 1
-            log.exception("cannot encode %s", _class_msgname(*f))
 
     def _queue(self, link: Hashable | None, encode: str, args: tuple,
                describe: Callable[..., str]) -> None:

@@ -138,14 +138,9 @@ class MavCodec:
         """``encode(cls(*args))``: the same frame, sequence number and counters, without building the
         message object when ``fastpath.pack_fields`` can pack it (unsigned, fixed-layout)."""
         if self.signer is None:
-            m = self.mav
-            buf = _fast.pack_fields(cls, args, m)
+            buf = _fast.pack_fields(cls, args, self.mav)
             if buf is not None:
-                # _count_sent(len(buf)) inline (every telemetry frame)
-                m.seq = (m.seq + 1) % 256
-                m.total_packets_sent += 1
-                m.total_bytes_sent += len(buf)
-                self.stats.messages_out += 1
+                self._count_sent(len(buf))
                 return buf
         return self.encode(cls(*args))
 
