@@ -182,15 +182,19 @@ CROSSING_AHEAD_R = 3.0
 
 
 #: her course, from the own course, crossing it towards its port side: the paper's Fig 5 crossing
-#: sector (45-165 deg between the courses) on that side; within 15 deg of reciprocal she is meeting
-#: (Rule 14), not crossing, and passing her starboard to starboard outside the risk gate is no
-#: crossing of her bow (random-0-0693: barred, 33 deg to starboard became 69)
-CROSSING_TO_PORT_RAD = (math.radians(195.0), math.radians(315.0))
+#: sector (45-165 deg between the courses) on that side, and on to within 5 deg of parallel - a vessel
+#: on the starboard beam or quarter converging at 5-45 deg that the own ship is not overtaking (Rule
+#: 13: she is forward of 22.5 deg abaft *her* beam) is crossing too (Rule 15 names no angle; session 17:
+#: campaign random-0-0309, -0834: altered to starboard across the bow of such a vessel converging at
+#: 12-22 deg, 154 and 85 m ahead of her).  Within 15 deg of reciprocal she is meeting (Rule 14), not
+#: crossing, and passing her starboard to starboard outside the risk gate is no crossing of her bow
+#: (random-0-0693: barred, 33 deg to starboard became 69)
+CROSSING_TO_PORT_RAD = (math.radians(195.0), math.radians(355.0))
 
 
 def crossing_to_port(own_course_rad: float, target_course_rad):
     """The targets on a course crossing the own one towards its port side (``CROSSING_TO_PORT_RAD``:
-    her course 195-315 deg from the own): for one on the starboard side, "passing astern" is
+    her course 195-355 deg from the own): for one on the starboard side, "passing astern" is
     ``Side.PORT`` (she crosses ahead of the own ship from starboard to port); one heading to starboard
     has no bow the own course meets, and one meeting the own ship is Rule 14's."""
     d = wrap_2pi(np.asarray(target_course_rad, dtype=float) - own_course_rad)
@@ -198,24 +202,25 @@ def crossing_to_port(own_course_rad: float, target_course_rad):
     return (d > lo) & (d < hi)
 
 
-def crossing_ahead_forbidden(settings: DecisionSettings, relative_bearing_rad, aspect_rad, target_speed_mps,
-                             risk) -> np.ndarray:
+def crossing_ahead_forbidden(settings: DecisionSettings, own_course_rad: float, target_course_rad,
+                             relative_bearing_rad, aspect_rad, target_speed_mps, risk) -> np.ndarray:
     """Rule 15 for a vessel that is *not* a risk now: the mask of targets a manoeuvre must not pass
-    ahead of (``Problem.arrays`` gives those of them heading to port, ``crossing_to_port``, the side
-    ``Side.PORT``: enforced, as for a risk vessel, for a new motion that brings her within the risk gate).
+    ahead of (``Problem.arrays`` gives them ``Side.PORT``: enforced, as for a risk vessel, for a new
+    motion that brings her within the risk gate).
 
     Rule 15: "the vessel which has the other on her own starboard side shall keep out of the way and
     shall, if the circumstances of the case admit, avoid crossing ahead of the other vessel."  A vessel
     on the starboard side (relative bearing ``[0, abaft_beam]``) that the own ship is not overtaking
-    (her aspect forward of her beam), under way (Rule 3(i)), and outside the risk gate at the present
-    velocities becomes a crossing give-way vessel the moment an alteration for *another* vessel brings
-    her CPA within the gate - and that alteration must then pass astern of her, as one for her would
-    (session 16: campaign random-0-0092, -0777, -0834, -0939, -0990: altered for one vessel across the
-    bow of another crossing from starboard, 85-370 m ahead of her, passing 76-180 m off).  Enforced
-    below close quarters instead (3 safety radii) the same crossings were mended, and a speed cut that
-    passed 173 m ahead of one became a 90 deg alteration (random-0-0171, path 0.997 -> 1.193): not
-    landed.  ``decide`` drops the bar when nothing complies with it ("if the circumstances of the case
-    admit").  ``colregs`` profile only (the paper constrains only its risk targets)."""
+    (her aspect forward of her beam), under way (Rule 3(i)), on a course crossing the own one towards
+    its port side (``crossing_to_port``) and outside the risk gate at the present velocities becomes a
+    crossing give-way vessel the moment an alteration for *another* vessel brings her CPA within the
+    gate - and that alteration must then pass astern of her, as one for her would (session 16: campaign
+    random-0-0092, -0777, -0834, -0939, -0990: altered for one vessel across the bow of another crossing
+    from starboard, 85-370 m ahead of her, passing 76-180 m off).  Enforced below close quarters instead
+    (3 safety radii) the same crossings were mended, and a speed cut that passed 173 m ahead of one
+    became a 90 deg alteration (random-0-0171, path 0.997 -> 1.193): not landed.  ``decide`` drops the
+    bar when nothing complies with it ("if the circumstances of the case admit").  ``colregs`` profile
+    only (the paper constrains only its risk targets)."""
     rb = np.asarray(relative_bearing_rad, dtype=float)
     if settings.profile != "colregs" or rb.shape[0] == 0:
         return np.zeros(rb.shape[0], dtype=bool)
@@ -223,4 +228,4 @@ def crossing_ahead_forbidden(settings: DecisionSettings, relative_bearing_rad, a
     beam = settings.abaft_beam_rad
     overtaking = (asp > beam) & (asp < 2.0 * math.pi - beam)
     return (rb <= beam) & ~overtaking & (np.asarray(target_speed_mps, dtype=float) >= NOT_UNDER_WAY_SPEED_MPS) \
-        & ~np.asarray(risk, dtype=bool)
+        & ~np.asarray(risk, dtype=bool) & crossing_to_port(own_course_rad, target_course_rad)

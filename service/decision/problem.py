@@ -308,8 +308,8 @@ class Problem:
         # risk passing ahead of her (``colregs.crossing_ahead_forbidden``)
         self.n_crossing_ahead = 0
         if n and s.profile == "colregs" and self.crossing_ahead_rule:
-            cq = _col.crossing_ahead_forbidden(s, self.rel_bearing, M[r["aspect"]], np.hypot(vtx, vty), self.risk)
-            cq &= _col.crossing_to_port(self.c0, tc)
+            cq = _col.crossing_ahead_forbidden(s, self.c0, tc, self.rel_bearing, M[r["aspect"]], np.hypot(vtx, vty),
+                                               self.risk)
             side_used[cq] = -1
             self.n_crossing_ahead = int(np.count_nonzero(cq))
         M[r["side"]] = side_used

@@ -28,7 +28,8 @@ D = math.radians
 def _oracle(own: OwnShip, t: Target) -> bool:
     """From the rule: she is under way, on the own starboard side forward of 22.5 deg abaft the beam,
     on a course crossing the own one from starboard to port (the paper's Fig 5 crossing sector, 45-165
-    deg between the courses; nearer reciprocal she is meeting the own ship: Rule 14), and the own
+    deg between the courses, and converging on to within 5 deg of parallel; nearer reciprocal she is
+    meeting the own ship: Rule 14), the own ship not overtaking her (Rule 13), and the own
     ship, sailing on, passes her closest point with her on the own starboard side (it crossed ahead of
     her) nearer than close quarters, within the TCPA gate and before it."""
     if t.speed_mps < 0.25:
@@ -37,7 +38,10 @@ def _oracle(own: OwnShip, t: Target) -> bool:
     if not brg <= 112.5:
         return False
     dc = math.degrees(t.course_rad - own.course_rad) % 360.0
-    if not 195.0 < dc < 315.0:                     # crossing it towards its port side (Fig 5: 45-165 deg), not meeting
+    if not 195.0 < dc < 355.0:                     # crossing it towards its port side, not meeting (Rule 14), not parallel
+        return False
+    aspect = (math.degrees(math.atan2(own.east_m - t.east_m, own.north_m - t.north_m) - t.course_rad)) % 360.0
+    if 112.5 < aspect < 247.5:                     # the own ship comes up from abaft her beam: overtaking (Rule 13)
         return False
     ts = np.arange(0.0, S.tcpa_threshold_s + 1e-9, 0.05)
     on = own.north_m + own.speed_mps * math.cos(own.course_rad) * ts
@@ -55,6 +59,14 @@ def _oracle(own: OwnShip, t: Target) -> bool:
 OWN = OwnShip(0.0, 0.0, 0.0, 5.0)
 
 
+def test_crossing_ahead_of_a_vessel_converging_from_the_starboard_beam():
+    """Session 17 (campaign random-0-0309, -0834): she is abeam to starboard, slower, on a course 20 deg
+    to port of the own: the own ship draws ahead and crosses her course line 412 m on, 64 s before her;
+    CPA 136 m with her on the own starboard side - ahead of her bow at close quarters."""
+    t = Target("conv", 0.0, 150.0, D(340.0), 3.0)
+    assert _oracle(OWN, t) and crosses_ahead(OWN, t, S)
+
+
 def test_crossing_ahead_of_a_vessel_from_starboard_and_passing_astern_of_her():
     ahead = Target("a", 600.0, 300.0, D(270.0), 2.0)     # we reach her line first: CPA 55.7 m, she to starboard
     astern = Target("b", 300.0, 200.0, D(270.0), 5.0)    # she crosses first: CPA 70.7 m, she to port
@@ -67,7 +79,9 @@ def test_crossing_ahead_of_a_vessel_from_starboard_and_passing_astern_of_her():
     (Target("away", 600.0, 30.0, D(90.0), 2.0), "heading away to starboard"),
     (Target("port", 600.0, -300.0, D(90.0), 2.0), "crossing from port"),
     (Target("still", 600.0, 300.0, D(270.0), 0.24), "not under way (Rule 3(i))"),
-    (Target("same", 400.0, 100.0, D(330.0), 2.0), "30 deg from the own course: not crossing"),
+    (Target("same", 400.0, 100.0, D(330.0), 2.0), "converging at 30 deg from ahead: the own ship overtaking her"),
+    (Target("par", 0.0, 150.0, D(356.0), 3.0), "within 5 deg of parallel: not crossing"),
+    (Target("far2", 0.0, 200.0, D(340.0), 3.0), "converging from the beam, CPA beyond close quarters (181 m)"),
     (Target("past", -100.0, 60.0, D(270.0), 2.0), "abaft the beam, past her CPA"),
     (Target("meet", 900.0, 120.0, D(190.0), 3.0), "meeting, 10 deg from reciprocal: Rule 14's"),
 ])
@@ -199,14 +213,19 @@ def test_the_bar_in_any_frame_and_at_its_edges():
     sailed 000); ``crossing_ahead_forbidden`` for one target, at 0.25 m/s exactly, and never for a
     vessel that is a risk (she has her own side)."""
     for c in (0.0, 1.0, 3.5, 6.0):
-        assert col.crossing_to_port(c, [c + D(200.0), c + D(310.0), c + D(190.0), c + D(320.0), c + D(90.0)]).tolist() \
-            == [True, True, False, False, False]
-    one = col.crossing_ahead_forbidden(S, np.array([D(30.0)]), np.array([D(300.0)]), np.array([0.25]), np.array([False]))
+        assert col.crossing_to_port(c, [c + D(200.0), c + D(310.0), c + D(190.0), c + D(320.0), c + D(90.0),
+                                        c + D(354.0), c + D(356.0), c + D(5.0)]).tolist() \
+            == [True, True, False, True, False, True, False, False]
+        f = col.crossing_ahead_forbidden
+        assert f(S, c, [c + D(300.0), c + D(300.0), c + D(90.0)], np.array([D(30.0)] * 3), np.array([D(300.0)] * 3),
+                 np.array([3.0] * 3), np.array([False] * 3)).tolist() == [True, True, False]   # her course, from the own
+    one = col.crossing_ahead_forbidden(S, 0.0, [D(300.0)], np.array([D(30.0)]), np.array([D(300.0)]), np.array([0.25]),
+                                       np.array([False]))
     assert one.tolist() == [True]
-    assert col.crossing_ahead_forbidden(S, np.array([D(30.0)]), np.array([D(300.0)]), np.array([0.2499]),
-                                        np.array([False])).tolist() == [False]
-    assert col.crossing_ahead_forbidden(S, np.array([D(30.0)] * 2), np.array([D(300.0)] * 2), np.array([3.0] * 2),
-                                        np.array([True, False])).tolist() == [False, True]
+    assert col.crossing_ahead_forbidden(S, 0.0, [D(300.0)], np.array([D(30.0)]), np.array([D(300.0)]),
+                                        np.array([0.2499]), np.array([False])).tolist() == [False]
+    assert col.crossing_ahead_forbidden(S, 0.0, [D(300.0)] * 2, np.array([D(30.0)] * 2), np.array([D(300.0)] * 2),
+                                        np.array([3.0] * 2), np.array([True, False])).tolist() == [False, True]
     ts = [Target("risk", 500.0, 400.0, D(270.0), 5.0),      # crossing from starboard, a risk: give-way
           Target("x", 1000.0, 900.0, D(310.0), 3.0)]        # the same, not a risk (TCPA 349 s)
     p = build_problem(OwnShip(0.0, 0.0, 0.0, 5.0), ts, S)
@@ -218,7 +237,8 @@ def test_the_bar_is_for_crossing_vessels_the_own_ship_is_not_overtaking_and_colr
     the own ship 46 deg abaft her beam (aspect 226 deg) is being overtaken by the own ship (Rule 13):
     not barred.  The paper profile bars nothing; no targets, no mask."""
     f = col.crossing_ahead_forbidden
-    args = (np.array([D(5.0), D(5.0)]), np.array([D(226.0), D(300.0)]), np.array([3.0, 3.0]), np.array([False, False]))
+    args = (0.0, [D(314.0)] * 2, np.array([D(5.0), D(5.0)]), np.array([D(226.0), D(300.0)]), np.array([3.0, 3.0]),
+            np.array([False, False]))
     assert f(S, *args).tolist() == [False, True]
     assert f(DecisionSettings(profile="paper"), *args).tolist() == [False, False]
-    assert f(S, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)).shape == (0,)
+    assert f(S, 0.0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)).shape == (0,)
