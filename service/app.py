@@ -104,6 +104,7 @@ class ServiceStats:
     speed_clamped: int = 0           # decisions above WP_SPEED (the autopilot would clamp)
     mission_advances: int = 0        # hand-backs past the leg's waypoint: next item made current
     slow_approach_cycles: int = 0    # cycles on a slowed course for the last waypoint (way not yet clear)
+    stand_on_arrivals: int = 0       # cycles standing on, slowed, abreast of the last waypoint (Rule 17(a)(ii))
     return_avoid_cycles: int = 0     # cycles avoiding from the way back to the last waypoint (not clear)
     bow_crossing_holds: int = 0      # cycles holding the avoidance course: the way back crosses a bow (Rule 15)
     port_return_waits: int = 0       # cycles the return to the leg waited for a vessel crossing from port (Rule 17(c))
@@ -202,6 +203,7 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         #                                      used while the course over ground is more than turning_rad off
         #                                      (INTENT_TURNING_RAD from NAV_CONTROLLER_OUTPUT; 0 after a hand-back)
         self._slowing = False                # the last cycle flew a slowed approach to the last waypoint
+        self._arrived_stand_on = False       # ... or stood on, slowed, abreast of it (``_stand_on_arrival``)
         self._on_track = True
         self._to_waypoint = False            # the return course is straight for the leg's waypoint
         self._steady = False                 # ... and the boat's course is on it (app_return.STEADY_RAD)

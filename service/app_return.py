@@ -13,7 +13,7 @@ import math
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.decision.frames import wrap_pi
 from service.decision.rule15 import bow_crossing_holds, crosses_ahead
-from service.decision.rule17c import port_return_waits
+from service.decision.rule17c import port_return_waits, port_vessel_before_cpa
 from service.guidance import SetMode, State, StatusText
 from service.guidance_events import ACTIVE_STATES
 from service.returnleg import Leg, cross_track_m, rejoin, return_plan, to_go_m, waypoint_bearing_rad
@@ -127,11 +127,16 @@ class ReturnToLeg:
         held = self._bow_crossing_hold(own, targets, settings) if _clear(decision) else None
         if held is not None and (back is None or any(crosses_ahead(back, t, settings) for t in targets)):
             return self._hold(decision, held)
+        arrived = await self._stand_on_arrival(own, back, decision, targets, settings, t_s)
+        if arrived is not None:
+            return arrived
         if back is not None and _clear(decision) and self._port_return_waits(own, back, targets, settings, actual):
             # Rule 17(c): no port turn back to the leg across a vessel crossing from port before her CPA
             # (trafficgen 48): the parallel leg on until she is past (service.decision.rule17c)
             self.stats.port_return_waits += 1
-            return (decision, own) if held is None else self._hold(decision, held)
+            if held is None:
+                return dataclasses.replace(decision, extra={**decision.extra, "hold": "rule17c"}), own
+            return self._hold(decision, held)
         ret = None
         if back is not None and _clear(decision):
             ret = await self._call_decide(back, targets, self._with_margin(settings), t_s)
@@ -173,7 +178,8 @@ class ReturnToLeg:
         self.stats.bow_crossing_holds += 1
         self._on_track = False
         return dataclasses.replace(decision, course_rad=held.course_rad, speed_mps=held.speed_mps,
-                                   reason="keep: holding the course, the way back crosses a bow (Rule 15)"), held
+                                   reason="keep: holding the course, the way back crosses a bow (Rule 15)",
+                                   extra={**decision.extra, "hold": "rule15"}), held
 
     def _avoid_on_the_way_back(self, ret: Decision, back: OwnShip, settings: DecisionSettings) -> bool:
         """On the way back to the mission's last waypoint (the return is the course straight for it),
@@ -271,6 +277,50 @@ class ReturnToLeg:
             d = await self._call_decide(wait, targets, settings, t_s)
             if d.action is Action.KEEP:
                 self.stats.slow_approach_cycles += 1
+                return d, wait
+        return None
+
+    async def _stand_on_arrival(self, own: OwnShip, back: OwnShip | None, decision: Decision, targets: list,
+                                settings: DecisionSettings, t_s: float) -> tuple[Decision, OwnShip] | None:
+        """Standing on (Rule 17(a)(i)) on the parallel leg with the mission's last waypoint abreast or
+        astern (``_past_waypoint_line``): the boat has arrived, and keeping course and speed only
+        carries it on past its destination for as long as the give-way vessel fails to act
+        (random-0-0232: a vessel that turned the wrong way stayed 100 m off the port beam on a near
+        parallel course, and the boat stood on 1 km past its only waypoint, never handed back).  Keep
+        the course and slacken speed instead (Rule 17(a)(ii): the stand-on vessel may act once the
+        give-way vessel is evidently not acting, and Rule 17(c)'s no port turn; Rule 8(e): "slacken
+        her speed"), the slowest of ``SLOW_APPROACH_FRACTIONS`` at which she needs no avoidance, so
+        that she draws ahead, while a vessel on the own port side is before her CPA within close
+        quarters (``rule17c.port_vessel_before_cpa``: the turn back to the waypoint is a port turn);
+        then the course back to the waypoint once it is clear.  Once begun this decides until the
+        helm goes back (the mission course beyond the waypoint is no reference any more: at its full
+        speed, a vessel let draw ahead is one to overtake).  None when this is not the case, or when a slow
+        approach to the waypoint is already under way (a stand-on decision at the mission velocity
+        then swung the boat from the course for the waypoint back to the parallel leg and back again:
+        random-0-0375, path 1.40 -> 1.46)."""
+        arrived, self._arrived_stand_on = self._arrived_stand_on, False
+        if back is None or not (self._to_waypoint and self._final_leg() and self._past_waypoint_line(back)):
+            return None
+        if not arrived and (decision.action is not Action.STAND_ON or self._slowing):
+            return None
+
+        def at(frac: float) -> OwnShip:
+            return dataclasses.replace(own, speed_mps=max(settings.min_speed_mps, frac * own.speed_mps))
+        slowed = sorted(SLOW_APPROACH_FRACTIONS)
+        if not port_vessel_before_cpa(at(slowed[0]), targets, settings, back):
+            ret = await self._call_decide(back, targets, self._with_margin(settings), t_s)
+            if _clear(ret):
+                self._arrived_stand_on = True
+                self._on_track = self._on_track or self._steady
+                return ret, back
+        for frac in slowed:
+            wait = at(frac)
+            d = await self._call_decide(wait, targets, settings, t_s)
+            if d.action in (Action.KEEP, Action.STAND_ON):
+                self._arrived_stand_on = True
+                self.stats.stand_on_arrivals += 1
+                if d.action is Action.KEEP:      # clear: waiting for her CPA (the operator hears the hold)
+                    d = dataclasses.replace(d, extra={**d.extra, "hold": "rule17c"})
                 return d, wait
         return None
 

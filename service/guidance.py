@@ -50,7 +50,7 @@ from service.guidance_events import (  # noqa: F401  (re-exported: the state mac
     SetMode, ShutdownRequested, State, StatusText, Tick, VelocitySetpoint, _Pending,
 )
 from service.guidance_text import (  # noqa: F401  (re-exported: the operator's words)
-    STATUSTEXT_MAX, _ENC_TEXT, _ROLE_TEXT, _action_words, _clip, _primary, _primary_key, _target_label, describe,
+    HOLD_TEXT, STATUSTEXT_MAX, _ENC_TEXT, _ROLE_TEXT, _action_words, _clip, _primary, _primary_key, _target_label, describe,
 )
 
 # MAVLink constants (common.xml), repeated here so the state machine needs no pymavlink import.
@@ -80,7 +80,7 @@ class Guidance:
         self._threat_streak = 0
         self._clear_streak = 0
         self._clear_since_s: float | None = None
-        self._returning = False                # "returning to track" said in this episode
+        self._returning = None                 # what the way back was last said to be: "return" / a hold
         self._episode_threats: set[str] = set()
         self._resumed_before = False
         self._blocked_until_s = -math.inf
@@ -191,7 +191,7 @@ class Guidance:
         self._threat_streak = 0
         self._clear_streak = 0
         self._clear_since_s = None
-        self._returning = False
+        self._returning = None
         self._episode_threats = set()
 
     def _confirmed(self, t_s: float, out: list[Command]) -> None:
@@ -358,7 +358,7 @@ class Guidance:
                     self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
                     self._episode_threats = {a.target_id for a in d.assessments if a.risk}
                     self._clear_streak, self._clear_since_s = 0, None
-                    self._returning = False
+                    self._returning = None
                     self._primary = _primary_key(d)
                     sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                     self._goto(State.ENGAGING, ev.t_s, "engaging", out, describe(d), sev)
@@ -394,10 +394,18 @@ class Guidance:
                     # the clear count runs on: on the leg (or abreast of its waypoint) the helm goes back
                     # at once if it has been clear long enough - not ``clear_time_s`` later, by when the
                     # boat has run 25 m past the waypoint it was making for (random-0-0002)
-                    if not self._returning:
-                        self._returning = True
-                        self.reason = "clear, returning to track"
-                        out.append(StatusText("COLAV: clear, returning to track", SEVERITY_INFO))
+                    # the way back may be held off: the avoidance course on while returning would cross
+                    # a bow (Rule 15), the parallel leg while a vessel crosses from port (Rule 17(c));
+                    # the operator hears which, and "returning" only once the boat does (HOLD_TEXT)
+                    hold = (d.extra or {}).get("hold")
+                    said = hold if hold in HOLD_TEXT else "return"
+                    if self._returning != said:
+                        self._returning = said
+                        if said == "return":
+                            self.reason = "clear, returning to track"
+                        else:
+                            self.reason = f"clear, holding {math.degrees(d.course_rad) % 360.0:03.0f}: {HOLD_TEXT[said]}"
+                        out.append(StatusText(_clip(f"COLAV: {self.reason}"), SEVERITY_INFO))
                 elif (self._clear_streak >= self.s.clear_cycles
                         and ev.t_s - self._clear_since_s >= self.s.clear_time_s
                         and self.prior_mode is not None):

@@ -17,6 +17,13 @@ _ROLE_TEXT = {Role.GIVE_WAY: "give-way", Role.STAND_ON: "stand-on", Role.IN_EXTR
               Role.NONE: ""}
 STATUSTEXT_MAX = 50
 
+#: why the way back is held off once every encounter is past and clear (``Decision.extra["hold"]``, set by
+#: ``service.app_return``): the words after "COLAV: clear, holding NNN: " (within ``STATUSTEXT_MAX``)
+HOLD_TEXT = {
+    "rule15": "way back crosses a bow",      # Rule 15: the avoidance course held, not across her bow
+    "rule17c": "port vessel crossing",       # Rule 17(c): the parallel leg held, no port turn across her
+}
+
 
 def _clip(text: str, n: int = STATUSTEXT_MAX) -> str:
     return text if len(text) <= n else text[: n - 1] + "~"

@@ -24,7 +24,7 @@ from .frames import wrap_pi
 from .types import DecisionSettings, OwnShip, Target
 
 __all__ = ["CLOSE_QUARTERS_R", "CLOSE_QUARTERS_MARGIN_FRAC", "PORT_RETURN_MIN_RAD", "CROSSING_MIN_RAD",
-           "TURN_S", "port_return_waits"]
+           "TURN_S", "port_return_waits", "port_vessel_before_cpa"]
 
 #: close quarters, in safety radii: the campaign evaluator's line for Rules 15 and 17(c) (4 R)
 CLOSE_QUARTERS_R = 4.0
@@ -106,3 +106,26 @@ def port_return_waits(mission: OwnShip, back: OwnShip, targets: Sequence[Target]
         if d_back < limit and d_back < d_mission:
             waits = True
     return waits
+
+
+def port_vessel_before_cpa(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
+                           turn: OwnShip | None = None) -> bool:
+    """True when a vessel under way on the own port side (relative bearing 180-360 deg from ``own``'s
+    course) is before her CPA (0 < TCPA <= ``tcpa_threshold_s``) within close quarters (DCPA below
+    ``CLOSE_QUARTERS_R x R x (1 + CLOSE_QUARTERS_MARGIN_FRAC)``) at ``own``'s velocity or at ``turn``'s
+    (the own ship on a course it would turn to): a port turn now would be one towards her before she is
+    past, whatever her course (a near-parallel vessel alongside, which ``port_return_waits`` leaves to
+    the risk gate, included: random-0-0232 - abeam at 149 m, at her CPA for the slowed own ship, 13 s
+    before it at the course back and passed 128 m off)."""
+    limit = CLOSE_QUARTERS_R * settings.safety_radius_m * (1.0 + CLOSE_QUARTERS_MARGIN_FRAC)
+    for t in targets:
+        if t.speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS:
+            continue
+        rb = wrap_pi(math.atan2(t.east_m - own.east_m, t.north_m - own.north_m) - own.course_rad)
+        if rb >= 0.0:
+            continue
+        for v in (own,) if turn is None else (own, turn):
+            dcpa, tcpa = _cpa(v, t)
+            if 0.0 < tcpa <= settings.tcpa_threshold_s and dcpa < limit:
+                return True
+    return False

@@ -724,3 +724,73 @@ def test_before_her_cpa_but_outside_a_short_window_no_wait():
     assert 0.0 < _cpa(back, t)[1] <= 0.5
     assert port_return_waits(own, back, [t], dataclasses.replace(S, in_extremis_tcpa_s=1.0)) is True
     assert port_return_waits(own, back, [t], short) is False
+
+
+# ------------------------------------------------------------ port_vessel_before_cpa (session 17)
+
+def o_port_vessel_before_cpa(own: OwnShip, targets, s: DecisionSettings, turn: OwnShip | None = None) -> bool:
+    """From its docstring: some vessel under way on the own port side (by the cross product of the own
+    course and the line of sight) before her CPA (0 < TCPA <= the TCPA gate) with a DCPA inside close
+    quarters, at the own velocity or at ``turn``'s."""
+    limit = CLOSE_QUARTERS_R * s.safety_radius_m * (1.0 + CLOSE_QUARTERS_MARGIN_FRAC)
+    for t in targets:
+        if t.speed_mps < NUW:
+            continue
+        los = np.array([t.north_m - own.north_m, t.east_m - own.east_m])
+        if _cross(_vel(own.course_rad, 1.0), los) >= 0.0:
+            continue                                      # dead ahead or to starboard
+        for v in [own] + ([turn] if turn is not None else []):
+            d, tc = o_cpa(v, t)
+            if 0.0 < tc <= s.tcpa_threshold_s and d < limit:
+                return True
+    return False
+
+
+def test_port_vessel_before_cpa_matches_the_oracle_on_random_scenes():
+    from service.decision.rule17c import port_vessel_before_cpa
+    rng = np.random.default_rng(17)
+    hits = 0
+    for _ in range(3000):
+        c = rng.uniform(0.0, 2.0 * math.pi)
+        own = OwnShip(rng.uniform(-500.0, 500.0), rng.uniform(-500.0, 500.0), c, rng.uniform(0.5, 6.0))
+        turn = dataclasses.replace(own, course_rad=c + rng.uniform(-math.pi, math.pi)) if rng.random() < 0.5 else None
+        ts = []
+        for _k in range(int(rng.integers(0, 3))):
+            r, b = rng.uniform(20.0, 800.0), c + rng.uniform(-math.pi, math.pi)
+            ts.append(Target("t", own.north_m + r * math.cos(b), own.east_m + r * math.sin(b),
+                             rng.uniform(0.0, 2.0 * math.pi), float(rng.choice([0.2, rng.uniform(0.3, 7.0)]))))
+        want = o_port_vessel_before_cpa(own, ts, S, turn)
+        assert port_vessel_before_cpa(own, ts, S, turn) == want, (own, ts, turn)
+        hits += want
+    assert hits > 200
+
+
+def test_port_vessel_before_cpa_at_its_edges():
+    """random-0-0232 in its own words: abeam to port at 149 m, at her CPA for the slowed own ship, before
+    it at the course back; and each condition exactly at its edge."""
+    from service.decision.rule17c import port_vessel_before_cpa
+    s = DecisionSettings(safety_radius_m=50.0)           # close quarters 4 x 50 x 1.1 = 220 m
+    own = OwnShip(0.0, 0.0, 0.0, 1.25)
+    beam = Target("b", 0.0, -149.0, 0.0, 1.25)           # alongside, same velocity: no relative motion
+    assert not port_vessel_before_cpa(own, [beam], s)
+    back = OwnShip(0.0, 0.0, D(270.0), 5.0)              # the turn to port back towards her
+    assert port_vessel_before_cpa(own, [beam], s, back)
+    assert not port_vessel_before_cpa(own, [dataclasses.replace(beam, east_m=149.0)], s,
+                                      dataclasses.replace(back, course_rad=D(90.0)))   # to starboard: not hers
+    ahead = Target("a", 100.0, 0.0, D(180.0), 2.0)       # dead ahead: not on the port side
+    assert not port_vessel_before_cpa(own, [ahead], s)
+    # she comes up from astern on the port side at 1 m/s, 220 m abeam of the track: DCPA exactly the line
+    lim = CLOSE_QUARTERS_R * s.safety_radius_m * (1.0 + CLOSE_QUARTERS_MARGIN_FRAC)   # 220 m, as computed
+    w = Target("w", -300.0, -lim, 0.0, 1.0)              # relative velocity (+1, 0) exactly
+    still = OwnShip(0.0, 0.0, 0.0, 0.0)
+    assert _cpa(still, w) == (lim, 300.0)
+    assert not port_vessel_before_cpa(still, [w], s)                      # on the line: not inside
+    inside = dataclasses.replace(w, east_m=-219.9)
+    assert port_vessel_before_cpa(still, [inside], dataclasses.replace(s, tcpa_threshold_s=300.0))   # TCPA = the gate
+    assert not port_vessel_before_cpa(still, [inside], dataclasses.replace(s, tcpa_threshold_s=299.9))
+    assert not port_vessel_before_cpa(still, [dataclasses.replace(inside, speed_mps=NUW - 1e-9)], s)
+    slow = dataclasses.replace(inside, north_m=-10.0, speed_mps=NUW)       # 0.25 m/s: under way
+    assert port_vessel_before_cpa(still, [slow], s)
+    abeam = dataclasses.replace(inside, north_m=0.0)                       # at her CPA now (TCPA 0): past
+    assert not port_vessel_before_cpa(still, [abeam], s)
+    assert port_vessel_before_cpa(still, [abeam, slow], s)                 # the second one counts

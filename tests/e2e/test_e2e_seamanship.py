@@ -209,3 +209,22 @@ def test_an_alteration_for_one_vessel_does_not_cross_the_bow_of_another_from_sta
     assert_seamanlike(res, s)
     crossing = [t for t in s.targets if t.encounter == "crossing_give_way"]
     assert crossing and not any(t.crossed_ahead_any for t in crossing)
+
+
+def test_an_in_extremis_alteration_does_not_cross_the_bow_of_a_vessel_converging_from_the_beam():
+    """Session 17 (colregs.CROSSING_TO_PORT_RAD; campaign random-0-0834): 33 deg to starboard in extremis
+    took the boat 85 m ahead of a vessel on the starboard beam converging at 12 deg."""
+    res, s = run(DATA / "converging_across_a_bow.toml")
+    assert_seamanlike(res, s)
+    crossing = [t for t in s.targets if t.encounter == "crossing_give_way"]
+    assert crossing and not any(t.crossed_ahead for t in crossing)
+    assert not any(t.port_turn for t in s.targets)
+
+
+def test_standing_on_past_the_last_waypoint_slows_lets_her_pass_and_completes():
+    """Session 17 (app_return._stand_on_arrival; campaign random-0-0232): standing on for a vessel
+    alongside to port carried the boat 1 km past its only waypoint, never handed back."""
+    res, s = run(DATA / "stand_on_past_last_waypoint.toml")
+    assert_seamanlike(res, s)
+    assert not any(t.port_turn for t in s.targets)           # the turn back waits for her CPA (Rule 17(c))
+    assert res.service["stand_on_arrivals"] > 0

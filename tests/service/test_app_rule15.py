@@ -61,6 +61,7 @@ def test_the_avoidance_course_is_held_off_the_track():
     assert d.action is Action.KEEP and d.course_rad == HELD.course_rad and d.speed_mps == HELD.speed_mps
     assert (used.course_rad, used.speed_mps, used.north_m, used.east_m) == (HELD.course_rad, 4.0, 0.0, 0.0)
     assert "Rule 15" in d.reason and svc._on_track is False and svc.stats.bow_crossing_holds == 1
+    assert d.extra.get("hold") == "rule15"                       # the operator is told of the hold (guidance)
     assert svc._bow_holding and svc.asked == [0.0]
     _run(svc)
     assert svc.stats.bow_crossing_holds == 2                     # every cycle held is counted
@@ -92,7 +93,16 @@ def test_an_intercept_that_passes_astern_of_her_is_flown():
 def test_no_hold(svc, targets):
     d, used = _run(svc, targets=targets)
     assert used is MISSION and d.course_rad == 0.0 and svc.stats.bow_crossing_holds == 0
-    assert not svc._bow_holding
+    assert not svc._bow_holding and "hold" not in d.extra
+
+
+def test_the_rule17c_wait_is_a_hold_of_the_parallel_leg():
+    class _Waits(_Svc):
+        def _port_return_waits(self, *a):
+            return True
+    svc = _Waits()
+    d, used = _run(svc, back=OwnShip(0.0, 0.0, D(300.0), 5.0), targets=())
+    assert used is MISSION and d.extra.get("hold") == "rule17c" and svc.stats.port_return_waits == 1
 
 
 def test_the_hold_ends_when_she_is_past(caplog):

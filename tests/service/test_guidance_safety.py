@@ -526,6 +526,34 @@ def test_clear_but_off_the_leg_returns_to_the_track_first_and_says_so():
     assert h.g.state is State.RESUMING and of(out, SetMode) == [SetMode(AUTO, "AUTO", 1)]
 
 
+def test_a_held_way_back_is_said_as_a_hold_and_the_return_when_it_starts():
+    """The way back held off (``Decision.extra["hold"]``: the avoidance course for Rule 15, the parallel
+    leg for Rule 17(c)) is no "returning to track": the operator hears the hold and the course held,
+    once, then "returning" when the boat turns back (session 16 left "clear, returning to track" said
+    while the Rule 15 hold went on for minutes)."""
+    import dataclasses
+
+    from service.guidance import HOLD_TEXT, STATUSTEXT_MAX, DecisionMade
+    h = avoiding(clear_cycles=1, clear_time_s=0.0)
+
+    def step(extra, course_deg=87.0):
+        h.t += 0.2
+        d = dataclasses.replace(keep_past(), course_rad=math.radians(course_deg), extra=extra)
+        return [s.text for s in of(h.ev(DecisionMade(h.t, h.wall, d, on_track=False)), StatusText)]
+
+    assert step({"hold": "rule15"}) == ["COLAV: clear, holding 087: way back crosses a bow"]
+    assert h.g.status()["reason"] == "clear, holding 087: way back crosses a bow"
+    assert step({"hold": "rule15"}, 88.0) == []                        # said once
+    assert h.g.state is State.AVOID
+    assert step({"hold": "rule17c"}, 5.0) == ["COLAV: clear, holding 005: port vessel crossing"]
+    assert step({}) == ["COLAV: clear, returning to track"]
+    assert step({}) == []
+    assert step({"hold": "rule15"}) == ["COLAV: clear, holding 087: way back crosses a bow"]   # held again
+    assert step({"hold": "something else"}) == ["COLAV: clear, returning to track"]
+    assert all(len(f"COLAV: clear, holding 359: {t}") <= STATUSTEXT_MAX for t in HOLD_TEXT.values())
+    assert h.g.state is State.AVOID and h.g.setpoint is not None
+
+
 def test_clear_long_enough_while_returning_hands_back_as_soon_as_the_boat_is_on_the_leg():
     """The clear count runs on while the boat steers back: it was clear for clear_cycles and clear_time_s
     before it reached the leg, so the helm goes back on the first cycle on it (it used to wait

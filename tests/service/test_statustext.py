@@ -60,6 +60,10 @@ def _run_guidance() -> list[str]:
     changed = dataclasses.replace(dec(course_deg=120.0, dcourse_deg=120.0, assessments=(
         assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),)), extra={"commitment": "changed"})
     ev(lambda t, w: DecisionMade(t, w, changed))
+    for hold, course in (("rule15", 87.0), ("rule17c", 0.0)):      # the way back held off, said as such
+        ev(lambda t, w: DecisionMade(t, w, dataclasses.replace(dec(Action.KEEP, course, 5.0, (
+            assess("mmsi:257100003", risk=False, binding=False, tcpa=-30.0),), 0.0), extra={"hold": hold}),
+            on_track=False))
     for on_track in (False, False, True, True, True, True, True, True):
         ev(lambda t, w: DecisionMade(t, w, dec(Action.KEEP, 0.0, 5.0, (
             assess("mmsi:257100001", risk=False, binding=False, tcpa=-30.0),
@@ -78,6 +82,8 @@ def test_every_text_sent_is_in_the_readme_table():
     sent = _run_guidance()
     assert len(sent) >= 8, sent
     assert "COLAV: plan changed, alter 120" in sent and "COLAV: clear, returning to track" in sent
+    assert "COLAV: clear, holding 087: way back crosses a bow" in sent
+    assert "COLAV: clear, holding 000: port vessel crossing" in sent
     missing = [s for s in sent if s not in table]
     assert not missing, f"texts sent but not in README: {missing}"
 

@@ -1,0 +1,116 @@
+"""``ReturnToLeg._stand_on_arrival`` (session 17; campaign random-0-0232): standing on (Rule 17(a)(i))
+on the parallel leg abreast of or past the mission's last waypoint, the boat keeps its course and
+slackens speed (Rule 17(a)(ii), Rule 8(e)), lets the vessel alongside draw ahead, and turns back for
+the waypoint only once no vessel on its port side is before her CPA (Rule 17(c)).  Real decide()
+calls on hand-built geometry; the app's I/O is replaced by the attributes the mixin reads."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+from types import SimpleNamespace
+
+from service.app_return import SLOW_APPROACH_FRACTIONS, ReturnToLeg, with_margin
+from service.decision.decide import decide
+from service.decision.rule17c import port_vessel_before_cpa
+from service.decision.types import Action, DecisionSettings, OwnShip, Target
+from service.guidance import State, VelocitySetpoint
+from service.returnleg import Leg
+
+S = DecisionSettings()
+D = math.radians
+MISSION = OwnShip(0.0, 0.0, 0.0, 5.0)             # on the parallel leg, north at 5 m/s
+BACK = OwnShip(0.0, 0.0, D(180.0), 5.0)           # the course back to the waypoint, astern
+#: a vessel alongside on the port beam, on a course 10 deg to starboard of the own: converging,
+#: crossing from port (the own ship stands on), DCPA 52 m, TCPA 91 s
+ALONGSIDE = Target("p", 0.0, -100.0, D(10.0), 4.58)
+
+
+class _Svc(ReturnToLeg):
+    def __init__(self, waypoint_north_m=-100.0, items=(1, 1)):
+        self.guidance = SimpleNamespace(state=State.AVOID, setpoint=VelocitySetpoint(0.0, 5.0))
+        self.stats = SimpleNamespace(bow_crossing_holds=0, port_return_waits=0, return_avoid_cycles=0,
+                                     slow_approach_cycles=0, stand_on_arrivals=0)
+        self.leg = Leg(-1000.0, 0.0, 0.0, waypoint_north_m, 0.0)
+        self._leg_item = items
+        self._on_track, self._to_waypoint, self._slowing, self._steady = False, True, False, True
+        self._arrived_stand_on, self._margin = False, None
+        self.asked = []
+
+    async def _call_decide(self, own, targets, settings, t_s):
+        self.asked.append((round(math.degrees(own.course_rad) % 360.0, 1), own.speed_mps))
+        return decide(own, targets, settings)
+
+
+def _arrive(svc, targets, own=MISSION, back=BACK):
+    d = decide(own, targets, S)
+    return asyncio.run(svc._stand_on_arrival(own, back, d, list(targets), S, 10.0)), d
+
+
+def test_the_geometry():
+    assert decide(MISSION, [ALONGSIDE], S).action is Action.STAND_ON
+    assert port_vessel_before_cpa(MISSION, [ALONGSIDE], S)
+
+
+def test_standing_on_abreast_of_the_last_waypoint_keeps_the_course_and_slows():
+    svc = _Svc()
+    out, d = _arrive(svc, [ALONGSIDE])
+    assert d.action is Action.STAND_ON and out is not None
+    dec, used = out
+    assert used.course_rad == MISSION.course_rad and (used.north_m, used.east_m) == (0.0, 0.0)
+    slowest = min(SLOW_APPROACH_FRACTIONS) * MISSION.speed_mps
+    assert used.speed_mps == slowest and dec.speed_mps == slowest and dec.course_rad == MISSION.course_rad
+    assert dec.action is Action.STAND_ON and "hold" not in dec.extra
+    assert svc._arrived_stand_on and svc.stats.stand_on_arrivals == 1
+    assert svc.asked[0] == (0.0, slowest)             # the port vessel before her CPA: no look at the way back
+
+
+def test_not_before_the_waypoint_not_on_an_earlier_leg_not_without_a_way_back():
+    for svc, back in ((_Svc(waypoint_north_m=50.0), BACK), (_Svc(items=(1, 2)), BACK), (_Svc(), None)):
+        out, _ = _arrive(svc, [ALONGSIDE], back=back)
+        assert out is None and not svc._arrived_stand_on and svc.stats.stand_on_arrivals == 0
+
+
+def test_not_when_the_decision_is_no_stand_on_unless_already_arrived():
+    svc = _Svc()
+    out, d = _arrive(svc, [])                         # nothing about: KEEP, the other ways back decide
+    assert d.action is Action.KEEP and out is None and svc.asked == []
+
+
+def test_not_into_a_slow_approach_already_under_way():
+    svc = _Svc()
+    svc._slowing = True                               # making for the waypoint slowed (random-0-0375)
+    out, d = _arrive(svc, [ALONGSIDE])
+    assert d.action is Action.STAND_ON and out is None and svc.asked == [] and not svc._arrived_stand_on
+    svc._arrived_stand_on = True                      # ... but an arrival under way goes on
+    out, _ = _arrive(svc, [ALONGSIDE])
+    assert out is not None and svc._arrived_stand_on
+
+
+def test_once_arrived_it_waits_for_her_cpa_and_then_turns_back():
+    svc = _Svc()
+    svc._arrived_stand_on = True
+    slowed = dataclasses.replace(MISSION, speed_mps=1.25)
+    # she is abeam and clear of the slowed own ship: KEEP there, but the turn back closes her, 13 s
+    # before her CPA at the course back (the case's numbers): wait, the parallel leg slowed, "held"
+    abeam = Target("a", 0.0, -149.0, D(10.0), 1.25)
+    assert port_vessel_before_cpa(slowed, [abeam], S, BACK) and not port_vessel_before_cpa(slowed, [abeam], S)
+    (dec, used), _ = _arrive(svc, [abeam])
+    assert used.course_rad == 0.0 and used.speed_mps == 1.25 and svc._arrived_stand_on
+    assert dec.action is Action.KEEP and dec.extra.get("hold") == "rule17c"     # the operator hears the hold
+    # she is past: the course back, clear with the margin - flown, and the boat steady on it is on track
+    past = Target("q", 300.0, -100.0, D(10.0), 4.58)
+    assert not port_vessel_before_cpa(slowed, [past], S, BACK)
+    (dec, used), _ = _arrive(svc, [past])
+    assert used is BACK and dec.action is Action.KEEP and svc._on_track and svc._arrived_stand_on
+    assert svc.asked[-1] == (180.0, 5.0)
+
+
+def test_the_way_back_not_clear_keeps_it_slowed_on_the_parallel_leg():
+    svc = _Svc()
+    svc._arrived_stand_on = True
+    astern = Target("h", -400.0, 0.0, 0.0, 5.0)     # dead astern, coming up at our speed: meets the way back
+    assert decide(BACK, [astern], with_margin(S)).action is not Action.KEEP
+    (dec, used), _ = _arrive(svc, [astern])
+    assert used.course_rad == 0.0 and used.speed_mps < MISSION.speed_mps
