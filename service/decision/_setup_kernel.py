@@ -24,14 +24,15 @@ import numpy as np
 from . import _kernels
 from .colregs import NOT_UNDER_WAY_SPEED_MPS as _NOT_UNDER_WAY_MPS   # a compile-time constant in _classify
 
-__all__ = ["setup", "setup_flags", "actors", "clear", "cpa_after", "assess", "classify", "settings_params",
-           "X_ROWS", "B_ROWS"]
+__all__ = ["setup", "setup_flags", "actors", "clear", "cpa_after", "solver_inputs", "assess", "classify",
+           "settings_params", "X_ROWS", "B_ROWS"]
 
 setup = None
 setup_flags = None
 actors = None
 clear = None
 cpa_after = None
+solver_inputs = None
 assess = None
 classify = None
 
@@ -336,10 +337,58 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
             tcpa[j] = t
             dcpa[j] = math.hypot(Lx[j] - wx * t, Ly[j] - wy * t)
 
+    @njit(cache=True, nogil=True)
+    def _solver_inputs(M, A, actor, side, risk, prm, side_out, clear_out, order):  # pragma: no cover - compiled
+        """``Problem.arrays``' masks and ``Fitness``'s order of the constrained targets in one call (the
+        same values as the numpy code: ~25 operations on arrays of a few targets).
+
+        ``side_out`` (int8): the side each target's constraint requires - ``side`` for an actor, else
+        0, and -1 (passing astern) for a vessel that is not a risk, crossing from starboard towards
+        the own port side (``colregs.crossing_ahead_forbidden`` and ``crossing_to_port``) when
+        ``prm[0] > 0`` (the colregs profile's Rule 15 bar); also written, as a float, to the matrix's
+        side row (12).  ``clear_out``: ``M[21] > 0.0`` (the targets the exact model constrains).
+        ``order[:k]``: those targets by ``hypot(q0x, q0y) - 1e6 * (side != 0)``, a stable sort (as
+        ``Fitness``'s ``argsort(kind="stable")``).  ``prm``: the Rule 15 flag, the abaft-beam angle,
+        the own course, ``colregs.CROSSING_TO_PORT_RAD``, the not-under-way speed.  ``M``: the matrix
+        (rows 2-3 target velocity, 8-9 q0, 15 relative bearing, 16 aspect, 21 clear); ``A`` the
+        targets (column 2 course).  Returns (k, the number of vessels so barred)."""
+        rule15, beam, c0, lo, hi, nuw = prm[0] > 0.0, prm[1], prm[2], prm[3], prm[4], prm[5]
+        two_pi = 2.0 * math.pi
+        n = A.shape[0]
+        n_cq = 0
+        k = 0
+        keys = np.empty(n)
+        for j in range(n):
+            sd = side[j] if actor[j] else np.int8(0)
+            if rule15 and not risk[j]:
+                rb, asp = M[15, j], M[16, j]
+                overtaking = asp > beam and asp < two_pi - beam
+                if rb <= beam and not overtaking and math.hypot(M[2, j], M[3, j]) >= nuw:
+                    d = _wrap_2pi(A[j, 2] - c0)
+                    if d > lo and d < hi:
+                        sd = np.int8(-1)
+                        n_cq += 1
+            side_out[j] = sd
+            M[12, j] = float(sd)
+            c = M[21, j] > 0.0
+            clear_out[j] = c
+            if c:                                   # insertion into the sorted prefix (stable)
+                q = math.hypot(M[8, j], M[9, j]) - 1e6 * (1.0 if sd != 0 else 0.0)
+                i = k
+                while i > 0 and keys[i - 1] > q:
+                    keys[i] = keys[i - 1]
+                    order[i] = order[i - 1]
+                    i -= 1
+                keys[i] = q
+                order[i] = j
+                k += 1
+        return k, n_cq
+
     setup = _setup
     setup_flags = _setup_flags
     actors = _actors
     clear = _clear
     cpa_after = _cpa_after
+    solver_inputs = _solver_inputs
     assess = _assess
     classify = _classify

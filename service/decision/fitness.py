@@ -103,7 +103,7 @@ class Fitness:
 
     def __init__(self, settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
                  targets: TargetArrays, bounds: np.ndarray, turn_min: bool, turn_max: bool,
-                 matrix: np.ndarray | None = None):
+                 matrix: np.ndarray | None = None, tc_index: np.ndarray | None = None):
         self.c0 = float(own_course_rad)
         self.v0 = float(own_speed_mps)
         self.k1 = float(settings.k1)
@@ -117,7 +117,9 @@ class Fitness:
         b = self.bounds.tolist()
         self.P0 = 1.0 + self.k1 * max(abs(b[0][0]), abs(b[0][1])) + self.k2 * max(abs(b[1][0]), abs(b[1][1]))
         self.all = targets
-        if self.exact:
+        if self.exact and tc_index is not None:     # the caller's (Problem's compiled set-up: the same order)
+            self.tc_index = tc_index
+        elif self.exact:
             # constrained targets, side-constrained and nearest first (early exit in ``scan``)
             idx = targets.clear.nonzero()[0]
             q = np.hypot(targets.q0x[idx], targets.q0y[idx]) - 1e6 * (targets.side[idx] != 0)

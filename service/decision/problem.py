@@ -151,6 +151,8 @@ class Problem:
     crossing_ahead_rule = True
     #: how many targets that rule constrains (set with the solver's inputs, ``arrays``)
     n_crossing_ahead = 0
+    #: the exact model's constrained targets in ``Fitness``'s order when ``arrays`` has computed it (compiled)
+    _tc_order = None
 
     def __init__(self, own: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
                  memory: EncounterMemory | None = None, now_s: float = 0.0):
@@ -159,6 +161,7 @@ class Problem:
         self.own = own
         self.targets = tuple(targets)
         A = _target_rows(self.targets)
+        self._A = A
         n = A.shape[0]
         self.n = n
         c0, v0 = float(own.course_rad), float(own.speed_mps)
@@ -301,18 +304,28 @@ class Problem:
         else:
             mu1 = mu2 = gamma = phi = np.zeros(n)
             lin_cone = np.zeros(n, dtype=bool)
-        # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
-        clear = M[r["clear"]] > 0.0
-        side_used = np.where(self.actor, self.side, 0).astype(np.int8)
-        # Rule 15 for the vessels that are not a risk now: no manoeuvre makes one crossing from starboard a
-        # risk passing ahead of her (``colregs.crossing_ahead_forbidden``)
-        self.n_crossing_ahead = 0
-        if n and s.profile == "colregs" and self.crossing_ahead_rule:
-            cq = _col.crossing_ahead_forbidden(s, self.c0, tc, self.rel_bearing, M[r["aspect"]], np.hypot(vtx, vty),
-                                               self.risk)
-            side_used[cq] = -1
-            self.n_crossing_ahead = int(np.count_nonzero(cq))
-        M[r["side"]] = side_used
+        rule15 = bool(n) and s.profile == "colregs" and self.crossing_ahead_rule
+        if _sk.solver_inputs is not None and n:      # compiled: the same masks, and Fitness's order, one call
+            side_used, clear = np.empty(n, dtype=np.int8), np.empty(n, dtype=bool)
+            order = np.empty(n, dtype=np.intp)
+            k, self.n_crossing_ahead = _sk.solver_inputs(
+                M, self._A, self.actor, self.side, self.risk,
+                np.array([float(rule15), s.abaft_beam_rad, self.c0, *_col.CROSSING_TO_PORT_RAD,
+                          _col.NOT_UNDER_WAY_SPEED_MPS]), side_used, clear, order)
+            self._tc_order = order[:k]
+        else:
+            # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
+            clear = M[r["clear"]] > 0.0
+            side_used = np.where(self.actor, self.side, 0).astype(np.int8)
+            # Rule 15 for the vessels that are not a risk now: no manoeuvre makes one crossing from starboard a
+            # risk passing ahead of her (``colregs.crossing_ahead_forbidden``)
+            self.n_crossing_ahead = 0
+            if rule15:
+                cq = _col.crossing_ahead_forbidden(s, self.c0, tc, self.rel_bearing, M[r["aspect"]],
+                                                   np.hypot(vtx, vty), self.risk)
+                side_used[cq] = -1
+                self.n_crossing_ahead = int(np.count_nonzero(cq))
+            M[r["side"]] = side_used
         return TargetArrays(Lx=Lx, Ly=Ly, vx=vtx, vy=vty, m00=M[r["m00"]], m01=M[r["m01"]], m10=M[r["m10"]],
                             m11=M[r["m11"]], q0x=M[r["q0x"]], q0y=M[r["q0y"]], inside=inside, side=side_used,
                             clear=clear,
@@ -334,8 +347,9 @@ class Problem:
     def fitness(self) -> Fitness:
         """The Eq 23 objective under the constraints; built on first use (a KEEP / STAND_ON decision,
         most cycles, needs none)."""
-        return Fitness(self.settings, self.c0, self.v0, self.arrays, self.bounds, self.turn_min, self.turn_max,
-                       matrix=self.matrix)
+        t = self.arrays
+        return Fitness(self.settings, self.c0, self.v0, t, self.bounds, self.turn_min, self.turn_max,
+                       matrix=self.matrix, tc_index=self._tc_order)
 
     @property
     def needs_action(self) -> bool:

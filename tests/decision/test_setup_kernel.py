@@ -171,3 +171,31 @@ def test_compiled_past_and_clear_is_memory_past_and_clear():
         n_true += int(want.sum())
         n_all += n
     assert 0.1 * n_all < n_true < 0.9 * n_all
+
+
+@pytest.mark.parametrize("profile", ["colregs", "paper"])
+def test_compiled_solver_inputs_are_the_numpy_code(monkeypatch, profile):
+    """``solver_inputs``: ``Problem.arrays`` (the side each constraint requires, with Rule 15's bar for
+    the vessels crossing from starboard; the constrained targets), the matrix's side row, the number
+    of vessels barred and ``Fitness``'s order of the constrained targets (its packed matrix) as the
+    numpy code gives them, with and without the bar (``decide`` lifts it)."""
+    s = DecisionSettings(profile=profile)
+    rng = np.random.default_rng(20261225)
+    barred = sided = 0
+    for _ in range(400):
+        own, tgts = _case(rng)
+        mem = decide(own, tgts, s, memory=EncounterMemory(), now_s=0.0).memory
+        for memory, rule15 in ((None, True), (mem, True), (mem, False)):
+            got = []
+            for kernel in (sk.solver_inputs, None):
+                with monkeypatch.context() as m:
+                    m.setattr(sk, "solver_inputs", kernel)
+                    p = build_problem(own, tgts, s, memory, 1.0)
+                    p.crossing_ahead_rule = rule15
+                    f = p.fitness
+                    got.append({"arrays": dataclasses.asdict(p.arrays), "matrix": p.matrix, "tc": f.tc_index,
+                                "tm": f._tm if f.use_kernel else None, "n_ca": p.n_crossing_ahead})
+            assert _same(got[0], got[1])
+            barred += got[0]["n_ca"] > 0
+            sided += bool(np.count_nonzero(got[0]["arrays"]["side"]))
+    assert sided > 50 and (barred > 50 or profile == "paper")
