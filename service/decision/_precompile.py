@@ -72,7 +72,7 @@ def _groups() -> dict[str, list[tuple[str, str, tuple]]]:
             ("_kernels", "_refine", (A1, f8, A1, a(f8, 2, readonly=True), A1, A2, A1)),
             ("_setup_kernel", "_clear", (A2, A2, S1, S1, A1, B1, B1)),
             ("_setup_kernel", "_cpa_after", (A1, A1, A1, A1, f8, f8, A1, A1)),
-            ("_setup_kernel", "_solver_inputs", (A2, A2, B1, S1, B1, A1, S1, B1, I1)),
+            ("_setup_kernel", "_solver_inputs", (A2, A2, B1, S1, B1, S1, S1, A1, S1, B1, I1)),
         ],
     }
 

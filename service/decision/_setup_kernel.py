@@ -338,7 +338,7 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
             dcpa[j] = math.hypot(Lx[j] - wx * t, Ly[j] - wy * t)
 
     @njit(cache=True, nogil=True)
-    def _solver_inputs(M, A, actor, side, risk, prm, side_out, clear_out, order):  # pragma: no cover - compiled
+    def _solver_inputs(M, A, actor, side, risk, turn, enc, prm, side_out, clear_out, order):  # pragma: no cover - compiled
         """``Problem.arrays``' masks and ``Fitness``'s order of the constrained targets in one call (the
         same values as the numpy code: ~25 operations on arrays of a few targets).
 
@@ -349,16 +349,26 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
         side row (12).  ``clear_out``: ``M[21] > 0.0`` (the targets the exact model constrains).
         ``order[:k]``: those targets by ``hypot(q0x, q0y) - 1e6 * (side != 0)``, a stable sort (as
         ``Fitness``'s ``argsort(kind="stable")``).  ``prm``: the Rule 15 flag, the abaft-beam angle,
-        the own course, ``colregs.CROSSING_TO_PORT_RAD``, the not-under-way speed.  ``M``: the matrix
-        (rows 2-3 target velocity, 8-9 q0, 15 relative bearing, 16 aspect, 21 clear); ``A`` the
-        targets (column 2 course).  Returns (k, the number of vessels so barred)."""
+        the own course, ``colregs.CROSSING_TO_PORT_RAD``, the not-under-way speed, the colregs
+        profile flag, the crossing stand-on encounter code.  ``M``: the matrix (rows 2-3 target
+        velocity, 8-9 q0, 15 relative bearing, 16 aspect, 21 clear); ``A`` the targets (column 2
+        course); ``turn``, ``enc`` the problem's int8 codes.  Returns (k, the number of vessels so
+        barred, ``Problem.turn_min``, ``Problem.turn_max``: an actor's turn sign > 0 or, colregs, a
+        crossing stand-on risk target / an actor's turn sign < 0)."""
         rule15, beam, c0, lo, hi, nuw = prm[0] > 0.0, prm[1], prm[2], prm[3], prm[4], prm[5]
+        colregs, e_stand = prm[6] > 0.0, prm[7]
         two_pi = 2.0 * math.pi
         n = A.shape[0]
         n_cq = 0
         k = 0
+        turn_min = turn_max = False
         keys = np.empty(n)
         for j in range(n):
+            if actor[j]:
+                turn_min = turn_min or turn[j] > 0
+                turn_max = turn_max or turn[j] < 0
+            if colregs and risk[j] and enc[j] == e_stand:
+                turn_min = True
             sd = side[j] if actor[j] else np.int8(0)
             if rule15 and not risk[j]:
                 rb, asp = M[15, j], M[16, j]
@@ -382,7 +392,7 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
                 keys[i] = q
                 order[i] = j
                 k += 1
-        return k, n_cq
+        return k, n_cq, turn_min, turn_max
 
     setup = _setup
     setup_flags = _setup_flags

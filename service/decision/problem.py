@@ -308,11 +308,13 @@ class Problem:
         if _sk.solver_inputs is not None and n:      # compiled: the same masks, and Fitness's order, one call
             side_used, clear = np.empty(n, dtype=np.int8), np.empty(n, dtype=bool)
             order = np.empty(n, dtype=np.intp)
-            k, self.n_crossing_ahead = _sk.solver_inputs(
-                M, self._A, self.actor, self.side, self.risk,
+            k, self.n_crossing_ahead, turn_min, turn_max = _sk.solver_inputs(
+                M, self._A, self.actor, self.side, self.risk, self.turn, self.enc,
                 np.array([float(rule15), s.abaft_beam_rad, self.c0, *_col.CROSSING_TO_PORT_RAD,
-                          _col.NOT_UNDER_WAY_SPEED_MPS]), side_used, clear, order)
+                          _col.NOT_UNDER_WAY_SPEED_MPS, float(s.profile == "colregs"), float(_col.E_STAND)]),
+                side_used, clear, order)
             self._tc_order = order[:k]
+            self.turn_min, self.turn_max = turn_min, turn_max      # (the properties' values, the same call)
         else:
             # targets that cannot reach the safety ellipse within the horizon at any speed are pruned
             clear = M[r["clear"]] > 0.0

@@ -177,11 +177,12 @@ def test_compiled_past_and_clear_is_memory_past_and_clear():
 def test_compiled_solver_inputs_are_the_numpy_code(monkeypatch, profile):
     """``solver_inputs``: ``Problem.arrays`` (the side each constraint requires, with Rule 15's bar for
     the vessels crossing from starboard; the constrained targets), the matrix's side row, the number
-    of vessels barred and ``Fitness``'s order of the constrained targets (its packed matrix) as the
-    numpy code gives them, with and without the bar (``decide`` lifts it)."""
+    of vessels barred, ``Fitness``'s order of the constrained targets (its packed matrix) and the turn
+    restrictions as the numpy code gives them, with and without the bar (``decide`` lifts it)."""
     s = DecisionSettings(profile=profile)
     rng = np.random.default_rng(20261225)
     barred = sided = 0
+    turns = set()
     for _ in range(400):
         own, tgts = _case(rng)
         mem = decide(own, tgts, s, memory=EncounterMemory(), now_s=0.0).memory
@@ -194,8 +195,12 @@ def test_compiled_solver_inputs_are_the_numpy_code(monkeypatch, profile):
                     p.crossing_ahead_rule = rule15
                     f = p.fitness
                     got.append({"arrays": dataclasses.asdict(p.arrays), "matrix": p.matrix, "tc": f.tc_index,
-                                "tm": f._tm if f.use_kernel else None, "n_ca": p.n_crossing_ahead})
+                                "tm": f._tm if f.use_kernel else None, "n_ca": p.n_crossing_ahead,
+                                "turns": (p.turn_min, p.turn_max), "f_turns": (f.turn_min, f.turn_max)})
+                    assert type(p.turn_min) is bool and type(p.turn_max) is bool
             assert _same(got[0], got[1])
             barred += got[0]["n_ca"] > 0
             sided += bool(np.count_nonzero(got[0]["arrays"]["side"]))
+            turns.add(got[0]["turns"])
     assert sided > 50 and (barred > 50 or profile == "paper")
+    assert {(False, False), (True, False), (False, True)} <= turns
