@@ -256,7 +256,7 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
                                                    fun=float(res.fun), seeded=True)
     return Decision(
         action=action, course_rad=course, speed_mps=speed, delta_course_rad=dc, delta_speed_mps=dv,
-        cost=float(fit.cost(x[None, :])[0]), feasible=feasible, assessments=_assessments(p, x, binding),
+        cost=fit.cost_of(dv, dc), feasible=feasible, assessments=_assessments(p, x, binding),
         optimizer=opt, compute_time_s=time.perf_counter() - t_start, reason=reason, extra=info,
         memory=EncounterMemory(p.now_s, p.memory_targets, man))
 

@@ -146,6 +146,11 @@ class Fitness:
         """Paper Eq 23: ``k1 |dv| + k2 |dc|``."""
         return self.k1 * np.abs(X[:, 0]) + self.k2 * np.abs(X[:, 1])
 
+    def cost_of(self, dv: float, dc: float) -> float:
+        """``cost`` of the one manoeuvre ``(dv, dc)`` (the same IEEE operations, without numpy's
+        per-call overhead: ``_result`` prices every decision with it)."""
+        return self.k1 * abs(dv) + self.k2 * abs(dc)
+
     def own_velocity(self, X: np.ndarray):
         sp = self.v0 + X[:, 0]
         c = self.c0 + X[:, 1]
@@ -277,8 +282,7 @@ class Fitness:
             matrix = np.vstack([t.Lx, t.Ly, t.vx, t.vy, t.m00, t.m01, t.m10, t.m11, t.q0x, t.q0y,
                                 t.q0n2, t.inside.astype(float), t.side.astype(float)])
         self._tm = np.ascontiguousarray(matrix[:13, self.tc_index], dtype=float)
-        B = self.bounds
-        self._box = np.array([B[0, 0], B[0, 1], B[1, 0], B[1, 1]])
+        self._box = self.bounds.flatten()          # (speed low, high, course low, high)
 
     def scan(self, P: np.ndarray, costs: np.ndarray, cmax: float, K: np.ndarray,
              dc_axis: np.ndarray) -> tuple[int, int]:

@@ -335,6 +335,12 @@ class Problem:
                             rel_speed=np.hypot(wx, wy))
 
     @functools.cached_property
+    def velocity(self) -> tuple:
+        """The own velocity ``(vx, vy)`` at ``(c0, v0)`` (``frames.velocity_xy``): the reference velocity
+        ``resolve.time_to_clear`` propagates against, one to four times a decision."""
+        return velocity_xy(self.c0, self.v0)
+
+    @functools.cached_property
     def turn_min(self) -> bool:
         """Rule 17(c) (extended): while a vessel crossing from the port side is a risk, no manoeuvre
         (for it or for any other vessel) alters course to port towards it."""

@@ -44,7 +44,7 @@ def time_to_clear(p, X: np.ndarray, idx: np.ndarray) -> np.ndarray:
     if _rk.ttc is None:
         return _time_to_clear_numpy(p, X, idx)
     s = p.settings
-    mx, my = velocity_xy(p.c0, p.v0)
+    mx, my = p.velocity                                     # velocity_xy(p.c0, p.v0), made once per problem
     ux, uy = velocity_xy(p.c0 + X[:, 1], np.maximum(0.0, p.v0 + X[:, 0]))
     prm = np.array([s.dcpa_threshold_m * (1.0 + s.clear_margin_frac), math.cos(p.c0), math.sin(p.c0), mx, my,
                     _col.R_GIVE])

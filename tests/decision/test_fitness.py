@@ -40,6 +40,19 @@ def test_cost_eq23():
     assert np.allclose(p.fitness.cost(X), 1.5 * np.abs(X[:, 0]) + 3.0 * np.abs(X[:, 1]))
 
 
+def test_cost_of_one_manoeuvre_is_cost_bit_for_bit():
+    """``cost_of`` (``_result``'s price of the decision) against ``cost`` on random and edge manoeuvres."""
+    rng = np.random.default_rng(8)
+    for k1, k2 in ((1.0, 2.0), (1.5, 3.0), (0.0, 0.7), (1e-3, 1e3)):
+        f = random_problem(1, k1=k1, k2=k2).fitness
+        X = np.vstack([rng.uniform(-8.0, 8.0, (500, 2)) * rng.choice([1e-9, 1e-3, 1.0, 1e3], (500, 1)),
+                       [[0.0, 0.0], [-0.0, -0.0], [-0.0, 0.3], [5e-324, -5e-324], [1e300, -1e300], [-2.5, math.pi]]])
+        want = f.cost(X)
+        for x, w in zip(X.tolist(), want.tolist()):
+            got = f.cost_of(x[0], x[1])
+            assert type(got) is float and got.hex() == w.hex()
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_every_feasible_point_costs_less_than_every_infeasible_one(seed):
     p = random_problem(seed, 8)
