@@ -26,13 +26,38 @@ ttc_of = None
 
 if HAVE_NUMBA:     # numba present and not switched off (service.decision._kernels decides that once)
     from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def _square_band(r):  # pragma: no cover - compiled
+        """``(lo, hi)`` for ``_reaches``: ``r * r * (1 -/+ 1e-12)`` for ``1e-100 <= r <= 1e100``, else NaNs
+        (no squared test: hypot decides every case)."""
+        if r >= 1e-100 and r <= 1e100:
+            r2 = r * r
+            return r2 * (1.0 - 1e-12), r2 * (1.0 + 1e-12)
+        return math.nan, math.nan
+
+    @njit(cache=True, nogil=True)
+    def _reaches(x, y, r, r2_lo, r2_hi):  # pragma: no cover - compiled
+        """``math.hypot(x, y) >= r``, the same answer for every input, mostly without the hypot: the
+        squared norm decides when it is more than 1e-12 (relative) away from ``r * r`` - far beyond
+        the rounding of either side (a few 1e-16; with ``1e-100 <= r``, no underflow reaches the
+        band either) - and hypot decides the rest (and NaN, ``_square_band``'s NaNs)."""
+        d2 = x * x + y * y
+        if d2 >= r2_hi:
+            return True
+        if d2 < r2_lo:
+            return False
+        return math.hypot(x, y) >= r
+
     @njit(cache=True, nogil=True)
     def _ttc(ux, uy, tm, t, prm, out):  # pragma: no cover - compiled
         """``out[c]``: the first ``t[k]`` at which every target (columns of ``tm``: Lx, Ly, vx, vy,
         wmx, wmy, inv, wn, side, give) is past and clear with candidate velocity ``(ux[c], uy[c])``
         held (``memory.past_and_clear`` with ``postponed=False``, no cone), else inf.
-        ``prm``: the widened gate ``wide``, ``cos``/``sin`` of the reference course."""
+        ``prm``: the widened gate ``wide``, ``cos``/``sin`` of the reference course.  (The range and the
+        DCPA are compared with ``wide`` by ``_reaches``: ``math.hypot(...) >= wide``, the same answer.)"""
         wide, cc, sc = prm[0], prm[1], prm[2]
+        lo, hi = _square_band(wide)         # (range and DCPA against the gate: ``_reaches``)
         n_t = tm.shape[1]
         for c in range(ux.shape[0]):
             out[c] = math.inf
@@ -43,16 +68,14 @@ if HAVE_NUMBA:     # numba present and not switched off (service.decision._kerne
                     px = tm[0, j] + (tm[2, j] - ux[c]) * tk
                     py = tm[1, j] + (tm[3, j] - uy[c]) * tk
                     wmx, wmy = tm[4, j], tm[5, j]
-                    rng = math.hypot(px, py)
                     if tm[7, j] < 0.05:                      # keeps station: far enough off
-                        ok = rng >= wide
+                        ok = _reaches(px, py, wide, lo, hi)
                     else:
                         tcpa = (px * wmx + py * wmy) * tm[6, j]
                         if tcpa < 0.0:                       # passed
-                            ok = rng >= wide
-                        elif tcpa >= 0.0 and tm[9, j] > 0.0:  # passing clear on the agreed side
-                            dcpa = math.hypot(px - wmx * tcpa, py - wmy * tcpa)
-                            ok = dcpa >= wide
+                            ok = _reaches(px, py, wide, lo, hi)
+                        elif tcpa >= 0.0 and tm[9, j] > 0.0:  # passing clear on the agreed side (DCPA)
+                            ok = _reaches(px - wmx * tcpa, py - wmy * tcpa, wide, lo, hi)
                             sd = tm[8, j]
                             if ok and sd != 0.0:
                                 tp = tcpa if tcpa > 0.0 else 0.0

@@ -88,3 +88,30 @@ def test_the_numpy_reference_at_slow_and_zero_relative_speeds():
         assert np.array_equal(_time_to_clear_numpy(p, X, idx), want)
         finite |= set(want[np.isfinite(want)].tolist())
     assert len(finite) > 5                              # not trivial
+
+
+def test_the_squared_range_test_is_the_hypot_test():
+    """``_reaches(x, y, r, *_square_band(r))`` is the kernel's former ``math.hypot(x, y) >= r`` (numba's
+    hypot, the C library's as numpy's: Python's own ``math.hypot`` rounds differently) for every input:
+    random ranges around the gate (down to a few ulps from it), huge and tiny values, zeros,
+    infinities, NaNs, and gates of 0, tiny, huge, infinite and NaN (hypot decides there)."""
+    from numba import njit
+    hypot_test = njit(lambda x, y, r: math.hypot(x, y) >= r)
+    rng = np.random.default_rng(3)
+    gates = [110.0, 55.0, 1.0, 0.0, 1e-100, 1e-101, 1e-300, 1e100, 1e101, 1e300, math.inf, math.nan, 5e-324]
+    xs = [0.0, -0.0, 1e-320, 5e-324, 1e-160, 1e-154, 1e154, 1e155, 1e308, math.inf, -math.inf, math.nan]
+    for r in gates:
+        band = rk._square_band(r)
+        pts = [(x, y) for x in xs for y in xs]
+        if math.isfinite(r) and r > 0.0:
+            a = rng.uniform(0.0, 2.0 * math.pi, 4000)
+            d = r * (1.0 + rng.choice([1e-15, 1e-13, 1e-12, 1e-11, 1e-6, 0.1], 4000) * rng.uniform(-1.0, 1.0, 4000))
+            pts += list(zip((d * np.cos(a)).tolist(), (d * np.sin(a)).tolist()))
+            for k in range(-40, 41):          # along an axis: hypot is exact there, ulps from the gate
+                x = r
+                for _ in range(abs(k)):
+                    x = math.nextafter(x, math.inf if k > 0 else 0.0)
+                pts += [(x, 0.0), (0.0, -x), (x * math.sqrt(0.5), x * math.sqrt(0.5))]
+        for x, y in pts:
+            assert rk._reaches(x, y, r, *band) == hypot_test(x, y, r), (x, y, r)
+            assert (np.hypot(x, y) >= r) == hypot_test(x, y, r)
