@@ -9,6 +9,7 @@ line) and off the leg, or past it on the leg; never for the last item or an unkn
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -111,6 +112,14 @@ def test_a_leg_in_any_direction():
 
 # -- the return straight for the waypoint: the helm goes back only when clear and steady on it ---------
 
+@dataclasses.dataclass(frozen=True)
+class _ScriptedDecision:
+    """What the scripted decide() says (the fields ReturnToLeg reads; a dataclass: it adds a hold)."""
+    action: object
+    memory: object = None
+    extra: dict = dataclasses.field(default_factory=dict)
+
+
 class _Engaged(ReturnToLeg):
     """An engaged service 250 m off a northbound leg whose waypoint is 150 m ahead (so the return is
     straight for the waypoint), with a decide() that says KEEP (clear) or AVOID for every velocity."""
@@ -126,13 +135,14 @@ class _Engaged(ReturnToLeg):
                                    speed_mps=5.0)
         self.clear, self.asked, self.seen = clear, [], []
         self._leg_item, self._slowing = (3, 5), False          # not the mission's last item
+        self._arrived_stand_on = False
 
     async def _call_decide(self, own, targets, settings, t_s):
         from service.decision.types import Action
         assert targets == ["the targets"] and settings in (_SETTINGS, _MARGIN) and t_s == 12.5   # passed through
         self.seen.append(settings)
         self.asked.append(round(math.degrees(own.course_rad) % 360.0, 1))
-        return SimpleNamespace(action=Action.KEEP if self.clear else Action.AVOID, memory=None)
+        return _ScriptedDecision(Action.KEEP if self.clear else Action.AVOID)
 
     async def _rejoin_clear(self, *a):
         raise AssertionError("straight for the waypoint: no rejoin probe (the next leg is AUTO's)")
@@ -328,6 +338,7 @@ def test_an_intercept_is_flown_only_when_the_mission_course_is_clear_where_it_me
 
         svc = _Intercepting()
         svc._to_waypoint, svc._on_track, svc._slowing, svc._leg_item = False, False, False, (3, 5)
+        svc._arrived_stand_on = False
         ref, back = V(200.0, 115.0, 0.0, 5.0), V(200.0, 115.0, math.radians(-30.0), 5.0)
         d, used = asyncio.run(svc._decide_with_return(ref, back, [], _SETTINGS, 12.5))
         assert (used is back) is probe_clear and (used is ref) is not probe_clear
@@ -819,6 +830,7 @@ def test_the_port_return_waits_on_the_parallel_leg_for_a_vessel_crossing_from_po
         assert svc.asked == ([0.0] if waits else [0.0, round(math.degrees(back.course_rad) % 360.0, 1)])
         assert svc.stats.port_return_waits == int(waits)
         assert svc._on_track is (not waits)         # handed back only when the return was flown
+        assert decision.extra == ({"hold": "rule17c"} if waits else {})   # the operator hears the hold
 
 
 @pytest.mark.parametrize("cog_deg, brg_deg, leg_deg", [

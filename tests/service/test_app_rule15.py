@@ -32,6 +32,7 @@ class _Svc(ReturnToLeg):
         self.stats = SimpleNamespace(bow_crossing_holds=0, port_return_waits=0, return_avoid_cycles=0,
                                      slow_approach_cycles=0)
         self._on_track, self._to_waypoint, self._slowing, self._leg_item = True, False, False, (3, 5)
+        self._arrived_stand_on = False
         self.asked = []
 
     async def _call_decide(self, own, targets, settings, t_s):
