@@ -242,3 +242,36 @@ def test_the_bar_is_for_crossing_vessels_the_own_ship_is_not_overtaking_and_colr
     assert f(S, *args).tolist() == [False, True]
     assert f(DecisionSettings(profile="paper"), *args).tolist() == [False, False]
     assert f(S, 0.0, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)).shape == (0,)
+
+
+def test_the_bar_at_the_beam_and_overtaking_edges_exactly():
+    """The sector edges exactly (mutation round, session 18): a vessel at exactly the abaft-beam
+    bearing (112.5 deg) is on the starboard side (Rule 15's sector, closed); the own ship is
+    overtaking her only with her aspect strictly within (112.5, 247.5) deg (Rule 13: "more than 22.5
+    degrees abaft her beam"), so at either edge she is crossing and barred.  The paper profile's mask
+    is boolean (a caller indexes with it)."""
+    f = col.crossing_ahead_forbidden
+    beam = S.abaft_beam_rad
+    one = lambda rb, asp: f(S, 0.0, [D(300.0)], np.array([rb]), np.array([asp]), np.array([3.0]),   # noqa: E731
+                            np.array([False])).tolist()
+    assert one(beam, D(300.0)) == [True] and one(np.nextafter(beam, 4.0), D(300.0)) == [False]
+    assert one(D(30.0), beam) == [True] and one(D(30.0), np.nextafter(beam, 4.0)) == [False]
+    assert one(D(30.0), 2.0 * np.pi - beam) == [True]
+    assert one(D(30.0), np.nextafter(2.0 * np.pi - beam, 0.0)) == [False]
+    paper = f(DecisionSettings(profile="paper"), 0.0, [D(300.0)], np.array([D(30.0)]), np.array([D(300.0)]),
+              np.array([3.0]), np.array([False]))
+    assert paper.dtype == bool and paper.tolist() == [False]
+
+
+def test_crosses_ahead_not_of_a_vessel_the_own_ship_is_overtaking():
+    """Rule 13 (session 17; mutation round, session 18): she is 19 deg on the starboard bow, on a course
+    30 deg to port of the own (crossing to port), 2 m/s against 5; the own ship comes up with her from
+    229 deg on her bow (more than 22.5 deg abaft her beam): overtaking, not crossing - though the own
+    ship passes 8 m ahead of her 62 s on."""
+    from service.decision.rule17c import _cpa
+    o = Target("o", 200.0, 70.0, D(330.0), 2.0)
+    dcpa, tcpa = _cpa(OWN, o)
+    assert dcpa < 20.0 and 60.0 < tcpa < 64.0 and col.crossing_to_port(0.0, [o.course_rad]).tolist() == [True]
+    assert not crosses_ahead(OWN, o, S)
+    crossing = Target("c", 200.0, 70.0, D(250.0), 2.0)    # 110 deg to port: her aspect 309 deg, crossing
+    assert crosses_ahead(OWN, crossing, S)

@@ -36,10 +36,11 @@ class _Svc(ReturnToLeg):
         self._leg_item = items
         self._on_track, self._to_waypoint, self._slowing, self._steady = False, True, False, True
         self._arrived_stand_on, self._margin = False, None
-        self.asked = []
+        self.asked, self.passed = [], []
 
     async def _call_decide(self, own, targets, settings, t_s):
         self.asked.append((round(math.degrees(own.course_rad) % 360.0, 1), own.speed_mps))
+        self.passed.append((settings, t_s))
         return decide(own, targets, settings)
 
 
@@ -114,3 +115,28 @@ def test_the_way_back_not_clear_keeps_it_slowed_on_the_parallel_leg():
     assert decide(BACK, [astern], with_margin(S)).action is not Action.KEEP
     (dec, used), _ = _arrive(svc, [astern])
     assert used.course_rad == 0.0 and used.speed_mps < MISSION.speed_mps
+
+
+def test_what_decide_is_asked_with_and_every_arrival_cycle_counted():
+    """The waits are asked about at the settings as given, the course back with the margin (as every
+    way back, ``with_margin``), each at the cycle's time; every cycle of an arrival is counted."""
+    svc = _Svc()
+    _arrive(svc, [ALONGSIDE])
+    _arrive(svc, [ALONGSIDE])
+    assert svc.stats.stand_on_arrivals == 2 and svc.passed == [(S, 10.0), (S, 10.0)]
+    past = Target("q", 300.0, -100.0, D(10.0), 4.58)
+    (_, used), _ = _arrive(svc, [past])
+    assert used is BACK and svc.passed[-1] == (with_margin(S), 10.0)
+
+
+def test_the_cpa_that_frees_the_way_back_is_the_one_at_the_slowest_speed():
+    """The boat waits at the slowest of ``SLOW_APPROACH_FRACTIONS``: the port vessel's CPA is judged
+    there.  At 1.25 m/s this one (2 m/s, 100 m ahead of the port beam) is past her CPA, at 2.5 m/s
+    she would still be before it: the course back is flown."""
+    svc = _Svc()
+    svc._arrived_stand_on = True
+    b = Target("b", 100.0, -149.0, D(10.0), 2.0)
+    at = lambda f: dataclasses.replace(MISSION, speed_mps=f * MISSION.speed_mps)   # noqa: E731
+    assert not port_vessel_before_cpa(at(0.25), [b], S, BACK) and port_vessel_before_cpa(at(0.5), [b], S, BACK)
+    (dec, used), _ = _arrive(svc, [b])
+    assert used is BACK and dec.action is Action.KEEP
