@@ -7,9 +7,11 @@ geometry; docs/decision.md, "return to the leg")."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 
+from service.decision.decide import decide, decides_clear
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.decision.frames import wrap_pi
 from service.decision.rule15 import bow_crossing_holds, crosses_ahead
@@ -335,7 +337,18 @@ class ReturnToLeg:
         ahead = [_target_at(x, x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
                             x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
         on_leg = _own_with(back, n, e, course, speed)
-        return _clear(await self._call_decide(on_leg, ahead, self._with_margin(settings), t_s))
+        return await self._call_clear(on_leg, ahead, self._with_margin(settings), t_s)
+
+    async def _call_clear(self, own: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
+        """``_clear(await self._call_decide(..))``: with the decision core's ``decide``, its
+        ``decides_clear`` (the same answer, inline or on the worker thread as ``_call_decide``; no solve
+        when a remembered encounter already says no: ~6 % of a lockstep run was the rejoin check's)"""
+        if getattr(self, "decide_fn", None) is not decide or not getattr(self, "_decide_has_memory", False):
+            return _clear(await self._call_decide(own, targets, settings, t_s))   # (a stand-in decide)
+        fn = functools.partial(decides_clear, memory=self.memory, now_s=t_s)
+        if self.cfg.decision.run_in_thread:
+            return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
+        return fn(own, targets, settings)
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more

@@ -73,7 +73,7 @@ from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _bud
 from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Target,
                     TargetAssessment)
 
-__all__ = ["decide", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup",
+__all__ = ["decide", "decides_clear", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup",
            "kernels_cold"]
 
 _DEG = math.pi / 180.0
@@ -401,6 +401,27 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
         return _result(p, Action.AVOID, x, True, res, info, t_start, commitment)
     x = _emergency(p, G, [x, np.asarray(res.x, dtype=float), info["sweep_x"]])
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)
+
+
+def decides_clear(own_ship: OwnShip, targets: Sequence[Target] = (), settings: DecisionSettings | None = None,
+                  memory: EncounterMemory | None = None, now_s: float | None = None) -> bool:
+    """Whether ``decide(own_ship, targets, settings, memory, now_s)`` keeps course and speed with no
+    encounter remembered (``Action.KEEP``, ``Decision.memory.active`` false; the service's "clear"),
+    without solving when the problem already answers it: every decision carries the remembered
+    encounters of its problem (``Problem.memory_targets``: the same inputs, the same tuple whichever
+    problem of the call it is), so with one the answer is no, whatever would be decided; with none
+    and no action needed it is a KEEP (no stand-on target).  Only else is ``decide`` called.  The same
+    answer and the same errors as ``decide`` (tested against it)."""
+    settings = _DEFAULT_SETTINGS if settings is None else settings
+    if now_s is None:
+        now_s = memory.t_s if memory is not None else 0.0
+    p = build_problem(own_ship, targets, settings, memory, now_s)
+    if p.memory_targets:
+        return False
+    if not p.needs_action:
+        return not p.n_standon
+    d = decide(own_ship, targets, settings, memory, now_s)
+    return d.action is Action.KEEP and not d.memory.active
 
 
 def kernels_cold() -> bool:

@@ -1,0 +1,62 @@
+"""The way back's rejoin check asks ``decides_clear`` what ``_clear(decide(..))`` said (the service's
+own ``decide``, inline or on the worker thread), and a stand-in ``decide_fn`` still decides."""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from service.app import ColavService
+from service.app_return import ReturnToLeg, _clear
+from service.decision import DecisionSettings, OwnShip, Target, decide
+from service.decision.memory import EncounterMemory
+
+
+class _Svc(ReturnToLeg):
+    _call_decide = ColavService._call_decide
+
+    def __init__(self, decide_fn, in_thread: bool, memory):
+        self.decide_fn, self._decide_has_memory, self.memory = decide_fn, True, memory
+        self.cfg = SimpleNamespace(decision=SimpleNamespace(run_in_thread=in_thread))
+        self._executor = concurrent.futures.ThreadPoolExecutor(1)
+
+
+async def _both(svc, own, targets, s, t_s):
+    svc._loop = asyncio.get_running_loop()
+    return await svc._call_clear(own, targets, s, t_s), _clear(await svc._call_decide(own, targets, s, t_s))
+
+
+@pytest.mark.parametrize("in_thread", [False, True])
+def test_call_clear_is_clear_of_the_decision(in_thread):
+    rng = np.random.default_rng(7)
+    s = DecisionSettings()
+    answers = set()
+    for _ in range(60):
+        own = OwnShip(0.0, 0.0, float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(1.0, 6.0)))
+        tgts = [Target(f"t{k}", float(rng.uniform(-600, 600)), float(rng.uniform(-600, 600)),
+                       float(rng.uniform(0, 2 * math.pi)), float(rng.uniform(0.0, 8.0)), 20.0, 0.0)
+                for k in range(int(rng.integers(0, 4)))]
+        memory = None if rng.random() < 0.2 else decide(own, tgts, s, EncounterMemory(), 0.0).memory
+        svc = _Svc(decide, in_thread, memory)
+        got, want = asyncio.run(_both(svc, own, tgts, s, 1.0))
+        svc._executor.shutdown()
+        assert got == want
+        answers.add(got)
+    assert answers == {True, False}
+
+
+def test_a_stand_in_decide_is_still_asked():
+    asked = []
+
+    def fake(own, targets, settings, memory=None, now_s=None):
+        asked.append(now_s)
+        return SimpleNamespace(action=None, memory=None)
+
+    svc = _Svc(fake, False, None)
+    got, _ = asyncio.run(_both(svc, OwnShip(0.0, 0.0, 0.0, 5.0), [], DecisionSettings(), 3.0))
+    assert got is False and asked == [3.0, 3.0]
