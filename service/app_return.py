@@ -11,7 +11,7 @@ import functools
 import logging
 import math
 
-from service.decision.decide import decide, decides_clear
+from service.decision.decide import decide, decide_unless_remembered
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.decision.frames import wrap_pi
 from service.decision.rule15 import bow_crossing_holds, crosses_ahead
@@ -141,8 +141,12 @@ class ReturnToLeg:
             return self._hold(decision, held)
         ret = None
         if back is not None and _clear(decision):
-            ret = await self._call_decide(back, targets, self._with_margin(settings), t_s)
-            if _clear(ret) and (self._to_waypoint or await self._rejoin_clear(back, targets, settings, t_s)):
+            # the return's decision counts only when clear, or for an avoidance on the way back to the
+            # last waypoint (_avoid_on_the_way_back: none elsewhere)
+            call = self._call_decide if self._to_waypoint and self._final_leg() else self._call_unless_remembered
+            ret = await call(back, targets, self._with_margin(settings), t_s)
+            if ret is not None and _clear(ret) and (self._to_waypoint
+                                                    or await self._rejoin_clear(back, targets, settings, t_s)):
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
         slowing, self._slowing = self._slowing, False
@@ -337,15 +341,18 @@ class ReturnToLeg:
         ahead = [_target_at(x, x.north_m + x.speed_mps * math.cos(x.course_rad) * t,
                             x.east_m + x.speed_mps * math.sin(x.course_rad) * t) for x in targets]
         on_leg = _own_with(back, n, e, course, speed)
-        return await self._call_clear(on_leg, ahead, self._with_margin(settings), t_s)
+        d = await self._call_unless_remembered(on_leg, ahead, self._with_margin(settings), t_s)
+        return d is not None and _clear(d)
 
-    async def _call_clear(self, own: OwnShip, targets: list, settings: DecisionSettings, t_s: float) -> bool:
-        """``_clear(await self._call_decide(..))``: with the decision core's ``decide``, its
-        ``decides_clear`` (the same answer, inline or on the worker thread as ``_call_decide``; no solve
-        when a remembered encounter already says no: ~6 % of a lockstep run was the rejoin check's)"""
+    async def _call_unless_remembered(self, own: OwnShip, targets: list, settings: DecisionSettings,
+                                      t_s: float) -> Decision | None:
+        """``await self._call_decide(..)``, or None where that decision would not be ``_clear`` for an
+        encounter remembered: the decision core's ``decide_unless_remembered`` (no solve then), inline or
+        on the worker thread as ``_call_decide``; a stand-in ``decide_fn`` always decides.  For the way
+        back's decisions that count only when clear (9 lockstep cases: 3927 of 4854 solves were theirs)."""
         if getattr(self, "decide_fn", None) is not decide or not getattr(self, "_decide_has_memory", False):
-            return _clear(await self._call_decide(own, targets, settings, t_s))   # (a stand-in decide)
-        fn = functools.partial(decides_clear, memory=self.memory, now_s=t_s)
+            return await self._call_decide(own, targets, settings, t_s)
+        fn = functools.partial(decide_unless_remembered, memory=self.memory, now_s=t_s)
         if self.cfg.decision.run_in_thread:
             return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
         return fn(own, targets, settings)

@@ -73,8 +73,8 @@ from .solve import (_LATTICE, _LATTICE_COARSE, _REFINE, _REFINE_ARR, _axis, _bud
 from .types import (Action, Decision, DecisionSettings, OptimizerReport, OwnShip, Target,
                     TargetAssessment)
 
-__all__ = ["decide", "decides_clear", "build_problem", "Problem", "validate_settings", "coarse_grid", "fine_grid", "warmup",
-           "kernels_cold"]
+__all__ = ["decide", "decide_unless_remembered", "build_problem", "Problem", "validate_settings", "coarse_grid",
+           "fine_grid", "warmup", "kernels_cold"]
 
 _DEG = math.pi / 180.0
 
@@ -330,6 +330,12 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     if now_s is None:
         now_s = memory.t_s if memory is not None else 0.0
     p = build_problem(own_ship, targets, settings, memory, now_s)
+    return _decided(p, own_ship, targets, settings, memory, now_s, t_start)
+
+
+def _decided(p: Problem, own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
+             memory: EncounterMemory | None, now_s: float, t_start: float) -> Decision:
+    """``decide``'s decision on its first problem ``p`` (built from the other arguments)."""
     v0, c0 = p.v0, p.c0
     if not p.needs_action:
         action = Action.STAND_ON if p.n_standon else Action.KEEP
@@ -403,25 +409,23 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
     return _result(p, Action.EMERGENCY, x, False, res, info, t_start, commitment)
 
 
-def decides_clear(own_ship: OwnShip, targets: Sequence[Target] = (), settings: DecisionSettings | None = None,
-                  memory: EncounterMemory | None = None, now_s: float | None = None) -> bool:
-    """Whether ``decide(own_ship, targets, settings, memory, now_s)`` keeps course and speed with no
-    encounter remembered (``Action.KEEP``, ``Decision.memory.active`` false; the service's "clear"),
-    without solving when the problem already answers it: every decision carries the remembered
-    encounters of its problem (``Problem.memory_targets``: the same inputs, the same tuple whichever
-    problem of the call it is), so with one the answer is no, whatever would be decided; with none
-    and no action needed it is a KEEP (no stand-on target).  Only else is ``decide`` called.  The same
-    answer and the same errors as ``decide`` (tested against it)."""
+def decide_unless_remembered(own_ship: OwnShip, targets: Sequence[Target] = (),
+                             settings: DecisionSettings | None = None, memory: EncounterMemory | None = None,
+                             now_s: float | None = None) -> Decision | None:
+    """``decide(own_ship, targets, settings, memory, now_s)``, or None - without solving - when its
+    problem remembers an encounter (``Problem.memory_targets``): every decision of the call carries
+    that tuple (the same inputs, the same tuple whichever problem of the call it is), so that decision
+    would not be clear (``Decision.memory.active``), whatever it decided.  For a caller that needs a
+    decision only when it is clear (the service's way back).  The same decisions and errors as
+    ``decide`` (tested against it)."""
+    t_start = time.perf_counter()
     settings = _DEFAULT_SETTINGS if settings is None else settings
     if now_s is None:
         now_s = memory.t_s if memory is not None else 0.0
     p = build_problem(own_ship, targets, settings, memory, now_s)
     if p.memory_targets:
-        return False
-    if not p.needs_action:
-        return not p.n_standon
-    d = decide(own_ship, targets, settings, memory, now_s)
-    return d.action is Action.KEEP and not d.memory.active
+        return None
+    return _decided(p, own_ship, targets, settings, memory, now_s, t_start)
 
 
 def kernels_cold() -> bool:

@@ -1,10 +1,12 @@
-"""The way back's rejoin check asks ``decides_clear`` what ``_clear(decide(..))`` said (the service's
-own ``decide``, inline or on the worker thread), and a stand-in ``decide_fn`` still decides."""
+"""The way back's decisions that count only when clear come from ``decide_unless_remembered`` (the
+service's own ``decide``, inline or on the worker thread): the same decision as ``_call_decide``'s, or
+None where that one is not clear for a remembered encounter; a stand-in ``decide_fn`` still decides."""
 
 from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -28,11 +30,11 @@ class _Svc(ReturnToLeg):
 
 async def _both(svc, own, targets, s, t_s):
     svc._loop = asyncio.get_running_loop()
-    return await svc._call_clear(own, targets, s, t_s), _clear(await svc._call_decide(own, targets, s, t_s))
+    return await svc._call_unless_remembered(own, targets, s, t_s), await svc._call_decide(own, targets, s, t_s)
 
 
 @pytest.mark.parametrize("in_thread", [False, True])
-def test_call_clear_is_clear_of_the_decision(in_thread):
+def test_call_unless_remembered_is_call_decide(in_thread):
     rng = np.random.default_rng(7)
     s = DecisionSettings()
     answers = set()
@@ -45,9 +47,13 @@ def test_call_clear_is_clear_of_the_decision(in_thread):
         svc = _Svc(decide, in_thread, memory)
         got, want = asyncio.run(_both(svc, own, tgts, s, 1.0))
         svc._executor.shutdown()
-        assert got == want
-        answers.add(got)
-    assert answers == {True, False}
+        if got is None:
+            assert want.memory.active
+        else:
+            assert repr(dataclasses.replace(got, compute_time_s=0.0)) == repr(
+                dataclasses.replace(want, compute_time_s=0.0))
+        answers.add("none" if got is None else _clear(got))
+    assert answers >= {"none", True}
 
 
 def test_a_stand_in_decide_is_still_asked():
@@ -58,5 +64,5 @@ def test_a_stand_in_decide_is_still_asked():
         return SimpleNamespace(action=None, memory=None)
 
     svc = _Svc(fake, False, None)
-    got, _ = asyncio.run(_both(svc, OwnShip(0.0, 0.0, 0.0, 5.0), [], DecisionSettings(), 3.0))
-    assert got is False and asked == [3.0, 3.0]
+    got, want = asyncio.run(_both(svc, OwnShip(0.0, 0.0, 0.0, 5.0), [], DecisionSettings(), 3.0))
+    assert got == want and asked == [3.0, 3.0]

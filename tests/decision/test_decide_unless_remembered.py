@@ -1,5 +1,6 @@
-"""``decides_clear`` is what the service's "clear" says of ``decide()``'s answer (``Action.KEEP`` and
-no encounter remembered), on random multi-target encounters carried over several cycles with their
+"""``decide_unless_remembered`` is ``decide()`` - the same decision - except that it says None, without
+solving, exactly where that decision remembers an encounter (``Decision.memory.active``: the service's
+"clear" is then no), on random multi-target encounters carried over several cycles with their
 encounter memory (remembered targets, committed manoeuvres, stand-on cases, both profiles), and it
 raises the errors ``decide()`` raises."""
 
@@ -11,14 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from service.decision import Action, DecisionSettings, OwnShip, Target, decide, decides_clear
-from service.decision.decide import build_problem
+from service.decision import Action, DecisionSettings, OwnShip, Target, decide, decide_unless_remembered
 from service.decision import memory as _mem
+from service.decision.decide import build_problem
 from service.decision.memory import EncounterMemory
-
-
-def _clear(d) -> bool:                 # service.app_return._clear
-    return d.action is Action.KEEP and (d.memory is None or not d.memory.active)
 
 
 def _case(rng: np.random.Generator):
@@ -43,22 +40,14 @@ def _moved(own: OwnShip, tgts: list, d, dt: float):
     return own, tgts
 
 
-@pytest.mark.parametrize("profile", ["colregs", "paper"])
-def test_decides_clear_is_decides_answer(profile):
-    _check(DecisionSettings(profile=profile), decided=False)
+def _same_decision(a, b) -> bool:
+    """Equal but for the compute time (``repr``: NaN-safe, every field and ``extra`` value)."""
+    return repr(dataclasses.replace(a, compute_time_s=0.0)) == repr(dataclasses.replace(b, compute_time_s=0.0))
 
 
-def test_decides_clear_decides_when_nothing_is_remembered(monkeypatch):
-    """A risk to act on is always remembered (``memory.recall``): the branch that calls ``decide`` is
-    for one that is not - run here with a recall that remembers nothing (``decide`` too)."""
-    recall = _mem.recall
-    monkeypatch.setattr(_mem, "recall", lambda *a, **k: (recall(*a, **k)[0], ()))
-    _check(DecisionSettings(), decided=True)
-
-
-def _check(s: DecisionSettings, decided: bool) -> None:
+def _check(s: DecisionSettings) -> dict:
     rng = np.random.default_rng(20261225)
-    seen = {"remembered": 0, "no_action": 0, "decided": 0, "clear": 0, "not_clear": 0}
+    seen = {"none": 0, "keep": 0, "stand_on": 0, "avoid": 0, "emergency": 0, "clear": 0}
     for _ in range(120):
         own, tgts = _case(rng)
         memory, now = (None if rng.random() < 0.2 else EncounterMemory()), 0.0
@@ -66,23 +55,38 @@ def _check(s: DecisionSettings, decided: bool) -> None:
             # a variant of this cycle's situation, as the service asks it (the way back's own ship)
             alt = dataclasses.replace(own, course_rad=float(rng.uniform(0, 2 * math.pi))) if rng.random() < 0.5 \
                 else own
-            got = decides_clear(alt, tgts, s, memory, now)
-            assert got == _clear(decide(alt, tgts, s, memory, now))
-            p = build_problem(alt, tgts, s, memory, now)
-            seen["remembered" if p.memory_targets else "no_action" if not p.needs_action else "decided"] += 1
-            seen["clear" if got else "not_clear"] += 1
+            got, want = decide_unless_remembered(alt, tgts, s, memory, now), decide(alt, tgts, s, memory, now)
+            if got is None:
+                assert want.memory.active and bool(build_problem(alt, tgts, s, memory, now).memory_targets)
+                seen["none"] += 1
+            else:
+                assert _same_decision(got, want)
+                seen[got.action.value] += 1
+                seen["clear"] += got.action is Action.KEEP and not got.memory.active
             d = decide(own, tgts, s, memory, now)
             if memory is not None:
                 memory = d.memory
             own, tgts = _moved(own, tgts, d, float(rng.uniform(0.5, 20.0)))
             now += 1.0
-    if decided:
-        assert seen["decided"] and not seen["remembered"] and seen["clear"] and seen["not_clear"], seen
-    else:
-        assert all(seen[k] for k in ("remembered", "no_action", "clear", "not_clear")), seen
+    return seen
 
 
-def test_decides_clear_raises_as_decide():
+@pytest.mark.parametrize("profile", ["colregs", "paper"])
+def test_decide_unless_remembered_is_decide(profile):
+    seen = _check(DecisionSettings(profile=profile))
+    assert seen["none"] and seen["keep"] and seen["clear"], seen
+
+
+def test_decide_unless_remembered_decides_when_nothing_is_remembered(monkeypatch):
+    """A risk to act on is always remembered (``memory.recall``): with a recall that remembers nothing
+    (``decide`` too) every decision is made, the avoidances among them."""
+    recall = _mem.recall
+    monkeypatch.setattr(_mem, "recall", lambda *a, **k: (recall(*a, **k)[0], ()))
+    seen = _check(DecisionSettings())
+    assert not seen["none"] and seen["avoid"] and seen["clear"], seen
+
+
+def test_decide_unless_remembered_raises_as_decide():
     own = OwnShip(0.0, 0.0, 0.0, 5.0)
     for args in ((own, [Target("a", float("nan"), 0.0, 0.0, 1.0)]), (own, ["not a target"]),
                  (OwnShip(0.0, 0.0, 0.0, -1.0), []), (own, [], DecisionSettings(dcpa_threshold_m=-1.0)),
@@ -91,5 +95,5 @@ def test_decides_clear_raises_as_decide():
         with pytest.raises(Exception) as want:
             decide(*args)
         with pytest.raises(Exception) as got:
-            decides_clear(*args)
+            decide_unless_remembered(*args)
         assert (type(got.value), str(got.value)) == (type(want.value), str(want.value))
