@@ -275,3 +275,11 @@ def test_crosses_ahead_not_of_a_vessel_the_own_ship_is_overtaking():
     assert not crosses_ahead(OWN, o, S)
     crossing = Target("c", 200.0, 70.0, D(250.0), 2.0)    # 110 deg to port: her aspect 309 deg, crossing
     assert crosses_ahead(OWN, crossing, S)
+
+
+def test_the_crossing_sector_is_open_at_both_ends():
+    """``crossing_to_port``: her course strictly within (195, 355) deg of the own (mutation round,
+    session 18): at 195 deg exactly she is nearer meeting, at 355 deg exactly nearly parallel."""
+    lo, hi = col.CROSSING_TO_PORT_RAD
+    assert col.crossing_to_port(0.0, [lo, hi]).tolist() == [False, False]
+    assert col.crossing_to_port(0.0, [np.nextafter(lo, 7.0), np.nextafter(hi, 0.0)]).tolist() == [True, True]
