@@ -326,11 +326,17 @@ def decide(own_ship: OwnShip, targets: Sequence[Target] = (), settings: Decision
       risk gate but outside the safety region), the action is ``KEEP`` (watching), not a zero "avoid".
     """
     t_start = time.perf_counter()
+    p, settings, now_s = _first_problem(own_ship, targets, settings, memory, now_s)
+    return _decided(p, own_ship, targets, settings, memory, now_s, t_start)
+
+
+def _first_problem(own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings | None,
+                   memory: EncounterMemory | None, now_s: float | None) -> tuple[Problem, DecisionSettings, float]:
+    """``decide``'s defaults (the default settings; the memory's time, else 0) and its first problem."""
     settings = _DEFAULT_SETTINGS if settings is None else settings
     if now_s is None:
         now_s = memory.t_s if memory is not None else 0.0
-    p = build_problem(own_ship, targets, settings, memory, now_s)
-    return _decided(p, own_ship, targets, settings, memory, now_s, t_start)
+    return build_problem(own_ship, targets, settings, memory, now_s), settings, now_s
 
 
 def _decided(p: Problem, own_ship: OwnShip, targets: Sequence[Target], settings: DecisionSettings,
@@ -419,10 +425,7 @@ def decide_unless_remembered(own_ship: OwnShip, targets: Sequence[Target] = (),
     decision only when it is clear (the service's way back).  The same decisions and errors as
     ``decide`` (tested against it)."""
     t_start = time.perf_counter()
-    settings = _DEFAULT_SETTINGS if settings is None else settings
-    if now_s is None:
-        now_s = memory.t_s if memory is not None else 0.0
-    p = build_problem(own_ship, targets, settings, memory, now_s)
+    p, settings, now_s = _first_problem(own_ship, targets, settings, memory, now_s)
     if p.memory_targets:
         return None
     return _decided(p, own_ship, targets, settings, memory, now_s, t_start)
