@@ -97,3 +97,23 @@ def test_decide_unless_remembered_raises_as_decide():
         with pytest.raises(Exception) as got:
             decide_unless_remembered(*args)
         assert (type(got.value), str(got.value)) == (type(want.value), str(want.value))
+
+
+@pytest.mark.parametrize("fn", [decide, decide_unless_remembered])
+def test_without_a_time_the_memory_s_time_is_now(monkeypatch, fn):
+    """``now_s`` omitted: the memory's time (its last decision's), else 0 (mutation round, session 18)."""
+    import importlib
+    dd = importlib.import_module("service.decision.decide")    # (the package's ``decide`` is the function)
+    seen = []
+    real = dd.build_problem
+
+    def spy(own, targets, settings, memory, now_s):
+        seen.append(now_s)
+        return real(own, targets, settings, memory, now_s)
+
+    monkeypatch.setattr(dd, "build_problem", spy)
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+    fn(own, [], DecisionSettings(), EncounterMemory(t_s=42.5))
+    fn(own, [], DecisionSettings())
+    fn(own, [], DecisionSettings(), EncounterMemory(t_s=42.5), 50.0)
+    assert seen == [42.5, 0.0, 50.0]

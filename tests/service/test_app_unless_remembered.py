@@ -66,3 +66,30 @@ def test_a_stand_in_decide_is_still_asked():
     svc = _Svc(fake, False, None)
     got, want = asyncio.run(_both(svc, OwnShip(0.0, 0.0, 0.0, 5.0), [], DecisionSettings(), 3.0))
     assert got == want and asked == [3.0, 3.0]
+
+
+@pytest.mark.parametrize("in_thread", [False, True])
+def test_the_settings_memory_and_time_are_passed_on(monkeypatch, in_thread):
+    """What the service hands ``decide_unless_remembered`` (mutation round, session 18): the settings
+    it was given (the way back's, with the margin - not the defaults), the service's encounter memory,
+    the cycle's time; on the service's own worker thread when ``run_in_thread``."""
+    import threading
+
+    import service.app_return as app_return
+    seen = []
+
+    def spy(own, targets, settings, memory=None, now_s=None):
+        seen.append((settings, memory, now_s, threading.current_thread().name))
+        return decide(own, targets, settings, memory, now_s)
+
+    monkeypatch.setattr(app_return, "decide_unless_remembered", spy)
+    s = DecisionSettings(safety_radius_m=80.0, dcpa_threshold_m=150.0)
+    memory = EncounterMemory(t_s=2.0)
+    svc = _Svc(decide, in_thread, memory)
+    svc._executor = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="colav-decide-test")
+    try:
+        asyncio.run(_both(svc, OwnShip(0.0, 0.0, 0.0, 5.0), [Target("a", 900.0, 30.0, math.pi, 5.0)], s, 3.0))
+    finally:
+        svc._executor.shutdown()
+    assert len(seen) == 1 and seen[0][:3] == (s, memory, 3.0)
+    assert seen[0][3].startswith("colav-decide-test") is in_thread
