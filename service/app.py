@@ -465,6 +465,11 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         fn = self.decide_fn
         if self._decide_has_memory:
             fn = functools.partial(self.decide_fn, memory=self.memory, now_s=t_s)
+        return await self._run_decide(fn, own, targets, settings)
+
+    async def _run_decide(self, fn, own: OwnShip, targets: list, settings: DecisionSettings):
+        """``fn(own, targets, settings)`` on the decision worker thread (``decision.run_in_thread``) or
+        inline (``_call_decide``, ``ReturnToLeg._call_unless_remembered``)."""
         if self.cfg.decision.run_in_thread:
             return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
         return fn(own, targets, settings)   # ~1-5 ms: inline is cheaper than a GIL hand-off (switch interval 5 ms)

@@ -348,14 +348,12 @@ class ReturnToLeg:
                                       t_s: float) -> Decision | None:
         """``await self._call_decide(..)``, or None where that decision would not be ``_clear`` for an
         encounter remembered: the decision core's ``decide_unless_remembered`` (no solve then), inline or
-        on the worker thread as ``_call_decide``; a stand-in ``decide_fn`` always decides.  For the way
+        on the worker thread as ``_call_decide`` (``_run_decide``); a stand-in ``decide_fn`` always decides.  For the way
         back's decisions that count only when clear (9 lockstep cases: 3927 of 4854 solves were theirs)."""
         if getattr(self, "decide_fn", None) is not decide or not getattr(self, "_decide_has_memory", False):
             return await self._call_decide(own, targets, settings, t_s)
         fn = functools.partial(decide_unless_remembered, memory=self.memory, now_s=t_s)
-        if self.cfg.decision.run_in_thread:
-            return await self._loop.run_in_executor(self._executor, fn, own, targets, settings)
-        return fn(own, targets, settings)
+        return await self._run_decide(fn, own, targets, settings)
 
     def _intended_own(self, own: OwnShip, targets: list) -> OwnShip:
         """In TRANSIT, while AUTO turns (its desired course, NAV_CONTROLLER_OUTPUT ``nav_bearing``, more

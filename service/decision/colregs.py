@@ -60,7 +60,7 @@ from .frames import wrap_2pi, wrap_pi
 from .types import DecisionSettings, Encounter, Role, Side
 
 __all__ = ["ENCOUNTERS", "ROLES", "SIDES", "CROSSING_AHEAD_R", "CROSSING_TO_PORT_RAD", "classify",
-           "crossing_ahead_forbidden", "crossing_to_port"]
+           "crossing_ahead_forbidden", "crossing_to_port", "own_ship_overtaking"]
 
 #: integer codes used in the vectorised arrays -> enums
 ENCOUNTERS = (Encounter.NO_RISK, Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY,
@@ -87,6 +87,15 @@ def _assign(out: np.ndarray, conds, values) -> None:
     """``np.select`` semantics (first true condition wins) without its overhead: assign in reverse."""
     for c, v in zip(reversed(conds), reversed(values)):
         out[c] = v
+
+
+def own_ship_overtaking(settings: DecisionSettings, aspect_rad):
+    """Rule 13(b): the own ship comes up with her from "more than 22.5 degrees abaft her beam" - her
+    aspect (the bearing of the own ship from her, from her course, in ``[0, 2 pi)``) strictly within
+    ``(abaft_beam, 2 pi - abaft_beam)``.  A bool for a float, a mask for an array (``classify``,
+    ``crossing_ahead_forbidden``, ``rule15.crosses_ahead``; the compiled set-up has its own copy)."""
+    beam = settings.abaft_beam_rad
+    return (aspect_rad > beam) & (aspect_rad < 2.0 * math.pi - beam)
 
 
 def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
@@ -138,7 +147,7 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
         role[:] = R_GIVE
     elif settings.profile == "colregs":
         beam = settings.abaft_beam_rad
-        overtaking = (asp > beam) & (asp < 2.0 * math.pi - beam)
+        overtaking = own_ship_overtaking(settings, asp)
         overtaken = (rb > beam) & (rb < 2.0 * math.pi - beam)
         head = (np.abs(wrap_pi(rb)) <= settings.head_on_bearing_tol_rad) & \
                (np.abs(wrap_pi(tc - own_course_rad - math.pi)) <= settings.head_on_course_tol_rad)
@@ -226,6 +235,6 @@ def crossing_ahead_forbidden(settings: DecisionSettings, own_course_rad: float, 
         return np.zeros(rb.shape[0], dtype=bool)
     asp = np.asarray(aspect_rad, dtype=float)
     beam = settings.abaft_beam_rad
-    overtaking = (asp > beam) & (asp < 2.0 * math.pi - beam)
+    overtaking = own_ship_overtaking(settings, asp)
     return (rb <= beam) & ~overtaking & (np.asarray(target_speed_mps, dtype=float) >= NOT_UNDER_WAY_SPEED_MPS) \
         & ~np.asarray(risk, dtype=bool) & crossing_to_port(own_course_rad, target_course_rad)

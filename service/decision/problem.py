@@ -355,7 +355,7 @@ class Problem:
     def fitness(self) -> Fitness:
         """The Eq 23 objective under the constraints; built on first use (a KEEP / STAND_ON decision,
         most cycles, needs none)."""
-        t = self.arrays
+        t = self.arrays      # first: with the compiled set-up it also sets _tc_order, turn_min and turn_max
         return Fitness(self.settings, self.c0, self.v0, t, self.bounds, self.turn_min, self.turn_max,
                        matrix=self.matrix, tc_index=self._tc_order)
 

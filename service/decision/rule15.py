@@ -34,10 +34,11 @@ def crosses_ahead(own: OwnShip, t: Target, settings: DecisionSettings) -> bool:
     """True when ``own`` at its velocity crosses ahead of ``t`` at close quarters: she is under way
     (Rule 3(i)), on the own starboard side (relative bearing within ``abaft_beam_rad`` of ahead), on a
     course crossing the own one towards its port side (``colregs.crossing_to_port``: not meeting it),
-    not being overtaken by the own ship (the own ship forward of 22.5 deg abaft her beam, Rule 13: a
-    vessel converging from ahead at a small angle is one the own ship comes up with), before her CPA within the TCPA gate, with the DCPA below close quarters (``colregs.CROSSING_AHEAD_R``
-    safety radii and ``CLOSE_QUARTERS_MARGIN_FRAC`` more: a report's noise) and her on the own starboard
-    side at the CPA - the own ship passes ahead of her."""
+    not being overtaken by the own ship (``colregs.own_ship_overtaking``, Rule 13: a vessel converging
+    from ahead at a small angle is one the own ship comes up with), before her CPA within the TCPA
+    gate, with the DCPA below close quarters (``colregs.CROSSING_AHEAD_R`` safety radii and
+    ``CLOSE_QUARTERS_MARGIN_FRAC`` more: a report's noise) and her on the own starboard side at the
+    CPA - the own ship passes ahead of her."""
     if t.speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS:
         return False
     rn, re = t.north_m - own.north_m, t.east_m - own.east_m
@@ -46,8 +47,7 @@ def crosses_ahead(own: OwnShip, t: Target, settings: DecisionSettings) -> bool:
         return False                                   # not on the own starboard side
     if not _col.crossing_to_port(own.course_rad, t.course_rad):
         return False                                   # not crossing the own course towards its port side
-    asp = (math.atan2(-re, -rn) - t.course_rad) % (2.0 * math.pi)
-    if settings.abaft_beam_rad < asp < 2.0 * math.pi - settings.abaft_beam_rad:
+    if _col.own_ship_overtaking(settings, (math.atan2(-re, -rn) - t.course_rad) % (2.0 * math.pi)):
         return False                                   # the own ship overtaking her (Rule 13): not crossing
     dcpa, tcpa = _cpa(own, t)
     if not (0.0 < tcpa <= settings.tcpa_threshold_s

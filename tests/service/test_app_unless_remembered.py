@@ -21,6 +21,7 @@ from service.decision.memory import EncounterMemory
 
 class _Svc(ReturnToLeg):
     _call_decide = ColavService._call_decide
+    _run_decide = ColavService._run_decide
 
     def __init__(self, decide_fn, in_thread: bool, memory):
         self.decide_fn, self._decide_has_memory, self.memory = decide_fn, True, memory
