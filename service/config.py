@@ -127,7 +127,7 @@ class GuidanceConfig(_Section):
     replan_reference: Literal["mission", "current"] = Field(
         "mission", description="while avoiding, decide() alters the mission velocity (course/speed when "
                                "the service took over) - 'current' alters the present velocity instead")
-    return_intercept_deg: float = Field(30.0, ge=0, le=90, description="when clear, steer back onto the leg at "
+    return_intercept_deg: float = Field(15.0, ge=0, le=90, description="when clear, steer back onto the leg at "
                                         "this angle before handing back (0 = hand back where the boat is)")
     return_capture_m: float = Field(5.0, gt=0, description="... and hand back within this cross-track error")
 

@@ -3,7 +3,7 @@
 When every encounter is past and clear the service does not hand the helm back wherever the boat
 happens to be (the autopilot would then steer at the leg from there: Rover's L1 / the plant's
 line-of-sight law turn up to ~80 deg towards a line 100 m away).  It steers back itself, on one
-intercept course ``return_intercept_deg`` (default 30 deg) towards the leg, and hands back when the
+intercept course ``return_intercept_deg`` (default 15 deg; 30 until session 19) towards the leg, and hands back when the
 cross-track error is within ``return_capture_m``.  The intercept course is the velocity ``decide()``
 is asked about while returning, so the return is only flown when it is clear of every target (and
 an encounter is only "past and clear" when the return course clears it, not merely the mission
@@ -18,7 +18,8 @@ mission course at takeover (the autopilot was tracking its leg; a takeover durin
 approximates the leg by that course), ending at the waypoint the autopilot was steering for
 (NAV_CONTROLLER_OUTPUT ``wp_dist`` / ``target_bearing`` at takeover, when the autopilot sends it):
 the return never runs past the waypoint - it steers for it instead, and hands back abreast of it.  Extra path of an intercept at angle ``a`` per metre of
-cross-track error: ``tan(a / 2)`` (0.27 m at 30 deg, 0.82 m at the ~80 deg of a line-of-sight return).
+cross-track error: ``tan(a / 2)`` (0.13 m at 15 deg, 0.27 m at 30 deg, 0.82 m at the ~80 deg of a line-of-sight
+return).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ Rule 17(c): "A power-driven vessel which takes action in a crossing situation ..
 with another power-driven vessel shall, if the circumstances of the case admit, not alter course to
 port for a vessel on her own port side."  ``decide()`` keeps that while a vessel crossing from port is
 a risk (``Problem.turn_min``); the way back to the mission leg after an alteration to starboard is
-chosen by the service once every encounter is past and clear, and that return - a 30 deg intercept
+chosen by the service once every encounter is past and clear, and that return - an intercept (15 deg)
 to port, or the course straight for the waypoint, which AUTO then flies itself - can be a port
 turn across the bow of a vessel crossing from port that is outside the risk gate but not yet at her
 CPA (campaign trafficgen 48: handed back on 317 deg, 43 deg to port of the parallel leg, with such a

@@ -23,9 +23,13 @@ CANON = ROOT / "config" / "scenarios"
 DATA = ROOT / "tests" / "data" / "seamanship"
 
 
-def run(path: Path):
+def run(path: Path, **guidance):
+    """One scenario in lockstep on the shipped configuration (``guidance``: [guidance] keys changed)."""
     sc = load_scenario(path)
-    res = LockstepRun(sc, lockstep_config(load_config(DEFAULT_CONFIG), sc)).run()
+    cfg = load_config(DEFAULT_CONFIG)
+    if guidance:
+        cfg = cfg.model_copy(update={"guidance": cfg.guidance.model_copy(update=guidance)})
+    res = LockstepRun(sc, lockstep_config(cfg, sc)).run()
     return res, score_run(res.truth)
 
 
@@ -175,11 +179,16 @@ def test_the_return_to_the_leg_is_no_port_turn_before_a_crossing_vessels_cpa():
 
 def test_the_way_back_to_the_last_waypoint_not_clear_is_avoided_from_not_sailed_past():
     """Session 15 (service.app_return._avoid_on_the_way_back; campaign random-0-0536): the parallel
-    leg held until the way back was clear, handed back, taken again - five engagements and a weave."""
-    res, s = run(DATA / "overtaken_on_the_way_back.toml")
-    assert_seamanlike(res, s)
-    assert s.engagements <= 2 and s.side_reversals <= 1
-    assert res.service["return_avoid_cycles"] > 0
+    leg held until the way back was clear, handed back, taken again - five engagements and a weave.
+    The avoidance from the course back is what mended it at the 30 deg return of then; at the
+    shipped 15 deg the return meets the vessel differently and needs none (session 19), so the
+    mechanism is checked at 30 and the outcome at both."""
+    for deg in (30.0, None):
+        res, s = run(DATA / "overtaken_on_the_way_back.toml", **({"return_intercept_deg": deg} if deg else {}))
+        assert_seamanlike(res, s)
+        assert s.engagements <= 2 and s.side_reversals <= 1
+        if deg:
+            assert res.service["return_avoid_cycles"] > 0
 
 
 def test_past_the_last_waypoint_with_a_slow_ship_between_it_slows_and_lets_her_draw_ahead():
