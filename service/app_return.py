@@ -25,6 +25,9 @@ log = logging.getLogger("usv_colav.app")
 MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission::set_current_cmd
 #: the boat's course within this of the course straight for the waypoint: steady on it, AUTO can take over
 STEADY_RAD = math.radians(10.0)
+#: the intercept back to the leg must meet it at least this long (at the mission speed) before the leg's
+#: waypoint, else the return is the course straight for the waypoint (``returnleg.return_plan``)
+RETURN_SETTLE_S = 10.0
 #: the fractions of the mission speed tried for the last waypoint when the way to it is not yet clear
 SLOW_APPROACH_FRACTIONS = (0.5, 0.25)
 #: ... only within this many seconds at the mission speed of it
@@ -414,7 +417,7 @@ class ReturnToLeg:
         if self.leg is not None and g.return_intercept_deg > 0.0:
             rc, _, self._on_track, self._to_waypoint = return_plan(
                 self.leg, own.north_m, own.east_m, math.radians(g.return_intercept_deg), g.return_capture_m,
-                final=self._final_leg())
+                final=self._final_leg(), settle_m=RETURN_SETTLE_S * speed)
             self._steady = abs(wrap_pi(own.course_rad - rc)) <= STEADY_RAD
             if not self._on_track:
                 back = _own_with(own, own.north_m, own.east_m, rc, speed)

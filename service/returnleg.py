@@ -73,10 +73,14 @@ class ReturnPlan(NamedTuple):
 
 
 def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, capture_m: float,
-                final: bool = False) -> ReturnPlan:
+                final: bool = False, settle_m: float = 0.0) -> ReturnPlan:
     """The leg's course when within ``capture_m`` of it (or, with a known waypoint, once abreast of
     it), else the intercept course ``intercept_rad`` towards it - or straight for the waypoint when
-    the intercept would only meet the leg beyond it (``to_waypoint``).
+    the intercept would only meet the leg beyond it, or less than ``settle_m`` before it
+    (``to_waypoint``): meeting the leg just short of the waypoint, the boat is still turning onto it
+    as it comes abreast, and the course to the waypoint then swings through 90 deg (random-0-0462 at
+    a 15 deg intercept: on the leg 10 m before the waypoint, 8.5 m off it, the course for it swung
+    from 089 to 113 in 0.3 s, and AUTO, handed back abreast, turned back to it: a second excursion).
 
     Straight for the waypoint is also what the autopilot flies once it has the helm again: AUTO
     (Rover's AR_WPNav, the plant) restarts the leg from where the boat is, and a waypoint counts as
@@ -99,8 +103,9 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
             return ReturnPlan(waypoint_bearing_rad(leg, north_m, east_m), xte, False, True)
         if to_go <= capture_m:
             return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # abreast of the waypoint
-        if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9):
-            # the intercept would meet the leg beyond its waypoint: steer for the waypoint itself
+        if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9) + settle_m:
+            # the intercept would meet the leg beyond its waypoint (or just short of it): steer for the
+            # waypoint itself
             return ReturnPlan(waypoint_bearing_rad(leg, north_m, east_m), xte, False, True)
     return ReturnPlan((leg.course_rad - math.copysign(intercept_rad, xte)) % (2.0 * math.pi), xte, False, False)
 

@@ -1010,3 +1010,30 @@ def test_the_waypoints_line_itself_counts_as_past_it():
     svc = _Engaged(0.0)
     svc.leg = None
     assert not svc._near_waypoint(SimpleNamespace(north_m=0.0, east_m=0.0, speed_mps=5.0))
+
+
+@pytest.mark.parametrize("speed_mps, short_m, to_waypoint", [
+    (5.0, 25.0, True),      # meets the leg 25 m (5 s at 5 m/s) short of the waypoint: straight for it
+    (5.0, 55.0, False),     # 55 m (11 s): the intercept
+    (1.0, 25.0, False),     # 25 m at 1 m/s is 25 s: the intercept
+    (2.0, 19.0, True),      # 19 m at 2 m/s, 9.5 s
+])
+def test_an_intercept_meeting_the_leg_within_the_settle_time_of_its_waypoint_is_the_course_for_it(
+        speed_mps, short_m, to_waypoint):
+    """Session 19 (random-0-0462): ``_reference_own`` gives ``return_plan`` the settle distance
+    ``RETURN_SETTLE_S`` at the mission speed (``reference``): an intercept that would meet the leg
+    less than that short of its waypoint becomes the course straight for the waypoint."""
+    import dataclasses
+
+    from service.app_return import RETURN_SETTLE_S
+
+    assert RETURN_SETTLE_S == 10.0
+    svc = _Engaged(0.0)
+    svc.reference = (0.0, speed_mps)
+    meet = (250.0 - CAPTURE_M) / math.tan(math.radians(30.0))
+    own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
+        800.0 - meet - short_m, 250.0, 0.0, 3.0)         # (the boat's own speed is not the measure)
+    _, back = svc._reference_own(own)
+    assert svc._to_waypoint is to_waypoint
+    want = math.atan2(-250.0, meet + short_m) % (2 * math.pi) if to_waypoint else math.radians(330.0)
+    assert back.course_rad == pytest.approx(want)

@@ -96,6 +96,22 @@ def test_the_plan_says_when_the_return_is_straight_for_the_waypoint():
     assert return_course(leg, 300.0, 200.0, D(30.0), 15.0) == tuple(p[:3])
 
 
+def test_an_intercept_meeting_the_leg_just_short_of_the_waypoint_is_the_course_for_it():
+    """``settle_m`` (session 19; random-0-0462): the intercept must meet the leg at least that far
+    before the waypoint, else the return is straight for the waypoint; the edge moves back by it."""
+    leg = Leg(0.0, 0.0, 0.0, 500.0, 0.0)
+    edge = 500.0 - (200.0 - 15.0) / math.tan(D(15.0))             # the 15 deg intercept meets the leg at it
+    for settle in (0.0, 50.0):
+        short = return_plan(leg, edge - settle - 0.5, 200.0, D(15.0), 15.0, settle_m=settle)
+        assert not short.to_waypoint and math.degrees(short.course_rad) == pytest.approx(345.0)
+        near = return_plan(leg, edge - settle + 0.5, 200.0, D(15.0), 15.0, settle_m=settle)
+        assert near.to_waypoint
+        assert near.course_rad == pytest.approx(math.atan2(-200.0, 500.0 - (edge - settle + 0.5)) % (2 * math.pi))
+    # on the track or abreast of the waypoint the margin changes nothing
+    assert return_plan(leg, 490.0, 10.0, D(15.0), 15.0, settle_m=50.0).on_track
+    assert not return_plan(Leg(0.0, 0.0, 0.0), 300.0, 200.0, D(15.0), 15.0, settle_m=1e6).to_waypoint
+
+
 # -- issue 12: the edges of the return (mutation testing of service/returnleg.py) -------------------------
 
 def test_on_the_track_the_course_is_the_legs_whatever_its_direction():
