@@ -147,7 +147,11 @@ def _starboard_on_a_tie(p: Problem, x: np.ndarray) -> np.ndarray:
     return m if float(p.fitness.violation(m[None, :])[0]) <= 0.0 else x
 
 
-#: extra path per metre of cross-track error of a 30 deg return to the leg (tan(15 deg); service.returnleg)
+#: extra path per metre of cross-track error charged for the return to the leg: tan(15 deg), a 30 deg
+#: return's (service.returnleg).  Since session 19 the service returns at 15 deg, half that, but this
+#: stays a weight: charging the return actually flown made 19 campaign runs trade a speed resolution
+#: (path ~1.00) for a course alteration (1.09-1.58), and one mission went uncompleted (docs/decision.md,
+#: "Session 19")
 RETURN_PATH_PER_M = math.tan(math.radians(15.0))
 #: a manoeuvre that loses this much more time than the best resolving one is replaced by it
 RESOLVE_FACTOR = 1.25
