@@ -164,7 +164,8 @@ class StatusMsg(_Out):
     utc_iso: str | None = Field(default=None, max_length=40)
     state: str = Field(pattern=_STATE_PATTERN, description="guidance / service state")
     state_since_s: float | None = Field(default=None, description="autopilot time (s) at which the guidance "
-                                        "entered its present state; None before its first change")
+                                        "entered its present state; None before its first change and while the "
+                                        "autopilot time is not known")
     link_up: bool = Field(description="MAVLink heartbeat from the autopilot is current")
     autopilot_mode: str | None = Field(default=None, max_length=32, description="e.g. AUTO, GUIDED, HOLD")
     armed: bool | None = None

@@ -71,9 +71,13 @@ class Outputs:
             "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
             **rejection_counters(self.tracks), **status_counters(self),
         }
+        t = self.clock.now_s
         try:
-            msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
-                            utc_iso=utc_iso(self.utc()), state=g.state.value, state_since_s=g.last_change_s,
+            # since when: an autopilot time, so none while that is not known yet (a heartbeat, which
+            # carries no time_boot_ms, can move the guidance before the first stamped message)
+            msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=t,
+                            utc_iso=utc_iso(self.utc()), state=g.state.value,
+                            state_since_s=None if t is None else g.last_change_s,
                             link_up=bool(self.link.alive),
                             autopilot_mode=None if g.mode is None else g.s.name(g.mode),
                             armed=g.armed if g.mode is not None else None, engaged=g.commanding,

@@ -64,7 +64,7 @@ async def test_publishes_and_ingests_over_zenoh(tmp_path):
                            8.0)
         with lock:
             sts = [StatusMsg.model_validate_json(x) for x in got["status"]]
-        assert all((s.state_since_s is None) == (s.state == "standby") for s in sts)
+        assert all((s.state_since_s is None) == (s.state == "standby" or s.autopilot_time_s is None) for s in sts)
         tr = [s for s in sts if s.state == "transit"][-1]
         assert tr.state_since_s <= tr.autopilot_time_s
         assert tt.origin_lat_deg == pytest.approx(59.9, abs=0.01)
@@ -173,3 +173,42 @@ async def test_publisher_close_tells_the_operator_what_it_published(caplog):
     line = [r.getMessage() for r in caplog.records if "event=zenoh_closed" in r.getMessage()]
     assert line == ["event=zenoh_closed queued=7 published=5 dropped=2 put_errors=0 session_opens=1 "
                     "tracks_in=0 tracks_in_accepted=0"]
+
+
+def test_the_status_gives_no_since_while_the_autopilot_time_is_unknown():
+    """A heartbeat (no time_boot_ms) moves the guidance to TRANSIT before the first stamped message:
+    the status then has no autopilot time, and no "since" either (it said 0.0, a time the autopilot
+    never gave; the loopback test above caught it under load); once a stamp has come, both."""
+    from tests.service.test_fuzz_ingest import Autopilot, make_service
+
+    svc = make_service()
+    sent = []
+    svc.publisher.put_status = sent.append
+    ap = Autopilot(svc)
+    ap.heartbeat()
+    assert svc.guidance.state.value == "transit" and svc.clock.now_s is None
+    svc._publish_status()
+    assert sent[-1].state == "transit" and sent[-1].autopilot_time_s is None and sent[-1].state_since_s is None
+    ap.fix()
+    svc._publish_status()
+    assert sent[-1].autopilot_time_s == 0.0 and sent[-1].state_since_s == svc.guidance.last_change_s == 0.0
+
+
+def test_the_embedders_status_dict_agrees_with_the_status():
+    """``ColavService.status_dict()`` (docs/service.md, embedding): the same vessel, time, state and
+    "since" as the published status, before and after the first stamped message."""
+    from tests.service.test_fuzz_ingest import Autopilot, make_service
+
+    svc = make_service()
+    sent = []
+    svc.publisher.put_status = sent.append
+    ap = Autopilot(svc)
+    ap.heartbeat()
+    for step in range(2):
+        svc._publish_status()
+        d, m = svc.status_dict(), sent[-1]
+        assert d["vessel"] == m.vessel and d["autopilot_time_s"] == m.autopilot_time_s
+        assert d["guidance"]["state"] == m.state == "transit"
+        assert d["guidance"]["state_since_s"] == m.state_since_s == (None if step == 0 else 0.0)
+        assert d["link_up"] is m.link_up is True and d["tracks"] == m.n_tracks == 0
+        ap.fix()
