@@ -197,3 +197,19 @@ def test_the_last_waypoint_plan_flags_are_exact_and_the_course_within_one_turn()
     assert p.xte_m == pytest.approx(60.0)                  # the cross-track error is still told (session 9)
     q = return_plan(leg, end_n + side[0], end_e + side[1], math.radians(30.0), 5.0)
     assert q.on_track is True and q.to_waypoint is False and q.course_rad == pytest.approx(0.3)
+
+
+def test_the_exact_edges_of_capture_and_of_the_last_waypoint():
+    """Session 19's mutation round: exactly ``capture_m`` off a northbound leg (cross-track error
+    exact in floating point) is on the track; on the final leg exactly ``capture_m`` to go and off the
+    leg is straight for the waypoint (not "abreast"); flags are booleans."""
+    leg = Leg(0.0, 0.0, 0.0, 500.0, 0.0)
+    on = return_plan(leg, 100.0, 15.0, D(15.0), 15.0)
+    assert on.on_track is True and on.to_waypoint is False and on.xte_m == 15.0
+    off = return_plan(leg, 100.0, 15.5, D(15.0), 15.0)
+    assert off.on_track is False and off.to_waypoint is False
+    last = return_plan(leg, 485.0, 100.0, D(15.0), 15.0, final=True)     # to go 15 m exactly, 100 m off
+    assert last.to_waypoint is True and last.on_track is False
+    assert last.course_rad == pytest.approx(math.atan2(-100.0, 15.0) % (2 * math.pi))
+    mid = return_plan(leg, 485.0, 100.0, D(15.0), 15.0)                  # not the last: abreast, back
+    assert mid.on_track is True and mid.to_waypoint is False and mid.course_rad == 0.0
