@@ -26,7 +26,9 @@ MAV_CMD_DO_SET_MISSION_CURRENT = 224     # MAVLink common; ArduPilot: AP_Mission
 #: the boat's course within this of the course straight for the waypoint: steady on it, AUTO can take over
 STEADY_RAD = math.radians(10.0)
 #: the intercept back to the leg must meet it at least this long (at the mission speed) before the leg's
-#: waypoint, else the return is the course straight for the waypoint (``returnleg.return_plan``)
+#: waypoint, else the return is the course straight for the waypoint (``returnleg.return_plan``).  The
+#: mission speed is the one at takeover (``reference``): taken over while AUTO was still gathering way
+#: (table3 starts at rest), the distance is shorter than 10 s at the cruise speed
 RETURN_SETTLE_S = 10.0
 #: the fractions of the mission speed tried for the last waypoint when the way to it is not yet clear
 SLOW_APPROACH_FRACTIONS = (0.5, 0.25)

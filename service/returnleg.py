@@ -77,7 +77,7 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
     """The leg's course when within ``capture_m`` of it (or, with a known waypoint, once abreast of
     it), else the intercept course ``intercept_rad`` towards it - or straight for the waypoint when
     the intercept would only meet the leg beyond it, or less than ``settle_m`` before it
-    (``to_waypoint``): meeting the leg just short of the waypoint, the boat is still turning onto it
+    (``to_waypoint``; a negative ``settle_m`` counts as 0): meeting the leg just short of the waypoint, the boat is still turning onto it
     as it comes abreast, and the course to the waypoint then swings through 90 deg (random-0-0462 at
     a 15 deg intercept: on the leg 10 m before the waypoint, 8.5 m off it, the course for it swung
     from 089 to 113 in 0.3 s, and AUTO, handed back abreast, turned back to it: a second excursion).
@@ -103,7 +103,7 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
             return ReturnPlan(waypoint_bearing_rad(leg, north_m, east_m), xte, False, True)
         if to_go <= capture_m:
             return ReturnPlan(leg.course_rad % (2.0 * math.pi), xte, True, False)   # abreast of the waypoint
-        if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9) + settle_m:
+        if to_go < (abs(xte) - capture_m) / max(math.tan(intercept_rad), 1e-9) + max(settle_m, 0.0):
             # the intercept would meet the leg beyond its waypoint (or just short of it): steer for the
             # waypoint itself
             return ReturnPlan(waypoint_bearing_rad(leg, north_m, east_m), xte, False, True)

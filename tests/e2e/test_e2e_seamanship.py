@@ -181,8 +181,8 @@ def test_the_way_back_to_the_last_waypoint_not_clear_is_avoided_from_not_sailed_
     """Session 15 (service.app_return._avoid_on_the_way_back; campaign random-0-0536): the parallel
     leg held until the way back was clear, handed back, taken again - five engagements and a weave.
     The avoidance from the course back is what mended it at the 30 deg return of then; at the
-    shipped 15 deg the return meets the vessel differently and needs none (session 19), so the
-    mechanism is checked at 30 and the outcome at both."""
+    shipped 15 deg the return meets the vessel differently (session 19), so the mechanism is
+    checked at 30 and the outcome at both."""
     for deg in (30.0, None):
         res, s = run(DATA / "overtaken_on_the_way_back.toml", **({"return_intercept_deg": deg} if deg else {}))
         assert_seamanlike(res, s)

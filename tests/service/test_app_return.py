@@ -1015,11 +1015,12 @@ def test_the_waypoints_line_itself_counts_as_past_it():
 @pytest.mark.parametrize("speed_mps, short_m, to_waypoint", [
     (5.0, 25.0, True),      # meets the leg 25 m (5 s at 5 m/s) short of the waypoint: straight for it
     (5.0, 55.0, False),     # 55 m (11 s): the intercept
-    (1.0, 25.0, False),     # 25 m at 1 m/s is 25 s: the intercept
+    (1.0, 25.0, False),     # 25 m at 1 m/s is 25 s: the intercept (at the boat's 3 m/s, 8 s: this case tells)
     (2.0, 19.0, True),      # 19 m at 2 m/s, 9.5 s
 ])
+@pytest.mark.parametrize("leg_item", [(3, 5), (5, 5)])       # an inner leg, and the mission's last
 def test_an_intercept_meeting_the_leg_within_the_settle_time_of_its_waypoint_is_the_course_for_it(
-        speed_mps, short_m, to_waypoint):
+        speed_mps, short_m, to_waypoint, leg_item):
     """Session 19 (random-0-0462): ``_reference_own`` gives ``return_plan`` the settle distance
     ``RETURN_SETTLE_S`` at the mission speed (``reference``): an intercept that would meet the leg
     less than that short of its waypoint becomes the course straight for the waypoint."""
@@ -1029,7 +1030,7 @@ def test_an_intercept_meeting_the_leg_within_the_settle_time_of_its_waypoint_is_
 
     assert RETURN_SETTLE_S == 10.0
     svc = _Engaged(0.0)
-    svc.reference = (0.0, speed_mps)
+    svc.reference, svc._leg_item = (0.0, speed_mps), leg_item
     meet = (250.0 - CAPTURE_M) / math.tan(math.radians(30.0))
     own = dataclasses.make_dataclass("O", ["north_m", "east_m", "course_rad", "speed_mps"])(
         800.0 - meet - short_m, 250.0, 0.0, 3.0)         # (the boat's own speed is not the measure)

@@ -65,7 +65,7 @@ async def test_publishes_and_ingests_over_zenoh(tmp_path):
         with lock:
             sts = [StatusMsg.model_validate_json(x) for x in got["status"]]
         assert all((s.state_since_s is None) == (s.state == "standby" or s.autopilot_time_s is None) for s in sts)
-        tr = [s for s in sts if s.state == "transit"][-1]
+        tr = [s for s in sts if s.state == "transit" and s.autopilot_time_s is not None][-1]
         assert tr.state_since_s <= tr.autopilot_time_s
         assert tt.origin_lat_deg == pytest.approx(59.9, abs=0.01)
         # liveliness token

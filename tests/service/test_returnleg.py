@@ -107,8 +107,11 @@ def test_an_intercept_meeting_the_leg_just_short_of_the_waypoint_is_the_course_f
         near = return_plan(leg, edge - settle + 0.5, 200.0, D(15.0), 15.0, settle_m=settle)
         assert near.to_waypoint
         assert near.course_rad == pytest.approx(math.atan2(-200.0, 500.0 - (edge - settle + 0.5)) % (2 * math.pi))
-    # on the track or abreast of the waypoint the margin changes nothing
-    assert return_plan(leg, 490.0, 10.0, D(15.0), 15.0, settle_m=50.0).on_track
+    # abreast of the waypoint (to go within capture, off the leg) the margin changes nothing; negative is 0
+    abreast = return_plan(leg, 490.0, 100.0, D(15.0), 15.0, settle_m=50.0)
+    assert abreast.on_track and not abreast.to_waypoint
+    assert return_plan(leg, edge - 0.5, 200.0, D(15.0), 15.0, settle_m=-1e6) == \
+        return_plan(leg, edge - 0.5, 200.0, D(15.0), 15.0)
     assert not return_plan(Leg(0.0, 0.0, 0.0), 300.0, 200.0, D(15.0), 15.0, settle_m=1e6).to_waypoint
 
 
