@@ -236,12 +236,10 @@ class ColavService(InputHandlers, Outputs, ReturnToLeg):
         return 0.0 if t is None else t
 
     def status_dict(self) -> dict:
-        """The service's state for an embedder (docs/service.md): the Zenoh status's facts and more.
-        No ``state_since_s`` while the autopilot time is not known, as in the status (app_outputs)."""
-        g, t = self.guidance.status(), self.clock.now_s
-        if t is None:
-            g["state_since_s"] = None
-        return {"vessel": self.cfg.vessel.name, "autopilot_time_s": t,
+        """The service's state for an embedder (docs/service.md): the Zenoh status's facts and more
+        (``state_since_s`` as the status says it: ``Outputs._state_since_s``)."""
+        g = {**self.guidance.status(), "state_since_s": self._state_since_s()}
+        return {"vessel": self.cfg.vessel.name, "autopilot_time_s": self.clock.now_s,
                 "link_up": bool(self.link.alive), "guidance": g, "tracks": len(self.tracks),
                 "stats": dataclasses.asdict(self.stats), "link": self.link.stats.as_dict(),
                 "publish": self.publisher.stats.as_dict(), "tracks_stats": dict(self.tracks.stats),

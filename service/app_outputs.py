@@ -57,6 +57,12 @@ class Outputs:
                 self.stats.publish_errors += 1
                 log.exception("event=publish_failed")
 
+    def _state_since_s(self) -> float | None:
+        """The autopilot time the guidance entered its state (the status's ``state_since_s``): none while
+        that time is not known yet - a heartbeat, which carries no time_boot_ms, can move the guidance
+        before the first stamped message (the status and ``status_dict`` both)."""
+        return None if self.clock.now_s is None else self.guidance.last_change_s
+
     def _publish_status(self, force: bool = False) -> None:
         from protocols.schemas import StatusMsg
 
@@ -71,13 +77,10 @@ class Outputs:
             "overrides": g.stats.overrides, "engagements": g.stats.engagements, "resumes": g.stats.resumes,
             **rejection_counters(self.tracks), **status_counters(self),
         }
-        t = self.clock.now_s
         try:
-            # since when: an autopilot time, so none while that is not known yet (a heartbeat, which
-            # carries no time_boot_ms, can move the guidance before the first stamped message)
-            msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=t,
+            msg = StatusMsg(vessel=self.cfg.vessel.name, autopilot_time_s=self.clock.now_s,
                             utc_iso=utc_iso(self.utc()), state=g.state.value,
-                            state_since_s=None if t is None else g.last_change_s,
+                            state_since_s=self._state_since_s(),
                             link_up=bool(self.link.alive),
                             autopilot_mode=None if g.mode is None else g.s.name(g.mode),
                             armed=g.armed if g.mode is not None else None, engaged=g.commanding,

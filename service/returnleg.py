@@ -3,11 +3,11 @@
 When every encounter is past and clear the service does not hand the helm back wherever the boat
 happens to be (the autopilot would then steer at the leg from there: Rover's L1 / the plant's
 line-of-sight law turn up to ~80 deg towards a line 100 m away).  It steers back itself, on one
-intercept course ``return_intercept_deg`` (default 15 deg; 30 until session 19) towards the leg, and hands back when the
-cross-track error is within ``return_capture_m``.  The intercept course is the velocity ``decide()``
-is asked about while returning, so the return is only flown when it is clear of every target (and
-an encounter is only "past and clear" when the return course clears it, not merely the mission
-course from the displaced position).
+intercept course ``return_intercept_deg`` (default 15 deg; 30 until session 19) towards the leg,
+and hands back when the cross-track error is within ``return_capture_m``.  The intercept course is
+the velocity ``decide()`` is asked about while returning, so the return is only flown when it is
+clear of every target (and an encounter is only "past and clear" when the return course clears it,
+not merely the mission course from the displaced position).
 
 Before flying it the service also looks ahead to where the intercept meets the leg (``rejoin``):
 the mission course from there, with every target moved on at its present velocity, must be clear
@@ -17,9 +17,9 @@ The leg is the line the boat was sailing when the service took the helm: the own
 mission course at takeover (the autopilot was tracking its leg; a takeover during a waypoint turn
 approximates the leg by that course), ending at the waypoint the autopilot was steering for
 (NAV_CONTROLLER_OUTPUT ``wp_dist`` / ``target_bearing`` at takeover, when the autopilot sends it):
-the return never runs past the waypoint - it steers for it instead, and hands back abreast of it.  Extra path of an intercept at angle ``a`` per metre of
-cross-track error: ``tan(a / 2)`` (0.13 m at 15 deg, 0.27 m at 30 deg, 0.82 m at the ~80 deg of a line-of-sight
-return).
+the return never runs past the waypoint - it steers for it instead, and hands back abreast of it.
+Extra path of an intercept at angle ``a`` per metre of cross-track error: ``tan(a / 2)`` (0.13 m at
+15 deg, 0.27 m at 30 deg, 0.82 m at the ~80 deg of a line-of-sight return).
 """
 
 from __future__ import annotations
@@ -77,10 +77,11 @@ def return_plan(leg: Leg, north_m: float, east_m: float, intercept_rad: float, c
     """The leg's course when within ``capture_m`` of it (or, with a known waypoint, once abreast of
     it), else the intercept course ``intercept_rad`` towards it - or straight for the waypoint when
     the intercept would only meet the leg beyond it, or less than ``settle_m`` before it
-    (``to_waypoint``; a negative ``settle_m`` counts as 0): meeting the leg just short of the waypoint, the boat is still turning onto it
-    as it comes abreast, and the course to the waypoint then swings through 90 deg (random-0-0462 at
-    a 15 deg intercept: on the leg 10 m before the waypoint, 8.5 m off it, the course for it swung
-    from 089 to 113 in 0.3 s, and AUTO, handed back abreast, turned back to it: a second excursion).
+    (``to_waypoint``; a negative ``settle_m`` counts as 0): meeting the leg just short of the
+    waypoint, the boat is still turning onto it as it comes abreast, and the course to the waypoint
+    then swings through 90 deg (random-0-0462 at a 15 deg intercept: on the leg 10 m before the
+    waypoint, 8.5 m off it, the course for it swung from 089 to 113 in 0.3 s, and AUTO, handed back
+    abreast, turned back to it: a second excursion).
 
     Straight for the waypoint is also what the autopilot flies once it has the helm again: AUTO
     (Rover's AR_WPNav, the plant) restarts the leg from where the boat is, and a waypoint counts as

@@ -175,10 +175,9 @@ async def test_publisher_close_tells_the_operator_what_it_published(caplog):
                     "tracks_in=0 tracks_in_accepted=0"]
 
 
-def test_the_status_gives_no_since_while_the_autopilot_time_is_unknown():
-    """A heartbeat (no time_boot_ms) moves the guidance to TRANSIT before the first stamped message:
-    the status then has no autopilot time, and no "since" either (it said 0.0, a time the autopilot
-    never gave; the loopback test above caught it under load); once a stamp has come, both."""
+def _heard_only_a_heartbeat():
+    """The service, not started, its statuses captured, after one autopilot heartbeat and no stamped
+    message: (service, statuses sent, the autopilot)."""
     from tests.service.test_fuzz_ingest import Autopilot, make_service
 
     svc = make_service()
@@ -186,6 +185,14 @@ def test_the_status_gives_no_since_while_the_autopilot_time_is_unknown():
     svc.publisher.put_status = sent.append
     ap = Autopilot(svc)
     ap.heartbeat()
+    return svc, sent, ap
+
+
+def test_the_status_gives_no_since_while_the_autopilot_time_is_unknown():
+    """A heartbeat (no time_boot_ms) moves the guidance to TRANSIT before the first stamped message:
+    the status then has no autopilot time, and no "since" either (it said 0.0, a time the autopilot
+    never gave; the loopback test above caught it under load); once a stamp has come, both."""
+    svc, sent, ap = _heard_only_a_heartbeat()
     assert svc.guidance.state.value == "transit" and svc.clock.now_s is None
     svc._publish_status()
     assert sent[-1].state == "transit" and sent[-1].autopilot_time_s is None and sent[-1].state_since_s is None
@@ -197,13 +204,7 @@ def test_the_status_gives_no_since_while_the_autopilot_time_is_unknown():
 def test_the_embedders_status_dict_agrees_with_the_status():
     """``ColavService.status_dict()`` (docs/service.md, embedding): the same vessel, time, state and
     "since" as the published status, before and after the first stamped message."""
-    from tests.service.test_fuzz_ingest import Autopilot, make_service
-
-    svc = make_service()
-    sent = []
-    svc.publisher.put_status = sent.append
-    ap = Autopilot(svc)
-    ap.heartbeat()
+    svc, sent, ap = _heard_only_a_heartbeat()
     for step in range(2):
         svc._publish_status()
         d, m = svc.status_dict(), sent[-1]
