@@ -164,9 +164,12 @@ def _first_action(gt, s, dev, i0: int, i1: int):
     return "none", None, None, 0.0, sred
 
 
-def bow_crossing_range_m(gt, tg, i0: int = 0) -> float | None:
+def bow_crossing_range_m(gt, tg, i0: int = 0, making_way_mps: float = 0.0) -> float | None:
     """Rule 15's "crossing ahead": the own ship crossing the target's course line *ahead* of her
-    (between two samples, with her course of the first; from sample ``i0`` on).  The range when it
+    (between two samples, with her course of the first; from sample ``i0`` on) while she makes way
+    (her speed over ground at the first sample >= ``making_way_mps``: Rule 15 is about two vessels
+    *crossing*, and a vessel lying stopped has no course whose bow is crossed - random-0-0344,
+    -0586 passed 295 and 133 m ahead of a give-way vessel that had stopped).  The range when it
     did (the bow crossing range; the least of several), or None if it never did.  A port-to-port
     pass of a vessel crossing at a broad angle ends with the own ship a little ahead of her beam at
     the CPA without ever crossing her bow; that is not crossing ahead."""
@@ -178,5 +181,5 @@ def bow_crossing_range_m(gt, tg, i0: int = 0) -> float | None:
     lat0 = -dn[:-1] * sc + de[:-1] * cc          # + = on her starboard side
     lat1 = -dn[1:] * sc + de[1:] * cc            # the next sample, same course line
     lon = dn[1:] * cc + de[1:] * sc              # + = ahead of her
-    k = np.flatnonzero((np.sign(lat0) != np.sign(lat1)) & (lon > 0.0))
+    k = np.flatnonzero((np.sign(lat0) != np.sign(lat1)) & (lon > 0.0) & (tg.speed_mps[i0:-1] >= making_way_mps))
     return float(np.min(np.hypot(dn[1:][k], de[1:][k]))) if k.size else None

@@ -11,7 +11,7 @@ Layout of ``--out DIR``::
 
     scenarios/<case>.toml     every case as a scenario file (make demo DEMO_ARGS="--scenario FILE")
     results/<case>.json       one per finished case: score, a thumbnail track, run figures
-    truth/<case>.npz          its ground truth every 0.5 s (``campaign report --rescore`` re-scores)
+    truth/<case>.npz          its ground truth, every sample (``campaign report --rescore`` re-scores)
     results.jsonl             all results (written at the end of every run)
     campaign.json             what was asked (sources, mode, seed, config) and the run's throughput
 

@@ -37,7 +37,8 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   delta_chi_apparent) or a speed reduction >= ``apparent_speed_frac`` (25 %).
 * **Give-way** (head-on, crossing give-way, overtaking): first alteration side and size, range and
   TCPA when it started; for a crossing give-way target, whether the own ship crossed *ahead* of it
-  (crossed her course line ahead of her: ``bow_crossing_range_m``) in an encounter that came to close
+  (crossed her course line ahead of her while she made way - SOG >= ``min_sog_mps``; a vessel lying
+  stopped is not crossing: ``bow_crossing_range_m``) in an encounter that came to close
   quarters (closest approach below ``close_quarters_factor x R_min``, 4 R: farther off no risk of
   collision is left for Rule 15's "avoid crossing ahead" to be about) - and, as figures, at any
   range and the earlier measure "ahead of her beam at the CPA" (``ahead_of_beam_at_cpa``), which
@@ -327,7 +328,7 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
                 (gt.east_m[i_cpa] - tg.east_m[i_cpa]) * math.sin(tg.course_rad[i_cpa])
         close = ts.min_separation_m < s.close_quarters_factor * R
         ts.ahead_of_beam_at_cpa = bool(ahead > 0.0 and close)
-        bcr = bow_crossing_range_m(gt, tg, i0)
+        bcr = bow_crossing_range_m(gt, tg, i0, s.min_sog_mps)       # (while she makes way)
         ts.bow_crossing_range_m = bcr
         ts.crossed_ahead_any = bcr is not None
         ts.crossed_ahead = bool(bcr is not None and close)

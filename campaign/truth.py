@@ -97,31 +97,40 @@ class GroundTruth:
                    wp_radius_m=own.wp_radius_m, **arrays)
 
     # ------------------------------------------------------------------------------ storage
-    def save_npz(self, path: str | Path, every_s: float = 0.5) -> None:
-        """Keep the ground truth (every ``every_s``) so a campaign can be re-scored without re-running."""
-        dt = float(np.median(np.diff(self.t_s))) if len(self.t_s) > 1 else every_s
-        idx = np.arange(0, len(self.t_s), max(1, int(round(every_s / dt))))
-        f = lambda a: np.asarray(a, float)[idx]                                # noqa: E731
+    def save_npz(self, path: str | Path) -> None:
+        """Keep the ground truth, every sample and the autopilot's mode by name, so that
+        ``campaign report --rescore`` gives the scores the run gave (``score_run`` of this object).
+        (Sessions before 20 kept every 0.5 s and only "GUIDED or not": re-scored, 4 of 1,064 runs
+        read as never handed back because the last sample, after the hand-back, was dropped.)"""
+        f = lambda a: np.asarray(a, float)                                     # noqa: E731
+        modes = sorted(set(self.mode))
+        code = {m: i for i, m in enumerate(modes)}
         arrays = {"t_s": f(self.t_s), "north_m": f(self.north_m), "east_m": f(self.east_m),
                   "cog_rad": f(self.cog_rad), "sog_mps": f(self.sog_mps),
-                  "guided": np.array([self.mode[i] == "GUIDED" for i in idx])}
+                  "mode_code": np.array([code[m] for m in self.mode], np.uint8 if len(modes) < 256 else np.int32)}
         for k, tg in enumerate(self.targets):
             arrays[f"tg{k}"] = np.stack([f(tg.north_m), f(tg.east_m), f(tg.course_rad), f(tg.speed_mps)])
         head = {"name": self.name, "waypoints": self.waypoints, "safety_radius_m": self.safety_radius_m,
                 "duration_s": self.duration_s, "cruise_speed_mps": self.cruise_speed_mps,
                 "wp_radius_m": self.wp_radius_m, "t_mission_complete_s": self.t_mission_complete_s,
-                "targets": [[tg.name, tg.mmsi, tg.length_m, tg.beam_m] for tg in self.targets]}
+                "modes": modes, "targets": [[tg.name, tg.mmsi, tg.length_m, tg.beam_m] for tg in self.targets]}
         np.savez_compressed(path, header=np.array(json.dumps(head)), **arrays)
 
     @classmethod
     def load_npz(cls, path: str | Path) -> "GroundTruth":
+        """``save_npz``'s file; one written before session 20 (every 0.5 s, ``guided`` flags) loads
+        with its modes as GUIDED / AUTO."""
         z = np.load(path)
         head = json.loads(str(z["header"]))
         targets = tuple(TargetTruth(nm, int(mm), *z[f"tg{k}"], ln, bm)
                         for k, (nm, mm, ln, bm) in enumerate(head["targets"]))
+        if "mode_code" in z:
+            names = head["modes"]
+            mode = tuple(names[int(c)] for c in z["mode_code"])
+        else:
+            mode = tuple("GUIDED" if g else "AUTO" for g in z["guided"])
         return cls(name=head["name"], t_s=z["t_s"], north_m=z["north_m"], east_m=z["east_m"],
-                   cog_rad=z["cog_rad"], sog_mps=z["sog_mps"],
-                   mode=tuple("GUIDED" if g else "AUTO" for g in z["guided"]), targets=targets,
+                   cog_rad=z["cog_rad"], sog_mps=z["sog_mps"], mode=mode, targets=targets,
                    waypoints=tuple(tuple(w) for w in head["waypoints"]), safety_radius_m=head["safety_radius_m"],
                    duration_s=head["duration_s"], cruise_speed_mps=head["cruise_speed_mps"],
                    wp_radius_m=head["wp_radius_m"], t_mission_complete_s=head["t_mission_complete_s"])

@@ -107,6 +107,25 @@ def test_lockstep_run_is_deterministic_and_closes_the_loop():
         assert seen.get(name, 0) <= 2, (name, seen.get(name))
 
 
+def test_the_stored_ground_truth_rescores_to_the_runs_own_score(tmp_path):
+    # campaign report --rescore scores truth/<case>.npz: it must be the run's ground truth, every
+    # sample and mode (the hand-back in the last samples included), so the scores are the run's
+    from campaign.score import score_run
+    from campaign.truth import GroundTruth
+
+    sc = load_scenario(SCENARIO_DIR / "crossing_starboard.toml")
+    truth = LockstepRun(sc, lockstep_config(load_config(DEFAULT_CONFIG), sc)).run().truth
+    truth.save_npz(tmp_path / "case.npz")
+    back = GroundTruth.load_npz(tmp_path / "case.npz")
+    assert back.mode == truth.mode and "GUIDED" in back.mode
+    for name in ("t_s", "north_m", "east_m", "cog_rad", "sog_mps"):
+        assert np.array_equal(getattr(back, name), getattr(truth, name)), name
+    for a, b in zip(back.targets, truth.targets, strict=True):
+        assert (a.name, a.mmsi, a.length_m, a.beam_m) == (b.name, b.mmsi, b.length_m, b.beam_m)
+        assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("north_m", "east_m", "course_rad", "speed_mps"))
+    assert score_run(back).to_dict() == score_run(truth).to_dict()
+
+
 def test_lockstep_config_describes_the_plants_boat(tmp_path):
     """The service plans with 1.2 x the scenario's radius, kept from the plant's hull where the
     scenario gives one (as tools/demo.py and the e2e harness do); else the configuration's hull."""

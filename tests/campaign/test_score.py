@@ -223,6 +223,31 @@ def test_the_bow_crossing_range_is_the_range_when_her_course_line_is_crossed_ahe
     assert ts.crossed_ahead is True
 
 
+def test_passing_ahead_of_a_crossing_vessel_that_has_stopped_is_no_bow_crossing():
+    # the crossing above, but she stops dead (speed 0, her last course kept) 3 s before the own ship
+    # gets to her course line: Rule 15's "crossing ahead" needs two vessels crossing
+    t, n, e, c, v = own_track(lambda x: -20.0 if 10 <= x < 150 else 0.0)
+    moving = straight_target(t, 600.0, 600.0, 270.0, 5.0)
+    i = int(np.flatnonzero(n >= 600.0)[0])          # the own ship crosses her course line here
+    t_stop = float(t[i]) - 3.0
+    stop = t >= t_stop
+    e_stopped = np.where(stop, 600.0 - 5.0 * t_stop, moving.east_m)
+    tg = TargetTruth("T", 200000001, moving.north_m, e_stopped, moving.course_rad,
+                     np.where(stop, 0.0, 5.0), 30.0, 8.0)
+    assert e[i] < e_stopped[i]                      # ahead of her
+    rs = score_run(truth(t, n, e, c, v, [tg]))
+    ts = rs.targets[0]
+    assert ts.encounter == CROSSING_GIVE_WAY and ts.min_separation_m < 4 * rs.safety_radius_m
+    assert ts.bow_crossing_range_m is None and ts.crossed_ahead is False and ts.crossed_ahead_any is False
+    assert "crossed_ahead" not in rs.flags
+    # still making way at the threshold (0.5 m/s): her bow is crossed
+    slow = TargetTruth("T", 200000001, moving.north_m, e_stopped, moving.course_rad,
+                       np.where(stop, ScoreSettings().min_sog_mps, 5.0), 30.0, 8.0)
+    ts = score_run(truth(t, n, e, c, v, [slow])).targets[0]
+    assert ts.bow_crossing_range_m == pytest.approx(math.hypot(n[i] - 600.0, e[i] - e_stopped[i]), abs=1e-6)
+    assert ts.crossed_ahead is True
+
+
 def test_crossing_ahead_far_off_is_counted_only_as_a_figure():
     # the same crossing, but the own ship turns 45 deg to port and crosses the bow ~205 m off
     t, n, e, c, v = own_track(lambda x: -45.0 if 10 <= x < 150 else 0.0)
