@@ -53,8 +53,9 @@ Definitions (every threshold is a field of :class:`ScoreSettings`; the defaults 
   onset (one already under way then was made for something else), with her on the own port side
   (relative bearing 180-360 deg) when it begins - the rule's "for a vessel on her own port side": one
   that turned the wrong way and is overtaking on the starboard quarter is not (session 15; the
-  measure before it, wherever she was, is the figure ``port_turn_class_at_onset``) - and for a
-  vessel that comes to close quarters (as crossing ahead; the wider counts are figures).
+  measure before it, wherever she was, is the figure ``port_turn_class_at_onset``), making way
+  then (SOG >= ``min_sog_mps``: a vessel lying stopped is not crossing) - and for a vessel that
+  comes to close quarters (as crossing ahead; the wider counts are figures).
 * **Excursion**: a stretch with ``|xte| > excursion_xte_m``, gaps shorter than ``merge_gap_s`` merged.
   **Weaving**: three alternating swings of the course (``|delta| > weave_deg``, 15 deg, starboard <->
   port) within ``weave_window_s`` (an alteration and its return to the leg are two swings, not a weave).
@@ -356,7 +357,10 @@ def _judge(gt, s, tg, ts: TargetScore, dev, rng, tcpa, i0: int, i_cpa: int) -> N
         # ... for "a vessel on her own port side" (Rule 17(c)): she is on it when the port swing begins
         # (one that turned the wrong way and is overtaking on the starboard quarter is not: random-0-0153)
         starts = i0 + off + np.flatnonzero(port & ~np.r_[False, port[:-1]])
-        ts.port_turn = close and any(_on_port_side(gt, tg, int(k)) for k in starts)
+        # ... and while she makes way: with a vessel lying stopped there is no crossing (Rule 17(c) is
+        # "in a crossing situation", between two vessels under way), only an obstacle to pass clear of
+        ts.port_turn = close and any(_on_port_side(gt, tg, int(k)) and float(tg.speed_mps[int(k)]) >= s.min_sog_mps
+                                     for k in starts)
 
 
 def _on_port_side(gt: GroundTruth, tg: TargetTruth, i: int) -> bool:

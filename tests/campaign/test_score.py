@@ -274,6 +274,30 @@ def test_a_port_alteration_under_way_at_the_onset_is_not_a_rule17c_turn_for_that
     assert ts.t_detect_s < 40.0 and ts.port_turn is True
 
 
+def test_a_port_swing_past_a_port_side_vessel_that_has_stopped_is_no_rule_17c_turn():
+    # she crosses from port (heading east) and stops dead at 50 s, on the own port bow; the own ship
+    # swings 40 deg to port at 60 s and passes her ~190 m off: no crossing is left for Rule 17(c)
+    t, n, e, c, v = own_track(lambda x: -40.0 if 60 <= x < 110 else 0.0)
+
+    def port_vessel(speed_after):
+        moving = straight_target(t, 600.0, -600.0, 90.0, 5.0)
+        after = t >= 50.0
+        east = np.where(after, -350.0 + speed_after * (t - 50.0), moving.east_m)
+        return TargetTruth("T", 200000001, moving.north_m, east, moving.course_rad,
+                           np.where(after, speed_after, 5.0), 30.0, 8.0)
+
+    stopped = port_vessel(0.0)
+    rs = score_run(truth(t, n, e, c, v, [stopped]))
+    ts = rs.targets[0]
+    k = int(np.flatnonzero(t >= 60.0)[0])
+    assert (math.atan2(stopped.east_m[k] - e[k], stopped.north_m[k] - n[k]) - c[k]) % (2 * math.pi) > math.pi
+    assert ts.encounter == CROSSING_STAND_ON and ts.min_separation_m < 4 * rs.safety_radius_m
+    assert ts.port_turn_after_onset is True and ts.port_turn is False and "rule17c_port_turn" not in rs.flags
+    # the same swing while she still makes way (at the threshold, 0.5 m/s) is one
+    ts = score_run(truth(t, n, e, c, v, [port_vessel(ScoreSettings().min_sog_mps)])).targets[0]
+    assert ts.min_separation_m < 4 * rs.safety_radius_m and ts.port_turn is True
+
+
 def test_a_port_turn_that_keeps_the_vessel_far_off_is_only_a_figure():
     # the early port turn of test_stand_on_held_and_port_turn_for_a_port_side_vessel, but 45 deg:
     # the vessel never comes within 4 R (271 m) - a port turn at any range, not at close quarters
