@@ -172,7 +172,7 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
 
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
            side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
-           colregs: bool):
+           colregs: bool, stopped: np.ndarray | None = None):
     """Apply the memory to this cycle's geometric classification (arrays changed in place) and
     return ``(active, targets)``: the mask of targets in a remembered, not yet clear encounter, and
     the ``TargetMemory`` tuple to carry on.
@@ -182,12 +182,24 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     (current DCPA/TCPA inside the in-extremis thresholds).  A remembered target keeps its latched
     class, role and side and counts as a risk until it is past and clear; a stand-on one becomes
     in extremis when the gate closes and stays so; a new risk target is remembered as classified.
+
+    ``stopped`` (per target, ``colregs`` profile): she is no longer under way (slower than
+    ``colregs.NOT_UNDER_WAY_SPEED_MPS``).  Rules 13-15 and 17 are rules between vessels under way
+    (Rule 3(i)): a remembered crossing, head-on or overtaking encounter with a vessel that has since
+    stopped is released, and she is taken as classified now - not under way, passed on either side,
+    or no risk at all.  (Campaign random-0-0996: a vessel crossing from starboard stopped off the
+    leg; holding the latched "pass astern of her" kept a 33 deg alteration for 90 s more, path 1.32.)
     """
     n = len(ids)
     active = np.zeros(n, dtype=bool)
     out: list[TargetMemory] = []
     E, R = _col.ENCOUNTERS, _col.ROLES
     mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
+    if mem and colregs and stopped is not None and np.count_nonzero(stopped):
+        for j in np.flatnonzero(stopped).tolist():      # Rule 3(i): the latched class no longer applies
+            m = mem.get(ids[j])
+            if m is not None and m.encounter is not Encounter.NOT_UNDER_WAY:
+                del mem[ids[j]]
     cand = np.asarray(risk).nonzero()[0].tolist()
     sd, rl = side, role
     if mem:

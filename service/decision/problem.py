@@ -199,7 +199,7 @@ class Problem:
                                        passing=role == _col.R_GIVE, under_way=ts >= _col.NOT_UNDER_WAY_SPEED_MPS)
 
         self._finish(s, memory, now_s, extremis, clear_of, cpa_stbd,
-                     lambda: (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty))
+                     lambda: (Lx, Ly, wx, wy, tc, a, b, inside, vtx, vty), ts)
 
     def _init_compiled(self, A: np.ndarray, own: OwnShip, s: DecisionSettings, c0: float, v0: float,
                        memory: EncounterMemory | None, now_s: float) -> None:
@@ -235,19 +235,21 @@ class Problem:
                       A[:, 3] >= _col.NOT_UNDER_WAY_SPEED_MPS, out)
             return out
 
-        self._finish(s, memory, now_s, extremis, clear_of, X[1], geom)
+        self._finish(s, memory, now_s, extremis, clear_of, X[1], geom, A[:, 3])
 
     def _finish(self, s: DecisionSettings, memory: EncounterMemory | None, now_s: float, extremis: np.ndarray,
-                clear_of, cpa_stbd: np.ndarray, geom) -> None:
+                clear_of, cpa_stbd: np.ndarray, geom, speed_mps: np.ndarray) -> None:
         """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths).
         ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles;
-        ``geom()``: the solver inputs' per-target arrays (called only when the solver needs them)."""
+        ``geom()``: the solver inputs' per-target arrays (called only when the solver needs them);
+        ``speed_mps``: the targets' speeds (a remembered vessel that has stopped is released)."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
         self.now_s = float(now_s)
         self.memory_in = memory
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
-            clear_of, extremis, s.profile == "colregs")
+            clear_of, extremis, s.profile == "colregs",
+            stopped=speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS if memory is not None and memory.targets else None)
         # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
         role = self.role
         if _sk.actors is not None and self.n:     # compiled: the same masks and counts, one call

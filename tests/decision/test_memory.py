@@ -15,7 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from service.decision import Action, DecisionSettings, Encounter, OwnShip, Role, Target, decide
+from service.decision import Action, DecisionSettings, Encounter, OwnShip, Role, Side, Target, decide
+from service.decision.colregs import NOT_UNDER_WAY_SPEED_MPS
 from service.decision.decide import HOLD_TOLERANCE, build_problem
 from service.decision.memory import FORGET_S, EncounterMemory, Manoeuvre, TargetMemory, past_and_clear
 
@@ -54,6 +55,30 @@ def test_give_way_crossing_stays_give_way_when_the_target_draws_onto_the_port_bo
     assert enc(decide(OWN, later, S), "x").encounter is Encounter.CROSSING_STAND_ON
     a2 = enc(decide(OWN, later, S, memory=d1.memory, now_s=20.0), "x")
     assert a2.encounter is Encounter.CROSSING_GIVE_WAY and a2.role is Role.GIVE_WAY
+
+
+def test_a_remembered_vessel_that_stops_is_released_rule_3i():
+    """Rules 13-15 and 17 are rules between vessels under way (Rule 3(i)): once a vessel the own ship
+    was giving way to in a crossing has stopped, "pass astern of her" no longer applies - she is an
+    obstacle to keep clear of on either side, or no risk at all."""
+    d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(d1, "x").encounter is Encounter.CROSSING_GIVE_WAY and d1.memory.get("x").side == -1
+    # 30 s later she lies stopped 300 m ahead, 40 m to starboard of the own course: still a risk
+    d2 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0)
+    a2 = enc(d2, "x")
+    assert a2.encounter is Encounter.NOT_UNDER_WAY and a2.required_side is Side.ANY and a2.risk
+    m2 = d2.memory.get("x")
+    assert m2.encounter is Encounter.NOT_UNDER_WAY and m2.side == 0 and m2.first_seen_s == 30.0
+    # making way, however slowly, she keeps the latched class and side (Rule 8(d))
+    slow = [Target("x", 300.0, 40.0, D(270), NOT_UNDER_WAY_SPEED_MPS + 0.01)]
+    a3 = enc(decide(OWN, slow, S, memory=d1.memory, now_s=30.0), "x")
+    assert a3.encounter is Encounter.CROSSING_GIVE_WAY and a3.required_side is Side.PORT
+    # stopped outside the risk gate: the encounter is over
+    d4 = decide(OWN, [Target("x", 300.0, 400.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0)
+    assert d4.memory.get("x") is None and d4.action is Action.KEEP
+    # a vessel remembered as not under way stays so while stopped (nothing to release)
+    d5 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d2.memory, now_s=31.0)
+    assert d5.memory.get("x").first_seen_s == 30.0
 
 
 def test_stand_on_vessel_that_acted_keeps_acting_until_past_and_clear():
@@ -304,7 +329,6 @@ def test_a_vessel_converging_alongside_is_resolved_not_postponed():
 
 # -- issue 12: resolve.time_to_clear against an independent propagation ------------------------------
 
-from service.decision import Side  # noqa: E402
 from service.decision.resolve import SPAN_S, STEP_S, time_to_clear  # noqa: E402
 
 _SIGN = {Side.PORT: -1, Side.STARBOARD: 1, Side.ANY: 0}

@@ -237,3 +237,15 @@ def test_standing_on_past_the_last_waypoint_slows_lets_her_pass_and_completes():
     assert_seamanlike(res, s)
     assert not any(t.port_turn for t in s.targets)           # the turn back waits for her CPA (Rule 17(c))
     assert res.service["stand_on_arrivals"] > 0
+
+
+def test_a_crossing_vessel_that_stops_is_passed_clear_without_holding_the_crossing_rule():
+    """Session 20 (memory.recall, Rule 3(i); campaign random-0-0996): a vessel crossing from starboard
+    stopped off the leg, and the latched "pass astern of her" held a 33 deg alteration 90 s longer than
+    needed (213 s in GUIDED, path 1.32)."""
+    res, s = run(DATA / "crossing_vessel_stops.toml")
+    assert_seamanlike(res, s)
+    (t,) = risk_targets(s)
+    assert t.encounter == "crossing_give_way" and t.first_side == "starboard" and t.apparent
+    assert s.guided_s <= 150.0, s.guided_s
+    assert s.path_ratio <= 1.15, s.path_ratio
