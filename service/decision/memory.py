@@ -47,8 +47,12 @@ __all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "re
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
 FORGET_S = 10.0
 #: a vessel the own ship stands on for (or acted for in extremis) whose CPA is still ahead but this many
-#: widened risk gates off (330 m at the defaults) is past and clear: no close-quarters situation is
-#: left in which Rule 17(c) could matter (Rule 8(d); Rule 17 applies while risk of collision exists).
+#: widened risk gates off (220 m at the defaults; 3 R and more at the campaign's hull-scaled radius,
+#: where its evaluator draws close quarters at 4 R_min = 200 m) is past and clear: no close-quarters
+#: situation is left in which Rule 17(c) could matter (Rule 8(d); Rule 17 applies while risk of
+#: collision exists).  3 gates (330 m, session 14) held in-extremis alterations for minutes with her
+#: CPA at the mission course 190-320 m off (random-0-0946: 78 deg for 170 s, path 1.73; at 2: 1.17,
+#: and on the whole campaign path mean 1.0570 -> 1.0544, no flag changed - session 20).
 #: Before, she had to have passed, and a vessel on the port side 1 km off with her CPA 1 km off held
 #: the helm for 340 s (random-0-0654, 0893: the missions were not completed).  Only while she is under
 #: way: the return's leg passed two stopped ones 170-190 m off, inside close quarters, on a port swing
@@ -56,7 +60,7 @@ FORGET_S = 10.0
 #: keeps its side rule (passing ahead of a crossing vessel stays unclear however far), and
 #: ``resolve.time_to_clear`` does not count it (``postponed=False``): there a far CPA is reached by
 #: sailing away, and rewarding it replaced a speed reduction by a 46 deg excursion (trafficgen 40)
-FAR_CLEAR_GATES = 3.0
+FAR_CLEAR_GATES = 2.0
 
 _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}

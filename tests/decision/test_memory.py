@@ -146,14 +146,15 @@ def test_passing_counts_as_clear_only_for_a_give_way_encounter():
 
 def test_a_stand_on_vessel_whose_cpa_is_far_off_is_past_and_clear():
     """Session 14, from the rule: a vessel the own ship stands on for (or acted for in extremis) whose
-    CPA at the assessed velocity is still ahead but three widened gates off (330 m at the defaults)
-    leaves no close-quarters situation, so she no longer holds the helm (random-0-0654: a port-side
+    CPA at the assessed velocity is still ahead but two widened gates off (220 m at the defaults; three
+    before session 20) leaves no close-quarters situation, so she no longer holds the helm (random-0-0654: a port-side
     vessel 1 km off with her CPA 1 km off held it 340 s), on either side.  Not one that has stopped
     (the return's leg passed two 170-190 m off before passing them: random-0-0457, 0505), not a
     give-way encounter on the wrong side (passing ahead stays unclear), not one metre inside the
     far gate, not for ``resolve`` (``postponed=False``: an excursion), never inside the cone."""
     s = DecisionSettings()
-    far = 3.0 * (s.dcpa_threshold_m * (1.0 + s.clear_margin_frac))
+    far = 2.0 * (s.dcpa_threshold_m * (1.0 + s.clear_margin_frac))
+    assert far == pytest.approx(220.0)
 
     def clear(dcpa, stb, side, give, postponed=True, under_way=True, cone=False):
         return bool(past_and_clear([cone], [dcpa], [40.0], [max(dcpa, 400.0)], [6.0], [stb], [side], s,
@@ -176,7 +177,7 @@ def test_past_and_clear_far_off_at_its_edges():
     relative speed *below* 0.05 m/s (exactly 0.05 m/s is motion: the CPA rules apply)."""
     s = DecisionSettings()
     wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
-    far = 3.0 * wide
+    far = 2.0 * wide
     stand_on = dict(passing=[False])
     assert past_and_clear([False], [far], [0.0], [far], [6.0], [-far], [0], s, **stand_on)[0]
     assert past_and_clear([False], [far], [40.0], [500.0], [6.0], [-far], [0], s, **stand_on)[0]   # default
