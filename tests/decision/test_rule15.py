@@ -131,6 +131,27 @@ def test_the_way_back_holds_the_avoidance_only_when_it_clears_and_passes_astern(
     assert bow_crossing_holds(OWN, held, [x, Target("h2", -900.0, -900.0, D(180.0), 3.0)], S)
 
 
+def test_the_way_back_holds_an_avoidance_that_grazes_a_safety_region_as_a_committed_one_is_held():
+    """Session 20 (random-0-0860: the avoidance course grazed a vessel's ellipse by 0.4 %, the hold was
+    refused and the way back crossed 147 m ahead of another): the held course is a committed manoeuvre
+    held on, judged in the same band (``decide.HOLD_TOLERANCE``: a clearance within 1 % of the safety
+    radius).  A vessel lying stopped 400 m ahead on the held course, 49.8 m to its side (0.4 % inside
+    the 50 m radius): held; 49.0 m (2 % inside): not."""
+    x = Target("x", 600.0, 300.0, D(270.0), 2.0)
+    held = OwnShip(0.0, 0.0, D(40.0), 5.0)
+    c = D(40.0)
+
+    def lying(off_m):
+        return Target("g", 400.0 * math.cos(c) - off_m * math.sin(c), 400.0 * math.sin(c) + off_m * math.cos(c),
+                      0.0, 0.0)
+
+    R = S.safety_radius_m
+    assert bow_crossing_holds(OWN, held, [x, lying(1.2 * R)], S)          # well clear
+    assert bow_crossing_holds(OWN, held, [x, lying(0.996 * R)], S)        # 0.4 % inside
+    assert not bow_crossing_holds(OWN, held, [x, lying(0.98 * R)], S)     # 2 % inside
+    assert not bow_crossing_holds(OWN, held, [x, lying(0.5 * R)], S)
+
+
 # -- colregs.crossing_ahead_forbidden and the fitness's side gate ------------------------------------
 
 def test_which_vessels_no_manoeuvre_may_pass_ahead_of():

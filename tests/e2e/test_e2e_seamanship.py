@@ -249,3 +249,14 @@ def test_a_crossing_vessel_that_stops_is_passed_clear_without_holding_the_crossi
     assert t.encounter == "crossing_give_way" and t.first_side == "starboard" and t.apparent
     assert s.guided_s <= 150.0, s.guided_s
     assert s.path_ratio <= 1.15, s.path_ratio
+
+
+def test_the_way_back_holds_an_avoidance_course_that_grazes_a_safety_region():
+    """Session 20 (rule15._safe within decide.HOLD_TOLERANCE; campaign random-0-0860): the hold was
+    refused for a 0.4 % graze of a vessel's ellipse, and the way back crossed 147 m ahead of the bow of
+    a vessel crossing from starboard."""
+    res, s = run(DATA / "way_back_across_a_bow_grazing.toml")
+    assert_seamanlike(res, s)
+    crossing = [t for t in s.targets if t.encounter == "crossing_give_way"]
+    assert crossing and not any(t.crossed_ahead_any for t in crossing)
+    assert res.service["bow_crossing_holds"] > 0
