@@ -81,6 +81,71 @@ def test_a_remembered_vessel_that_stops_is_released_rule_3i():
     assert d5.memory.get("x").first_seen_s == 30.0
 
 
+def test_a_stopped_vessel_keeps_her_latched_class_in_the_paper_profile():
+    """The paper's Fig 5 has no "not under way" class: its profile keeps the latch (the release is the
+    colregs profile's Rule 3(i))."""
+    sp = DecisionSettings(profile="paper", rule8_min_course_change_rad=D(33.0))
+    d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], sp, memory=EncounterMemory(), now_s=0.0)
+    latched = d1.memory.get("x")
+    assert latched is not None
+    d2 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], sp, memory=d1.memory, now_s=30.0)
+    m2 = d2.memory.get("x")
+    assert m2 is not None and (m2.encounter, m2.side, m2.first_seen_s) == (latched.encounter, latched.side, 0.0)
+
+
+def _recall(memory, ids, now_s, enc, role, side, turn, risk, clear, extremis, colregs=True, stopped=None):
+    """``memory.recall`` on plain lists (codes as ``colregs``), ``clear`` the past-and-clear answer."""
+    from service.decision.memory import recall
+
+    a = lambda x, t=np.int8: np.array(x, dtype=t)      # noqa: E731
+    E, R, Sd, T = a(enc), a(role), a(side), a(turn)
+    active, out = recall(memory, ids, now_s, E, R, Sd, T, a(risk, bool), lambda sd, rl: a(clear, bool),
+                         a(extremis, bool), colregs, None if stopped is None else a(stopped, bool))
+    return active, {m.target_id: m for m in out}, (E, R, Sd, T)
+
+
+def test_recall_releases_each_clear_target_and_keeps_the_others_in_order():
+    """One remembered target past and clear is forgotten; the next, not clear, stays remembered, and a
+    new risk target beside them is remembered as classified (mutants: a ``break`` for the ``continue``,
+    the candidates' union made an intersection)."""
+    from service.decision import colregs as col
+
+    tm = lambda tid, enc, role, side, turn: TargetMemory(tid, enc, role, side, turn, 0.0, 9.0)   # noqa: E731
+    mem = EncounterMemory(9.0, (tm("a", Encounter.CROSSING_GIVE_WAY, Role.GIVE_WAY, -1, 1),
+                                tm("b", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1)), None)
+    active, out, (E, R, Sd, T) = _recall(
+        mem, ["a", "b", "c"], 10.0, enc=[col.E_NO, col.E_NO, col.E_OVT], role=[0, 0, col.R_GIVE],
+        side=[0, 0, 0], turn=[0, 0, 0], risk=[False, False, True], clear=[True, False, False],
+        extremis=[False, False, False])
+    assert active.tolist() == [False, True, True]
+    assert set(out) == {"b", "c"}
+    assert out["b"].encounter is Encounter.HEAD_ON and out["b"].first_seen_s == 0.0 and out["b"].last_seen_s == 10.0
+    assert out["c"].encounter is Encounter.OVERTAKING and out["c"].first_seen_s == 10.0
+    assert (E[1], Sd[1], T[1]) == (col.E_HEAD, -1, 1)          # the latched class applied to this cycle
+
+
+def test_recall_restricts_port_turns_in_extremis_only_for_a_crossing_stand_on_vessel():
+    """Rule 17(c) is for a vessel crossing from port: a stand-on vessel being overtaken that comes into
+    extremis gets no turn restriction from the latch (Rule 17(a)(ii)/(b) then turns away from her
+    passing side: ``Problem._finish``)."""
+    from service.decision import colregs as col
+
+    for enc, want in ((Encounter.CROSSING_STAND_ON, 1), (Encounter.BEING_OVERTAKEN, 0)):
+        mem = EncounterMemory(9.0, (TargetMemory("s", enc, Role.STAND_ON, 0, 0, 0.0, 9.0),), None)
+        _, out, (_, R, _, T) = _recall(mem, ["s"], 10.0, enc=[col.E_NO], role=[0], side=[0], turn=[0],
+                                       risk=[False], clear=[False], extremis=[True])
+        assert out["s"].role is Role.IN_EXTREMIS and R[0] == col.R_EXT
+        assert out["s"].turn == want and T[0] == want, enc
+
+
+def test_recall_keeps_an_absent_target_for_exactly_forget_s():
+    """Missing from the input, a remembered target is kept while ``now - last_seen <= FORGET_S``."""
+    mem = EncounterMemory(100.0, (TargetMemory("gone", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 50.0, 100.0),), None)
+    for dt, kept in ((0.0, True), (FORGET_S, True), (FORGET_S + 1e-6, False)):
+        _, out, _ = _recall(mem, [], 100.0 + dt, enc=[], role=[], side=[], turn=[], risk=[], clear=[], extremis=[])
+        assert ("gone" in out) is kept, dt
+
+
 def test_stand_on_vessel_that_acted_keeps_acting_until_past_and_clear():
     """Rule 17(a)(ii)/(b): in extremis the stand-on vessel acts - and does not return to standing on
     because her own action opened the TCPA again; Rule 17(c): never to port for a vessel on her port side."""
