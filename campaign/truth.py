@@ -100,8 +100,8 @@ class GroundTruth:
     def save_npz(self, path: str | Path) -> None:
         """Keep the ground truth, every sample and the autopilot's mode by name, so that
         ``campaign report --rescore`` gives the scores the run gave (``score_run`` of this object).
-        (Sessions before 20 kept every 0.5 s and only "GUIDED or not": re-scored, 4 of 1,064 runs
-        read as never handed back because the last sample, after the hand-back, was dropped.)"""
+        (Sessions before 20 kept every 0.5 s and only "GUIDED or not": re-scored, 9 of 1,064 runs
+        read as never handed back instead of 5 - the last samples, after the hand-back, were dropped.)"""
         f = lambda a: np.asarray(a, float)                                     # noqa: E731
         modes = sorted(set(self.mode))
         code = {m: i for i, m in enumerate(modes)}

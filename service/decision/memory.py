@@ -42,7 +42,7 @@ from ._fastinit import fast_frozen_init
 from .types import DecisionSettings, Encounter, Role
 
 __all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
-           "FORGET_S", "FAR_CLEAR_GATES"]
+           "FORGET_S", "FAR_CLEAR_GATES", "UNDER_WAY_AGAIN_FACTOR"]
 
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
 FORGET_S = 10.0
@@ -56,11 +56,16 @@ FORGET_S = 10.0
 #: Before, she had to have passed, and a vessel on the port side 1 km off with her CPA 1 km off held
 #: the helm for 340 s (random-0-0654, 0893: the missions were not completed).  Only while she is under
 #: way: the return's leg passed two stopped ones 170-190 m off, inside close quarters, on a port swing
-#: before they were passed (random-0-0457, 0505: Rule 17(c) in the campaign).  A give-way encounter
+#: before they were passed (random-0-0457, 0505: Rule 17(c) in the campaign; since session 20 a
+#: remembered vessel that stops is released from her stand-on class first: ``recall``).  A give-way encounter
 #: keeps its side rule (passing ahead of a crossing vessel stays unclear however far), and
 #: ``resolve.time_to_clear`` does not count it (``postponed=False``): there a far CPA is reached by
 #: sailing away, and rewarding it replaced a speed reduction by a 46 deg excursion (trafficgen 40)
 FAR_CLEAR_GATES = 2.0
+
+#: a vessel remembered as not under way is a new encounter once making this many times
+#: ``colregs.NOT_UNDER_WAY_SPEED_MPS`` (0.5 m/s, ~1 kn) again: hysteresis against the stop's release
+UNDER_WAY_AGAIN_FACTOR = 2.0
 
 _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}
@@ -176,7 +181,7 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
 
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
            side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
-           colregs: bool, stopped: np.ndarray | None = None):
+           colregs: bool, speed_mps: np.ndarray | None = None):
     """Apply the memory to this cycle's geometric classification (arrays changed in place) and
     return ``(active, targets)``: the mask of targets in a remembered, not yet clear encounter, and
     the ``TargetMemory`` tuple to carry on.
@@ -187,23 +192,30 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     class, role and side and counts as a risk until it is past and clear; a stand-on one becomes
     in extremis when the gate closes and stays so; a new risk target is remembered as classified.
 
-    ``stopped`` (per target, ``colregs`` profile): she is no longer under way (slower than
-    ``colregs.NOT_UNDER_WAY_SPEED_MPS``).  Rules 13-15 and 17 are rules between vessels under way
-    (Rule 3(i)): a remembered crossing, head-on or overtaking encounter with a vessel that has since
-    stopped is released, and she is taken as classified now - not under way, passed on either side,
-    or no risk at all.  (Campaign random-0-0996: a vessel crossing from starboard stopped off the
-    leg; holding the latched "pass astern of her" kept a 33 deg alteration for 90 s more, path 1.32.)
-    """
+    ``speed_mps`` (per target, ``colregs`` profile): the latch holds only while she keeps the way she
+    was latched with.  Rules 13-15 and 17 are rules between vessels under way (Rule 3(i)): a remembered
+    crossing, head-on or overtaking encounter with a vessel that has since stopped (slower than
+    ``colregs.NOT_UNDER_WAY_SPEED_MPS``) is released, and she is taken as classified now - not under
+    way, passed on either side, or no risk at all (campaign random-0-0996: a vessel crossing from
+    starboard stopped off the leg; holding the latched "pass astern of her" kept a 33 deg alteration
+    90 s longer, path 1.32).  Likewise a vessel remembered as not under way that is making way again
+    (``UNDER_WAY_AGAIN_FACTOR`` x that speed: hysteresis, so a vessel drifting about the threshold
+    keeps whichever class she has) is a new encounter, classified as she is now - her Rule 15 side
+    comes back.
+        """
     n = len(ids)
     active = np.zeros(n, dtype=bool)
     out: list[TargetMemory] = []
     E, R = _col.ENCOUNTERS, _col.ROLES
     mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
-    if mem and colregs and stopped is not None and np.count_nonzero(stopped):
-        for j in np.flatnonzero(stopped).tolist():      # Rule 3(i): the latched class no longer applies
-            m = mem.get(ids[j])
-            if m is not None and m.encounter is not Encounter.NOT_UNDER_WAY:
-                del mem[ids[j]]
+    if mem and colregs and speed_mps is not None and len(ids):
+        v = np.asarray(speed_mps, dtype=float)
+        still = v < _col.NOT_UNDER_WAY_SPEED_MPS
+        going = v >= UNDER_WAY_AGAIN_FACTOR * _col.NOT_UNDER_WAY_SPEED_MPS
+        for j, tid in enumerate(ids):                   # Rule 3(i): the latched class no longer applies
+            m = mem.get(tid)
+            if m is not None and (still[j] if m.encounter is not Encounter.NOT_UNDER_WAY else going[j]):
+                del mem[tid]
     cand = np.asarray(risk).nonzero()[0].tolist()
     sd, rl = side, role
     if mem:

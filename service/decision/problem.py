@@ -242,14 +242,15 @@ class Problem:
         """The encounter memory applied, the actors, Rule 17 for an overtaking vessel (both paths).
         ``clear_of(side, role)``: ``memory.past_and_clear`` per target for those sides and roles;
         ``geom()``: the solver inputs' per-target arrays (called only when the solver needs them);
-        ``speed_mps``: the targets' speeds (a remembered vessel that has stopped is released)."""
+        ``speed_mps``: the targets' speeds (a remembered vessel that has stopped, or got under way
+        again, is released: ``memory.recall``)."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
         self.now_s = float(now_s)
         self.memory_in = memory
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
             clear_of, extremis, s.profile == "colregs",
-            stopped=speed_mps < _col.NOT_UNDER_WAY_SPEED_MPS if memory is not None and memory.targets else None)
+            speed_mps=speed_mps)
         # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
         role = self.role
         if _sk.actors is not None and self.n:     # compiled: the same masks and counts, one call

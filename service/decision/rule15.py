@@ -22,6 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from . import colregs as _col
+from .decide import HOLD_TOLERANCE               # (decide does not import this module: no cycle)
 from .frames import wrap_pi
 from .problem import Problem
 from .rule17c import CLOSE_QUARTERS_MARGIN_FRAC, _cpa
@@ -62,14 +63,13 @@ def crosses_ahead(own: OwnShip, t: Target, settings: DecisionSettings) -> bool:
 def _safe(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> bool:
     """``own``'s velocity, as a zero manoeuvre from it, violates none of ``decide()``'s constraints
     beyond the band a committed manoeuvre is held in (``decide.HOLD_TOLERANCE``: a clearance within
-    1 % of the safety region): no target's safety ellipse entered within the horizon, no required side
-    broken (``Problem.fitness``).  The held course is the avoidance's, which passes astern of the
+    1 % of the safety region; a required side "broken" only by a pass at 98 % of the risk gate or
+    more): no target's safety ellipse entered within the horizon, no required side broken
+    (``Problem.fitness``).  The held course is the avoidance's, which passes astern of the
     vessel it keeps clear of - often within the risk gate (random-0-0309: 77 m astern, where the way
     back crossed 139 m ahead) - but clear of her ellipse.  It is a committed manoeuvre held on, and
     judged as one (session 20: random-0-0860's avoidance course grazed her ellipse by 0.4 %, the hold
     was refused, and the way back crossed 147 m ahead of her)."""
-    from .decide import HOLD_TOLERANCE          # (decide imports this module's neighbours, not it)
-
     p = Problem(own, targets, settings)
     return float(p.fitness.violation(np.zeros((1, 2)))[0]) <= HOLD_TOLERANCE
 

@@ -126,6 +126,24 @@ def test_the_stored_ground_truth_rescores_to_the_runs_own_score(tmp_path):
     assert score_run(back).to_dict() == score_run(truth).to_dict()
 
 
+def test_a_ground_truth_file_from_before_session_20_still_loads(tmp_path):
+    # the old layout: every 0.5 s, the mode only as "GUIDED or not" (``guided``), no "modes" in the header
+    import json
+
+    from campaign.truth import GroundTruth
+
+    t = np.arange(0.0, 2.0, 0.5)
+    head = {"name": "old", "waypoints": [[0.0, 0.0], [100.0, 0.0]], "safety_radius_m": 50.0, "duration_s": 2.0,
+            "cruise_speed_mps": 5.0, "wp_radius_m": 5.0, "t_mission_complete_s": None,
+            "targets": [["T", 200000001, 30.0, 8.0]]}
+    np.savez_compressed(tmp_path / "old.npz", header=np.array(json.dumps(head)), t_s=t, north_m=5.0 * t,
+                        east_m=0.0 * t, cog_rad=0.0 * t, sog_mps=5.0 + 0.0 * t,
+                        guided=np.array([False, True, True, False]), tg0=np.stack([t, t, 0.0 * t, 1.0 + 0.0 * t]))
+    gt = GroundTruth.load_npz(tmp_path / "old.npz")
+    assert gt.mode == ("AUTO", "GUIDED", "GUIDED", "AUTO") and np.array_equal(gt.north_m, 5.0 * t)
+    assert gt.targets[0].name == "T" and gt.targets[0].length_m == 30.0 and np.array_equal(gt.targets[0].speed_mps, 1.0 + 0.0 * t)
+
+
 def test_lockstep_config_describes_the_plants_boat(tmp_path):
     """The service plans with 1.2 x the scenario's radius, kept from the plant's hull where the
     scenario gives one (as tools/demo.py and the e2e harness do); else the configuration's hull."""

@@ -93,15 +93,60 @@ def test_a_stopped_vessel_keeps_her_latched_class_in_the_paper_profile():
     assert m2 is not None and (m2.encounter, m2.side, m2.first_seen_s) == (latched.encounter, latched.side, 0.0)
 
 
-def _recall(memory, ids, now_s, enc, role, side, turn, risk, clear, extremis, colregs=True, stopped=None):
+def _recall(memory, ids, now_s, enc, role, side, turn, risk, clear, extremis, colregs=True, speed=None):
     """``memory.recall`` on plain lists (codes as ``colregs``), ``clear`` the past-and-clear answer."""
     from service.decision.memory import recall
 
     a = lambda x, t=np.int8: np.array(x, dtype=t)      # noqa: E731
     E, R, Sd, T = a(enc), a(role), a(side), a(turn)
     active, out = recall(memory, ids, now_s, E, R, Sd, T, a(risk, bool), lambda sd, rl: a(clear, bool),
-                         a(extremis, bool), colregs, None if stopped is None else a(stopped, bool))
+                         a(extremis, bool), colregs, None if speed is None else a(speed, float))
     return active, {m.target_id: m for m in out}, (E, R, Sd, T)
+
+
+def test_a_vessel_that_stops_and_gets_under_way_again_is_a_new_encounter_with_hysteresis():
+    """The release works both ways (review of session 20): once she makes way again a vessel
+    remembered as not under way is classified afresh - her Rule 15 side comes back - but only from
+    twice the not-under-way speed (0.5 m/s): one drifting between 0.25 and 0.5 m/s keeps whichever
+    class she has, stopped or crossing."""
+    d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    d2 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0)
+    assert d2.memory.get("x").encounter is Encounter.NOT_UNDER_WAY
+    going = [Target("x", 300.0, 40.0, D(250), 3.0)]        # under way again, crossing from starboard
+    assert enc(decide(OWN, going, S), "x").encounter is Encounter.CROSSING_GIVE_WAY
+    d3 = decide(OWN, going, S, memory=d2.memory, now_s=40.0)
+    a3 = enc(d3, "x")
+    assert a3.encounter is Encounter.CROSSING_GIVE_WAY and a3.required_side is Side.PORT
+    assert d3.memory.get("x").first_seen_s == 40.0
+    # drifting between the thresholds: the class she has is kept, either way
+    drift = lambda v: [Target("x", 300.0, 40.0, D(250), v)]          # noqa: E731
+    assert decide(OWN, drift(0.4), S, memory=d2.memory, now_s=40.0).memory.get("x").encounter is Encounter.NOT_UNDER_WAY
+    assert decide(OWN, drift(0.4), S, memory=d1.memory, now_s=40.0).memory.get("x").encounter is Encounter.CROSSING_GIVE_WAY
+    assert decide(OWN, drift(0.5), S, memory=d2.memory, now_s=40.0).memory.get("x").first_seen_s == 40.0
+
+
+def test_recall_releases_on_speed_at_both_thresholds():
+    """``recall(speed_mps=...)`` directly: a latched crossing released below 0.25 m/s (not at it), a
+    latched not-under-way one at 0.5 m/s (not below), the paper profile never, and a vessel absent
+    from the input is not touched."""
+    from service.decision import colregs as col
+
+    def after(enc, v, colregs=True):
+        mem = EncounterMemory(9.0, (TargetMemory("x", enc, Role.GIVE_WAY, -1 if enc is not Encounter.NOT_UNDER_WAY else 0,
+                                                 1 if enc is not Encounter.NOT_UNDER_WAY else 0, 0.0, 9.0),), None)
+        _, out, _ = _recall(mem, ["x"], 10.0, enc=[col.E_NO], role=[0], side=[0], turn=[0], risk=[False],
+                            clear=[False], extremis=[False], colregs=colregs, speed=[v])
+        return out.get("x")
+
+    assert after(Encounter.CROSSING_GIVE_WAY, 0.2499) is None              # released, no risk now: gone
+    assert after(Encounter.CROSSING_GIVE_WAY, 0.25).encounter is Encounter.CROSSING_GIVE_WAY
+    assert after(Encounter.CROSSING_GIVE_WAY, 0.0, colregs=False).encounter is Encounter.CROSSING_GIVE_WAY
+    assert after(Encounter.NOT_UNDER_WAY, 0.4999).encounter is Encounter.NOT_UNDER_WAY
+    assert after(Encounter.NOT_UNDER_WAY, 0.5) is None
+    mem = EncounterMemory(9.0, (TargetMemory("gone", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 9.0),), None)
+    _, out, _ = _recall(mem, ["y"], 10.0, enc=[col.E_NO], role=[0], side=[0], turn=[0], risk=[False],
+                        clear=[False], extremis=[False], speed=[0.0])
+    assert out["gone"].encounter is Encounter.HEAD_ON
 
 
 def test_recall_releases_each_clear_target_and_keeps_the_others_in_order():
