@@ -202,24 +202,29 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     (``UNDER_WAY_AGAIN_FACTOR`` x that speed: hysteresis, so a vessel drifting about the threshold
     keeps whichever class she has) is a new encounter, classified as she is now - her Rule 15 side
     comes back.
-        """
+    """
     n = len(ids)
     active = np.zeros(n, dtype=bool)
     out: list[TargetMemory] = []
     E, R = _col.ENCOUNTERS, _col.ROLES
     mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
-    if mem and colregs and speed_mps is not None and len(ids):
-        v = np.asarray(speed_mps, dtype=float)
-        still = v < _col.NOT_UNDER_WAY_SPEED_MPS
-        going = v >= UNDER_WAY_AGAIN_FACTOR * _col.NOT_UNDER_WAY_SPEED_MPS
-        for j, tid in enumerate(ids):                   # Rule 3(i): the latched class no longer applies
-            m = mem.get(tid)
-            if m is not None and (still[j] if m.encounter is not Encounter.NOT_UNDER_WAY else going[j]):
-                del mem[tid]
     cand = np.asarray(risk).nonzero()[0].tolist()
     sd, rl = side, role
     if mem:
-        pos = {j: mem[tid] for j, tid in enumerate(ids) if tid in mem}
+        release = colregs and speed_mps is not None
+        if release:
+            v = np.asarray(speed_mps, dtype=float)
+            still = (v < _col.NOT_UNDER_WAY_SPEED_MPS).tolist()
+            going = (v >= UNDER_WAY_AGAIN_FACTOR * _col.NOT_UNDER_WAY_SPEED_MPS).tolist()
+        pos = {}
+        for j, tid in enumerate(ids):
+            m = mem.get(tid)
+            if m is None:
+                continue
+            if release and (still[j] if m.encounter is not Encounter.NOT_UNDER_WAY else going[j]):
+                del mem[tid]                            # Rule 3(i): the latched class no longer applies
+                continue
+            pos[j] = m
         cand = sorted(set(cand) | set(pos))
         if pos:
             sd, rl = side.copy(), role.copy()
