@@ -42,7 +42,7 @@ from ._fastinit import fast_frozen_init
 from .types import DecisionSettings, Encounter, Role
 
 __all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
-           "FORGET_S", "FAR_CLEAR_GATES", "UNDER_WAY_AGAIN_FACTOR"]
+           "FORGET_S", "FAR_CLEAR_GATES", "UNDER_WAY_AGAIN_FACTOR", "STOP_CONFIRM_S"]
 
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
 FORGET_S = 10.0
@@ -67,6 +67,16 @@ FAR_CLEAR_GATES = 2.0
 #: ``colregs.NOT_UNDER_WAY_SPEED_MPS`` (0.5 m/s, ~1 kn) again: hysteresis against the stop's release
 UNDER_WAY_AGAIN_FACTOR = 2.0
 
+#: a remembered vessel under way is released as stopped only once she has been reported stopped for
+#: longer than this (s of autopilot time, from the first cycle that saw her so): one AIS report is
+#: not enough.  A report stands until the vessel's next one - at most 10 s later for a class A vessel
+#: under way, 30 s for a class B one (ITU-R M.1371; 5 s more here for its delivery: the autopilot
+#: forwards AIS_VESSEL at 1 Hz) - so a single forged or garbled "SOG 0" is overwritten by her next
+#: genuine report before it can release the latch and make the own ship stand down mid-encounter (a seaman, too, confirms by radar or eye that a vessel has really
+#: stopped before treating her as an obstacle).  Getting under way again needs no confirmation: she
+#: is classified afresh at once, the cautious side.
+STOP_CONFIRM_S = 35.0
+
 _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}
 
@@ -81,16 +91,21 @@ class TargetMemory:
     turn: int                 # turn restriction: +1 no port alteration, -1 no starboard, 0 free
     first_seen_s: float
     last_seen_s: float
+    stopped_since_s: float | None = None   # under way when latched, reported stopped since (STOP_CONFIRM_S)
 
     def to_dict(self) -> dict:
-        return {"id": self.target_id, "encounter": self.encounter.value, "role": self.role.value,
-                "side": self.side, "turn": self.turn, "first_seen_s": round(self.first_seen_s, 3),
-                "last_seen_s": round(self.last_seen_s, 3)}
+        d = {"id": self.target_id, "encounter": self.encounter.value, "role": self.role.value,
+             "side": self.side, "turn": self.turn, "first_seen_s": round(self.first_seen_s, 3),
+             "last_seen_s": round(self.last_seen_s, 3)}
+        if self.stopped_since_s is not None:
+            d["stopped_since_s"] = round(self.stopped_since_s, 3)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "TargetMemory":
+        since = d.get("stopped_since_s")
         return cls(str(d["id"]), _ENC[d["encounter"]], _ROLE[d["role"]], int(d["side"]), int(d["turn"]),
-                   float(d["first_seen_s"]), float(d["last_seen_s"]))
+                   float(d["first_seen_s"]), float(d["last_seen_s"]), None if since is None else float(since))
 
 
 @fast_frozen_init
@@ -179,6 +194,10 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
     return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | far | slow)
 
 
+def _stopped_since(m: TargetMemory, since: float | None) -> TargetMemory:
+    return TargetMemory(m.target_id, m.encounter, m.role, m.side, m.turn, m.first_seen_s, m.last_seen_s, since)
+
+
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
            side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
            colregs: bool, speed_mps: np.ndarray | None = None):
@@ -198,7 +217,8 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     ``colregs.NOT_UNDER_WAY_SPEED_MPS``) is released, and she is taken as classified now - not under
     way, passed on either side, or no risk at all (campaign random-0-0996: a vessel crossing from
     starboard stopped off the leg; holding the latched "pass astern of her" kept a 33 deg alteration
-    90 s longer, path 1.32).  Likewise a vessel remembered as not under way that is making way again
+    90 s longer, path 1.32) - once she has been reported stopped for more than ``STOP_CONFIRM_S``
+    (``TargetMemory.stopped_since_s``; until then the latch holds: one forged report is no release).  Likewise a vessel remembered as not under way that is making way again
     (``UNDER_WAY_AGAIN_FACTOR`` x that speed: hysteresis, so a vessel drifting about the threshold
     keeps whichever class she has) is a new encounter, classified as she is now - her Rule 15 side
     comes back.
@@ -221,9 +241,21 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
             m = mem.get(tid)
             if m is None:
                 continue
-            if release and (still[j] if m.encounter is not Encounter.NOT_UNDER_WAY else going[j]):
-                del mem[tid]                            # Rule 3(i): the latched class no longer applies
-                continue
+            if release:
+                if m.encounter is Encounter.NOT_UNDER_WAY:
+                    gone = going[j]
+                elif still[j]:
+                    since = m.stopped_since_s if m.stopped_since_s is not None else now_s
+                    gone = now_s - since > STOP_CONFIRM_S
+                    if not gone and since != m.stopped_since_s:
+                        m = mem[tid] = _stopped_since(m, since)
+                else:
+                    gone = False
+                    if m.stopped_since_s is not None:
+                        m = mem[tid] = _stopped_since(m, None)     # making way again: the count restarts
+                if gone:
+                    del mem[tid]                        # Rule 3(i): the latched class no longer applies
+                    continue
             pos[j] = m
         cand = sorted(set(cand) | set(pos))
         if pos:
@@ -247,7 +279,7 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
             side[j], turn[j] = m.side, tn
             risk[j] = True
             active[j] = True
-            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s))
+            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s, m.stopped_since_s))
         elif enc[j] != _col.E_NO:
             active[j] = True
             out.append(TargetMemory(tid, E[int(enc[j])], R[int(role[j])], int(side[j]), int(turn[j]), now_s, now_s))

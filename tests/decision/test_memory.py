@@ -18,7 +18,8 @@ import pytest
 from service.decision import Action, DecisionSettings, Encounter, OwnShip, Role, Side, Target, decide
 from service.decision.colregs import NOT_UNDER_WAY_SPEED_MPS
 from service.decision.decide import HOLD_TOLERANCE, build_problem
-from service.decision.memory import FORGET_S, EncounterMemory, Manoeuvre, TargetMemory, past_and_clear
+from service.decision.memory import (FORGET_S, STOP_CONFIRM_S, EncounterMemory, Manoeuvre, TargetMemory,
+                                     past_and_clear)
 
 D = math.radians
 S = DecisionSettings(rule8_min_course_change_rad=D(33.0))
@@ -63,22 +64,62 @@ def test_a_remembered_vessel_that_stops_is_released_rule_3i():
     obstacle to keep clear of on either side, or no risk at all."""
     d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
     assert enc(d1, "x").encounter is Encounter.CROSSING_GIVE_WAY and d1.memory.get("x").side == -1
-    # 30 s later she lies stopped 300 m ahead, 40 m to starboard of the own course: still a risk
-    d2 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0)
+    # 30 s later she lies stopped 300 m ahead, 40 m to starboard of the own course: still a risk.  Seen
+    # stopped for the first time, she keeps her latched class; reported stopped for longer than
+    # STOP_CONFIRM_S, she is released (test_one_stopped_report_is_no_release)
+    stopped = [Target("x", 300.0, 40.0, D(270), 0.0)]
+    d2a = decide(OWN, stopped, S, memory=d1.memory, now_s=30.0)
+    assert enc(d2a, "x").encounter is Encounter.CROSSING_GIVE_WAY and d2a.memory.get("x").stopped_since_s == 30.0
+    t2 = 30.0 + STOP_CONFIRM_S + 0.5
+    d2 = decide(OWN, stopped, S, memory=d2a.memory, now_s=t2)
     a2 = enc(d2, "x")
     assert a2.encounter is Encounter.NOT_UNDER_WAY and a2.required_side is Side.ANY and a2.risk
     m2 = d2.memory.get("x")
-    assert m2.encounter is Encounter.NOT_UNDER_WAY and m2.side == 0 and m2.first_seen_s == 30.0
-    # making way, however slowly, she keeps the latched class and side (Rule 8(d))
+    assert m2.encounter is Encounter.NOT_UNDER_WAY and m2.side == 0 and m2.first_seen_s == t2
+    assert m2.stopped_since_s is None
+    # making way, however slowly, she keeps the latched class and side (Rule 8(d)), and the count restarts
     slow = [Target("x", 300.0, 40.0, D(270), NOT_UNDER_WAY_SPEED_MPS + 0.01)]
-    a3 = enc(decide(OWN, slow, S, memory=d1.memory, now_s=30.0), "x")
+    d3 = decide(OWN, slow, S, memory=d2a.memory, now_s=t2)
+    a3 = enc(d3, "x")
     assert a3.encounter is Encounter.CROSSING_GIVE_WAY and a3.required_side is Side.PORT
+    assert d3.memory.get("x").stopped_since_s is None
     # stopped outside the risk gate: the encounter is over
-    d4 = decide(OWN, [Target("x", 300.0, 400.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0)
+    d4 = decide(OWN, [Target("x", 300.0, 400.0, D(270), 0.0)], S, memory=d2a.memory, now_s=t2)
     assert d4.memory.get("x") is None and d4.action is Action.KEEP
     # a vessel remembered as not under way stays so while stopped (nothing to release)
-    d5 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d2.memory, now_s=31.0)
-    assert d5.memory.get("x").first_seen_s == 30.0
+    d5 = decide(OWN, stopped, S, memory=d2.memory, now_s=t2 + 1.0)
+    assert d5.memory.get("x").first_seen_s == t2
+
+
+def test_one_stopped_report_is_no_release():
+    """A single report of a vessel under way as stopped - forged, garbled, or her AIS's glitch - does not
+    release her latched encounter: the latch holds until she has been reported stopped for longer than
+    ``STOP_CONFIRM_S`` (more than the 30 s a class B vessel under way reports at: her next genuine
+    report comes first), counted from the first cycle that saw her so, restarted whenever she makes way,
+    and carried in the memory (the log) so a replayed cycle does the same."""
+    d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    stopped = [Target("x", 300.0, 40.0, D(270), 0.0)]
+    going = [Target("x", 300.0, 40.0, D(250), 3.0)]      # under way: crossing from starboard, a risk
+    d2 = decide(OWN, stopped, S, memory=d1.memory, now_s=20.0)
+    m2 = EncounterMemory.from_dict(json.loads(json.dumps(d2.memory.to_dict())))
+    assert m2.get("x").stopped_since_s == 20.0 and m2.get("x").encounter is Encounter.CROSSING_GIVE_WAY
+    # still stopped at exactly STOP_CONFIRM_S: held (the edge); a moment later: released
+    d3 = decide(OWN, stopped, S, memory=m2, now_s=20.0 + STOP_CONFIRM_S)
+    assert d3.memory.get("x").encounter is Encounter.CROSSING_GIVE_WAY and d3.memory.get("x").stopped_since_s == 20.0
+    d4 = decide(OWN, stopped, S, memory=d3.memory, now_s=20.0 + STOP_CONFIRM_S + 0.2)
+    assert d4.memory.get("x").encounter is Encounter.NOT_UNDER_WAY
+    # her next genuine report says under way: the count restarts from the next stopped report
+    d5 = decide(OWN, going, S, memory=d3.memory, now_s=25.0 + STOP_CONFIRM_S)
+    assert d5.memory.get("x").stopped_since_s is None and d5.memory.get("x").first_seen_s == 0.0
+    d6 = decide(OWN, stopped, S, memory=d5.memory, now_s=26.0 + STOP_CONFIRM_S)
+    assert d6.memory.get("x").stopped_since_s == 26.0 + STOP_CONFIRM_S
+    d7 = decide(OWN, stopped, S, memory=d6.memory, now_s=26.5 + STOP_CONFIRM_S)
+    assert d7.memory.get("x").encounter is Encounter.CROSSING_GIVE_WAY
+    assert enc(d7, "x").required_side is Side.PORT
+    # a memory logged before the field existed loads without it
+    old = {k: v for k, v in d1.memory.to_dict()["targets"][0].items() if k != "stopped_since_s"}
+    assert TargetMemory.from_dict(old).stopped_since_s is None
+    assert "stopped_since_s" not in d1.memory.to_dict()["targets"][0]
 
 
 def test_a_stopped_vessel_keeps_her_latched_class_in_the_paper_profile():
@@ -110,14 +151,15 @@ def test_a_vessel_that_stops_and_gets_under_way_again_is_a_new_encounter_with_hy
     twice the not-under-way speed (0.5 m/s): one drifting between 0.25 and 0.5 m/s keeps whichever
     class she has, stopped or crossing."""
     d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
-    d2 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0)
+    d2a = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d1.memory, now_s=30.0 - STOP_CONFIRM_S - 1)
+    d2 = decide(OWN, [Target("x", 300.0, 40.0, D(270), 0.0)], S, memory=d2a.memory, now_s=30.0)
     assert d2.memory.get("x").encounter is Encounter.NOT_UNDER_WAY
     going = [Target("x", 300.0, 40.0, D(250), 3.0)]        # under way again, crossing from starboard
     assert enc(decide(OWN, going, S), "x").encounter is Encounter.CROSSING_GIVE_WAY
-    d3 = decide(OWN, going, S, memory=d2.memory, now_s=40.0)
+    d3 = decide(OWN, going, S, memory=d2.memory, now_s=30.2)   # at once: no confirmation that way
     a3 = enc(d3, "x")
     assert a3.encounter is Encounter.CROSSING_GIVE_WAY and a3.required_side is Side.PORT
-    assert d3.memory.get("x").first_seen_s == 40.0
+    assert d3.memory.get("x").first_seen_s == 30.2
     # drifting between the thresholds: the class she has is kept, either way
     drift = lambda v: [Target("x", 300.0, 40.0, D(250), v)]          # noqa: E731
     assert decide(OWN, drift(0.4), S, memory=d2.memory, now_s=40.0).memory.get("x").encounter is Encounter.NOT_UNDER_WAY
@@ -133,7 +175,8 @@ def test_recall_releases_on_speed_at_both_thresholds():
 
     def after(enc, v, colregs=True):
         mem = EncounterMemory(9.0, (TargetMemory("x", enc, Role.GIVE_WAY, -1 if enc is not Encounter.NOT_UNDER_WAY else 0,
-                                                 1 if enc is not Encounter.NOT_UNDER_WAY else 0, 0.0, 9.0),), None)
+                                                 1 if enc is not Encounter.NOT_UNDER_WAY else 0, 0.0, 9.0,
+                                                 9.9 - STOP_CONFIRM_S),), None)   # stopped long enough
         _, out, _ = _recall(mem, ["x"], 10.0, enc=[col.E_NO], role=[0], side=[0], turn=[0], risk=[False],
                             clear=[False], extremis=[False], colregs=colregs, speed=[v])
         return out.get("x")
@@ -175,7 +218,8 @@ def test_recall_keeps_a_remembered_target_listed_after_a_new_one_and_a_released_
     ``continue``)."""
     from service.decision import colregs as col
 
-    mem = EncounterMemory(9.0, (TargetMemory("x", Encounter.CROSSING_GIVE_WAY, Role.GIVE_WAY, -1, 1, 0.0, 9.0),
+    mem = EncounterMemory(9.0, (TargetMemory("x", Encounter.CROSSING_GIVE_WAY, Role.GIVE_WAY, -1, 1, 0.0, 9.0,
+                                             9.9 - STOP_CONFIRM_S),         # reported stopped long enough
                                 TargetMemory("b", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 9.0)), None)
     for ids, speed in ((["new", "b"], [5.0, 5.0]), (["x", "b"], [0.0, 5.0]), (["new", "x", "b"], [5.0, 0.0, 5.0])):
         k = len(ids)

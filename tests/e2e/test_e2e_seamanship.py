@@ -241,8 +241,10 @@ def test_standing_on_past_the_last_waypoint_slows_lets_her_pass_and_completes():
 
 def test_a_crossing_vessel_that_stops_is_passed_clear_without_holding_the_crossing_rule():
     """Session 20 (memory.recall, Rule 3(i); campaign random-0-0996): a vessel crossing from starboard
-    stopped off the leg, and the latched "pass astern of her" held a 33 deg alteration 90 s longer than
-    needed (213 s in GUIDED, path 1.32)."""
+    stopped off the leg, and the latched "pass astern of her" held a 33 deg alteration long after it
+    was needed.  Since session 21 the release waits for her stop to be confirmed (STOP_CONFIRM_S), so
+    the scenario has her stop earlier than case 996 (see its header): without the release 246 s in
+    GUIDED, path 1.51."""
     res, s = run(DATA / "crossing_vessel_stops.toml")
     assert_seamanlike(res, s)
     (t,) = risk_targets(s)

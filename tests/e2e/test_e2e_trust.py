@@ -162,6 +162,58 @@ async def test_finding3_flood_of_far_zenoh_tracks_never_evicts_the_threat(tmp_pa
           f"table_full={st['table_full']} evicted={st['evicted']}")
 
 
+def _vdm(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float) -> bytes:
+    lines = pyais.encode_dict({"type": 1, "mmsi": mmsi, "lat": lat, "lon": lon, "speed": sog_kn,
+                               "course": cog_deg, "heading": int(cog_deg) % 360},
+                              talker_id="AI", sentence_type="VDM")
+    return ("\r\n".join(lines) + "\r\n").encode()
+
+
+async def test_one_forged_stopped_report_mid_encounter_is_no_release(tmp_path):
+    """Session 21: one !AIVDM in the target's name, at her position but "SOG 0", mid-avoidance.  Rule
+    3(i)'s release of a vessel that stops (session 20) would have made her "not under way" at once, the
+    latched head-on encounter forgotten; the latch now holds until she has been reported stopped for
+    longer than ``memory.STOP_CONFIRM_S``, and her next genuine report (class A under way: <= 10 s)
+    comes first.  The forged report did reach the track (her speed read 0 for a while)."""
+    from service.decision.memory import STOP_CONFIRM_S
+
+    seen: dict = {}
+
+    async def during(ctx):
+        svc = ctx.svc
+        assert await wait_until(lambda: any(m == ROVER_GUIDED for _, m in ctx.modes), 30)
+        assert await wait_until(lambda: any(t.target_id == TARGET_ID for t in svc.memory.targets), 10)
+
+        def fresh():        # soon after one of her genuine reports (not within the 0.5 s rate limit
+            # per identity and source): the forged one stands until her next, ~10 s later
+            views = [v for v in svc.tracks.tracks(svc.now_s()) if v.target_id == TARGET_ID]
+            return views if views and 1.0 < views[0].age_s < 3.0 else None
+
+        assert await wait_until(fresh, 15)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            (v,) = fresh() or [v for v in svc.tracks.tracks(svc.now_s()) if v.target_id == TARGET_ID]
+            seen["t_inject"] = svc.now_s()
+            sock.sendto(_vdm(TARGET_MMSI, v.lat_deg, v.lon_deg, 0.0, math.degrees(v.course_rad) % 360.0),
+                        ("127.0.0.1", ctx.nmea_port))
+        finally:
+            sock.close()
+
+    # NMEA alone: with the autopilot's AIS_VESSEL too, a disagreeing report is a second view of her
+    # (``<id>:nmea``, tracktable.views), not a change of her track - here it is her track's latest report
+    run = await run_closed_loop(SCENARIOS / "head_on.toml", tmp_path, during=during, mavlink_ais=False)
+    t0 = seen["t_inject"]
+    after = [d for d in run.decisions if d["t_s"] > t0]
+    stopped = [d["t_s"] for d in after if any(t["id"] == TARGET_ID and t["speed_mps"] < 0.25 for t in d["targets"])]
+    assert stopped and max(stopped) - min(stopped) < 15.0, stopped[:3]   # read, then overwritten (class A: 10 s)
+    classes = {m["encounter"] for d in after for m in (d.get("memory") or {}).get("targets", ())
+               if m["id"] == TARGET_ID}
+    assert "not_under_way" not in classes and "head_on" in classes, classes
+    assert_safe_and_completed(run)
+    print(f"forged stop: read for {max(stopped) - min(stopped):.1f} s, classes {sorted(classes)}, "
+          f"min separation {run.min_separation_m:.1f} m (radius 50 m)")
+
+
 async def test_finding5_track_silent_mid_encounter_is_not_clear(tmp_path):
     """Finding 5: the target's AIS stops mid-avoidance.  It used to be dead-reckoned for max_age_s,
     dropped, and the encounter called clear before the closest approach.  Now it is held as lost
