@@ -194,10 +194,6 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
     return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | far | slow)
 
 
-def _stopped_since(m: TargetMemory, since: float | None) -> TargetMemory:
-    return TargetMemory(m.target_id, m.encounter, m.role, m.side, m.turn, m.first_seen_s, m.last_seen_s, since)
-
-
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
            side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
            colregs: bool, speed_mps: np.ndarray | None = None):
@@ -230,6 +226,7 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     mem = {m.target_id: m for m in memory.targets} if memory is not None else {}
     cand = np.asarray(risk).nonzero()[0].tolist()
     sd, rl = side, role
+    since_of = {}                                        # a remembered vessel under way, stopped since
     if mem:
         release = colregs and speed_mps is not None
         if release:
@@ -241,21 +238,17 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
             m = mem.get(tid)
             if m is None:
                 continue
-            if release:
+            if release:                                 # Rule 3(i): the latched class no longer applies
                 if m.encounter is Encounter.NOT_UNDER_WAY:
-                    gone = going[j]
-                elif still[j]:
+                    if going[j]:
+                        del mem[tid]
+                        continue
+                elif still[j]:                          # (making way: no entry, the count restarts)
                     since = m.stopped_since_s if m.stopped_since_s is not None else now_s
-                    gone = now_s - since > STOP_CONFIRM_S
-                    if not gone and since != m.stopped_since_s:
-                        m = mem[tid] = _stopped_since(m, since)
-                else:
-                    gone = False
-                    if m.stopped_since_s is not None:
-                        m = mem[tid] = _stopped_since(m, None)     # making way again: the count restarts
-                if gone:
-                    del mem[tid]                        # Rule 3(i): the latched class no longer applies
-                    continue
+                    if now_s - since > STOP_CONFIRM_S:
+                        del mem[tid]
+                        continue
+                    since_of[tid] = since
             pos[j] = m
         cand = sorted(set(cand) | set(pos))
         if pos:
@@ -279,7 +272,7 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
             side[j], turn[j] = m.side, tn
             risk[j] = True
             active[j] = True
-            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s, m.stopped_since_s))
+            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s, since_of.get(tid)))
         elif enc[j] != _col.E_NO:
             active[j] = True
             out.append(TargetMemory(tid, E[int(enc[j])], R[int(role[j])], int(side[j]), int(turn[j]), now_s, now_s))

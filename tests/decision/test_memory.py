@@ -214,14 +214,16 @@ def test_recall_releases_each_clear_target_and_keeps_the_others_in_order():
 
 def test_recall_keeps_a_remembered_target_listed_after_a_new_one_and_a_released_one():
     """The memory is applied to every remembered target wherever it stands in the input: after one it
-    does not remember and after one released because she stopped (mutants: a ``break`` for either
-    ``continue``)."""
+    does not remember, after one released because she stopped and after one released because she is
+    under way again (mutants: a ``break`` for any of the ``continue``)."""
     from service.decision import colregs as col
 
     mem = EncounterMemory(9.0, (TargetMemory("x", Encounter.CROSSING_GIVE_WAY, Role.GIVE_WAY, -1, 1, 0.0, 9.0,
                                              9.9 - STOP_CONFIRM_S),         # reported stopped long enough
-                                TargetMemory("b", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 9.0)), None)
-    for ids, speed in ((["new", "b"], [5.0, 5.0]), (["x", "b"], [0.0, 5.0]), (["new", "x", "b"], [5.0, 0.0, 5.0])):
+                                TargetMemory("b", Encounter.HEAD_ON, Role.GIVE_WAY, -1, 1, 0.0, 9.0),
+                                TargetMemory("x2", Encounter.NOT_UNDER_WAY, Role.GIVE_WAY, 0, 0, 0.0, 9.0)), None)
+    for ids, speed in ((["new", "b"], [5.0, 5.0]), (["x", "b"], [0.0, 5.0]), (["new", "x", "b"], [5.0, 0.0, 5.0]),
+                       (["x2", "b"], [5.0, 5.0])):     # x2: not under way, making way again: released
         k = len(ids)
         active, out, (E, _, Sd, _) = _recall(mem, ids, 10.0, enc=[col.E_NO] * k, role=[0] * k, side=[0] * k,
                                              turn=[0] * k, risk=[False] * k, clear=[False] * k,
@@ -229,6 +231,7 @@ def test_recall_keeps_a_remembered_target_listed_after_a_new_one_and_a_released_
         j = ids.index("b")
         assert "b" in out and out["b"].first_seen_s == 0.0 and active[j] and E[j] == col.E_HEAD and Sd[j] == -1, ids
         assert "new" not in out and (("x" in out) is ("x" not in ids)), ids    # released; absent: kept (FORGET_S)
+        assert ("x2" in out) is ("x2" not in ids), ids
 
 
 def test_recall_restricts_port_turns_in_extremis_only_for_a_crossing_stand_on_vessel():
