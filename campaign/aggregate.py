@@ -142,13 +142,25 @@ def fmt(v) -> str:
     return str(v)
 
 
-__all__ = ["GOALS", "figures", "judge", "by_source", "fmt"]
+__all__ = ["GOALS", "figures", "judge", "by_source", "fmt", "compare", "goals_side_by_side"]
+
+
+def goals_side_by_side(a: list[dict], b: list[dict]) -> tuple[int, list[dict]]:
+    """The goals (``judge``) of two campaigns over the cases both have - the figures a change to the
+    decision or the guidance is quoted with, before and after: ``(cases, rows)``, each row the goal's
+    text and its value and verdict in ``a`` and in ``b``."""
+    common = {r["case"] for r in a} & {r["case"] for r in b}
+    ja = judge(figures([r for r in a if r["case"] in common]))
+    jb = judge(figures([r for r in b if r["case"] in common]))
+    return len(common), [{"goal": x["goal"], "a": x["value"], "a_verdict": x["verdict"], "b": y["value"],
+                          "b_verdict": y["verdict"]} for x, y in zip(ja, jb)]
 
 
 def compare(a: list[dict], b: list[dict], tol_m: float = 5.0) -> list[dict]:
     """Case by case, do two campaigns (e.g. lockstep and full mode) reach the same outcomes?  Same
     encounter class, first action and side per target, same flags, mission outcome and engagements,
-    and minimum separation within ``tol_m``."""
+    and minimum separation within ``tol_m``.  Each row also has both path ratios (``path_a`` /
+    ``path_b``, None where not measured), which do not count in ``same``."""
     bb = {r["case"]: r["score"] for r in b}
     out = []
     for r in a:
@@ -170,5 +182,6 @@ def compare(a: list[dict], b: list[dict], tol_m: float = 5.0) -> list[dict]:
         if dsep > tol_m:
             diffs.append(f"min separation {sa['min_separation_m']} / {sb['min_separation_m']} m")
         out.append({"case": r["case"], "sep_a_m": sa["min_separation_m"], "sep_b_m": sb["min_separation_m"],
-                    "dsep_m": round(dsep, 2), "same": not diffs, "diffs": diffs})
+                    "dsep_m": round(dsep, 2), "path_a": sa.get("path_ratio"), "path_b": sb.get("path_ratio"),
+                    "same": not diffs, "diffs": diffs})
     return out

@@ -40,10 +40,14 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write DIR/report.html and DIR/summary.md")
     rep.add_argument("dir")
     rep.add_argument("--rescore", action="store_true", help="score every case again from DIR/truth/*.npz")
-    cp = sub.add_parser("compare", help="case by case outcomes of two campaigns (e.g. lockstep vs full)")
+    cp = sub.add_parser("compare", help="two campaigns: the goals side by side over their common cases (before / "
+                        "after a change), then case by case outcomes (e.g. lockstep vs full)")
     cp.add_argument("a")
     cp.add_argument("b")
     cp.add_argument("--tol-m", type=float, default=5.0, help="minimum-separation tolerance (default 5 m)")
+    cp.add_argument("--changed", action="store_true", help="list only the cases whose outcome differs or whose path "
+                    "ratio moved by more than --path-tol")
+    cp.add_argument("--path-tol", type=float, default=0.02, help="path-ratio change listed with --changed (default 0.02)")
     rp = sub.add_parser("replay", help="replay one case in full mode (real processes) with its plots")
     rp.add_argument("dir")
     rp.add_argument("case")
@@ -111,16 +115,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"written: {html}\n         {md}")
         return 0
     if args.command == "compare":
-        from campaign.aggregate import compare
+        from campaign.aggregate import compare, fmt, goals_side_by_side
         from campaign.runner import load_results
 
-        rows = compare(load_results(Path(args.a)), load_results(Path(args.b)), args.tol_m)
-        print("| case | min sep A [m] | min sep B [m] | diff [m] | same outcome |\n|---|---:|---:|---:|---|")
-        for r in rows:
-            print(f"| {r['case']} | {r['sep_a_m']} | {r['sep_b_m']} | {r['dsep_m']} | "
-                  f"{'yes' if r['same'] else 'no: ' + '; '.join(r['diffs'])} |")
+        a, b = load_results(Path(args.a)), load_results(Path(args.b))
+        for d, res in ((args.a, a), (args.b, b)):
+            if not res:
+                print(f"usv-colav campaign: no results in {Path(d) / 'results'}", file=sys.stderr)
+                return 2
+        n, goals = goals_side_by_side(a, b)
+        print(f"| goal ({n} cases in both) | A: {args.a} | B: {args.b} |\n|---|---|---|")
+        for g in goals:
+            print(f"| {g['goal']} | {fmt(g['a'])} {g['a_verdict']} | {fmt(g['b'])} {g['b_verdict']} |")
+        rows = compare(a, b, args.tol_m)
+
+        def moved(r) -> bool:
+            pa, pb = r["path_a"], r["path_b"]
+            return (pa is None) != (pb is None) or (pa is not None and abs(pa - pb) > args.path_tol)
+        shown = [r for r in rows if not r["same"] or moved(r)] if args.changed else rows
+        print("\n| case | min sep A [m] | min sep B [m] | diff [m] | path A | path B | same outcome |"
+              "\n|---|---:|---:|---:|---:|---:|---|")
+        for r in shown:
+            print(f"| {r['case']} | {r['sep_a_m']} | {r['sep_b_m']} | {r['dsep_m']} | {fmt(r['path_a'])} | "
+                  f"{fmt(r['path_b'])} | {'yes' if r['same'] else 'no: ' + '; '.join(r['diffs'])} |")
         same = sum(r["same"] for r in rows)
-        print(f"\n{same} of {len(rows)} cases with the same outcomes (min separation within {args.tol_m:g} m)")
+        listed = f" ({len(shown)} listed: outcome changed or path ratio moved by > {args.path_tol:g})" if args.changed else ""
+        print(f"\n{same} of {len(rows)} cases with the same outcomes (min separation within {args.tol_m:g} m){listed}")
         return 0 if same == len(rows) else 1
     if args.command == "replay":
         from campaign.runner import run_full

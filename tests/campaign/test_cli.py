@@ -63,6 +63,23 @@ def test_compare_same_and_different_outcomes(tmp_path, capsys):
     assert "1 of 2 cases" in out and "near_miss" in out            # 30 m < 0.8 R
 
 
+def test_compare_prints_the_goals_side_by_side_and_lists_only_what_changed(tmp_path, capsys):
+    """The before / after figures of a change: every goal over the cases both campaigns have, A's and
+    B's value and verdict; ``--changed`` lists the cases whose outcome changed, not the others."""
+    a = _write(tmp_path / "a", [_result("c1", 80.0), _result("c2", 120.0), _result("c3", 90.0)])
+    b = _write(tmp_path / "b", [_result("c1", 80.0), _result("c2", 30.0)])     # c3 only in A
+    assert main(["compare", str(a), str(b), "--changed"]) == 1
+    out = capsys.readouterr().out
+    goals = [ln for ln in out.splitlines() if ln.startswith("| runs below the safety radius")]
+    assert goals == ["| runs below the safety radius == 0 runs | 0 PASS | 1 FAIL |"], out
+    assert "2 cases in both" in out
+    listed = [ln.split("|")[1].strip() for ln in out.splitlines() if ln.startswith("| c") and ln[3:4].isdigit()]
+    assert listed == ["c2"], out                                    # c1 the same, c3 not in B
+    assert "1 of 2 cases with the same outcomes" in out and "(1 listed" in out
+    assert main(["compare", str(a), str(tmp_path / "none")]) == 2
+    assert "no results" in capsys.readouterr().err
+
+
 def test_report_prints_the_goals_and_writes_both_files(tmp_path, capsys):
     d = _write(tmp_path / "c", [_result("c1", 80.0), _result("c2", 30.0)])
     assert main(["report", str(d)]) == 0
