@@ -124,6 +124,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"usv-colav campaign: no results in {Path(d) / 'results'}", file=sys.stderr)
                 return 2
         n, goals = goals_side_by_side(a, b)
+        if n == 0:
+            print(f"usv-colav campaign: {args.a} and {args.b} have no case in common", file=sys.stderr)
+            return 2
         print(f"| goal ({n} cases in both) | A: {args.a} | B: {args.b} |\n|---|---|---|")
         for g in goals:
             print(f"| {g['goal']} | {fmt(g['a'])} {g['a_verdict']} | {fmt(g['b'])} {g['b_verdict']} |")

@@ -78,6 +78,9 @@ def test_compare_prints_the_goals_side_by_side_and_lists_only_what_changed(tmp_p
     assert "1 of 2 cases with the same outcomes" in out and "(1 listed" in out
     assert main(["compare", str(a), str(tmp_path / "none")]) == 2
     assert "no results" in capsys.readouterr().err
+    other = _write(tmp_path / "other", [_result("c9", 80.0)])
+    assert main(["compare", str(a), str(other)]) == 2
+    assert "no case in common" in capsys.readouterr().err
 
 
 def test_report_prints_the_goals_and_writes_both_files(tmp_path, capsys):
