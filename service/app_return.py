@@ -64,7 +64,8 @@ def _target_at(x: Target, north_m: float, east_m: float) -> Target:
     """``dataclasses.replace(x, north_m=..., east_m=...)`` likewise (a Target's other fields copied)."""
     if type(x) is not Target:
         return dataclasses.replace(x, north_m=north_m, east_m=east_m)
-    return Target(x.target_id, north_m, east_m, x.course_rad, x.speed_mps, x.length_m, x.beam_m, x.encounter_hint)
+    return Target(x.target_id, north_m, east_m, x.course_rad, x.speed_mps, x.length_m, x.beam_m, x.encounter_hint,
+                  x.report_s)
 
 
 def _clear(d: Decision) -> bool:

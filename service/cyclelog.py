@@ -27,8 +27,12 @@ def _finite(x):
 def decide_inputs(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> dict:
     """The exact arguments of one decide() call, as plain JSON."""
     return {"own": [own.north_m, own.east_m, own.course_rad, own.speed_mps, own.length_m, own.beam_m],
+            # (a report time, where known, after the Rule 13(d) hint's place - which the service leaves
+            # empty - so that Target(*row) reads it back; rows of older logs end at beam_m)
             "targets": [[t.target_id, t.north_m, t.east_m, t.course_rad, t.speed_mps, t.length_m, t.beam_m]
-                        for t in targets],
+                        if t.report_s is None else
+                        [t.target_id, t.north_m, t.east_m, t.course_rad, t.speed_mps, t.length_m, t.beam_m, None,
+                         t.report_s] for t in targets],
             "max_speed_mps": settings.max_speed_mps}
 
 

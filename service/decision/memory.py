@@ -42,7 +42,7 @@ from ._fastinit import fast_frozen_init
 from .types import DecisionSettings, Encounter, Role
 
 __all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
-           "FORGET_S", "FAR_CLEAR_GATES", "UNDER_WAY_AGAIN_FACTOR", "STOP_CONFIRM_S"]
+           "FORGET_S", "FAR_CLEAR_GATES", "UNDER_WAY_AGAIN_FACTOR", "STOP_CONFIRM_S", "LATER_REPORT_S"]
 
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
 FORGET_S = 10.0
@@ -67,15 +67,25 @@ FAR_CLEAR_GATES = 2.0
 #: ``colregs.NOT_UNDER_WAY_SPEED_MPS`` (0.5 m/s, ~1 kn) again: hysteresis against the stop's release
 UNDER_WAY_AGAIN_FACTOR = 2.0
 
-#: a remembered vessel under way is released as stopped only once she has been reported stopped for
-#: longer than this (s of autopilot time, from the first cycle that saw her so): one AIS report is
-#: not enough.  A report stands until the vessel's next one - at most 10 s later for a class A vessel
-#: under way, 30 s for a class B one (ITU-R M.1371; 5 s more here for its delivery: the autopilot
-#: forwards AIS_VESSEL at 1 Hz) - so a single forged or garbled "SOG 0" is overwritten by her next
-#: genuine report before it can release the latch and make the own ship stand down mid-encounter (a seaman, too, confirms by radar or eye that a vessel has really
-#: stopped before treating her as an obstacle).  Getting under way again needs no confirmation: she
-#: is classified afresh at once, the cautious side.
+#: a remembered vessel under way is released as stopped only once her stop is confirmed: by a later
+#: report of hers that says so too (``Target.report_s`` later than that of the first stopped one), or
+#: once she has been reported stopped for longer than this (s of autopilot time, from the first cycle
+#: that saw her so) - where report times are not known, or her next report is far off (a class B
+#: vessel at 2 kn or less reports every 3 min).  One report is not enough: a single forged or garbled
+#: "SOG 0" is followed by her next genuine report, which says she is under way and restarts the count
+#: (a seaman, too, confirms by radar or eye that a vessel has really stopped before treating her as an
+#: obstacle).  Under way she reports at least every 10 s (class A) or 30 s (class B above 2 kn; ITU-R
+#: M.1371), and 5 s more is for the delivery (the autopilot forwards AIS_VESSEL at 1 Hz).  Not covered:
+#: a class B vessel making 2 kn or less (a forged stop stands until her next report, 3 min; her
+#: region grows with the report's age meanwhile: docs/tracks.md), or a genuine report of hers dropped
+#: by the track table's 0.5 s rate limit after a forged one (the forged one then stands a whole
+#: interval more: a spoofer timing a vessel's slots).  Getting under way again needs no confirmation:
+#: she is classified afresh at once, the cautious side.
 STOP_CONFIRM_S = 35.0
+#: ... a report this much later than another is a later one (s): the track table takes at most one
+#: report per vessel and source in 0.5 s, and the log rounds report times to the millisecond (a cycle
+#: replayed from it must not take the same report for a new one)
+LATER_REPORT_S = 0.1
 
 _ENC = {e.value: e for e in Encounter}
 _ROLE = {r.value: r for r in Role}
@@ -92,6 +102,7 @@ class TargetMemory:
     first_seen_s: float
     last_seen_s: float
     stopped_since_s: float | None = None   # under way when latched, reported stopped since (STOP_CONFIRM_S)
+    stopped_report_s: float | None = None  # ... the report time of the first such report (None: unknown)
 
     def to_dict(self) -> dict:
         d = {"id": self.target_id, "encounter": self.encounter.value, "role": self.role.value,
@@ -99,13 +110,16 @@ class TargetMemory:
              "last_seen_s": round(self.last_seen_s, 3)}
         if self.stopped_since_s is not None:
             d["stopped_since_s"] = round(self.stopped_since_s, 3)
+            if self.stopped_report_s is not None:
+                d["stopped_report_s"] = round(self.stopped_report_s, 3)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "TargetMemory":
-        since = d.get("stopped_since_s")
+        since, rep = d.get("stopped_since_s"), d.get("stopped_report_s")
         return cls(str(d["id"]), _ENC[d["encounter"]], _ROLE[d["role"]], int(d["side"]), int(d["turn"]),
-                   float(d["first_seen_s"]), float(d["last_seen_s"]), None if since is None else float(since))
+                   float(d["first_seen_s"]), float(d["last_seen_s"]), None if since is None else float(since),
+                   None if rep is None else float(rep))
 
 
 @fast_frozen_init
@@ -194,9 +208,12 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
     return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | far | slow)
 
 
+_NOT_STOPPED = (None, None)
+
+
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
            side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
-           colregs: bool, speed_mps: np.ndarray | None = None):
+           colregs: bool, speed_mps: np.ndarray | None = None, report_of=None):
     """Apply the memory to this cycle's geometric classification (arrays changed in place) and
     return ``(active, targets)``: the mask of targets in a remembered, not yet clear encounter, and
     the ``TargetMemory`` tuple to carry on.
@@ -213,8 +230,12 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     ``colregs.NOT_UNDER_WAY_SPEED_MPS``) is released, and she is taken as classified now - not under
     way, passed on either side, or no risk at all (campaign random-0-0996: a vessel crossing from
     starboard stopped off the leg; holding the latched "pass astern of her" kept a 33 deg alteration
-    90 s longer, path 1.32) - once she has been reported stopped for more than ``STOP_CONFIRM_S``
-    (``TargetMemory.stopped_since_s``; until then the latch holds: one forged report is no release).  Likewise a vessel remembered as not under way that is making way again
+    90 s longer, path 1.32) - once her stop is confirmed (``STOP_CONFIRM_S``): by a later report of hers
+    (``report_of(j)``: target ``j``'s report time, None where unknown) that says she is stopped too, or by
+    more than ``STOP_CONFIRM_S`` of being reported stopped (``TargetMemory.stopped_since_s`` /
+    ``stopped_report_s``; until then the latch holds: one forged report is no release).  Making way
+    again (``UNDER_WAY_AGAIN_FACTOR`` x the threshold) restarts the count; drifting between the two
+    speeds does not.  Likewise a vessel remembered as not under way that is making way again
     (``UNDER_WAY_AGAIN_FACTOR`` x that speed: hysteresis, so a vessel drifting about the threshold
     keeps whichever class she has) is a new encounter, classified as she is now - her Rule 15 side
     comes back.
@@ -243,12 +264,18 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
                     if going[j]:
                         del mem[tid]
                         continue
-                elif still[j]:                          # (making way: no entry, the count restarts)
-                    since = m.stopped_since_s if m.stopped_since_s is not None else now_s
-                    if now_s - since > STOP_CONFIRM_S:
+                elif still[j]:
+                    rep = report_of(j) if report_of is not None else None
+                    since, rep0 = (now_s, rep) if m.stopped_since_s is None else (m.stopped_since_s,
+                                                                                 m.stopped_report_s)
+                    if (rep is not None and rep0 is not None and rep > rep0 + LATER_REPORT_S) or \
+                            now_s - since > STOP_CONFIRM_S:
                         del mem[tid]
                         continue
-                    since_of[tid] = since
+                    since_of[tid] = (since, rep0)
+                elif not going[j] and m.stopped_since_s is not None:    # drifting: the count goes on
+                    since_of[tid] = (m.stopped_since_s, m.stopped_report_s)
+                # (making way: no entry, the count restarts)
             pos[j] = m
         cand = sorted(set(cand) | set(pos))
         if pos:
@@ -272,7 +299,8 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
             side[j], turn[j] = m.side, tn
             risk[j] = True
             active[j] = True
-            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s, since_of.get(tid)))
+            out.append(TargetMemory(tid, m.encounter, rl, m.side, tn, m.first_seen_s, now_s,
+                                    *since_of.get(tid, _NOT_STOPPED)))
         elif enc[j] != _col.E_NO:
             active[j] = True
             out.append(TargetMemory(tid, E[int(enc[j])], R[int(role[j])], int(side[j]), int(turn[j]), now_s, now_s))

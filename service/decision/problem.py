@@ -250,7 +250,7 @@ class Problem:
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
             clear_of, extremis, s.profile == "colregs",
-            speed_mps=speed_mps)
+            speed_mps=speed_mps, report_of=self._report_of)
         # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
         role = self.role
         if _sk.actors is not None and self.n:     # compiled: the same masks and counts, one call
@@ -274,6 +274,10 @@ class Problem:
                                      ).astype(np.int8)
         self._geom = geom
         # the rest (solver inputs) is built on first use: a KEEP / STAND_ON cycle needs none of it
+
+    def _report_of(self, j: int) -> float | None:
+        """Target ``j``'s report time (``Target.report_s``: a stop is confirmed by a later report)."""
+        return self.targets[j].report_s
 
     @functools.cached_property
     def bounds(self) -> np.ndarray:

@@ -86,6 +86,10 @@ class Target:
     # Honoured in the "colregs" profile: OVERTAKING or BEING_OVERTAKEN keep that classification while
     # the target is a risk; None (or any other value) = classify from the geometry alone.
     encounter_hint: "Encounter | None" = None
+    # the autopilot time of the report her kinematics come from (the track table's), None = unknown:
+    # how the encounter memory tells her next report from the one it has seen (a stop is confirmed by a
+    # second report: memory.recall)
+    report_s: float | None = None
 
 
 @fast_frozen_init

@@ -159,15 +159,18 @@ class TrackView:
     uncertainty_m: float = 0.0   # the safety region grows by this on every side (age, swing circle)
     lost: bool = False           # a threat whose reports stopped: held, dead-reckoned
     sources: tuple[str, ...] = ()  # every live source of this vessel (provenance)
+    report_s: float | None = None  # autopilot time of the report the view is dead-reckoned from
 
     def to_target(self) -> Target:
         u2 = 2.0 * self.uncertainty_m
         if self.shape == "ellipse":
             return Target(self.target_id, self.north_m, self.east_m, self.course_rad,
-                          self.speed_mps, self.length_m + u2, self.beam_m + u2)
+                          self.speed_mps, self.length_m + u2, self.beam_m + u2, None, self.report_s)
         if u2 > 0.0:   # a circle grown by the uncertainty: equal length and beam (geometry.ellipse_semi_axes)
-            return Target(self.target_id, self.north_m, self.east_m, self.course_rad, self.speed_mps, u2, u2)
-        return Target(self.target_id, self.north_m, self.east_m, self.course_rad, self.speed_mps)
+            return Target(self.target_id, self.north_m, self.east_m, self.course_rad, self.speed_mps, u2, u2, None,
+                          self.report_s)
+        return Target(self.target_id, self.north_m, self.east_m, self.course_rad, self.speed_mps, 0.0, 0.0, None,
+                      self.report_s)
 
 
 _Bucket = TokenBucket   # (service.ratelimit)

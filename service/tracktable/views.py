@@ -176,4 +176,4 @@ class ViewsMixin:
             callsign=e.callsign, ship_type=e.ship_type, lat_deg=lat, lon_deg=lon,
             north_m=n, east_m=ea, course_rad=k.course_rad, speed_mps=k.speed_mps,
             length_m=length, beam_m=beam, shape="ellipse" if ellipse else "circle", age_s=dt,
-            uncertainty_m=unc, lost=lost, sources=sources)
+            uncertainty_m=unc, lost=lost, sources=sources, report_s=k.report_s)

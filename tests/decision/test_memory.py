@@ -77,12 +77,16 @@ def test_a_remembered_vessel_that_stops_is_released_rule_3i():
     m2 = d2.memory.get("x")
     assert m2.encounter is Encounter.NOT_UNDER_WAY and m2.side == 0 and m2.first_seen_s == t2
     assert m2.stopped_since_s is None
-    # making way, however slowly, she keeps the latched class and side (Rule 8(d)), and the count restarts
+    # making way, however slowly, she keeps the latched class and side (Rule 8(d)); drifting below
+    # twice the threshold the count goes on (a report flickering about 0.25 m/s is no restart), making
+    # way at that speed restarts it
     slow = [Target("x", 300.0, 40.0, D(270), NOT_UNDER_WAY_SPEED_MPS + 0.01)]
     d3 = decide(OWN, slow, S, memory=d2a.memory, now_s=t2)
     a3 = enc(d3, "x")
     assert a3.encounter is Encounter.CROSSING_GIVE_WAY and a3.required_side is Side.PORT
-    assert d3.memory.get("x").stopped_since_s is None
+    assert d3.memory.get("x").stopped_since_s == 30.0
+    way = [Target("x", 300.0, 40.0, D(270), 2.0 * NOT_UNDER_WAY_SPEED_MPS)]
+    assert decide(OWN, way, S, memory=d2a.memory, now_s=t2).memory.get("x").stopped_since_s is None
     # stopped outside the risk gate: the encounter is over
     d4 = decide(OWN, [Target("x", 300.0, 400.0, D(270), 0.0)], S, memory=d2a.memory, now_s=t2)
     assert d4.memory.get("x") is None and d4.action is Action.KEEP
@@ -120,6 +124,36 @@ def test_one_stopped_report_is_no_release():
     old = {k: v for k, v in d1.memory.to_dict()["targets"][0].items() if k != "stopped_since_s"}
     assert TargetMemory.from_dict(old).stopped_since_s is None
     assert "stopped_since_s" not in d1.memory.to_dict()["targets"][0]
+
+
+def test_a_stop_is_confirmed_by_her_next_report():
+    """With report times (``Target.report_s``, the track table's) a stop is confirmed by a *later* report
+    of hers that says she is stopped too - within a class A vessel's 10 s, not ``STOP_CONFIRM_S`` - and
+    not by the same report seen again cycle after cycle; a report in between that says she is making way
+    restarts it, one that says she drifts below 0.5 m/s does not."""
+    d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0, report_s=0.0)], S, memory=EncounterMemory(), now_s=0.0)
+    at = lambda v, rep: [Target("x", 300.0, 40.0, D(250), v, report_s=rep)]          # noqa: E731
+    cls = lambda d: d.memory.get("x").encounter                                        # noqa: E731
+    d2 = decide(OWN, at(0.0, 20.0), S, memory=d1.memory, now_s=20.1)
+    assert cls(d2) is Encounter.CROSSING_GIVE_WAY and d2.memory.get("x").stopped_report_s == 20.0
+    m2 = EncounterMemory.from_dict(json.loads(json.dumps(d2.memory.to_dict())))
+    assert m2.get("x").stopped_report_s == 20.0
+    d3 = decide(OWN, at(0.0, 20.0), S, memory=m2, now_s=29.9)          # the same report again: held
+    assert cls(d3) is Encounter.CROSSING_GIVE_WAY and d3.memory.get("x").stopped_since_s == 20.1
+    d4 = decide(OWN, at(0.0, 30.0), S, memory=d3.memory, now_s=30.1)   # her next report: released
+    assert cls(d4) is Encounter.NOT_UNDER_WAY
+    # one forged "SOG 0" between two genuine reports under way: no release, the count restarts
+    d5 = decide(OWN, at(3.0, 30.0), S, memory=d3.memory, now_s=30.1)   # (under way: a risk, crossing)
+    assert cls(d5) is Encounter.CROSSING_GIVE_WAY and d5.memory.get("x").stopped_since_s is None
+    d6 = decide(OWN, at(0.0, 40.0), S, memory=d5.memory, now_s=40.1)
+    assert cls(d6) is Encounter.CROSSING_GIVE_WAY and d6.memory.get("x").stopped_report_s == 40.0
+    # drifting at 0.3 m/s in between: the next stopped report confirms
+    d7 = decide(OWN, at(0.3, 30.0), S, memory=d3.memory, now_s=30.1)
+    assert d7.memory.get("x").stopped_report_s == 20.0
+    assert cls(decide(OWN, at(0.0, 40.0), S, memory=d7.memory, now_s=40.1)) is Encounter.NOT_UNDER_WAY
+    # a first stopped report without a time, then one with: only the time confirms (nothing to compare)
+    d8 = decide(OWN, at(0.0, None), S, memory=d1.memory, now_s=20.1)
+    assert cls(decide(OWN, at(0.0, 30.0), S, memory=d8.memory, now_s=30.1)) is Encounter.CROSSING_GIVE_WAY
 
 
 def test_a_stopped_vessel_keeps_her_latched_class_in_the_paper_profile():

@@ -132,14 +132,16 @@ def _rules_kept(s):
             assert t.first_side == "starboard", t.name
 
 
-def test_every_cycle_replays_from_the_decision_log(tmp_path):
+@pytest.mark.parametrize("name", ["head_on_long", "crossing_vessel_stops"])
+def test_every_cycle_replays_from_the_decision_log(tmp_path, name):
     """decisions.jsonl holds each cycle's decide() inputs and the memory it returned: re-running any
-    cycle with the previous record's memory gives the logged decision (issue 9: memory in the log)."""
+    cycle with the previous record's memory gives the logged decision (issue 9: memory in the log).
+    With a vessel that stops, the report times that confirm her stop are in the log too (session 21)."""
     import json
 
     from service.cyclelog import replay_cycle
 
-    sc = load_scenario(DATA / "head_on_long.toml")
+    sc = load_scenario(DATA / f"{name}.toml")
     cfg = lockstep_config(load_config(DEFAULT_CONFIG), sc, records_dir=tmp_path)
     LockstepRun(sc, cfg).run()
     recs = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
@@ -153,6 +155,11 @@ def test_every_cycle_replays_from_the_decision_log(tmp_path):
         assert (d.memory.to_dict() if d.memory else None) == rec["memory"]
         acting += d.action.value in ("avoid", "emergency")
     assert len(recs) > 1000 and acting > 50
+    if name == "crossing_vessel_stops":      # her stop was seen with its report time, then released
+        mems = [(r["t_s"], m) for r in recs for m in (r["memory"] or {}).get("targets", ())]
+        seen = [t for t, m in mems if "stopped_report_s" in m]
+        assert seen and not any(t > max(seen) and m["encounter"] == "crossing_give_way" for t, m in mems)
+        assert all(len(t) == 9 for r in recs for t in r["input"]["targets"])
 
 
 def test_a_vessel_between_the_boat_and_its_last_waypoint_is_let_draw_ahead_not_sailed_past():

@@ -172,10 +172,10 @@ def _vdm(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float) -> by
 async def test_one_forged_stopped_report_mid_encounter_is_no_release(tmp_path):
     """Session 21: one !AIVDM in the target's name, at her position but "SOG 0", mid-avoidance.  Rule
     3(i)'s release of a vessel that stops (session 20) would have made her "not under way" at once, the
-    latched head-on encounter forgotten; the latch now holds until she has been reported stopped for
-    longer than ``memory.STOP_CONFIRM_S``, and her next genuine report (class A under way: <= 10 s)
-    comes first.  The forged report did reach the track (her speed read 0 for a while)."""
-    from service.decision.memory import STOP_CONFIRM_S
+    latched head-on encounter forgotten; now her stop must be confirmed - by a later report of hers
+    that says so too, or by ``memory.STOP_CONFIRM_S`` of reports that do - and her next genuine report
+    (class A under way: <= 10 s) says she is under way.  The forged report did reach the track (her
+    speed read 0 for a while)."""
 
     seen: dict = {}
 

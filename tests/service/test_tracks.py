@@ -44,6 +44,16 @@ def only(table, now_s):
     return t
 
 
+def test_a_target_carries_the_time_of_the_report_it_is_dead_reckoned_from():
+    """``Target.report_s`` (session 21: the encounter memory confirms a vessel's stop by her next report,
+    not by the same one seen cycle after cycle): the report's time, the same at every later cycle."""
+    tt = TrackTable(ORIGIN)
+    assert tt.update_position(pos(north_m=100.0, east_m=-50.0, sog_mps=4.0, cog_deg=45.0, t=10.0))
+    assert only(tt, 12.0).report_s == only(tt, 19.0).report_s == 10.0
+    assert tt.update_position(pos(north_m=120.0, east_m=-30.0, sog_mps=0.0, cog_deg=45.0, t=20.0))
+    assert only(tt, 21.0).report_s == 20.0
+
+
 def test_dead_reckoning_constant_velocity():
     tt = TrackTable(ORIGIN)
     assert tt.update_position(pos(north_m=100.0, east_m=-50.0, sog_mps=4.0, cog_deg=45.0, t=10.0))
