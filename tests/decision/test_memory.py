@@ -18,8 +18,8 @@ import pytest
 from service.decision import Action, DecisionSettings, Encounter, OwnShip, Role, Side, Target, decide
 from service.decision.colregs import NOT_UNDER_WAY_SPEED_MPS
 from service.decision.decide import HOLD_TOLERANCE, build_problem
-from service.decision.memory import (FORGET_S, STOP_CONFIRM_S, EncounterMemory, Manoeuvre, TargetMemory,
-                                     past_and_clear)
+from service.decision.memory import (FORGET_S, LATER_REPORT_S, STOP_CONFIRM_S, EncounterMemory, Manoeuvre,
+                                     TargetMemory, past_and_clear)
 
 D = math.radians
 S = DecisionSettings(rule8_min_course_change_rad=D(33.0))
@@ -140,6 +140,8 @@ def test_a_stop_is_confirmed_by_her_next_report():
     assert m2.get("x").stopped_report_s == 20.0
     d3 = decide(OWN, at(0.0, 20.0), S, memory=m2, now_s=29.9)          # the same report again: held
     assert cls(d3) is Encounter.CROSSING_GIVE_WAY and d3.memory.get("x").stopped_since_s == 20.1
+    edge = decide(OWN, at(0.0, 20.0 + LATER_REPORT_S), S, memory=m2, now_s=29.9)   # (a rounded copy of it)
+    assert cls(edge) is Encounter.CROSSING_GIVE_WAY
     d4 = decide(OWN, at(0.0, 30.0), S, memory=d3.memory, now_s=30.1)   # her next report: released
     assert cls(d4) is Encounter.NOT_UNDER_WAY
     # one forged "SOG 0" between two genuine reports under way: no release, the count restarts
