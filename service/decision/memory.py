@@ -67,20 +67,19 @@ FAR_CLEAR_GATES = 2.0
 #: ``colregs.NOT_UNDER_WAY_SPEED_MPS`` (0.5 m/s, ~1 kn) again: hysteresis against the stop's release
 UNDER_WAY_AGAIN_FACTOR = 2.0
 
-#: a remembered vessel under way is released as stopped only once her stop is confirmed: by a later
-#: report of hers that says so too (``Target.report_s`` later than that of the first stopped one), or
-#: once she has been reported stopped for longer than this (s of autopilot time, from the first cycle
-#: that saw her so) - where report times are not known, or her next report is far off (a class B
-#: vessel at 2 kn or less reports every 3 min).  One report is not enough: a single forged or garbled
-#: "SOG 0" is followed by her next genuine report, which says she is under way and restarts the count
-#: (a seaman, too, confirms by radar or eye that a vessel has really stopped before treating her as an
-#: obstacle).  Under way she reports at least every 10 s (class A) or 30 s (class B above 2 kn; ITU-R
-#: M.1371), and 5 s more is for the delivery (the autopilot forwards AIS_VESSEL at 1 Hz).  Not covered:
-#: a class B vessel making 2 kn or less (a forged stop stands until her next report, 3 min; her
-#: region grows with the report's age meanwhile: docs/tracks.md), or a genuine report of hers dropped
-#: by the track table's 0.5 s rate limit after a forged one (the forged one then stands a whole
-#: interval more: a spoofer timing a vessel's slots).  Getting under way again needs no confirmation:
-#: she is classified afresh at once, the cautious side.
+#: a remembered vessel under way is released as stopped only once her stop is confirmed: she has been
+#: reported stopped for longer than this (s of autopilot time, from the first cycle that saw her so)
+#: *and*, where report times are known (``Target.report_s``), by more than one report - a later one
+#: says so too.  One report is not enough, nor two sent close together: a forged or garbled "SOG 0"
+#: is followed, within this time, by her next genuine report, which says she is under way and
+#: restarts the count (a seaman, too, confirms by radar or eye that a vessel has really stopped
+#: before treating her as an obstacle).  Under way she reports at least every 10 s (class A) or 30 s
+#: (class B above 2 kn; ITU-R M.1371), and 5 s more is for the delivery (the autopilot forwards
+#: AIS_VESSEL at 1 Hz).  A class B vessel making 2 kn or less reports every 3 min: her stop waits for
+#: that next report.  Not covered: genuine reports of hers dropped, one after another, by the track
+#: table's 0.5 s rate limit because forged ones came just before them (a spoofer timing a vessel's
+#: slots for the whole time).  Getting under way again needs no confirmation: she is classified
+#: afresh at once, the cautious side.
 STOP_CONFIRM_S = 35.0
 #: ... a report this much later than another is a later one (s): the track table takes at most one
 #: report per vessel and source in 0.5 s, and the log rounds report times to the millisecond (a cycle
@@ -230,9 +229,9 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
     ``colregs.NOT_UNDER_WAY_SPEED_MPS``) is released, and she is taken as classified now - not under
     way, passed on either side, or no risk at all (campaign random-0-0996: a vessel crossing from
     starboard stopped off the leg; holding the latched "pass astern of her" kept a 33 deg alteration
-    90 s longer, path 1.32) - once her stop is confirmed (``STOP_CONFIRM_S``): by a later report of hers
-    (``report_of(j)``: target ``j``'s report time, None where unknown) that says she is stopped too, or by
-    more than ``STOP_CONFIRM_S`` of being reported stopped (``TargetMemory.stopped_since_s`` /
+    90 s longer, path 1.32) - once her stop is confirmed (``STOP_CONFIRM_S``): more than that time of
+    being reported stopped, and a later report of hers than the first that said so (``report_of(j)``:
+    target ``j``'s report time, None where unknown; ``TargetMemory.stopped_since_s`` /
     ``stopped_report_s``; until then the latch holds: one forged report is no release).  Making way
     again (``UNDER_WAY_AGAIN_FACTOR`` x the threshold) restarts the count; drifting between the two
     speeds does not.  Likewise a vessel remembered as not under way that is making way again
@@ -268,8 +267,7 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
                     rep = report_of(j) if report_of is not None else None
                     since, rep0 = (now_s, rep) if m.stopped_since_s is None else (m.stopped_since_s,
                                                                                  m.stopped_report_s)
-                    if (rep is not None and rep0 is not None and rep > rep0 + LATER_REPORT_S) or \
-                            now_s - since > STOP_CONFIRM_S:
+                    if now_s - since > STOP_CONFIRM_S and (rep is None or rep0 is None or rep > rep0 + LATER_REPORT_S):
                         del mem[tid]
                         continue
                     since_of[tid] = (since, rep0)

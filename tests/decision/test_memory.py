@@ -126,36 +126,41 @@ def test_one_stopped_report_is_no_release():
     assert "stopped_since_s" not in d1.memory.to_dict()["targets"][0]
 
 
-def test_a_stop_is_confirmed_by_her_next_report():
-    """With report times (``Target.report_s``, the track table's) a stop is confirmed by a *later* report
-    of hers that says she is stopped too - within a class A vessel's 10 s, not ``STOP_CONFIRM_S`` - and
-    not by the same report seen again cycle after cycle; a report in between that says she is making way
-    restarts it, one that says she drifts below 0.5 m/s does not."""
+def test_a_stop_is_confirmed_by_time_and_a_later_report():
+    """With report times (``Target.report_s``, the track table's) a stop is confirmed by more than
+    ``STOP_CONFIRM_S`` of being reported stopped *and* a later report than the first that said so: the
+    same report seen again cycle after cycle does not do it (a class B vessel's next report can be 3
+    min off), nor do two reports sent close together (a spoofer's pair) before the time is up; a report
+    in between that says she is making way restarts the count, one that says she drifts below 0.5 m/s
+    does not."""
     d1 = decide(OWN, [Target("x", 400.0, 400.0, D(270), 5.0, report_s=0.0)], S, memory=EncounterMemory(), now_s=0.0)
     at = lambda v, rep: [Target("x", 300.0, 40.0, D(250), v, report_s=rep)]          # noqa: E731
     cls = lambda d: d.memory.get("x").encounter                                        # noqa: E731
+    late = 20.1 + STOP_CONFIRM_S + 0.5
     d2 = decide(OWN, at(0.0, 20.0), S, memory=d1.memory, now_s=20.1)
     assert cls(d2) is Encounter.CROSSING_GIVE_WAY and d2.memory.get("x").stopped_report_s == 20.0
     m2 = EncounterMemory.from_dict(json.loads(json.dumps(d2.memory.to_dict())))
     assert m2.get("x").stopped_report_s == 20.0
-    d3 = decide(OWN, at(0.0, 20.0), S, memory=m2, now_s=29.9)          # the same report again: held
+    d3 = decide(OWN, at(0.0, 20.0), S, memory=m2, now_s=late)           # the same report, long after: held
     assert cls(d3) is Encounter.CROSSING_GIVE_WAY and d3.memory.get("x").stopped_since_s == 20.1
-    edge = decide(OWN, at(0.0, 20.0 + LATER_REPORT_S), S, memory=m2, now_s=29.9)   # (a rounded copy of it)
+    edge = decide(OWN, at(0.0, 20.0 + LATER_REPORT_S), S, memory=m2, now_s=late)   # (a rounded copy of it)
     assert cls(edge) is Encounter.CROSSING_GIVE_WAY
-    d4 = decide(OWN, at(0.0, 30.0), S, memory=d3.memory, now_s=30.1)   # her next report: released
-    assert cls(d4) is Encounter.NOT_UNDER_WAY
+    pair = decide(OWN, at(0.0, 20.6), S, memory=m2, now_s=20.7)       # a second report 0.6 s later: held
+    assert cls(pair) is Encounter.CROSSING_GIVE_WAY
+    assert cls(decide(OWN, at(0.0, 30.0), S, memory=pair.memory, now_s=late)) is Encounter.NOT_UNDER_WAY
     # one forged "SOG 0" between two genuine reports under way: no release, the count restarts
-    d5 = decide(OWN, at(3.0, 30.0), S, memory=d3.memory, now_s=30.1)   # (under way: a risk, crossing)
+    d5 = decide(OWN, at(3.0, 30.0), S, memory=m2, now_s=30.1)          # (under way: a risk, crossing)
     assert cls(d5) is Encounter.CROSSING_GIVE_WAY and d5.memory.get("x").stopped_since_s is None
-    d6 = decide(OWN, at(0.0, 40.0), S, memory=d5.memory, now_s=40.1)
+    d6 = decide(OWN, at(0.0, 40.0), S, memory=d5.memory, now_s=late)
     assert cls(d6) is Encounter.CROSSING_GIVE_WAY and d6.memory.get("x").stopped_report_s == 40.0
-    # drifting at 0.3 m/s in between: the next stopped report confirms
-    d7 = decide(OWN, at(0.3, 30.0), S, memory=d3.memory, now_s=30.1)
+    # drifting at 0.3 m/s in between: the count goes on, and a later stopped report confirms
+    d7 = decide(OWN, at(0.3, 30.0), S, memory=m2, now_s=30.1)
     assert d7.memory.get("x").stopped_report_s == 20.0
-    assert cls(decide(OWN, at(0.0, 40.0), S, memory=d7.memory, now_s=40.1)) is Encounter.NOT_UNDER_WAY
-    # a first stopped report without a time, then one with: only the time confirms (nothing to compare)
+    assert cls(decide(OWN, at(0.0, 40.0), S, memory=d7.memory, now_s=late)) is Encounter.NOT_UNDER_WAY
+    # a first stopped report without a time: the time alone confirms (nothing to compare)
     d8 = decide(OWN, at(0.0, None), S, memory=d1.memory, now_s=20.1)
-    assert cls(decide(OWN, at(0.0, 30.0), S, memory=d8.memory, now_s=30.1)) is Encounter.CROSSING_GIVE_WAY
+    assert cls(decide(OWN, at(0.0, None), S, memory=d8.memory, now_s=late)) is Encounter.NOT_UNDER_WAY
+    assert cls(decide(OWN, at(0.0, 30.0), S, memory=d8.memory, now_s=late)) is Encounter.NOT_UNDER_WAY
 
 
 def test_a_stopped_vessel_keeps_her_latched_class_in_the_paper_profile():
