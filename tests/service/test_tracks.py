@@ -553,3 +553,46 @@ def test_a_zenoh_track_with_an_mmsi_alone_is_that_vessel():
     tt.update_position(pos(mmsi=244660000, north_m=1000.0, t=1.5))
     (v,) = tt.tracks(1.5)
     assert v.mmsi == 244660000 and set(v.sources) == {"nmea", "zenoh"}
+
+
+def test_forged_stopped_reports_through_the_table_do_not_release_a_latched_encounter():
+    """Session 21 review, end to end through the table and decide(): a vessel crossing from starboard
+    under way (NMEA, class A every 10 s); a spoofer sends two "SOG 0" reports in her name 0.6 s apart
+    (past the 0.5 s rate limit) between two of her genuine reports.  Her latched encounter is never
+    released: the stop is confirmed only by more than memory.STOP_CONFIRM_S of stopped reports *and* a
+    later one, and her next genuine report says she is under way.  A genuine stop (every report from
+    then on says so) is released once both hold."""
+    import numpy as np
+
+    from service.decision import DecisionSettings, Encounter, OwnShip, decide
+    from service.decision.memory import STOP_CONFIRM_S, EncounterMemory
+
+    settings = DecisionSettings(rule8_min_course_change_rad=math.radians(33.0))
+    own = OwnShip(0.0, 0.0, 0.0, 5.0)
+
+    def run(reports, until_s):
+        tt, mem, classes = TrackTable(ORIGIN), EncounterMemory(), []
+        for t in np.arange(0.0, until_s, 0.2):
+            t = round(float(t), 1)
+            for r in [r for r in reports if r[0] == t]:
+                tt.update_position(pos(mmsi=1, north_m=r[1], east_m=r[2], sog_mps=r[3], cog_deg=250.0, t=t))
+            d = decide(own, tt.targets(t), settings, memory=mem, now_s=t)
+            mem = d.memory
+            m = mem.get("mmsi:1")
+            classes.append(None if m is None else m.encounter)
+        return classes
+
+    # she sails 250 deg at 3 m/s from (300, 200); the own ship is held at the origin (own-ship fixed)
+    def at(t, v=3.0):
+        return (t, 300.0 + v * math.cos(math.radians(250.0)) * t, 200.0 + v * math.sin(math.radians(250.0)) * t, v)
+
+    genuine = [at(float(t)) for t in range(0, 60, 10)]
+    forged = [(21.0, *at(21.0)[1:3], 0.0), (21.6, *at(21.0)[1:3], 0.0)]
+    classes = run(sorted(genuine + forged), 60.0)
+    assert classes[0] is Encounter.CROSSING_GIVE_WAY
+    assert Encounter.NOT_UNDER_WAY not in classes, classes
+    # a genuine stop at 20 s, reported every 10 s from then on: released only after STOP_CONFIRM_S
+    stop = [at(float(t)) for t in (0, 10)] + [(float(t), *at(20.0)[1:3], 0.0) for t in range(20, 120, 10)]
+    classes = run(stop, 20.0 + STOP_CONFIRM_S + 12.0)
+    released = [i * 0.2 for i, c in enumerate(classes) if c is not Encounter.CROSSING_GIVE_WAY]
+    assert released and 20.0 + STOP_CONFIRM_S < released[0] <= 20.0 + STOP_CONFIRM_S + 0.5, released[:3]
