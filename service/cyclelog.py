@@ -27,13 +27,17 @@ def _finite(x):
 def decide_inputs(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> dict:
     """The exact arguments of one decide() call, as plain JSON."""
     return {"own": [own.north_m, own.east_m, own.course_rad, own.speed_mps, own.length_m, own.beam_m],
-            # (a report time, where known, after the Rule 13(d) hint's place - which the service leaves
-            # empty - so that Target(*row) reads it back; rows of older logs end at beam_m)
-            "targets": [[t.target_id, t.north_m, t.east_m, t.course_rad, t.speed_mps, t.length_m, t.beam_m]
-                        if t.report_s is None else
-                        [t.target_id, t.north_m, t.east_m, t.course_rad, t.speed_mps, t.length_m, t.beam_m, None,
-                         t.report_s] for t in targets],
+            "targets": [_target_row(t) for t in targets],
             "max_speed_mps": settings.max_speed_mps}
+
+
+def _target_row(t: Target) -> list:
+    """``Target(*row)`` gives ``t`` back: its report time, where known, after the Rule 13(d) hint's
+    place (which the service leaves empty); rows of older logs end at ``beam_m``."""
+    row = [t.target_id, t.north_m, t.east_m, t.course_rad, t.speed_mps, t.length_m, t.beam_m]
+    if t.report_s is not None:
+        row += [None, t.report_s]
+    return row
 
 
 def decision_record(*, seq: int, t_s: float, boot_ms: int, utc_iso: str, state: str, mode: str, own: OwnShip,

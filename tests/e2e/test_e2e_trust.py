@@ -21,10 +21,11 @@ TARGET_MMSI = 257100001          # head_on.toml's target
 TARGET_ID = f"mmsi:{TARGET_MMSI}"
 
 
-def _vdo(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float) -> bytes:
+def _vdo(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float, sentence: str = "VDO") -> bytes:
+    """A type 1 position report as an ``!AIVDO`` (own ship) datagram, or ``!AIVDM`` (another vessel)."""
     lines = pyais.encode_dict({"type": 1, "mmsi": mmsi, "lat": lat, "lon": lon, "speed": sog_kn,
                                "course": cog_deg, "heading": int(cog_deg) % 360},
-                              talker_id="AI", sentence_type="VDO")
+                              talker_id="AI", sentence_type=sentence)
     return ("\r\n".join(lines) + "\r\n").encode()
 
 
@@ -162,13 +163,6 @@ async def test_finding3_flood_of_far_zenoh_tracks_never_evicts_the_threat(tmp_pa
           f"table_full={st['table_full']} evicted={st['evicted']}")
 
 
-def _vdm(mmsi: int, lat: float, lon: float, sog_kn: float, cog_deg: float) -> bytes:
-    lines = pyais.encode_dict({"type": 1, "mmsi": mmsi, "lat": lat, "lon": lon, "speed": sog_kn,
-                               "course": cog_deg, "heading": int(cog_deg) % 360},
-                              talker_id="AI", sentence_type="VDM")
-    return ("\r\n".join(lines) + "\r\n").encode()
-
-
 async def test_one_forged_stopped_report_mid_encounter_is_no_release(tmp_path):
     """Session 21: one !AIVDM in the target's name, at her position but "SOG 0", mid-avoidance.  Rule
     3(i)'s release of a vessel that stops (session 20) would have made her "not under way" at once, the
@@ -194,7 +188,7 @@ async def test_one_forged_stopped_report_mid_encounter_is_no_release(tmp_path):
         try:
             (v,) = fresh() or [v for v in svc.tracks.tracks(svc.now_s()) if v.target_id == TARGET_ID]
             seen["t_inject"] = svc.now_s()
-            sock.sendto(_vdm(TARGET_MMSI, v.lat_deg, v.lon_deg, 0.0, math.degrees(v.course_rad) % 360.0),
+            sock.sendto(_vdo(TARGET_MMSI, v.lat_deg, v.lon_deg, 0.0, math.degrees(v.course_rad) % 360.0, "VDM"),
                         ("127.0.0.1", ctx.nmea_port))
         finally:
             sock.close()
