@@ -74,6 +74,12 @@ def _clear(d: Decision) -> bool:
     return d.action is Action.KEEP and (mem is None or not mem.active)
 
 
+def _near_cpa(d: Decision, settings: DecisionSettings) -> bool:
+    """An emergency, or a threat of ``d`` within the in-extremis time of her CPA (Rule 17(a)(ii)'s window)."""
+    return d.action is Action.EMERGENCY or any(
+        a.risk and 0.0 <= a.tcpa_s <= settings.in_extremis_tcpa_s for a in d.assessments)
+
+
 def with_margin(settings: DecisionSettings) -> DecisionSettings:
     """``settings`` with the risk gate's TCPA and the cone's horizon widened by ``clear_margin_frac``:
     what the way back to the leg (the return course, the mission course where it meets the leg) must
@@ -146,15 +152,27 @@ class ReturnToLeg:
                 return dataclasses.replace(decision, extra={**decision.extra, "hold": "rule17c"}), own
             return self._hold(decision, held)
         ret = None
-        if back is not None and _clear(decision):
+        # abreast of the last waypoint or past it, the mission course only leads away from the destination:
+        # the way back to it is asked about whether that course is clear or not (random-0-0344: 435 m off,
+        # a slow ship crossed astern of at half speed, then 175 s on at half speed because the mission
+        # course east still closed her - the mission not completed).  Not with a threat at the mission course
+        # near her CPA (a turn for the waypoint takes 10-20 s), nor across a bow (Rule 15), nor a port turn
+        # before a port vessel's CPA (Rule 17(c)): the checks the way back has once the mission course is clear
+        at_end = (back is not None and not _clear(decision) and self._to_waypoint and self._final_leg()
+                  and self._past_waypoint_line(back) and not _near_cpa(decision, settings)
+                  and not self._port_return_waits(own, back, targets, settings, actual))
+        if back is not None and (_clear(decision) or at_end):
             # the return's decision counts only when clear, or for an avoidance on the way back to the
             # last waypoint (_avoid_on_the_way_back: none elsewhere)
             call = self._call_decide if self._to_waypoint and self._final_leg() else self._call_unless_remembered
             ret = await call(back, targets, self._with_margin(settings), t_s)
-            if ret is not None and _clear(ret) and (self._to_waypoint
-                                                    or await self._rejoin_clear(back, targets, settings, t_s)):
+            ok = ret is not None and _clear(ret) and (self._to_waypoint
+                                                      or await self._rejoin_clear(back, targets, settings, t_s))
+            if ok and not (at_end and any(crosses_ahead(back, t, settings) for t in targets)):
                 self._on_track = self._on_track or (self._to_waypoint and self._steady)
                 return ret, back
+            if at_end:
+                ret = None      # (an avoidance from the way back only with the mission course clear, as before)
         slowing, self._slowing = self._slowing, False
         if (back is not None and self._to_waypoint and self._final_leg() and self._near_waypoint(back)
                 and (decision.action is Action.KEEP or slowing)):

@@ -87,6 +87,7 @@ class Guidance:
         self._last_setpoint_s: float | None = None
         self._stand_on_ids: frozenset[str] = frozenset()
         self._primary: tuple | None = None
+        self._parallel = False       # the last AVOID decision sailed the mission course (a parallel leg)
         self.last_decision: Decision | None = None
         self.last_change_s: float | None = None
 
@@ -360,6 +361,7 @@ class Guidance:
                     self._clear_streak, self._clear_since_s = 0, None
                     self._returning = None
                     self._primary = _primary_key(d)
+                    self._parallel = False
                     sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                     self._goto(State.ENGAGING, ev.t_s, "engaging", out, describe(d), sev)
                     self._request_mode(self.s.guided_mode, ev.wall_s, out)
@@ -374,15 +376,21 @@ class Guidance:
             self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
             self._episode_threats |= {a.target_id for a in d.assessments if a.risk}
             key = _primary_key(d)
+            parallel = (d.extra or {}).get("commitment") == "parallel"
             if threat and (d.extra or {}).get("commitment") in ("changed", "unending"):
                 # the committed manoeuvre no longer clears: side or kind changed - say so (issue: commitment)
                 sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                 out.append(StatusText(_clip(f"COLAV: plan changed, {_action_words(d)}"), sev))
-            elif threat and key != self._primary:
+            elif threat and parallel and not self._parallel:
+                # back on the mission course, every vessel passing outside the risk gate (decide's parallel
+                # leg, still avoiding: past and clear comes later)
+                course_deg = int(round(math.degrees(d.course_rad))) % 360
+                out.append(StatusText(_clip(f"COLAV: passing clear, parallel {course_deg:03d}"), SEVERITY_INFO))
+            elif threat and (key != self._primary or self._parallel and not parallel):
                 sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                 out.append(StatusText(describe(d), sev))
             if threat:
-                self._primary = key
+                self._primary, self._parallel = key, parallel
             self._emit_setpoint(ev.t_s, out)     # re-planned every cycle (paper Fig 7)
             clear = self._is_clear(d)
             if clear:

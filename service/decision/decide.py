@@ -263,6 +263,34 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
 
 
 
+_ZERO = np.zeros((1, 2))
+
+
+def _crosses_a_bow(p: Problem) -> bool:
+    """The mission velocity crosses ahead of a vessel crossing from starboard at close quarters (Rule 15,
+    ``rule15.crosses_ahead``): no parallel leg then - the alteration passing astern of her is held on, as
+    the service holds it on the way back (campaign random-0-0303, -0309, -0608, -0860, -0998 crossed
+    ahead of her on a parallel leg that did not ask)."""
+    from .rule15 import crosses_ahead     # (rule15 imports this module)
+    return any(crosses_ahead(p.own, t, p.settings) for t in p.targets)
+
+
+def _parallel_leg(p: Problem, committed, t_start: float) -> Decision:
+    """The mission velocity itself, as the avoidance (a parallel leg), while every remembered encounter
+    passes outside the risk gate at it (``Problem.passes_outside_gate``), it clears every constraint and
+    crosses no bow (``_crosses_a_bow``): the committed course alteration has done its work.  Only for a
+    course alteration alone: a committed speed change is held on (back at the mission speed the own ship
+    comes up again with a vessel it slowed for: trafficgen 32 was re-engaged 69 deg later).  The commitment is kept (``memory.manoeuvre``): should
+    she close again (a manoeuvre of hers), the alteration is resumed on the same side.  Holding the
+    alteration on until she passes outside the gate *widened* by ``clear_margin_frac`` carried the boat
+    that much further off (the head-on: 123 m off the leg for a 50 m radius; docs/decision.md, Session 22)."""
+    d = _result(p, Action.AVOID, np.zeros(2), True, None, {}, t_start, "parallel", 0.0)
+    n = int(np.count_nonzero(p.active))
+    return dataclasses.replace(
+        d, reason=f"avoid: parallel leg, the mission course passes {n} threat(s) outside the risk gate (Rule 8(d))",
+        memory=dataclasses.replace(d.memory, manoeuvre=committed, parallel=True))
+
+
 #: a committed manoeuvre is held while its violation stays within this (a clearance within 1 % of the safety
 #: region: ``1 - |q|^2 <= 0.02``; a wrong-side pass only at >= 98 % of the risk gate).  The model turns the
 #: own ship at once; the boat takes 10-20 s to turn, and an overtaking vessel closing from astern eats a
@@ -357,6 +385,9 @@ def _decided(p: Problem, own_ship: OwnShip, targets: Sequence[Target], settings:
         xc = _snap_rule8(np.array([min(max(committed.speed_mps - v0, B[0, 0]), B[0, 1]),
                                    min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])]), p)
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
+        if (abs(xc[0]) <= _EPS_DV_MPS and p.passes_outside_gate(memory.parallel)
+                and float(p.fitness.violation(_ZERO)[0]) <= 0.0 and not _crosses_a_bow(p)):
+            return _parallel_leg(p, committed, t_start)
         viol_c = float(p.fitness.violation(xc[None, :])[0])
         holds = viol_c <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)
         stuck = holds and never_clears(p, xc, lambda: build_problem(own_ship, targets, settings, memory, now_s))

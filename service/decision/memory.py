@@ -41,7 +41,7 @@ from . import colregs as _col
 from ._fastinit import fast_frozen_init
 from .types import DecisionSettings, Encounter, Role
 
-__all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "recall",
+__all__ = ["TargetMemory", "Manoeuvre", "EncounterMemory", "past_and_clear", "passes_outside_gate", "recall",
            "FORGET_S", "FAR_CLEAR_GATES", "UNDER_WAY_AGAIN_FACTOR", "STOP_CONFIRM_S", "LATER_REPORT_S"]
 
 #: a remembered target absent from the input this long is forgotten (s of autopilot time)
@@ -145,6 +145,9 @@ class EncounterMemory:
     t_s: float = 0.0
     targets: tuple[TargetMemory, ...] = ()
     manoeuvre: Manoeuvre | None = None
+    #: the decision that made this memory sailed the mission velocity as a parallel leg (``decide``): the
+    #: leg is left only once a vessel closes inside ``PARALLEL_LEAVE_FRAC`` of the gate (hysteresis)
+    parallel: bool = False
 
     def get(self, target_id: str) -> TargetMemory | None:
         for m in self.targets:
@@ -162,8 +165,11 @@ class EncounterMemory:
         return frozenset(m.target_id for m in self.targets)
 
     def to_dict(self) -> dict:
-        return {"t_s": round(self.t_s, 3), "targets": [m.to_dict() for m in self.targets],
-                "manoeuvre": None if self.manoeuvre is None else self.manoeuvre.to_dict()}
+        d = {"t_s": round(self.t_s, 3), "targets": [m.to_dict() for m in self.targets],
+             "manoeuvre": None if self.manoeuvre is None else self.manoeuvre.to_dict()}
+        if self.parallel:
+            d["parallel"] = True          # (only when set: logs written before read back the same)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "EncounterMemory | None":
@@ -171,11 +177,12 @@ class EncounterMemory:
             return None
         man = d.get("manoeuvre")
         return cls(float(d.get("t_s", 0.0)), tuple(TargetMemory.from_dict(x) for x in d.get("targets", ())),
-                   None if man is None else Manoeuvre.from_dict(man))
+                   None if man is None else Manoeuvre.from_dict(man), bool(d.get("parallel", False)))
 
 
 def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
-                   s: DecisionSettings, postponed: bool = True, passing=True, under_way=True) -> np.ndarray:
+                   s: DecisionSettings, postponed: bool = True, passing=True, under_way=True,
+                   margin_frac: float | None = None) -> np.ndarray:
     """Per target: finally past and clear (Rule 8(d)) at the velocity of the assessment (in the
     service: the course it would return on), outside the exact collision cone and one of:
 
@@ -194,10 +201,13 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
       ~0) at least that far off.  ``postponed=False`` leaves this and *passing far off* out: the
       encounter must really end (``resolve.time_to_clear``: a manoeuvre that merely stretches the CPA
       past the gate postpones it, one that pushes it far off is an excursion).
+
+    ``margin_frac`` (default ``clear_margin_frac``): the gate's widening; 0 for the plain gate, negative
+    for a narrowed one (the parallel leg's tests, ``passes_outside_gate``).
     """
     dcpa, tcpa, rng, w, stb, sd = (np.asarray(a, dtype=float) for a in
                                    (dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side))
-    wide = s.dcpa_threshold_m * (1.0 + s.clear_margin_frac)
+    wide = s.dcpa_threshold_m * (1.0 + (s.clear_margin_frac if margin_frac is None else margin_frac))
     station = w < 0.05
     passed = (tcpa < 0.0) & (rng >= wide)
     give = np.asarray(passing, bool)
@@ -205,6 +215,36 @@ def past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboar
     far = (tcpa >= 0.0) & (dcpa >= FAR_CLEAR_GATES * wide) & ~give & np.asarray(under_way, bool) & postponed
     slow = (tcpa > s.tcpa_threshold_s) & postponed
     return ~np.asarray(in_cone, bool) & np.where(station, rng >= wide, passed | passing | far | slow)
+
+
+#: ``passes_outside_gate``: a remembered vessel passing slower than this relative to the own ship keeps the
+#: committed alteration (a vessel alongside at the gate would hold a parallel leg beside her for minutes)
+PARALLEL_MIN_REL_SPEED_MPS = 0.5
+#: ... and once on the parallel leg it is left for the committed alteration only when a vessel's pass at
+#: the mission velocity comes inside the gate narrowed by this fraction (90 m for the 100 m gate): a
+#: 1 deg error in her reported course moves a DCPA 80 s ahead by ~7 m, and without the band a pass
+#: reported at 99.6 / 100.6 m on alternate cycles flipped the setpoint between 000 and 033 (review)
+PARALLEL_LEAVE_FRAC = 0.1
+
+
+def passes_outside_gate(active, in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
+                        s: DecisionSettings, passing, under_way, staying: bool = False) -> bool:
+    """Every encounter in ``active`` (at least one) passes at the velocity of the assessment outside the
+    plain risk gate (``dcpa_threshold_m``, not widened by ``clear_margin_frac``) on the side it requires,
+    or has passed and is that far off, with a relative speed of at least ``PARALLEL_MIN_REL_SPEED_MPS``
+    (she does get past).  Not "passing far off" or "too slow to matter" (``past_and_clear``'s
+    ``postponed=False``): a vessel the own ship stands on for must have passed.  Rule 8(d), "passing at a
+    safe distance", at the mission course: ``decide`` sails it (a parallel leg) instead of the committed
+    alteration, and the encounter still ends only past and clear, with the margin (docs/decision.md,
+    Session 22).  ``staying``: already on the parallel leg - the gate narrowed by ``PARALLEL_LEAVE_FRAC``
+    (hysteresis).  The arrays are per target, as ``past_and_clear``'s."""
+    act = np.asarray(active, bool)
+    if not act.any():
+        return False
+    w = np.asarray(rel_speed_mps, dtype=float)
+    ok = past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, w, cpa_starboard_m, side, s, postponed=False,
+                        passing=passing, under_way=under_way, margin_frac=-PARALLEL_LEAVE_FRAC if staying else 0.0)
+    return bool(np.all((ok & (w >= PARALLEL_MIN_REL_SPEED_MPS))[act]))
 
 
 _NOT_STOPPED = (None, None)

@@ -1249,3 +1249,147 @@ def test_an_emergency_names_rule_17c_and_the_starboard_turn_restriction_and_a_sp
     tgt = Target("o", -w[0] * 55.0, 15.0 - w[1] * 55.0, D(3.5), 8.05)
     q = build_problem(OWN, [tgt], S, EncounterMemory(), 0.0)
     assert q.turn_max and rules_broken(q, D(30)) == ["turn restriction (starboard)"]
+
+
+# -- session 22: the parallel leg once the mission course passes her outside the risk gate ------------
+
+def _after_alteration(target_now: Target, now_s: float = 20.0):
+    """A head-on vessel met at 1000 m (33 deg to starboard committed, remembered as head-on: she must
+    pass on the own port side), then ``target_now`` at ``now_s``: the next cycle's decision."""
+    d1 = decide(OWN, HEAD_ON, S, memory=EncounterMemory(), now_s=0.0)
+    assert d1.action is Action.AVOID and d1.delta_course_rad >= D(33.0) - 1e-9
+    return d1, decide(OWN, [target_now], S, memory=d1.memory, now_s=now_s)
+
+
+@pytest.mark.parametrize("east_m, want", [
+    (-95.0, "held"),        # the mission course would pass her inside the gate: the alteration goes on
+    (-100.5, "parallel"),   # just outside the plain gate (100 m), inside the widened one (110 m)
+    (-109.5, "parallel"),
+    (-110.5, "released"),   # outside the widened gate: past and clear, the encounter ends
+    (105.0, "held"),        # outside the gate but on the wrong side (starboard to starboard, Rule 14)
+])
+def test_the_mission_course_is_sailed_once_it_passes_her_outside_the_risk_gate(east_m, want):
+    """Oracle: a head-on vessel 800 m ahead on the reciprocal course, ``east_m`` to starboard of the leg
+    (negative: to port), so the mission course passes her at DCPA ``|east_m|`` (TCPA 80 s).  Rule 8(d)
+    asks for a pass at a safe distance - the risk gate here - on the side Rule 14 gives; past and clear
+    needs the gate widened by 10 %."""
+    d1, d2 = _after_alteration(Target("h", 800.0, east_m, D(180), 5.0))
+    if want == "released":
+        assert d2.action is Action.KEEP and not d2.memory.active
+        return
+    assert d2.action is Action.AVOID and d2.memory.active
+    assert d2.extra["commitment"] == want
+    if want == "parallel":
+        assert d2.course_rad == pytest.approx(OWN.course_rad, abs=1e-12) and d2.speed_mps == OWN.speed_mps
+        assert d2.delta_course_rad == 0.0 and d2.delta_speed_mps == 0.0 and d2.feasible
+        assert "parallel leg" in d2.reason
+        # the commitment is kept, unchanged: the alteration resumes on the same side if she closes again
+        assert d2.memory.manoeuvre == d1.memory.manoeuvre
+    else:
+        assert d2.course_rad == pytest.approx(d1.course_rad, abs=1e-12)
+
+
+def test_a_parallel_leg_resumes_the_committed_alteration_when_she_closes_again():
+    d1, d2 = _after_alteration(Target("h", 800.0, -105.0, D(180), 5.0))
+    assert d2.extra["commitment"] == "parallel"
+    # she alters towards the own track (her port: the wrong way): the mission course now passes at 60 m
+    d3 = decide(OWN, [Target("h", 780.0, -104.0, D(180) - math.atan2(44.0, 780.0 / 10.0 * 5.0), 5.0)], S,
+                memory=d2.memory, now_s=22.0)
+    assert d3.action is Action.AVOID and d3.extra["commitment"] in ("held", "enlarged")
+    assert d3.delta_course_rad >= D(33.0) - 1e-9                 # the same side, at least as large
+    assert d3.memory.manoeuvre.since_s == d1.memory.manoeuvre.since_s
+
+
+def test_no_parallel_leg_beside_a_vessel_passing_slowly():
+    """Relative speed under ``PARALLEL_MIN_REL_SPEED_MPS`` (overtaking a vessel nearly keeping station
+    105 m off): the alteration goes on, it opens the range (a parallel leg there would last for minutes)."""
+    from service.decision.memory import PARALLEL_MIN_REL_SPEED_MPS
+    for dv, want in ((0.4, False), (0.6, True)):
+        assert (dv >= PARALLEL_MIN_REL_SPEED_MPS) is want
+        d1 = decide(OWN, [Target("o", 100.0, -10.0, 0.0, 5.0 - dv)], S, memory=EncounterMemory(), now_s=0.0)
+        assert d1.action is Action.AVOID and d1.memory.active
+        d2 = decide(OWN, [Target("o", 100.0, -105.0, 0.0, 5.0 - dv)], S, memory=d1.memory, now_s=20.0)
+        assert d2.action is Action.AVOID and d2.memory.active
+        assert (d2.extra["commitment"] == "parallel") is want, (dv, d2.extra["commitment"])
+
+
+def test_no_parallel_leg_for_a_vessel_stood_on_for_before_she_has_passed():
+    """A vessel crossing from port that the own ship stood on for and acted for in extremis (Rule
+    17(a)(ii)/(b)): the mission course would pass her 141 m off (outside the gate) but her CPA is
+    still ahead - returning to the course before she has passed is a turn towards her (Rule 17(c))."""
+    d1 = decide(OWN, [Target("p", 250.0, -250.0, D(90), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    a = enc(d1, "p")
+    assert a.encounter is Encounter.CROSSING_STAND_ON and a.role is Role.IN_EXTREMIS
+    assert d1.action is Action.AVOID and d1.delta_course_rad > 0.0
+    d2 = decide(OWN, [Target("p", 450.0, -250.0, D(90), 5.0)], S, memory=d1.memory, now_s=20.0)
+    a = enc(d2, "p")
+    assert a.dcpa_m == pytest.approx(141.42, abs=0.1) and a.tcpa_s == pytest.approx(70.0, abs=0.1)
+    assert d2.action is Action.AVOID and d2.memory.active and d2.extra["commitment"] in ("held", "enlarged")
+    assert d2.delta_course_rad >= d1.delta_course_rad - 1e-9        # on, to starboard: not back to the course
+
+
+def test_no_parallel_leg_for_a_committed_speed_change():
+    """The parallel leg undoes a course alteration alone.  A committed speed change (with or without a
+    course alteration) is held on until past and clear: back at the mission speed the own ship comes up
+    again with a vessel it slowed for (trafficgen 32: overtaking a slow ship, re-engaged 69 deg later)."""
+    d1 = decide(OWN, HEAD_ON, S, memory=EncounterMemory(), now_s=0.0)
+    for speed in (3.5, 4.0):
+        mem = dataclasses.replace(d1.memory, manoeuvre=Manoeuvre(d1.course_rad, speed, 1, 0.0))
+        d2 = decide(OWN, [Target("h", 800.0, -105.0, D(180), 5.0)], S, memory=mem, now_s=20.0)
+        assert d2.action is Action.AVOID and d2.memory.active and d2.extra["commitment"] != "parallel"
+        assert d2.speed_mps <= speed + 1e-9
+    mem = dataclasses.replace(d1.memory, manoeuvre=Manoeuvre(d1.course_rad, 5.0, 1, 0.0))
+    d2 = decide(OWN, [Target("h", 800.0, -105.0, D(180), 5.0)], S, memory=mem, now_s=20.0)
+    assert d2.extra["commitment"] == "parallel"
+
+
+def test_the_parallel_leg_has_hysteresis_and_is_logged_in_the_memory():
+    """A pass reported at 100.6 / 99.6 m on alternate cycles (a degree of noise in her course): once on
+    the parallel leg it is kept down to the gate narrowed by ``PARALLEL_LEAVE_FRAC`` (90 m) - no flip
+    between 000 and 033 every cycle (review) - and left below it, the committed alteration resumed."""
+    from service.decision.memory import PARALLEL_LEAVE_FRAC
+    leave_m = S.dcpa_threshold_m * (1.0 - PARALLEL_LEAVE_FRAC)
+    d1, d = _after_alteration(Target("h", 800.0, -99.6, D(180), 5.0))
+    assert d.extra["commitment"] == "held" and not d.memory.parallel      # not yet: inside the plain gate
+    seq = []
+    for k, east in enumerate((-100.6, -99.6, -100.6, -99.6, -(leave_m + 0.5), -(leave_m - 0.5), -99.6)):
+        d = decide(OWN, [Target("h", 790.0 - 2.0 * k, east, D(180), 5.0)], S, memory=d.memory, now_s=21.0 + k)
+        seq.append(d.extra["commitment"])
+        assert d.memory.parallel is (d.extra["commitment"] == "parallel")
+        back = EncounterMemory.from_dict(json.loads(json.dumps(d.memory.to_dict())))
+        assert back.parallel is d.memory.parallel and back.to_dict() == d.memory.to_dict()   # replayable
+    assert seq == ["parallel"] * 5 + ["held", "held"]          # entered at 100 m, left below 90, not re-entered below 100
+    assert "parallel" not in d1.memory.to_dict()               # logs written before read back unchanged
+
+
+def test_no_parallel_leg_across_a_bow_or_into_another_vessel_or_for_one_merely_far_off(monkeypatch):
+    """The guards, each alone: the mission course crossing ahead of a vessel crossing from starboard at
+    close quarters (Rule 15); the mission course violating another vessel's safety region; a vessel
+    stood on for whose CPA is ahead, however far off (a stand-on vessel must have passed: no "far off"
+    or "too slow to matter" clear for the parallel leg)."""
+    import sys
+    dd = sys.modules["service.decision.decide"]        # (the package's ``decide`` is the function)
+    base = Target("h", 800.0, -105.0, D(180), 5.0)
+    d1, d2 = _after_alteration(base)
+    assert d2.extra["commitment"] == "parallel"
+    # Rule 15: the same pass, with the bow check saying the mission course crosses a bow
+    with monkeypatch.context() as m:
+        m.setattr(dd, "_crosses_a_bow", lambda p: True)
+        assert decide(OWN, [base], S, memory=d1.memory, now_s=20.0).extra["commitment"] != "parallel"
+    # a vessel crossing from starboard, 190 m off, whose bow the mission course crosses at close quarters
+    xing = Target("x", 160.0, 160.0, D(270), 2.0)
+    from service.decision.rule15 import crosses_ahead
+    assert crosses_ahead(OWN, xing, S)
+    d = decide(OWN, [base, xing], S, memory=d1.memory, now_s=20.0)
+    assert d.extra["commitment"] != "parallel"
+    # another vessel stopped dead ahead on the mission course: the zero manoeuvre enters her safety region
+    d = decide(OWN, [base, Target("s", 400.0, 0.0, 0.0, 0.0)], S, memory=d1.memory, now_s=20.0)
+    assert d.extra["commitment"] != "parallel" and d.delta_course_rad > 0.0
+    # stood on for, far off but not passed: a vessel crossing from port, CPA 80 s ahead 212 m off - beyond
+    # twice the plain gate (200 m: "far off" for it), inside twice the widened one (220 m: not released)
+    so = decide(OWN, [Target("p", 250.0, -250.0, D(90), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(so, "p").role is Role.IN_EXTREMIS
+    d = decide(OWN, [Target("p", 550.0, -250.0, D(90), 5.0)], S, memory=so.memory, now_s=20.0)
+    a = enc(d, "p")
+    assert a.dcpa_m == pytest.approx(212.13, abs=0.1) and a.tcpa_s == pytest.approx(80.0, abs=0.1)
+    assert d.action is Action.AVOID and d.memory.active and d.extra["commitment"] != "parallel"

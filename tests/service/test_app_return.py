@@ -444,7 +444,7 @@ class _Final(_Engaged):
         assert settings is _SETTINGS or settings == _MARGIN              # passed through (seed 26)
         v = self.verdicts.get(key, "keep")
         return SimpleNamespace(action=Action.AVOID if v == "avoid" else Action.KEEP,
-                               memory=SimpleNamespace(active=v != "clear"), name=v, key=key)
+                               memory=SimpleNamespace(active=v != "clear"), name=v, key=key, assessments=())
 
 
 def _final_cycle(svc):

@@ -13,7 +13,7 @@ import pytest
 from service.decision.types import Action, Decision, Encounter, Role, Side, TargetAssessment
 from service.guidance import (
     MAV_RESULT_ACCEPTED, CommandAck, DecisionMade, Guidance, GuidanceSettings, Heartbeat, ShutdownRequested,
-    StatusText, Tick, describe,
+    SEVERITY_INFO, SEVERITY_WARNING, StatusText, Tick, describe,
 )
 from service.link import ascii_text
 
@@ -57,6 +57,9 @@ def _run_guidance() -> list[str]:
     ev(lambda t, w: DecisionMade(t, w, dec(course_deg=60.0, dcourse_deg=60.0, assessments=(
         assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),
         assess("mmsi:257100001", risk=False, binding=False)))))
+    parallel = dataclasses.replace(dec(course_deg=0.0, dcourse_deg=0.0, assessments=(
+        assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),)), extra={"commitment": "parallel"})
+    ev(lambda t, w: DecisionMade(t, w, parallel))
     changed = dataclasses.replace(dec(course_deg=120.0, dcourse_deg=120.0, assessments=(
         assess("mmsi:257100003", enc=Encounter.CROSSING_GIVE_WAY, tcpa=20.0),)), extra={"commitment": "changed"})
     ev(lambda t, w: DecisionMade(t, w, changed))
@@ -83,6 +86,7 @@ def test_every_text_sent_is_in_the_readme_table():
     assert len(sent) >= 8, sent
     assert "COLAV: plan changed, alter 120" in sent and "COLAV: clear, returning to track" in sent
     assert "COLAV: clear, holding 087: way back crosses a bow" in sent
+    assert "COLAV: passing clear, parallel 000" in sent
     assert "COLAV: clear, holding 000: port vessel crossing" in sent
     missing = [s for s in sent if s not in table]
     assert not missing, f"texts sent but not in README: {missing}"
@@ -126,12 +130,8 @@ def test_only_threats_of_the_cycle_are_named():
     assert "MMSI" not in describe(d)
 
 
-@pytest.mark.parametrize("commitment, said", [("changed", True), ("unending", True), ("held", False),
-                                              ("enlarged", False)])
-def test_plan_changed_is_said_when_the_committed_manoeuvre_is_replaced(commitment, said):
-    """The GCS hears 'plan changed' when the service replaces its committed manoeuvre - because it no
-    longer clears, or because it would never end the encounter - and not when it holds or enlarges it
-    on the same side (that is the same plan)."""
+def _avoiding() -> Guidance:
+    """A guidance engaged for a head-on threat, in AVOID (GUIDED confirmed) at t = 1.2 s."""
     g = Guidance(GuidanceSettings())
     g.handle(Heartbeat(0.0, 100.0, AUTO, True))
     for k in range(3):
@@ -139,7 +139,37 @@ def test_plan_changed_is_said_when_the_committed_manoeuvre_is_replaced(commitmen
     g.handle(CommandAck(1.0, 101.0, 176, MAV_RESULT_ACCEPTED))
     g.handle(Heartbeat(1.2, 101.2, GUIDED, True))
     assert g.state.value == "avoid"
+    return g
+
+
+@pytest.mark.parametrize("commitment, said", [("changed", True), ("unending", True), ("held", False),
+                                              ("enlarged", False)])
+def test_plan_changed_is_said_when_the_committed_manoeuvre_is_replaced(commitment, said):
+    """The GCS hears 'plan changed' when the service replaces its committed manoeuvre - because it no
+    longer clears, or because it would never end the encounter - and not when it holds or enlarges it
+    on the same side (that is the same plan)."""
+    g = _avoiding()
     d = dataclasses.replace(dec(course_deg=120.0, dcourse_deg=120.0, assessments=(assess("mmsi:257100001"),)),
                             extra={"commitment": commitment})
     texts = [c.text for c in g.handle(DecisionMade(1.4, 101.4, d)) if isinstance(c, StatusText)]
     assert any(t.startswith("COLAV: plan changed") for t in texts) is said, texts
+
+
+def test_the_parallel_leg_is_said_once_and_the_alteration_resumed_is_said_again():
+    """decide()'s parallel leg (``commitment == "parallel"``: the mission course, still avoiding) is one
+    INFO text when it starts, none while it goes on; the committed alteration resumed (she closed
+    again) is said with its course."""
+    g = _avoiding()
+    par = dataclasses.replace(dec(course_deg=0.0, dcourse_deg=0.0, assessments=(assess("mmsi:257100001"),)),
+                              extra={"commitment": "parallel"})
+    held = dataclasses.replace(dec(assessments=(assess("mmsi:257100001"),)), extra={"commitment": "held"})
+
+    def said(t, d):
+        return [(c.text, c.severity) for c in g.handle(DecisionMade(t, 100.0 + t, d)) if isinstance(c, StatusText)]
+
+    assert said(1.4, held) == []
+    assert said(1.6, par) == [("COLAV: passing clear, parallel 000", SEVERITY_INFO)]
+    assert said(1.8, par) == [] and said(2.0, par) == []
+    assert g.setpoint.course_rad == 0.0 and g.state.value == "avoid"
+    assert said(2.2, held) == [("COLAV: give-way head-on MMSI 257100001, alter 035", SEVERITY_WARNING)]
+    assert said(2.4, held) == []
