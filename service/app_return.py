@@ -155,10 +155,12 @@ class ReturnToLeg:
         # abreast of the last waypoint or past it, the mission course only leads away from the destination:
         # the way back to it is asked about whether that course is clear or not (random-0-0344: 435 m off,
         # a slow ship crossed astern of at half speed, then 175 s on at half speed because the mission
-        # course east still closed her - the mission not completed).  Not with a threat at the mission course
+        # course east still closed her - the mission not completed).  Only on the slow approach, which already
+        # does not fly the mission course's decision (flying its avoidance, a U-turn for the waypoint 7 s after
+        # a 33 deg alteration was a weave: trafficgen 53).  Not with a threat at the mission course
         # near her CPA (a turn for the waypoint takes 10-20 s), nor across a bow (Rule 15), nor a port turn
         # before a port vessel's CPA (Rule 17(c)): the checks the way back has once the mission course is clear
-        at_end = (back is not None and not _clear(decision) and self._to_waypoint and self._final_leg()
+        at_end = (back is not None and self._slowing and not _clear(decision) and self._to_waypoint and self._final_leg()
                   and self._past_waypoint_line(back) and not _near_cpa(decision, settings)
                   and not self._port_return_waits(own, back, targets, settings, actual))
         if back is not None and (_clear(decision) or at_end):

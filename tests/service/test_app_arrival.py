@@ -151,36 +151,48 @@ def test_past_the_last_waypoint_the_way_back_is_asked_about_though_the_mission_c
     assert decide(MISSION, [ahead], S).action is Action.AVOID
     assert decide(BACK, [ahead], with_margin(S)).action is Action.KEEP
     svc = _Svc()                                           # the waypoint 100 m astern: past its line
+    svc._slowing = True                                    # on the slow approach (not flying the avoidance)
     d, flown = asyncio.run(svc._decide_with_return(MISSION, BACK, [ahead], S, 10.0))
     assert flown == BACK and d.action is Action.KEEP
     assert (180.0, 5.0) in svc.asked
+    svc = _Svc()                                           # flying the mission course's avoidance: no U-turn
+    d, flown = asyncio.run(svc._decide_with_return(MISSION, BACK, [ahead], S, 10.0))   # (trafficgen 53)
+    assert d.action is Action.AVOID and flown == MISSION
     svc = _Svc(waypoint_north_m=500.0)                     # 500 m ahead, beyond her: not past its line
+    svc._slowing = True
     d, flown = asyncio.run(svc._decide_with_return(MISSION, OwnShip(0.0, 0.0, 0.0, 5.0), [ahead], S, 10.0))
     assert d.action is Action.AVOID and flown == MISSION
     svc = _Svc(items=(1, 2))                               # past the line of an intermediate waypoint: AUTO goes on
+    svc._slowing = True
     d, flown = asyncio.run(svc._decide_with_return(MISSION, BACK, [ahead], S, 10.0))
     assert d.action is Action.AVOID and flown == MISSION
 
 
 def test_past_the_last_waypoint_no_turn_for_it_near_a_threats_cpa_or_across_a_bow():
-    """The way back past the waypoint's line is not taken over the mission course's threat when she is
+    """On the slow approach, the way back past the waypoint's line is not taken at the mission speed over the
+    mission course's threat when she is
     within the in-extremis time of her CPA (the turn takes 10-20 s; review: a U-turn 141 m from a vessel
     on a collision course 20 s off), nor when it crosses ahead of a vessel crossing from starboard at
     close quarters (Rule 15)."""
     from service.decision.rule15 import crosses_ahead
     svc = _Svc()
+    svc._slowing = True
     close = Target("x", 100.0, 100.0, D(270.0), 5.0)     # from starboard, DCPA 0 m, TCPA 20 s at the mission course
     assert decide(MISSION, [close], S).action is not Action.KEEP
     assert decide(BACK, [close], with_margin(S)).action is Action.KEEP     # the way back alone would be "clear"
     d, flown = asyncio.run(svc._decide_with_return(MISSION, BACK, [close], S, 10.0))
-    assert flown == MISSION and d.action is not Action.KEEP
+    assert flown != BACK               # not the way back at the mission speed (the slow approach's own probes may be)
     # 61 s from her CPA instead of 20: the way back is flown
     far = Target("x", 305.0, 305.0, D(270.0), 5.0)
-    d, flown = asyncio.run(_Svc()._decide_with_return(MISSION, BACK, [far], S, 10.0))
+    svc = _Svc()
+    svc._slowing = True
+    d, flown = asyncio.run(svc._decide_with_return(MISSION, BACK, [far], S, 10.0))
     assert flown == BACK and d.action is Action.KEEP
     # the way back crossing ahead of a vessel crossing from starboard (to the own port side, on the course back)
     ahead = Target("o", 300.0, 0.0, 0.0, 2.0)
     xing = Target("c", -300.0, -250.0, D(90.0), 2.0)    # passing 121 m off the course back, ahead of her
     assert crosses_ahead(BACK, xing, S) and decide(BACK, [ahead, xing], with_margin(S)).action is Action.KEEP
-    d, flown = asyncio.run(_Svc()._decide_with_return(MISSION, BACK, [ahead, xing], S, 10.0))
-    assert flown == MISSION
+    svc = _Svc()
+    svc._slowing = True
+    d, flown = asyncio.run(svc._decide_with_return(MISSION, BACK, [ahead, xing], S, 10.0))
+    assert flown != BACK
