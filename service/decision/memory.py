@@ -228,7 +228,7 @@ PARALLEL_LEAVE_FRAC = 0.1
 
 
 def passes_outside_gate(active, in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps, cpa_starboard_m, side,
-                        s: DecisionSettings, passing, under_way, staying: bool = False) -> bool:
+                        s: DecisionSettings, passing, staying: bool) -> bool:
     """Every encounter in ``active`` (at least one) passes at the velocity of the assessment outside the
     plain risk gate (``dcpa_threshold_m``, not widened by ``clear_margin_frac``) on the side it requires,
     or has passed and is that far off, with a relative speed of at least ``PARALLEL_MIN_REL_SPEED_MPS``
@@ -236,14 +236,15 @@ def passes_outside_gate(active, in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps,
     ``postponed=False``): a vessel the own ship stands on for must have passed.  Rule 8(d), "passing at a
     safe distance", at the mission course: ``decide`` sails it (a parallel leg) instead of the committed
     alteration, and the encounter still ends only past and clear, with the margin (docs/decision.md,
-    Session 22).  ``staying``: already on the parallel leg - the gate narrowed by ``PARALLEL_LEAVE_FRAC``
+    Session 22).  (Whether she is under way matters only to "far off", left out here.)  ``staying``:
+    already on the parallel leg - the gate narrowed by ``PARALLEL_LEAVE_FRAC``
     (hysteresis).  The arrays are per target, as ``past_and_clear``'s."""
     act = np.asarray(active, bool)
     if not act.any():
         return False
     w = np.asarray(rel_speed_mps, dtype=float)
     ok = past_and_clear(in_cone, dcpa_m, tcpa_s, range_m, w, cpa_starboard_m, side, s, postponed=False,
-                        passing=passing, under_way=under_way, margin_frac=-PARALLEL_LEAVE_FRAC if staying else 0.0)
+                        passing=passing, margin_frac=-PARALLEL_LEAVE_FRAC if staying else 0.0)
     return bool(np.all((ok & (w >= PARALLEL_MIN_REL_SPEED_MPS))[act]))
 
 

@@ -245,7 +245,7 @@ class Problem:
         ``speed_mps``: the targets' speeds (a remembered vessel that has stopped, or got under way
         again, is released: ``memory.recall``)."""
         # encounter memory (service.decision.memory): latched classes, in-extremis latch, past and clear
-        self._cpa_stbd, self._speed_mps = cpa_stbd, speed_mps
+        self._cpa_stbd = cpa_stbd
         self.now_s = float(now_s)
         self.memory_in = memory
         self.active, self.memory_targets = _mem.recall(
@@ -285,8 +285,7 @@ class Problem:
         M, r = self.matrix, ROWS
         return _mem.passes_outside_gate(self.active, self.in_cone, self.dcpa, self.tcpa, self.range,
                                         np.hypot(M[r["wx"]], M[r["wy"]]), self._cpa_stbd, self.side, self.settings,
-                                        passing=self.role == _col.R_GIVE,
-                                        under_way=self._speed_mps >= _col.NOT_UNDER_WAY_SPEED_MPS, staying=staying)
+                                        passing=self.role == _col.R_GIVE, staying=staying)
 
     def _report_of(self, j: int) -> float | None:
         """Target ``j``'s report time (``Target.report_s``: a stop is confirmed by a later report)."""

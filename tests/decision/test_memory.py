@@ -1282,7 +1282,8 @@ def test_the_mission_course_is_sailed_once_it_passes_her_outside_the_risk_gate(e
     if want == "parallel":
         assert d2.course_rad == pytest.approx(OWN.course_rad, abs=1e-12) and d2.speed_mps == OWN.speed_mps
         assert d2.delta_course_rad == 0.0 and d2.delta_speed_mps == 0.0 and d2.feasible
-        assert "parallel leg" in d2.reason
+        assert "parallel leg" in d2.reason and "passes 1 threat(s)" in d2.reason
+        assert d2.extra["violation"] == 0.0 and d2.extra["n_threats"] == 1
         # the commitment is kept, unchanged: the alteration resumes on the same side if she closes again
         assert d2.memory.manoeuvre == d1.memory.manoeuvre
     else:
@@ -1304,7 +1305,7 @@ def test_no_parallel_leg_beside_a_vessel_passing_slowly():
     """Relative speed under ``PARALLEL_MIN_REL_SPEED_MPS`` (overtaking a vessel nearly keeping station
     105 m off): the alteration goes on, it opens the range (a parallel leg there would last for minutes)."""
     from service.decision.memory import PARALLEL_MIN_REL_SPEED_MPS
-    for dv, want in ((0.4, False), (0.6, True)):
+    for dv, want in ((0.4, False), (0.5, True), (0.6, True)):       # "at least" the limit
         assert (dv >= PARALLEL_MIN_REL_SPEED_MPS) is want
         d1 = decide(OWN, [Target("o", 100.0, -10.0, 0.0, 5.0 - dv)], S, memory=EncounterMemory(), now_s=0.0)
         assert d1.action is Action.AVOID and d1.memory.active
@@ -1376,12 +1377,15 @@ def test_no_parallel_leg_across_a_bow_or_into_another_vessel_or_for_one_merely_f
     with monkeypatch.context() as m:
         m.setattr(dd, "_crosses_a_bow", lambda p: True)
         assert decide(OWN, [base], S, memory=d1.memory, now_s=20.0).extra["commitment"] != "parallel"
-    # a vessel crossing from starboard, 190 m off, whose bow the mission course crosses at close quarters
-    xing = Target("x", 160.0, 160.0, D(270), 2.0)
+    # a vessel crossing from starboard that is no risk (the mission course passes ahead of her 139 m off,
+    # TCPA 60 s) but whose bow it crosses at close quarters (colregs.CROSSING_AHEAD_R radii + 10 %: 165 m)
+    xing = Target("x", 250.0, 250.0, D(270), 2.0)
     from service.decision.rule15 import crosses_ahead
     assert crosses_ahead(OWN, xing, S)
     d = decide(OWN, [base, xing], S, memory=d1.memory, now_s=20.0)
-    assert d.extra["commitment"] != "parallel"
+    a = enc(d, "x")
+    assert not a.risk and a.dcpa_m == pytest.approx(139.3, abs=0.3)
+    assert d.action is Action.AVOID and d.extra["commitment"] != "parallel"
     # another vessel stopped dead ahead on the mission course: the zero manoeuvre enters her safety region
     d = decide(OWN, [base, Target("s", 400.0, 0.0, 0.0, 0.0)], S, memory=d1.memory, now_s=20.0)
     assert d.extra["commitment"] != "parallel" and d.delta_course_rad > 0.0
@@ -1393,3 +1397,25 @@ def test_no_parallel_leg_across_a_bow_or_into_another_vessel_or_for_one_merely_f
     a = enc(d, "p")
     assert a.dcpa_m == pytest.approx(212.13, abs=0.1) and a.tcpa_s == pytest.approx(80.0, abs=0.1)
     assert d.action is Action.AVOID and d.memory.active and d.extra["commitment"] != "parallel"
+
+
+def test_a_parallel_leg_once_a_vessel_stood_on_for_has_passed_outside_the_gate():
+    """A vessel crossing from port that the own ship stood on for and acted for in extremis: once she has
+    passed (TCPA < 0) and is 105 m off (outside the plain gate, inside the widened one) the mission
+    course is sailed; at 95 m, not yet (and once on it, kept down to 90 m)."""
+    from service.decision.memory import passes_outside_gate
+    so = decide(OWN, [Target("p", 250.0, -250.0, D(90), 5.0)], S, memory=EncounterMemory(), now_s=0.0)
+    assert enc(so, "p").role is Role.IN_EXTREMIS
+    for off, want in ((105.0, "parallel"), (95.0, "held")):
+        # she passed ahead to the own starboard side, heading east: 1 s after her CPA, ``off`` m off
+        x = off / math.sqrt(2.0)
+        t = Target("p", x - 5.0, x + 5.0, D(90), 5.0)
+        d = decide(OWN, [t], S, memory=so.memory, now_s=30.0)
+        a = enc(d, "p")
+        assert a.tcpa_s < 0.0 and a.range_m == pytest.approx(off, abs=0.5)
+        assert d.memory.active and d.extra["commitment"] in ((want,) if want == "parallel" else ("held", "enlarged"))
+    # the pure function: nothing remembered is no parallel leg
+    assert passes_outside_gate([False], [False], [500.0], [50.0], [500.0], [5.0], [0.0], [0], S, [True],
+                               staying=False) is False
+    assert passes_outside_gate([True], [False], [500.0], [50.0], [500.0], [5.0], [0.0], [0], S, [True],
+                               staying=False) is True
