@@ -160,8 +160,8 @@ class ReturnToLeg:
         # a 33 deg alteration was a weave: trafficgen 53).  Not with a threat at the mission course
         # near her CPA (a turn for the waypoint takes 10-20 s), nor across a bow (Rule 15), nor a port turn
         # before a port vessel's CPA (Rule 17(c)): the checks the way back has once the mission course is clear
-        at_end = (back is not None and self._slowing and not _clear(decision) and self._to_waypoint and self._final_leg()
-                  and self._past_waypoint_line(back) and not _near_cpa(decision, settings)
+        at_end = (back is not None and self._slowing and not _clear(decision) and self._to_waypoint
+                  and self._final_leg() and self._past_waypoint_line(back) and not _near_cpa(decision, settings)
                   and not self._port_return_waits(own, back, targets, settings, actual))
         if back is not None and (_clear(decision) or at_end):
             # the return's decision counts only when clear, or for an avoidance on the way back to the

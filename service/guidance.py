@@ -376,8 +376,9 @@ class Guidance:
             self.setpoint = VelocitySetpoint(d.course_rad, d.speed_mps)
             self._episode_threats |= {a.target_id for a in d.assessments if a.risk}
             key = _primary_key(d)
-            parallel = (d.extra or {}).get("commitment") == "parallel"
-            if threat and (d.extra or {}).get("commitment") in ("changed", "unending"):
+            commitment = (d.extra or {}).get("commitment")
+            parallel = commitment == "parallel"
+            if threat and commitment in ("changed", "unending"):
                 # the committed manoeuvre no longer clears: side or kind changed - say so (issue: commitment)
                 sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                 out.append(StatusText(_clip(f"COLAV: plan changed, {_action_words(d)}"), sev))

@@ -280,8 +280,9 @@ def _parallel_leg(p: Problem, committed, t_start: float) -> Decision:
     passes outside the risk gate at it (``Problem.passes_outside_gate``), it clears every constraint and
     crosses no bow (``_crosses_a_bow``): the committed course alteration has done its work.  Only for a
     course alteration alone: a committed speed change is held on (back at the mission speed the own ship
-    comes up again with a vessel it slowed for: trafficgen 32 was re-engaged 69 deg later).  The commitment is kept (``memory.manoeuvre``): should
-    she close again (a manoeuvre of hers), the alteration is resumed on the same side.  Holding the
+    comes up again with a vessel it slowed for: trafficgen 32 was re-engaged 69 deg later).  The
+    commitment is kept (``memory.manoeuvre``): should she close again (a manoeuvre of hers), the
+    alteration is resumed on the same side.  Holding the
     alteration on until she passes outside the gate *widened* by ``clear_margin_frac`` carried the boat
     that much further off (the head-on: 123 m off the leg for a 50 m radius; docs/decision.md, Session 22)."""
     d = _result(p, Action.AVOID, np.zeros(2), True, None, {}, t_start, "parallel", 0.0)

@@ -237,8 +237,8 @@ def passes_outside_gate(active, in_cone, dcpa_m, tcpa_s, range_m, rel_speed_mps,
     safe distance", at the mission course: ``decide`` sails it (a parallel leg) instead of the committed
     alteration, and the encounter still ends only past and clear, with the margin (docs/decision.md,
     Session 22).  (Whether she is under way matters only to "far off", left out here.)  ``staying``:
-    already on the parallel leg - the gate narrowed by ``PARALLEL_LEAVE_FRAC``
-    (hysteresis).  The arrays are per target, as ``past_and_clear``'s."""
+    already on the parallel leg - the gate narrowed by ``PARALLEL_LEAVE_FRAC`` (hysteresis).  The
+    arrays are per target, as ``past_and_clear``'s."""
     act = np.asarray(active, bool)
     if not act.any():
         return False
