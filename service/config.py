@@ -56,6 +56,7 @@ class DecisionConfig(_Section):
     horizon_s: float = Field(300.0, gt=0)
     in_extremis_dcpa_m: float = Field(60.0, ge=0)
     in_extremis_tcpa_s: float = Field(60.0, ge=0)
+    in_extremis_range_m: float = Field(150.0, ge=0)
     k1: float = Field(1.0, ge=0, description="Eq 23 weight on |delta speed|")
     k2: float = Field(2.0, ge=0, description="Eq 23 weight on |delta course|")
     max_course_change_deg: float = Field(90.0, gt=0, le=180)
@@ -98,6 +99,7 @@ class DecisionConfig(_Section):
             safety_radius_m=self.safety_radius_m, dcpa_threshold_m=self.dcpa_threshold_m,
             tcpa_threshold_s=self.tcpa_threshold_s, horizon_s=self.horizon_s,
             in_extremis_dcpa_m=self.in_extremis_dcpa_m, in_extremis_tcpa_s=self.in_extremis_tcpa_s,
+            in_extremis_range_m=self.in_extremis_range_m,
             k1=self.k1, k2=self.k2, max_course_change_rad=math.radians(self.max_course_change_deg),
             min_speed_mps=self.min_speed_mps, max_speed_mps=self.max_speed_mps,
             rule8_min_course_change_rad=math.radians(self.rule8_min_course_change_deg + self.rule8_course_margin_deg

@@ -51,8 +51,8 @@ _PRM: dict[int, tuple] = {}
 def settings_params(s, colocated_m: float) -> np.ndarray:
     """``setup``'s parameter vector with the own-ship slots (0-3) to fill: safety radius, DCPA gate,
     TCPA gate, horizon, max speed, co-located distance (4-9), profile (1 = paper), abaft-beam angle,
-    head-on bearing and course tolerances, in-extremis DCPA and TCPA (10-15).  A fresh copy each
-    call (the caller writes the own-ship slots)."""
+    head-on bearing and course tolerances, in-extremis DCPA, TCPA and range (10-16).  A fresh
+    copy each call (the caller writes the own-ship slots)."""
     hit = _PRM.get(id(s))
     if hit is None or hit[0] is not s:
         if len(_PRM) >= 64:
@@ -60,7 +60,7 @@ def settings_params(s, colocated_m: float) -> np.ndarray:
         v = np.array([0.0, 0.0, 0.0, 0.0, s.safety_radius_m, s.dcpa_threshold_m, s.tcpa_threshold_s,
                       s.horizon_s, s.max_speed_mps, colocated_m, float(s.profile == "paper"), s.abaft_beam_rad,
                       s.head_on_bearing_tol_rad, s.head_on_course_tol_rad, s.in_extremis_dcpa_m,
-                      s.in_extremis_tcpa_s], dtype=float)
+                      s.in_extremis_tcpa_s, s.in_extremis_range_m], dtype=float)
         hit = _PRM[id(s)] = (s, v)
     return hit[1].copy()
 
@@ -81,15 +81,17 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
     def _classify(M, A, hint, prm, out):  # pragma: no cover - compiled
         """``colregs.classify`` compiled (same rules, same arithmetic; tested against it).
 
-        ``M``: ``decide.ROWS`` matrix from ``_assess`` (rows 15 relative bearing, 16 aspect,
+        ``M``: ``decide.ROWS`` matrix from ``_assess`` (rows 13 range, 15 relative bearing, 16 aspect,
         17 DCPA, 18 TCPA, 20 risk); ``A`` (T, 6) target inputs (column 2 course, 3 speed);
         ``hint`` int8 Rule 13(d) memory (``colregs.ENCOUNTERS`` codes, -1 none; size 0 = none);
         ``prm``: profile (0 colregs, 1 paper), abaft-beam angle, head-on bearing and course
-        tolerances, in-extremis DCPA and TCPA, own course, own speed.  ``out`` (4, T) int8:
+        tolerances, in-extremis DCPA and TCPA, own course, own speed, in-extremis range (crossing from
+        port only; 0 = none).
+        ``out`` (4, T) int8:
         encounter, role, side sign, turn sign (codes of ``colregs``)."""
         two_pi = 2.0 * math.pi
         paper = prm[0] > 0.0
-        beam, hb, hc, ext_d, ext_t, c0, v0 = prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7]
+        beam, hb, hc, ext_d, ext_t, c0, v0, ext_r = prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7], prm[8]
         deg = math.pi / 180.0
         has_hint = hint.size > 0
         for j in range(A.shape[0]):
@@ -133,7 +135,8 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
                     else:
                         enc, role = 3, 2
                     tcpa = M[18, j]
-                    if role == 2 and M[17, j] < ext_d and tcpa >= 0.0 and tcpa <= ext_t:
+                    if role == 2 and M[17, j] < ext_d and tcpa >= 0.0 and (
+                            tcpa <= ext_t or (enc == 3 and ext_r > 0.0 and M[13, j] <= ext_r)):
                         role = 3           # Rule 17(a)(ii)/(b)
                         if enc == 3:
                             turn = 1       # Rule 17(c)
@@ -247,10 +250,10 @@ if _kernels.HAVE_NUMBA:     # numba present and not switched off (_kernels decid
         for k in range(6):
             pa[k] = prm[4 + k]
         _assess(A, own, pa, M)
-        pc = np.empty(8)
+        pc = np.empty(9)
         for k in range(6):
             pc[k] = prm[10 + k]
-        pc[6], pc[7] = c0, v0
+        pc[6], pc[7], pc[8] = c0, v0, prm[16]
         _classify(M, A, hint, pc, C)
         ext_d, ext_t = prm[14], prm[15]
         cc, sc = math.cos(c0), math.sin(c0)

@@ -25,9 +25,14 @@ Checked in this order:
    is allowed).  Target on the port side -> stand-on (Rule 17(a)(i)): keep course and speed.
 
 A stand-on vessel (crossing or being overtaken) becomes ``Role.IN_EXTREMIS`` (Rule 17(a)(ii),
-17(b)) when its current DCPA < ``in_extremis_dcpa_m`` and ``0 <= TCPA <= in_extremis_tcpa_s``:
-the give-way vessel is then evidently not taking appropriate action (a pure function has no track
-history, so "evidently not acting" is judged by the geometry having closed to the in-extremis gate).
+17(b)) when its current DCPA < ``in_extremis_dcpa_m``, ``TCPA >= 0`` and either ``TCPA <=
+in_extremis_tcpa_s`` or - a vessel crossing from port - her range is within ``in_extremis_range_m``
+(Rule 17(b)'s "so close", in space as well as in time: a vessel converging at 1.5 m/s is 90 m off
+60 s before her CPA, random-0-0385; 150 m is the campaign evaluator's in-extremis range, 3 R.  Not
+for a vessel overtaking the own ship: she passes close by nature, and acting for one closing at
+walking pace 110 m astern sped the boat past its waypoint, random-0-0834): the give-way vessel is then evidently not taking appropriate action (a pure
+function has no track history, so "evidently not acting" is judged by the geometry having closed to
+the in-extremis gate).
 It then acts; in a crossing it does not alter course to port for a vessel on its own port side
 (Rule 17(c): ``turn = +1``).  Being overtaken, it turns away from the side the overtaking vessel
 passes on (set in ``decide.Problem`` from the CPA side, after the encounter memory: not a rule of
@@ -100,13 +105,15 @@ def own_ship_overtaking(settings: DecisionSettings, aspect_rad):
 
 def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: float,
              target_course_rad, target_speed_mps, relative_bearing_rad, aspect_rad,
-             risk, dcpa_m, tcpa_s, hint=None):
+             risk, dcpa_m, tcpa_s, hint=None, range_m=None):
     """Classify every target (arrays of shape (T,)).
 
     ``relative_bearing_rad``: compass bearing of the target from the own ship minus the own
     course, in ``[0, 2 pi)``; ``aspect_rad``: bearing of the own ship from the target minus the
     target's course, in ``[0, 2 pi)``; ``risk``: the DCPA/TCPA risk gate (bool); ``dcpa_m``/``tcpa_s``
-    at the current velocities (for the Rule 17 in-extremis gate).
+    at the current velocities (for the Rule 17 in-extremis gate); ``range_m`` (optional, the range of
+    each target): the in-extremis range gate ``in_extremis_range_m`` for a vessel crossing from port
+    (without it, the TCPA window alone).
 
     A target slower than ``NOT_UNDER_WAY_SPEED_MPS`` is ``E_NUW`` (not under way, Rule 3(i)): give-way
     role on either side, whatever her bearing or heading (``colregs`` profile; the paper's Fig 5 has
@@ -166,8 +173,12 @@ def classify(settings: DecisionSettings, own_course_rad: float, own_speed_mps: f
         _assign(turn, conds, [0, 0, 0, 1, 1])
         # Rule 17(a)(ii)/(b): the stand-on vessel acts in extremis
         tcpa = np.asarray(tcpa_s, dtype=float)
+        soon = tcpa <= settings.in_extremis_tcpa_s
+        if range_m is not None and settings.in_extremis_range_m > 0.0:   # ... or so close in space (17(b)),
+            soon = soon | ((np.asarray(range_m, dtype=float) <= settings.in_extremis_range_m)   # crossing
+                           & (enc == E_STAND))
         extremis = (role == R_STAND) & (np.asarray(dcpa_m, dtype=float) < settings.in_extremis_dcpa_m) & \
-                   (tcpa >= 0.0) & (tcpa <= settings.in_extremis_tcpa_s)
+                   (tcpa >= 0.0) & soon
         role[extremis] = R_EXT
         # Rule 17(c): in a crossing, do not alter to port for a vessel on the own port side
         turn[extremis & (enc == E_STAND)] = 1

@@ -109,8 +109,8 @@ def _validate_settings(s: DecisionSettings) -> None:
     if s.constraint_model not in ("exact", "linearised"):
         raise ValueError(f"settings.constraint_model must be 'exact' or 'linearised', got {s.constraint_model!r}")
     pos = ("safety_radius_m", "tcpa_threshold_s", "horizon_s", "sweep_course_step_rad", "sweep_speed_step_mps")
-    nonneg = ("dcpa_threshold_m", "in_extremis_dcpa_m", "in_extremis_tcpa_s", "k1", "k2", "min_speed_mps",
-              "rule8_min_course_change_rad", "rule8_min_speed_change_frac", "head_on_bearing_tol_rad",
+    nonneg = ("dcpa_threshold_m", "in_extremis_dcpa_m", "in_extremis_tcpa_s", "in_extremis_range_m", "k1", "k2",
+              "min_speed_mps", "rule8_min_course_change_rad", "rule8_min_speed_change_frac", "head_on_bearing_tol_rad",
               "head_on_course_tol_rad", "clear_margin_frac", "course_alone_max_rad")
     for f in pos:
         if _finite(f"settings.{f}", getattr(s, f)) <= 0.0:

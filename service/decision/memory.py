@@ -253,16 +253,20 @@ _NOT_STOPPED = (None, None)
 
 def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np.ndarray, role: np.ndarray,
            side: np.ndarray, turn: np.ndarray, risk: np.ndarray, clear_of, extremis: np.ndarray,
-           colregs: bool, speed_mps: np.ndarray | None = None, report_of=None):
+           colregs: bool, speed_mps: np.ndarray | None = None, report_of=None, near: np.ndarray | None = None):
     """Apply the memory to this cycle's geometric classification (arrays changed in place) and
     return ``(active, targets)``: the mask of targets in a remembered, not yet clear encounter, and
     the ``TargetMemory`` tuple to carry on.
 
     ``clear_of(side, role)``: ``past_and_clear`` per target for passing-side and role-code arrays
     (``colregs`` codes); ``extremis``: the Rule 17(a)(ii) gate per target
-    (current DCPA/TCPA inside the in-extremis thresholds).  A remembered target keeps its latched
-    class, role and side and counts as a risk until it is past and clear; a stand-on one becomes
-    in extremis when the gate closes and stays so; a new risk target is remembered as classified.
+    (current DCPA/TCPA inside the in-extremis thresholds); ``near`` (optional): its range gate per
+    target (DCPA below the threshold, before her CPA, within ``in_extremis_range_m``), which counts
+    for an encounter latched as a crossing from port only (``colregs.classify``: not for a vessel
+    overtaking us, whatever her bearing has become - and for a crossing whatever it has become).  A
+    remembered target keeps its latched class, role and side and counts as a risk until it is past
+    and clear; a stand-on one becomes in extremis when the gate closes and stays so; a new risk
+    target is remembered as classified.
 
     ``speed_mps`` (per target, ``colregs`` profile): the latch holds only while she keeps the way she
     was latched with.  Rules 13-15 and 17 are rules between vessels under way (Rule 3(i)): a remembered
@@ -330,7 +334,8 @@ def recall(memory: EncounterMemory | None, ids: list[str], now_s: float, enc: np
         if m is not None:
             rl = m.role
             tn = m.turn
-            if rl is Role.STAND_ON and extremis[j]:
+            if rl is Role.STAND_ON and (extremis[j] or (
+                    near is not None and near[j] and m.encounter is Encounter.CROSSING_STAND_ON)):
                 rl = Role.IN_EXTREMIS                       # Rule 17(a)(ii)/(b), latched from now on
                 if colregs and m.encounter is Encounter.CROSSING_STAND_ON:
                     tn = 1                                  # Rule 17(c): no alteration to port

@@ -185,7 +185,7 @@ class Problem:
         self.in_cone, self.risk = M[r["in_cone"]] > 0.0, M[r["risk"]] > 0.0
         hint = _hint_codes(self.targets)
         self.enc, self.role, self.side, self.turn = _col.classify(
-            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint)
+            s, c0, v0, tc, ts, self.rel_bearing, aspect, self.risk, self.dcpa, self.tcpa, hint, self.range)
         extremis = (self.dcpa < s.in_extremis_dcpa_m) & (self.tcpa >= 0.0) & (self.tcpa <= s.in_extremis_tcpa_s)
         self.risk = self.risk.copy()
         # the target's offset to starboard of the own course at the CPA (for "passing on the agreed side")
@@ -248,10 +248,13 @@ class Problem:
         self._cpa_stbd = cpa_stbd
         self.now_s = float(now_s)
         self.memory_in = memory
+        near = None     # the in-extremis range gate for a remembered crossing (colregs.classify's for a new one)
+        if memory is not None and memory.targets and s.in_extremis_range_m > 0.0:
+            near = (self.dcpa < s.in_extremis_dcpa_m) & (self.tcpa >= 0.0) & (self.range <= s.in_extremis_range_m)
         self.active, self.memory_targets = _mem.recall(
             memory, [t.target_id for t in self.targets], self.now_s, self.enc, self.role, self.side, self.turn, self.risk,
             clear_of, extremis, s.profile == "colregs",
-            speed_mps=speed_mps, report_of=self._report_of)
+            speed_mps=speed_mps, report_of=self._report_of, near=near)
         # (role codes through tables: one numpy operation for "give-way or in extremis", not three)
         role = self.role
         if _sk.actors is not None and self.n:     # compiled: the same masks and counts, one call

@@ -155,6 +155,7 @@ class DecisionSettings:
     horizon_s: float = 300.0            # exact cone: only conflicts within this horizon count
     in_extremis_dcpa_m: float = 60.0    # Rule 17(a)(ii)/(b) thresholds for a stand-on vessel
     in_extremis_tcpa_s: float = 60.0
+    in_extremis_range_m: float = 150.0  # ... or her hull this near (Rule 17(b) "so close"; 0 = TCPA alone)
     k1: float = 1.0                     # Eq 23 weight on |delta speed| (per m/s)
     k2: float = 2.0                     # Eq 23 weight on |delta course| (per rad); see decide() docs
     max_course_change_rad: float = 1.5707963267948966  # bound on |delta course|

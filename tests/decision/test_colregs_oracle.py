@@ -14,6 +14,7 @@ Conventions: ``rb`` = relative bearing of the target from the own bow, clockwise
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 
@@ -41,18 +42,23 @@ HEAD_ON_COURSE_DEG = 15.0
 # Rule 17(a)(ii)/(b) gate of the project: DCPA < 60 m and 0 <= TCPA <= 60 s
 EXTREMIS_DCPA_M = 60.0
 EXTREMIS_TCPA_S = 60.0
+# ... or, a vessel crossing from port, at any TCPA before her CPA within 150 m (Rule 17(b) "so close" in
+# space: a vessel closing slowly is near long before the 60 s window; not one overtaking us)
+EXTREMIS_RANGE_M = 150.0
 # Rule 3(i) "under way" = not at anchor, made fast to the shore or aground; the project reads a target
 # slower than 0.5 kn (0.25 m/s) as not under way
 NOT_UNDER_WAY_MPS = 0.25
 
 
 def oracle(rb_deg: float, cd_deg: float, *, risk: bool = True, dcpa_m: float = 500.0, tcpa_s: float = 200.0,
-           speed_mps: float = 4.0):
+           speed_mps: float = 4.0, range_m: float = math.inf):
     """(encounter, role, side, turn) for the own ship, from the rules.
 
     side: Side.PORT = the target passes on the own port side (port to port / astern of a crossing
     vessel); turn: +1 = no alteration to port, 0 = free.
     """
+    soon = dcpa_m < EXTREMIS_DCPA_M and 0.0 <= tcpa_s <= EXTREMIS_TCPA_S
+    near = dcpa_m < EXTREMIS_DCPA_M and tcpa_s >= 0.0 and range_m <= EXTREMIS_RANGE_M
     if not risk:
         return NO, Role.NONE, Side.ANY, 0
     # Rules 13-17 are rules between vessels under way: one at anchor, aground or stopped has neither
@@ -69,7 +75,7 @@ def oracle(rb_deg: float, cd_deg: float, *, risk: bool = True, dcpa_m: float = 5
     # we are being overtaken, stand on (Rule 17(a)(i)) ...
     if ABAFT_BEAM_DEG < rb < 360.0 - ABAFT_BEAM_DEG:
         role, turn = Role.STAND_ON, 0
-        if dcpa_m < EXTREMIS_DCPA_M and 0.0 <= tcpa_s <= EXTREMIS_TCPA_S:
+        if soon:
             role = Role.IN_EXTREMIS        # ... until she alone cannot avoid collision (17(a)(ii), (b))
         return OVN, role, Side.ANY, turn
     # Rule 14: nearly ahead on nearly reciprocal courses: both alter to starboard, pass port to port
@@ -82,7 +88,7 @@ def oracle(rb_deg: float, cd_deg: float, *, risk: bool = True, dcpa_m: float = 5
     if rb <= ABAFT_BEAM_DEG:
         return GW, Role.GIVE_WAY, Side.PORT, 1
     # target on our port side: we stand on (Rule 17(a)(i)); in extremis we act, not to port (17(c))
-    if dcpa_m < EXTREMIS_DCPA_M and 0.0 <= tcpa_s <= EXTREMIS_TCPA_S:
+    if soon or near:
         return SO, Role.IN_EXTREMIS, Side.ANY, 1
     return SO, Role.STAND_ON, Side.ANY, 0
 
@@ -122,7 +128,7 @@ TABLE = [
 ]
 
 
-def _classify_numpy(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, speed=4.0):
+def _classify_numpy(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, speed=4.0, rng=1e4):
     rb, cd = np.radians(np.asarray(rb, float)), np.radians(np.asarray(cd, float))
     n = rb.size
     asp = np.mod(rb + math.pi - cd, 2 * math.pi)
@@ -131,13 +137,14 @@ def _classify_numpy(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, 
     dcpa = np.full(n, 500.0) if dcpa is None else np.asarray(dcpa, float)
     tcpa = np.full(n, 200.0) if tcpa is None else np.asarray(tcpa, float)
     return col.classify(s, c0, v0, tc, np.broadcast_to(np.asarray(speed, float), (n,)).copy(), rb, asp, risk,
-                        dcpa, tcpa)
+                        dcpa, tcpa, None, np.broadcast_to(np.asarray(rng, float), (n,)))
 
 
-def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, speed=4.0):
+def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None, speed=4.0, rng=1e4):
     rb, cd = np.radians(np.asarray(rb, float)), np.radians(np.asarray(cd, float))
     n = rb.size
     M = np.zeros((len(D.ROWS), n))
+    M[D.ROWS["range"]] = rng
     M[D.ROWS["rel_bearing"]] = rb
     M[D.ROWS["aspect"]] = np.mod(rb + math.pi - cd, 2 * math.pi)
     M[D.ROWS["dcpa"]] = 500.0 if dcpa is None else dcpa
@@ -147,7 +154,8 @@ def _classify_kernel(s, rb, cd, c0=0.7, v0=5.0, risk=None, dcpa=None, tcpa=None,
     A[:, 2], A[:, 3] = np.mod(c0 + cd, 2 * math.pi), speed
     out = np.empty((4, n), dtype=np.int8)
     prm = np.array([float(s.profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
-                    s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0])
+                    s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0,
+                    s.in_extremis_range_m])
     _setup_kernel.classify(M, A, D._NO_HINT, prm, out)
     return out[0], out[1], out[2], out[3]
 
@@ -166,7 +174,8 @@ def test_default_settings_are_the_rules_numbers():
     assert math.degrees(s.abaft_beam_rad) == pytest.approx(ABAFT_BEAM_DEG, abs=1e-9)
     assert math.degrees(s.head_on_bearing_tol_rad) == pytest.approx(HEAD_ON_BEARING_DEG, abs=1e-9)
     assert math.degrees(s.head_on_course_tol_rad) == pytest.approx(HEAD_ON_COURSE_DEG, abs=1e-9)
-    assert (s.in_extremis_dcpa_m, s.in_extremis_tcpa_s) == (EXTREMIS_DCPA_M, EXTREMIS_TCPA_S)
+    assert (s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, s.in_extremis_range_m) == (
+        EXTREMIS_DCPA_M, EXTREMIS_TCPA_S, EXTREMIS_RANGE_M)
 
 
 def test_table_agrees_with_the_oracle():
@@ -209,6 +218,28 @@ def test_risk_gate_and_in_extremis_edges(impl):
     res = impl(s, cols[0], cols[1], risk=cols[2], dcpa=np.array(cols[3]), tcpa=np.array(cols[4]))
     for k, (rb, cd, risk, dcpa, tcpa) in enumerate(rows):
         assert decoded(res, k) == oracle(rb, cd, risk=risk, dcpa_m=dcpa, tcpa_s=tcpa), rows[k]
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_in_extremis_range_gate(impl):
+    """Rule 17(b) "so close": a stand-on vessel in a crossing acts once the vessel crossing from port is
+    within 150 m, whatever the TCPA (before her CPA, DCPA below the gate: both ends of the range
+    included); being overtaken, the TCPA window alone; give-way vessels stay give-way."""
+    s = DecisionSettings()
+    rows = []   # rb, cd, dcpa, tcpa, range
+    for rb, cd in ((270.0, 20.0), (180.0, 0.0), (45.0, 270.0), (0.0, 180.0)):
+        for dcpa, tcpa, rng in ((10.0, 200.0, 150.0), (10.0, 200.0, 150.01), (10.0, 200.0, 149.0),
+                                (10.0, 200.0, 0.0), (60.0, 200.0, 100.0), (59.99, 200.0, 100.0),
+                                (59.0, -0.01, 100.0), (59.0, 0.0, 100.0), (10.0, 200.0, 1e4), (10.0, 61.0, 150.01)):
+            rows.append((rb, cd, dcpa, tcpa, rng))
+    cols = [np.array(c) for c in zip(*rows)]
+    res = impl(s, cols[0], cols[1], dcpa=cols[2], tcpa=cols[3], rng=cols[4])
+    for k, (rb, cd, dcpa, tcpa, rng) in enumerate(rows):
+        assert decoded(res, k) == oracle(rb, cd, dcpa_m=dcpa, tcpa_s=tcpa, range_m=rng), rows[k]
+    # the gate can be switched off: the TCPA window alone
+    off = impl(dataclasses.replace(s, in_extremis_range_m=0.0), [270.0], [20.0], dcpa=np.array([10.0]),
+               tcpa=np.array([200.0]), rng=np.array([20.0]))
+    assert decoded(off, 0)[1] is Role.STAND_ON
 
 
 @pytest.mark.parametrize("impl", IMPLS)

@@ -248,16 +248,19 @@ def test_compiled_classify_matches_colregs_classify(profile):
         tcpa = np.where(rng.random(n) < 0.2, rng.choice([0.0, s.in_extremis_tcpa_s], n), rng.uniform(-50, 400, n))
         risk = rng.random(n) < 0.8
         hint = rng.choice(np.array([-1, 0, 1, 2, 3, 4, 5], dtype=np.int8), n) if trial % 2 else None
+        rng_m = np.where(rng.random(n) < 0.2, s.in_extremis_range_m, rng.uniform(0, 400, n))
         M = np.zeros((len(D.ROWS), n))
-        M[D.ROWS["rel_bearing"]], M[D.ROWS["aspect"]] = rb, asp
+        M[D.ROWS["rel_bearing"]], M[D.ROWS["aspect"]], M[D.ROWS["range"]] = rb, asp, rng_m
         M[D.ROWS["dcpa"]], M[D.ROWS["tcpa"]], M[D.ROWS["risk"]] = dcpa, tcpa, risk
         A = np.zeros((n, 6))
         A[:, 2], A[:, 3] = tc, ts
         out = np.empty((4, n), dtype=np.int8)
         prm = np.array([float(profile == "paper"), s.abaft_beam_rad, s.head_on_bearing_tol_rad,
-                        s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0])
+                        s.head_on_course_tol_rad, s.in_extremis_dcpa_m, s.in_extremis_tcpa_s, c0, v0,
+                        s.in_extremis_range_m])
         _setup_kernel.classify(M, A, D._NO_HINT if hint is None else hint, prm, out)
-        ref = col.classify(s, c0, v0, tc, ts, rb, asp, risk, dcpa, tcpa, hint if profile == "colregs" else None)
+        ref = col.classify(s, c0, v0, tc, ts, rb, asp, risk, dcpa, tcpa, hint if profile == "colregs" else None,
+                           rng_m)
         for k, name in enumerate(("encounter", "role", "side", "turn")):
             assert np.array_equal(out[k], ref[k]), (trial, name, np.flatnonzero(out[k] != ref[k]))
 

@@ -175,14 +175,15 @@ def test_a_stopped_vessel_keeps_her_latched_class_in_the_paper_profile():
     assert m2 is not None and (m2.encounter, m2.side, m2.first_seen_s) == (latched.encounter, latched.side, 0.0)
 
 
-def _recall(memory, ids, now_s, enc, role, side, turn, risk, clear, extremis, colregs=True, speed=None):
+def _recall(memory, ids, now_s, enc, role, side, turn, risk, clear, extremis, colregs=True, speed=None, near=None):
     """``memory.recall`` on plain lists (codes as ``colregs``), ``clear`` the past-and-clear answer."""
     from service.decision.memory import recall
 
     a = lambda x, t=np.int8: np.array(x, dtype=t)      # noqa: E731
     E, R, Sd, T = a(enc), a(role), a(side), a(turn)
     active, out = recall(memory, ids, now_s, E, R, Sd, T, a(risk, bool), lambda sd, rl: a(clear, bool),
-                         a(extremis, bool), colregs, None if speed is None else a(speed, float))
+                         a(extremis, bool), colregs, None if speed is None else a(speed, float),
+                         near=None if near is None else a(near, bool))
     return active, {m.target_id: m for m in out}, (E, R, Sd, T)
 
 
@@ -287,6 +288,57 @@ def test_recall_restricts_port_turns_in_extremis_only_for_a_crossing_stand_on_ve
                                        risk=[False], clear=[False], extremis=[True])
         assert out["s"].role is Role.IN_EXTREMIS and R[0] == col.R_EXT
         assert out["s"].turn == want and T[0] == want, enc
+
+
+def test_recall_applies_the_in_extremis_range_gate_to_a_latched_crossing_from_port_only():
+    """The range gate (``near``: Rule 17(b) "so close" in space) makes a remembered stand-on vessel in
+    extremis only if her encounter was latched as a crossing from port - not one latched as overtaking
+    us, whatever this cycle's geometry says (review of session 23: a latched overtaking vessel that had
+    drawn forward of 22.5 deg abaft the beam was put in extremis 45 m off at TCPA 82 s, and a latched
+    crossing vessel that had drawn abaft it was not, 120 m off).  The TCPA window counts for both."""
+    from service.decision import colregs as col
+
+    for enc_, ext, near, want in ((Encounter.CROSSING_STAND_ON, False, True, Role.IN_EXTREMIS),
+                                  (Encounter.BEING_OVERTAKEN, False, True, Role.STAND_ON),
+                                  (Encounter.CROSSING_STAND_ON, False, False, Role.STAND_ON),
+                                  (Encounter.BEING_OVERTAKEN, True, False, Role.IN_EXTREMIS),
+                                  (Encounter.CROSSING_STAND_ON, False, None, Role.STAND_ON)):
+        for geo in (col.E_NO, col.E_STAND, col.E_OVTN):        # this cycle's class does not matter
+            mem = EncounterMemory(9.0, (TargetMemory("s", enc_, Role.STAND_ON, 0, 0, 0.0, 9.0),), None)
+            _, out, (_, R, _, _) = _recall(mem, ["s"], 10.0, enc=[geo], role=[0], side=[0], turn=[0], risk=[True],
+                                           clear=[False], extremis=[ext], near=None if near is None else [near])
+            assert out["s"].role is want and R[0] == col.ROLES.index(want), (enc_, ext, near, geo)
+
+
+@pytest.mark.parametrize("path", ["compiled", "numpy"])
+def test_a_latched_class_decides_the_range_gate_not_the_bearing_it_has_drawn_to(monkeypatch, path):
+    """End to end through ``build_problem`` on both set-up paths: a vessel latched as overtaking us
+    that has drawn forward of 22.5 deg abaft the beam (252 deg) stays stand-on 45 m off at TCPA 82 s;
+    one latched as crossing from port that has drawn abaft it (240 deg) is in extremis 120 m off at
+    TCPA 116 s; a new one crossing from port 120 m off is in extremis at once."""
+    from service.decision import _setup_kernel as sk
+
+    if path == "numpy":
+        monkeypatch.setattr(sk, "setup", None)
+    elif sk.setup is None:
+        pytest.skip("numba not available")
+    own = OwnShip(0.0, 0.0, 0.0, 4.0)
+
+    def closing(rb_deg, r, d, w):       # at ``rb_deg``, ``r`` off, closing at ``w`` m/s to pass ``d`` off
+        b = math.radians(rb_deg)
+        pn, pe = r * math.cos(b), r * math.sin(b)
+        a_ = math.atan2(-pe, -pn) + math.asin(d / r)
+        vn, ve = 4.0 + w * math.cos(a_), w * math.sin(a_)
+        return Target("t", pn, pe, math.atan2(ve, vn) % (2 * math.pi), math.hypot(vn, ve), 20.0, 5.0)
+
+    for latched, tgt, want in ((Encounter.BEING_OVERTAKEN, closing(252.0, 45.0, 40.0, 0.25), Role.STAND_ON),
+                               (Encounter.CROSSING_STAND_ON, closing(240.0, 120.0, 30.0, 1.0), Role.IN_EXTREMIS),
+                               (None, closing(252.0, 120.0, 30.0, 1.0), Role.IN_EXTREMIS)):
+        mem = None if latched is None else EncounterMemory(
+            0.0, (TargetMemory("t", latched, Role.STAND_ON, 0, 0, 0.0, 0.0),))
+        p = build_problem(own, [tgt], S, mem, 1.0)
+        assert p.tcpa[0] > S.in_extremis_tcpa_s and p.dcpa[0] < S.in_extremis_dcpa_m       # the range gate's case
+        assert p.memory_targets[0].role is want, (latched, want)
 
 
 def test_recall_keeps_an_absent_target_for_exactly_forget_s():

@@ -14,6 +14,7 @@ import pytest
 from service.decision import DecisionSettings, OwnShip, Target, decide
 from service.decision.types import Encounter
 from service.decision import _setup_kernel as sk
+from service.decision import colregs as col
 from service.decision.decide import build_problem
 from service.decision.memory import EncounterMemory
 
@@ -88,8 +89,16 @@ def test_setup_extras_are_the_numpy_expressions():
     s = DecisionSettings()
     rng = np.random.default_rng(5)
     from service.decision.problem import COLOCATED_M, ROWS, _NO_HINT, _target_matrix
+    n_range_only = 0
     for _ in range(200):
         own, tgts = _case(rng)
+        for k, t in enumerate(tgts[:2]):    # on the port beam closing at 1 m/s: the range gate's own case
+            port = own.course_rad - math.pi / 2.0           # (crossing from port, TCPA 100 and 145 s)
+            r = 100.0 + 45.0 * k
+            vn = own.speed_mps * math.cos(own.course_rad) - math.cos(port)
+            ve = own.speed_mps * math.sin(own.course_rad) - math.sin(port)
+            tgts[k] = dataclasses.replace(t, north_m=own.north_m + r * math.cos(port), east_m=own.east_m + r * math.sin(port),
+                                          course_rad=math.atan2(ve, vn) % (2 * math.pi), speed_mps=math.hypot(vn, ve))
         A = _target_matrix(tgts)
         n = A.shape[0]
         prm = sk.settings_params(s, COLOCATED_M)
@@ -98,6 +107,9 @@ def test_setup_extras_are_the_numpy_expressions():
         assert sk.setup(A, prm, _NO_HINT, M, C, X) == -1
         dcpa, tcpa, wx, wy = M[ROWS["dcpa"]], M[ROWS["tcpa"]], M[ROWS["wx"]], M[ROWS["wy"]]
         ext = (dcpa < s.in_extremis_dcpa_m) & (tcpa >= 0.0) & (tcpa <= s.in_extremis_tcpa_s)
+        near = (dcpa < s.in_extremis_dcpa_m) & (tcpa >= 0.0) & (M[ROWS["range"]] <= s.in_extremis_range_m)
+        # (the TCPA window alone: the range gate is classify's, and memory.recall's for a latched crossing)
+        n_range_only += int(np.count_nonzero(near & ~ext & (C[1] == col.R_EXT)))
         tp = np.maximum(tcpa, 0.0)
         px, py = M[ROWS["Lx"]] - wx * tp, M[ROWS["Ly"]] - wy * tp
         stb = px * math.cos(own.course_rad) - py * math.sin(own.course_rad)
@@ -109,12 +121,12 @@ def test_setup_extras_are_the_numpy_expressions():
         assert M2.tobytes() == M.tobytes() and C2.tobytes() == C.tobytes() and X2.tobytes() == X.tobytes()
         assert np.array_equal(B[0], M[ROWS["in_cone"]] > 0.0) and np.array_equal(B[1], M[ROWS["risk"]] > 0.0)
         assert np.array_equal(B[2], X[0] > 0.0)
+    assert n_range_only > 20
 
 
 def test_compiled_actor_masks_are_the_role_tables():
     """``actors``: the actor and stand-on masks and counts as ``risk & table[role]``, and the count of
     actors in extremis being overtaken, on every role and encounter code."""
-    from service.decision import colregs as col
     from service.decision.problem import _ACTOR_ROLE, _EXT_ROLE, _STAND_ROLE
     rng = np.random.default_rng(11)
     for _ in range(500):
@@ -144,7 +156,6 @@ def test_bad_target_values_raise_as_before(field, value, msg):
 def test_compiled_past_and_clear_is_memory_past_and_clear():
     """``_setup_kernel.clear`` against ``memory.past_and_clear`` for random passing sides and roles (as
     the memory substitutes them), on the geometry of random problems."""
-    from service.decision import colregs as col
     from service.decision.memory import FAR_CLEAR_GATES, past_and_clear
     s = DecisionSettings()
     rng = np.random.default_rng(11)

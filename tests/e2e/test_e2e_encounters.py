@@ -26,13 +26,18 @@ def _first_alteration_deg(run) -> float:
 
 
 def _stood_on_until_in_extremis(run):
-    """Rule 17(a)(i): stand-on reported, and no command before the in-extremis gate (17(a)(ii)/(b)).
-    Returns the first commanded decision (None if the service never had to act)."""
+    """Rule 17(a)(i): stand-on reported, and no command before the in-extremis gate (17(a)(ii)/(b):
+    within its TCPA window, or - a vessel crossing from port - its range).  Returns the first commanded
+    decision (None if the service never had to act)."""
     assert any(d["decision"]["action"] == "stand_on" for d in run.decisions), "never reported stand-on"
     first_cmd = next((d for d in run.decisions if d["commanded"] is not None), None)
     if first_cmd is not None:
-        tcpa = min(a["tcpa_s"] for a in first_cmd["decision"]["assessments"] if a["tcpa_s"] is not None)
-        assert tcpa <= run.service.settings.in_extremis_tcpa_s + 5.0, "acted before in extremis"
+        s = run.service.settings
+        acting = [a for a in first_cmd["decision"]["assessments"] if a["risk"] and a["role"] == "in_extremis"]
+        assert acting, "acted with no vessel in extremis"
+        assert any(a["tcpa_s"] <= s.in_extremis_tcpa_s + 5.0 or (
+            a["encounter"] == "crossing_stand_on" and a["range_m"] <= s.in_extremis_range_m + 5.0)
+                   for a in acting), "acted before in extremis"
     return first_cmd
 
 

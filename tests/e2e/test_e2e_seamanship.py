@@ -23,12 +23,15 @@ CANON = ROOT / "config" / "scenarios"
 DATA = ROOT / "tests" / "data" / "seamanship"
 
 
-def run(path: Path, **guidance):
-    """One scenario in lockstep on the shipped configuration (``guidance``: [guidance] keys changed)."""
+def run(path: Path, decision: dict | None = None, **guidance):
+    """One scenario in lockstep on the shipped configuration (``guidance``: [guidance] keys changed;
+    ``decision``: [decision] keys changed)."""
     sc = load_scenario(path)
     cfg = load_config(DEFAULT_CONFIG)
     if guidance:
         cfg = cfg.model_copy(update={"guidance": cfg.guidance.model_copy(update=guidance)})
+    if decision:
+        cfg = cfg.model_copy(update={"decision": cfg.decision.model_copy(update=decision)})
     res = LockstepRun(sc, lockstep_config(cfg, sc)).run()
     return res, score_run(res.truth)
 
@@ -269,3 +272,22 @@ def test_the_way_back_holds_an_avoidance_course_that_grazes_a_safety_region():
     crossing = [t for t in s.targets if t.encounter == "crossing_give_way"]
     assert crossing and not any(t.crossed_ahead_any for t in crossing)
     assert res.service["bow_crossing_holds"] > 0
+
+
+def test_a_slowly_converging_ship_is_acted_for_at_the_in_extremis_range_by_slackening_speed():
+    """Session 23 (Rule 17(b) "so close" in space: ``decision.in_extremis_range_m``; campaign
+    random-0-0385): a 112 m ship converging from the port beam at our speed, closing at 1.5 m/s, was
+    first acted for 90 m off (TCPA 60 s); 33 deg to starboard then ran beside her for 250 s (path
+    1.61).  At 150 m a speed reduction lets her draw ahead and the boat stays on the leg."""
+    res, s = run(DATA / "slow_converging_stand_on.toml")
+    assert_seamanlike(res, s)
+    (t,) = risk_targets(s)
+    assert t.encounter == "crossing_stand_on" and t.held_until_extremis and t.port_turn is False
+    assert t.action == "speed" and t.apparent                  # Rule 8(e) / 17(a)(ii), >= 25 % of the speed
+    assert 120.0 <= t.range_at_action_m <= 155.0, t.range_at_action_m    # at the range, not 90 m
+    assert s.min_separation_m >= 1.8 * s.safety_radius_m, s.min_separation_m
+    assert s.path_ratio <= 1.01 and s.excursions == 0, (s.path_ratio, s.excursions)
+    # without the range gate: acted 90 m off, and the long run beside her
+    res0, s0 = run(DATA / "slow_converging_stand_on.toml", decision={"in_extremis_range_m": 0.0})
+    (t0,) = risk_targets(s0)
+    assert t0.range_at_action_m < 100.0 and s0.path_ratio > 1.3, (t0.range_at_action_m, s0.path_ratio)

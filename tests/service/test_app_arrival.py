@@ -18,7 +18,9 @@ from service.decision.types import Action, DecisionSettings, OwnShip, Target
 from service.guidance import State, VelocitySetpoint
 from service.returnleg import Leg
 
-S = DecisionSettings()
+#: the in-extremis range gate off (Rule 17(b) in space, session 23): 100 m off, the vessel below would be
+#: in extremis at once, and these tests are about standing on for her at the last waypoint
+S = DecisionSettings(in_extremis_range_m=0.0)
 D = math.radians
 MISSION = OwnShip(0.0, 0.0, 0.0, 5.0)             # on the parallel leg, north at 5 m/s
 BACK = OwnShip(0.0, 0.0, D(180.0), 5.0)           # the course back to the waypoint, astern
