@@ -207,6 +207,7 @@ class LockstepRun:
                    "mission_advances": svc.stats.mission_advances, "slow_approach_cycles": svc.stats.slow_approach_cycles,
                    "port_return_waits": svc.stats.port_return_waits, "return_avoid_cycles": svc.stats.return_avoid_cycles,
                    "bow_crossing_holds": svc.stats.bow_crossing_holds, "stand_on_arrivals": svc.stats.stand_on_arrivals,
+                   "waypoint_stops": svc.stats.waypoint_stops,
                    "exit_code": svc.exit_code}
         truth = self.sampler.truth(self.scenario, meta={"mode": "lockstep", "seed": self.seed})
         return LockstepResult(truth, wall, float(self.plant.t_s), service)

@@ -108,6 +108,7 @@ class ServiceStats:
     return_avoid_cycles: int = 0     # cycles avoiding from the way back to the last waypoint (not clear)
     bow_crossing_holds: int = 0      # cycles holding the avoidance course: the way back crosses a bow (Rule 15)
     port_return_waits: int = 0       # cycles the return to the leg waited for a vessel crossing from port (Rule 17(c))
+    waypoint_stops: int = 0          # cycles stopped at the last waypoint, a speed reduction held (Rule 8(e))
     decide_time_ms_max: float = 0.0
     decide_time_ms_sum: float = 0.0
 

@@ -11,6 +11,7 @@ import functools
 import logging
 import math
 
+from service.app_arrival import StopAtWaypoint
 from service.decision.decide import decide, decide_unless_remembered
 from service.decision.types import Action, Decision, DecisionSettings, OwnShip, Target
 from service.decision.frames import wrap_pi
@@ -94,7 +95,7 @@ def with_margin(settings: DecisionSettings) -> DecisionSettings:
                                horizon_s=settings.horizon_s * f)
 
 
-class ReturnToLeg:
+class ReturnToLeg(StopAtWaypoint):
     """Return-to-leg logic of the service (state lives on the service)."""
 
     _port_waiting = False        # the return to the leg waits for a vessel crossing from port (Rule 17(c))
@@ -187,7 +188,10 @@ class ReturnToLeg:
         if ret is not None and self._avoid_on_the_way_back(ret, back, settings):
             self.stats.return_avoid_cycles += 1
             return ret, back
-        return (decision, own) if held is None else self._hold(decision, held)
+        if held is not None:
+            return self._hold(decision, held)
+        # a speed reduction held on the leg reaching the last waypoint: stop there (service.app_arrival)
+        return self._stop_at_last_waypoint(own, decision, targets, settings, actual) or (decision, own)
 
     def _bow_crossing_hold(self, own: OwnShip, targets: list, settings: DecisionSettings) -> OwnShip | None:
         """Rule 15 on the way back (``service.decision.rule15.bow_crossing_holds``): while the avoidance

@@ -67,6 +67,9 @@ def decision_record(*, seq: int, t_s: float, boot_ms: int, utc_iso: str, state: 
                              "dcpa_m": _finite(a.dcpa_m), "tcpa_s": _finite(a.tcpa_s), "risk": a.risk,
                              "in_cone": a.in_cone, "binding": a.binding,
                              "dcpa_after_m": _finite(a.dcpa_after_m)} for a in decision.assessments],
+            # the service's hold on the decision flown (rule15 / rule17c / waypoint_stop: the input's
+            # decision, then flown at the held course or, for waypoint_stop, at speed 0), when there is one
+            **({"hold": h} if (h := (decision.extra or {}).get("hold")) else {}),
         },
         "commanded": None if commanded is None else {"course_deg": math.degrees(commanded.course_rad) % 360.0,
                                                      "speed_mps": commanded.speed_mps},

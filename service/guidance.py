@@ -88,6 +88,7 @@ class Guidance:
         self._stand_on_ids: frozenset[str] = frozenset()
         self._primary: tuple | None = None
         self._parallel = False       # the last AVOID decision sailed the mission course (a parallel leg)
+        self._stopping = False       # ... stopped at the mission's last waypoint (service.app_arrival)
         self.last_decision: Decision | None = None
         self.last_change_s: float | None = None
 
@@ -361,7 +362,7 @@ class Guidance:
                     self._clear_streak, self._clear_since_s = 0, None
                     self._returning = None
                     self._primary = _primary_key(d)
-                    self._parallel = False
+                    self._parallel = self._stopping = False
                     sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                     self._goto(State.ENGAGING, ev.t_s, "engaging", out, describe(d), sev)
                     self._request_mode(self.s.guided_mode, ev.wall_s, out)
@@ -378,6 +379,7 @@ class Guidance:
             key = _primary_key(d)
             commitment = (d.extra or {}).get("commitment")
             parallel = commitment == "parallel"
+            stopping = (d.extra or {}).get("hold") == "waypoint_stop"
             if threat and commitment in ("changed", "unending"):
                 # the committed manoeuvre no longer clears: side or kind changed - say so (issue: commitment)
                 sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
@@ -387,11 +389,14 @@ class Guidance:
                 # leg, still avoiding: past and clear comes later)
                 course_deg = int(round(math.degrees(d.course_rad))) % 360
                 out.append(StatusText(_clip(f"COLAV: passing clear, parallel {course_deg:03d}"), SEVERITY_INFO))
+            elif threat and stopping and not self._stopping:
+                # a speed reduction held on the leg has reached the last waypoint: stopped there (Rule 8(e))
+                out.append(StatusText("COLAV: stopping at the last waypoint", SEVERITY_INFO))
             elif threat and (key != self._primary or self._parallel and not parallel):
                 sev = SEVERITY_CRITICAL if d.action is Action.EMERGENCY else SEVERITY_WARNING
                 out.append(StatusText(describe(d), sev))
             if threat:
-                self._primary, self._parallel = key, parallel
+                self._primary, self._parallel, self._stopping = key, parallel, stopping
             self._emit_setpoint(ev.t_s, out)     # re-planned every cycle (paper Fig 7)
             clear = self._is_clear(d)
             if clear:

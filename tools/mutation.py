@@ -67,6 +67,7 @@ SCOPE = {
     "service/app_return.py": [               # the return to the mission: handing back, advancing past a waypoint
         "service.app_return.x__clear__mutmut_*", "service.app_return.x?ReturnToLeg?*",
     ],
+    "service/app_arrival.py": ["service.app_arrival.*"],                  # the stop at the last waypoint (session 23)
     "service/modewatch.py": ["service.modewatch.*"],                      # mode changes believed from heartbeats
     "service/operator.py": ["service.operator.*"],                        # rate-limited operator texts
     "service/decision/fitness.py": [         # side (pass port/starboard) and turn/Rule 8 constraints, safety score

@@ -130,8 +130,10 @@ class Manoeuvre:
     since_s: float            # when this side/kind was chosen
 
     def to_dict(self) -> dict:
-        return {"course_deg": round(math.degrees(self.course_rad) % 360.0, 4),
-                "speed_mps": round(self.speed_mps, 4), "turn": self.turn, "since_s": round(self.since_s, 3)}
+        # (course and speed unrounded: a speed change alone is held at the reference course, and a course
+        # read back 1e-5 deg off it replayed as an alteration of 1e-5 deg - session 23)
+        return {"course_deg": math.degrees(self.course_rad) % 360.0,
+                "speed_mps": self.speed_mps, "turn": self.turn, "since_s": round(self.since_s, 3)}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Manoeuvre":

@@ -25,7 +25,7 @@ from .geometry import (cone_angles_ellipse, ellipse_scale_matrix, ellipse_semi_a
 from .memory import EncounterMemory
 from .types import DecisionSettings, OwnShip, Target
 
-__all__ = ["Problem", "ROWS", "COLOCATED_M"]
+__all__ = ["Problem", "ROWS", "COLOCATED_M", "clear_at_rest"]
 
 COLOCATED_M = 1e-3
 
@@ -384,3 +384,18 @@ class Problem:
     @property
     def needs_action(self) -> bool:
         return self.n_actor > 0
+
+
+_ZERO_X = np.zeros((1, 2))
+
+
+def clear_at_rest(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> bool:
+    """Would the own ship, lying stopped where she is, keep every vessel out of her safety region
+    within the horizon, passing on the sides the rules ask?  The zero manoeuvre of the problem at
+    speed 0 violates no constraint (the exact cone of every vessel that can reach her, Rules 14-15's
+    sides for those she must keep clear of).  ``settings`` as ``decide`` takes them (validated there);
+    for the service's stop at the mission's last waypoint (``service.app_arrival``)."""
+    if not targets:
+        return True
+    stopped = OwnShip(own.north_m, own.east_m, own.course_rad, 0.0, own.length_m, own.beam_m, own.heading_rad)
+    return float(Problem(stopped, targets, settings, None, 0.0).fitness.violation(_ZERO_X)[0]) <= 0.0

@@ -237,9 +237,12 @@ def test_in_extremis_range_gate(impl):
     for k, (rb, cd, dcpa, tcpa, rng) in enumerate(rows):
         assert decoded(res, k) == oracle(rb, cd, dcpa_m=dcpa, tcpa_s=tcpa, range_m=rng), rows[k]
     # the gate can be switched off: the TCPA window alone
-    off = impl(dataclasses.replace(s, in_extremis_range_m=0.0), [270.0], [20.0], dcpa=np.array([10.0]),
-               tcpa=np.array([200.0]), rng=np.array([20.0]))
-    assert decoded(off, 0)[1] is Role.STAND_ON
+    off = impl(dataclasses.replace(s, in_extremis_range_m=0.0), [270.0, 270.0], [20.0, 20.0],
+               dcpa=np.array([10.0, 10.0]), tcpa=np.array([200.0, 200.0]), rng=np.array([20.0, 0.0]))
+    assert decoded(off, 0)[1] is Role.STAND_ON and decoded(off, 1)[1] is Role.STAND_ON   # off, even at 0 m
+    tiny = impl(dataclasses.replace(s, in_extremis_range_m=0.5), [270.0], [20.0], dcpa=np.array([10.0]),
+                tcpa=np.array([200.0]), rng=np.array([0.3]))
+    assert decoded(tiny, 0)[1] is Role.IN_EXTREMIS                                       # any range > 0 is a gate
 
 
 @pytest.mark.parametrize("impl", IMPLS)

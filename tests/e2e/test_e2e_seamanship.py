@@ -135,11 +135,13 @@ def _rules_kept(s):
             assert t.first_side == "starboard", t.name
 
 
-@pytest.mark.parametrize("name", ["head_on_long", "crossing_vessel_stops"])
+@pytest.mark.parametrize("name", ["head_on_long", "crossing_vessel_stops", "speed_held_at_last_waypoint"])
 def test_every_cycle_replays_from_the_decision_log(tmp_path, name):
     """decisions.jsonl holds each cycle's decide() inputs and the memory it returned: re-running any
     cycle with the previous record's memory gives the logged decision (issue 9: memory in the log).
-    With a vessel that stops, the report times that confirm her stop are in the log too (session 21)."""
+    With a vessel that stops, the report times that confirm her stop are in the log too (session 21).
+    A cycle stopped at the last waypoint (session 23) replays to the decision it stopped: the speed
+    reduction at the mission velocity (AVOID) or the clear KEEP, its record saying ``hold`` and 0 m/s."""
     import json
 
     from service.cyclelog import replay_cycle
@@ -149,15 +151,21 @@ def test_every_cycle_replays_from_the_decision_log(tmp_path, name):
     LockstepRun(sc, cfg).run()
     recs = [json.loads(x) for x in (tmp_path / "decisions.jsonl").read_text().splitlines()]
     settings = cfg.decision_settings()
-    acting = 0
+    acting = stops = 0
     for prev, rec in zip([None] + recs[:-1], recs):
         d = replay_cycle(rec, prev, settings)
         assert d.action.value == rec["decision"]["action"], rec["t_s"]
         assert d.course_rad == pytest.approx(__import__("math").radians(rec["decision"]["course_deg"]), abs=1e-9)
-        assert d.speed_mps == pytest.approx(rec["decision"]["speed_mps"], abs=1e-9)
+        if rec["decision"].get("hold") == "waypoint_stop":
+            stops += 1
+            assert rec["decision"]["speed_mps"] == 0.0 and d.speed_mps > 0.0
+            assert d.action.value == "keep" or d.speed_mps < rec["input"]["own"][3]
+        else:
+            assert d.speed_mps == pytest.approx(rec["decision"]["speed_mps"], abs=1e-9)
         assert (d.memory.to_dict() if d.memory else None) == rec["memory"]
         acting += d.action.value in ("avoid", "emergency")
     assert len(recs) > 1000 and acting > 50
+    assert (stops > 20) is (name == "speed_held_at_last_waypoint"), stops
     if name == "crossing_vessel_stops":      # her stop was seen with its report time, then released
         mems = [(r["t_s"], m) for r in recs for m in (r["memory"] or {}).get("targets", ())]
         seen = [t for t, m in mems if "stopped_report_s" in m]
@@ -291,3 +299,15 @@ def test_a_slowly_converging_ship_is_acted_for_at_the_in_extremis_range_by_slack
     res0, s0 = run(DATA / "slow_converging_stand_on.toml", decision={"in_extremis_range_m": 0.0})
     (t0,) = risk_targets(s0)
     assert t0.range_at_action_m < 100.0 and s0.path_ratio > 1.3, (t0.range_at_action_m, s0.path_ratio)
+
+
+def test_a_speed_reduction_held_to_the_last_waypoint_stops_there_and_completes():
+    """Session 23 (service.app_arrival; campaign random-0-0662): a speed reduction in extremis for a
+    vessel crossing from port, held on the leg until past and clear, carried the boat 219 m past its
+    last waypoint and AUTO turned round for it (path 1.32).  It stops at the waypoint instead."""
+    res, s = run(DATA / "speed_held_at_last_waypoint.toml")
+    assert_seamanlike(res, s)
+    risk = [t for t in s.targets if t.encounter == "crossing_stand_on"]
+    assert risk and all(t.action == "speed" and t.port_turn is False for t in risk)
+    assert res.service["waypoint_stops"] > 0
+    assert s.path_ratio <= 1.10, s.path_ratio          # was 1.317: no run past the waypoint and back

@@ -173,3 +173,22 @@ def test_the_parallel_leg_is_said_once_and_the_alteration_resumed_is_said_again(
     assert g.setpoint.course_rad == 0.0 and g.state.value == "avoid"
     assert said(2.2, held) == [("COLAV: give-way head-on MMSI 257100001, alter 035", SEVERITY_WARNING)]
     assert said(2.4, held) == []
+
+
+def test_the_stop_at_the_last_waypoint_is_said_once():
+    """The service's stop at the mission's last waypoint (``extra["hold"] == "waypoint_stop"``: a speed
+    reduction held on the leg, service.app_arrival) is one INFO text when it starts, none while it goes
+    on."""
+    g = _avoiding()
+    slow = dataclasses.replace(dec(course_deg=0.0, dcourse_deg=0.0, assessments=(assess("mmsi:257100001"),)),
+                               speed_mps=2.0, delta_speed_mps=-3.0, extra={"commitment": "held"})
+    stop = dataclasses.replace(slow, speed_mps=0.0, delta_speed_mps=-5.0,
+                               extra={"commitment": "held", "hold": "waypoint_stop"})
+
+    def said(t, d):
+        return [(c.text, c.severity) for c in g.handle(DecisionMade(t, 100.0 + t, d)) if isinstance(c, StatusText)]
+
+    said(1.4, slow)
+    assert said(1.6, stop) == [("COLAV: stopping at the last waypoint", SEVERITY_INFO)]
+    assert said(1.8, stop) == [] and said(2.0, stop) == []
+    assert g.setpoint.speed_mps == 0.0 and g.state.value == "avoid"
