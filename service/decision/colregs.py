@@ -30,11 +30,11 @@ in_extremis_tcpa_s`` or - a vessel crossing from port - her range is within ``in
 (Rule 17(b)'s "so close", in space as well as in time: a vessel converging at 1.5 m/s is 90 m off
 60 s before her CPA, random-0-0385; 150 m is the campaign evaluator's in-extremis range, 3 R.  Not
 for a vessel overtaking the own ship: she passes close by nature, and acting for one closing at
-walking pace 110 m astern sped the boat past its waypoint, random-0-0834): the give-way vessel is then evidently not taking appropriate action (a pure
-function has no track history, so "evidently not acting" is judged by the geometry having closed to
-the in-extremis gate).
-It then acts; in a crossing it does not alter course to port for a vessel on its own port side
-(Rule 17(c): ``turn = +1``).  Being overtaken, it turns away from the side the overtaking vessel
+walking pace 110 m astern sped the boat past its waypoint, random-0-0834): the give-way vessel is
+then evidently not taking appropriate action (a pure function has no track history, so "evidently
+not acting" is judged by the geometry having closed to the in-extremis gate).  It then acts; in a
+crossing it does not alter course to port for a vessel on its own port side (Rule 17(c): ``turn =
++1``).  Being overtaken, it turns away from the side the overtaking vessel
 passes on (set in ``decide.Problem`` from the CPA side, after the encounter memory: not a rule of
 the text, seamanship - not across her track).
 

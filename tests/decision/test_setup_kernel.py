@@ -97,7 +97,8 @@ def test_setup_extras_are_the_numpy_expressions():
             r = 100.0 + 45.0 * k
             vn = own.speed_mps * math.cos(own.course_rad) - math.cos(port)
             ve = own.speed_mps * math.sin(own.course_rad) - math.sin(port)
-            tgts[k] = dataclasses.replace(t, north_m=own.north_m + r * math.cos(port), east_m=own.east_m + r * math.sin(port),
+            tgts[k] = dataclasses.replace(t, north_m=own.north_m + r * math.cos(port),
+                                          east_m=own.east_m + r * math.sin(port),
                                           course_rad=math.atan2(ve, vn) % (2 * math.pi), speed_mps=math.hypot(vn, ve))
         A = _target_matrix(tgts)
         n = A.shape[0]

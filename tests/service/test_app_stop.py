@@ -10,7 +10,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from service.app_arrival import ON_LEG_CAPTURES, STOP_DECEL_MPS2, STOP_LEAD_MIN_M, STOP_LEAD_S, StopAtWaypoint, stop_lead_m
+from service.app_arrival import (ON_LEG_CAPTURES, STOP_DECEL_MPS2, STOP_LEAD_MIN_M, STOP_LEAD_S, StopAtWaypoint,
+                                 stop_lead_m)
 from service.decision import DecisionSettings, OwnShip, Target, decide
 from service.decision.problem import clear_at_rest
 from service.decision.types import Action
@@ -58,8 +59,8 @@ def test_a_speed_reduction_at_the_last_waypoint_becomes_a_stop():
     d, used = out
     assert d.action is Action.AVOID and d.speed_mps == 0.0 and d.delta_speed_mps == -5.0
     assert d.course_rad == AT_WP.course_rad and used is AT_WP          # the velocity decided at: the record's input
-    assert d.reason.startswith("avoid: stopped at the last waypoint") and d.extra == {"commitment": "held",
-                                                                                     "hold": "waypoint_stop"}
+    assert d.reason == "avoid: stopped at the last waypoint (Rule 8(e)); hold course, speed -3.00 m/s"
+    assert d.extra == {"commitment": "held", "hold": "waypoint_stop"}
     assert svc.stats.waypoint_stops == 1 and svc._wp_stopped
     assert _stop(svc, AT_WP, slow) is not None and svc.stats.waypoint_stops == 2
 
@@ -128,8 +129,8 @@ def test_on_any_leg_course():
     svc.leg = Leg(0.0, -1000.0, D(90.0), 0.0, 0.0)
     own = OwnShip(0.0, 0.0, D(90.0), 5.0)
     assert _stop(svc, own, _slowing(own)) is not None
-    assert _stop(_Svc(), OwnShip(0.0, 0.0, D(359.5), 5.0), _slowing(OwnShip(0.0, 0.0, D(359.5), 5.0), dcourse_deg=0.9)) \
-        is not None                                                  # across north: 0.9 deg from 359.5 is 000.4
+    own = OwnShip(0.0, 0.0, D(359.5), 5.0)
+    assert _stop(_Svc(), own, _slowing(own, dcourse_deg=0.9)) is not None   # across north: 359.5 + 0.9 = 000.4
 
 
 def test_only_on_the_leg():
