@@ -56,15 +56,19 @@ class StopAtWaypoint:
         A stop when it is a speed reduction alone (AVOID, course within ``SPEED_ALONE_RAD`` of the
         mission's), the leg ends at the mission's last item, the boat is on the leg (within
         ``ON_LEG_CAPTURES`` captures of its line), within ``stop_lead_m`` of its waypoint at the speed it
-        makes (``actual``) or past it - or already stopped there - and lying stopped is clear.  Once
-        stopped, a clear decision (KEEP) is flown at speed 0 too, so the hand-back finds her there.
-        Returned with ``own``: the velocity decided at (the record's input)."""
+        makes (``actual``) or past it - or already stopped there (within ``stop_lead_m`` at the mission
+        speed: a latch left from before a branch of the way back that returned first is no stop
+        elsewhere) - and lying stopped is clear.  Once stopped, a decision to keep (KEEP) or to stand on
+        (STAND_ON: the vessel let draw ahead back outside the in-extremis gates before she is clear) is
+        flown at speed 0 too, so the boat lies there and the hand-back finds her there (second review:
+        a STAND_ON let the stopped boat go on at the mission speed).  Returned with ``own``: the
+        velocity decided at (the record's input)."""
         if self._wp_stopped and self.guidance.state is State.TRANSIT:
             self._wp_stopped = False                   # (handed back: a fresh start)
         latched, self._wp_stopped = self._wp_stopped, False
         if not isinstance(decision, Decision):
             return None                                # (a stand-in decide_fn's stand-in decision)
-        keep = latched and decision.action is Action.KEEP
+        keep = latched and decision.action in (Action.KEEP, Action.STAND_ON)
         if not keep and (decision.action is not Action.AVOID or not decision.speed_mps < own.speed_mps
                          or abs(wrap_pi(decision.course_rad - own.course_rad)) > SPEED_ALONE_RAD):
             return None
@@ -75,10 +79,13 @@ class StopAtWaypoint:
         if to_go is None or abs(cross_track_m(leg, own.north_m, own.east_m)) > \
                 ON_LEG_CAPTURES * self.cfg.guidance.return_capture_m:
             return None
+        if latched and to_go > stop_lead_m(own.speed_mps):
+            return None                                # (not where a stop at this waypoint comes to rest)
         if keep:
             self._wp_stopped = True
+            what = "keep" if decision.action is Action.KEEP else "stand on"
             return dataclasses.replace(decision, speed_mps=0.0, delta_speed_mps=-own.speed_mps,
-                                       reason="keep: stopped at the last waypoint, clear",
+                                       reason=f"{what}: stopped at the last waypoint",
                                        extra={**decision.extra, "hold": "waypoint_stop"}), own
         speed = actual.speed_mps if actual is not None else decision.speed_mps
         if not (latched or to_go <= stop_lead_m(speed)) or not clear_at_rest(own, targets, settings):

@@ -94,8 +94,19 @@ def test_once_stopped_it_stays_stopped_through_the_hand_back():
     keep = decide(short, [], S)
     d, used = _stop(svc, short, keep, actual_speed=0.0)
     assert d.action is Action.KEEP and d.speed_mps == 0.0 and d.extra["hold"] == "waypoint_stop" and used is short
-    assert d.reason == "keep: stopped at the last waypoint, clear" and d.delta_speed_mps == -5.0
+    assert d.reason == "keep: stopped at the last waypoint" and d.delta_speed_mps == -5.0
     assert _stop(svc, short, keep, actual_speed=0.0) is not None and svc._wp_stopped is True   # and on
+    # standing on again for the vessel let draw ahead (back outside the in-extremis gates): still stopped
+    stand = dataclasses.replace(keep, action=Action.STAND_ON)
+    d, _ = _stop(svc, short, stand, actual_speed=0.0)
+    assert d.action is Action.STAND_ON and d.speed_mps == 0.0 and d.reason == "stand on: stopped at the last waypoint"
+    assert _stop(_Svc(), short, stand, actual_speed=0.0) is None                    # not stopped before
+    # a latch left over is no stop away from the waypoint: beyond the lead at the mission speed, released
+    far = OwnShip(-(stop_lead_m(5.0) + 0.01), 0.0, 0.0, 5.0)
+    assert _stop(svc, far, keep, actual_speed=0.0) is None and not svc._wp_stopped
+    svc._wp_stopped = True
+    edge = OwnShip(-stop_lead_m(5.0), 0.0, 0.0, 5.0)
+    assert _stop(svc, edge, keep, actual_speed=0.0) is not None
     assert _stop(_Svc(), short, keep, actual_speed=0.0) is None                     # not stopped before: AUTO's
     svc.guidance.state = State.TRANSIT
     assert _stop(svc, short, keep, actual_speed=0.0) is None and not svc._wp_stopped
