@@ -82,20 +82,21 @@ class StopAtWaypoint:
         if latched and to_go > stop_lead_m(own.speed_mps):
             return None                                # (not where a stop at this waypoint comes to rest)
         if keep:
-            self._wp_stopped = True
             what = "keep" if decision.action is Action.KEEP else "stand on"
-            return dataclasses.replace(decision, speed_mps=0.0, delta_speed_mps=-own.speed_mps,
-                                       reason=f"{what}: stopped at the last waypoint",
-                                       extra={**decision.extra, "hold": "waypoint_stop"}), own
+            return self._stopped(decision, own, f"{what}: stopped at the last waypoint")
         speed = actual.speed_mps if actual is not None else decision.speed_mps
         if not (latched or to_go <= stop_lead_m(speed)) or not clear_at_rest(own, targets, settings):
             return None
-        self._wp_stopped = True
         self.stats.waypoint_stops += 1
-        return dataclasses.replace(
-            decision, speed_mps=0.0, delta_speed_mps=-own.speed_mps,
-            reason=f"avoid: stopped at the last waypoint (Rule 8(e)); {decision.reason.removeprefix('avoid: ')}",
-            extra={**decision.extra, "hold": "waypoint_stop"}), own
+        return self._stopped(decision, own, "avoid: stopped at the last waypoint (Rule 8(e)); "
+                                            + decision.reason.removeprefix("avoid: "))
+
+    def _stopped(self, decision: Decision, own: OwnShip, reason: str) -> tuple[Decision, OwnShip]:
+        """``decision`` flown at speed 0 (``hold: waypoint_stop``), the latch set; with ``own``, the
+        velocity decided at."""
+        self._wp_stopped = True
+        return dataclasses.replace(decision, speed_mps=0.0, delta_speed_mps=-own.speed_mps, reason=reason,
+                                   extra={**decision.extra, "hold": "waypoint_stop"}), own
 
 
 __all__ = ["StopAtWaypoint", "stop_lead_m", "SPEED_ALONE_RAD", "STOP_LEAD_S", "STOP_DECEL_MPS2", "STOP_LEAD_MIN_M",

@@ -263,9 +263,6 @@ def _result(p: Problem, action: Action, x: np.ndarray, feasible: bool, res, info
 
 
 
-_ZERO = np.zeros((1, 2))
-
-
 def _crosses_a_bow(p: Problem) -> bool:
     """The mission velocity crosses ahead of a vessel crossing from starboard at close quarters (Rule 15,
     ``rule15.crosses_ahead``): no parallel leg then - the alteration passing astern of her is held on, as
@@ -387,7 +384,7 @@ def _decided(p: Problem, own_ship: OwnShip, targets: Sequence[Target], settings:
                                    min(max(wrap_pi(committed.course_rad - c0), B[1, 0]), B[1, 1])]), p)
         p.bounds = _committed_box(B, xc)      # before the fitness is built: it takes the box
         if (abs(xc[0]) <= _EPS_DV_MPS and p.passes_outside_gate(memory.parallel)
-                and float(p.fitness.violation(_ZERO)[0]) <= 0.0 and not _crosses_a_bow(p)):
+                and p.zero_violation() <= 0.0 and not _crosses_a_bow(p)):
             return _parallel_leg(p, committed, t_start)
         viol_c = float(p.fitness.violation(xc[None, :])[0])
         holds = viol_c <= HOLD_TOLERANCE and (abs(xc[0]) > _EPS_DV_MPS or abs(xc[1]) > _EPS_DC_RAD)

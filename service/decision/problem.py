@@ -28,6 +28,7 @@ from .types import DecisionSettings, OwnShip, Target
 __all__ = ["Problem", "ROWS", "COLOCATED_M", "clear_at_rest"]
 
 COLOCATED_M = 1e-3
+_ZERO_X = np.zeros((1, 2))      # the zero manoeuvre (no change of speed or course), as a batch of one
 
 
 def _finite(name: str, v) -> float:
@@ -385,8 +386,10 @@ class Problem:
     def needs_action(self) -> bool:
         return self.n_actor > 0
 
-
-_ZERO_X = np.zeros((1, 2))
+    def zero_violation(self) -> float:
+        """The constraint violation of the zero manoeuvre - the velocity of the assessment kept (0: it
+        violates none; ``Fitness.violation``)."""
+        return float(self.fitness.violation(_ZERO_X)[0])
 
 
 def clear_at_rest(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -> bool:
@@ -398,4 +401,4 @@ def clear_at_rest(own: OwnShip, targets: Sequence[Target], settings: DecisionSet
     if not targets:
         return True
     stopped = OwnShip(own.north_m, own.east_m, own.course_rad, 0.0, own.length_m, own.beam_m, own.heading_rad)
-    return float(Problem(stopped, targets, settings, None, 0.0).fitness.violation(_ZERO_X)[0]) <= 0.0
+    return Problem(stopped, targets, settings, None, 0.0).zero_violation() <= 0.0

@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
-
 from . import colregs as _col
 from .decide import HOLD_TOLERANCE               # (decide does not import this module: no cycle)
 from .frames import wrap_pi
@@ -70,8 +68,7 @@ def _safe(own: OwnShip, targets: Sequence[Target], settings: DecisionSettings) -
     back crossed 139 m ahead) - but clear of her ellipse.  It is a committed manoeuvre held on, and
     judged as one (session 20: random-0-0860's avoidance course grazed her ellipse by 0.4 %, the hold
     was refused, and the way back crossed 147 m ahead of her)."""
-    p = Problem(own, targets, settings)
-    return float(p.fitness.violation(np.zeros((1, 2)))[0]) <= HOLD_TOLERANCE
+    return Problem(own, targets, settings).zero_violation() <= HOLD_TOLERANCE
 
 
 def bow_crossing_holds(mission: OwnShip, held: OwnShip, targets: Sequence[Target],
